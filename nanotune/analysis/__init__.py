@@ -1,0 +1,1 @@
+"""Closed-loop analysis of the sampled loop: S, T, error sensitivities, metrics, margins."""

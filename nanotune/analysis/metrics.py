@@ -1,0 +1,194 @@
+"""Scalar closed-loop figures and margin definitions (the one module that owns them).
+
+- ``f3db_hz`` / ``bandwidth_t_hz``: first frequency where ``|T|`` falls through
+  -3 dB (Pechgraber et al., Table I ``f_3dB``).
+- ``bandwidth_s_hz``: first frequency where ``|S|`` rises through -3 dB (the
+  definition of the XY-stage and damping-PI papers).
+- ``t_peak_db``, ``s_peak_db``: ``||T||_inf``, ``||S||_inf`` in dB.
+- Margins of the loop broken at the plant input, ``L = -G_uy P_m``: a phase
+  margin ``180 deg + arg L`` (wrapped to (-180, 180]) at *every* gain
+  crossover ``|L| = 1`` and a gain margin ``-20 log10 |L|`` at *every* phase
+  crossover ``arg L = -180 deg``, sorted by frequency (like MATLAB's
+  ``allmargin``), never a single "minimum over crossings".
+
+Crossings and peaks are interpolated between grid points (linear in
+``log f`` for crossings, parabolic for peaks), so that they are continuous
+functions of the design parameters; when a callback evaluating the
+response at arbitrary frequencies is given, they are refined by root
+finding (``brentq``) and bounded scalar minimisation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.optimize
+
+Fn = Callable[[np.ndarray], np.ndarray]
+
+
+def _db(x: np.ndarray) -> np.ndarray:
+    return 20.0 * np.log10(np.maximum(np.abs(x), 1e-300))
+
+
+def _sign_changes(y: np.ndarray) -> np.ndarray:
+    s = np.signbit(y)
+    return np.nonzero(s[1:] != s[:-1])[0]
+
+
+def _interp_root(f: np.ndarray, y: np.ndarray, i: int) -> float:
+    lf0, lf1 = np.log(f[i]), np.log(f[i + 1])
+    y0, y1 = y[i], y[i + 1]
+    t = y0 / (y0 - y1) if y0 != y1 else 0.5
+    return float(np.exp(lf0 + t * (lf1 - lf0)))
+
+
+def _refine_root(g: Callable[[float], float], f: np.ndarray, i: int) -> float:
+    try:
+        return float(scipy.optimize.brentq(lambda lf: g(np.exp(lf)), np.log(f[i]), np.log(f[i + 1]),
+                                           xtol=1e-10, rtol=1e-12))
+    except ValueError:
+        return float("nan")
+
+
+def first_crossing(f: np.ndarray, y_db: np.ndarray, level_db: float, falling: bool,
+                   fn: Callable[[float], float] | None = None) -> float:
+    """First frequency where ``y_db`` crosses ``level_db`` in the given direction.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    y_db : numpy.ndarray
+        Magnitude in dB on ``f``.
+    level_db : float
+        Level in dB.
+    falling : bool
+        ``True``: first fall below the level; ``False``: first rise above it.
+    fn : callable, optional
+        ``fn(f_hz) -> magnitude in dB`` at one frequency, for refinement.
+
+    Returns
+    -------
+    float
+        Crossing frequency in Hz (interpolated), ``nan`` if there is none.
+    """
+    d = (y_db - level_db) if falling else (level_db - y_db)
+    idx = np.nonzero((d[:-1] >= 0) & (d[1:] < 0))[0]
+    if idx.size == 0:
+        return float("nan")
+    i = int(idx[0])
+    if fn is not None:
+        sign = 1.0 if falling else -1.0
+        lr = _refine_root(lambda x: sign * (fn(x) - level_db), f, i)
+        if np.isfinite(lr):
+            return float(np.exp(lr))
+    return _interp_root(f, d, i)
+
+
+def peak_db(f: np.ndarray, y_db: np.ndarray, fn: Callable[[float], float] | None = None) -> tuple[float, float]:
+    """Peak of a magnitude curve, interpolated between grid points.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    y_db : numpy.ndarray
+        Magnitude in dB.
+    fn : callable, optional
+        ``fn(f_hz) -> dB`` for a refinement by bounded maximisation.
+
+    Returns
+    -------
+    peak_db : float
+        Peak value in dB.
+    f_peak_hz : float
+        Its frequency in Hz.
+    """
+    i = int(np.argmax(y_db))
+    if 0 < i < f.size - 1:
+        x = np.log(f[i - 1:i + 2])
+        y = y_db[i - 1:i + 2]
+        # parabola through three points (non-uniform spacing)
+        d1 = (y[1] - y[0]) / (x[1] - x[0])
+        d2 = (y[2] - y[1]) / (x[2] - x[1])
+        a = (d2 - d1) / (x[2] - x[0])
+        if a < 0:
+            b = d1 - a * (x[0] + x[1])
+            xv = -b / (2 * a)
+            if x[0] <= xv <= x[2]:
+                yv = y[1] + a * (xv - x[1]) ** 2 + (b + 2 * a * x[1]) * (xv - x[1])
+                if fn is not None:
+                    r = scipy.optimize.minimize_scalar(lambda lf: -fn(np.exp(lf)), bounds=(x[0], x[2]),
+                                                       method="bounded", options={"xatol": 1e-9})
+                    if r.success and -r.fun >= yv - 1e-9:
+                        return float(-r.fun), float(np.exp(r.x))
+                return float(max(yv, y[1])), float(np.exp(xv))
+    return float(y_db[i]), float(f[i])
+
+
+def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]:
+    """Every gain and phase crossover of a loop gain, with its margin.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    loop : numpy.ndarray
+        Loop gain ``L(j 2 pi f)`` in negative-feedback form (1).
+    fn : callable, optional
+        ``fn(f_hz_array) -> L`` for refinement by root finding.
+
+    Returns
+    -------
+    list of dict
+        ``{"type": "phase_margin", "frequency_hz", "margin_deg"}`` at every
+        gain crossover and ``{"type": "gain_margin", "frequency_hz",
+        "margin_db"}`` at every phase crossover, sorted by frequency.
+    """
+    out = []
+    mag = np.log(np.maximum(np.abs(loop), 1e-300))
+    single = (lambda x: fn(np.array([x]))[0]) if fn is not None else None
+    for i in _sign_changes(mag):
+        fc = float("nan")
+        if single is not None:
+            lr = _refine_root(lambda x: float(np.log(abs(single(x)))), f, int(i))
+            fc = float(np.exp(lr)) if np.isfinite(lr) else float("nan")
+        if not np.isfinite(fc):
+            fc = _interp_root(f, mag, int(i))
+        Lc = single(fc) if single is not None else _interp_complex(f, loop, int(i), fc)
+        pm = float(np.degrees(np.angle(Lc))) + 180.0
+        pm = (pm + 180.0) % 360.0 - 180.0
+        if pm == -180.0:
+            pm = 180.0
+        out.append({"type": "phase_margin", "frequency_hz": fc, "margin_deg": pm})
+    im = loop.imag
+    for i in _sign_changes(im):
+        i = int(i)
+        if not (loop.real[i] < 0 and loop.real[i + 1] < 0):
+            continue
+        fc = float("nan")
+        if single is not None:
+            lr = _refine_root(lambda x: float(single(x).imag), f, i)
+            fc = float(np.exp(lr)) if np.isfinite(lr) else float("nan")
+        if not np.isfinite(fc):
+            fc = _interp_root(f, im, i)
+        Lc = single(fc) if single is not None else _interp_complex(f, loop, i, fc)
+        out.append({"type": "gain_margin", "frequency_hz": fc, "margin_db": float(-_db(np.array([Lc]))[0])})
+    out.sort(key=lambda d: d["frequency_hz"])
+    return out
+
+
+def _interp_complex(f: np.ndarray, y: np.ndarray, i: int, fc: float) -> complex:
+    t = (np.log(fc) - np.log(f[i])) / (np.log(f[i + 1]) - np.log(f[i]))
+    return complex(y[i] + t * (y[i + 1] - y[i]))
+
+
+def value_at(f: np.ndarray, y: np.ndarray, f0: float) -> complex:
+    """Value of a response at ``f0`` (Hz): exact if on the grid, else log-f interpolation."""
+    j = np.searchsorted(f, f0)
+    if j < f.size and np.isclose(f[j], f0, rtol=1e-12):
+        return complex(y[j])
+    j = int(np.clip(j - 1, 0, f.size - 2))
+    return _interp_complex(f, y, j, f0)

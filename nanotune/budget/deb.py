@@ -1,0 +1,117 @@
+"""Dynamic error budget (Pechgraber et al., eq. 25-27).
+
+``PSD_x,src(f) = |S_src(j 2 pi f)|^2 PSD_src(f)`` (25); the total is the sum
+over uncorrelated sources (26); ``x_rms = sqrt(int_f1^f2 PSD_x,tot df)`` (27),
+integrated by the trapezoidal rule on the analysis grid (which contains
+``f1`` and ``f2`` exactly).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nanotune.analysis.loop import ClosedLoop
+from nanotune.noise.psd import PsdModel
+
+
+@dataclass(frozen=True)
+class NoiseSource:
+    """A named noise source at a loop location.
+
+    Attributes
+    ----------
+    name : str
+        Name used in reports.
+    location : str
+        One of :data:`nanotune.analysis.loop.LOCATIONS`.
+    psd : PsdModel
+        One-sided PSD of the source (unit^2/Hz, see :mod:`nanotune.noise`).
+    """
+
+    name: str
+    location: str
+    psd: PsdModel
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Position-error budget of one controller.
+
+    Attributes
+    ----------
+    f_hz : numpy.ndarray
+        Frequencies in Hz of the integration band ``[f1, f2]``.
+    psd_x : dict
+        Position-error PSD per source in m^2/Hz (eq. 25) and ``"total"`` (26).
+    cumulative : dict
+        Cumulative PSD per source and total in m^2, from ``f1``.
+    rms_m : dict
+        rms per source and ``"total"`` in m (eq. 27).
+    """
+
+    f_hz: np.ndarray
+    psd_x: dict
+    cumulative: dict
+    rms_m: dict
+
+
+def cumulative_trapezoid(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Cumulative trapezoidal integral starting at 0, same length as ``x``.
+
+    Parameters
+    ----------
+    y, x : numpy.ndarray
+        Integrand and abscissa.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``int_{x0}^{x_k} y dx`` for every ``k``.
+    """
+    out = np.zeros_like(y, dtype=float)
+    out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(x))
+    return out
+
+
+def band_mask(f_hz: np.ndarray, f1: float, f2: float) -> np.ndarray:
+    """Boolean mask of the grid points inside ``[f1, f2]`` (Hz)."""
+    return (f_hz >= f1 * (1 - 1e-12)) & (f_hz <= f2 * (1 + 1e-12))
+
+
+def error_budget(cl: ClosedLoop, sources: tuple[NoiseSource, ...], f1: float, f2: float,
+                 psd_values: dict | None = None) -> Budget:
+    """Evaluate the dynamic error budget of a closed loop.
+
+    Parameters
+    ----------
+    cl : ClosedLoop
+        Closed-loop responses on the analysis grid.
+    sources : tuple of NoiseSource
+        Uncorrelated noise sources.
+    f1, f2 : float
+        Integration band in Hz.
+    psd_values : dict, optional
+        Precomputed source PSDs on ``cl.f_hz`` by source name (saves time).
+
+    Returns
+    -------
+    Budget
+        PSDs, cumulative PSDs and rms values.
+    """
+    m = band_mask(cl.f_hz, f1, f2)
+    f = cl.f_hz[m]
+    psd_x, cum, rms = {}, {}, {}
+    total = np.zeros(f.size)
+    for src in sources:
+        d = psd_values[src.name][m] if psd_values is not None else src.psd(f)
+        p = np.abs(cl.sens[src.location][m]) ** 2 * d
+        psd_x[src.name] = p
+        cum[src.name] = cumulative_trapezoid(p, f)
+        rms[src.name] = float(np.sqrt(cum[src.name][-1])) if f.size else 0.0
+        total = total + p
+    psd_x["total"] = total
+    cum["total"] = cumulative_trapezoid(total, f)
+    rms["total"] = float(np.sqrt(cum["total"][-1])) if f.size else 0.0
+    return Budget(f, psd_x, cum, rms)

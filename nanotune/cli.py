@@ -1,0 +1,103 @@
+"""The ``nanotune`` command line (Typer). Thin wrappers over the library.
+
+This is the only module that prints errors and exits: bad input gives one
+line ``FILE:LINE:COL: key.path: what was expected (got X)`` on stderr and
+exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+
+from nanotune.errors import ConfigError, NanotuneError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Tune nanopositioning controllers and prove their rms error, source by source.")
+console = Console()
+err_console = Console(stderr=True)
+
+ConfigArg = Annotated[Path, typer.Argument(help="YAML config file.", show_default=False)]
+SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override key.path=VALUE (YAML value); repeatable.")]
+OutOpt = Annotated[Optional[Path], typer.Option("--out", help="Results folder (default results/<config stem>/).")]
+CtrlOpt = Annotated[Optional[list[str]], typer.Option("--controller", help="Controller name; repeatable (default all).")]
+
+
+@app.callback()
+def _root() -> None:
+    """nanotune: controller tuning and dynamic error budgets for nanopositioning stages."""
+
+
+def guarded(fn):
+    """Run a command, turning nanotune errors into one line and exit status 2."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except NanotuneError as exc:
+            err_console.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
+            raise typer.Exit(2) from None
+        except KeyboardInterrupt:
+            err_console.print("interrupted", markup=False)
+            raise typer.Exit(130) from None
+    return wrapper
+
+
+def out_dir(config: Path, out: Path | None) -> Path:
+    """Results folder: ``--out`` or ``results/<config file stem>/``."""
+    return out if out is not None else Path("results") / config.stem
+
+
+def check_names(cfg, names: list[str] | None, file: str) -> list[str]:
+    """Validate ``--controller`` names against the config."""
+    if not names:
+        return list(cfg.controllers)
+    have = list(cfg.controllers)
+    for n in names:
+        if n not in cfg.controllers:
+            raise ConfigError(f"unknown controller {n!r} (have: {', '.join(have)})", file, "controllers")
+    return list(dict.fromkeys(names))
+
+
+@app.command()
+@guarded
+def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None, out: OutOpt = None) -> None:
+    """Dynamic error budget of one or several controllers, side by side."""
+    from nanotune.config import load_config
+    from nanotune.io.results import atomic_folder, provenance, write_json, write_yaml
+    from nanotune.report import plots
+    from nanotune.report.export import budget_json, write_budget_csv
+    from nanotune.report.tables import budget_table, margins_table
+    from nanotune.system import analyse_config, build_system
+
+    loaded = load_config(config, set_ or [])
+    names = check_names(loaded.config, controller, str(config))
+    system = build_system(loaded.config)
+    analyses = analyse_config(system, names)
+    dest = out_dir(config, out)
+    with atomic_folder(dest) as tmp:
+        write_json(tmp / "budget.json", budget_json(analyses, system))
+        write_budget_csv(tmp / "budget.csv", analyses)
+        write_yaml(tmp / "config.resolved.yaml", loaded.data)
+        write_json(tmp / "provenance.json", provenance(loaded.sha256, str(config), "budget"))
+        plots.plot_sensitivities(analyses, system, tmp / "sensitivities.png")
+        plots.plot_cumulative(analyses, tmp / "cumulative_psd.png")
+        plots.plot_st(analyses, tmp / "sensitivity_complementary.png")
+    console.print(budget_table(analyses, [s.name for s in system.sources]))
+    console.print(margins_table(analyses))
+    console.print(f"results written to {dest}/")
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app(prog_name="nanotune")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
+    sys.exit(0)

@@ -1,0 +1,428 @@
+"""YAML -> :class:`~nanotune.config.schema.Config`, with errors that name file, key path and line.
+
+PyYAML's node marks give the line and column of every key; duplicate keys
+are rejected; ``--set key.path=VALUE`` overrides are parsed as YAML and
+validated exactly like the file. Every failure is a
+:class:`~nanotune.errors.ConfigError` whose one-line form is
+``FILE:LINE:COL: key.path: what was expected (got X)``.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from nanotune.config import schema
+from nanotune.errors import ConfigError
+from nanotune.io.tables import read_psd_table
+
+SET_FILE = "--set"
+
+
+@dataclass(frozen=True)
+class LoadedConfig:
+    """A validated config with where it came from.
+
+    Attributes
+    ----------
+    config : Config
+        The validated spec.
+    data : dict
+        The raw mapping after ``--set`` overrides (what ``config.resolved.yaml`` holds).
+    path : pathlib.Path or None
+        The config file.
+    sha256 : str
+        SHA-256 of the resolved mapping (canonical YAML dump).
+    """
+
+    config: schema.Config
+    data: dict
+    path: Path | None
+    sha256: str
+
+
+class _Marks:
+    """Line/column of every key path, from the YAML node tree."""
+
+    def __init__(self) -> None:
+        self.pos: dict[tuple, tuple[str, int, int]] = {}
+
+    def get(self, path: tuple) -> tuple[str | None, int | None, int | None]:
+        p = tuple(path)
+        while p:
+            if p in self.pos:
+                return self.pos[p]
+            p = p[:-1]
+        return (None, None, None)
+
+
+def _construct(node: yaml.Node, loader: yaml.SafeLoader, file: str, marks: _Marks, path: tuple) -> Any:
+    if isinstance(node, yaml.MappingNode):
+        out: dict = {}
+        for knode, vnode in node.value:
+            if not isinstance(knode, yaml.ScalarNode):
+                raise ConfigError("keys must be plain names", file, ".".join(map(str, path)) or None,
+                                  knode.start_mark.line + 1, knode.start_mark.column + 1)
+            key = loader.construct_object(knode)
+            key = str(key)
+            kpath = path + (key,)
+            if key in out:
+                first = marks.pos.get(kpath)
+                where = f" (first at line {first[1]})" if first else ""
+                raise ConfigError(f"duplicate key{where}", file, ".".join(map(str, kpath)),
+                                  knode.start_mark.line + 1, knode.start_mark.column + 1)
+            marks.pos[kpath] = (file, knode.start_mark.line + 1, knode.start_mark.column + 1)
+            out[key] = _construct(vnode, loader, file, marks, kpath)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        items = []
+        for i, item in enumerate(node.value):
+            marks.pos[path + (i,)] = (file, item.start_mark.line + 1, item.start_mark.column + 1)
+            items.append(_construct(item, loader, file, marks, path + (i,)))
+        return items
+    return loader.construct_object(node, deep=True)
+
+
+def parse_yaml(text: str, file: str) -> tuple[Any, _Marks]:
+    """Parse YAML text into plain data and key marks.
+
+    Parameters
+    ----------
+    text : str
+        YAML document.
+    file : str
+        Name used in error messages.
+
+    Returns
+    -------
+    data : object
+        The document.
+    marks : _Marks
+        Line and column of each key path.
+
+    Raises
+    ------
+    ConfigError
+        Malformed YAML, an empty document or duplicate keys.
+    """
+    marks = _Marks()
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            raise ConfigError("empty file: expected a YAML mapping", file, None, 1, 1)
+        data = _construct(node, loader, file, marks, ())
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        what = exc.problem or exc.context or "malformed YAML"
+        raise ConfigError(f"malformed YAML: {what}", file, None,
+                          mark.line + 1 if mark else None, mark.column + 1 if mark else None) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"malformed YAML: {exc}", file) from None
+    finally:
+        loader.dispose()
+    return data, marks
+
+
+def _split_path(key: str) -> list:
+    parts = []
+    for p in key.split("."):
+        if not p:
+            raise ConfigError("empty component in key path", SET_FILE, key)
+        parts.append(int(p) if re.fullmatch(r"-?\d+", p) else p)
+    return parts
+
+
+def apply_override(data: dict, assignment: str, marks: _Marks | None = None) -> None:
+    """Apply one ``key.path=VALUE`` override in place (VALUE parsed as YAML).
+
+    Lists are indexed by position (``noise.0.white``) or, for lists of
+    mappings with a ``name``, by name (``noise.current_sensor.white``).
+
+    Parameters
+    ----------
+    data : dict
+        The raw config mapping.
+    assignment : str
+        ``key.path=VALUE``.
+    marks : _Marks, optional
+        Marks to record the override's origin in.
+
+    Raises
+    ------
+    ConfigError
+        A malformed assignment or a path that does not lead anywhere.
+    """
+    if "=" not in assignment:
+        raise ConfigError(f"expected key.path=VALUE (got {assignment!r})", SET_FILE)
+    key, raw = assignment.split("=", 1)
+    key = key.strip()
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"VALUE is not valid YAML ({exc})", SET_FILE, key) from None
+    parts = _split_path(key)
+    node: Any = data
+    resolved: list = []
+    for i, p in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if isinstance(p, str):
+                idx = next((j for j, it in enumerate(node) if isinstance(it, dict) and it.get("name") == p), None)
+                if idx is None:
+                    names = [it.get("name") for it in node if isinstance(it, dict)]
+                    raise ConfigError(f"no list entry named {p!r} (have: {', '.join(map(str, names))})",
+                                      SET_FILE, ".".join(map(str, resolved + [p])))
+                p = idx
+            if not -len(node) <= p < len(node):
+                raise ConfigError(f"index {p} out of range (list has {len(node)} entries)", SET_FILE,
+                                  ".".join(map(str, resolved + [p])))
+            p = p % len(node)
+        elif isinstance(node, dict):
+            if not last and p not in node:
+                node[p] = {}
+        else:
+            raise ConfigError("cannot set a key inside a scalar value", SET_FILE,
+                              ".".join(map(str, resolved)))
+        resolved.append(p)
+        if last:
+            node[p] = value
+        else:
+            node = node[p]
+    if marks is not None:
+        marks.pos[tuple(resolved)] = (SET_FILE, None, None)
+
+
+def _expected_keys(model: type[BaseModel] | None) -> list[str]:
+    return list(model.model_fields) if model is not None else []
+
+
+def _model_at(loc: tuple, data: Any) -> type[BaseModel] | None:
+    """The spec class that validates the mapping at ``loc`` (for 'did you mean')."""
+    import typing
+
+    ann: Any = schema.Config
+    node = data
+    for part in loc:
+        model = _resolve_model(ann, node)
+        if isinstance(node, dict):
+            node = node.get(part)
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        else:
+            node = None
+        if model is not None:
+            field = model.model_fields.get(part) if isinstance(part, str) else None
+            if field is None:
+                return None
+            ann = field.annotation
+            continue
+        origin, args = typing.get_origin(ann), typing.get_args(ann)
+        while origin is typing.Annotated:
+            ann = args[0]
+            origin, args = typing.get_origin(ann), typing.get_args(ann)
+        if origin is dict:
+            ann = args[1]
+        elif origin is tuple and args:
+            ann = args[0]
+        elif origin in (typing.Union, __import__("types").UnionType):
+            # Optional[...] or a plain union: take the container member
+            cont = [a for a in args if typing.get_origin(a) in (tuple, dict, typing.Annotated)]
+            if not cont:
+                return None
+            ann = typing.get_args(cont[0])[0] if typing.get_origin(cont[0]) is tuple else cont[0]
+        else:
+            return None
+    return _resolve_model(ann, node)
+
+
+def _data_path(loc: tuple, data: Any) -> tuple:
+    """Drop pydantic's union-tag and class-name components from an error location."""
+    out = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, dict) and isinstance(part, str) and not part[:1].isupper() and \
+                part not in ("function-after", "function-before") and "[" not in part and \
+                all(part != str(v) for v in node.values() if isinstance(v, str)):
+            out.append(part)
+            node = None
+        else:
+            continue
+    return tuple(out)
+
+
+def _describe(err: dict, data: Any, path: tuple) -> tuple[str, tuple]:
+    t = err["type"]
+    inp = err.get("input")
+    got = f" (got {inp!r})" if not isinstance(inp, (dict, list)) else ""
+    ctx = err.get("ctx") or {}
+    if t == "missing":
+        return "required key is missing", path
+    if t == "extra_forbidden":
+        parent = tuple(x for x in path[:-1])
+        model = _model_at(parent, data)
+        keys = _expected_keys(model)
+        hint = difflib.get_close_matches(str(path[-1]), keys, n=1)
+        msg = "unknown key"
+        if hint:
+            msg += f" (did you mean {hint[0]!r}?)"
+        elif keys:
+            msg += f" (expected one of: {', '.join(keys)})"
+        return msg, path
+    if t == "union_tag_invalid":
+        return f"unknown kind {ctx.get('tag')!r} (expected one of: {ctx.get('expected_tags')})", path + ("kind",)
+    if t == "union_tag_not_found":
+        return f"missing 'kind' (expected one of the kinds: {ctx.get('expected_tags', '')})".replace(" ()", ""), path
+    if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        return f"expected a value {err['msg'].replace('Input should be ', '')}{got}", path
+    if t in ("too_short", "too_long"):
+        n = len(inp) if isinstance(inp, (list, tuple, dict)) else "?"
+        return f"{err['msg'].replace('Input should be', 'expected').replace('Value should have', 'expected')} (got {n})", path
+    if t == "literal_error":
+        return f"expected one of {ctx.get('expected')}{got}", path
+    if t in ("float_parsing", "float_type", "int_parsing", "int_type", "int_from_float"):
+        return f"expected a number{got}", path
+    if t in ("dict_type", "model_type", "model_attributes_type"):
+        return f"expected a mapping{got}", path
+    if t in ("tuple_type", "list_type"):
+        return f"expected a list{got}", path
+    if t in ("string_type",):
+        return f"expected a string{got}", path
+    if t in ("bool_parsing", "bool_type"):
+        return f"expected true or false{got}", path
+    if t == "value_error":
+        msg = err["msg"].removeprefix("Value error, ")
+        m = re.match(r"@([^@]*)@ (.*)", msg)
+        if m:
+            return m.group(2), tuple(_split_path(m.group(1)))
+        return msg, path
+    return f"{err['msg']}{got}", path
+
+
+def validation_error(exc: ValidationError, data: Any, marks: _Marks, file: str) -> ConfigError:
+    """Turn the first pydantic error into a :class:`ConfigError` with file, line and key path."""
+    errs = exc.errors(include_url=False)
+    # a discriminated union reports every branch; prefer the most specific error
+    err = errs[0]
+    path = _data_path(tuple(err["loc"]), data)
+    msg, path = _describe(err, data, path)
+    f, line, col = marks.get(path)
+    key = ".".join(map(str, path)) or None
+    more = f" [+{len(errs) - 1} more]" if len(errs) > 1 else ""
+    return ConfigError(msg + more, f or file, key, line, col)
+
+
+def _resolve_tables(data: Any, base: Path, marks: _Marks, file: str) -> None:
+    noise = data.get("noise") if isinstance(data, dict) else None
+    if not isinstance(noise, list):
+        return
+    for i, src in enumerate(noise):
+        if isinstance(src, dict) and isinstance(src.get("table"), dict) and "file" in src["table"]:
+            fname = src["table"]["file"]
+            if not isinstance(fname, str):
+                continue
+            p = Path(fname)
+            if not p.is_absolute():
+                p = base / p
+            try:
+                pts = read_psd_table(p)
+            except ConfigError as exc:
+                if exc.file is None:
+                    _, line, col = marks.get(("noise", i, "table", "file"))
+                    raise ConfigError(exc.message, file, f"noise.{i}.table.file", line, col) from None
+                raise
+            src["table"]["points"] = [list(x) for x in pts]
+
+
+def canonical_sha256(data: Any) -> str:
+    """SHA-256 of a mapping's canonical YAML dump (sorted keys)."""
+    return hashlib.sha256(yaml.safe_dump(data, sort_keys=True).encode()).hexdigest()
+
+
+def load_data(data: dict, file: str = "<config>", marks: _Marks | None = None,
+              base: Path | None = None, path: Path | None = None) -> LoadedConfig:
+    """Validate an already parsed config mapping.
+
+    Parameters
+    ----------
+    data : dict
+        Raw mapping (modified: table files are read into ``points``).
+    file : str
+        Name for error messages.
+    marks : _Marks, optional
+        Key positions.
+    base : pathlib.Path, optional
+        Folder relative paths are resolved against.
+    path : pathlib.Path, optional
+        The config file.
+
+    Returns
+    -------
+    LoadedConfig
+        The validated config.
+    """
+    marks = marks or _Marks()
+    if not isinstance(data, dict):
+        raise ConfigError(f"expected a YAML mapping at the top level (got {type(data).__name__})", file, None, 1, 1)
+    resolved = copy.deepcopy(data)
+    _resolve_tables(data, base or Path.cwd(), marks, file)
+    try:
+        cfg = schema.Config.model_validate(data)
+    except ValidationError as exc:
+        raise validation_error(exc, data, marks, file) from None
+    except schema.PathError as exc:  # pragma: no cover - pydantic wraps these
+        f, line, col = marks.get(tuple(_split_path(exc.path)))
+        raise ConfigError(exc.message, f or file, exc.path, line, col) from None
+    return LoadedConfig(cfg, resolved, path, canonical_sha256(resolved))
+
+
+def load_config(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> LoadedConfig:
+    """Read, override and validate a config file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        YAML config file.
+    overrides : sequence of str
+        ``key.path=VALUE`` assignments applied in order.
+
+    Returns
+    -------
+    LoadedConfig
+        The validated config.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable or invalid input, with file, line and key path.
+    """
+    path = Path(path)
+    file = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("file not found", file) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the file ({exc.__class__.__name__}: {exc})", file) from None
+    if not text.strip():
+        raise ConfigError("empty file: expected a YAML mapping", file, None, 1, 1)
+    data, marks = parse_yaml(text, file)
+    if not isinstance(data, dict):
+        raise ConfigError(f"expected a YAML mapping at the top level (got {type(data).__name__})", file, None, 1, 1)
+    for a in overrides:
+        apply_override(data, a, marks)
+    return load_data(data, file, marks, path.parent, path)

@@ -1,0 +1,345 @@
+"""Typed, frozen configuration specs (pure data, no file access).
+
+Units are SI throughout and given per field. Unknown keys are rejected.
+A library user can build these objects in Python and run the whole pipeline
+without a YAML file.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+
+from nanotune.plant.vca import VcaParameters
+
+
+class Spec(BaseModel):
+    """Base of every spec: frozen, unknown keys forbidden."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Weight(Spec):
+    """A tunable value in lmfit's shape ``{value, vary, min, max}``."""
+
+    value: PositiveFloat
+    vary: bool = True
+    min: PositiveFloat | None = None
+    max: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _bounds(self) -> Weight:
+        if self.min is not None and self.max is not None and not self.min < self.max:
+            raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
+        if self.min is not None and self.value < self.min or self.max is not None and self.value > self.max:
+            raise ValueError(f"value {self.value} lies outside [min, max]")
+        return self
+
+
+WeightValue = Union[PositiveFloat, Weight]
+
+
+def weight_value(w: WeightValue) -> float:
+    """The numeric value of a plain or ``{value, ...}`` weight."""
+    return float(w.value) if isinstance(w, Weight) else float(w)
+
+
+_EQUIV = (("L1", "L_eq", 2.0), ("R_L1", "R_L_eq", 2.0), ("C1", "C_eq", 0.5),
+          ("R_C1", "R_C_eq", 2.0), ("C_s1", "C_s_eq", 0.5), ("R_s1", "R_s_eq", 1.0))
+
+
+class VcaStageSpec(Spec):
+    """``plant.kind: vca_stage`` -- switched amplifier, VCA with eddy currents, flexure.
+
+    Output-filter components are given either per side (``L1`` H, ``R_L1`` Ohm,
+    ``C1`` F, ``R_C1`` Ohm, ``C_s1`` F, ``R_s1`` Ohm; converted with
+    ``L' = 2 L1, R'_L = 2 R_L1, C' = C1/2, R'_C = 2 R_C1, C'_s = C_s1/2,
+    R'_s = R_s1``) or as the one-sided equivalents (``L_eq`` ... ``R_s_eq``).
+    """
+
+    kind: Literal["vca_stage"]
+    model: Literal["eddy_current", "constant_inductance"] = "eddy_current"
+    L1: PositiveFloat | None = None
+    R_L1: PositiveFloat | None = None
+    C1: PositiveFloat | None = None
+    R_C1: PositiveFloat | None = None
+    C_s1: PositiveFloat | None = None
+    R_s1: PositiveFloat | None = None
+    L_eq: PositiveFloat | None = None
+    R_L_eq: PositiveFloat | None = None
+    C_eq: PositiveFloat | None = None
+    R_C_eq: PositiveFloat | None = None
+    C_s_eq: PositiveFloat | None = None
+    R_s_eq: PositiveFloat | None = None
+    R_vca: PositiveFloat = Field(description="coil resistance, Ohm")
+    G: PositiveFloat = Field(description="eddy-current magnetic inductance, 1/Ohm")
+    N: PositiveFloat = Field(description="coil windings, 1")
+    R_p: PositiveFloat = Field(description="parallel reluctance, 1/H")
+    R_m: PositiveFloat = Field(description="main reluctance, 1/H")
+    k_m: PositiveFloat = Field(description="motor constant, N/A")
+    m: PositiveFloat = Field(description="mover mass, kg")
+    k: PositiveFloat = Field(description="flexure stiffness, N/m")
+    d: PositiveFloat = Field(description="damping, N s/m")
+    V_s: PositiveFloat = Field(description="supply voltage, V")
+
+    @model_validator(mode="after")
+    def _one_of_each(self) -> VcaStageSpec:
+        for side, eq, _ in _EQUIV:
+            a, b = getattr(self, side), getattr(self, eq)
+            if a is None and b is None:
+                raise ValueError(f"give {side} (per side) or {eq} (one-sided equivalent)")
+            if a is not None and b is not None:
+                raise ValueError(f"give either {side} or {eq}, not both")
+        return self
+
+    @property
+    def n_states(self) -> int:
+        """Order of the plant model."""
+        return 7 if self.model == "eddy_current" else 6
+
+    def equivalent(self) -> VcaParameters:
+        """One-sided equivalent parameters (seed-facts 2)."""
+        vals = {}
+        for side, eq, factor in _EQUIV:
+            v = getattr(self, eq)
+            vals[eq[:-3]] = v if v is not None else getattr(self, side) * factor
+        return VcaParameters(
+            L=vals["L"], R_L=vals["R_L"], C=vals["C"], R_C=vals["R_C"], C_s=vals["C_s"], R_s=vals["R_s"],
+            R_vca=self.R_vca, G=self.G, N=self.N, R_p=self.R_p, R_m=self.R_m, k_m=self.k_m,
+            m=self.m, k=self.k, d=self.d, V_s=self.V_s)
+
+
+PlantSpec = Annotated[Union[VcaStageSpec], Field(discriminator="kind")]
+
+
+class SamplingSpec(Spec):
+    """``sampling``: ``Ts`` sample time of the controller in s."""
+
+    Ts: PositiveFloat
+
+
+class FilterSpec(Spec):
+    """A first-order anti-aliasing low-pass, ``cutoff_hz`` in Hz."""
+
+    cutoff_hz: PositiveFloat
+
+
+class FiltersSpec(Spec):
+    """``filters``: anti-aliasing low-passes on the current and position measurements (``null``: none)."""
+
+    current: FilterSpec | None = None
+    position: FilterSpec | None = None
+
+
+class AliasingSpec(Spec):
+    """``aliasing``: multiply the PSD by ``k_alias = pi cutoff_hz Ts`` (eq. 23)."""
+
+    cutoff_hz: PositiveFloat
+
+
+class TableFileSpec(Spec):
+    """A PSD table in a CSV file with two columns, frequency (Hz) and PSD (unit^2/Hz)."""
+
+    file: str
+    points: tuple[tuple[PositiveFloat, PositiveFloat], ...] | None = None
+
+
+class NoiseSpec(Spec):
+    """A noise source: ``name``, ``location`` and a one-sided PSD (``white`` or ``table``).
+
+    Units of the PSD by location: ``current_sensor`` A^2/Hz, ``position_sensor``
+    and ``output_disturbance`` m^2/Hz, ``input_voltage`` V^2/Hz.
+    """
+
+    name: str = Field(min_length=1)
+    location: Literal["current_sensor", "position_sensor", "output_disturbance", "input_voltage"]
+    white: PositiveFloat | None = None
+    table: Union[Annotated[tuple[tuple[PositiveFloat, PositiveFloat], ...], Field(min_length=2)], TableFileSpec] | None = None
+    aliasing: AliasingSpec | None = None
+    description: str | None = None
+
+    @model_validator(mode="after")
+    def _one_psd(self) -> NoiseSpec:
+        if (self.white is None) == (self.table is None):
+            raise ValueError("give exactly one of white or table")
+        pts = self.table_points()
+        if pts is not None:
+            fs = [p[0] for p in pts]
+            if len(fs) < 2 or any(b <= a for a, b in zip(fs, fs[1:])):
+                raise ValueError("table frequencies must be at least two, strictly increasing")
+        return self
+
+    def table_points(self) -> tuple | None:
+        """The table as ``((f_hz, psd), ...)``, or ``None`` for a white source."""
+        if self.table is None:
+            return None
+        if isinstance(self.table, TableFileSpec):
+            return self.table.points
+        return self.table
+
+
+class LqgISpec(Spec):
+    """``kind: lqg_i`` -- LQR with integrator + Kalman filter, continuous-time weights (Table II).
+
+    ``q``: diagonal of Q, one entry per plant state plus the integrator
+    (8 for the eddy-current VCA stage); ``R``: input weight (1/V^2);
+    ``qn``: diagonal of the process-noise intensity (one per plant state);
+    ``rn``: measurement-noise intensities of ``[x, i]`` (m^2 s, A^2 s).
+    Each entry is a number or ``{value, vary, min, max}`` for ``optimize``.
+    """
+
+    kind: Literal["lqg_i"]
+    q: tuple[WeightValue, ...]
+    R: WeightValue = 1.0
+    qn: tuple[WeightValue, ...]
+    rn: Annotated[tuple[WeightValue, ...], Field(min_length=2, max_length=2)]
+    estimator: Literal["predictor", "current"] = "predictor"
+
+
+class NotchSpec(Spec):
+    """Notch of eq. (17b): ``omega_n`` rad/s, depth ``D`` (1), damping ``xi`` (1)."""
+
+    omega_n: PositiveFloat
+    D: PositiveFloat
+    xi: PositiveFloat
+
+
+class CurrentPISpec(Spec):
+    """Current controller ``C_c = k_i (1 + s T_i)/s * notch`` (eq. 17): ``k_i`` V/(A s), ``T_i`` s."""
+
+    k_i: PositiveFloat
+    T_i: PositiveFloat
+    notch: NotchSpec | None = None
+
+
+class PositionPIDSpec(Spec):
+    """Position PID ``k_p + k_i/s + k_d s/(1 + s T_t)`` (eq. 18): A/m, A/(m s), A s/m, s."""
+
+    k_p: float = Field(ge=0)
+    k_i: float = Field(ge=0)
+    k_d: float = Field(ge=0)
+    T_t: PositiveFloat
+
+
+class DiscretizationSpec(Spec):
+    """How a continuous controller is discretised: ``tustin`` (optionally ``prewarp_hz``) or ``zoh``."""
+
+    method: Literal["tustin", "zoh"] = "tustin"
+    prewarp_hz: PositiveFloat | None = None
+
+
+class KalmanSpec(Spec):
+    """Kalman filter weights (continuous, ``kalmd`` semantics) and estimator form."""
+
+    qn: tuple[PositiveFloat, ...]
+    rn: Annotated[tuple[PositiveFloat, PositiveFloat], Field()]
+    estimator: Literal["predictor", "current"] = "predictor"
+
+
+class CascadeSpec(Spec):
+    """``kind: cascade`` -- current PI + notch inside a position PID (CC)."""
+
+    kind: Literal["cascade"]
+    current: CurrentPISpec
+    position: PositionPIDSpec
+    discretization: DiscretizationSpec = DiscretizationSpec()
+
+
+class CascadeKfSpec(Spec):
+    """``kind: cascade_kf`` -- the cascade fed with the Kalman filter's current estimate (CC+KF)."""
+
+    kind: Literal["cascade_kf"]
+    current: CurrentPISpec
+    position: PositionPIDSpec
+    discretization: DiscretizationSpec = DiscretizationSpec()
+    kalman: KalmanSpec
+
+
+ControllerSpec = Annotated[Union[LqgISpec, CascadeSpec, CascadeKfSpec], Field(discriminator="kind")]
+
+
+class GridSpec(Spec):
+    """Frequency grid: ``f_min_hz``, ``f_max_hz`` (default: Nyquist) in Hz, ``points`` log-spaced."""
+
+    f_min_hz: PositiveFloat = 0.1
+    f_max_hz: PositiveFloat | None = None
+    points: Annotated[int, Field(ge=50, le=200000)] = 2000
+
+
+class AnalysisSpec(Spec):
+    """``analysis``: grid, rms band ``f1_hz``-``f2_hz`` (default 1 Hz to Nyquist), domain."""
+
+    grid: GridSpec = GridSpec()
+    f1_hz: PositiveFloat = 1.0
+    f2_hz: PositiveFloat | None = None
+    domain: Literal["hybrid", "discrete"] = "hybrid"
+
+
+class TargetsSpec(Spec):
+    """``targets``: the cost of Table I -- ``f3db_hz`` (Hz), ``x_rms_max_m`` (m), weights ``w1``-``w5``."""
+
+    f3db_hz: PositiveFloat = 700.0
+    x_rms_max_m: PositiveFloat = 1e-9
+    w1: PositiveFloat = 10.0
+    w2: PositiveFloat = 1e-9
+    w3: PositiveFloat = 1.0
+    w4: PositiveFloat = 2.0
+    w5: PositiveFloat = 5e-3
+
+
+class Config(Spec):
+    """A whole nanotune configuration."""
+
+    plant: PlantSpec
+    sampling: SamplingSpec
+    filters: FiltersSpec = FiltersSpec()
+    noise: tuple[NoiseSpec, ...] = ()
+    controllers: dict[str, ControllerSpec] = Field(min_length=1)
+    analysis: AnalysisSpec = AnalysisSpec()
+    targets: TargetsSpec = TargetsSpec()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Config:
+        n = self.plant.n_states
+        for name, c in self.controllers.items():
+            if isinstance(c, LqgISpec):
+                checks = (("q", c.q, n + 1), ("qn", c.qn, n))
+            elif isinstance(c, CascadeKfSpec):
+                checks = (("kalman.qn", c.kalman.qn, n),)
+            else:
+                checks = ()
+            for key, vec, want in checks:
+                if len(vec) != want:
+                    raise PathError(f"controllers.{name}.{key}",
+                                    f"expected {want} values for a {n}-state plant (got {len(vec)})")
+        names = [s.name for s in self.noise]
+        dup = {x for x in names if names.count(x) > 1}
+        if dup:
+            raise PathError("noise", f"noise source names must be unique (repeated: {', '.join(sorted(dup))})")
+        fN = 0.5 / self.sampling.Ts
+        g = self.analysis.grid
+        fmax = g.f_max_hz or fN
+        if not g.f_min_hz < fmax:
+            raise PathError("analysis.grid", f"f_min_hz must be below f_max_hz ({fmax} Hz)")
+        f2 = self.analysis.f2_hz or fN
+        if not self.analysis.f1_hz < f2:
+            raise PathError("analysis", f"f1_hz must be below f2_hz ({f2} Hz)")
+        if not (g.f_min_hz <= self.analysis.f1_hz and f2 <= fmax * (1 + 1e-12)):
+            raise PathError("analysis", f"the rms band [{self.analysis.f1_hz}, {f2}] Hz must lie inside the grid "
+                                        f"[{g.f_min_hz}, {fmax}] Hz")
+        return self
+
+    @property
+    def f_nyquist_hz(self) -> float:
+        """Nyquist frequency ``1/(2 Ts)`` in Hz."""
+        return 0.5 / self.sampling.Ts
+
+
+class PathError(ValueError):
+    """A validation error that knows its key path (raised inside validators)."""
+
+    def __init__(self, path: str, message: str) -> None:
+        self.path = path
+        self.message = message
+        super().__init__(f"@{path}@ {message}")

@@ -1,0 +1,70 @@
+"""Build a :class:`~nanotune.design.controller.DiscreteController` from its spec."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nanotune.config.schema import CascadeKfSpec, CascadeSpec, LqgISpec, weight_value
+from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
+from nanotune.design.controller import DiscreteController, estimator_matrices
+from nanotune.design.lqgi import design_kalman, design_lqg_i
+from nanotune.errors import DesignError
+from nanotune.plant.statespace import StateSpace, zoh_matrices
+
+
+def lqg_weights(spec: LqgISpec) -> dict:
+    """Numeric LQG+I weights ``{"q", "R", "qn", "rn"}`` of a spec (continuous-time)."""
+    return {
+        "q": np.array([weight_value(w) for w in spec.q]),
+        "R": weight_value(spec.R),
+        "qn": np.array([weight_value(w) for w in spec.qn]),
+        "rn": np.array([weight_value(w) for w in spec.rn]),
+    }
+
+
+def build_controller(spec, plant: StateSpace, Ts: float) -> DiscreteController:
+    """Design the controller a spec describes, for a plant.
+
+    Parameters
+    ----------
+    spec : LqgISpec or CascadeSpec or CascadeKfSpec
+        Controller spec.
+    plant : StateSpace
+        Continuous plant, input ``u`` (V), outputs ``[x (m), i (A)]``.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    DiscreteController
+        The sampled controller.
+
+    Raises
+    ------
+    DesignError
+        If a design check fails.
+    """
+    if isinstance(spec, LqgISpec):
+        w = lqg_weights(spec)
+        return design_lqg_i(plant, w["q"], w["R"], w["qn"], w["rn"], Ts, spec.estimator)
+    if isinstance(spec, (CascadeSpec, CascadeKfSpec)):
+        cs, ps, ds = spec.current, spec.position, spec.discretization
+        notch = cs.notch
+        cur = current_controller_tf(cs.k_i, cs.T_i, notch.omega_n if notch else None,
+                                    notch.D if notch else 0.0, notch.xi if notch else 0.0)
+        pos = pid_tf(ps.k_p, ps.k_i, ps.k_d, ps.T_t)
+        cur_d = discretize_tf(*cur, Ts, ds.method, ds.prewarp_hz)
+        pos_d = discretize_tf(*pos, Ts, ds.method, ds.prewarp_hz)
+        info = {"current_tf": {"num": cur[0].tolist(), "den": cur[1].tolist()},
+                "position_tf": {"num": pos[0].tolist(), "den": pos[1].tolist()},
+                "discretization": ds.method}
+        if isinstance(spec, CascadeSpec):
+            return design_cascade(cur_d, pos_d, Ts, plant.C.shape[0], kind="cascade", info=info)
+        kf = design_kalman(plant, np.array(spec.kalman.qn), np.array(spec.kalman.rn), Ts)
+        Phi, Gam = zoh_matrices(plant.A, plant.B, Ts)
+        est = estimator_matrices(Phi, Gam, plant.C, kf, spec.kalman.estimator)
+        info.update({"L": kf.L, "M": kf.M, "kf_residual": kf.residual, "kf_rho": kf.rho,
+                     "estimator": spec.kalman.estimator})
+        return design_cascade(cur_d, pos_d, Ts, plant.C.shape[0], estimator=est,
+                              C_current=plant.C[1:2], kind="cascade_kf", info=info)
+    raise DesignError(f"unsupported controller spec {type(spec).__name__}")

@@ -1,0 +1,203 @@
+"""The sampled controller as one discrete state-space object.
+
+Every controller kind is assembled into::
+
+    xi[k+1] = A xi[k] + By y[k] + Br r[k]
+    u[k]    = C xi[k] + Dy y[k] + Dr r[k]
+
+with ``y = [x_meas, i_meas]`` (m, A), the reference ``r = x_d`` (m) and the
+control voltage ``u = u_pwm`` (V). ``G_uy(z) = C (zI - A)^{-1} By + Dy`` and
+``G_ur(z)`` likewise are the paper's eq. (22). The sign is that of the paper:
+``u = K [...]`` (positive feedback form; a stabilising ``G_uy`` is negative
+at low frequency).
+
+Estimators enter through :func:`estimator_matrices` and
+:func:`with_estimator`: a core law ``u = f(xi, x_hat, y, r)`` is closed with
+the Kalman filter ``x_hat`` so that LQG+I and CC+KF share one assembly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nanotune.design.riccati import KalmanDesign
+
+
+@dataclass(frozen=True)
+class DiscreteController:
+    """A sampled two-input (position, current) controller with a reference input.
+
+    Attributes
+    ----------
+    A : numpy.ndarray
+        Controller state matrix, shape ``(n, n)``.
+    By : numpy.ndarray
+        Measurement input matrix, shape ``(n, 2)`` (per m, per A).
+    Br : numpy.ndarray
+        Reference input matrix, shape ``(n, 1)`` (per m).
+    C : numpy.ndarray
+        Output row, shape ``(1, n)`` (V per state unit).
+    Dy : numpy.ndarray
+        Feedthrough from the measurements, shape ``(1, 2)`` (V/m, V/A).
+    Dr : numpy.ndarray
+        Feedthrough from the reference, shape ``(1, 1)`` (V/m).
+    Ts : float
+        Sample time in s.
+    kind : str
+        Controller kind (``lqg_i``, ``cascade``, ...).
+    info : dict
+        Design quantities for export (gains, Riccati residuals, ...).
+    """
+
+    A: np.ndarray
+    By: np.ndarray
+    Br: np.ndarray
+    C: np.ndarray
+    Dy: np.ndarray
+    Dr: np.ndarray
+    Ts: float
+    kind: str
+    info: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def n(self) -> int:
+        """Number of controller states."""
+        return self.A.shape[0]
+
+    def freqresp(self, f_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Evaluate ``G_uy`` and ``G_ur`` at ``z = exp(j 2 pi f Ts)``.
+
+        Parameters
+        ----------
+        f_hz : numpy.ndarray
+            Frequencies in Hz, shape ``(nf,)``.
+
+        Returns
+        -------
+        G_uy : numpy.ndarray
+            Shape ``(nf, 2)``: V/m and V/A.
+        G_ur : numpy.ndarray
+            Shape ``(nf,)``: V/m.
+        """
+        z = np.exp(2j * np.pi * np.asarray(f_hz, dtype=float) * self.Ts)
+        B = np.hstack([self.By, self.Br])
+        D = np.hstack([self.Dy, self.Dr])
+        H = freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]
+        return H[:, :2], H[:, 2]
+
+
+def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                 lam: np.ndarray) -> np.ndarray:
+    """``C (lam I - A)^{-1} B + D`` through one eigendecomposition of ``A``.
+
+    Falls back to batched linear solves when the eigenvectors are badly
+    conditioned (a nearly defective ``A``).
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        System matrices.
+    lam : numpy.ndarray
+        Complex evaluation points, shape ``(nf,)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(nf, n_outputs, n_inputs)``.
+    """
+    from nanotune.plant.statespace import freqresp_matrices
+
+    if A.shape[0] == 0:
+        return freqresp_matrices(A, B, C, D, lam)
+    ev, V = np.linalg.eig(A)
+    cond = np.linalg.cond(V)
+    if not np.isfinite(cond) or cond > 1e8:
+        return freqresp_matrices(A, B, C, D, lam)
+    CV = C @ V
+    VB = np.linalg.solve(V, B)
+    inv = 1.0 / (lam[:, None] - ev[None, :])
+    return np.einsum("in,fn,nj->fij", CV, inv, VB, optimize=True) + D[None]
+
+
+@dataclass(frozen=True)
+class EstimatorMatrices:
+    """A Kalman filter written as ``eta+ = Ae eta + Bey y + Beu u``, ``x_hat = Ce eta + Dey y``.
+
+    Attributes
+    ----------
+    Ae, Bey, Beu, Ce, Dey : numpy.ndarray
+        Estimator matrices; ``x_hat`` is the state estimate the law uses.
+    form : str
+        ``predictor`` (eq. 15) or ``current``.
+    """
+
+    Ae: np.ndarray
+    Bey: np.ndarray
+    Beu: np.ndarray
+    Ce: np.ndarray
+    Dey: np.ndarray
+    form: str
+
+
+def estimator_matrices(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, kf: KalmanDesign,
+                       form: str = "predictor") -> EstimatorMatrices:
+    """Write the Kalman filter of eq. (15) (or its current form) as a state-space block.
+
+    Parameters
+    ----------
+    Phi, Gamma, C : numpy.ndarray
+        Discrete plant model used by the filter.
+    kf : KalmanDesign
+        Kalman gains.
+    form : {"predictor", "current"}
+        ``predictor``: the law uses ``x[k|k-1]`` (eq. 15); ``current``: it
+        uses ``x[k|k] = x[k|k-1] + M (y[k] - C x[k|k-1])``.
+
+    Returns
+    -------
+    EstimatorMatrices
+        The estimator block.
+    """
+    n = Phi.shape[0]
+    if form == "predictor":
+        return EstimatorMatrices(Phi - kf.L @ C, kf.L, Gamma, np.eye(n), np.zeros((n, C.shape[0])), form)
+    if form == "current":
+        IMC = np.eye(n) - kf.M @ C
+        return EstimatorMatrices(Phi @ IMC, Phi @ kf.M, Gamma, IMC, kf.M, form)
+    raise ValueError(f"unknown estimator form {form!r}")
+
+
+def with_estimator(A: np.ndarray, By: np.ndarray, Bh: np.ndarray, Br: np.ndarray,
+                   C: np.ndarray, Dy: np.ndarray, Dh: np.ndarray, Dr: np.ndarray,
+                   est: EstimatorMatrices) -> tuple[np.ndarray, ...]:
+    """Close a core law ``u = C xi + Dy y + Dh x_hat + Dr r`` with an estimator.
+
+    Parameters
+    ----------
+    A, By, Bh, Br : numpy.ndarray
+        Core-law state update ``xi+ = A xi + By y + Bh x_hat + Br r``.
+    C, Dy, Dh, Dr : numpy.ndarray
+        Core-law output.
+    est : EstimatorMatrices
+        The Kalman filter producing ``x_hat`` from ``y`` and ``u``.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(A, By, Br, C, Dy, Dr)`` of the combined controller with states
+        ``[xi, eta]``.
+    """
+    nx, ne = A.shape[0], est.Ae.shape[0]
+    # x_hat = Ce eta + Dey y  ->  u = C xi + Dh Ce eta + (Dy + Dh Dey) y + Dr r
+    Cu = np.hstack([C, Dh @ est.Ce])
+    Dyu = Dy + Dh @ est.Dey
+    Acl = np.zeros((nx + ne, nx + ne))
+    Acl[:nx, :nx] = A
+    Acl[:nx, nx:] = Bh @ est.Ce
+    Acl[nx:, nx:] = est.Ae
+    Acl[nx:, :] += est.Beu @ Cu
+    Bycl = np.vstack([By + Bh @ est.Dey, est.Bey + est.Beu @ Dyu])
+    Brcl = np.vstack([Br, est.Beu @ Dr])
+    return Acl, Bycl, Brcl, Cu, Dyu, Dr

@@ -1,0 +1,290 @@
+"""Discretised LQR and Kalman designs with MATLAB ``lqrd`` / ``kalmd`` semantics.
+
+Seed-facts 4 (Pechgraber et al., Table II): the weights are continuous-time.
+
+- ``lqrd``: the continuous cost ``int x'Qx + u'Ru dt`` is discretised under
+  zero-order hold with Van Loan's integral, giving ``Qd``, ``Rd`` and the
+  cross term ``Nd``; the discrete Riccati equation is then solved with it.
+- ``kalmd``: process noise enters every state (``G = I``),
+  ``Qd = int_0^Ts e^{A t} Qn e^{A' t} dt``, ``Rd = Rn / Ts``.
+
+Every solution is checked (residual, symmetry, closed-loop eigenvalues inside
+the unit circle); a failed check raises :class:`~nanotune.errors.DesignError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from nanotune.errors import DesignError
+from nanotune.plant.statespace import zoh_matrices
+
+RESIDUAL_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class LqrDesign:
+    """A discrete LQR design.
+
+    Attributes
+    ----------
+    K : numpy.ndarray
+        Gain of ``u = -K x`` (the LQR sign), shape ``(m, n)``.
+    P : numpy.ndarray
+        Riccati solution.
+    Phi, Gamma : numpy.ndarray
+        ZOH discretisation of the design model.
+    Qd, Rd, Nd : numpy.ndarray
+        Discrete weights from Van Loan's integral.
+    residual : float
+        Relative Riccati residual.
+    rho : float
+        Spectral radius of ``Phi - Gamma K``.
+    """
+
+    K: np.ndarray
+    P: np.ndarray
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    Qd: np.ndarray
+    Rd: np.ndarray
+    Nd: np.ndarray
+    residual: float
+    rho: float
+
+
+@dataclass(frozen=True)
+class KalmanDesign:
+    """A discrete Kalman filter design.
+
+    Attributes
+    ----------
+    L : numpy.ndarray
+        Predictor gain of eq. (15), ``x[k+1] = Phi x + Gamma u + L (y - C x)``.
+    M : numpy.ndarray
+        Innovation gain of the current estimator, ``x[k|k] = x[k|k-1] + M (y - C x[k|k-1])``.
+    P : numpy.ndarray
+        A-priori error covariance.
+    Qd, Rd : numpy.ndarray
+        Discrete process and measurement noise covariances.
+    residual : float
+        Relative Riccati residual.
+    rho : float
+        Spectral radius of ``Phi - L C``.
+    """
+
+    L: np.ndarray
+    M: np.ndarray
+    P: np.ndarray
+    Qd: np.ndarray
+    Rd: np.ndarray
+    residual: float
+    rho: float
+
+
+def van_loan_cost(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                  Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Discretise a continuous quadratic cost under zero-order hold (``lqrd``).
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        Continuous model, shapes ``(n, n)``, ``(n, m)``.
+    Q, R : numpy.ndarray
+        Continuous state and input weights.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    Phi, Gamma, Qd, Rd, Nd : numpy.ndarray
+        ``Phi = e^{A Ts}``, ``Gamma``, and the blocks of
+        ``int_0^Ts e^{Abar' t} blkdiag(Q, R) e^{Abar t} dt`` with
+        ``Abar = [[A, B], [0, 0]]``.
+    """
+    n, m = B.shape
+    nb = n + m
+    Ab = np.zeros((nb, nb))
+    Ab[:n, :n] = A
+    Ab[:n, n:] = B
+    Wc = scipy.linalg.block_diag(Q, R)
+    M = np.zeros((2 * nb, 2 * nb))
+    M[:nb, :nb] = -Ab.T
+    M[:nb, nb:] = Wc
+    M[nb:, nb:] = Ab
+    E = scipy.linalg.expm(M * Ts)
+    F = E[nb:, nb:]
+    W = F.T @ E[:nb, nb:]
+    W = 0.5 * (W + W.T)
+    return F[:n, :n], F[:n, n:], W[:n, :n], W[n:, n:], W[:n, n:]
+
+
+def process_noise_integral(A: np.ndarray, Qn: np.ndarray, Ts: float) -> np.ndarray:
+    """``Qd = int_0^Ts e^{A t} Qn e^{A' t} dt`` by Van Loan's method (``kalmd``).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Continuous system matrix.
+    Qn : numpy.ndarray
+        Continuous process-noise intensity (state units squared per s).
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    numpy.ndarray
+        Discrete process-noise covariance.
+    """
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = Qn
+    M[n:, n:] = A.T
+    E = scipy.linalg.expm(M * Ts)
+    Qd = E[n:, n:].T @ E[:n, n:]
+    return 0.5 * (Qd + Qd.T)
+
+
+def _rel_residual(res: np.ndarray, P: np.ndarray) -> float:
+    scale = max(np.linalg.norm(P), np.finfo(float).tiny)
+    return float(np.linalg.norm(res) / scale)
+
+
+def dlqr_cross(Phi: np.ndarray, Gam: np.ndarray, Qd: np.ndarray, Rd: np.ndarray,
+               Nd: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Solve the discrete LQR problem with cross term and check it.
+
+    Parameters
+    ----------
+    Phi, Gam : numpy.ndarray
+        Discrete model.
+    Qd, Rd, Nd : numpy.ndarray
+        Discrete weights (state, input, cross).
+
+    Returns
+    -------
+    K, P : numpy.ndarray
+        Gain of ``u = -K x`` and Riccati solution.
+    residual, rho : float
+        Relative residual and spectral radius of ``Phi - Gam K``.
+
+    Raises
+    ------
+    DesignError
+        If the Riccati equation has no stabilising solution or a check fails.
+    """
+    try:
+        P = scipy.linalg.solve_discrete_are(Phi, Gam, Qd, Rd, s=Nd)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(f"LQR Riccati equation not solvable: {exc}") from exc
+    if not np.all(np.isfinite(P)):
+        raise DesignError("LQR Riccati solution is not finite")
+    BtP = Gam.T @ P
+    K = np.linalg.solve(Rd + BtP @ Gam, BtP @ Phi + Nd.T)
+    res = Phi.T @ P @ Phi - P - (Phi.T @ P @ Gam + Nd) @ K + Qd
+    residual = _rel_residual(res, P)
+    asym = _rel_residual(P - P.T, P)
+    rho = float(np.max(np.abs(np.linalg.eigvals(Phi - Gam @ K))))
+    if residual > RESIDUAL_TOL or asym > RESIDUAL_TOL:
+        raise DesignError(f"LQR Riccati check failed (relative residual {residual:.2e}, asymmetry {asym:.2e})")
+    if not rho < 1.0:
+        raise DesignError(f"LQR closed loop not stable (spectral radius {rho:.6f})")
+    return K, P, residual, rho
+
+
+def lqrd(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, Ts: float) -> LqrDesign:
+    """Discrete LQR for a continuous cost, as MATLAB ``lqrd``.
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        Continuous model.
+    Q, R : numpy.ndarray
+        Continuous weights.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    LqrDesign
+        The checked design.
+    """
+    Phi, Gam, Qd, Rd, Nd = van_loan_cost(A, B, Q, R, Ts)
+    K, P, residual, rho = dlqr_cross(Phi, Gam, Qd, Rd, Nd)
+    return LqrDesign(K, P, Phi, Gam, Qd, Rd, Nd, residual, rho)
+
+
+def kalman_discrete(Phi: np.ndarray, C: np.ndarray, Qd: np.ndarray, Rd: np.ndarray) -> KalmanDesign:
+    """Steady-state discrete Kalman filter for given discrete covariances.
+
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        Discrete system matrix.
+    C : numpy.ndarray
+        Measurement matrix.
+    Qd, Rd : numpy.ndarray
+        Discrete process and measurement noise covariances.
+
+    Returns
+    -------
+    KalmanDesign
+        The checked design.
+
+    Raises
+    ------
+    DesignError
+        If the Riccati equation has no stabilising solution or a check fails.
+    """
+    try:
+        P = scipy.linalg.solve_discrete_are(Phi.T, C.T, Qd, Rd)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(f"Kalman Riccati equation not solvable: {exc}") from exc
+    if not np.all(np.isfinite(P)):
+        raise DesignError("Kalman Riccati solution is not finite")
+    S = C @ P @ C.T + Rd
+    M = np.linalg.solve(S, C @ P).T
+    L = Phi @ M
+    res = Phi @ P @ Phi.T - P - Phi @ P @ C.T @ M.T @ Phi.T + Qd
+    residual = _rel_residual(res, P)
+    asym = _rel_residual(P - P.T, P)
+    rho = float(np.max(np.abs(np.linalg.eigvals(Phi - L @ C))))
+    if residual > RESIDUAL_TOL or asym > RESIDUAL_TOL:
+        raise DesignError(f"Kalman Riccati check failed (relative residual {residual:.2e}, asymmetry {asym:.2e})")
+    if not rho < 1.0:
+        raise DesignError(f"Kalman estimator not stable (spectral radius {rho:.6f})")
+    return KalmanDesign(L, M, P, Qd, Rd, residual, rho)
+
+
+def kalmd(A: np.ndarray, C: np.ndarray, Qn: np.ndarray, Rn: np.ndarray, Ts: float) -> KalmanDesign:
+    """Discrete Kalman filter for continuous noise intensities, as MATLAB ``kalmd``.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Continuous system matrix (process noise enters every state, ``G = I``).
+    C : numpy.ndarray
+        Measurement matrix.
+    Qn : numpy.ndarray
+        Continuous process-noise intensity, shape ``(n, n)``.
+    Rn : numpy.ndarray
+        Continuous measurement-noise intensity, shape ``(p, p)``; ``Rd = Rn/Ts``.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    KalmanDesign
+        The checked design.
+    """
+    Phi = scipy.linalg.expm(A * Ts)
+    Qd = process_noise_integral(A, Qn, Ts)
+    return kalman_discrete(Phi, C, Qd, Rn / Ts)
+
+
+__all__ = ["KalmanDesign", "LqrDesign", "dlqr_cross", "kalmd", "kalman_discrete", "lqrd",
+           "process_noise_integral", "van_loan_cost", "zoh_matrices"]

@@ -1,0 +1,1 @@
+"""File input and output: tables, results folders (atomic), provenance."""

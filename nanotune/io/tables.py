@@ -1,0 +1,114 @@
+"""Reading small numeric tables (PSD tables) from CSV files.
+
+Delimiter (comma, semicolon, tab or whitespace) is detected; lines starting
+with ``#``, ``!``, ``*`` or ``%`` are comments; a first non-numeric row is a
+header. Errors name ``FILE:LINE``.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from nanotune.errors import ConfigError
+
+COMMENT = ("#", "!", "*", "%")
+
+
+def split_row(line: str, delimiter: str | None) -> list[str]:
+    """Split one row by the detected delimiter (``None``: whitespace)."""
+    if delimiter is None:
+        return line.split()
+    return [c.strip() for c in line.split(delimiter)]
+
+
+def detect_delimiter(lines: list[str]) -> str | None:
+    """Detect the delimiter of data lines: ``;``, ``\\t``, ``,`` or whitespace (``None``)."""
+    sample = "\n".join(lines[:20])
+    for d in (";", "\t", ","):
+        if d in sample:
+            return d
+    return None
+
+
+def content_lines(path: Path) -> list[tuple[int, str]]:
+    """Non-empty, non-comment lines with their 1-based line numbers.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    list of (int, str)
+        Line number and text.
+    """
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ConfigError("file not found", str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the file ({exc})", str(path)) from None
+    out = []
+    for i, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if s and not s.startswith(COMMENT):
+            out.append((i, s))
+    return out
+
+
+def parse_number(cell: str, decimal_comma: bool = False) -> float:
+    """Parse a numeric cell (``ValueError`` if it is not a finite number)."""
+    c = cell.strip()
+    if decimal_comma:
+        c = c.replace(",", ".")
+    v = float(c)
+    if v != v or v in (float("inf"), float("-inf")):
+        raise ValueError("not finite")
+    return v
+
+
+def read_psd_table(path: Path) -> list[tuple[float, float]]:
+    """Read a two-column PSD table: frequency in Hz, PSD in unit^2/Hz.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        CSV file.
+
+    Returns
+    -------
+    list of (float, float)
+        ``(f_hz, psd)`` rows, frequencies strictly increasing and positive.
+
+    Raises
+    ------
+    ConfigError
+        With ``FILE:LINE`` for a bad cell, ragged row, or bad frequencies.
+    """
+    rows = content_lines(path)
+    file = str(path)
+    if not rows:
+        raise ConfigError("empty table: expected rows of frequency_hz, psd", file)
+    delim = detect_delimiter([r[1] for r in rows])
+    dec = delim == ";"
+    out: list[tuple[float, float]] = []
+    for k, (ln, line) in enumerate(rows):
+        cells = split_row(line, delim)
+        if k == 0 and any(re.search(r"[A-Za-z_]", c) and not re.fullmatch(r"[-+0-9.,eE]+", c) for c in cells):
+            continue  # header
+        if len(cells) != 2:
+            raise ConfigError(f"expected 2 columns (frequency_hz, psd), got {len(cells)}", file, None, ln)
+        try:
+            f, p = (parse_number(c, dec) for c in cells)
+        except ValueError:
+            raise ConfigError(f"non-numeric or non-finite cell in {cells!r}", file, None, ln) from None
+        if f <= 0 or p <= 0:
+            raise ConfigError(f"frequency and PSD must be positive (got {f}, {p})", file, None, ln)
+        if out and f <= out[-1][0]:
+            raise ConfigError(f"frequencies must be strictly increasing ({f} after {out[-1][0]})", file, None, ln)
+        out.append((f, p))
+    if len(out) < 2:
+        raise ConfigError("a PSD table needs at least two rows", file)
+    return out

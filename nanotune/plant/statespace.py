@@ -1,0 +1,165 @@
+"""Continuous or discrete state-space systems and their batched frequency response.
+
+The frequency response is evaluated for the whole frequency grid at once:
+``H(s) = C (sI - A)^{-1} B + D`` as one batched linear solve over a
+``(n_freq, n, n)`` stack, never a Python loop over frequency points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from nanotune.errors import ModelError
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """A linear time-invariant system ``x' = A x + B u``, ``y = C x + D u``.
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        System matrices (SI units of the states, inputs and outputs).
+    Ts : float or None
+        Sample time in s for a discrete system; ``None`` for continuous time.
+    states, inputs, outputs : tuple of str
+        Names (with units) of the states, inputs and outputs.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Ts: float | None = None
+    states: tuple[str, ...] = field(default=())
+    inputs: tuple[str, ...] = field(default=())
+    outputs: tuple[str, ...] = field(default=())
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A.shape[0]
+
+    def zoh(self, Ts: float) -> StateSpace:
+        """Discretise a continuous system under a zero-order hold.
+
+        Parameters
+        ----------
+        Ts : float
+            Sample time in s.
+
+        Returns
+        -------
+        StateSpace
+            The exact ZOH equivalent, with ``Ts`` set.
+        """
+        if self.Ts is not None:
+            raise ModelError("system is already discrete")
+        Phi, Gam = zoh_matrices(self.A, self.B, Ts)
+        return StateSpace(Phi, Gam, self.C, self.D, Ts, self.states, self.inputs, self.outputs)
+
+
+def zoh_matrices(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``Phi = e^{A Ts}`` and ``Gamma = int_0^Ts e^{A t} dt B``.
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        Continuous-time system and input matrices.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    Phi, Gamma : numpy.ndarray
+        Zero-order-hold discretisation.
+    """
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = scipy.linalg.expm(M * Ts)
+    return E[:n, :n], E[:n, n:]
+
+
+def freqresp(sys: StateSpace, f_hz: np.ndarray) -> np.ndarray:
+    """Frequency response of ``sys`` on a frequency grid.
+
+    Parameters
+    ----------
+    sys : StateSpace
+        Continuous system (evaluated at ``s = j 2 pi f``) or discrete system
+        (evaluated at ``z = exp(j 2 pi f Ts)``).
+    f_hz : numpy.ndarray
+        Frequencies in Hz, shape ``(nf,)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex response, shape ``(nf, n_outputs, n_inputs)``.
+    """
+    f_hz = np.asarray(f_hz, dtype=float)
+    w = 2 * np.pi * f_hz
+    lam = np.exp(1j * w * sys.Ts) if sys.Ts is not None else 1j * w
+    return freqresp_matrices(sys.A, sys.B, sys.C, sys.D, lam)
+
+
+def freqresp_matrices(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                      lam: np.ndarray) -> np.ndarray:
+    """Evaluate ``C (lam I - A)^{-1} B + D`` for every complex ``lam``.
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        System matrices.
+    lam : numpy.ndarray
+        Complex evaluation points (``s`` or ``z``), shape ``(nf,)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(nf, n_outputs, n_inputs)``.
+    """
+    lam = np.atleast_1d(lam)
+    n = A.shape[0]
+    if n == 0:
+        return np.broadcast_to(D.astype(complex), (lam.size, *D.shape)).copy()
+    M = lam[:, None, None] * np.eye(n) - A[None, :, :]
+    X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (lam.size, *B.shape)))
+    return np.einsum("ij,fjk->fik", C, X) + D[None, :, :]
+
+
+def steady_state(A: np.ndarray, B: np.ndarray, C1: np.ndarray) -> tuple[np.ndarray, float]:
+    """Steady state ``X``, ``U`` with ``A X + B U = 0`` and ``C1 X = 1`` (paper eq. 10).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Continuous system matrix, shape ``(n, n)``.
+    B : numpy.ndarray
+        Input matrix, shape ``(n, 1)``.
+    C1 : numpy.ndarray
+        Output row of the controlled position, shape ``(n,)``.
+
+    Returns
+    -------
+    X : numpy.ndarray
+        State per metre of set-point, shape ``(n,)``.
+    U : float
+        Input per metre of set-point (V/m for the VCA stage).
+    """
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A
+    M[:n, n] = B[:, 0]
+    M[n, :n] = C1
+    rhs = np.zeros(n + 1)
+    rhs[n] = 1.0
+    try:
+        sol = np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError as exc:
+        raise ModelError("the plant has no unique steady state for a constant set-point") from exc
+    return sol[:n], float(sol[n])

@@ -1,0 +1,83 @@
+"""Machine-readable exports of budget results (JSON keys and CSV columns are an interface)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+
+def analysis_json(a) -> dict:
+    """The ``budget.json`` entry of one controller.
+
+    Parameters
+    ----------
+    a : Analysis
+        Result of one controller.
+
+    Returns
+    -------
+    dict
+        ``stable``, ``f3db_hz``, ``bandwidth_t_hz``, ``bandwidth_s_hz``,
+        ``t_peak_db``, ``s_peak_db``, ``s_1hz``, ``rms_m`` (per source and
+        ``total``, m), ``margins``, ``spectral_radius``, ``kind``.
+    """
+    return {
+        "kind": a.controller.kind,
+        "stable": a.stable,
+        "spectral_radius": a.spectral_radius,
+        "f3db_hz": a.f3db_hz,
+        "bandwidth_t_hz": a.f3db_hz,
+        "bandwidth_s_hz": a.bandwidth_s_hz,
+        "t_peak_db": a.t_peak_db,
+        "s_peak_db": a.s_peak_db,
+        "s_1hz": a.s_1hz,
+        "rms_m": dict(a.budget.rms_m),
+        "margins": a.margins,
+    }
+
+
+def budget_json(analyses, system) -> dict:
+    """The whole ``budget.json`` document.
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results per controller.
+    system : System
+        The analysed system.
+
+    Returns
+    -------
+    dict
+        ``{"controllers": {NAME: ...}, "band_hz": [f1, f2], "sources": {...}, "domain": ...}``.
+    """
+    return {
+        "controllers": {a.name: analysis_json(a) for a in analyses},
+        "band_hz": [system.f1_hz, system.f2_hz],
+        "domain": system.sampled.domain,
+        "sources": {s.name: {"location": s.location} for s in system.sources},
+        "units": {"rms_m": "m", "f3db_hz": "Hz", "t_peak_db": "dB", "s_peak_db": "dB", "s_1hz": "1"},
+    }
+
+
+def write_budget_csv(path: Path, analyses) -> None:
+    """Cumulative position-error PSD (m^2) per controller and source against frequency (Hz).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        CSV file; columns ``frequency_hz`` and ``CONTROLLER.SOURCE`` (m^2).
+    analyses : list of Analysis
+        Results per controller (sharing one grid).
+    """
+    cols = ["frequency_hz"]
+    data = [analyses[0].budget.f_hz]
+    for a in analyses:
+        for name, c in a.budget.cumulative.items():
+            cols.append(f"{a.name}.{name}")
+            data.append(c)
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for row in zip(*data):
+            w.writerow([f"{v:.8e}" for v in row])

@@ -1,0 +1,108 @@
+"""Matplotlib figures of the budget (paper Fig. 5 and Fig. 8), drawn from result objects only."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from nanotune.noise.psd import UNITS  # noqa: E402
+
+SENS_UNITS = {"output_disturbance": "1", "position_sensor": "1", "current_sensor": "m/A", "input_voltage": "m/V"}
+
+
+def _db(x):
+    return 20 * np.log10(np.maximum(np.abs(x), 1e-300))
+
+
+def plot_sensitivities(analyses, system, path: Path) -> None:
+    """Error sensitivities of every noise location with the noise PSDs (Fig. 5).
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results per controller.
+    system : System
+        The analysed system (noise PSDs).
+    path : pathlib.Path
+        PNG file to write.
+    """
+    srcs = system.sources
+    n = max(len(srcs), 1)
+    fig, axes = plt.subplots(n, 1, figsize=(8, 3.2 * n), squeeze=False, sharex=True)
+    for ax, src in zip(axes[:, 0], srcs):
+        for a in analyses:
+            ax.semilogx(a.loop.f_hz, _db(a.loop.sens[src.location]), label=a.name)
+        ax.set_ylabel(f"|S_{src.name}| [dB re {SENS_UNITS[src.location]}]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax2 = ax.twinx()
+        ax2.loglog(system.f_hz, system.psd[src.name], color="0.4", ls="--", label=f"PSD {src.name}")
+        ax2.set_ylabel(f"PSD [{UNITS[src.location]}]")
+        ax.set_title(f"{src.name} ({src.location})")
+        ax.legend(loc="lower left", fontsize=8)
+        ax2.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("frequency [Hz]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_cumulative(analyses, path: Path) -> None:
+    """Cumulative PSD of the position error split by source, per controller (Fig. 8, bottom).
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results per controller.
+    path : pathlib.Path
+        PNG file to write.
+    """
+    n = len(analyses)
+    fig, axes = plt.subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=True)
+    for ax, a in zip(axes[0], analyses):
+        b = a.budget
+        for name, c in b.cumulative.items():
+            style = dict(color="k", lw=2) if name == "total" else {}
+            ax.semilogx(b.f_hz, c, label=f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms", **style)
+        ax.set_yscale("log")
+        ax.set_title(a.name)
+        ax.set_xlabel("frequency [Hz]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_st(analyses, path: Path, labels: list[str] | None = None) -> None:
+    """|S| and |T| of several controllers.
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results per controller.
+    path : pathlib.Path
+        PNG file to write.
+    labels : list of str, optional
+        Legend labels (default: the controller names).
+    """
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for k, a in enumerate(analyses):
+        lab = labels[k] if labels else a.name
+        a1.semilogx(a.loop.f_hz, _db(a.loop.T), label=f"{lab} (f3dB {a.f3db_hz:.0f} Hz)")
+        a2.semilogx(a.loop.f_hz, _db(a.loop.S), label=lab)
+    for ax, nm in ((a1, "|T| = |x/x_d|"), (a2, "|S| = |x/d_ext|")):
+        ax.set_ylabel(f"{nm} [dB]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    a1.axhline(-3, color="0.5", ls=":")
+    a1.set_ylim(-60, 10)
+    a2.set_xlabel("frequency [Hz]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

@@ -1,0 +1,250 @@
+"""The pipeline from a validated config to per-controller results.
+
+``System`` holds everything that does not depend on the controller (plant,
+hold and filters, frequency grid, plant response, noise PSDs), computed
+once; :func:`analyse` designs nothing and evaluates one controller on it.
+This is the one place that chains plant -> design -> analysis -> budget.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nanotune.analysis import metrics
+from nanotune.analysis.grid import make_grid
+from nanotune.analysis.loop import ClosedLoop, PlantResponse, SampledPlant, close_loop, closed_loop_poles
+from nanotune.budget.deb import Budget, NoiseSource, error_budget
+from nanotune.config.schema import Config, VcaStageSpec
+from nanotune.design.build import build_controller
+from nanotune.design.controller import DiscreteController
+from nanotune.errors import ModelError
+from nanotune.noise.psd import PsdModel, aliasing_factor
+from nanotune.plant.statespace import StateSpace
+from nanotune.plant.vca import vca_stage
+
+S_FREQ_HZ = 1.0  # |S(j 2 pi 1 Hz)| of Table I
+
+
+def build_plant(spec) -> StateSpace:
+    """Continuous plant model from a plant spec.
+
+    Parameters
+    ----------
+    spec : VcaStageSpec
+        Plant spec.
+
+    Returns
+    -------
+    StateSpace
+        Input ``u`` (V), outputs ``[x (m), i (A)]``.
+    """
+    if isinstance(spec, VcaStageSpec):
+        return vca_stage(spec.equivalent(), spec.model)
+    raise ModelError(f"unsupported plant kind {getattr(spec, 'kind', spec)!r}")
+
+
+def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
+    """The config's noise sources as PSD models (aliasing factor applied)."""
+    out = []
+    for n in cfg.noise:
+        factor = aliasing_factor(n.aliasing.cutoff_hz, cfg.sampling.Ts) if n.aliasing else 1.0
+        pts = n.table_points()
+        if pts is None:
+            psd = PsdModel(white=n.white, factor=factor)
+        else:
+            arr = np.asarray(pts, dtype=float)
+            psd = PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor)
+        out.append(NoiseSource(n.name, n.location, psd))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class System:
+    """Controller-independent part of an analysis.
+
+    Attributes
+    ----------
+    config : Config
+        The validated config.
+    plant : StateSpace
+        Continuous plant.
+    sampled : SampledPlant
+        Plant with hold, filters and sampler.
+    f_hz : numpy.ndarray
+        Analysis grid in Hz (contains ``f1``, ``f2`` and 1 Hz).
+    response : PlantResponse
+        Plant paths on the grid.
+    sources : tuple of NoiseSource
+        Noise sources.
+    psd : dict
+        Source PSDs on the grid by name (unit^2/Hz).
+    f1_hz, f2_hz : float
+        rms band in Hz.
+    plant_d : StateSpace
+        ZOH-discretised plant with filters (for closed-loop poles).
+    """
+
+    config: Config
+    plant: StateSpace
+    sampled: SampledPlant
+    f_hz: np.ndarray
+    response: PlantResponse
+    sources: tuple
+    psd: dict
+    f1_hz: float
+    f2_hz: float
+    plant_d: StateSpace = field(repr=False)
+
+    @property
+    def Ts(self) -> float:
+        """Sample time in s."""
+        return self.config.sampling.Ts
+
+
+def build_system(cfg: Config, points: int | None = None) -> System:
+    """Build the controller-independent part of the analysis.
+
+    Parameters
+    ----------
+    cfg : Config
+        Validated config.
+    points : int, optional
+        Override of the grid's point count.
+
+    Returns
+    -------
+    System
+        Plant, grid and noise, evaluated once.
+    """
+    plant = build_plant(cfg.plant)
+    fl = cfg.filters
+    sp = SampledPlant(plant, cfg.sampling.Ts,
+                      (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None),
+                      cfg.analysis.domain)
+    fN = cfg.f_nyquist_hz
+    g = cfg.analysis.grid
+    f1 = cfg.analysis.f1_hz
+    f2 = cfg.analysis.f2_hz or fN
+    f = make_grid(g.f_min_hz, g.f_max_hz or fN, points or g.points, (f1, f2, S_FREQ_HZ))
+    sources = noise_sources(cfg)
+    psd = {s.name: s.psd(f) for s in sources}
+    return System(cfg, plant, sp, f, sp.response(f), sources, psd, f1, f2, sp.discrete())
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Everything computed for one controller.
+
+    Attributes
+    ----------
+    name : str
+        Controller name in the config.
+    controller : DiscreteController
+        The designed controller.
+    stable : bool
+        All sampled closed-loop poles inside the unit circle.
+    spectral_radius : float
+        Largest closed-loop pole magnitude (1).
+    f3db_hz : float
+        First -3 dB fall of ``|T|`` in Hz.
+    bandwidth_s_hz : float
+        First -3 dB rise of ``|S|`` in Hz.
+    t_peak_db, s_peak_db : float
+        ``||T||_inf`` and ``||S||_inf`` in dB.
+    s_1hz : float
+        ``|S(j 2 pi 1 Hz)|`` (1).
+    margins : list of dict
+        Every crossing of the loop broken at the plant input.
+    loop : ClosedLoop
+        Closed-loop responses on the grid.
+    budget : Budget
+        The dynamic error budget.
+    """
+
+    name: str
+    controller: DiscreteController
+    stable: bool
+    spectral_radius: float
+    f3db_hz: float
+    bandwidth_s_hz: float
+    t_peak_db: float
+    s_peak_db: float
+    s_1hz: float
+    margins: list
+    loop: ClosedLoop
+    budget: Budget
+
+
+def _point_fn(system: System, ctrl: DiscreteController):
+    """Closed loop at arbitrary frequencies (for refinements)."""
+    def at(f_hz: np.ndarray) -> ClosedLoop:
+        f_hz = np.atleast_1d(np.asarray(f_hz, dtype=float))
+        G_uy, G_ur = ctrl.freqresp(f_hz)
+        return close_loop(system.sampled.response(f_hz), G_uy, G_ur)
+    return at
+
+
+def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bool = True) -> Analysis:
+    """Evaluate one controller: stability, S, T, margins, figures and budget.
+
+    Parameters
+    ----------
+    system : System
+        Controller-independent part.
+    ctrl : DiscreteController
+        The controller.
+    name : str
+        Name for reports.
+    refine : bool
+        Refine crossings and peaks by evaluating between grid points
+        (exact to ~1e-9 relative); otherwise interpolate on the grid.
+
+    Returns
+    -------
+    Analysis
+        The results.
+    """
+    f = system.f_hz
+    G_uy, G_ur = ctrl.freqresp(f)
+    cl = close_loop(system.response, G_uy, G_ur)
+    poles = closed_loop_poles(system.sampled, ctrl, system.plant_d)
+    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+    at = _point_fn(system, ctrl) if refine else None
+    db = metrics._db
+    t_db, s_db = db(cl.T), db(cl.S)
+    fT = (lambda x: float(db(at(x).T)[0])) if at else None
+    fS = (lambda x: float(db(at(x).S)[0])) if at else None
+    f3 = metrics.first_crossing(f, t_db, -3.0, falling=True, fn=fT)
+    bs = metrics.first_crossing(f, s_db, -3.0, falling=False, fn=fS)
+    tp, _ = metrics.peak_db(f, t_db, fT)
+    spk, _ = metrics.peak_db(f, s_db, fS)
+    s1 = abs(metrics.value_at(f, cl.S, S_FREQ_HZ))
+    mg = metrics.margins(f, cl.loop, (lambda x: at(x).loop) if at else None)
+    bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
+    return Analysis(name, ctrl, bool(rho < 1.0), rho, f3, bs, tp, spk, s1, mg, cl, bud)
+
+
+def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:
+    """Design and analyse the named controllers of the config (all by default).
+
+    Parameters
+    ----------
+    system : System
+        Controller-independent part.
+    names : list of str, optional
+        Controller names; ``None`` for all.
+
+    Returns
+    -------
+    list of Analysis
+        One per controller, in config order.
+    """
+    cfg = system.config
+    names = names or list(cfg.controllers)
+    out = []
+    for n in names:
+        ctrl = build_controller(cfg.controllers[n], system.plant, system.Ts)
+        out.append(analyse(system, ctrl, n))
+    return out
