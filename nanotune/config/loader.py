@@ -244,6 +244,28 @@ def _model_at(loc: tuple, data: Any) -> type[BaseModel] | None:
     return _resolve_model(ann, node)
 
 
+def _resolve_model(annotation: Any, node: Any) -> Any:
+    """The spec class an annotation stands for (picking a union member by ``kind``)."""
+    import types
+    import typing
+
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return _resolve_model(args[0], node)
+    if origin in (typing.Union, types.UnionType):
+        models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if isinstance(node, dict) and "kind" in node:
+            for m in models:
+                kind = m.model_fields.get("kind")
+                if kind is not None and node["kind"] in typing.get_args(kind.annotation):
+                    return m
+        return models[0] if len(models) == 1 else None
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    return None
+
+
 def _data_path(loc: tuple, data: Any) -> tuple:
     """Drop pydantic's union-tag and class-name components from an error location."""
     out = []
@@ -276,7 +298,7 @@ def _describe(err: dict, data: Any, path: tuple) -> tuple[str, tuple]:
         parent = tuple(x for x in path[:-1])
         model = _model_at(parent, data)
         keys = _expected_keys(model)
-        hint = difflib.get_close_matches(str(path[-1]), keys, n=1)
+        hint = difflib.get_close_matches(str(path[-1]), keys, n=1, cutoff=0.4)
         msg = "unknown key"
         if hint:
             msg += f" (did you mean {hint[0]!r}?)"
@@ -316,8 +338,9 @@ def _describe(err: dict, data: Any, path: tuple) -> tuple[str, tuple]:
 def validation_error(exc: ValidationError, data: Any, marks: _Marks, file: str) -> ConfigError:
     """Turn the first pydantic error into a :class:`ConfigError` with file, line and key path."""
     errs = exc.errors(include_url=False)
-    # a discriminated union reports every branch; prefer the most specific error
-    err = errs[0]
+    # an unknown key usually explains a missing one beside it (a typo): report it first
+    rank = {"extra_forbidden": 0, "union_tag_invalid": 1, "union_tag_not_found": 1, "missing": 3}
+    err = min(errs, key=lambda e: rank.get(e["type"], 2))
     path = _data_path(tuple(err["loc"]), data)
     msg, path = _describe(err, data, path)
     f, line, col = marks.get(path)

@@ -23,7 +23,7 @@ def split_row(line: str, delimiter: str | None) -> list[str]:
 
 
 def detect_delimiter(lines: list[str]) -> str | None:
-    """Detect the delimiter of data lines: ``;``, ``\\t``, ``,`` or whitespace (``None``)."""
+    r"""Detect the delimiter of data lines: ``;``, ``\\t``, ``,`` or whitespace (``None``)."""
     sample = "\n".join(lines[:20])
     for d in (";", "\t", ","):
         if d in sample:

@@ -1,0 +1,57 @@
+"""`nanotune budget` end to end on a small grid."""
+
+import json
+
+from typer.testing import CliRunner
+
+from nanotune.cli import app
+
+from .conftest import PAPER
+
+runner = CliRunner()
+
+
+def test_budget_writes_results(tmp_path):
+    out = tmp_path / "res"
+    r = runner.invoke(app, ["budget", str(PAPER), "--set", "analysis.grid.points=400", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    for name in ("budget.json", "budget.csv", "config.resolved.yaml", "provenance.json",
+                 "sensitivities.png", "cumulative_psd.png", "sensitivity_complementary.png"):
+        assert (out / name).is_file(), name
+    b = json.loads((out / "budget.json").read_text())
+    assert set(b["controllers"]) == {"lqg_i", "cc", "cc_kf"}
+    c = b["controllers"]["lqg_i"]
+    for key in ("stable", "f3db_hz", "t_peak_db", "s_peak_db", "s_1hz", "rms_m", "margins"):
+        assert key in c
+    assert set(c["rms_m"]) == {"total", "current_sensor", "external"}
+    # total is the root-sum-square of uncorrelated sources (eq. 26)
+    rm = c["rms_m"]
+    assert abs(rm["total"] ** 2 - rm["current_sensor"] ** 2 - rm["external"] ** 2) < 1e-6 * rm["total"] ** 2
+    for m in c["margins"]:
+        assert m["type"] in ("phase_margin", "gain_margin")
+    freqs = [m["frequency_hz"] for m in c["margins"]]
+    assert freqs == sorted(freqs)
+    prov = json.loads((out / "provenance.json").read_text())
+    assert {"nanotune", "python", "numpy", "scipy", "control", "config_sha256"} <= set(prov)
+    header = (out / "budget.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "frequency_hz"
+    assert "cc.current_sensor" in header
+    assert "analysis:\n  grid:\n    f_min_hz: 0.1\n    points: 400" in (out / "config.resolved.yaml").read_text()
+
+
+def test_budget_one_controller(tmp_path):
+    out = tmp_path / "res"
+    r = runner.invoke(app, ["budget", str(PAPER), "--controller", "cc", "--set", "analysis.grid.points=300",
+                            "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    b = json.loads((out / "budget.json").read_text())
+    assert list(b["controllers"]) == ["cc"]
+
+
+def test_python_m_entry_point():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "nanotune", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0
+    assert "budget" in r.stdout
