@@ -32,6 +32,7 @@ def shape(f_hz: np.ndarray, m: float, k: float, d: float) -> np.ndarray:
 
 
 def main() -> None:
+    """Write the table, unscaled first, then scaled to the 0.6 nm target."""
     cfg_path = HERE.parent / "pechgraber2024.yaml"
     f = np.logspace(-1, np.log10(25e3), 241)
     out = HERE / "dext_synthetic.csv"
