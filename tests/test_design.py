@@ -115,3 +115,36 @@ def test_unstabilisable_design_raises():
     B = np.array([[0.0], [1.0]])
     with pytest.raises(DesignError):
         lqrd(A, B, np.eye(2), np.eye(1), 0.01)
+
+
+def test_fast_designer_matches_reference_design(paper_cfg):
+    """The precomputed-basis LQG+I designer equals lqrd/kalmd computed from scratch."""
+    from nanotune.design.lqgi import LqgIDesigner
+    from nanotune.system import build_plant
+
+    plant = build_plant(paper_cfg.plant)
+    Ts = paper_cfg.sampling.Ts
+    spec = paper_cfg.controllers["lqg_i"]
+    q = np.array(spec.q, dtype=float)
+    qn, rn = np.array(spec.qn, dtype=float), np.array(spec.rn, dtype=float)
+    d = LqgIDesigner(plant, Ts)
+    n = plant.n
+    Aa = np.zeros((n + 1, n + 1))
+    Aa[:n, :n] = plant.A
+    Aa[n, :n] = -plant.C[0]
+    Ba = np.vstack([plant.B, [[0.0]]])
+    ref = lqrd(Aa, Ba, np.diag(q), np.array([[1.0]]), Ts)
+    fast = d.lqr(q, 1.0)
+    np.testing.assert_allclose(fast.K, ref.K, rtol=1e-7)
+    kref = kalmd(plant.A, plant.C, np.diag(qn), np.diag(rn), Ts)
+    kfast = d.kalman(qn, rn)
+    np.testing.assert_allclose(kfast.L, kref.L, rtol=1e-7, atol=1e-12 * np.abs(kref.L).max())
+
+
+def test_doubling_dare_matches_schur(plant3):
+    from nanotune.design.riccati import dare_sda
+
+    A, B = plant3
+    Phi, Gam, Qd, Rd, Nd = van_loan_cost(A, B, np.diag([3.0, 0.5, 0.1]), np.array([[0.2]]), 0.05)
+    X = dare_sda(Phi, Gam, Qd, Rd, Nd)
+    np.testing.assert_allclose(X, scipy.linalg.solve_discrete_are(Phi, Gam, Qd, Rd, s=Nd), rtol=1e-9)

@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
 from nanotune.design.riccati import KalmanDesign
 
@@ -92,7 +93,8 @@ def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
                  lam: np.ndarray) -> np.ndarray:
     """``C (lam I - A)^{-1} B + D`` through one eigendecomposition of ``A``.
 
-    Falls back to batched linear solves when the eigenvectors are badly
+    ``A`` is balanced by a diagonal similarity first; the evaluation falls
+    back to batched linear solves when the eigenvectors are still badly
     conditioned (a nearly defective ``A``).
 
     Parameters
@@ -111,6 +113,10 @@ def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
 
     if A.shape[0] == 0:
         return freqresp_matrices(A, B, C, D, lam)
+    # a diagonal similarity (exact powers of two) first: state units span many decades
+    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    B = B / sc[:, None]
+    C = C * sc[None, :]
     ev, V = np.linalg.eig(A)
     cond = np.linalg.cond(V)
     if not np.isfinite(cond) or cond > 1e8:

@@ -12,7 +12,15 @@ from __future__ import annotations
 import numpy as np
 
 from nanotune.design.controller import DiscreteController, estimator_matrices, with_estimator
-from nanotune.design.riccati import kalmd, lqrd
+from nanotune.design.riccati import (
+    KalmanDesign,
+    LqrDesign,
+    dlqr_cross,
+    kalman_discrete,
+    kalmd,
+    process_noise_integral,
+    van_loan_cost,
+)
 from nanotune.errors import DesignError
 from nanotune.plant.statespace import StateSpace, steady_state, zoh_matrices
 
@@ -43,6 +51,116 @@ def design_kalman(plant: StateSpace, qn: np.ndarray, rn: np.ndarray, Ts: float):
     return kalmd(plant.A, plant.C, np.diag(qn), np.diag(rn), Ts)
 
 
+class LqgIDesigner:
+    """LQG+I designs for one plant and sample time, with everything weight-independent precomputed.
+
+    The discrete weights of ``lqrd`` and ``kalmd`` are linear in the
+    continuous weights, so for diagonal weights they are sums of
+    precomputed basis matrices: ``Qd = sum_i q_i W_i``. One design then costs
+    two small Riccati solves instead of matrix exponentials.
+
+    Parameters
+    ----------
+    plant : StateSpace
+        Continuous plant, input ``u`` (V), outputs ``[x (m), i (A)]``.
+    Ts : float
+        Sample time in s.
+    """
+
+    def __init__(self, plant: StateSpace, Ts: float) -> None:
+        n = plant.n
+        self.plant, self.Ts, self.n = plant, Ts, n
+        A, b, C = plant.A, plant.B, plant.C
+        Aa = np.zeros((n + 1, n + 1))
+        Aa[:n, :n] = A
+        Aa[n, :n] = -C[0]
+        Ba = np.vstack([b, np.zeros((1, 1))])
+        na = n + 1
+        basis = []
+        for i in range(na + 1):
+            W = np.zeros((na + 1, na + 1))
+            W[i, i] = 1.0
+            Phi_a, Gam_a, Qd, Rd, Nd = van_loan_cost(Aa, Ba, W[:na, :na], W[na:, na:], Ts)
+            basis.append(np.block([[Qd, Nd], [Nd.T, Rd]]))
+        self._lqr_basis = np.array(basis)  # (na+1, na+1, na+1): state weights then R
+        self.Phi_a, self.Gam_a = Phi_a, Gam_a
+        self._kf_basis = np.array([process_noise_integral(A, np.diag(np.eye(n)[i]), Ts) for i in range(n)])
+        self.Phi, self.Gam = zoh_matrices(A, b, Ts)
+        self.C = C
+        self.X, self.U = steady_state(A, b, C[0])
+
+    def lqr(self, q: np.ndarray, R: float):
+        """Discrete LQR+I design for continuous weights ``diag(q)``, ``R`` (``lqrd`` semantics).
+
+        Parameters
+        ----------
+        q : numpy.ndarray
+            ``n + 1`` diagonal state weights (the last on the integrator).
+        R : float
+            Input weight (1/V^2).
+
+        Returns
+        -------
+        LqrDesign
+            The checked design.
+        """
+        na = self.n + 1
+        W = np.tensordot(np.append(q, R), self._lqr_basis, axes=1)
+        W = 0.5 * (W + W.T)
+        Qd, Nd, Rd = W[:na, :na], W[:na, na:], W[na:, na:]
+        K, P, residual, rho = dlqr_cross(self.Phi_a, self.Gam_a, Qd, Rd, Nd)
+        return LqrDesign(K, P, self.Phi_a, self.Gam_a, Qd, Rd, Nd, residual, rho)
+
+    def kalman(self, qn: np.ndarray, rn: np.ndarray) -> KalmanDesign:
+        """Kalman filter for continuous ``diag(qn)``, ``diag(rn)`` (``kalmd`` semantics).
+
+        Parameters
+        ----------
+        qn : numpy.ndarray
+            Process-noise intensities, one per state.
+        rn : numpy.ndarray
+            Measurement-noise intensities of ``[x, i]``.
+
+        Returns
+        -------
+        KalmanDesign
+            The checked filter.
+        """
+        Qd = np.tensordot(qn, self._kf_basis, axes=1)
+        return kalman_discrete(self.Phi, self.C, 0.5 * (Qd + Qd.T), np.diag(rn) / self.Ts)
+
+    def design(self, q, R, qn, rn, estimator: str = "predictor") -> DiscreteController:
+        """The LQG+I controller (see :func:`design_lqg_i`)."""
+        n, Ts = self.n, self.Ts
+        q = np.asarray(q, dtype=float)
+        qn = np.asarray(qn, dtype=float)
+        rn = np.asarray(rn, dtype=float)
+        if q.shape != (n + 1,):
+            raise DesignError(f"lqg_i needs q of length {n + 1} (got {q.size})")
+        if qn.shape != (n,) or rn.shape != (self.C.shape[0],):
+            raise DesignError(f"Kalman weights need qn of length {n} and rn of length {self.C.shape[0]}")
+        if not (np.isfinite(R) and R > 0):
+            raise DesignError(f"lqg_i needs R > 0 (got {R})")
+        lq = self.lqr(q, float(R))
+        K = -lq.K
+        K_z, K_I = K[:, :n], float(K[0, n])
+        kf = self.kalman(qn, rn)
+        est = estimator_matrices(self.Phi, self.Gam, self.C, kf, estimator)
+        ny = self.C.shape[0]
+        e1 = np.zeros((1, ny))
+        e1[0, 0] = 1.0
+        parts = with_estimator(
+            A=np.ones((1, 1)), By=-Ts * e1, Bh=np.zeros((1, n)), Br=np.array([[Ts]]),
+            C=np.array([[K_I]]), Dy=np.zeros((1, ny)), Dh=K_z,
+            Dr=np.array([[self.U - float((K_z @ self.X)[0])]]), est=est)
+        info = {
+            "Phi": self.Phi, "Gamma": self.Gam, "C": self.C, "K_z": K_z[0], "K_I": K_I, "L": kf.L, "M": kf.M,
+            "X": self.X, "U": self.U, "estimator": estimator,
+            "lqr_residual": lq.residual, "lqr_rho": lq.rho, "kf_residual": kf.residual, "kf_rho": kf.rho,
+        }
+        return DiscreteController(*parts, Ts=Ts, kind="lqg_i", info=info)
+
+
 def design_lqg_i(plant: StateSpace, q: np.ndarray, R: float, qn: np.ndarray, rn: np.ndarray,
                  Ts: float, estimator: str = "predictor") -> DiscreteController:
     """Design the LQG+I controller.
@@ -69,34 +187,4 @@ def design_lqg_i(plant: StateSpace, q: np.ndarray, R: float, qn: np.ndarray, rn:
         The controller; ``info`` carries ``Phi``, ``Gamma``, ``K_z``, ``K_I``,
         ``L``, ``M``, ``X``, ``U`` and the Riccati checks.
     """
-    n = plant.n
-    q = np.asarray(q, dtype=float)
-    if q.shape != (n + 1,):
-        raise DesignError(f"lqg_i needs q of length {n + 1} (got {q.size})")
-    if not (np.isfinite(R) and R > 0):
-        raise DesignError(f"lqg_i needs R > 0 (got {R})")
-    A, b, C = plant.A, plant.B, plant.C
-    Aa = np.zeros((n + 1, n + 1))
-    Aa[:n, :n] = A
-    Aa[n, :n] = -C[0]
-    Ba = np.vstack([b, np.zeros((1, 1))])
-    lq = lqrd(Aa, Ba, np.diag(q), np.array([[float(R)]]), Ts)
-    K = -lq.K
-    K_z, K_I = K[:, :n], float(K[0, n])
-    kf = design_kalman(plant, qn, rn, Ts)
-    Phi, Gam = zoh_matrices(A, b, Ts)
-    X, U = steady_state(A, b, C[0])
-    est = estimator_matrices(Phi, Gam, C, kf, estimator)
-    ny = C.shape[0]
-    e1 = np.zeros((1, ny))
-    e1[0, 0] = 1.0
-    parts = with_estimator(
-        A=np.ones((1, 1)), By=-Ts * e1, Bh=np.zeros((1, n)), Br=np.array([[Ts]]),
-        C=np.array([[K_I]]), Dy=np.zeros((1, ny)), Dh=K_z,
-        Dr=np.array([[U - float((K_z @ X)[0])]]), est=est)
-    info = {
-        "Phi": Phi, "Gamma": Gam, "C": C, "K_z": K_z[0], "K_I": K_I, "L": kf.L, "M": kf.M,
-        "X": X, "U": U, "estimator": estimator,
-        "lqr_residual": lq.residual, "lqr_rho": lq.rho, "kf_residual": kf.residual, "kf_rho": kf.rho,
-    }
-    return DiscreteController(*parts, Ts=Ts, kind="lqg_i", info=info)
+    return LqgIDesigner(plant, Ts).design(q, R, qn, rn, estimator)

@@ -150,8 +150,110 @@ def process_noise_integral(A: np.ndarray, Qn: np.ndarray, Ts: float) -> np.ndarr
 
 
 def _rel_residual(res: np.ndarray, P: np.ndarray) -> float:
-    scale = max(np.linalg.norm(P), np.finfo(float).tiny)
-    return float(np.linalg.norm(res) / scale)
+    with np.errstate(all="ignore"):
+        scale = max(np.linalg.norm(P), np.finfo(float).tiny)
+        r = float(np.linalg.norm(res) / scale)
+    return r if np.isfinite(r) else float("inf")
+
+
+def dare_sda(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np.ndarray | None = None,
+             tol: float = 1e-14, maxit: int = 80) -> np.ndarray | None:
+    """Solve the discrete algebraic Riccati equation by the structure-preserving doubling algorithm.
+
+    ``X = A'XA - (A'XB + N)(R + B'XB)^{-1}(B'XA + N') + Q``; quadratically
+    convergent and free of the QZ decomposition, so much faster than
+    :func:`scipy.linalg.solve_discrete_are` for small systems. The caller
+    checks the residual and falls back to the Schur method if needed.
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        Discrete system, shapes ``(n, n)``, ``(n, m)``.
+    Q, R : numpy.ndarray
+        State and input weights.
+    N : numpy.ndarray, optional
+        Cross weight, shape ``(n, m)``.
+    tol : float
+        Relative convergence tolerance on the iterate.
+    maxit : int
+        Maximum doubling steps.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The stabilising solution, or ``None`` when the iteration did not converge.
+    """
+    n = A.shape[0]
+    if N is not None:
+        RinvNt = np.linalg.solve(R, N.T)
+        A = A - B @ RinvNt
+        Q = Q - N @ RinvNt
+    G = B @ np.linalg.solve(R, B.T)
+    H = Q
+    Ak = A
+    eye = np.eye(n)
+    for _ in range(maxit):
+        W = eye + G @ H
+        try:
+            V = np.linalg.solve(W, np.hstack([Ak, G]))
+        except np.linalg.LinAlgError:
+            return None
+        V1, V2 = V[:, :n], V[:, n:]
+        Hn = H + Ak.T @ H @ V1
+        G = G + Ak @ V2 @ Ak.T
+        Ak = Ak @ V1
+        if not np.all(np.isfinite(Hn)):
+            return None
+        done = np.linalg.norm(Hn - H) <= tol * np.linalg.norm(Hn)
+        H = Hn
+        if done:
+            return 0.5 * (H + H.T)
+    return None
+
+
+def solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np.ndarray | None = None,
+               what: str = "Riccati") -> np.ndarray:
+    """Stabilising DARE solution: doubling first, the Schur method (scipy) when it fails its residual.
+
+    Parameters
+    ----------
+    A, B, Q, R : numpy.ndarray
+        As :func:`dare_sda`.
+    N : numpy.ndarray, optional
+        Cross weight.
+    what : str
+        Name for error messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        The solution ``X``.
+
+    Raises
+    ------
+    DesignError
+        If neither method gives a finite solution.
+    """
+    with np.errstate(all="ignore"):
+        X = dare_sda(A, B, Q, R, N)
+        ok = X is not None and _dare_residual(A, B, Q, R, N, X) <= RESIDUAL_TOL * 1e-2
+    if ok:
+        return X
+    try:
+        X = scipy.linalg.solve_discrete_are(A, B, Q, R, s=N)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(f"{what} equation not solvable: {exc}") from exc
+    if not np.all(np.isfinite(X)):
+        raise DesignError(f"{what} solution is not finite")
+    return X
+
+
+def _dare_residual(A, B, Q, R, N, X) -> float:
+    BtX = B.T @ X
+    S = BtX @ A if N is None else BtX @ A + N.T
+    K = np.linalg.solve(R + BtX @ B, S)
+    res = A.T @ X @ A - X - S.T @ K + Q
+    return _rel_residual(res, X)
 
 
 def dlqr_cross(Phi: np.ndarray, Gam: np.ndarray, Qd: np.ndarray, Rd: np.ndarray,
@@ -177,12 +279,7 @@ def dlqr_cross(Phi: np.ndarray, Gam: np.ndarray, Qd: np.ndarray, Rd: np.ndarray,
     DesignError
         If the Riccati equation has no stabilising solution or a check fails.
     """
-    try:
-        P = scipy.linalg.solve_discrete_are(Phi, Gam, Qd, Rd, s=Nd)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(f"LQR Riccati equation not solvable: {exc}") from exc
-    if not np.all(np.isfinite(P)):
-        raise DesignError("LQR Riccati solution is not finite")
+    P = solve_dare(Phi, Gam, Qd, Rd, Nd, "LQR Riccati")
     BtP = Gam.T @ P
     K = np.linalg.solve(Rd + BtP @ Gam, BtP @ Phi + Nd.T)
     res = Phi.T @ P @ Phi - P - (Phi.T @ P @ Gam + Nd) @ K + Qd
@@ -240,12 +337,7 @@ def kalman_discrete(Phi: np.ndarray, C: np.ndarray, Qd: np.ndarray, Rd: np.ndarr
     DesignError
         If the Riccati equation has no stabilising solution or a check fails.
     """
-    try:
-        P = scipy.linalg.solve_discrete_are(Phi.T, C.T, Qd, Rd)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(f"Kalman Riccati equation not solvable: {exc}") from exc
-    if not np.all(np.isfinite(P)):
-        raise DesignError("Kalman Riccati solution is not finite")
+    P = solve_dare(Phi.T, C.T, Qd, Rd, None, "Kalman Riccati")
     S = C @ P @ C.T + Rd
     M = np.linalg.solve(S, C @ P).T
     L = Phi @ M
