@@ -19,7 +19,7 @@ from nanotune.errors import ConfigError, NanotuneError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Tune nanopositioning controllers and prove their rms error, source by source.")
-console = Console()
+console = Console(width=None if sys.stdout.isatty() else 140)
 err_console = Console(stderr=True)
 
 ConfigArg = Annotated[Path, typer.Argument(help="YAML config file.", show_default=False)]
@@ -48,9 +48,9 @@ def guarded(fn):
     return wrapper
 
 
-def out_dir(config: Path, out: Path | None) -> Path:
-    """Results folder: ``--out`` or ``results/<config file stem>/``."""
-    return out if out is not None else Path("results") / config.stem
+def out_dir(config: Path, out: Path | None, suffix: str = "") -> Path:
+    """Results folder: ``--out`` or ``results/<config file stem><suffix>/``."""
+    return out if out is not None else Path("results") / f"{config.stem}{suffix}"
 
 
 def check_names(cfg, names: list[str] | None, file: str) -> list[str]:
@@ -69,9 +69,9 @@ def check_names(cfg, names: list[str] | None, file: str) -> list[str]:
 def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None, out: OutOpt = None) -> None:
     """Dynamic error budget of one or several controllers, side by side."""
     from nanotune.config import load_config
+    from nanotune.config.loader import portable_data
     from nanotune.io.results import atomic_folder, provenance, write_json, write_yaml
-    from nanotune.report import plots
-    from nanotune.report.export import budget_json, write_budget_csv
+    from nanotune.report.bundle import write_budget_bundle
     from nanotune.report.tables import budget_table, margins_table
     from nanotune.system import analyse_config, build_system
 
@@ -81,16 +81,31 @@ def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None, o
     analyses = analyse_config(system, names)
     dest = out_dir(config, out)
     with atomic_folder(dest) as tmp:
-        write_json(tmp / "budget.json", budget_json(analyses, system))
-        write_budget_csv(tmp / "budget.csv", analyses)
-        write_yaml(tmp / "config.resolved.yaml", loaded.data)
+        write_budget_bundle(tmp, analyses, system)
+        write_yaml(tmp / "config.resolved.yaml", portable_data(loaded))
         write_json(tmp / "provenance.json", provenance(loaded.sha256, str(config), "budget"))
-        plots.plot_sensitivities(analyses, system, tmp / "sensitivities.png")
-        plots.plot_cumulative(analyses, tmp / "cumulative_psd.png")
-        plots.plot_st(analyses, tmp / "sensitivity_complementary.png")
     console.print(budget_table(analyses, [s.name for s in system.sources]))
     console.print(margins_table(analyses))
     console.print(f"results written to {dest}/")
+
+
+@app.command()
+@guarded
+def optimize(
+    config: ConfigArg,
+    controller: Annotated[Optional[str], typer.Option("--controller", help="lqg_i controller (default: the first).")] = None,
+    starts: Annotated[int, typer.Option("--starts", min=1, help="Number of starts (config's + Sobol points).")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the extra starts.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel processes for the starts.")] = 1,
+    max_iter: Annotated[int, typer.Option("--max-iter", min=1, help="Iteration limit per start.")] = 500,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+) -> None:
+    """Tune the LQG+I weights against the five-term DEB cost (Table I)."""
+    from nanotune.optimize.session import run_optimize
+
+    code = run_optimize(config, controller, starts, seed, workers, max_iter, set_ or [], out, console)
+    raise typer.Exit(code)
 
 
 def main() -> None:

@@ -371,6 +371,30 @@ def _resolve_tables(data: Any, base: Path, marks: _Marks, file: str) -> None:
             src["table"]["points"] = [list(x) for x in pts]
 
 
+def portable_data(loaded: LoadedConfig) -> dict:
+    """The resolved mapping with PSD table files inlined, loadable from any folder.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        A validated config.
+
+    Returns
+    -------
+    dict
+        A copy of ``loaded.data`` whose ``noise[*].table`` entries hold the
+        points read from their files.
+    """
+    data = copy.deepcopy(loaded.data)
+    for i, src in enumerate(data.get("noise") or []):
+        if isinstance(src, dict) and isinstance(src.get("table"), dict):
+            pts = loaded.config.noise[i].table_points()
+            src["table"] = [list(p) for p in pts]
+            note = f"table inlined from {loaded.config.noise[i].table.file}"
+            src["description"] = f"{src['description']} ({note})" if src.get("description") else note
+    return data
+
+
 def canonical_sha256(data: Any) -> str:
     """SHA-256 of a mapping's canonical YAML dump (sorted keys)."""
     return hashlib.sha256(yaml.safe_dump(data, sort_keys=True).encode()).hexdigest()

@@ -118,13 +118,19 @@ def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     B = B / sc[:, None]
     C = C * sc[None, :]
     ev, V = np.linalg.eig(A)
-    cond = np.linalg.cond(V)
+    try:
+        Vinv = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        return freqresp_matrices(A, B, C, D, lam)
+    cond = np.abs(V).sum(axis=0).max() * np.abs(Vinv).sum(axis=0).max()
     if not np.isfinite(cond) or cond > 1e8:
         return freqresp_matrices(A, B, C, D, lam)
     CV = C @ V
-    VB = np.linalg.solve(V, B)
+    VB = Vinv @ B
     inv = 1.0 / (lam[:, None] - ev[None, :])
-    return np.einsum("in,fn,nj->fij", CV, inv, VB, optimize=True) + D[None]
+    # partial fractions: H[f, i, j] = sum_n inv[f, n] (CV[i, n] VB[n, j])
+    H = np.stack([inv @ (CV[i][:, None] * VB) for i in range(C.shape[0])], axis=1)
+    return H + D[None]
 
 
 @dataclass(frozen=True)

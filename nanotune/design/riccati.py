@@ -18,9 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 
 from nanotune.errors import DesignError
 from nanotune.plant.statespace import zoh_matrices
+
+_dgesv = scipy.linalg.lapack.get_lapack_funcs("gesv", (np.zeros(1),))
 
 RESIDUAL_TOL = 1e-6
 
@@ -192,28 +195,31 @@ def dare_sda(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np.n
     H = Q
     Ak = A
     eye = np.eye(n)
+    rhs = np.empty((n, 2 * n))
+    tol2 = tol * tol
     for _ in range(maxit):
         W = eye + G @ H
-        try:
-            V = np.linalg.solve(W, np.hstack([Ak, G]))
-        except np.linalg.LinAlgError:
+        rhs[:, :n] = Ak
+        rhs[:, n:] = G
+        _, _, V, info = _dgesv(W, rhs)
+        if info != 0:
             return None
         V1, V2 = V[:, :n], V[:, n:]
-        Hn = H + Ak.T @ H @ V1
+        D = Ak.T @ H @ V1
+        H = H + D
         G = G + Ak @ V2 @ Ak.T
         Ak = Ak @ V1
-        if not np.all(np.isfinite(Hn)):
+        dd, hh = float(np.vdot(D, D)), float(np.vdot(H, H))
+        if not (dd == dd and hh < np.inf):
             return None
-        done = np.linalg.norm(Hn - H) <= tol * np.linalg.norm(Hn)
-        H = Hn
-        if done:
+        if dd <= tol2 * hh:
             return 0.5 * (H + H.T)
     return None
 
 
 def solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np.ndarray | None = None,
-               what: str = "Riccati") -> np.ndarray:
-    """Stabilising DARE solution: doubling first, the Schur method (scipy) when it fails its residual.
+               what: str = "Riccati") -> tuple[np.ndarray, np.ndarray, float]:
+    """Stabilising DARE solution and its gain, checked: doubling first, the Schur method when that fails.
 
     Parameters
     ----------
@@ -226,34 +232,43 @@ def solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np
 
     Returns
     -------
-    numpy.ndarray
-        The solution ``X``.
+    X : numpy.ndarray
+        The solution.
+    K : numpy.ndarray
+        ``(R + B'XB)^{-1}(B'XA + N')``.
+    residual : float
+        Relative residual ``||A'XA - X - (A'XB + N) K + Q|| / ||X||``.
 
     Raises
     ------
     DesignError
-        If neither method gives a finite solution.
+        If no method gives a solution that passes the residual and symmetry checks.
     """
     with np.errstate(all="ignore"):
         X = dare_sda(A, B, Q, R, N)
-        ok = X is not None and _dare_residual(A, B, Q, R, N, X) <= RESIDUAL_TOL * 1e-2
-    if ok:
-        return X
+        if X is not None:
+            K, res = _dare_gain_residual(A, B, Q, R, N, X)
+            if res <= RESIDUAL_TOL * 1e-2:
+                return X, K, res
     try:
         X = scipy.linalg.solve_discrete_are(A, B, Q, R, s=N)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise DesignError(f"{what} equation not solvable: {exc}") from exc
     if not np.all(np.isfinite(X)):
         raise DesignError(f"{what} solution is not finite")
-    return X
+    asym = _rel_residual(X - X.T, X)
+    K, res = _dare_gain_residual(A, B, Q, R, N, X)
+    if res > RESIDUAL_TOL or asym > RESIDUAL_TOL:
+        raise DesignError(f"{what} check failed (relative residual {res:.2e}, asymmetry {asym:.2e})")
+    return X, K, res
 
 
-def _dare_residual(A, B, Q, R, N, X) -> float:
+def _dare_gain_residual(A, B, Q, R, N, X) -> tuple[np.ndarray, float]:
     BtX = B.T @ X
     S = BtX @ A if N is None else BtX @ A + N.T
     K = np.linalg.solve(R + BtX @ B, S)
     res = A.T @ X @ A - X - S.T @ K + Q
-    return _rel_residual(res, X)
+    return K, _rel_residual(res, X)
 
 
 def dlqr_cross(Phi: np.ndarray, Gam: np.ndarray, Qd: np.ndarray, Rd: np.ndarray,
@@ -279,15 +294,8 @@ def dlqr_cross(Phi: np.ndarray, Gam: np.ndarray, Qd: np.ndarray, Rd: np.ndarray,
     DesignError
         If the Riccati equation has no stabilising solution or a check fails.
     """
-    P = solve_dare(Phi, Gam, Qd, Rd, Nd, "LQR Riccati")
-    BtP = Gam.T @ P
-    K = np.linalg.solve(Rd + BtP @ Gam, BtP @ Phi + Nd.T)
-    res = Phi.T @ P @ Phi - P - (Phi.T @ P @ Gam + Nd) @ K + Qd
-    residual = _rel_residual(res, P)
-    asym = _rel_residual(P - P.T, P)
+    P, K, residual = solve_dare(Phi, Gam, Qd, Rd, Nd, "LQR Riccati")
     rho = float(np.max(np.abs(np.linalg.eigvals(Phi - Gam @ K))))
-    if residual > RESIDUAL_TOL or asym > RESIDUAL_TOL:
-        raise DesignError(f"LQR Riccati check failed (relative residual {residual:.2e}, asymmetry {asym:.2e})")
     if not rho < 1.0:
         raise DesignError(f"LQR closed loop not stable (spectral radius {rho:.6f})")
     return K, P, residual, rho
@@ -337,16 +345,10 @@ def kalman_discrete(Phi: np.ndarray, C: np.ndarray, Qd: np.ndarray, Rd: np.ndarr
     DesignError
         If the Riccati equation has no stabilising solution or a check fails.
     """
-    P = solve_dare(Phi.T, C.T, Qd, Rd, None, "Kalman Riccati")
-    S = C @ P @ C.T + Rd
-    M = np.linalg.solve(S, C @ P).T
-    L = Phi @ M
-    res = Phi @ P @ Phi.T - P - Phi @ P @ C.T @ M.T @ Phi.T + Qd
-    residual = _rel_residual(res, P)
-    asym = _rel_residual(P - P.T, P)
+    P, Lt, residual = solve_dare(Phi.T, C.T, Qd, Rd, None, "Kalman Riccati")
+    L = Lt.T
+    M = np.linalg.solve(C @ P @ C.T + Rd, C @ P).T
     rho = float(np.max(np.abs(np.linalg.eigvals(Phi - L @ C))))
-    if residual > RESIDUAL_TOL or asym > RESIDUAL_TOL:
-        raise DesignError(f"Kalman Riccati check failed (relative residual {residual:.2e}, asymmetry {asym:.2e})")
     if not rho < 1.0:
         raise DesignError(f"Kalman estimator not stable (spectral radius {rho:.6f})")
     return KalmanDesign(L, M, P, Qd, Rd, residual, rho)

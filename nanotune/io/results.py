@@ -46,9 +46,21 @@ def write_json(path: Path, obj) -> None:
     path.write_text(json.dumps(to_jsonable(obj), indent=2) + "\n", encoding="utf-8")
 
 
+class _Dumper(yaml.SafeDumper):
+    """Lists of numbers in flow style (``[1.0, 2.0]``), everything else in block style."""
+
+
+def _repr_list_simple(dumper: yaml.SafeDumper, data: list):
+    flat = bool(data) and all(isinstance(x, (int, float, bool)) or x is None for x in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flat)
+
+
+_Dumper.add_representer(list, _repr_list_simple)
+
+
 def write_yaml(path: Path, data) -> None:
-    """Write a mapping as YAML, keys in their given order."""
-    path.write_text(yaml.safe_dump(to_jsonable(data), sort_keys=False), encoding="utf-8")
+    """Write a mapping as YAML, keys in their given order, numeric lists in flow style."""
+    path.write_text(yaml.dump(to_jsonable(data), Dumper=_Dumper, sort_keys=False, width=120), encoding="utf-8")
 
 
 @contextlib.contextmanager

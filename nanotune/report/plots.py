@@ -106,3 +106,38 @@ def plot_st(analyses, path: Path, labels: list[str] | None = None) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def plot_convergence(history: list[dict], targets, path: Path, all_starts: list | None = None) -> None:
+    """Cost and each normalised term ``(e_k/w_k)^2`` against iteration.
+
+    Parameters
+    ----------
+    history : list of dict
+        Per iteration of the best start: ``nit``, ``cost``, ``e1`` ... ``e5``.
+    targets : TargetsSpec
+        Normalisation weights.
+    path : pathlib.Path
+        PNG file to write.
+    all_starts : list of list of dict, optional
+        Histories of every start (cost only, thin lines).
+    """
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    if all_starts:
+        for h in all_starts:
+            if h:
+                ax.semilogy([r["nit"] for r in h], [r["cost"] for r in h], color="0.8", lw=0.8)
+    it = [r["nit"] for r in history]
+    ax.semilogy(it, [r["cost"] for r in history], color="k", lw=2, label="J (best start)")
+    w = {"e1": targets.w1, "e2": targets.w2, "e3": targets.w3, "e4": targets.w4, "e5": targets.w5}
+    names = {"e1": "e1 f3dB error", "e2": "e2 rms excess", "e3": "e3 ‖T‖∞", "e4": "e4 ‖S‖∞", "e5": "e5 |S(1 Hz)|"}
+    for k in ("e1", "e2", "e3", "e4", "e5"):
+        vals = [(r[k] / w[k]) ** 2 if k in r else np.nan for r in history]
+        ax.semilogy(it, np.maximum(vals, 1e-12), label=f"({names[k]} / w)²")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("cost term [1]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

@@ -1,0 +1,171 @@
+"""The five-term DEB cost of Table I, ``J = sum_k (e_k / w_k)^2`` (eq. 28-30).
+
+- ``e1 = f3dB - f3dB_d`` (Hz), ``f3dB`` interpolated between grid points
+  (linear in log f and dB), so that ``J`` is continuous in the weights: read
+  off the grid, ``f3dB`` would be a staircase with zero gradient;
+- ``e2 = max(0, x_rms - x_rms_max)`` (m), the budget's total rms (eq. 27);
+- ``e3 = ||T||_inf`` (dB) and ``e4 = ||S||_inf`` (dB), parabolic peak interpolation;
+- ``e5 = |S(j 2 pi 1 Hz)|`` (1), 1 Hz is a grid point.
+
+A design that fails (Riccati check, unstable sampled loop, non-finite
+figure) gets the finite penalty :data:`PENALTY` and is counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nanotune.analysis import metrics
+from nanotune.analysis.loop import close_loop, closed_loop_poles
+from nanotune.budget.deb import band_mask
+from nanotune.config.schema import LqgISpec, TargetsSpec
+from nanotune.design.lqgi import LqgIDesigner
+from nanotune.errors import DesignError
+from nanotune.optimize.params import ParamSpace, param_space
+from nanotune.system import S_FREQ_HZ, System
+
+PENALTY = 1.0e6
+TERMS = ("e1", "e2", "e3", "e4", "e5")
+
+
+@dataclass(frozen=True)
+class CostValue:
+    """One evaluation of the cost.
+
+    Attributes
+    ----------
+    cost : float
+        ``J`` (1), or :data:`PENALTY` for a failed design.
+    terms : dict
+        ``e1`` (Hz), ``e2`` (m), ``e3`` (dB), ``e4`` (dB), ``e5`` (1); empty when failed.
+    f3db_hz, rms_m, t_peak_db, s_peak_db, s_1hz : float
+        The figures behind the terms.
+    ok : bool
+        ``False`` for a failed design.
+    reason : str
+        Why it failed.
+    """
+
+    cost: float
+    terms: dict
+    f3db_hz: float
+    rms_m: float
+    t_peak_db: float
+    s_peak_db: float
+    s_1hz: float
+    ok: bool
+    reason: str = ""
+
+
+def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db: float, s_1hz: float,
+                      t: TargetsSpec) -> tuple[float, dict]:
+    """Table I terms and ``J`` from the closed-loop figures.
+
+    Parameters
+    ----------
+    f3db_hz : float
+        Bandwidth in Hz.
+    rms_m : float
+        Total rms position error in m.
+    t_peak_db, s_peak_db : float
+        ``||T||_inf`` and ``||S||_inf`` in dB.
+    s_1hz : float
+        ``|S(j 2 pi 1 Hz)|``.
+    t : TargetsSpec
+        Targets and normalisation weights.
+
+    Returns
+    -------
+    cost : float
+        ``J``.
+    terms : dict
+        ``e1`` ... ``e5``.
+    """
+    e = {"e1": f3db_hz - t.f3db_hz, "e2": max(0.0, rms_m - t.x_rms_max_m), "e3": t_peak_db,
+         "e4": s_peak_db, "e5": s_1hz}
+    w = (t.w1, t.w2, t.w3, t.w4, t.w5)
+    J = float(sum((e[k] / wk) ** 2 for k, wk in zip(TERMS, w)))
+    return J, e
+
+
+class CostFunction:
+    """``J(x)`` for log10 weights ``x`` of one ``lqg_i`` controller on a system.
+
+    Parameters
+    ----------
+    system : System
+        Controller-independent part of the analysis.
+    spec : LqgISpec
+        The controller being tuned (start values, bounds, estimator form).
+    targets : TargetsSpec, optional
+        Targets and weights (default: the config's ``targets``).
+    """
+
+    def __init__(self, system: System, spec: LqgISpec, targets: TargetsSpec | None = None) -> None:
+        self.system = system
+        self.spec = spec
+        self.targets = targets or system.config.targets
+        self.space: ParamSpace = param_space(spec)
+        self.designer = LqgIDesigner(system.plant, system.Ts)
+        f = system.f_hz
+        self._band = band_mask(f, system.f1_hz, system.f2_hz)
+        self._fb = f[self._band]
+        self._i1 = int(np.argmin(np.abs(f - S_FREQ_HZ)))
+        self._psd = {s.name: system.psd[s.name][self._band] for s in system.sources}
+        self.nfev = 0
+        self.nfail = 0
+
+    def controller(self, x: np.ndarray):
+        """The designed controller for log10 weights ``x``."""
+        w = self.space.weights(x)
+        return self.designer.design(w["q"], w["R"], w["qn"], w["rn"], self.spec.estimator)
+
+    def evaluate(self, x: np.ndarray) -> CostValue:
+        """Evaluate design, loop, budget and terms.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            log10 of the varied weights.
+
+        Returns
+        -------
+        CostValue
+            The cost and its figures (penalised if the design fails).
+        """
+        self.nfev += 1
+        s = self.system
+        try:
+            if not np.all(np.isfinite(x)):
+                raise DesignError("non-finite weights")
+            ctrl = self.controller(x)
+            poles = closed_loop_poles(s.sampled, ctrl, s.plant_d)
+            rho = float(np.max(np.abs(poles)))
+            if not rho < 1.0:
+                raise DesignError(f"sampled closed loop unstable (spectral radius {rho:.6f})")
+            G_uy, G_ur = ctrl.freqresp(s.f_hz)
+            cl = close_loop(s.response, G_uy, G_ur)
+            t_db = metrics._db(cl.T)
+            s_db = metrics._db(cl.S)
+            f3 = metrics.first_crossing(s.f_hz, t_db, -3.0, falling=True)
+            tp, _ = metrics.peak_db(s.f_hz, t_db)
+            sp, _ = metrics.peak_db(s.f_hz, s_db)
+            s1 = float(np.abs(cl.S[self._i1]))
+            tot = np.zeros(self._fb.size)
+            for src in s.sources:
+                tot += np.abs(cl.sens[src.location][self._band]) ** 2 * self._psd[src.name]
+            rms = float(np.sqrt(np.trapezoid(tot, self._fb)))
+            J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
+            if not np.isfinite(J):
+                raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
+            return CostValue(J, terms, f3, rms, tp, sp, s1, True)
+        except (DesignError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
+            self.nfail += 1
+            return CostValue(PENALTY, {}, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"),
+                             False, str(exc))
+
+    def __call__(self, x: np.ndarray) -> float:
+        """``J(x)``."""
+        return self.evaluate(x).cost

@@ -1,0 +1,129 @@
+"""``optimize.json``, ``gains.json`` and ``tuned.yaml`` contents (their keys are an interface)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from nanotune.optimize.run import StartResult
+
+
+def _start_json(r: StartResult, space) -> dict:
+    v = r.value
+    return {
+        "index": r.index, "cost": v.cost, "terms": v.terms, "f3db_hz": v.f3db_hz, "rms_m_total": v.rms_m,
+        "t_peak_db": v.t_peak_db, "s_peak_db": v.s_peak_db, "s_1hz": v.s_1hz, "ok": v.ok,
+        "nit": r.nit, "nfev": r.nfev, "nfail": r.nfail, "success": r.success, "message": r.message,
+        "interrupted": r.interrupted, "elapsed_s": r.elapsed_s,
+        "x0_log10": dict(zip([n for n, m in zip(space.names, space.vary) if m], r.x0.tolist())),
+    }
+
+
+def weights_json(space, x: np.ndarray) -> dict:
+    """``{"q": [...], "R": float, "qn": [...], "rn": [...]}`` for log10 weights ``x``."""
+    w = space.weights(x)
+    return {k: (float(v) if k == "R" else [float(e) for e in v]) for k, v in w.items()}
+
+
+def optimize_json(results: list[StartResult], best: StartResult, analysis, space, elapsed_s: float,
+                  interrupted: bool, start_cost: float, controller: str) -> dict:
+    """The ``optimize.json`` document.
+
+    Parameters
+    ----------
+    results : list of StartResult
+        Every start.
+    best : StartResult
+        The kept start.
+    analysis : Analysis
+        Full analysis of the tuned controller (refined figures, per-source rms).
+    space : ParamSpace
+        The parameter space.
+    elapsed_s : float
+        Wall time of the run in s.
+    interrupted : bool
+        Whether the run was stopped by Ctrl-C / SIGTERM.
+    start_cost : float
+        Cost of the config's own weights.
+    controller : str
+        Name of the tuned controller.
+
+    Returns
+    -------
+    dict
+        The document (SI units; see the README).
+    """
+    v = best.value
+    return {
+        "controller": controller,
+        "weights": weights_json(space, best.x),
+        "varied": [n for n, m in zip(space.names, space.vary) if m],
+        "cost": v.cost,
+        "start_cost": start_cost,
+        "terms": v.terms,
+        "f3db_hz": analysis.f3db_hz,
+        "rms_m": dict(analysis.budget.rms_m),
+        "t_peak_db": analysis.t_peak_db,
+        "s_peak_db": analysis.s_peak_db,
+        "s_1hz": analysis.s_1hz,
+        "stable": analysis.stable,
+        "margins": analysis.margins,
+        "nfev": int(sum(r.nfev for r in results)),
+        "nfail": int(sum(r.nfail for r in results)),
+        "nit": int(best.nit),
+        "elapsed_s": elapsed_s,
+        "success": bool(best.success),
+        "message": best.message,
+        "interrupted": bool(interrupted),
+        "best_start": best.index,
+        "starts": [_start_json(r, space) for r in results],
+    }
+
+
+def gains_json(ctrl, weights: dict, Ts: float) -> dict:
+    """Everything needed to run eq. (15)-(16) on a real-time target.
+
+    Parameters
+    ----------
+    ctrl : DiscreteController
+        The tuned ``lqg_i`` controller.
+    weights : dict
+        Its continuous weights.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    dict
+        ``Ts``, ``Phi``, ``Gamma``, ``C``, ``K_z``, ``K_I``, ``L`` (predictor gain),
+        ``M`` (innovation gain of the current form), ``X``, ``U``, ``estimator``,
+        ``weights``, and the assembled controller ``state_space``.
+    """
+    i = ctrl.info
+    return {
+        "Ts": Ts,
+        "estimator": i["estimator"],
+        "law": "u[k] = K_z (x_hat[k] - X x_d[k]) + K_I z_I[k] + U x_d[k]; "
+               "z_I[k+1] = z_I[k] + Ts (x_d[k] - x_meas[k]); "
+               "x_hat[k+1] = Phi x_hat[k] + Gamma u[k] + L (y[k] - C x_hat[k]) (predictor)",
+        "Phi": i["Phi"], "Gamma": i["Gamma"][:, 0], "C": i["C"], "K_z": i["K_z"], "K_I": i["K_I"],
+        "L": i["L"], "M": i["M"], "X": i["X"], "U": i["U"],
+        "weights": weights,
+        "checks": {k: i[k] for k in ("lqr_residual", "lqr_rho", "kf_residual", "kf_rho")},
+        "state_space": {"A": ctrl.A, "B_y": ctrl.By, "B_r": ctrl.Br, "C": ctrl.C, "D_y": ctrl.Dy, "D_r": ctrl.Dr},
+        "units": {"y": ["m", "A"], "u": "V", "x_d": "m"},
+    }
+
+
+def tuned_data(data: dict, controller: str, weights: dict) -> dict:
+    """The config mapping with the tuned weights written in (``{value, ...}`` entries keep their shape)."""
+    out = copy.deepcopy(data)
+    c = out["controllers"][controller]
+    for g, val in weights.items():
+        if g == "R":
+            c["R"] = {**c["R"], "value": val} if isinstance(c.get("R"), dict) else val
+            continue
+        old = c[g]
+        c[g] = [{**o, "value": v} if isinstance(o, dict) else v for o, v in zip(old, val)]
+    return out

@@ -1,0 +1,322 @@
+"""Running the optimisation: trust-constr per start, multi-start on a process pool, interruption.
+
+Solver: :func:`scipy.optimize.minimize` with ``method="trust-constr"`` and
+bounds (its interior-point path for bound constraints), finite-difference
+gradients and a BFGS Hessian approximation, in log10 weights. Besides
+``--max-iter``, a start stops when its best cost has improved by less than
+:data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` iterations: the DEB
+cost has a long flat tail where the solver creeps at no visible benefit.
+
+Ctrl-C (SIGINT) and SIGTERM stop every start at its next iteration; each
+returns its best point so far, marked ``interrupted``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import time
+import warnings
+from collections import OrderedDict
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+from scipy.stats import qmc
+
+from nanotune.config.schema import Config
+from nanotune.optimize.cost import CostFunction, CostValue
+from nanotune.system import System, build_system
+
+STALL_ITERS = 20
+STALL_RTOL = 1e-4
+
+
+@dataclass
+class StartResult:
+    """Outcome of one start.
+
+    Attributes
+    ----------
+    index : int
+        Start number (0 is the config's weights).
+    x0, x : numpy.ndarray
+        Start and best log10 weights.
+    value : CostValue
+        Cost and figures at ``x``.
+    nit, nfev, nfail : int
+        Iterations, cost evaluations, failed designs.
+    success : bool
+        The solver or the stall rule ended the start normally.
+    message : str
+        Why it stopped.
+    interrupted : bool
+        Stopped by Ctrl-C / SIGTERM.
+    elapsed_s : float
+        Wall time in s.
+    history : list of dict
+        Per iteration: ``nit``, ``cost``, ``e1`` ... ``e5``, ``f3db_hz``, ``rms_m``.
+    """
+
+    index: int
+    x0: np.ndarray
+    x: np.ndarray
+    value: CostValue
+    nit: int = 0
+    nfev: int = 0
+    nfail: int = 0
+    success: bool = False
+    message: str = ""
+    interrupted: bool = False
+    elapsed_s: float = 0.0
+    history: list = field(default_factory=list)
+
+
+class _Cached:
+    """Memoise the last evaluations so that the iteration callback costs nothing extra."""
+
+    def __init__(self, cf: CostFunction, size: int = 64) -> None:
+        self.cf = cf
+        self.size = size
+        self.cache: OrderedDict = OrderedDict()
+
+    def value(self, x: np.ndarray) -> CostValue:
+        key = np.asarray(x, dtype=float).tobytes()
+        v = self.cache.get(key)
+        if v is None:
+            v = self.cf.evaluate(x)
+            self.cache[key] = v
+            if len(self.cache) > self.size:
+                self.cache.popitem(last=False)
+        return v
+
+    def __call__(self, x: np.ndarray) -> float:
+        return self.value(x).cost
+
+
+def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 500,
+              report=None, should_stop=None) -> StartResult:
+    """Minimise the cost from one start.
+
+    Parameters
+    ----------
+    cf : CostFunction
+        The cost.
+    x0 : numpy.ndarray
+        Start log10 weights (clipped into the bounds).
+    index : int
+        Start number, for reports.
+    max_iter : int
+        Iteration limit.
+    report : callable, optional
+        ``report(index, nit, CostValue)`` after every iteration.
+    should_stop : callable, optional
+        Returns ``True`` to stop at the next iteration (interruption).
+
+    Returns
+    -------
+    StartResult
+        Best point and history.
+    """
+    lo, hi = cf.space.lower, cf.space.upper
+    x0 = np.clip(np.asarray(x0, dtype=float), lo, hi)
+    f = _Cached(cf)
+    t0 = time.perf_counter()
+    nfev0, nfail0 = cf.nfev, cf.nfail
+    best = {"x": x0.copy(), "v": f.value(x0)}
+    res = StartResult(index, x0, x0.copy(), best["v"])
+    bests: list[float] = []
+    state = {"stalled": False, "stop": False}
+
+    def callback(intermediate_result):
+        xk = np.array(intermediate_result.x, dtype=float)
+        v = f.value(xk)
+        if v.cost < best["v"].cost:
+            best["x"], best["v"] = xk.copy(), v
+        nit = len(res.history) + 1
+        res.history.append({"nit": nit, "cost": v.cost, **v.terms, "f3db_hz": v.f3db_hz, "rms_m": v.rms_m})
+        bests.append(best["v"].cost)
+        if report is not None:
+            report(index, nit, best["v"])
+        if should_stop is not None and should_stop():
+            state["stop"] = True
+            return True
+        if len(bests) > STALL_ITERS and bests[-STALL_ITERS - 1] - bests[-1] < STALL_RTOL * abs(bests[-1]):
+            state["stalled"] = True
+            return True
+        return False
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = scipy.optimize.minimize(
+                f, x0, method="trust-constr", bounds=scipy.optimize.Bounds(lo, hi),
+                hess=scipy.optimize.BFGS(), callback=callback,
+                options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0})
+        res.nit = int(r.nit)
+        if state["stop"]:
+            res.interrupted = True
+            res.message = "interrupted"
+        elif state["stalled"]:
+            res.success = True
+            res.message = f"cost improved by less than {STALL_RTOL:g} (relative) over {STALL_ITERS} iterations"
+        else:
+            res.success = bool(r.success) or r.status in (1, 2, 3)
+            res.message = str(r.message)
+    except KeyboardInterrupt:
+        res.interrupted = True
+        res.message = "interrupted"
+        res.nit = len(res.history)
+    res.x, res.value = best["x"], best["v"]
+    res.nfev = cf.nfev - nfev0
+    res.nfail = cf.nfail - nfail0
+    res.elapsed_s = time.perf_counter() - t0
+    return res
+
+
+def start_points(cf: CostFunction, starts: int, seed: int) -> list[np.ndarray]:
+    """The config's start plus ``starts - 1`` scrambled Sobol points in the log10 bounds.
+
+    Parameters
+    ----------
+    cf : CostFunction
+        Gives the parameter space.
+    starts : int
+        Total number of starts.
+    seed : int
+        Seed of the Sobol sequence.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        log10 start vectors.
+    """
+    sp = cf.space
+    pts = [sp.x0]
+    if starts > 1:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            u = qmc.Sobol(d=sp.x0.size, scramble=True, seed=seed).random(starts - 1)
+        pts += list(qmc.scale(u, sp.lower, sp.upper))
+    return pts
+
+
+# ---------------------------------------------------------------- process pool
+
+_WORKER: dict = {}
+
+
+def _init_worker(stop_event, queue) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    _WORKER["stop"] = stop_event
+    _WORKER["queue"] = queue
+
+
+def _run_in_worker(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter: int,
+                   points: int | None) -> StartResult:
+    cf = _WORKER.get("cf")
+    if cf is None or _WORKER.get("key") != (id(cfg), name):
+        system = build_system(cfg, points)
+        cf = CostFunction(system, cfg.controllers[name])
+        _WORKER["cf"], _WORKER["key"] = cf, (id(cfg), name)
+    q, stop = _WORKER["queue"], _WORKER["stop"]
+
+    def report(i, nit, v):
+        q.put((i, nit, v.cost, v.f3db_hz, v.rms_m))
+
+    return run_start(cf, x0, index, max_iter, report, stop.is_set)
+
+
+def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, workers: int = 1,
+                   max_iter: int = 500, report=None, points: int | None = None) -> tuple[list[StartResult], bool]:
+    """Run every start, in parallel on ``workers`` processes, and keep them all.
+
+    Parameters
+    ----------
+    system : System
+        Controller-independent part (built from the config).
+    name : str
+        Name of the ``lqg_i`` controller to tune.
+    starts : int
+        Number of starts (the config's plus ``starts - 1`` Sobol points).
+    seed : int
+        Seed of the Sobol points.
+    workers : int
+        Processes; 1 runs in this process.
+    max_iter : int
+        Iteration limit per start.
+    report : callable, optional
+        ``report(index, nit, cost, f3db_hz, rms_m)`` on progress.
+    points : int, optional
+        Grid-point override the workers must use (as the system was built).
+
+    Returns
+    -------
+    results : list of StartResult
+        One per start, in start order.
+    interrupted : bool
+        Whether Ctrl-C or SIGTERM stopped the run.
+    """
+    cf = CostFunction(system, system.config.controllers[name])
+    x0s = start_points(cf, starts, seed)
+    interrupted = False
+    old_term = signal.getsignal(signal.SIGTERM)
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, _term)
+    except ValueError:  # not the main thread
+        old_term = None
+    try:
+        if workers <= 1 or len(x0s) == 1:
+            out = []
+            stop = {"flag": False}
+            for i, x0 in enumerate(x0s):
+                if stop["flag"]:
+                    break
+                r = run_start(cf, x0, i, max_iter,
+                              (lambda i_, n_, v: report(i_, n_, v.cost, v.f3db_hz, v.rms_m)) if report else None)
+                out.append(r)
+                if r.interrupted:
+                    interrupted = stop["flag"] = True
+            return out, interrupted
+        ctx = mp.get_context("spawn")
+        manager = ctx.Manager()
+        stop_event, queue = manager.Event(), manager.Queue()
+        results: dict[int, StartResult] = {}
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(stop_event, queue)) as pool:
+            futs = {pool.submit(_run_in_worker, system.config, name, x0, i, max_iter, points): i
+                    for i, x0 in enumerate(x0s)}
+            pending = set(futs)
+            while pending:
+                try:
+                    done, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                    for fu in done:
+                        if not fu.cancelled():
+                            results[futs[fu]] = fu.result()
+                    while not queue.empty():
+                        msg = queue.get_nowait()
+                        if report:
+                            report(*msg)
+                except KeyboardInterrupt:
+                    interrupted = True
+                    stop_event.set()
+                    for fu in pending:
+                        fu.cancel()
+        manager.shutdown()
+        return [results[i] for i in sorted(results)], interrupted or any(r.interrupted for r in results.values())
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def best_of(results: list[StartResult]) -> StartResult:
+    """The start with the lowest cost (the lowest index on ties)."""
+    return min(results, key=lambda r: (r.value.cost, r.index))

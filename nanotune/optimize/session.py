@@ -1,0 +1,133 @@
+"""The ``nanotune optimize`` run: live display, results folder, interruption (exit 130)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.live import Live
+from rich.table import Table
+
+from nanotune.config import load_config
+from nanotune.config.loader import portable_data
+from nanotune.config.schema import LqgISpec
+from nanotune.errors import ConfigError
+from nanotune.io.results import atomic_folder, provenance, write_json, write_yaml
+from nanotune.optimize.cost import CostFunction
+from nanotune.optimize.export import gains_json, optimize_json, tuned_data, weights_json
+from nanotune.optimize.run import best_of, run_multistart
+from nanotune.report import plots
+from nanotune.report.bundle import write_budget_bundle
+from nanotune.system import analyse, build_system
+
+
+class Progress:
+    """Live table of the starts: iteration, best cost, f3dB and rms."""
+
+    def __init__(self, starts: int) -> None:
+        self.rows = {i: None for i in range(starts)}
+        self.t0 = time.perf_counter()
+
+    def update(self, index: int, nit: int, cost: float, f3db: float, rms: float) -> None:
+        """Record the progress of one start (cost, f3dB in Hz, rms in m)."""
+        self.rows[index] = (nit, cost, f3db, rms)
+
+    def __rich__(self) -> Table:
+        t = Table(title=f"nanotune optimize — {time.perf_counter() - self.t0:.1f} s (Ctrl-C keeps the best so far)")
+        for c in ("start", "iteration", "cost J", "f3dB [Hz]", "rms [nm]"):
+            t.add_column(c, justify="right")
+        for i, r in self.rows.items():
+            if r is None:
+                t.add_row(str(i), "…", "", "", "")
+            else:
+                t.add_row(str(i), str(r[0]), f"{r[1]:.5g}", f"{r[2]:.2f}", f"{r[3] * 1e9:.4f}")
+        return t
+
+
+def pick_controller(cfg, name: str | None, file: str) -> str:
+    """The ``lqg_i`` controller to tune: ``name`` or the first of that kind."""
+    if name is None:
+        for n, c in cfg.controllers.items():
+            if isinstance(c, LqgISpec):
+                return n
+        raise ConfigError("no controller of kind lqg_i to optimise", file, "controllers")
+    if name not in cfg.controllers:
+        raise ConfigError(f"unknown controller {name!r} (have: {', '.join(cfg.controllers)})", file, "controllers")
+    if not isinstance(cfg.controllers[name], LqgISpec):
+        raise ConfigError(f"controller {name!r} is of kind {cfg.controllers[name].kind}, optimize needs lqg_i",
+                          file, f"controllers.{name}.kind")
+    return name
+
+
+def run_optimize(config: Path, controller: str | None, starts: int, seed: int, workers: int, max_iter: int,
+                 overrides: list[str], out: Path | None, console: Console) -> int:
+    """Run ``nanotune optimize`` and write its results folder.
+
+    Parameters
+    ----------
+    config : pathlib.Path
+        Config file.
+    controller : str or None
+        ``lqg_i`` controller name.
+    starts, seed, workers, max_iter : int
+        Multi-start settings.
+    overrides : list of str
+        ``--set`` assignments.
+    out : pathlib.Path or None
+        Results folder (default ``results/<stem>_optimize/``).
+    console : rich.console.Console
+        Where to print.
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 130 when interrupted (the best point so far is written).
+    """
+    from nanotune.cli import out_dir
+
+    loaded = load_config(config, overrides)
+    cfg = loaded.config
+    name = pick_controller(cfg, controller, str(config))
+    system = build_system(cfg)
+    cf = CostFunction(system, cfg.controllers[name])
+    start_value = cf.evaluate(cf.space.x0)
+    prog = Progress(starts)
+    t0 = time.perf_counter()
+    with Live(prog, console=console, refresh_per_second=4, transient=False):
+        results, interrupted = run_multistart(system, name, starts, seed, workers, max_iter, prog.update)
+    elapsed = time.perf_counter() - t0
+    if not results:
+        console.print("[red]interrupted before any start finished an iteration[/red]")
+        return 130
+    best = best_of(results)
+    ctrl = cf.controller(best.x)
+    tuned = analyse(system, ctrl, name)
+    before = analyse(system, cf.controller(cf.space.x0), name) if start_value.ok else None
+    w = weights_json(cf.space, best.x)
+    dest = out_dir(config, out, "_optimize")
+    with atomic_folder(dest) as tmp:
+        doc = optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name)
+        write_json(tmp / "optimize.json", doc)
+        write_json(tmp / "gains.json", gains_json(ctrl, w, system.Ts))
+        write_yaml(tmp / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
+        write_yaml(tmp / "config.resolved.yaml", portable_data(loaded))
+        write_json(tmp / "provenance.json", provenance(loaded.sha256, str(config), "optimize"))
+        write_budget_bundle(tmp, [tuned], system)
+        plots.plot_convergence(best.history, cfg.targets, tmp / "convergence.png", [r.history for r in results])
+        if before is not None:
+            plots.plot_st([before, tuned], tmp / "st_before_after.png", ["start", "tuned"])
+    t = Table(title=f"optimize {name}: best of {len(results)} start(s)" + (" — INTERRUPTED" if interrupted else ""))
+    for c in ("", "cost J", "f3dB [Hz]", "rms [nm]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
+        t.add_column(c, justify="right")
+    if before is not None:
+        t.add_row("start", f"{start_value.cost:.5g}", f"{before.f3db_hz:.2f}", f"{before.budget.rms_m['total'] * 1e9:.4f}",
+                  f"{before.t_peak_db:.3f}", f"{before.s_peak_db:.3f}", f"{before.s_1hz:.2e}")
+    t.add_row("tuned", f"{best.value.cost:.5g}", f"{tuned.f3db_hz:.2f}", f"{tuned.budget.rms_m['total'] * 1e9:.4f}",
+              f"{tuned.t_peak_db:.3f}", f"{tuned.s_peak_db:.3f}", f"{tuned.s_1hz:.2e}")
+    console.print(t)
+    console.print(f"{sum(r.nfev for r in results)} evaluations in {elapsed:.1f} s; results written to {dest}/")
+    if interrupted:
+        console.print('[yellow]interrupted: the best point so far is written, marked "interrupted": true[/yellow]')
+        return 130
+    return 0
