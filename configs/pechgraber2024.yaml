@@ -93,3 +93,21 @@ targets:            # Table I
   w3: 1.0
   w4: 2.0
   w5: 5.0e-3
+
+fit:                # nanotune fit: identify the VCA and mechanics from FRFs
+  model: eddy_current          # or constant_inductance, vca_only, both
+  residual: log
+  weighting: none
+  emphasis: log
+  # measurements are given on the command line (--current, --position) or here:
+  # measurements:
+  #   - {file: frf_current.csv, transfer: u_pwm->i_vca, f_min_hz: 5, f_max_hz: 20000}
+  parameters:       # start values default to the plant's; N and the amplifier stay fixed
+    R_vca: {min: 1.0, max: 20.0}
+    G: {min: 1.0e+2, max: 1.0e+5}
+    R_m: {min: 1.0e+6, max: 1.0e+9}
+    R_p: {min: 1.0e+6, max: 1.0e+10}
+    k_m: {min: 1.0, max: 100.0}
+    m: {min: 1.0e-3, max: 1.0}
+    k: {min: 1.0e+2, max: 1.0e+5}
+    d: {min: 0.1, max: 100.0}

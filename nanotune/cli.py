@@ -108,6 +108,30 @@ def optimize(
     raise typer.Exit(code)
 
 
+@app.command()
+@guarded
+def fit(
+    config: ConfigArg,
+    current: Annotated[Optional[Path], typer.Option("--current", help="FRF CSV of u_pwm -> i_vca (A/V).")] = None,
+    position: Annotated[Optional[Path], typer.Option("--position", help="FRF CSV of u_pwm -> x (m/V).")] = None,
+    model: Annotated[Optional[str], typer.Option(
+        "--model", help="eddy_current | constant_inductance | vca_only | both (default: fit.model).")] = None,
+    starts: Annotated[int, typer.Option("--starts", min=1, help="Number of starts.")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the extra starts.")] = 0,
+    strict: Annotated[bool, typer.Option("--strict", help="Exit 1 on any identifiability warning.")] = False,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+) -> None:
+    """Identify amplifier and VCA parameters from measured FRF CSVs."""
+    from nanotune.fit.session import run_fit
+
+    if model is not None and model not in ("eddy_current", "constant_inductance", "vca_only", "both"):
+        raise ConfigError(f"--model must be eddy_current, constant_inductance, vca_only or both (got {model!r})",
+                          "--model")
+    code = run_fit(config, current, position, model, starts, seed, strict, set_ or [], out, console)
+    raise typer.Exit(code)
+
+
 def main() -> None:
     """Console-script entry point."""
     app(prog_name="nanotune")

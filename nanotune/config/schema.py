@@ -59,7 +59,7 @@ class VcaStageSpec(Spec):
     """
 
     kind: Literal["vca_stage"]
-    model: Literal["eddy_current", "constant_inductance"] = "eddy_current"
+    model: Literal["eddy_current", "constant_inductance", "vca_only"] = "eddy_current"
     L1: PositiveFloat | None = None
     R_L1: PositiveFloat | None = None
     C1: PositiveFloat | None = None
@@ -96,18 +96,38 @@ class VcaStageSpec(Spec):
     @property
     def n_states(self) -> int:
         """Order of the plant model."""
-        return 7 if self.model == "eddy_current" else 6
+        return {"eddy_current": 7, "constant_inductance": 6, "vca_only": 4}[self.model]
+
+    def values(self) -> dict:
+        """The physical parameters given (per-side or equivalent names), SI units."""
+        return {k: v for k, v in self.model_dump().items() if k not in ("kind", "model") and v is not None}
 
     def equivalent(self) -> VcaParameters:
         """One-sided equivalent parameters (seed-facts 2)."""
-        vals = {}
-        for side, eq, factor in _EQUIV:
-            v = getattr(self, eq)
-            vals[eq[:-3]] = v if v is not None else getattr(self, side) * factor
-        return VcaParameters(
-            L=vals["L"], R_L=vals["R_L"], C=vals["C"], R_C=vals["R_C"], C_s=vals["C_s"], R_s=vals["R_s"],
-            R_vca=self.R_vca, G=self.G, N=self.N, R_p=self.R_p, R_m=self.R_m, k_m=self.k_m,
-            m=self.m, k=self.k, d=self.d, V_s=self.V_s)
+        return equivalent_parameters(self.values())
+
+
+def equivalent_parameters(values: dict) -> VcaParameters:
+    """One-sided equivalent parameters from per-side or equivalent values (seed-facts 2).
+
+    Parameters
+    ----------
+    values : dict
+        ``L1`` or ``L_eq``, ... (one of each pair) and the VCA and mechanical
+        parameters, SI units.
+
+    Returns
+    -------
+    VcaParameters
+        ``L' = 2 L1``, ``R'_L = 2 R_L1``, ``C' = C1/2``, ``R'_C = 2 R_C1``,
+        ``C'_s = C_s1/2``, ``R'_s = R_s1``; the rest unchanged.
+    """
+    eq = {}
+    for side, name, factor in _EQUIV:
+        v = values.get(name)
+        eq[name[:-3]] = float(v) if v is not None else float(values[side]) * factor
+    rest = {k: float(values[k]) for k in ("R_vca", "G", "N", "R_p", "R_m", "k_m", "m", "k", "d", "V_s")}
+    return VcaParameters(**eq, **rest)
 
 
 PlantSpec = Annotated[Union[VcaStageSpec], Field(discriminator="kind")]
@@ -288,6 +308,64 @@ class TargetsSpec(Spec):
     w5: PositiveFloat = 5e-3
 
 
+class FitMeasurementSpec(Spec):
+    """A measured FRF: ``file`` (CSV, relative to the config), ``transfer``, band (Hz), ``weight`` (1).
+
+    ``transfer``: ``u_pwm->i_vca`` (A/V) or ``u_pwm->x`` (m/V); for the
+    ``vca_only`` model the input is the coil voltage.
+    """
+
+    file: str
+    transfer: Literal["u_pwm->i_vca", "u_pwm->x"]
+    f_min_hz: PositiveFloat | None = None
+    f_max_hz: PositiveFloat | None = None
+    weight: PositiveFloat = 1.0
+
+
+class FitParamSpec(Spec):
+    """A plant parameter in the fit, lmfit's shape: start ``value`` (default: the plant's), ``vary``, bounds."""
+
+    value: PositiveFloat | None = None
+    vary: bool = True
+    min: PositiveFloat | None = None
+    max: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _bounds(self) -> FitParamSpec:
+        if self.min is not None and self.max is not None and not self.min < self.max:
+            raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
+        return self
+
+
+class DelaySpec(Spec):
+    """An FRF delay ``exp(-s T_d)``: ``value``, ``min``, ``max`` in s, ``vary``."""
+
+    value: float = Field(0.0, ge=0)
+    vary: bool = True
+    min: float = Field(0.0, ge=0)
+    max: PositiveFloat = 1e-3
+
+
+class FitSpec(Spec):
+    """``fit``: FRF measurements, the parameters to identify and how.
+
+    ``model``: ``eddy_current``, ``constant_inductance``, ``vca_only`` or ``both``
+    (eddy-current and constant-inductance); ``residual``: ``log`` (log-magnitude
+    and phase error, default), ``relative`` or ``absolute``; ``weighting``:
+    ``none`` or ``coherence``; ``emphasis``: ``log`` (weight each point by
+    ``sqrt(delta log f)`` so that dense linear grids do not let the top decade
+    dominate) or ``none``; ``delay``: an optional fitted delay.
+    """
+
+    model: Literal["eddy_current", "constant_inductance", "vca_only", "both"] = "eddy_current"
+    measurements: tuple[FitMeasurementSpec, ...] = ()
+    parameters: dict[str, FitParamSpec] = Field(default_factory=dict)
+    residual: Literal["log", "relative", "absolute"] = "log"
+    weighting: Literal["none", "coherence"] = "none"
+    emphasis: Literal["log", "none"] = "log"
+    delay: DelaySpec | None = None
+
+
 class Config(Spec):
     """A whole nanotune configuration."""
 
@@ -298,9 +376,19 @@ class Config(Spec):
     controllers: dict[str, ControllerSpec] = Field(min_length=1)
     analysis: AnalysisSpec = AnalysisSpec()
     targets: TargetsSpec = TargetsSpec()
+    fit: FitSpec | None = None
 
     @model_validator(mode="after")
     def _consistent(self) -> Config:
+        if self.fit is not None:
+            have = list(self.plant.values())
+            for name in self.fit.parameters:
+                if name not in have:
+                    import difflib
+
+                    hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
+                    extra = f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
+                    raise PathError(f"fit.parameters.{name}", "not a parameter of the plant" + extra)
         n = self.plant.n_states
         for name, c in self.controllers.items():
             if isinstance(c, LqgISpec):

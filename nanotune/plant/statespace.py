@@ -111,6 +111,8 @@ def freqresp_matrices(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
                       lam: np.ndarray) -> np.ndarray:
     """Evaluate ``C (lam I - A)^{-1} B + D`` for every complex ``lam``.
 
+    The system is balanced by a diagonal similarity before the batched solve.
+
     Parameters
     ----------
     A, B, C, D : numpy.ndarray
@@ -127,6 +129,10 @@ def freqresp_matrices(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     n = A.shape[0]
     if n == 0:
         return np.broadcast_to(D.astype(complex), (lam.size, *D.shape)).copy()
+    # balance first (a diagonal similarity by powers of two): state units span many decades
+    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    B = B / sc[:, None]
+    C = C * sc[None, :]
     M = lam[:, None, None] * np.eye(n) - A[None, :, :]
     X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (lam.size, *B.shape)))
     return np.einsum("ij,fjk->fik", C, X) + D[None, :, :]

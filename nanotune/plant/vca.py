@@ -105,10 +105,13 @@ def vca_stage(p: VcaParameters, model: str = "eddy_current") -> StateSpace:
     ----------
     p : VcaParameters
         Equivalent one-sided parameters (SI units).
-    model : {"eddy_current", "constant_inductance"}
+    model : {"eddy_current", "constant_inductance", "vca_only"}
         ``eddy_current`` is the 7-state model of the paper (eq. 4-9);
         ``constant_inductance`` the 6-state comparison model with
-        ``L_vca = N^2 / R_m``.
+        ``L_vca = N^2 / R_m``; ``vca_only`` the voltage-driven VCA with its
+        eddy-current magnetics and the mechanics but without the amplifier's
+        output filter (4 states ``[x_dot, x, dPhi_e/dt, Phi_e]``, input the
+        coil voltage), for a plain coil-impedance measurement.
 
     Returns
     -------
@@ -120,7 +123,9 @@ def vca_stage(p: VcaParameters, model: str = "eddy_current") -> StateSpace:
         return _eddy(p)
     if model == "constant_inductance":
         return _const_l(p)
-    raise ModelError(f"unknown vca model {model!r} (expected eddy_current or constant_inductance)")
+    if model == "vca_only":
+        return _vca_only(p)
+    raise ModelError(f"unknown vca model {model!r} (expected eddy_current, constant_inductance or vca_only)")
 
 
 def _node_voltage(p: VcaParameters, n: int, iL: int, uc: int, ucs: int, i_vca: np.ndarray) -> np.ndarray:
@@ -194,6 +199,31 @@ def _const_l(p: VcaParameters) -> StateSpace:
     C[1, 5] = 1.0
     states = STATES[:5] + ("i_vca [A]",)
     return StateSpace(A, b, C, np.zeros((2, 1)), None, states, ("u_pwm [V]",), ("x [m]", "i_vca [A]"))
+
+
+def _vca_only(p: VcaParameters) -> StateSpace:
+    n = 4
+    c_i = np.zeros(n)
+    c_i[2] = p.G * (p.R_m + p.R_p) / (p.N * p.R_p)
+    c_i[3] = p.R_m / p.N
+    A = np.zeros((n, n))
+    b = np.zeros((n, 1))
+    A[0] = p.k_m * c_i / p.m
+    A[0, 0] -= p.d / p.m
+    A[0, 1] -= p.k / p.m
+    A[1, 0] = 1.0
+    # u = R_vca i + N (w + G w'/R_p) + k_m v
+    g = p.R_p / (p.N * p.G)
+    A[2] = -g * p.R_vca * c_i
+    A[2, 2] -= g * p.N
+    A[2, 0] -= g * p.k_m
+    b[2, 0] = g
+    A[3, 2] = 1.0
+    C = np.zeros((2, n))
+    C[0, 1] = 1.0
+    C[1] = c_i
+    states = (STATES[0], STATES[1], STATES[5], STATES[6])
+    return StateSpace(A, b, C, np.zeros((2, 1)), None, states, ("u_vca [V]",), ("x [m]", "i_vca [A]"))
 
 
 def steady_state_eq10(p: VcaParameters) -> tuple[np.ndarray, float]:

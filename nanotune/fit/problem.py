@@ -1,0 +1,215 @@
+"""The fit problem: model FRFs as functions of log parameters, and the residual.
+
+Parameters are varied as natural logarithms (all are positive and span many
+decades); an optional delay ``T_d`` (s) enters as ``exp(-s T_d)`` and is
+varied linearly, scaled by its upper bound.
+
+Residuals (stacked real and imaginary parts, per point):
+
+- ``log`` (default): ``log(H_model / H_meas)`` = (log-magnitude error in
+  nepers, phase error in rad);
+- ``relative``: ``(H_model - H_meas) / |H_meas|``;
+- ``absolute``: ``H_model - H_meas`` (unit of the transfer).
+
+Point weights: the measurement's ``weight``; ``sqrt(gamma^2 / (1 - gamma^2))``
+for coherence weighting (the FRF's signal-to-noise amplitude); and for
+``emphasis: log`` ``sqrt(delta ln f / mean delta ln f)`` so that a linear FFT
+grid does not let its top decade dominate. The measurement weight and the
+emphasis are *design* weights (they shape the objective); the coherence
+weight is a *noise* weight. The standard errors use the sandwich estimator
+for that split (:mod:`nanotune.fit.solve`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nanotune.config.schema import equivalent_parameters
+from nanotune.errors import FitError, ModelError
+from nanotune.io.frf import Frf
+from nanotune.plant.statespace import freqresp_matrices
+from nanotune.plant.vca import vca_stage
+
+OUTPUT = {"u_pwm->x": 0, "u_pwm->i_vca": 1}
+UNITS = {"u_pwm->x": "m/V", "u_pwm->i_vca": "A/V"}
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One FRF with its transfer and weight.
+
+    Attributes
+    ----------
+    frf : Frf
+        The data (inside its band).
+    transfer : str
+        ``u_pwm->i_vca`` or ``u_pwm->x``.
+    weight : float
+        Relative weight (1).
+    """
+
+    frf: Frf
+    transfer: str
+    weight: float = 1.0
+
+
+def point_weights(frf: Frf, weight: float, weighting: str, emphasis: str) -> np.ndarray:
+    """Per-point residual weights (see the module docstring).
+
+    Parameters
+    ----------
+    frf : Frf
+        The data.
+    weight : float
+        Measurement weight.
+    weighting : {"none", "coherence"}
+        Coherence weighting.
+    emphasis : {"log", "none"}
+        Log-frequency emphasis.
+
+    Returns
+    -------
+    numpy.ndarray
+        Weights, one per frequency point.
+    """
+    w = np.full(frf.f_hz.size, float(weight))
+    if weighting == "coherence" and frf.coherence is not None:
+        g = np.clip(frf.coherence, 1e-6, 1 - 1e-9)
+        snr = np.sqrt(g / (1 - g))
+        w *= snr / np.median(snr)
+    if emphasis == "log" and frf.f_hz.size > 1:
+        lf = np.log(frf.f_hz)
+        edges = np.concatenate([[lf[0]], 0.5 * (lf[1:] + lf[:-1]), [lf[-1]]])
+        d = np.diff(edges)
+        w *= np.sqrt(d / d.mean())
+    return w
+
+
+class FitProblem:
+    """Model, parameters and data of one fit.
+
+    Parameters
+    ----------
+    plant_values : dict
+        All plant parameters (per-side or equivalent names), SI units; the
+        fixed ones keep these values.
+    varied : list of str
+        Names of the varied parameters.
+    start : dict
+        Start values of the varied parameters.
+    lower, upper : dict
+        Bounds of the varied parameters.
+    measurements : list of Measurement
+        The data.
+    model : str
+        ``eddy_current``, ``constant_inductance`` or ``vca_only``.
+    residual : str
+        ``log``, ``relative`` or ``absolute``.
+    weighting, emphasis : str
+        See :func:`point_weights`.
+    delay : tuple, optional
+        ``(value, vary, min, max)`` of a delay in s.
+    """
+
+    def __init__(self, plant_values: dict, varied: list[str], start: dict, lower: dict, upper: dict,
+                 measurements: list[Measurement], model: str = "eddy_current", residual: str = "log",
+                 weighting: str = "none", emphasis: str = "log", delay: tuple | None = None) -> None:
+        self.values = dict(plant_values)
+        self.varied = list(varied)
+        self.model = model
+        self.residual_kind = residual
+        self.meas = measurements
+        self.delay = delay
+        self.fit_delay = bool(delay and delay[1])
+        if not measurements:
+            raise FitError("no FRF measurements to fit (give --current/--position or fit.measurements)")
+        self.f = np.concatenate([m.frf.f_hz for m in measurements])
+        self.s = 2j * np.pi * self.f
+        self.H = np.concatenate([m.frf.H for m in measurements])
+        self.out = np.concatenate([np.full(m.frf.f_hz.size, OUTPUT[m.transfer]) for m in measurements])
+        # design weights (measurement weight, log emphasis) and noise weights (coherence) kept apart: the
+        # standard errors assume the residual divided by the design weights has one common variance
+        self.w_design = np.concatenate([point_weights(m.frf, m.weight, "none", emphasis) for m in measurements])
+        self.w = np.concatenate([point_weights(m.frf, m.weight, weighting, emphasis) for m in measurements])
+        self.x0 = np.log([start[n] for n in varied])
+        self.lo = np.log([lower[n] for n in varied])
+        self.hi = np.log([upper[n] for n in varied])
+        if self.fit_delay:
+            scale = delay[3]
+            self.delay_scale = scale
+            self.x0 = np.append(self.x0, delay[0] / scale)
+            self.lo = np.append(self.lo, delay[2] / scale)
+            self.hi = np.append(self.hi, 1.0)
+        self.x0 = np.clip(self.x0, self.lo, self.hi)
+        n_par = self.x0.size
+        if 2 * self.f.size <= n_par:
+            raise FitError(f"{self.f.size} FRF points (x2 for real and imaginary parts) cannot determine "
+                           f"{n_par} parameters")
+
+    @property
+    def names(self) -> list[str]:
+        """Names of the entries of the parameter vector (``T_d`` last when fitted)."""
+        return self.varied + (["T_d"] if self.fit_delay else [])
+
+    def params(self, x: np.ndarray) -> dict:
+        """All plant values for a parameter vector."""
+        vals = dict(self.values)
+        for n, v in zip(self.varied, np.exp(x[:len(self.varied)])):
+            vals[n] = float(v)
+        return vals
+
+    def delay_s(self, x: np.ndarray) -> float:
+        """The delay in s for a parameter vector."""
+        if self.fit_delay:
+            return float(x[-1] * self.delay_scale)
+        return float(self.delay[0]) if self.delay else 0.0
+
+    def model_response(self, x: np.ndarray, f_hz: np.ndarray | None = None, out: np.ndarray | None = None,
+                       model: str | None = None) -> np.ndarray:
+        """Model FRF at the data points (or at ``f_hz`` for output rows ``out``).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Parameter vector.
+        f_hz : numpy.ndarray, optional
+            Frequencies in Hz (default: the data's).
+        out : numpy.ndarray, optional
+            Output index per frequency (0: x, 1: i_vca).
+        model : str, optional
+            Model override.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response.
+        """
+        s = self.s if f_hz is None else 2j * np.pi * np.asarray(f_hz, dtype=float)
+        out = self.out if out is None else out
+        P = vca_stage(equivalent_parameters(self.params(x)), model or self.model)
+        # one batched solve for the whole data set; both outputs come from the same solve
+        X = freqresp_matrices(P.A, P.B, np.eye(P.n), np.zeros((P.n, 1)), s)[:, :, 0]
+        H = np.einsum("fn,fn->f", P.C[out], X)
+        Td = self.delay_s(x)
+        if Td:
+            H = H * np.exp(-s * Td)
+        return H
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """Weighted residual vector (real and imaginary parts stacked)."""
+        try:
+            Hm = self.model_response(x)
+        except (ModelError, np.linalg.LinAlgError):
+            return np.full(2 * self.f.size, 1e3)
+        if self.residual_kind == "log":
+            with np.errstate(all="ignore"):
+                r = np.log(Hm / self.H)
+        elif self.residual_kind == "relative":
+            r = (Hm - self.H) / np.abs(self.H)
+        else:
+            r = Hm - self.H
+        r = r * self.w
+        out = np.concatenate([r.real, r.imag])
+        return np.where(np.isfinite(out), out, 1e3)
