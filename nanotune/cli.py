@@ -132,6 +132,25 @@ def fit(
     raise typer.Exit(code)
 
 
+@app.command()
+@guarded
+def simulate(
+    config: ConfigArg,
+    controller: CtrlOpt = None,
+    duration: Annotated[float, typer.Option("--duration", min=0.01, help="Noise record per realisation, s.")] = 5.0,
+    realizations: Annotated[int, typer.Option("--realizations", min=1, help="Independent noise realisations.")] = 12,
+    step_m: Annotated[float, typer.Option("--step-m", help="Reference step, m.")] = 10e-9,
+    seed: Annotated[int, typer.Option("--seed", help="Noise seed.")] = 0,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+) -> None:
+    """Time-domain step and noise runs of the sampled loop, checked against the budget."""
+    from nanotune.simulate.session import run_simulate
+
+    code = run_simulate(config, controller, duration, step_m, seed, set_ or [], out, console, realizations)
+    raise typer.Exit(code)
+
+
 def main() -> None:
     """Console-script entry point."""
     app(prog_name="nanotune")

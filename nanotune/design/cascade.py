@@ -148,7 +148,7 @@ def design_cascade(current: tuple, position: tuple, Ts: float, n_plant_out: int 
     if estimator is None:
         By = By - np.vstack([np.zeros((n_p, n_plant_out)), Bc @ e2])
         Dy = Dy - Dc @ e2
-        parts = (A, By, Br, C, Dy, Dr)
+        parts = (A, By, Br, C, Dy, Dr, np.zeros((A.shape[0], 1)))
     else:
         C_current = np.atleast_2d(C_current)
         Bh = np.vstack([np.zeros((n_p, C_current.shape[1])), -Bc @ C_current])

@@ -44,6 +44,12 @@ class DiscreteController:
         Feedthrough from the measurements, shape ``(1, 2)`` (V/m, V/A).
     Dr : numpy.ndarray
         Feedthrough from the reference, shape ``(1, 1)`` (V/m).
+    Bu : numpy.ndarray
+        How the *applied* control value enters the state, shape ``(n, 1)``
+        (the ``Gamma u`` of an estimator). ``A``, ``By``, ``Br`` already contain
+        ``Bu`` times the output equation, which is exact while ``u`` is not
+        saturated; a simulation with saturation runs
+        ``xi+ = (A - Bu C) xi + (By - Bu Dy) y + (Br - Bu Dr) r + Bu sat(u)``.
     Ts : float
         Sample time in s.
     kind : str
@@ -58,6 +64,7 @@ class DiscreteController:
     C: np.ndarray
     Dy: np.ndarray
     Dr: np.ndarray
+    Bu: np.ndarray
     Ts: float
     kind: str
     info: dict = field(default_factory=dict, compare=False)
@@ -198,7 +205,7 @@ def with_estimator(A: np.ndarray, By: np.ndarray, Bh: np.ndarray, Br: np.ndarray
     Returns
     -------
     tuple of numpy.ndarray
-        ``(A, By, Br, C, Dy, Dr)`` of the combined controller with states
+        ``(A, By, Br, C, Dy, Dr, Bu)`` of the combined controller with states
         ``[xi, eta]``.
     """
     nx, ne = A.shape[0], est.Ae.shape[0]
@@ -212,4 +219,5 @@ def with_estimator(A: np.ndarray, By: np.ndarray, Bh: np.ndarray, Br: np.ndarray
     Acl[nx:, :] += est.Beu @ Cu
     Bycl = np.vstack([By + Bh @ est.Dey, est.Bey + est.Beu @ Dyu])
     Brcl = np.vstack([Br, est.Beu @ Dr])
-    return Acl, Bycl, Brcl, Cu, Dyu, Dr
+    Bu = np.vstack([np.zeros((nx, est.Beu.shape[1])), est.Beu])
+    return Acl, Bycl, Brcl, Cu, Dyu, Dr, Bu

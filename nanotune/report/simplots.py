@@ -1,0 +1,110 @@
+"""Figures of simulations (paper Fig. 8 circles, Fig. 9, Fig. 10), from result objects only."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from nanotune.simulate.metrics import cumulative  # noqa: E402
+
+
+def plot_steps(runs: dict, Ts: float, path: Path) -> None:
+    """Step responses and control values of every controller (Fig. 9).
+
+    Parameters
+    ----------
+    runs : dict
+        Per controller: ``step`` (SimRun) and ``t_step``.
+    Ts : float
+        Sample time in s.
+    path : pathlib.Path
+        PNG file.
+    """
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for name, r in runs.items():
+        st = r["step"]
+        t = (st.t - r["t_step"]) * 1e3
+        a1.plot(t, st.e[:, 0] * 1e9, label=name)
+        a2.step(t, st.u[:, 0], where="post", label=name)
+    a1.set_ylabel("position x [nm]")
+    a2.set_ylabel("control u_pwm [V]")
+    a2.set_xlabel("time after the step [ms]")
+    for ax in (a1, a2):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    a1.set_xlim(-0.5, 10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_histograms(runs: dict, Ts: float, path: Path) -> None:
+    """Steady-state position trace with its histogram and a Gaussian fit (Fig. 10).
+
+    Parameters
+    ----------
+    runs : dict
+        Per controller: ``noise`` (error samples, last column = all sources).
+    Ts : float
+        Sample time in s.
+    path : pathlib.Path
+        PNG file.
+    """
+    n = len(runs)
+    fig, axes = plt.subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
+    for (name, r), (a1, a2) in zip(runs.items(), axes):
+        e = r["noise"][:, -1] * 1e9
+        show = e[: min(e.size, int(0.05 / Ts))]
+        a1.plot(np.arange(show.size) * Ts * 1e3, show, lw=0.6)
+        a1.set_ylabel(f"{name}\nposition error [nm]")
+        a1.grid(True, alpha=0.3)
+        mu, sd = e.mean(), e.std()
+        a2.hist(e, bins=80, density=True, orientation="horizontal", color="0.7")
+        y = np.linspace(e.min(), e.max(), 200)
+        a2.plot(np.exp(-0.5 * ((y - mu) / sd) ** 2) / (sd * np.sqrt(2 * np.pi)), y, "r",
+                label=f"Gaussian, σ = {sd:.3g} nm")
+        a2.set_xlabel("EPDF [1/nm]")
+        a2.legend(fontsize=7)
+    axes[-1, 0].set_xlabel("time [ms]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_sim_vs_budget(runs: dict, system, path: Path) -> None:
+    """Cumulative PSD of the simulated error (circles) over the budget's prediction (lines), Fig. 8.
+
+    Parameters
+    ----------
+    runs : dict
+        Per controller: ``psd`` (Welch PSD per source and total) and ``analysis``.
+    system : System
+        Gives the band.
+    path : pathlib.Path
+        PNG file.
+    """
+    n = len(runs)
+    fig, axes = plt.subplots(1, n, figsize=(4.8 * n, 4), squeeze=False, sharey=True)
+    for ax, (name, r) in zip(axes[0], runs.items()):
+        b = r["analysis"].budget
+        for k, (src, c) in enumerate(b.cumulative.items()):
+            col = f"C{k}"
+            ax.semilogx(b.f_hz, c, color=col, label=f"budget {src}")
+            f, P = r["psd"][src]
+            fc, cc = cumulative(f, P, system.f1_hz, system.f2_hz)
+            sel = np.unique(np.round(np.logspace(0, np.log10(fc.size - 1), 40)).astype(int))
+            ax.semilogx(fc[sel], cc[sel], "o", mfc="none", color=col, ms=4)
+        ax.set_yscale("log")
+        ax.set_title(f"{name} (circles: simulation)")
+        ax.set_xlabel("frequency [Hz]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

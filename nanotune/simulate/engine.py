@@ -1,0 +1,283 @@
+"""Simulation of the sampled loop with the continuous plant propagated exactly between samples.
+
+The plant with its anti-aliasing filters is continuous; over one sample time
+``Ts`` it is propagated exactly under the zero-order hold (matrix
+exponential). The controller runs its discrete recursion, with the applied
+(saturated at ``+-V_s``) control value fed to its estimator (``Bu`` of
+:class:`~nanotune.design.controller.DiscreteController`), as on the target.
+
+Noise sources become signals with their configured one-sided PSD (seeded):
+
+- a ``white`` source with ``aliasing`` on a filtered sensor is continuous
+  white noise (two-sided intensity ``N0/2``) driving the filter; its exact
+  discrete covariance over ``Ts`` comes from Van Loan's integral, so the
+  aliasing of eq. (23) happens physically rather than by the factor;
+- a ``white`` ``input_voltage`` source is continuous white noise at the plant input;
+- every other source is a band-limited signal at the sample rate (white:
+  Gaussian with variance ``N0 f_s/2``; tables: spectral shaping by inverse
+  FFT with Gaussian coefficients), the same band ``[0, f_N]`` the budget
+  integrates. Into a filter it is held over the interval that ends at its
+  sample, so that at sample ``k`` the measurement and the position error see
+  the same value.
+
+Per-source runs use linearity: one state column per source (that source
+alone) plus one with every source, all advanced in the same loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from nanotune.analysis.loop import SampledPlant
+from nanotune.budget.deb import NoiseSource
+from nanotune.design.controller import DiscreteController
+from nanotune.design.riccati import process_noise_integral
+from nanotune.plant.statespace import zoh_matrices
+
+
+@dataclass(frozen=True)
+class SimPlant:
+    """The augmented plant (plant + filters) discretised over one sample time.
+
+    Attributes
+    ----------
+    Phi, Gu : numpy.ndarray
+        State transition and control input (ZOH).
+    Cm : numpy.ndarray
+        Sampled measurements ``[x_meas, i_meas]``, shape ``(2, n)``.
+    Cx : numpy.ndarray
+        True position, shape ``(1, n)``.
+    columns : dict
+        Per location: ``(b, d, e)`` = continuous input column, direct
+        measurement feedthrough (2,), direct true-error feedthrough.
+    A : numpy.ndarray
+        Continuous matrix (for noise covariances).
+    Ts : float
+        Sample time in s.
+    """
+
+    Phi: np.ndarray
+    Gu: np.ndarray
+    Cm: np.ndarray
+    Cx: np.ndarray
+    columns: dict
+    A: np.ndarray
+    Ts: float
+
+
+def sim_plant(sp: SampledPlant) -> SimPlant:
+    """Discretise the augmented plant and describe where each noise location enters.
+
+    Parameters
+    ----------
+    sp : SampledPlant
+        Plant with filters and sample time.
+
+    Returns
+    -------
+    SimPlant
+        The discrete plant for simulation.
+    """
+    aug = sp.augmented()
+    n = aug.A.shape[0]
+    P = sp.plant
+    Phi, Gu = zoh_matrices(aug.A, aug.B, sp.Ts)
+    cols = {}
+    # filter state index per channel (x, i), or None
+    idx, j = [], P.n
+    for fc in sp.filter_hz:
+        idx.append(j if fc is not None else None)
+        j += fc is not None
+    wc = [2 * np.pi * fc if fc is not None else 0.0 for fc in sp.filter_hz]
+
+    def sensor(ch: int, into_error: float) -> tuple:
+        b = np.zeros(n)
+        d = np.zeros(2)
+        if idx[ch] is None:
+            d[ch] = 1.0
+        else:
+            b[idx[ch]] = wc[ch]
+        return b, d, into_error
+
+    cols["output_disturbance"] = sensor(0, 1.0)
+    cols["position_sensor"] = sensor(0, 0.0)
+    cols["current_sensor"] = sensor(1, 0.0)
+    cols["input_voltage"] = (aug.B[:, 0].copy(), np.zeros(2), 0.0)
+    return SimPlant(Phi, Gu, aug.C[1:], aug.C[:1], cols, aug.A, sp.Ts)
+
+
+def shaped_noise(psd_fn, n: int, fs: float, rng: np.random.Generator) -> np.ndarray:
+    """A Gaussian sequence with a given one-sided PSD, by inverse FFT.
+
+    Parameters
+    ----------
+    psd_fn : callable
+        ``psd_fn(f_hz) -> PSD`` in unit^2/Hz.
+    n : int
+        Number of samples.
+    fs : float
+        Sample rate in Hz.
+    rng : numpy.random.Generator
+        Random source.
+
+    Returns
+    -------
+    numpy.ndarray
+        Samples (unit), one-sided PSD ``psd_fn`` on ``(0, fs/2)``.
+    """
+    m = n + (n % 2)
+    f = np.fft.rfftfreq(m, 1 / fs)
+    S = np.zeros(f.size)
+    S[1:-1] = psd_fn(f[1:-1])
+    df = fs / m
+    X = (m / 2) * np.sqrt(S * df) * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
+    return np.fft.irfft(X, m)[:n]
+
+
+def _sqrtm_psd(Q: np.ndarray) -> np.ndarray:
+    w, V = scipy.linalg.eigh(0.5 * (Q + Q.T))
+    return V * np.sqrt(np.clip(w, 0, None))
+
+
+@dataclass
+class SimRun:
+    """Signals of one simulation.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times in s.
+    e : numpy.ndarray
+        Position error (or position for a step run) per column, m, shape ``(K, S)``.
+    u : numpy.ndarray
+        Control value per column, V, shape ``(K, S)``.
+    saturated : numpy.ndarray
+        Whether each column hit ``+-V_s``.
+    """
+
+    t: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+    saturated: np.ndarray
+
+
+def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, ref: np.ndarray | None = None,
+             sources: tuple[NoiseSource, ...] = (), aliasing: dict | None = None, seed: int = 0,
+             progress=None, realizations: int = 1, store_u: bool = True) -> SimRun:
+    """Run the sampled loop.
+
+    Parameters
+    ----------
+    plant : SimPlant
+        Discretised plant.
+    ctrl : DiscreteController
+        The controller.
+    steps : int
+        Number of samples.
+    V_s : float
+        Saturation of the control value in V.
+    ref : numpy.ndarray, optional
+        Reference per sample in m (step runs).
+    sources : tuple of NoiseSource
+        Noise sources; one column each plus a column with all of them.
+    aliasing : dict, optional
+        Source name -> ``True`` where a white source is continuous white noise
+        behind a filter (physical aliasing).
+    seed : int
+        Seed of the noise.
+    progress : callable, optional
+        ``progress(done_steps)`` now and then.
+    realizations : int
+        Independent noise realisations run side by side (more columns cost
+        almost nothing in the loop); column ``r * (len(sources) + 1) + j``
+        is source ``j`` (the last: all sources) of realisation ``r``.
+    store_u : bool
+        Keep the control values of every sample (else only the last).
+
+    Returns
+    -------
+    SimRun
+        Errors and control values per column.
+    """
+    aliasing = aliasing or {}
+    Ts = plant.Ts
+    fs = 1 / Ts
+    n, nc = plant.Phi.shape[0], ctrl.n
+    per = len(sources) + 1 if sources else 1
+    R = max(int(realizations), 1) if sources else 1
+    ncol = per * R
+    rng = np.random.default_rng(seed)
+    # combined state [plant; controller]
+    A0 = ctrl.A - ctrl.Bu @ ctrl.C
+    By0 = ctrl.By - ctrl.Bu @ ctrl.Dy
+    Br0 = ctrl.Br - ctrl.Bu @ ctrl.Dr
+    M = np.block([[plant.Phi, np.zeros((n, nc))], [By0 @ plant.Cm, A0]])
+    bu = np.concatenate([plant.Gu[:, 0], ctrl.Bu[:, 0]])
+    cu = np.concatenate([(ctrl.Dy @ plant.Cm)[0], ctrl.C[0]])
+    ce = np.concatenate([plant.Cx[0], np.zeros(nc)])
+    r = np.zeros(steps) if ref is None else np.asarray(ref, dtype=float)
+    gens = []  # per source: (column, state increments (steps, n+nc) builder, u offset, error offset)
+    du = np.zeros((steps, ncol))
+    de = np.zeros((steps, ncol))
+    du += (ctrl.Dr[0, 0] * r)[:, None]
+    for rr in range(R):
+        tot = rr * per + per - 1
+        for j, src in enumerate(sources):
+            col = rr * per + j
+            b, dmeas, derr = plant.columns[src.location]
+            white = src.psd.white is not None
+            cont = white and (src.location == "input_voltage" or (aliasing.get(src.name) and np.any(b)))
+            if cont:
+                # continuous white noise: exact covariance of its effect over one sample (Van Loan)
+                Qd = process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts)
+                Lq = _sqrtm_psd(Qd)
+                keep = np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)
+                Lq = Lq[:, keep]
+                gens.append(((col, tot), "cont", rng.standard_normal((steps, Lq.shape[1])), Lq))
+            else:
+                if white:
+                    seq = rng.standard_normal(steps) * np.sqrt(src.psd.white * src.psd.factor * fs / 2)
+                else:
+                    seq = shaped_noise(src.psd, steps, fs, rng)
+                Gb = zoh_matrices(plant.A, b[:, None], Ts)[1][:, 0] if np.any(b) else np.zeros(n)
+                # a sampled signal: through a filter it is held over the interval *ending* at its sample, so
+                # that the filtered measurement at sample k sees seq[k], the same value the error adds
+                ahead = np.append(seq[1:], seq[-1])
+                gens.append(((col, tot), "held", ahead, np.concatenate([Gb, np.zeros(nc)])))
+                if np.any(dmeas):
+                    gens.append(((col, tot), "held", seq, np.concatenate([np.zeros(n), By0 @ dmeas])))
+                du[:, [col, tot]] += (seq * float(ctrl.Dy[0] @ dmeas))[:, None]
+                de[:, [col, tot]] += (seq * derr)[:, None]
+    S = np.zeros((n + nc, ncol))
+    e = np.empty((steps, ncol))
+    u_out = np.empty((steps if store_u else 1, ncol))
+    sat = np.zeros(ncol, dtype=bool)
+    br = np.concatenate([np.zeros(n), Br0[:, 0]])
+    CH = 8192
+    for k0 in range(0, steps, CH):
+        k1 = min(k0 + CH, steps)
+        W = np.zeros((k1 - k0, n + nc, ncol))
+        W += (r[k0:k1, None] * br[None, :])[:, :, None]
+        for cols, kind, data, mat in gens:
+            if kind == "cont":
+                inc = np.zeros((k1 - k0, n + nc))
+                inc[:, :n] = data[k0:k1] @ mat.T
+            else:
+                inc = data[k0:k1, None] * mat[None, :]
+            for c in cols:
+                W[:, :, c] += inc
+        for i in range(k1 - k0):
+            k = k0 + i
+            u = cu @ S + du[k]
+            ua = np.clip(u, -V_s, V_s)
+            if (ua != u).any():
+                sat |= ua != u
+            e[k] = ce @ S + de[k]
+            u_out[k if store_u else 0] = ua
+            S = M @ S + np.outer(bu, ua) + W[i]
+        if progress is not None:
+            progress(k1)
+    return SimRun(np.arange(steps) * Ts, e, u_out, sat)

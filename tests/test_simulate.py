@@ -1,0 +1,110 @@
+"""`nanotune simulate`: the time-domain loop against the budget and against exact variances."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from nanotune.cli import app
+from nanotune.config import load_config
+from nanotune.design.build import build_controller
+from nanotune.design.riccati import process_noise_integral
+from nanotune.simulate.engine import shaped_noise, sim_plant, simulate
+from nanotune.simulate.metrics import step_figures
+from nanotune.system import build_system
+
+from .conftest import PAPER
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def sim_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim") / "res"
+    # 12 independent realisations of 2 s: the rms uncertainty (1 sigma) is below 1.7 %, so 5 % is 3 sigma
+    r = runner.invoke(app, ["simulate", str(PAPER), "--duration", "2", "--realizations", "12", "--seed", "4",
+                            "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    return json.loads((out / "simulate.json").read_text()), out
+
+
+def test_simulated_rms_matches_budget(sim_run):
+    d, _ = sim_run
+    for name in ("lqg_i", "cc", "cc_kf"):
+        c = d["controllers"][name]
+        assert not c["saturated"]
+        for src in ("total", "current_sensor", "external"):
+            sim, deb = c["rms_sim_m"][src], c["rms_deb_m"][src]
+            unc = c["rms_sim_rel_uncertainty"][src]
+            assert unc < 0.017, (name, src, unc)
+            # issue acceptance: within 5 % of the budget's prediction
+            assert sim == pytest.approx(deb, rel=0.05), (name, src, sim, deb)
+
+
+def test_step_response_figures(sim_run):
+    d, out = sim_run
+    lq, cc = d["controllers"]["lqg_i"], d["controllers"]["cc"]
+    # paper Fig. 9: LQG+I overshoots far less than the cascade (8 % against 25 %)
+    assert lq["overshoot_pct"] < 0.5 * cc["overshoot_pct"]
+    # ... at rise times within 20 % of one another (paper: 0.64 ms for all)
+    assert lq["rise_time_s"] == pytest.approx(cc["rise_time_s"], rel=0.2)
+    for f in ("step_response.png", "position_histogram.png", "cumulative_sim_vs_budget.png", "provenance.json"):
+        assert (out / f).is_file()
+
+
+def test_white_sensor_noise_variance_matches_exact_discrete_variance():
+    """Continuous white current-sensor noise behind the 100 kHz filter: the simulated position variance
+    against the exact discrete Lyapunov variance of the same sampled loop (doubling iteration)."""
+    cfg = load_config(PAPER).config
+    s = build_system(cfg)
+    sp = sim_plant(s.sampled)
+    ctrl = build_controller(cfg.controllers["cc"], s.plant, s.Ts)
+    src = s.sources[0]
+    n, nc = sp.Phi.shape[0], ctrl.n
+    M = np.block([[sp.Phi + sp.Gu @ ctrl.Dy @ sp.Cm, sp.Gu @ ctrl.C], [ctrl.By @ sp.Cm, ctrl.A]])
+    b = sp.columns["current_sensor"][0]
+    Q = np.zeros((n + nc, n + nc))
+    Q[:n, :n] = process_noise_integral(sp.A, np.outer(b, b) * src.psd.white / 2, s.Ts)
+    P, A = Q.copy(), M.copy()
+    for _ in range(40):  # Smith doubling: P = sum_k M^k Q M'^k
+        P, A = P + A @ P @ A.T, A @ A
+    ce = np.concatenate([sp.Cx[0], np.zeros(nc)])
+    exact = float(ce @ P @ ce)
+    run = simulate(sp, ctrl, 60000, cfg.plant.V_s, sources=(src,), aliasing={src.name: True}, seed=11,
+                   realizations=16, store_u=False)
+    e = run.e[10000:, 0::2]  # the current-sensor column of every realisation
+    var = np.mean(e**2)
+    # 16 x 1 s: relative standard error of the variance about 2 % (low-frequency content dominates)
+    assert var == pytest.approx(exact, rel=0.08)
+
+
+def test_shaped_noise_has_the_requested_psd():
+    rng = np.random.default_rng(0)
+    fs = 1000.0
+    x = np.concatenate([shaped_noise(lambda f: 2e-3 * np.ones_like(f), 4096, fs, rng) for _ in range(50)])
+    # one-sided white PSD N0 over (0, fs/2): variance N0 fs / 2
+    assert np.var(x) == pytest.approx(2e-3 * fs / 2, rel=0.03)
+
+
+def test_step_figures_of_a_first_order_response():
+    """x = 1 - exp(-t/tau): rise time tau ln 9, no overshoot, 2 % settling at tau ln 50."""
+    tau = 1e-3
+    t = np.linspace(0, 0.02, 200001)
+    x = np.where(t >= 0.001, 1 - np.exp(-(t - 0.001) / tau), 0.0)
+    f = step_figures(t, x, np.zeros_like(t), 0.001, 1.0)
+    assert f["rise_time_s"] == pytest.approx(tau * np.log(9), rel=1e-3)
+    assert f["overshoot_pct"] == 0.0
+    assert f["settling_time_s"] == pytest.approx(tau * np.log(50), rel=1e-3)
+
+
+def test_saturation_is_applied_and_reported():
+    cfg = load_config(PAPER).config
+    s = build_system(cfg)
+    sp = sim_plant(s.sampled)
+    ctrl = build_controller(cfg.controllers["lqg_i"], s.plant, s.Ts)
+    ref = np.zeros(3000)
+    ref[100:] = 5e-6  # a 5 um step asks for far more than 16 V at once
+    run = simulate(sp, ctrl, 3000, cfg.plant.V_s, ref=ref)
+    assert run.saturated[0]
+    assert np.max(np.abs(run.u)) == pytest.approx(cfg.plant.V_s)
