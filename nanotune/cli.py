@@ -69,21 +69,15 @@ def check_names(cfg, names: list[str] | None, file: str) -> list[str]:
 def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None, out: OutOpt = None) -> None:
     """Dynamic error budget of one or several controllers, side by side."""
     from nanotune.config import load_config
-    from nanotune.config.loader import portable_data
-    from nanotune.io.results import atomic_folder, provenance, write_json, write_yaml
-    from nanotune.report.bundle import write_budget_bundle
+    from nanotune.io.results import atomic_folder
+    from nanotune.report.bundle import budget_into
     from nanotune.report.tables import budget_table, margins_table
-    from nanotune.system import analyse_config, build_system
 
     loaded = load_config(config, set_ or [])
     names = check_names(loaded.config, controller, str(config))
-    system = build_system(loaded.config)
-    analyses = analyse_config(system, names)
     dest = out_dir(config, out)
     with atomic_folder(dest) as tmp:
-        write_budget_bundle(tmp, analyses, system)
-        write_yaml(tmp / "config.resolved.yaml", portable_data(loaded))
-        write_json(tmp / "provenance.json", provenance(loaded.sha256, str(config), "budget"))
+        analyses, system = budget_into(loaded, names, tmp, str(config))
     console.print(budget_table(analyses, [s.name for s in system.sources]))
     console.print(margins_table(analyses))
     console.print(f"results written to {dest}/")
@@ -149,6 +143,66 @@ def simulate(
 
     code = run_simulate(config, controller, duration, step_m, seed, set_ or [], out, console, realizations)
     raise typer.Exit(code)
+
+
+@app.command()
+@guarded
+def robust(
+    config: ConfigArg,
+    controller: Annotated[Optional[str], typer.Option("--controller", help="Controller (default: the first).")] = None,
+    samples: Annotated[Optional[int], typer.Option("--samples", min=1, help="Drawn plants (default 100).")] = None,
+    spread: Annotated[Optional[float], typer.Option("--spread", min=0.0, max=0.99,
+                                                    help="Relative half-width of the draw (default 0.15).")] = None,
+    parameter: Annotated[Optional[list[str]], typer.Option(
+        "--parameter", help="Plant parameter to vary; repeatable (default: all physical ones).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the draws.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel processes.")] = 1,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+) -> None:
+    """Monte-Carlo robustness: the nominal controller on plants drawn within +-spread."""
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from nanotune.config import load_config
+    from nanotune.io.results import atomic_folder
+    from nanotune.report.bundle import robust_into
+
+    loaded = load_config(config, set_ or [])
+    dest = out_dir(config, out, "_robust")
+    with atomic_folder(dest) as tmp, Progress(console=console) as prog:
+        task = prog.add_task("drawing plants", total=samples or (loaded.config.robust.samples
+                                                                 if loaded.config.robust else 100))
+        doc = robust_into(loaded, controller, samples, spread, seed, parameter, workers, tmp, str(config),
+                          lambda n: prog.update(task, completed=n))
+    t = Table(title=f"{doc['controller']}: ±{doc['spread'] * 100:g} % on {len(doc['parameters'])} parameters, "
+                    f"{doc['samples']} samples — stable {doc['stable_fraction'] * 100:.1f} %")
+    for c in ("figure", "p5", "p50", "p95"):
+        t.add_column(c, justify="right")
+    for k, lab, sc in (("f3db_hz", "f3dB [Hz]", 1), ("s_peak_db", "‖S‖∞ [dB]", 1), ("t_peak_db", "‖T‖∞ [dB]", 1),
+                       ("rms_m_total", "rms [nm]", 1e9)):
+        q = doc[k]
+        t.add_row(lab, *["—" if q[p] is None else f"{q[p] * sc:.4g}" for p in ("p5", "p50", "p95")])
+    console.print(t)
+    w = doc["worst"]
+    console.print(f"least stable sample #{w['index']}: spectral radius {w['spectral_radius']:.6f}")
+    console.print(f"results written to {dest}/")
+
+
+@app.command()
+@guarded
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(help="Sweep YAML file.", show_default=False)],
+    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="Local processes (default: cores).")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(
+        "--scheduler", help="Dask scheduler address (default: $DASK_SCHEDULER_ADDRESS; local pool if unset).")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Skip jobs already complete with the same hash.")] = False,
+    out: OutOpt = None,
+) -> None:
+    """Run a family of budget / optimize / robust jobs locally or on a Dask cluster."""
+    from nanotune.sweep.session import run_sweep
+
+    raise typer.Exit(run_sweep(sweep_file, workers, scheduler, resume, out, console))
 
 
 def main() -> None:

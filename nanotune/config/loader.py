@@ -144,9 +144,6 @@ def _split_path(key: str) -> list:
 def apply_override(data: dict, assignment: str, marks: _Marks | None = None) -> None:
     """Apply one ``key.path=VALUE`` override in place (VALUE parsed as YAML).
 
-    Lists are indexed by position (``noise.0.white``) or, for lists of
-    mappings with a ``name``, by name (``noise.current_sensor.white``).
-
     Parameters
     ----------
     data : dict
@@ -169,6 +166,33 @@ def apply_override(data: dict, assignment: str, marks: _Marks | None = None) -> 
         value = yaml.safe_load(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
         raise ConfigError(f"VALUE is not valid YAML ({exc})", SET_FILE, key) from None
+    set_path(data, key, value, marks)
+
+
+def set_path(data: dict, key: str, value: Any, marks: _Marks | None = None, origin: str = SET_FILE) -> None:
+    """Set the value at a dotted key path in place, creating mappings on the way.
+
+    Lists are indexed by position (``noise.0.white``) or, for lists of
+    mappings with a ``name``, by name (``noise.current_sensor.white``).
+
+    Parameters
+    ----------
+    data : dict
+        The raw config mapping.
+    key : str
+        Dotted key path.
+    value : object
+        The new value (plain data).
+    marks : _Marks, optional
+        Marks to record the origin in.
+    origin : str
+        Name of the origin for error messages (``--set``, a sweep file, ...).
+
+    Raises
+    ------
+    ConfigError
+        A path that does not lead anywhere.
+    """
     parts = _split_path(key)
     node: Any = data
     resolved: list = []
@@ -180,36 +204,35 @@ def apply_override(data: dict, assignment: str, marks: _Marks | None = None) -> 
                 if idx is None:
                     names = [it.get("name") for it in node if isinstance(it, dict)]
                     raise ConfigError(f"no list entry named {p!r} (have: {', '.join(map(str, names))})",
-                                      SET_FILE, ".".join(map(str, resolved + [p])))
+                                      origin, ".".join(map(str, resolved + [p])))
                 p = idx
             if not -len(node) <= p < len(node):
-                raise ConfigError(f"index {p} out of range (list has {len(node)} entries)", SET_FILE,
+                raise ConfigError(f"index {p} out of range (list has {len(node)} entries)", origin,
                                   ".".join(map(str, resolved + [p])))
             p = p % len(node)
         elif isinstance(node, dict):
             if not last and p not in node:
                 node[p] = {}
         else:
-            raise ConfigError("cannot set a key inside a scalar value", SET_FILE,
-                              ".".join(map(str, resolved)))
+            raise ConfigError("cannot set a key inside a scalar value", origin, ".".join(map(str, resolved)))
         resolved.append(p)
         if last:
             node[p] = value
         else:
             node = node[p]
     if marks is not None:
-        marks.pos[tuple(resolved)] = (SET_FILE, None, None)
+        marks.pos[tuple(resolved)] = (origin, None, None)
 
 
 def _expected_keys(model: type[BaseModel] | None) -> list[str]:
     return list(model.model_fields) if model is not None else []
 
 
-def _model_at(loc: tuple, data: Any) -> type[BaseModel] | None:
+def _model_at(loc: tuple, data: Any, root: type[BaseModel] = schema.Config) -> type[BaseModel] | None:
     """The spec class that validates the mapping at ``loc`` (for 'did you mean')."""
     import typing
 
-    ann: Any = schema.Config
+    ann: Any = root
     node = data
     for part in loc:
         model = _resolve_model(ann, node)
@@ -287,7 +310,7 @@ def _data_path(loc: tuple, data: Any) -> tuple:
     return tuple(out)
 
 
-def _describe(err: dict, data: Any, path: tuple) -> tuple[str, tuple]:
+def _describe(err: dict, data: Any, path: tuple, root: type[BaseModel] = schema.Config) -> tuple[str, tuple]:
     t = err["type"]
     inp = err.get("input")
     got = f" (got {inp!r})" if not isinstance(inp, (dict, list)) else ""
@@ -296,7 +319,7 @@ def _describe(err: dict, data: Any, path: tuple) -> tuple[str, tuple]:
         return "required key is missing", path
     if t == "extra_forbidden":
         parent = tuple(x for x in path[:-1])
-        model = _model_at(parent, data)
+        model = _model_at(parent, data, root)
         keys = _expected_keys(model)
         hint = difflib.get_close_matches(str(path[-1]), keys, n=1, cutoff=0.4)
         msg = "unknown key"
@@ -335,14 +358,15 @@ def _describe(err: dict, data: Any, path: tuple) -> tuple[str, tuple]:
     return f"{err['msg']}{got}", path
 
 
-def validation_error(exc: ValidationError, data: Any, marks: _Marks, file: str) -> ConfigError:
-    """Turn the first pydantic error into a :class:`ConfigError` with file, line and key path."""
+def validation_error(exc: ValidationError, data: Any, marks: _Marks, file: str,
+                     root: type[BaseModel] = schema.Config) -> ConfigError:
+    """Turn the most telling pydantic error into a :class:`ConfigError` with file, line and key path."""
     errs = exc.errors(include_url=False)
     # an unknown key usually explains a missing one beside it (a typo): report it first
     rank = {"extra_forbidden": 0, "union_tag_invalid": 1, "union_tag_not_found": 1, "missing": 3}
     err = min(errs, key=lambda e: rank.get(e["type"], 2))
     path = _data_path(tuple(err["loc"]), data)
-    msg, path = _describe(err, data, path)
+    msg, path = _describe(err, data, path, root)
     f, line, col = marks.get(path)
     key = ".".join(map(str, path)) or None
     more = f" [+{len(errs) - 1} more]" if len(errs) > 1 else ""

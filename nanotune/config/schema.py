@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
 
 from nanotune.plant.vca import VcaParameters
 
@@ -366,6 +366,16 @@ class FitSpec(Spec):
     delay: DelaySpec | None = None
 
 
+class RobustSpec(Spec):
+    """``robust``: Monte-Carlo plant variation -- ``parameters`` (plant names; default all but ``V_s``),
+    ``spread`` (relative half-width of the uniform draw, 1), ``samples``.
+    """
+
+    parameters: tuple[str, ...] | None = None
+    spread: float = Field(0.15, gt=0, lt=1)
+    samples: PositiveInt = 100
+
+
 class Config(Spec):
     """A whole nanotune configuration."""
 
@@ -377,9 +387,16 @@ class Config(Spec):
     analysis: AnalysisSpec = AnalysisSpec()
     targets: TargetsSpec = TargetsSpec()
     fit: FitSpec | None = None
+    robust: RobustSpec | None = None
 
     @model_validator(mode="after")
     def _consistent(self) -> Config:
+        if self.robust is not None and self.robust.parameters:
+            have = list(self.plant.values())
+            for i, name in enumerate(self.robust.parameters):
+                if name not in have:
+                    raise PathError(f"robust.parameters.{i}", f"{name!r} is not a parameter of the plant "
+                                                              f"(plant parameters: {', '.join(have)})")
         if self.fit is not None:
             have = list(self.plant.values())
             for name in self.fit.parameters:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from rich.console import Console
@@ -60,6 +61,87 @@ def pick_controller(cfg, name: str | None, file: str) -> str:
     return name
 
 
+@dataclass
+class OptimizeOutcome:
+    """What an optimisation produced (for writing and printing).
+
+    Attributes
+    ----------
+    doc : dict
+        The ``optimize.json`` document.
+    tuned, before : Analysis
+        Analyses of the tuned controller and of the start (``None`` if the start fails).
+    start_cost : float
+        Cost of the start.
+    interrupted : bool
+        Whether Ctrl-C / SIGTERM stopped it.
+    nfev : int
+        Cost evaluations.
+    elapsed_s : float
+        Wall time in s.
+    """
+
+    doc: dict
+    tuned: object
+    before: object
+    start_cost: float
+    interrupted: bool
+    nfev: int
+    elapsed_s: float
+
+
+def optimize_into(loaded, controller: str | None, starts: int, seed: int, workers: int, max_iter: int,
+                  folder: Path, report=None, file: str = "<config>") -> OptimizeOutcome | None:
+    """Optimise and write every result file into an existing folder.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+    controller : str or None
+        ``lqg_i`` controller name (default: the first).
+    starts, seed, workers, max_iter : int
+        Multi-start settings.
+    folder : pathlib.Path
+        Destination (the caller makes it atomic).
+    report : callable, optional
+        Progress callback ``report(index, nit, cost, f3db_hz, rms_m)``.
+    file : str
+        Name of the config for messages.
+
+    Returns
+    -------
+    OptimizeOutcome or None
+        ``None`` when interrupted before any start reported.
+    """
+    cfg = loaded.config
+    name = pick_controller(cfg, controller, file)
+    system = build_system(cfg)
+    cf = CostFunction(system, cfg.controllers[name])
+    start_value = cf.evaluate(cf.space.x0)
+    t0 = time.perf_counter()
+    results, interrupted = run_multistart(system, name, starts, seed, workers, max_iter, report)
+    elapsed = time.perf_counter() - t0
+    if not results:
+        return None
+    best = best_of(results)
+    ctrl = cf.controller(best.x)
+    tuned = analyse(system, ctrl, name)
+    before = analyse(system, cf.controller(cf.space.x0), name) if start_value.ok else None
+    w = weights_json(cf.space, best.x)
+    doc = optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name)
+    write_json(folder / "optimize.json", doc)
+    write_json(folder / "gains.json", gains_json(ctrl, w, system.Ts))
+    write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
+    write_yaml(folder / "config.resolved.yaml", portable_data(loaded))
+    write_json(folder / "provenance.json", provenance(loaded.sha256, file, "optimize"))
+    write_budget_bundle(folder, [tuned], system)
+    plots.plot_convergence(best.history, cfg.targets, folder / "convergence.png", [r.history for r in results])
+    if before is not None:
+        plots.plot_st([before, tuned], folder / "st_before_after.png", ["start", "tuned"])
+    return OptimizeOutcome(doc, tuned, before, start_value.cost, interrupted, sum(r.nfev for r in results), elapsed)
+
+
 def run_optimize(config: Path, controller: str | None, starts: int, seed: int, workers: int, max_iter: int,
                  overrides: list[str], out: Path | None, console: Console) -> int:
     """Run ``nanotune optimize`` and write its results folder.
@@ -87,47 +169,27 @@ def run_optimize(config: Path, controller: str | None, starts: int, seed: int, w
     from nanotune.cli import out_dir
 
     loaded = load_config(config, overrides)
-    cfg = loaded.config
-    name = pick_controller(cfg, controller, str(config))
-    system = build_system(cfg)
-    cf = CostFunction(system, cfg.controllers[name])
-    start_value = cf.evaluate(cf.space.x0)
+    pick_controller(loaded.config, controller, str(config))
     prog = Progress(starts)
-    t0 = time.perf_counter()
-    with Live(prog, console=console, refresh_per_second=4, transient=False):
-        results, interrupted = run_multistart(system, name, starts, seed, workers, max_iter, prog.update)
-    elapsed = time.perf_counter() - t0
-    if not results:
-        console.print("[red]interrupted before any start finished an iteration[/red]")
-        return 130
-    best = best_of(results)
-    ctrl = cf.controller(best.x)
-    tuned = analyse(system, ctrl, name)
-    before = analyse(system, cf.controller(cf.space.x0), name) if start_value.ok else None
-    w = weights_json(cf.space, best.x)
     dest = out_dir(config, out, "_optimize")
     with atomic_folder(dest) as tmp:
-        doc = optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name)
-        write_json(tmp / "optimize.json", doc)
-        write_json(tmp / "gains.json", gains_json(ctrl, w, system.Ts))
-        write_yaml(tmp / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
-        write_yaml(tmp / "config.resolved.yaml", portable_data(loaded))
-        write_json(tmp / "provenance.json", provenance(loaded.sha256, str(config), "optimize"))
-        write_budget_bundle(tmp, [tuned], system)
-        plots.plot_convergence(best.history, cfg.targets, tmp / "convergence.png", [r.history for r in results])
-        if before is not None:
-            plots.plot_st([before, tuned], tmp / "st_before_after.png", ["start", "tuned"])
-    t = Table(title=f"optimize {name}: best of {len(results)} start(s)" + (" — INTERRUPTED" if interrupted else ""))
+        with Live(prog, console=console, refresh_per_second=4, transient=False):
+            oc = optimize_into(loaded, controller, starts, seed, workers, max_iter, tmp, prog.update, str(config))
+        if oc is None:
+            raise KeyboardInterrupt
+    d, tuned, before = oc.doc, oc.tuned, oc.before
+    t = Table(title=f"optimize {d['controller']}: best of {len(d['starts'])} start(s)"
+              + (" — INTERRUPTED" if oc.interrupted else ""))
     for c in ("", "cost J", "f3dB [Hz]", "rms [nm]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
         t.add_column(c, justify="right")
     if before is not None:
-        t.add_row("start", f"{start_value.cost:.5g}", f"{before.f3db_hz:.2f}", f"{before.budget.rms_m['total'] * 1e9:.4f}",
+        t.add_row("start", f"{oc.start_cost:.5g}", f"{before.f3db_hz:.2f}", f"{before.budget.rms_m['total'] * 1e9:.4f}",
                   f"{before.t_peak_db:.3f}", f"{before.s_peak_db:.3f}", f"{before.s_1hz:.2e}")
-    t.add_row("tuned", f"{best.value.cost:.5g}", f"{tuned.f3db_hz:.2f}", f"{tuned.budget.rms_m['total'] * 1e9:.4f}",
+    t.add_row("tuned", f"{d['cost']:.5g}", f"{tuned.f3db_hz:.2f}", f"{tuned.budget.rms_m['total'] * 1e9:.4f}",
               f"{tuned.t_peak_db:.3f}", f"{tuned.s_peak_db:.3f}", f"{tuned.s_1hz:.2e}")
     console.print(t)
-    console.print(f"{sum(r.nfev for r in results)} evaluations in {elapsed:.1f} s; results written to {dest}/")
-    if interrupted:
+    console.print(f"{oc.nfev} evaluations in {oc.elapsed_s:.1f} s; results written to {dest}/")
+    if oc.interrupted:
         console.print('[yellow]interrupted: the best point so far is written, marked "interrupted": true[/yellow]')
         return 130
     return 0

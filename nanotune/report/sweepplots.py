@@ -1,0 +1,55 @@
+"""The sweep's scatter plot: rms against f3dB per job, coloured by pass/fail.
+
+matplotlib is imported inside the function: the sweep's parent process only pickles a reference
+and a warm worker draws the plot.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def plot_scatter(rows: list[dict], command: str, path: Path) -> None:
+    """Rms (nm) against f3dB (Hz) across jobs (one point per controller for a budget sweep).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Summary rows.
+    command : str
+        ``budget`` or ``optimize``.
+    path : pathlib.Path
+        PNG file.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    pts = {"ok": [], "failed": []}
+    for r in rows:
+        m = r.get("metrics", {})
+        key = "ok" if r["status"] == "ok" else "failed"
+        if command == "optimize":
+            if m.get("f3db_hz") is not None and m.get("rms_m_total") is not None:
+                pts[key].append((m["f3db_hz"], m["rms_m_total"] * 1e9, r["job"]))
+        else:
+            for k, v in m.items():
+                if k.endswith(".f3db_hz") and v is not None:
+                    rms = m.get(k.replace(".f3db_hz", ".rms_m_total"))
+                    if rms is not None:
+                        pts[key].append((v, rms * 1e9, f"{r['job']}:{k.split('.')[0]}"))
+    for key, color in (("ok", "tab:green"), ("failed", "tab:red")):
+        if pts[key]:
+            x, y, _ = zip(*pts[key])
+            ax.scatter(x, y, c=color, label=f"{key} ({len(x)})", s=25)
+    ax.set_xlabel("f3dB [Hz]")
+    ax.set_ylabel("total rms position error [nm]")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title("sweep: rms against bandwidth")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,162 @@
+"""Monte-Carlo robustness: the nominal controller on randomly drawn plants (Pechgraber et al., Sec. V-A).
+
+The controller is designed once on the nominal plant. Each sample draws the
+chosen plant parameters independently and uniformly within ``+-spread`` of
+nominal (seeded), and the *nominal* controller is evaluated on the drawn
+plant: stability from the sampled closed-loop poles, f3dB, ``||S||_inf`` and
+the total rms of the budget. Percentiles are over the stable samples.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from nanotune.config.schema import Config
+from nanotune.design.build import build_controller
+from nanotune.design.controller import DiscreteController
+from nanotune.errors import ModelError
+from nanotune.system import analyse, build_system
+
+PERCENTILES = (5, 50, 95)
+
+
+def default_parameters(cfg: Config) -> list[str]:
+    """The physical plant parameters varied by default (all given values but the supply ``V_s``)."""
+    return [k for k in cfg.plant.values() if k != "V_s"]
+
+
+def draw(cfg: Config, names: list[str], spread: float, samples: int, seed: int) -> list[dict]:
+    """Draw plant parameter sets uniformly within ``+-spread`` of nominal.
+
+    Parameters
+    ----------
+    cfg : Config
+        Nominal config.
+    names : list of str
+        Parameters to vary.
+    spread : float
+        Relative half-width (1), e.g. 0.15.
+    samples : int
+        Number of draws.
+    seed : int
+        Seed.
+
+    Returns
+    -------
+    list of dict
+        ``{name: value}`` per sample (SI units).
+    """
+    nominal = cfg.plant.values()
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-spread, spread, size=(samples, len(names)))
+    return [{n: float(nominal[n] * (1 + u[i, j])) for j, n in enumerate(names)} for i in range(samples)]
+
+
+def evaluate(cfg: Config, ctrl: DiscreteController, drawn: dict) -> dict:
+    """The nominal controller on one drawn plant.
+
+    Parameters
+    ----------
+    cfg : Config
+        Nominal config.
+    ctrl : DiscreteController
+        Controller designed on the nominal plant.
+    drawn : dict
+        Drawn parameter values.
+
+    Returns
+    -------
+    dict
+        ``stable``, ``spectral_radius``, ``f3db_hz``, ``s_peak_db``, ``t_peak_db``, ``rms_m_total``.
+    """
+    c = cfg.model_copy(update={"plant": cfg.plant.model_copy(update=drawn)})
+    try:
+        a = analyse(build_system(c), ctrl, refine=False)
+    except (ModelError, np.linalg.LinAlgError) as exc:
+        return {"stable": False, "spectral_radius": float("inf"), "error": str(exc)}
+    return {"stable": a.stable, "spectral_radius": a.spectral_radius, "f3db_hz": a.f3db_hz,
+            "s_peak_db": a.s_peak_db, "t_peak_db": a.t_peak_db, "rms_m_total": a.budget.rms_m["total"]}
+
+
+def _chunk(args) -> list[dict]:
+    cfg, ctrl, draws = args
+    return [evaluate(cfg, ctrl, d) for d in draws]
+
+
+def _init() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def percentiles(values: list[float]) -> dict:
+    """``{"p5", "p50", "p95", "min", "max", "mean"}`` of finite values (``None`` when there are none)."""
+    v = np.array([x for x in values if x is not None and np.isfinite(x)])
+    if v.size == 0:
+        return {f"p{p}": None for p in PERCENTILES} | {"min": None, "max": None, "mean": None}
+    out = {f"p{p}": float(np.percentile(v, p)) for p in PERCENTILES}
+    out.update({"min": float(v.min()), "max": float(v.max()), "mean": float(v.mean())})
+    return out
+
+
+def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int = 0,
+                names: list[str] | None = None, workers: int = 1, progress=None) -> dict:
+    """Run the Monte-Carlo check.
+
+    Parameters
+    ----------
+    cfg : Config
+        Nominal config.
+    name : str
+        Controller name.
+    samples : int
+        Number of drawn plants.
+    spread : float
+        Relative half-width of the uniform draw.
+    seed : int
+        Seed.
+    names : list of str, optional
+        Parameters to vary (default: :func:`default_parameters`).
+    workers : int
+        Processes.
+    progress : callable, optional
+        ``progress(done)`` after each chunk.
+
+    Returns
+    -------
+    dict
+        The ``robust.json`` document plus ``"draws"`` and ``"results"`` per sample.
+    """
+    names = list(names or default_parameters(cfg))
+    nominal = build_system(cfg)
+    ctrl = build_controller(cfg.controllers[name], nominal.plant, nominal.Ts)
+    draws = draw(cfg, names, spread, samples, seed)
+    chunks = [draws[i:i + 10] for i in range(0, len(draws), 10)]
+    results: list[dict] = []
+    if workers <= 1:
+        for ch in chunks:
+            results += _chunk((cfg, ctrl, ch))
+            if progress:
+                progress(len(results))
+    else:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init) as pool:
+            for res in pool.map(_chunk, [(cfg, ctrl, ch) for ch in chunks]):
+                results += res
+                if progress:
+                    progress(len(results))
+    stable = [r for r in results if r["stable"]]
+    worst = int(np.argmax([r["spectral_radius"] for r in results]))
+    return {
+        "controller": name, "samples": samples, "spread": spread, "seed": seed, "parameters": names,
+        "stable_fraction": len(stable) / samples,
+        "f3db_hz": percentiles([r["f3db_hz"] for r in stable]),
+        "s_peak_db": percentiles([r["s_peak_db"] for r in stable]),
+        "t_peak_db": percentiles([r["t_peak_db"] for r in stable]),
+        "rms_m_total": percentiles([r["rms_m_total"] for r in stable]),
+        "worst": {"index": worst, "spectral_radius": results[worst]["spectral_radius"],
+                  "parameters": draws[worst], "relative": {n: draws[worst][n] / cfg.plant.values()[n] - 1
+                                                           for n in names}},
+        "draws": draws, "results": results,
+    }

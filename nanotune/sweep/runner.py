@@ -1,0 +1,386 @@
+"""Running sweep jobs: one results folder per job, local process pool or Dask, resume.
+
+Each job is the base config with its overrides applied (like ``--set``) and
+validated; an invalid job is a failed job with its message. A job writes
+into a hidden temporary folder beside its final one, writes
+``manifest.json`` last and is then renamed to ``jobs/<sha256>``, where the
+hash covers the resolved config, the command and its options: a folder
+whose manifest carries its own hash is complete, and ``--resume`` skips it.
+
+Local runs use a process pool (spawned workers, BLAS threads set to 1 in
+each). A worker that dies (``BrokenProcessPool``) does not end the sweep:
+the pool is rebuilt and the unfinished jobs are resubmitted, each at most
+``retries`` more times. With a scheduler address the same job function runs
+on a Dask distributed cluster, with Dask's own ``retries``.
+
+Fault injection for tests: ``NANOTUNE_SWEEP_KILL=JOB_ID`` makes the worker
+running that job exit abruptly on its first attempt.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from nanotune.sweep.spec import SweepSpec, get_path
+
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+
+@dataclass
+class Job:
+    """One job of a sweep.
+
+    Attributes
+    ----------
+    id : str
+        ``job-0001`` ...
+    overrides : dict
+        Dotted key path -> value applied to the base config.
+    data : dict or None
+        The resolved config mapping (``None`` if it is invalid).
+    error : str or None
+        Validation message of an invalid job.
+    sha256 : str
+        Hash of resolved config, command and options (the folder name).
+    """
+
+    id: str
+    overrides: dict
+    data: dict | None
+    error: str | None
+    sha256: str = ""
+    attempts: int = 0
+    meta: dict = field(default_factory=dict)
+
+
+def job_hash(data: dict, command: str, options: dict) -> str:
+    """SHA-256 of a job's resolved config, command and options (canonical YAML)."""
+    doc = {"config": data, "command": command, "options": options}
+    return hashlib.sha256(yaml.safe_dump(doc, sort_keys=True).encode()).hexdigest()
+
+
+def make_jobs(spec: SweepSpec, base_data: dict, base_dir: Path, sweep_file: str) -> list[Job]:
+    """Expand a sweep into validated jobs.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    base_data : dict
+        The base config mapping.
+    base_dir : pathlib.Path
+        Folder of the base config (for its relative paths).
+    sweep_file : str
+        Name for messages.
+
+    Returns
+    -------
+    list of Job
+        Jobs in order; invalid ones carry their error.
+    """
+    from nanotune.config.loader import load_data, portable_data, set_path
+    from nanotune.errors import ConfigError
+
+    opts = spec.parsed_options().model_dump()
+    jobs = []
+    for i, ov in enumerate(spec.combinations(), start=1):
+        jid = f"job-{i:04d}"
+        data = copy.deepcopy(base_data)
+        try:
+            for k, v in ov.items():
+                set_path(data, k, copy.deepcopy(v), origin=f"{sweep_file} ({jid})")
+            loaded = load_data(data, f"{sweep_file} ({jid})", base=base_dir)
+            resolved = portable_data(loaded)
+            jobs.append(Job(jid, ov, resolved, None, job_hash(resolved, spec.command, opts)))
+        except ConfigError as exc:
+            jobs.append(Job(jid, ov, None, exc.one_line(), ""))
+    return jobs
+
+
+def is_complete(folder: Path, sha: str) -> dict | None:
+    """The manifest of a complete job folder with this hash, else ``None``."""
+    m = folder / "manifest.json"
+    try:
+        man = json.loads(m.read_text())
+    except (OSError, ValueError):
+        return None
+    return man if man.get("sha256") == sha and man.get("complete") else None
+
+
+def evaluate_requirements(doc: dict, require: dict) -> tuple[bool, dict]:
+    """Check thresholds on a result document.
+
+    Parameters
+    ----------
+    doc : dict
+        The job's result JSON.
+    require : dict
+        Dotted path -> ``{"min", "max"}``.
+
+    Returns
+    -------
+    ok : bool
+        Every requirement met.
+    values : dict
+        Path -> ``{"value", "min", "max", "ok"}``.
+    """
+    out, ok = {}, True
+    for path, th in require.items():
+        try:
+            v = get_path(doc, path)
+            v = float(v) if v is not None else None
+        except (KeyError, IndexError, ValueError, TypeError):
+            v = None
+        good = v is not None and (th["min"] is None or v >= th["min"]) and (th["max"] is None or v <= th["max"])
+        out[path] = {"value": v, "min": th["min"], "max": th["max"], "ok": bool(good)}
+        ok &= bool(good)
+    return ok, out
+
+
+def main_metrics(command: str, doc: dict) -> dict:
+    """The headline figures of a job for the summary and the scatter plot."""
+    if command == "budget":
+        out = {}
+        for name, c in doc.get("controllers", {}).items():
+            out[f"{name}.f3db_hz"] = c.get("f3db_hz")
+            out[f"{name}.rms_m_total"] = c.get("rms_m", {}).get("total")
+            out[f"{name}.stable"] = c.get("stable")
+        return out
+    if command == "optimize":
+        return {"cost": doc.get("cost"), "f3db_hz": doc.get("f3db_hz"),
+                "rms_m_total": doc.get("rms_m", {}).get("total"), "t_peak_db": doc.get("t_peak_db"),
+                "stable": doc.get("stable")}
+    return {"stable_fraction": doc.get("stable_fraction"), "f3db_hz_p50": (doc.get("f3db_hz") or {}).get("p50"),
+            "rms_m_total_p50": (doc.get("rms_m_total") or {}).get("p50")}
+
+
+def run_job(payload: dict) -> dict:
+    """Run one job into its folder (in a worker process, local or on a Dask worker).
+
+    Parameters
+    ----------
+    payload : dict
+        ``id``, ``data``, ``command``, ``options``, ``sha256``, ``jobs_dir``,
+        ``base_dir``, ``require``, ``overrides``.
+
+    Returns
+    -------
+    dict
+        The job's summary row (status ``ok``, ``failed-requirement`` or ``error``).
+    """
+    kill = os.environ.get("NANOTUNE_SWEEP_KILL")
+    jobs_dir = Path(payload["jobs_dir"])
+    if kill and kill == payload["id"]:
+        marker = jobs_dir / f".killed-{payload['id']}"
+        if not marker.exists():
+            marker.write_text("1")
+            os._exit(17)
+    from nanotune.config.loader import load_data
+    from nanotune.errors import NanotuneError
+
+    t0 = time.perf_counter()
+    row = {"job": payload["id"], "sha256": payload["sha256"], "overrides": payload["overrides"]}
+    final = jobs_dir / payload["sha256"]
+    tmp = Path(tempfile.mkdtemp(prefix=f".{payload['sha256'][:16]}.tmp-", dir=jobs_dir))
+    try:
+        loaded = load_data(copy.deepcopy(payload["data"]), payload["id"], base=Path(payload["base_dir"]))
+        doc = _run_command(payload["command"], payload["options"], loaded, tmp, payload["id"])
+        ok, req = evaluate_requirements(doc, payload["require"])
+        row.update({"status": "ok" if ok else "failed-requirement", "requirements": req,
+                    "metrics": main_metrics(payload["command"], doc), "message": ""})
+    except (NanotuneError, ArithmeticError, ValueError, KeyError) as exc:
+        row.update({"status": "error", "requirements": {}, "metrics": {},
+                    "message": str(exc) or exc.__class__.__name__})
+    except Exception as exc:  # noqa: BLE001 - a job's bug must not end the sweep
+        row.update({"status": "error", "requirements": {}, "metrics": {},
+                    "message": f"{exc.__class__.__name__}: {exc}",
+                    "traceback": traceback.format_exc(limit=5)})
+    row["elapsed_s"] = time.perf_counter() - t0
+    if row["status"] == "error":
+        shutil.rmtree(tmp, ignore_errors=True)
+        return row
+    manifest = {**row, "complete": True, "command": payload["command"], "options": payload["options"]}
+    (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, default=str) + "\n")
+    if final.exists():
+        shutil.rmtree(final, ignore_errors=True)
+    tmp.rename(final)
+    return row
+
+
+def _run_command(command: str, options: dict, loaded, folder: Path, name: str) -> dict:
+    from nanotune.report.bundle import budget_into, robust_into
+
+    if command == "budget":
+        from nanotune.report.export import budget_json
+
+        analyses, system = budget_into(loaded, list(options.get("controller") or []) or None, folder, name)
+        return budget_json(analyses, system)
+    if command == "optimize":
+        from nanotune.optimize.session import optimize_into
+
+        oc = optimize_into(loaded, options.get("controller"), options["starts"], options["seed"], options["workers"],
+                           options["max_iter"], folder, None, name)
+        return oc.doc
+    return robust_into(loaded, options.get("controller"), options.get("samples"), options.get("spread"),
+                       options["seed"], list(options.get("parameters") or []) or None, options["workers"], folder,
+                       name)
+
+
+def payloads(jobs: list[Job], spec: SweepSpec, jobs_dir: Path, base_dir: Path) -> dict[str, dict]:
+    """Worker payloads of the valid jobs, by job id."""
+    opts = spec.parsed_options().model_dump()
+    req = {k: v.model_dump() for k, v in spec.require.items()}
+    return {j.id: {"id": j.id, "data": j.data, "command": spec.command, "options": opts, "sha256": j.sha256,
+                   "jobs_dir": str(jobs_dir), "base_dir": str(base_dir), "require": req, "overrides": j.overrides}
+            for j in jobs if j.data is not None}
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    import multiprocessing as mp
+
+    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    for v in THREAD_VARS:
+        os.environ[v] = "1"  # inherited by the spawned workers before they import numpy
+    try:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        # start the workers now, while the environment says one thread
+        list(pool.map(int, range(workers)))
+    finally:
+        for v, old in saved.items():
+            if old is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = old
+    return pool
+
+
+def run_local(todo: dict[str, dict], workers: int, retries: int, on_done, after=None) -> None:
+    """Run payloads on a local process pool, surviving dead workers.
+
+    Parameters
+    ----------
+    todo : dict
+        Job id -> payload.
+    workers : int
+        Processes.
+    retries : int
+        Further attempts for a job whose worker died.
+    on_done : callable
+        ``on_done(row)`` for every finished job (in completion order).
+    after : callable, optional
+        ``after(submit)`` once every job is done, while the (warm) pool is
+        still up, e.g. to draw the summary plot there rather than in the parent.
+    """
+    attempts = {k: 0 for k in todo}
+    pending = dict(todo)
+    pool = None
+    while pending or pool is None:
+        pool = _pool(max(min(workers, len(pending)), 1))
+        broken = False
+        try:
+            futs = {pool.submit(run_job, p): jid for jid, p in pending.items()}
+            live = set(futs)
+            while live:
+                done, live = wait(live, timeout=0.2, return_when=FIRST_COMPLETED)
+                for fu in done:
+                    jid = futs[fu]
+                    try:
+                        row = fu.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    pending.pop(jid, None)
+                    on_done(row)
+                if broken:
+                    break
+            if not broken and not pending and after is not None:
+                after(pool.submit)
+        except KeyboardInterrupt:
+            _kill(pool)
+            raise
+        finally:
+            pool.shutdown(wait=not broken, cancel_futures=True)
+        if broken:
+            _kill(pool)
+            for jid in list(pending):
+                attempts[jid] += 1
+                if attempts[jid] > retries:
+                    p = pending.pop(jid)
+                    on_done({"job": jid, "sha256": p["sha256"], "overrides": p["overrides"], "status": "error",
+                             "requirements": {}, "metrics": {}, "elapsed_s": 0.0,
+                             "message": f"worker died {attempts[jid]} times"})
+
+
+def _kill(pool: ProcessPoolExecutor) -> None:
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            proc.kill()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+def run_dask(todo: dict[str, dict], address: str | Any, retries: int, on_done) -> None:
+    """Run payloads on a Dask distributed cluster.
+
+    Parameters
+    ----------
+    todo : dict
+        Job id -> payload.
+    address : str or distributed.Client
+        Scheduler address (``tcp://host:8786``) or an existing client.
+    retries : int
+        Dask retries per task.
+    on_done : callable
+        ``on_done(row)`` per finished job.
+    """
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        from nanotune.errors import ConfigError
+
+        raise ConfigError('a Dask scheduler was given but Dask is not installed: pip install "nanotune[dask]"',
+                          "--scheduler") from None
+    own = not hasattr(address, "submit")
+    client = Client(address) if own else address
+    try:
+        keys = {}
+        futs = []
+        for jid, p in todo.items():
+            fu = client.submit(run_job, p, key=f"nanotune-{p['sha256'][:16]}-{jid}", pure=False, retries=retries)
+            keys[fu.key] = jid
+            futs.append(fu)
+        for fu in as_completed(futs):
+            try:
+                on_done(fu.result())
+            except Exception as exc:  # noqa: BLE001 - the task failed after its retries
+                jid = keys[fu.key]
+                p = todo[jid]
+                on_done({"job": jid, "sha256": p.get("sha256", ""), "overrides": p.get("overrides", {}),
+                         "status": "error", "requirements": {}, "metrics": {}, "elapsed_s": 0.0,
+                         "message": f"{exc.__class__.__name__}: {exc}"})
+    except KeyboardInterrupt:
+        client.cancel(futs)
+        raise
+    finally:
+        if own:
+            client.close()
+
+
+def clean_stale(jobs_dir: Path) -> None:
+    """Remove temporary folders left by interrupted jobs."""
+    for p in jobs_dir.glob(".*.tmp-*"):
+        shutil.rmtree(p, ignore_errors=True)

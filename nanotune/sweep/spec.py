@@ -1,0 +1,115 @@
+"""The sweep file: base config, command and its options, grid and/or cases, requirements.
+
+::
+
+    base: ../pechgraber2024.yaml          # relative to the sweep file
+    command: budget                       # budget | optimize | robust
+    options: {controller: [lqg_i]}        # that command's options
+    grid:                                 # Cartesian product of dotted key paths -> values
+      plant.m: [0.04, 0.047, 0.055]
+    cases:                                # and/or explicit cases (each combined with every grid point)
+      - {plant.k: 4100.0}
+      - {plant.k: 4500.0, plant.d: 9.5}
+    require:                              # thresholds on the job's result JSON, by dotted path
+      controllers.lqg_i.f3db_hz: {min: 650}
+      controllers.lqg_i.rms_m.total: {max: 1.0e-9}
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BudgetOptions(_Spec):
+    """Options of a ``budget`` job: ``controller`` (names; default all)."""
+
+    controller: tuple[str, ...] | None = None
+
+
+class OptimizeOptions(_Spec):
+    """Options of an ``optimize`` job (as the command's)."""
+
+    controller: str | None = None
+    starts: PositiveInt = 1
+    seed: int = 0
+    workers: PositiveInt = 1
+    max_iter: PositiveInt = 500
+
+
+class RobustOptions(_Spec):
+    """Options of a ``robust`` job (as the command's)."""
+
+    controller: str | None = None
+    samples: PositiveInt | None = None
+    spread: float | None = Field(None, gt=0, lt=1)
+    seed: int = 0
+    parameters: tuple[str, ...] | None = None
+    workers: PositiveInt = 1
+
+
+class Threshold(_Spec):
+    """A requirement on a result value: ``min`` and/or ``max``."""
+
+    min: float | None = None
+    max: float | None = None
+
+    @model_validator(mode="after")
+    def _some(self) -> Threshold:
+        if self.min is None and self.max is None:
+            raise ValueError("give min and/or max")
+        return self
+
+
+OPTIONS = {"budget": BudgetOptions, "optimize": OptimizeOptions, "robust": RobustOptions}
+RESULT_FILE = {"budget": "budget.json", "optimize": "optimize.json", "robust": "robust.json"}
+
+
+class SweepSpec(_Spec):
+    """A whole sweep file."""
+
+    base: str = Field(min_length=1)
+    command: Literal["budget", "optimize", "robust"]
+    options: dict[str, Any] = Field(default_factory=dict)
+    grid: dict[str, list[Any]] = Field(default_factory=dict)
+    cases: list[dict[str, Any]] = Field(default_factory=list)
+    require: dict[str, Threshold] = Field(default_factory=dict)
+    retries: int = Field(2, ge=0, le=10)
+
+    @model_validator(mode="after")
+    def _check(self) -> SweepSpec:
+        for k, v in self.grid.items():
+            if not v:
+                raise ValueError(f"grid entry {k!r} has no values")
+        return self
+
+    def parsed_options(self) -> BaseModel:
+        """The options validated for the command."""
+        return OPTIONS[self.command].model_validate(self.options)
+
+    def combinations(self) -> list[dict[str, Any]]:
+        """The jobs' overrides: the grid's Cartesian product, each combined with every case."""
+        keys = list(self.grid)
+        points = [dict(zip(keys, vals)) for vals in itertools.product(*(self.grid[k] for k in keys))] or [{}]
+        cases = self.cases or [{}]
+        return [{**p, **c} for p in points for c in cases]
+
+
+def get_path(doc: Any, path: str) -> Any:
+    """The value at a dotted path of a JSON document (``KeyError`` if absent)."""
+    node = doc
+    for part in path.split("."):
+        if isinstance(node, list):
+            node = node[int(part)]
+        else:
+            node = node[part]
+    return node
+
+
+__all__ = ["OPTIONS", "RESULT_FILE", "PositiveFloat", "SweepSpec", "Threshold", "get_path"]

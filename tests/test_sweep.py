@@ -1,0 +1,177 @@
+"""`nanotune sweep` and `nanotune robust`."""
+
+import csv
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from nanotune.cli import app
+
+from .conftest import PAPER
+
+runner = CliRunner()
+
+
+def _sweep(tmp_path, body: str):
+    p = tmp_path / "sweep.yaml"
+    p.write_text(f"base: {PAPER}\n" + body)
+    return p
+
+
+FOUR_JOBS = """command: budget
+options: {controller: [lqg_i]}
+grid:
+  analysis.grid.points: [300]
+  plant.m: [0.047, 0.06]
+cases:
+  - {controllers.lqg_i.R: 1.0}
+  - {controllers.lqg_i.R: 1.0e+4}
+require:
+  controllers.lqg_i.f3db_hz: {min: 650}
+  controllers.lqg_i.rms_m.total: {max: 1.0e-9}
+"""
+
+
+@pytest.fixture(scope="module")
+def four(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sw")
+    p = _sweep(tmp, FOUR_JOBS)
+    out = tmp / "out"
+    r = runner.invoke(app, ["sweep", str(p), "--workers", "2", "--out", str(out)])
+    return p, out, r
+
+
+def test_four_job_sweep_with_a_failed_requirement(four):
+    _, out, r = four
+    assert r.exit_code == 1, r.output
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert [x["job"] for x in rows] == ["job-0001", "job-0002", "job-0003", "job-0004"]
+    by = {(x["plant.m"], x["controllers.lqg_i.R"]): x for x in rows}
+    # R = 1e4 makes control 1e4 times dearer: the bandwidth collapses below the 650 Hz requirement
+    for m in ("0.047", "0.06"):
+        assert by[(m, "1.0")]["status"] == "ok"
+        assert by[(m, "10000.0")]["status"] == "failed-requirement"
+        assert by[(m, "10000.0")]["controllers.lqg_i.f3db_hz.ok"] == "False"
+        assert float(by[(m, "10000.0")]["controllers.lqg_i.f3db_hz"]) < 650
+        assert float(by[(m, "1.0")]["controllers.lqg_i.f3db_hz"]) == pytest.approx(700, rel=0.03)
+    assert by[("0.047", "1.0")]["controllers.lqg_i.f3db_hz.min"] == "650.0"
+    s = json.loads((out / "summary.json").read_text())
+    assert len(s["jobs"]) == 4
+    assert (out / "scatter.png").is_file()
+    for row in s["jobs"]:
+        assert (out / "jobs" / row["sha256"] / "manifest.json").is_file()
+        assert (out / "jobs" / row["sha256"] / "budget.json").is_file()
+
+
+def test_resume_runs_nothing_the_second_time(four):
+    p, out, _ = four
+    before = {x.name: x.stat().st_mtime_ns for x in (out / "jobs").iterdir()}
+    r = runner.invoke(app, ["sweep", str(p), "--resume", "--out", str(out)])
+    assert r.exit_code == 1
+    assert "4 resumed" in r.output
+    after = {x.name: x.stat().st_mtime_ns for x in (out / "jobs").iterdir()}
+    assert before == after
+
+
+def test_dask_local_cluster_gives_the_same_results(four, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from nanotune.cli import console
+    from nanotune.sweep.session import run_sweep
+
+    p, out, _ = four
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
+            distributed.Client(lc) as client:
+        code = run_sweep(p, None, None, False, tmp_path / "dask", console, client=client)
+    assert code == 1
+    a = json.loads((out / "summary.json").read_text())["jobs"]
+    b = json.loads((tmp_path / "dask" / "summary.json").read_text())["jobs"]
+    for x, y in zip(a, b):
+        assert x["sha256"] == y["sha256"]
+        assert x["status"] == y["status"]
+        assert x["metrics"] == y["metrics"]
+
+
+def test_a_dying_worker_does_not_end_the_sweep(tmp_path, monkeypatch):
+    monkeypatch.setenv("NANOTUNE_SWEEP_KILL", "job-0002")
+    p = _sweep(tmp_path, "command: budget\noptions: {controller: [cc]}\ngrid:\n  analysis.grid.points: [200]\n"
+                         "  plant.m: [0.045, 0.047, 0.049]\n")
+    r = runner.invoke(app, ["sweep", str(p), "--workers", "2", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    rows = list(csv.DictReader((tmp_path / "o" / "summary.csv").open()))
+    assert [x["status"] for x in rows] == ["ok", "ok", "ok"]
+    assert (tmp_path / "o" / "jobs" / ".killed-job-0002").exists()
+
+
+def test_invalid_job_is_a_failed_job(tmp_path):
+    p = _sweep(tmp_path, "command: budget\noptions: {controller: [cc]}\ngrid:\n  analysis.grid.points: [200]\n"
+                         "  plant.m: [0.047, -1.0]\n")
+    r = runner.invoke(app, ["sweep", str(p), "--workers", "1", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 1
+    rows = list(csv.DictReader((tmp_path / "o" / "summary.csv").open()))
+    assert rows[0]["status"] == "ok"
+    assert rows[1]["status"] == "error"
+    assert "plant.m" in rows[1]["message"]
+    assert "greater than 0" in rows[1]["message"]
+
+
+@pytest.mark.parametrize(("body", "words"), [
+    ("command: budgett\n", "command"),
+    ("command: budget\ngridd: {plant.m: [1]}\n", "did you mean 'grid'"),
+    ("command: budget\noptions: {controllr: [cc]}\n", "options.controllr"),
+    ("command: budget\nrequire: {controllers.cc.f3db_hz: {}}\n", "give min and/or max"),
+    ("command: budget\ngrid: {plant.m: []}\n", "no values"),
+    ("command: [budget\n", "malformed YAML"),
+])
+def test_malformed_sweep_exits_2(tmp_path, body, words):
+    p = _sweep(tmp_path, body)
+    r = runner.invoke(app, ["sweep", str(p), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2, r.output
+    assert words in r.output
+    assert str(p) in r.output
+    assert not (tmp_path / "o" / "summary.csv").exists()
+
+
+def test_missing_base_config_exits_2(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("base: nowhere.yaml\ncommand: budget\n")
+    r = runner.invoke(app, ["sweep", str(p), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "nowhere.yaml: file not found" in r.output
+
+
+def test_robust_table_ii_lqg_i(tmp_path):
+    out = tmp_path / "rob"
+    r = runner.invoke(app, ["robust", str(PAPER), "--controller", "lqg_i", "--samples", "100", "--spread", "0.15",
+                            "--set", "analysis.grid.points=400", "--workers", "2", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    d = json.loads((out / "robust.json").read_text())
+    assert d["samples"] == 100
+    assert d["spread"] == 0.15
+    # paper Sec. V-A: with +-15 % on the plant parameters every case stayed stable
+    assert d["stable_fraction"] == 1.0
+    assert len(d["parameters"]) == 15
+    assert "V_s" not in d["parameters"]
+    for k in ("f3db_hz", "s_peak_db", "rms_m_total"):
+        assert d[k]["p5"] <= d[k]["p50"] <= d[k]["p95"]
+    assert set(d["worst"]["parameters"]) == set(d["parameters"])
+    assert all(abs(v) <= 0.15 for v in d["worst"]["relative"].values())
+    assert (out / "robust_histograms.png").is_file()
+    rows = (out / "robust_samples.csv").read_text().splitlines()
+    assert len(rows) == 101
+
+
+def test_robust_is_reproducible_and_parameters_selectable(tmp_path):
+    docs = []
+    for k in range(2):
+        out = tmp_path / f"r{k}"
+        r = runner.invoke(app, ["robust", str(PAPER), "--controller", "cc", "--samples", "12", "--parameter", "m",
+                                "--parameter", "k", "--seed", "3", "--set", "analysis.grid.points=300",
+                                "--out", str(out)])
+        assert r.exit_code == 0, r.output
+        docs.append(json.loads((out / "robust.json").read_text()))
+    assert docs[0] == docs[1]
+    assert docs[0]["parameters"] == ["m", "k"]
+    r = runner.invoke(app, ["robust", str(PAPER), "--parameter", "mass", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2
+    assert "'mass' is not a parameter" in r.output
