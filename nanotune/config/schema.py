@@ -367,8 +367,10 @@ class FitSpec(Spec):
 
 
 class RobustSpec(Spec):
-    """``robust``: Monte-Carlo plant variation -- ``parameters`` (plant names; default all but ``V_s``),
-    ``spread`` (relative half-width of the uniform draw, 1), ``samples``.
+    """``robust``: Monte-Carlo plant variation of the ``nanotune robust`` command.
+
+    ``parameters`` (plant names; default all but ``V_s``), ``spread`` (relative
+    half-width of the uniform draw, 1), ``samples``.
     """
 
     parameters: tuple[str, ...] | None = None
