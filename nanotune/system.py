@@ -14,13 +14,21 @@ import numpy as np
 
 from nanotune.analysis import metrics
 from nanotune.analysis.grid import make_grid
-from nanotune.analysis.loop import ClosedLoop, PlantResponse, SampledPlant, close_loop, closed_loop_poles
+from nanotune.analysis.loop import (
+    ClosedLoop,
+    PlantResponse,
+    SampledPlant,
+    close_loop,
+    closed_loop_poles,
+    stability_radius,
+)
 from nanotune.budget.deb import Budget, NoiseSource, error_budget
-from nanotune.config.schema import Config, VcaStageSpec
+from nanotune.config.schema import Config, StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
 from nanotune.noise.psd import PsdModel, aliasing_factor
+from nanotune.plant.realize import ss_plant, tf_plant
 from nanotune.plant.statespace import StateSpace
 from nanotune.plant.vca import vca_stage
 
@@ -28,21 +36,64 @@ S_FREQ_HZ = 1.0  # |S(j 2 pi 1 Hz)| of Table I
 
 
 def build_plant(spec) -> StateSpace:
-    """Continuous plant model from a plant spec.
+    """Plant model from a plant spec.
 
     Parameters
     ----------
-    spec : VcaStageSpec
+    spec : VcaStageSpec or TransferFunctionPlantSpec or StateSpacePlantSpec
         Plant spec.
 
     Returns
     -------
     StateSpace
-        Input ``u`` (V), outputs ``[x (m), i (A)]``.
+        Input ``u`` (V), outputs ``[x (m), i (A)]`` or ``[x (m)]``; discrete
+        when the spec gives ``Ts``.
     """
     if isinstance(spec, VcaStageSpec):
         return vca_stage(spec.equivalent(), spec.model)
+    if isinstance(spec, TransferFunctionPlantSpec):
+        return tf_plant(spec)
+    if isinstance(spec, StateSpacePlantSpec):
+        return ss_plant(spec)
     raise ModelError(f"unsupported plant kind {getattr(spec, 'kind', spec)!r}")
+
+
+def resonance_points(plant: StateSpace, f_min: float, f_max: float, zeta_max: float = 0.05,
+                     per: int = 60) -> np.ndarray:
+    """Extra grid frequencies (Hz) around the lightly damped poles and zeros of a plant.
+
+    Around each mode with damping ``zeta < zeta_max`` inside the grid,
+    ``per`` log-spaced points span ``f_n (1 +- 6 zeta)`` (at least +-1 %), so
+    that no peak or 0 dB crossing near a resonance falls between grid points.
+    """
+    roots = [np.linalg.eigvals(plant.A)] if plant.n else []
+    try:
+        import warnings
+
+        import scipy.signal
+
+        if plant.n and plant.C.shape[0] >= 1:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                z = scipy.signal.ss2zpk(plant.A, plant.B, plant.C[:1], plant.D[:1])[0]
+            roots.append(np.asarray(z)[np.isfinite(z)])
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    out = []
+    for r in np.concatenate(roots) if roots else []:
+        if plant.Ts is not None:
+            if r == 0:
+                continue
+            r = np.log(complex(r)) / plant.Ts
+        wn = abs(r)
+        if wn == 0 or not np.isfinite(wn):
+            continue
+        zeta = -r.real / wn
+        fn = wn / (2 * np.pi)
+        if abs(zeta) < zeta_max and f_min < fn < f_max and r.imag > 0:
+            half = max(6 * abs(zeta), 0.01)
+            out.append(np.logspace(np.log10(fn * (1 - half)), np.log10(fn * (1 + half)), per))
+    return np.concatenate(out) if out else np.zeros(0)
 
 
 def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
@@ -120,14 +171,16 @@ def build_system(cfg: Config, points: int | None = None) -> System:
     """
     plant = build_plant(cfg.plant)
     fl = cfg.filters
-    sp = SampledPlant(plant, cfg.sampling.Ts,
-                      (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None),
-                      cfg.analysis.domain)
+    filt = (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None)
+    sp = SampledPlant(plant, cfg.sampling.Ts, filt[:plant.C.shape[0]], cfg.analysis.domain,
+                      getattr(cfg.plant, "delay_s", 0.0))
     fN = cfg.f_nyquist_hz
     g = cfg.analysis.grid
     f1 = cfg.analysis.f1_hz
     f2 = cfg.analysis.f2_hz or fN
-    f = make_grid(g.f_min_hz, g.f_max_hz or fN, points or g.points, (f1, f2, S_FREQ_HZ))
+    fmax = g.f_max_hz or fN
+    f = make_grid(g.f_min_hz, fmax, points or g.points,
+                  (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax)))
     sources = noise_sources(cfg)
     psd = {s.name: s.psd(f) for s in sources}
     return System(cfg, plant, sp, f, sp.response(f), sources, psd, f1, f2, sp.discrete())
@@ -151,6 +204,8 @@ class Analysis:
         First -3 dB fall of ``|T|`` in Hz.
     bandwidth_s_hz : float
         First -3 dB rise of ``|S|`` in Hz.
+    bandwidth_definition : str
+        ``t`` or ``s``: which of the two :attr:`bandwidth_hz` is.
     t_peak_db, s_peak_db : float
         ``||T||_inf`` and ``||S||_inf`` in dB.
     s_1hz : float
@@ -160,7 +215,14 @@ class Analysis:
     loop : ClosedLoop
         Closed-loop responses on the grid.
     budget : Budget
-        The dynamic error budget.
+        The dynamic error budget of the actual (true position) error.
+    budget_control : Budget
+        The budget of the control error (what the controller sees; Okyay eq. 9).
+    disk_margin : dict
+        Balanced disk margin of the loop broken at the plant input: ``alpha``,
+        ``gain_margin_db`` ``[low, high]``, ``phase_margin_deg``, ``frequency_hz``.
+    modulus_margin : float
+        ``1/||S_in||_inf`` of the loop broken at the plant input (1).
     """
 
     name: str
@@ -175,6 +237,15 @@ class Analysis:
     margins: list
     loop: ClosedLoop
     budget: Budget
+    budget_control: Budget = None
+    disk_margin: dict = None
+    modulus_margin: float = float("nan")
+    bandwidth_definition: str = "t"
+
+    @property
+    def bandwidth_hz(self) -> float:
+        """The bandwidth the config's ``analysis.bandwidth`` names (Hz)."""
+        return self.bandwidth_s_hz if self.bandwidth_definition == "s" else self.f3db_hz
 
 
 def _point_fn(system: System, ctrl: DiscreteController):
@@ -187,7 +258,7 @@ def _point_fn(system: System, ctrl: DiscreteController):
 
 
 def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bool = True) -> Analysis:
-    """Evaluate one controller: stability, S, T, margins, figures and budget.
+    """Evaluate one controller: stability, S, T, margins, figures and budgets.
 
     Parameters
     ----------
@@ -210,7 +281,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     G_uy, G_ur = ctrl.freqresp(f)
     cl = close_loop(system.response, G_uy, G_ur)
     poles = closed_loop_poles(system.sampled, ctrl, system.plant_d)
-    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+    rho = stability_radius(poles, system.Ts, system.sampled.continuous)
     at = _point_fn(system, ctrl) if refine else None
     db = metrics._db
     t_db, s_db = db(cl.T), db(cl.S)
@@ -222,8 +293,12 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     spk, _ = metrics.peak_db(f, s_db, fS)
     s1 = abs(metrics.value_at(f, cl.S, S_FREQ_HZ))
     mg = metrics.margins(f, cl.loop, (lambda x: at(x).loop) if at else None)
+    dm = metrics.disk_margin(f, cl.loop, (lambda x: at(x).loop) if at else None)
+    mm = metrics.modulus_margin(f, cl.loop, (lambda x: at(x).loop) if at else None)
     bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
-    return Analysis(name, ctrl, bool(rho < 1.0), rho, f3, bs, tp, spk, s1, mg, cl, bud)
+    bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
+    return Analysis(name, ctrl, bool(rho < 1.0), rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
+                    system.config.analysis.bandwidth)
 
 
 def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:
@@ -245,6 +320,6 @@ def analyse_config(system: System, names: list[str] | None = None) -> list[Analy
     names = names or list(cfg.controllers)
     out = []
     for n in names:
-        ctrl = build_controller(cfg.controllers[n], system.plant, system.Ts)
+        ctrl = build_controller(cfg.controllers[n], system.plant, system.Ts, system.sampled.continuous)
         out.append(analyse(system, ctrl, n))
     return out

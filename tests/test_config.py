@@ -55,7 +55,7 @@ CASES = [
     ("unknown location", "    location: current_sensor", "    location: current_sensr", "noise.0.location",
      "location: current_sensr", "expected one of"),
     ("vector length", "    rn: [2.3e-12, 0.57]\n    estimator: predictor",
-     "    rn: [2.3e-12]\n    estimator: predictor", "controllers.lqg_i.rn", "rn: [2.3e-12]\n", "at least 2"),
+     "    rn: [2.3e-12]\n    estimator: predictor", "controllers.lqg_i.rn", "rn: [2.3e-12]\n", "expected 2 values (one per measured output"),
     ("q length", "    q: [2.6e+8, 4.6e+15, 0.78, 0.17, 0.08, 0.003, 0.44, 2.4e+19]", "    q: [2.6e+8, 4.6e+15]",
      "controllers.lqg_i.q", "    q: [2.6e+8, 4.6e+15]", "expected 8 values"),
     ("unknown controller key", "    estimator: predictor\n  cc:", "    estimatr: predictor\n  cc:",

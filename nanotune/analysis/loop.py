@@ -6,14 +6,24 @@ Conventions owned here:
   ``domain="hybrid"`` (default): the controller at ``z = e^{j w Ts}``, the plant
   at ``s = j w`` times the zero-order-hold response ``(1 - e^{-j w Ts})/(j w Ts)``.
   ``domain="discrete"``: the ZOH-discretised plant (with the anti-aliasing
-  filters) at ``z``.
-- Measurements ``y_m = [F_x (x + n_x), F_i (i + n_i)]`` with first-order
-  anti-aliasing filters ``F = 1/(1 + s/w_c)``; ``u = G_uy y_m + G_ur x_d``.
+  filters) at ``z``. ``domain="continuous"``: a continuous controller
+  ``C(s)`` and the plant at ``s = j w``, no hold (for designs analysed in
+  continuous time, e.g. the damping PI of Eielsen et al.). A plant given in
+  ``z`` (``Ts`` set) is evaluated at ``z`` in every sampled domain.
+- Measurements ``y_m = [F_x (x + n_x), F_i (i + n_i)]`` (one entry for a
+  position-only plant) with first-order anti-aliasing filters
+  ``F = 1/(1 + s/w_c)``; ``u = G_uy y_m + G_ur x_d``.
 - Noise locations and their entry points: ``output_disturbance`` (d_ext, added
   to the position), ``position_sensor`` (n_x), ``current_sensor`` (n_i, eq. 24),
-  ``input_voltage`` (added to ``u_pwm`` after the hold).
+  ``input_voltage`` (added to the actuator input after the hold: an input
+  disturbance), ``reference`` (the set-point signal itself).
 - ``T = x / x_d``, ``S = x / d_ext`` (as in the paper's cost, Table I); the
   loop broken at the plant input is ``L = -G_uy P_m`` (negative-feedback form).
+- Two errors per source (Okyay et al., eq. 9-10): the *actual* error ``a``,
+  the true position error (``x`` for a noise source, ``x_d - x`` for the
+  reference), and the *control* error ``e``, what the controller sees
+  (``F_x (x + n_x)``, or ``x_d - y_m``). Sensor noise reaches ``a`` through
+  ``T`` and ``e`` through ``S``.
 """
 
 from __future__ import annotations
@@ -23,65 +33,168 @@ from dataclasses import dataclass
 import numpy as np
 
 from nanotune.design.controller import DiscreteController
+from nanotune.errors import ModelError
 from nanotune.plant.statespace import StateSpace, freqresp, freqresp_matrices, zoh_matrices
 
-LOCATIONS = ("output_disturbance", "position_sensor", "current_sensor", "input_voltage")
+LOCATIONS = ("output_disturbance", "position_sensor", "current_sensor", "input_voltage", "reference")
+DOMAINS = ("hybrid", "discrete", "continuous")
+
+
+def zoh_with_delay(A: np.ndarray, B: np.ndarray, Ts: float, delay: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """ZOH discretisation of ``x' = A x + B u(t - delay)``, augmented with the delayed inputs.
+
+    With ``delay = l Ts - m Ts`` (``l >= 1`` integer, ``0 <= m < 1``),
+    ``x[k+1] = Phi x[k] + G1 u[k-l] + G2 u[k-l+1]``; the past inputs become
+    states (Franklin, Powell and Workman, Sec. 4.3.4).
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        Continuous system (one input).
+    Ts : float
+        Sample time in s.
+    delay : float
+        Input delay in s (> 0).
+
+    Returns
+    -------
+    Phi, Gamma : numpy.ndarray
+        Augmented discrete system, states ``[x, u[k-l], ..., u[k-1]]``.
+    l : int
+        Number of delay states.
+    """
+    n = A.shape[0]
+    ell = int(np.ceil(delay / Ts - 1e-12))
+    m = ell - delay / Ts
+    Phi, _ = zoh_matrices(A, B, Ts)
+    _, G2 = zoh_matrices(A, B, m * Ts) if m > 0 else (None, np.zeros_like(B))
+    Pm, Gm = zoh_matrices(A, B, (1 - m) * Ts)
+    G1 = (zoh_matrices(A, np.zeros_like(B), m * Ts)[0] if m > 0 else np.eye(n)) @ Gm
+    N = n + ell
+    Pa = np.zeros((N, N))
+    Ga = np.zeros((N, 1))
+    Pa[:n, :n] = Phi
+    Pa[:n, n:n + 1] = G1  # u[k-l]
+    if ell >= 2:
+        Pa[:n, n + 1:n + 2] += G2
+        for j in range(ell - 1):
+            Pa[n + j, n + j + 1] = 1.0
+        Ga[N - 1, 0] = 1.0
+    else:
+        Ga[:n] = G2
+        Ga[n, 0] = 1.0
+    return Pa, Ga, ell
 
 
 @dataclass(frozen=True)
 class SampledPlant:
-    """A continuous plant ``u -> [x, i]`` with its hold, filters and sampler.
+    """A plant ``u -> [x, i]`` (or ``u -> x``) with its hold, filters and sampler.
 
     Attributes
     ----------
     plant : StateSpace
-        Continuous plant, input ``u`` (V), outputs ``[x (m), i (A)]``.
+        Plant, input ``u`` (V), outputs ``[x (m), i (A)]`` or ``[x (m)]``;
+        continuous, or discrete when ``plant.Ts`` is set.
     Ts : float
         Sample time in s.
     filter_hz : tuple
-        Cut-off frequencies in Hz of the first-order anti-aliasing filters on
-        ``(x, i)``; ``None`` for no filter.
+        Cut-off frequencies in Hz of the first-order anti-aliasing filters
+        per output; ``None`` for no filter.
     domain : str
-        ``hybrid`` or ``discrete`` (see module docstring).
+        ``hybrid``, ``discrete`` or ``continuous`` (see module docstring).
+    delay_s : float
+        Input delay of the plant in s.
     """
 
     plant: StateSpace
     Ts: float
-    filter_hz: tuple[float | None, float | None]
+    filter_hz: tuple
     domain: str = "hybrid"
+    delay_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if len(self.filter_hz) != self.plant.C.shape[0]:
+            raise ModelError(f"{len(self.filter_hz)} filters for {self.plant.C.shape[0]} plant outputs")
+        if self.domain not in DOMAINS:
+            raise ModelError(f"unknown domain {self.domain!r}")
+        if self.plant.Ts is not None:
+            if abs(self.plant.Ts - self.Ts) > 1e-12 * self.Ts:
+                raise ModelError(f"the plant's Ts ({self.plant.Ts} s) differs from sampling.Ts ({self.Ts} s)")
+            if any(fc is not None for fc in self.filter_hz):
+                raise ModelError("a discrete plant already contains its filters: give none")
+            if self.domain == "continuous":
+                raise ModelError("a discrete plant cannot be analysed in the continuous domain")
+
+    @property
+    def ny(self) -> int:
+        """Number of measured outputs."""
+        return self.plant.C.shape[0]
+
+    @property
+    def continuous(self) -> bool:
+        """Whether the loop is analysed in continuous time."""
+        return self.domain == "continuous"
 
     def filters(self, f_hz: np.ndarray) -> np.ndarray:
-        """Anti-aliasing filter responses, shape ``(nf, 2)`` (1)."""
+        """Anti-aliasing filter responses, shape ``(nf, ny)`` (1)."""
         s = 2j * np.pi * np.asarray(f_hz, dtype=float)
         cols = [np.ones_like(s) if fc is None else 1.0 / (1.0 + s / (2 * np.pi * fc)) for fc in self.filter_hz]
         return np.stack(cols, axis=1)
 
     def augmented(self) -> StateSpace:
-        """Continuous plant with the filter states; outputs ``[x, x_meas, i_meas]``."""
+        """Continuous plant with the filter states; outputs ``[x, y_meas...]``."""
         P = self.plant
-        n = P.n
-        fl = [fc for fc in self.filter_hz if fc is not None]
-        nf = len(fl)
+        if P.Ts is not None:
+            raise ModelError("a discrete plant has no continuous augmentation")
+        n, ny = P.n, self.ny
+        nf = sum(fc is not None for fc in self.filter_hz)
         A = np.zeros((n + nf, n + nf))
         A[:n, :n] = P.A
         B = np.vstack([P.B, np.zeros((nf, 1))])
-        C = np.zeros((3, n + nf))
+        C = np.zeros((1 + ny, n + nf))
+        D = np.zeros((1 + ny, 1))
         C[0, :n] = P.C[0]
+        D[0] = P.D[0]
         j = n
         for row, fc in enumerate(self.filter_hz):
             if fc is None:
                 C[1 + row, :n] = P.C[row]
+                D[1 + row] = P.D[row]
             else:
                 wc = 2 * np.pi * fc
                 A[j, :n] = wc * P.C[row]
+                B[j] += wc * P.D[row]
                 A[j, j] = -wc
                 C[1 + row, j] = 1.0
                 j += 1
-        return StateSpace(A, B, C, np.zeros((3, 1)))
+        return StateSpace(A, B, C, D)
 
     def discrete(self) -> StateSpace:
-        """ZOH discretisation of :meth:`augmented` (used for closed-loop poles)."""
+        """The sampled plant (ZOH, filters, delay states) with outputs ``[x, y_meas...]``.
+
+        In the continuous domain, the continuous augmented plant (``Ts = None``).
+        """
+        P = self.plant
+        if P.Ts is not None:
+            C = np.vstack([P.C[:1], P.C])
+            D = np.vstack([P.D[:1], P.D])
+            if self.delay_s:
+                ell = int(round(self.delay_s / self.Ts))
+                if abs(ell * self.Ts - self.delay_s) > 1e-9 * self.Ts:
+                    raise ModelError("the delay of a discrete plant must be a whole number of samples")
+                return _delay_states(StateSpace(P.A, P.B, C, D, self.Ts), ell)
+            return StateSpace(P.A, P.B, C, D, self.Ts)
         aug = self.augmented()
+        if self.continuous:
+            if self.delay_s:
+                raise ModelError("an input delay is not supported in the continuous domain (use hybrid)")
+            return aug
+        if aug.D.any():
+            raise ModelError("a sampled plant must be strictly proper")
+        if self.delay_s:
+            Phi, Gam, ell = zoh_with_delay(aug.A, aug.B, self.Ts, self.delay_s)
+            C = np.hstack([aug.C, np.zeros((aug.C.shape[0], ell))])
+            return StateSpace(Phi, Gam, C, aug.D, self.Ts)
         Phi, Gam = zoh_matrices(aug.A, aug.B, self.Ts)
         return StateSpace(Phi, Gam, aug.C, aug.D, self.Ts)
 
@@ -99,21 +212,41 @@ class SampledPlant:
             The plant paths on the grid.
         """
         f_hz = np.asarray(f_hz, dtype=float)
+        w = 2 * np.pi * f_hz
         G = freqresp(self.plant, f_hz)[:, :, 0]
+        if self.delay_s:
+            G = G * np.exp(-1j * w * self.delay_s)[:, None]
         F = self.filters(f_hz)
-        if self.domain == "hybrid":
-            wT = 2 * np.pi * f_hz * self.Ts
+        if self.plant.Ts is not None:
+            Px, Pm = G[:, 0], G
+        elif self.domain == "hybrid":
+            wT = w * self.Ts
             zoh = np.where(wT > 0, (1 - np.exp(-1j * wT)) / (1j * np.where(wT > 0, wT, 1.0)), 1.0)
             Px = G[:, 0] * zoh
             Pm = F * G * zoh[:, None]
-        elif self.domain == "discrete":
+        elif self.domain == "continuous":
+            Px, Pm = G[:, 0], F * G
+        else:
             d = self.discrete()
-            z = np.exp(2j * np.pi * f_hz * self.Ts)
+            z = np.exp(1j * w * self.Ts)
             H = freqresp_matrices(d.A, d.B, d.C, d.D, z)[:, :, 0]
             Px, Pm = H[:, 0], H[:, 1:]
-        else:
-            raise ValueError(f"unknown domain {self.domain!r}")
         return PlantResponse(f_hz, G, F, Px, Pm)
+
+
+def _delay_states(P: StateSpace, ell: int) -> StateSpace:
+    """A discrete plant with ``ell`` samples of input delay as extra states."""
+    n = P.n
+    N = n + ell
+    A = np.zeros((N, N))
+    A[:n, :n] = P.A
+    A[:n, n:n + 1] = P.B
+    for j in range(ell - 1):
+        A[n + j, n + j + 1] = 1.0
+    B = np.zeros((N, 1))
+    B[N - 1, 0] = 1.0
+    C = np.hstack([P.C, np.zeros((P.C.shape[0], ell))])
+    return StateSpace(A, B, C, np.zeros_like(P.D), P.Ts)
 
 
 @dataclass(frozen=True)
@@ -160,9 +293,12 @@ class ClosedLoop:
     loop : numpy.ndarray
         Loop gain broken at the plant input, ``L = -G_uy P_m`` (1).
     sens : dict
-        Error sensitivity of each noise location: position per unit of the
-        source (1 for output disturbance and position sensor, m/A for the
-        current sensor, m/V for the input voltage).
+        Error sensitivity of each noise location to the *actual* error:
+        position per unit of the source (1 for output disturbance, position
+        sensor and reference, m/A for the current sensor, m/V for the input
+        voltage).
+    sens_control : dict
+        The same to the *control* error (what the controller sees).
     """
 
     f_hz: np.ndarray
@@ -170,6 +306,7 @@ class ClosedLoop:
     S: np.ndarray
     loop: np.ndarray
     sens: dict
+    sens_control: dict = None
 
 
 def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray) -> ClosedLoop:
@@ -180,7 +317,7 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray) -> ClosedL
     pr : PlantResponse
         Plant paths.
     G_uy : numpy.ndarray
-        Controller from measurements, shape ``(nf, 2)`` (V/m, V/A).
+        Controller from measurements, shape ``(nf, ny)`` (V/m, V/A).
     G_ur : numpy.ndarray
         Controller from the reference, shape ``(nf,)`` (V/m).
 
@@ -192,18 +329,29 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray) -> ClosedL
     Lp = np.einsum("fi,fi->f", G_uy, pr.Pm)
     delta = 1.0 - Lp
     T = pr.Px * G_ur / delta
-    # a source enters the measurements as `a` and the position as `b`: x = Px Guy.a/delta + b
     gx = pr.Px / delta
-    Fx, Fi = pr.F[:, 0], pr.F[:, 1]
-    s_pos = gx * G_uy[:, 0] * Fx
-    S = 1.0 + s_pos
-    sens = {
-        "output_disturbance": S,
-        "position_sensor": s_pos,
-        "current_sensor": gx * G_uy[:, 1] * Fi,
-        "input_voltage": gx * (G_uy[:, 0] * Fx * pr.G[:, 0] + G_uy[:, 1] * Fi * pr.G[:, 1]) + pr.G[:, 0],
+    gm = pr.Pm[:, 0] / delta
+    Fx = pr.F[:, 0]
+    ny = pr.G.shape[1]
+    # a source entering the measurements as `a` and the position as `b`:
+    #   u = G_uy.a / delta,  x = Px u + b,  y_meas = Pm0 u + a0
+    entries = {
+        "output_disturbance": (np.stack([Fx] + [np.zeros_like(Fx)] * (ny - 1), 1), np.ones_like(Fx)),
+        "position_sensor": (np.stack([Fx] + [np.zeros_like(Fx)] * (ny - 1), 1), np.zeros_like(Fx)),
+        "input_voltage": (pr.F * pr.G, pr.G[:, 0]),
     }
-    return ClosedLoop(pr.f_hz, T, S, -Lp, sens)
+    if ny > 1:
+        entries["current_sensor"] = (np.stack([np.zeros_like(Fx), pr.F[:, 1]] + [np.zeros_like(Fx)] * (ny - 2), 1),
+                                     np.zeros_like(Fx))
+    sens, ctrl_err = {}, {}
+    for loc, (a, b) in entries.items():
+        ua = np.einsum("fi,fi->f", G_uy, a)
+        sens[loc] = gx * ua + b
+        ctrl_err[loc] = gm * ua + a[:, 0]
+    sens["reference"] = 1.0 - T
+    ctrl_err["reference"] = 1.0 - gm * G_ur
+    S = sens["output_disturbance"]
+    return ClosedLoop(pr.f_hz, T, S, -Lp, sens, ctrl_err)
 
 
 def controller_loop(sp: SampledPlant, ctrl: DiscreteController, f_hz: np.ndarray,
@@ -240,19 +388,36 @@ def closed_loop_poles(sp: SampledPlant, ctrl: DiscreteController, plant_d: State
     sp : SampledPlant
         The plant with hold and filters.
     ctrl : DiscreteController
-        The controller.
+        The controller (continuous, ``Ts = None``, in the continuous domain).
     plant_d : StateSpace, optional
         Precomputed ``sp.discrete()``.
 
     Returns
     -------
     numpy.ndarray
-        Closed-loop eigenvalues in the z-plane; stable iff all ``|z| < 1``.
+        Closed-loop eigenvalues: in the z-plane (stable iff all ``|z| < 1``), or
+        in the s-plane for the continuous domain (stable iff all ``Re s < 0``).
     """
     d = plant_d if plant_d is not None else sp.discrete()
-    Cm = d.C[1:]
+    if (ctrl.Ts is None) != (d.Ts is None):
+        raise ModelError("a continuous controller needs the continuous domain, a sampled one a sampled domain")
+    Cm, Dm = d.C[1:], d.D[1:]
+    if np.any(Dm) and np.any(ctrl.Dy):
+        raise ModelError("algebraic loop: plant and controller both have feedthrough")
     Acl = np.block([
         [d.A + d.B @ ctrl.Dy @ Cm, d.B @ ctrl.C],
-        [ctrl.By @ Cm, ctrl.A],
+        [ctrl.By @ Cm, ctrl.A + ctrl.By @ Dm @ ctrl.C],
     ])
     return np.linalg.eigvals(Acl)
+
+
+def stability_radius(poles: np.ndarray, Ts: float, continuous: bool) -> float:
+    """Largest closed-loop pole magnitude in the z-plane (1); below 1 iff stable.
+
+    Continuous poles are mapped by ``z = exp(s Ts)`` so that one number serves both.
+    """
+    if poles.size == 0:
+        return 0.0
+    if continuous:
+        return float(np.exp(np.max(poles.real) * Ts))
+    return float(np.max(np.abs(poles)))

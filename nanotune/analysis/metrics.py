@@ -192,3 +192,46 @@ def value_at(f: np.ndarray, y: np.ndarray, f0: float) -> complex:
         return complex(y[j])
     j = int(np.clip(j - 1, 0, f.size - 2))
     return _interp_complex(f, y, j, f0)
+
+
+def disk_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dict:
+    """Balanced (skew 0) disk margin of a loop gain.
+
+    ``alpha = 2 / ||(1 - L)/(1 + L)||_inf``: the loop stays stable for every
+    simultaneous gain and phase change in the disk of that size, i.e. gains in
+    ``[(1 - alpha/2)/(1 + alpha/2), (1 + alpha/2)/(1 - alpha/2)]`` and phases
+    within ``+-2 atan(alpha/2)`` (Seiler, Packard and Gahinet, 2020).
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    loop : numpy.ndarray
+        Loop gain (negative-feedback form).
+    fn : callable, optional
+        ``fn(f_hz_array) -> L`` for refining the peak.
+
+    Returns
+    -------
+    dict
+        ``alpha`` (1), ``gain_margin_db`` ``[low, high]``, ``phase_margin_deg``, ``frequency_hz``.
+    """
+    with np.errstate(all="ignore"):
+        y = _db((1 - loop) / (1 + loop))
+        g = (lambda x: float(_db((1 - fn(np.array([x]))) / (1 + fn(np.array([x]))))[0])) if fn else None
+    pk, fp = peak_db(f, y, g)
+    alpha = 2.0 / 10 ** (pk / 20)
+    if alpha < 2:
+        gm = [20 * np.log10((1 - alpha / 2) / (1 + alpha / 2)), 20 * np.log10((1 + alpha / 2) / (1 - alpha / 2))]
+    else:
+        gm = [float("-inf"), float("inf")]
+    return {"alpha": float(alpha), "gain_margin_db": [float(x) for x in gm],
+            "phase_margin_deg": float(np.degrees(2 * np.arctan(alpha / 2))), "frequency_hz": float(fp)}
+
+
+def modulus_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> float:
+    """Modulus margin ``1/||1/(1 + L)||_inf``: the shortest distance of ``L`` to -1 (1)."""
+    y = _db(1.0 / (1.0 + loop))
+    g = (lambda x: float(_db(1.0 / (1.0 + fn(np.array([x]))))[0])) if fn else None
+    pk, _ = peak_db(f, y, g)
+    return float(10 ** (-pk / 20))

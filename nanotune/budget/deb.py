@@ -81,7 +81,7 @@ def band_mask(f_hz: np.ndarray, f1: float, f2: float) -> np.ndarray:
 
 
 def error_budget(cl: ClosedLoop, sources: tuple[NoiseSource, ...], f1: float, f2: float,
-                 psd_values: dict | None = None) -> Budget:
+                 psd_values: dict | None = None, control: bool = False) -> Budget:
     """Evaluate the dynamic error budget of a closed loop.
 
     Parameters
@@ -94,6 +94,8 @@ def error_budget(cl: ClosedLoop, sources: tuple[NoiseSource, ...], f1: float, f2
         Integration band in Hz.
     psd_values : dict, optional
         Precomputed source PSDs on ``cl.f_hz`` by source name (saves time).
+    control : bool
+        Budget of the control error (Okyay eq. 9) instead of the actual error (eq. 10).
 
     Returns
     -------
@@ -106,7 +108,8 @@ def error_budget(cl: ClosedLoop, sources: tuple[NoiseSource, ...], f1: float, f2
     total = np.zeros(f.size)
     for src in sources:
         d = psd_values[src.name][m] if psd_values is not None else src.psd(f)
-        p = np.abs(cl.sens[src.location][m]) ** 2 * d
+        sens = cl.sens_control if control else cl.sens
+        p = np.abs(sens[src.location][m]) ** 2 * d
         psd_x[src.name] = p
         cum[src.name] = cumulative_trapezoid(p, f)
         rms[src.name] = float(np.sqrt(cum[src.name][-1])) if f.size else 0.0

@@ -98,6 +98,11 @@ class VcaStageSpec(Spec):
         """Order of the plant model."""
         return {"eddy_current": 7, "constant_inductance": 6, "vca_only": 4}[self.model]
 
+    @property
+    def n_outputs(self) -> int:
+        """Measured outputs (position and coil current)."""
+        return 2
+
     def values(self) -> dict:
         """The physical parameters given (per-side or equivalent names), SI units."""
         return {k: v for k, v in self.model_dump().items() if k not in ("kind", "model") and v is not None}
@@ -130,7 +135,110 @@ def equivalent_parameters(values: dict) -> VcaParameters:
     return VcaParameters(**eq, **rest)
 
 
-PlantSpec = Annotated[Union[VcaStageSpec], Field(discriminator="kind")]
+class SectionSpec(Spec):
+    """A first- or second-order factor ``num(s)/den(s)`` (coefficients, highest power first)."""
+
+    num: Annotated[tuple[float, ...], Field(min_length=1, max_length=3)]
+    den: Annotated[tuple[float, ...], Field(min_length=1, max_length=3)]
+
+
+Root = Union[float, Annotated[tuple[float, float], Field(description="[real, imag]")]]
+
+
+class TransferFunctionPlantSpec(Spec):
+    """``plant.kind: transfer_function`` -- a SISO plant from the actuator input to the position (m per input unit).
+
+    Give exactly one of: ``num`` and ``den`` (highest power first); ``poles``
+    (and ``zeros``, each a number or ``[re, im]``) with ``gain``; or
+    ``sections`` (first- and second-order factors) with an overall ``gain``.
+    ``Ts`` (s) makes it a discrete plant in ``z`` (already including its hold);
+    ``delay_s`` (s) is an input delay; ``V_s`` the actuator limit (V).
+    High orders are realised section by section, never through the expanded polynomial.
+    """
+
+    kind: Literal["transfer_function"]
+    num: tuple[float, ...] | None = None
+    den: tuple[float, ...] | None = None
+    zeros: tuple[Root, ...] | None = None
+    poles: tuple[Root, ...] | None = None
+    gain: float | None = None
+    sections: tuple[SectionSpec, ...] | None = None
+    Ts: PositiveFloat | None = None
+    delay_s: float = Field(0.0, ge=0)
+    V_s: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _one_form(self) -> TransferFunctionPlantSpec:
+        forms = [self.num is not None or self.den is not None, self.poles is not None or self.zeros is not None,
+                 self.sections is not None]
+        if sum(forms) != 1:
+            raise ValueError("give exactly one of num/den, zeros/poles/gain or sections")
+        if forms[0] and (self.num is None or self.den is None):
+            raise ValueError("give both num and den")
+        if forms[1] and self.poles is None:
+            raise ValueError("give poles (and zeros) with gain")
+        return self
+
+    def values(self) -> dict:
+        """Physical parameters (none for a transfer function)."""
+        return {}
+
+    @property
+    def n_outputs(self) -> int:
+        """Measured outputs (the position)."""
+        return 1
+
+    @property
+    def n_states(self) -> int:
+        """Order of the realisation."""
+        from nanotune.plant.realize import tf_plant
+
+        return tf_plant(self).n
+
+
+class StateSpacePlantSpec(Spec):
+    """``plant.kind: state_space`` -- ``A, B, C, D`` (SI units); output 0 is the position,
+    an optional output 1 the actuator current. ``Ts`` (s) for a discrete plant, ``delay_s``, ``V_s`` as above.
+    """
+
+    kind: Literal["state_space"]
+    A: tuple[tuple[float, ...], ...]
+    B: tuple[tuple[float, ...], ...]
+    C: tuple[tuple[float, ...], ...]
+    D: tuple[tuple[float, ...], ...] | None = None
+    Ts: PositiveFloat | None = None
+    delay_s: float = Field(0.0, ge=0)
+    V_s: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _shapes(self) -> StateSpacePlantSpec:
+        n = len(self.A)
+        if n == 0 or any(len(r) != n for r in self.A):
+            raise ValueError("A must be square and non-empty")
+        if len(self.B) != n or any(len(r) != 1 for r in self.B):
+            raise ValueError(f"B must be {n} x 1 (one input)")
+        if not 1 <= len(self.C) <= 2 or any(len(r) != n for r in self.C):
+            raise ValueError(f"C must be 1 x {n} or 2 x {n}")
+        if self.D is not None and (len(self.D) != len(self.C) or any(len(r) != 1 for r in self.D)):
+            raise ValueError(f"D must be {len(self.C)} x 1")
+        return self
+
+    def values(self) -> dict:
+        """Physical parameters (none for a state-space model)."""
+        return {}
+
+    @property
+    def n_outputs(self) -> int:
+        """Measured outputs."""
+        return len(self.C)
+
+    @property
+    def n_states(self) -> int:
+        """Number of states."""
+        return len(self.A)
+
+
+PlantSpec = Annotated[Union[VcaStageSpec, TransferFunctionPlantSpec, StateSpacePlantSpec], Field(discriminator="kind")]
 
 
 class SamplingSpec(Spec):
@@ -173,7 +281,7 @@ class NoiseSpec(Spec):
     """
 
     name: str = Field(min_length=1)
-    location: Literal["current_sensor", "position_sensor", "output_disturbance", "input_voltage"]
+    location: Literal["current_sensor", "position_sensor", "output_disturbance", "input_voltage", "reference"]
     white: PositiveFloat | None = None
     table: Union[Annotated[tuple[tuple[PositiveFloat, PositiveFloat], ...], Field(min_length=2)], TableFileSpec] | None = None
     aliasing: AliasingSpec | None = None
@@ -213,7 +321,7 @@ class LqgISpec(Spec):
     q: tuple[WeightValue, ...]
     R: WeightValue = 1.0
     qn: tuple[WeightValue, ...]
-    rn: Annotated[tuple[WeightValue, ...], Field(min_length=2, max_length=2)]
+    rn: Annotated[tuple[WeightValue, ...], Field(min_length=1, max_length=2)]
     estimator: Literal["predictor", "current"] = "predictor"
 
 
@@ -276,7 +384,102 @@ class CascadeKfSpec(Spec):
     kalman: KalmanSpec
 
 
-ControllerSpec = Annotated[Union[LqgISpec, CascadeSpec, CascadeKfSpec], Field(discriminator="kind")]
+class Param(Spec):
+    """A tunable scalar in lmfit's shape ``{value, vary, min, max}`` (bounds may be 0)."""
+
+    value: float
+    vary: bool = True
+    min: float | None = None
+    max: float | None = None
+
+    @model_validator(mode="after")
+    def _bounds(self) -> Param:
+        if self.min is not None and self.max is not None and not self.min < self.max:
+            raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
+        if self.min is not None and self.value < self.min or self.max is not None and self.value > self.max:
+            raise ValueError(f"value {self.value} lies outside [min, max]")
+        return self
+
+
+ParamValue = Union[float, Param]
+
+
+def param_value(p) -> float:
+    """The numeric value of a plain or ``{value, ...}`` parameter."""
+    return float(p.value) if isinstance(p, (Param, Weight)) else float(p)
+
+
+class PidSpec(Spec):
+    """``kind: pid`` -- ``k_p + k_i/s + k_d s/(1 + s T_f)`` on the position error (V/m, V/(m s), V s/m, s)."""
+
+    kind: Literal["pid"]
+    k_p: ParamValue = 0.0
+    k_i: ParamValue = 0.0
+    k_d: ParamValue = 0.0
+    T_f: ParamValue = 1e-4
+    discretization: DiscretizationSpec = DiscretizationSpec()
+
+
+class LeadLagStageSpec(Spec):
+    """One section ``(T s + 1)/(D T s + 1)``: a lead for ``0 < D < 1``, a lag for ``D > 1`` (T in s)."""
+
+    T: ParamValue
+    D: ParamValue
+
+
+class LeadLagSpec(Spec):
+    """``kind: lead_lag`` -- Okyay et al. eq. (7): ``K_p (T_a s + 1)/(D_a T_a s + 1) (T_d s + 1)/(D_d T_d s + 1)``.
+
+    ``K_p`` in V/m; ``lead`` (``0 < D < 1``) and ``lag`` (``D > 1``) sections, either optional.
+    """
+
+    kind: Literal["lead_lag"]
+    K_p: ParamValue
+    lead: LeadLagStageSpec | None = None
+    lag: LeadLagStageSpec | None = None
+    discretization: DiscretizationSpec = DiscretizationSpec()
+
+
+class DampingPiSpec(Spec):
+    """``kind: damping_pi`` -- Eielsen et al. eq. (16)-(18): ``W(s) (k_p s + k_i)/s W(s)``.
+
+    ``W = w_c^2/(s^2 + sqrt(2) w_c s + w_c^2)`` (second-order Butterworth, the
+    anti-aliasing and reconstruction filters with a common cut-off
+    ``cutoff_hz``); ``k_p`` in V/m, ``k_i`` in V/(m s).
+    """
+
+    kind: Literal["damping_pi"]
+    k_p: ParamValue
+    k_i: ParamValue
+    cutoff_hz: ParamValue
+    discretization: DiscretizationSpec = DiscretizationSpec()
+
+
+class TransferFunctionControllerSpec(Spec):
+    """``kind: transfer_function`` -- a given ``C(s)`` (``num``/``den`` or ``zeros``/``poles``/``gain``) on the
+    position error, discretised by ``discretization``; or, with ``Ts`` (s), a given ``C(z)``.
+    """
+
+    kind: Literal["transfer_function"]
+    num: tuple[float, ...] | None = None
+    den: tuple[float, ...] | None = None
+    zeros: tuple[Root, ...] | None = None
+    poles: tuple[Root, ...] | None = None
+    gain: float | None = None
+    Ts: PositiveFloat | None = None
+    discretization: DiscretizationSpec = DiscretizationSpec()
+
+    @model_validator(mode="after")
+    def _one_form(self) -> TransferFunctionControllerSpec:
+        a = self.num is not None and self.den is not None
+        b = self.poles is not None
+        if a == b:
+            raise ValueError("give num and den, or poles (with zeros and gain)")
+        return self
+
+
+ControllerSpec = Annotated[Union[LqgISpec, CascadeSpec, CascadeKfSpec, PidSpec, LeadLagSpec, DampingPiSpec,
+                                 TransferFunctionControllerSpec], Field(discriminator="kind")]
 
 
 class GridSpec(Spec):
@@ -288,12 +491,18 @@ class GridSpec(Spec):
 
 
 class AnalysisSpec(Spec):
-    """``analysis``: grid, rms band ``f1_hz``-``f2_hz`` (default 1 Hz to Nyquist), domain."""
+    """``analysis``: grid, rms band ``f1_hz``-``f2_hz`` (default 1 Hz to Nyquist), domain, bandwidth definition.
+
+    ``bandwidth``: ``t`` (first -3 dB fall of ``|T|``, the main paper) or ``s``
+    (first -3 dB rise of ``|S|``, the XY-stage and damping-PI papers) -- the
+    one the cost's ``e1`` uses.
+    """
 
     grid: GridSpec = GridSpec()
     f1_hz: PositiveFloat = 1.0
     f2_hz: PositiveFloat | None = None
-    domain: Literal["hybrid", "discrete"] = "hybrid"
+    domain: Literal["hybrid", "discrete", "continuous"] = "hybrid"
+    bandwidth: Literal["t", "s"] = "t"
 
 
 class TargetsSpec(Spec):
@@ -408,18 +617,31 @@ class Config(Spec):
                     hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
                     extra = f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
                     raise PathError(f"fit.parameters.{name}", "not a parameter of the plant" + extra)
+        ny = self.plant.n_outputs
+        if ny < 2:
+            for i, src in enumerate(self.noise):
+                if src.location == "current_sensor":
+                    raise PathError(f"noise.{i}.location", "the plant has no current output for a current_sensor source")
+            if self.filters.current is not None:
+                raise PathError("filters.current", "the plant has no current output to filter")
+            for name, c in self.controllers.items():
+                if isinstance(c, (LqgISpec, CascadeSpec, CascadeKfSpec)) and not isinstance(c, LqgISpec):
+                    raise PathError(f"controllers.{name}.kind", f"{c.kind} needs a plant with a current output")
+        if getattr(self.plant, "Ts", None) is not None and (self.filters.current or self.filters.position):
+            raise PathError("filters", "a discrete plant (plant.Ts) already contains its filters: give none")
         n = self.plant.n_states
         for name, c in self.controllers.items():
+            states = f"for a {n}-state plant"
+            outputs = f"(one per measured output of the plant, {ny})"
             if isinstance(c, LqgISpec):
-                checks = (("q", c.q, n + 1), ("qn", c.qn, n))
+                checks = (("q", c.q, n + 1, states), ("qn", c.qn, n, states), ("rn", c.rn, ny, outputs))
             elif isinstance(c, CascadeKfSpec):
-                checks = (("kalman.qn", c.kalman.qn, n),)
+                checks = (("kalman.qn", c.kalman.qn, n, states), ("kalman.rn", c.kalman.rn, ny, outputs))
             else:
                 checks = ()
-            for key, vec, want in checks:
+            for key, vec, want, why in checks:
                 if len(vec) != want:
-                    raise PathError(f"controllers.{name}.{key}",
-                                    f"expected {want} values for a {n}-state plant (got {len(vec)})")
+                    raise PathError(f"controllers.{name}.{key}", f"expected {want} values {why} (got {len(vec)})")
         names = [s.name for s in self.noise]
         dup = {x for x in names if names.count(x) > 1}
         if dup:

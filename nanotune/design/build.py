@@ -4,10 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from nanotune.config.schema import CascadeKfSpec, CascadeSpec, LqgISpec, weight_value
+from nanotune.config.schema import (
+    CascadeKfSpec,
+    CascadeSpec,
+    DampingPiSpec,
+    LeadLagSpec,
+    LqgISpec,
+    PidSpec,
+    TransferFunctionControllerSpec,
+    weight_value,
+)
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
 from nanotune.design.lqgi import design_kalman, design_lqg_i
+from nanotune.design.siso import build_siso
 from nanotune.errors import DesignError
 from nanotune.plant.statespace import StateSpace, zoh_matrices
 
@@ -22,7 +32,7 @@ def lqg_weights(spec: LqgISpec) -> dict:
     }
 
 
-def build_controller(spec, plant: StateSpace, Ts: float) -> DiscreteController:
+def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = False) -> DiscreteController:
     """Design the controller a spec describes, for a plant.
 
     Parameters
@@ -33,17 +43,27 @@ def build_controller(spec, plant: StateSpace, Ts: float) -> DiscreteController:
         Continuous plant, input ``u`` (V), outputs ``[x (m), i (A)]``.
     Ts : float
         Sample time in s.
+    continuous : bool
+        Design for the continuous domain (a continuous ``C(s)``; not for
+        Kalman-filter based kinds).
 
     Returns
     -------
     DiscreteController
-        The sampled controller.
+        The sampled (or continuous) controller.
 
     Raises
     ------
     DesignError
         If a design check fails.
     """
+    ny = plant.C.shape[0]
+    if isinstance(spec, (PidSpec, LeadLagSpec, DampingPiSpec, TransferFunctionControllerSpec)):
+        return build_siso(spec, ny, None if continuous else Ts)
+    if continuous and isinstance(spec, (LqgISpec, CascadeKfSpec)):
+        raise DesignError(f"{spec.kind} is a sampled design (Kalman filter): use domain hybrid or discrete")
+    if plant.Ts is not None and isinstance(spec, (LqgISpec, CascadeKfSpec)):
+        raise DesignError(f"{spec.kind} needs a continuous plant model (its weights are continuous-time)")
     if isinstance(spec, LqgISpec):
         w = lqg_weights(spec)
         return design_lqg_i(plant, w["q"], w["R"], w["qn"], w["rn"], Ts, spec.estimator)
@@ -53,13 +73,14 @@ def build_controller(spec, plant: StateSpace, Ts: float) -> DiscreteController:
         cur = current_controller_tf(cs.k_i, cs.T_i, notch.omega_n if notch else None,
                                     notch.D if notch else 0.0, notch.xi if notch else 0.0)
         pos = pid_tf(ps.k_p, ps.k_i, ps.k_d, ps.T_t)
-        cur_d = discretize_tf(*cur, Ts, ds.method, ds.prewarp_hz)
-        pos_d = discretize_tf(*pos, Ts, ds.method, ds.prewarp_hz)
+        Tsd = None if continuous else Ts
+        cur_d = discretize_tf(*cur, Tsd, ds.method, ds.prewarp_hz)
+        pos_d = discretize_tf(*pos, Tsd, ds.method, ds.prewarp_hz)
         info = {"current_tf": {"num": cur[0].tolist(), "den": cur[1].tolist()},
                 "position_tf": {"num": pos[0].tolist(), "den": pos[1].tolist()},
                 "discretization": ds.method}
         if isinstance(spec, CascadeSpec):
-            return design_cascade(cur_d, pos_d, Ts, plant.C.shape[0], kind="cascade", info=info)
+            return design_cascade(cur_d, pos_d, Tsd, plant.C.shape[0], kind="cascade", info=info)
         kf = design_kalman(plant, np.array(spec.kalman.qn), np.array(spec.kalman.rn), Ts)
         Phi, Gam = zoh_matrices(plant.A, plant.B, Ts)
         est = estimator_matrices(Phi, Gam, plant.C, kf, spec.kalman.estimator)

@@ -24,8 +24,8 @@ def discretize_tf(num: np.ndarray, den: np.ndarray, Ts: float, method: str = "tu
     ----------
     num, den : numpy.ndarray
         Polynomial coefficients in ``s``, highest power first.
-    Ts : float
-        Sample time in s.
+    Ts : float or None
+        Sample time in s; ``None`` keeps it continuous (continuous domain).
     method : {"tustin", "zoh"}
         Discretisation; ``tustin`` with ``prewarp_hz`` matches the response
         exactly at that frequency.
@@ -38,6 +38,33 @@ def discretize_tf(num: np.ndarray, den: np.ndarray, Ts: float, method: str = "tu
         ``(A, B, C, D)`` of the discrete controller.
     """
     A, B, C, D = scipy.signal.tf2ss(np.atleast_1d(num), np.atleast_1d(den))
+    return discretize_ss((A, B, C, D), Ts, method, prewarp_hz)
+
+
+def discretize_ss(ss: tuple, Ts: float | None, method: str = "tustin", prewarp_hz: float | None = None) -> tuple:
+    """Discretise a continuous SISO ``(A, B, C, D)``; ``Ts = None`` returns it unchanged (continuous domain).
+
+    Parameters
+    ----------
+    ss : tuple of numpy.ndarray
+        Continuous ``(A, B, C, D)``.
+    Ts : float or None
+        Sample time in s.
+    method : {"tustin", "zoh"}
+        Discretisation.
+    prewarp_hz : float, optional
+        Tustin prewarp frequency in Hz.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Discrete (or the continuous) ``(A, B, C, D)``.
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in ss)
+    if A.size == 0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), D.reshape(1, 1)
+    if Ts is None:
+        return A, B, C, D
     if method == "tustin":
         T = Ts
         if prewarp_hz:

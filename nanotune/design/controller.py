@@ -50,8 +50,8 @@ class DiscreteController:
         ``Bu`` times the output equation, which is exact while ``u`` is not
         saturated; a simulation with saturation runs
         ``xi+ = (A - Bu C) xi + (By - Bu Dy) y + (Br - Bu Dr) r + Bu sat(u)``.
-    Ts : float
-        Sample time in s.
+    Ts : float or None
+        Sample time in s; ``None`` for a continuous controller (continuous domain).
     kind : str
         Controller kind (``lqg_i``, ``cascade``, ...).
     info : dict
@@ -65,7 +65,7 @@ class DiscreteController:
     Dy: np.ndarray
     Dr: np.ndarray
     Bu: np.ndarray
-    Ts: float
+    Ts: float | None
     kind: str
     info: dict = field(default_factory=dict, compare=False)
 
@@ -75,7 +75,7 @@ class DiscreteController:
         return self.A.shape[0]
 
     def freqresp(self, f_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Evaluate ``G_uy`` and ``G_ur`` at ``z = exp(j 2 pi f Ts)``.
+        """Evaluate ``G_uy`` and ``G_ur`` at ``z = exp(j 2 pi f Ts)`` (at ``s = j 2 pi f`` if continuous).
 
         Parameters
         ----------
@@ -89,7 +89,8 @@ class DiscreteController:
         G_ur : numpy.ndarray
             Shape ``(nf,)``: V/m.
         """
-        z = np.exp(2j * np.pi * np.asarray(f_hz, dtype=float) * self.Ts)
+        w = 2 * np.pi * np.asarray(f_hz, dtype=float)
+        z = np.exp(1j * w * self.Ts) if self.Ts is not None else 1j * w
         B = np.hstack([self.By, self.Br])
         D = np.hstack([self.Dy, self.Dr])
         H = freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]

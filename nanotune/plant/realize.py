@@ -1,0 +1,217 @@
+"""Realisations of transfer-function plants that stay well conditioned at high order.
+
+A plant given by polynomials, by zeros/poles/gain or by second-order factors
+is realised as a *series connection of first- and second-order sections*,
+never through the expanded polynomial: the 11th-order XY-stage plant of
+Antoniak et al. has coefficients up to 1e34 in polynomial form, and a
+companion realisation of it is numerically useless. Each second-order
+section ``(b2 s^2 + b1 s + b0)/(s^2 + a1 s + w^2)`` is realised in the scaled
+form ``A = [[0, w], [-w, -a1]]``, ``B = [0, 1]'`` (entries of the order of
+its own frequency: a time rescaling per section); the overall gain is spread
+evenly over the sections, and the whole system is balanced by a diagonal
+similarity (powers of two). Poles and zeros are paired by frequency.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from nanotune.errors import ModelError
+from nanotune.plant.statespace import StateSpace
+
+
+def _pairs(roots: np.ndarray) -> list[np.ndarray]:
+    """Group roots into conjugate pairs and real singles, sorted by magnitude."""
+    roots = np.asarray(roots, dtype=complex)
+    cplx = sorted([r for r in roots if r.imag > 1e-12 * max(abs(r), 1.0)], key=abs)
+    real = sorted([r.real for r in roots if abs(r.imag) <= 1e-12 * max(abs(r), 1.0)], key=abs)
+    neg = [r for r in roots if r.imag < -1e-12 * max(abs(r), 1.0)]
+    if len(neg) != len(cplx):
+        raise ModelError("complex poles or zeros must come in conjugate pairs")
+    groups = [np.array([r, np.conj(r)]) for r in cplx]
+    groups += [np.array([r]) for r in real]
+    return sorted(groups, key=lambda g: float(np.min(np.abs(g))))
+
+
+def _section(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Scaled realisation of one section with ``deg den`` in {1, 2} and ``deg num <= deg den``."""
+    num = np.real_if_close(np.atleast_1d(num)).astype(float)
+    den = np.real_if_close(np.atleast_1d(den)).astype(float)
+    num, den = num / den[0], den / den[0]
+    if den.size == 2:  # (b1 s + b0)/(s + a0)
+        b = np.concatenate([np.zeros(2 - num.size), num])
+        a0 = den[1]
+        scale = max(abs(a0), 1.0)
+        return (np.array([[-a0]]), np.array([[scale]]), np.array([[(b[1] - b[0] * a0) / scale]]),
+                np.array([[b[0]]]))
+    b = np.concatenate([np.zeros(3 - num.size), num])
+    a1, a0 = den[1], den[2]
+    if a1 * a1 < 4 * a0:  # complex pair: scaled form, entries of the order of the section's frequency
+        w = np.sqrt(a0)
+        A = np.array([[0.0, w], [-w, -a1]])
+        B = np.array([[0.0], [w]])
+        # C (sI - A)^-1 B = (c1 w^2 + c2 w s) / (s^2 + a1 s + w^2)
+        c2 = (b[1] - b[0] * a1) / w
+        c1 = (b[2] - b[0] * a0) / (w * w)
+        return A, B, np.array([[c1, c2]]), np.array([[b[0]]])
+    # real roots: partial fractions (distinct) or a Jordan block (repeated)
+    r = np.sort(np.real(np.roots(den)))
+    rem = np.polysub(b, b[0] * den)[1:]  # numerator of the strictly proper part, degree <= 1
+    if abs(r[0] - r[1]) > 1e-9 * max(abs(r).max(), 1.0):
+        res = [np.polyval(rem, ri) / (ri - rj) for ri, rj in ((r[0], r[1]), (r[1], r[0]))]
+        sc = [max(abs(ri), 1.0) for ri in r]
+        return (np.diag(r), np.array([[sc[0]], [sc[1]]]), np.array([[res[0] / sc[0], res[1] / sc[1]]]),
+                np.array([[b[0]]]))
+    p0 = r[0]
+    # rem(s)/(s - p)^2 = c1/(s - p)^2 + c2/(s - p) with c2 = rem[0], c1 = rem(p)
+    A = np.array([[p0, 1.0], [0.0, p0]])
+    return A, np.array([[0.0], [1.0]]), np.array([[np.polyval(rem, p0), rem[0]]]), np.array([[b[0]]])
+
+
+def series(first: tuple, second: tuple) -> tuple[np.ndarray, ...]:
+    """Series connection ``second * first`` of two SISO state-space blocks ``(A, B, C, D)``."""
+    A1, B1, C1, D1 = first
+    A2, B2, C2, D2 = second
+    n1, n2 = A1.shape[0], A2.shape[0]
+    A = np.block([[A1, np.zeros((n1, n2))], [B2 @ C1, A2]])
+    B = np.vstack([B1, B2 @ D1])
+    C = np.hstack([D2 @ C1, C2])
+    return A, B, C, D2 @ D1
+
+
+def sections_to_ss(sections: list[tuple[np.ndarray, np.ndarray]], gain: float) -> tuple[np.ndarray, ...]:
+    """Realise ``gain * prod(num_i/den_i)`` section by section, then balance.
+
+    Parameters
+    ----------
+    sections : list of (num, den)
+        Polynomial coefficients (highest power first) of each section,
+        ``deg den`` in {0, 1, 2}, ``deg num <= deg den``.
+    gain : float
+        Overall gain.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Balanced ``(A, B, C, D)``.
+    """
+    blocks = []
+    const = float(gain)
+    for num, den in sections:
+        num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+        den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+        if den.size == 0:
+            raise ModelError("a section has a zero denominator")
+        if num.size == 0:
+            const = 0.0
+            continue
+        if num.size > den.size:
+            raise ModelError(f"improper section: numerator degree {num.size - 1} > denominator degree {den.size - 1}")
+        if den.size == 1:
+            const *= num[0] / den[0] if num.size == 1 else 0.0
+            continue
+        blocks.append(_section(num, den))
+    if not blocks:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[const]])
+    g = abs(const) ** (1.0 / len(blocks)) if const != 0 else 0.0
+    sys = None
+    for i, (A, B, C, D) in enumerate(blocks):
+        s = g * (np.sign(const) if i == 0 else 1.0)
+        blk = (A, B, C * s, D * s)
+        sys = blk if sys is None else series(sys, blk)
+    A, B, C, D = sys
+    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return A, B / sc[:, None], C * sc[None, :], D
+
+
+def zpk_sections(zeros, poles, gain: float) -> tuple[list, float]:
+    """Pair zeros with poles by frequency into first- and second-order sections.
+
+    Complex pole pairs make second-order sections, real poles first-order
+    ones; each complex zero pair joins the complex pole pair nearest in
+    frequency, each real zero the nearest section with room (two real poles
+    are merged into one section when a complex zero pair needs the room).
+
+    Parameters
+    ----------
+    zeros, poles : array_like
+        Complex zeros and poles.
+    gain : float
+        Gain ``k`` of ``k prod(s - z)/prod(s - p)``.
+
+    Returns
+    -------
+    sections : list of (num, den)
+        Sections with real coefficients.
+    gain : float
+        The gain.
+    """
+    pz, pp = _pairs(np.atleast_1d(zeros)), _pairs(np.atleast_1d(poles))
+    if sum(g.size for g in pz) > sum(g.size for g in pp):
+        raise ModelError("improper plant: more zeros than poles")
+    secs = [{"p": list(g), "z": []} for g in pp]
+
+    def freq(g):
+        return float(np.min(np.abs(g)))
+
+    for zg in sorted([g for g in pz if g.size == 2], key=freq):
+        cands = [s for s in secs if len(s["p"]) == 2 and not s["z"]]
+        if not cands:
+            reals = sorted([s for s in secs if len(s["p"]) == 1 and not s["z"]], key=lambda s: abs(s["p"][0]))
+            if len(reals) < 2:
+                raise ModelError("cannot pair the zeros with the poles")
+            a, b = reals[0], reals[1]
+            secs.remove(b)
+            a["p"] += b["p"]
+            cands = [a]
+        best = min(cands, key=lambda s: abs(freq(np.array(s["p"])) - freq(zg)))
+        best["z"] = list(zg)
+    for z in sorted([g[0] for g in pz if g.size == 1], key=abs):
+        room = [s for s in secs if len(s["z"]) < len(s["p"])]
+        best = min(room, key=lambda s: abs(freq(np.array(s["p"])) - abs(z)))
+        best["z"].append(z)
+    return [(np.real(np.poly(s["z"])) if s["z"] else np.array([1.0]), np.real(np.poly(s["p"]))) for s in secs], \
+        float(gain)
+
+
+def tf_plant(spec) -> StateSpace:
+    """State space of a ``kind: transfer_function`` plant (one output: the position).
+
+    Parameters
+    ----------
+    spec : TransferFunctionPlantSpec
+        ``num``/``den``, ``zeros``/``poles``/``gain`` or ``sections`` with ``gain``.
+
+    Returns
+    -------
+    StateSpace
+        Balanced realisation (continuous, or discrete with ``spec.Ts``).
+    """
+    if spec.sections is not None:
+        secs = [(np.array(s.num, dtype=float), np.array(s.den, dtype=float)) for s in spec.sections]
+        gain = spec.gain if spec.gain is not None else 1.0
+    elif spec.poles is not None:
+        z = np.array([complex(*q) if isinstance(q, (list, tuple)) else complex(q) for q in (spec.zeros or ())])
+        p = np.array([complex(*q) if isinstance(q, (list, tuple)) else complex(q) for q in spec.poles])
+        secs, gain = zpk_sections(z, p, spec.gain if spec.gain is not None else 1.0)
+    else:
+        num = np.trim_zeros(np.array(spec.num, dtype=float), "f")
+        den = np.trim_zeros(np.array(spec.den, dtype=float), "f")
+        if num.size > den.size:
+            raise ModelError("improper plant: numerator degree above denominator degree")
+        z, p = np.roots(num), np.roots(den)
+        secs, gain = zpk_sections(z, p, num[0] / den[0])
+    A, B, C, D = sections_to_ss(secs, gain)
+    return StateSpace(A, B, C, D, spec.Ts, outputs=("x [m]",))
+
+
+def ss_plant(spec) -> StateSpace:
+    """State space of a ``kind: state_space`` plant (balanced; output 0 the position)."""
+    A = np.array(spec.A, dtype=float)
+    B = np.array(spec.B, dtype=float).reshape(A.shape[0], -1)
+    C = np.array(spec.C, dtype=float).reshape(-1, A.shape[0])
+    D = np.array(spec.D, dtype=float).reshape(C.shape[0], B.shape[1]) if spec.D is not None \
+        else np.zeros((C.shape[0], B.shape[1]))
+    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return StateSpace(A, B / sc[:, None], C * sc[None, :], D, spec.Ts)
