@@ -197,8 +197,10 @@ class TransferFunctionPlantSpec(Spec):
 
 
 class StateSpacePlantSpec(Spec):
-    """``plant.kind: state_space`` -- ``A, B, C, D`` (SI units); output 0 is the position,
-    an optional output 1 the actuator current. ``Ts`` (s) for a discrete plant, ``delay_s``, ``V_s`` as above.
+    """``plant.kind: state_space`` -- ``A, B, C, D`` (SI units).
+
+    Output 0 is the position, an optional output 1 the actuator current.
+    ``Ts`` (s) for a discrete plant, ``delay_s``, ``V_s`` as for ``transfer_function``.
     """
 
     kind: Literal["state_space"]
@@ -456,8 +458,10 @@ class DampingPiSpec(Spec):
 
 
 class TransferFunctionControllerSpec(Spec):
-    """``kind: transfer_function`` -- a given ``C(s)`` (``num``/``den`` or ``zeros``/``poles``/``gain``) on the
-    position error, discretised by ``discretization``; or, with ``Ts`` (s), a given ``C(z)``.
+    """``kind: transfer_function`` -- a given controller on the position error.
+
+    ``C(s)`` as ``num``/``den`` or ``zeros``/``poles``/``gain``, discretised by
+    ``discretization``; or, with ``Ts`` (s), a given ``C(z)``.
     """
 
     kind: Literal["transfer_function"]
