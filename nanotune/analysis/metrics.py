@@ -9,7 +9,10 @@
   margin ``180 deg + arg L`` (wrapped to (-180, 180]) at *every* gain
   crossover ``|L| = 1`` and a gain margin ``-20 log10 |L|`` at *every* phase
   crossover ``arg L = -180 deg``, sorted by frequency (like MATLAB's
-  ``allmargin``), never a single "minimum over crossings".
+  ``allmargin``), never a single "minimum over crossings". Phase crossings
+  where ``|L|`` is negligible (below -160 dB) are not margins and are left out.
+- Disk margin (balanced, skew 0) and modulus margin ``1/||S_in||_inf`` of the
+  same loop.
 
 Crossings and peaks are interpolated between grid points (linear in
 ``log f`` for crossings, parabolic for peaks), so that they are continuous
@@ -26,6 +29,7 @@ import numpy as np
 import scipy.optimize
 
 Fn = Callable[[np.ndarray], np.ndarray]
+NEGLIGIBLE_LOOP = 1e-8  # |L| below -160 dB: a phase "crossing" there carries no margin
 
 
 def _db(x: np.ndarray) -> np.ndarray:
@@ -175,6 +179,8 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
         if not np.isfinite(fc):
             fc = _interp_root(f, im, i)
         Lc = single(fc) if single is not None else _interp_complex(f, loop, i, fc)
+        if abs(Lc) < NEGLIGIBLE_LOOP:
+            continue  # the loop passes through ~0 (e.g. a Tustin zero at Nyquist): no crossing of -1's ray
         out.append({"type": "gain_margin", "frequency_hz": fc, "margin_db": float(-_db(np.array([Lc]))[0])})
     out.sort(key=lambda d: d["frequency_hz"])
     return out

@@ -85,7 +85,7 @@ class DiscreteController:
         Returns
         -------
         G_uy : numpy.ndarray
-            Shape ``(nf, 2)``: V/m and V/A.
+            Shape ``(nf, ny)``: V/m (and V/A).
         G_ur : numpy.ndarray
             Shape ``(nf,)``: V/m.
         """
@@ -94,7 +94,8 @@ class DiscreteController:
         B = np.hstack([self.By, self.Br])
         D = np.hstack([self.Dy, self.Dr])
         H = freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]
-        return H[:, :2], H[:, 2]
+        ny = self.By.shape[1]
+        return H[:, :ny], H[:, ny]
 
 
 def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,

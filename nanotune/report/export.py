@@ -18,8 +18,9 @@ def analysis_json(a) -> dict:
     -------
     dict
         ``stable``, ``f3db_hz``, ``bandwidth_t_hz``, ``bandwidth_s_hz``,
-        ``t_peak_db``, ``s_peak_db``, ``s_1hz``, ``rms_m`` (per source and
-        ``total``, m), ``margins``, ``spectral_radius``, ``kind``.
+        ``t_peak_db``, ``s_peak_db``, ``s_1hz``, ``rms_m`` (actual error, per
+        source and ``total``, m), ``rms_control_error_m`` (control error),
+        ``margins``, ``disk_margin``, ``modulus_margin``, ``spectral_radius``, ``kind``.
     """
     return {
         "kind": a.controller.kind,
@@ -32,7 +33,12 @@ def analysis_json(a) -> dict:
         "s_peak_db": a.s_peak_db,
         "s_1hz": a.s_1hz,
         "rms_m": dict(a.budget.rms_m),
+        "rms_control_error_m": dict(a.budget_control.rms_m) if a.budget_control is not None else None,
         "margins": a.margins,
+        "disk_margin": a.disk_margin,
+        "modulus_margin": a.modulus_margin,
+        "bandwidth_hz": a.bandwidth_hz,
+        "bandwidth_definition": a.bandwidth_definition,
     }
 
 
