@@ -25,7 +25,7 @@ sampling:
 noise:
   - name: sensor
     location: position_sensor
-    white: 1.0e-8                   # (unit)^2/Hz
+    white: 1.0e-20                  # (unit)^2/Hz
     description: ASSUMED sensor noise floor; the paper gives none.
 
 controllers:

@@ -27,7 +27,7 @@ from nanotune.config.schema import Config, StateSpacePlantSpec, TransferFunction
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
-from nanotune.noise.psd import PsdModel, aliasing_factor
+from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd
 from nanotune.plant.realize import ss_plant, tf_plant
 from nanotune.plant.statespace import StateSpace
 from nanotune.plant.vca import vca_stage
@@ -101,12 +101,15 @@ def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
     out = []
     for n in cfg.noise:
         factor = aliasing_factor(n.aliasing.cutoff_hz, cfg.sampling.Ts) if n.aliasing else 1.0
+        band = tuple(n.band_hz) if n.band_hz else None
         pts = n.table_points()
-        if pts is None:
-            psd = PsdModel(white=n.white, factor=factor)
+        if n.quantization is not None:
+            psd = PsdModel(white=quantisation_psd(n.quantization.lsb, cfg.f_nyquist_hz), factor=factor, band_hz=band)
+        elif pts is None:
+            psd = PsdModel(white=n.white, factor=factor, band_hz=band)
         else:
             arr = np.asarray(pts, dtype=float)
-            psd = PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor)
+            psd = PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor, band_hz=band)
         out.append(NoiseSource(n.name, n.location, psd))
     return tuple(out)
 

@@ -127,7 +127,7 @@ def test_failed_design_is_a_finite_penalty(paper_cfg):
 def test_optimize_rejects_non_lqg_controller(tmp_path):
     r = runner.invoke(app, ["optimize", str(PAPER), "--controller", "cc", "--out", str(tmp_path / "o")])
     assert r.exit_code == 2
-    assert "optimize needs lqg_i" in r.output
+    assert "no parameter to tune" in r.output
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ValidationError
 
@@ -373,11 +374,54 @@ def validation_error(exc: ValidationError, data: Any, marks: _Marks, file: str,
     return ConfigError(msg + more, f or file, key, line, col)
 
 
+def _column(names: list[str], cols: list, key, file: str, what: str):
+    if isinstance(key, int) and not isinstance(key, bool):
+        if not 0 <= key < len(cols):
+            raise ConfigError(f"{what} {key} out of range (the file has {len(cols)} columns)", file)
+        return cols[key]
+    if key not in names:
+        raise ConfigError(f"no column {key!r} (columns: {', '.join(names)})", file)
+    return cols[names.index(key)]
+
+
+def _resolve_timeseries(src: dict, i: int, base: Path, marks: _Marks, file: str) -> None:
+    from nanotune.io.tables import read_columns
+    from nanotune.noise.psd import welch
+
+    ts = src["timeseries"]
+    fname = ts.get("file")
+    if not isinstance(fname, str):
+        return
+    p = Path(fname)
+    if not p.is_absolute():
+        p = base / p
+    try:
+        names, cols, _ = read_columns(p)
+        x = np.asarray(_column(names, cols, ts.get("column", 1), str(p), "column"), dtype=float)
+        if ts.get("time_column") is not None:
+            t = np.asarray(_column(names, cols, ts["time_column"], str(p), "time_column"), dtype=float)
+            dt = np.diff(t)
+            if np.any(dt <= 0) or np.ptp(dt) > 1e-6 * dt.mean():
+                raise ConfigError("the time column must be strictly increasing and uniformly spaced", str(p))
+            fs = 1.0 / dt.mean()
+        else:
+            fs = float(ts["sample_rate_hz"])
+    except ConfigError as exc:
+        if exc.file is None:
+            _, line, col = marks.get(("noise", i, "timeseries", "file"))
+            raise ConfigError(exc.message, file, f"noise.{i}.timeseries.file", line, col) from None
+        raise
+    f, P = welch(x, fs, ts.get("nperseg"), ts.get("detrend", "constant"))
+    ts["points"] = [[float(a), float(b)] for a, b in zip(f, P)]
+
+
 def _resolve_tables(data: Any, base: Path, marks: _Marks, file: str) -> None:
     noise = data.get("noise") if isinstance(data, dict) else None
     if not isinstance(noise, list):
         return
     for i, src in enumerate(noise):
+        if isinstance(src, dict) and isinstance(src.get("timeseries"), dict) and "file" in src["timeseries"]:
+            _resolve_timeseries(src, i, base, marks, file)
         if isinstance(src, dict) and isinstance(src.get("table"), dict) and "file" in src["table"]:
             fname = src["table"]["file"]
             if not isinstance(fname, str):
@@ -415,6 +459,13 @@ def portable_data(loaded: LoadedConfig) -> dict:
             pts = loaded.config.noise[i].table_points()
             src["table"] = [list(p) for p in pts]
             note = f"table inlined from {loaded.config.noise[i].table.file}"
+            src["description"] = f"{src['description']} ({note})" if src.get("description") else note
+        elif isinstance(src, dict) and isinstance(src.get("timeseries"), dict):
+            ts = loaded.config.noise[i].timeseries
+            pts = [list(p) for p in ts.points if p[1] > 0]
+            del src["timeseries"]
+            src["table"] = pts
+            note = f"Welch PSD of {ts.file} inlined"
             src["description"] = f"{src['description']} ({note})" if src.get("description") else note
     return data
 

@@ -275,33 +275,79 @@ class TableFileSpec(Spec):
     points: tuple[tuple[PositiveFloat, PositiveFloat], ...] | None = None
 
 
-class NoiseSpec(Spec):
-    """A noise source: ``name``, ``location`` and a one-sided PSD (``white`` or ``table``).
+class QuantizationSpec(Spec):
+    """Uniform quantisation of step ``lsb`` (unit of the location): white ``lsb^2/12`` over ``0 ... f_N``."""
 
-    Units of the PSD by location: ``current_sensor`` A^2/Hz, ``position_sensor``
-    and ``output_disturbance`` m^2/Hz, ``input_voltage`` V^2/Hz.
+    lsb: PositiveFloat
+
+
+class TimeSeriesSpec(Spec):
+    """A PSD estimated (Welch) from a sampled signal in a CSV file.
+
+    ``file`` (relative to the config), ``column`` (name or 0-based index of
+    the signal, in the unit of the location), ``sample_rate_hz`` or
+    ``time_column``; ``nperseg`` (default: the record in 8 segments),
+    ``detrend`` (``constant`` or ``linear``). The Hann window's noise-power
+    bandwidth is corrected (scipy's ``scaling="density"``), so the PSD
+    integrates to the signal's variance.
+    """
+
+    file: str
+    column: Union[str, int] = 1
+    sample_rate_hz: PositiveFloat | None = None
+    time_column: Union[str, int, None] = None
+    nperseg: PositiveInt | None = None
+    detrend: Literal["constant", "linear"] = "constant"
+    points: tuple[tuple[PositiveFloat, float], ...] | None = None
+
+    @model_validator(mode="after")
+    def _rate(self) -> TimeSeriesSpec:
+        if (self.sample_rate_hz is None) == (self.time_column is None):
+            raise ValueError("give sample_rate_hz or time_column")
+        return self
+
+
+class NoiseSpec(Spec):
+    """A noise source: ``name``, ``location`` and a one-sided PSD.
+
+    The PSD is one of ``white`` (unit^2/Hz), ``table`` (``[[f, psd], ...]`` or
+    ``{file: CSV}``), ``quantization`` (``{lsb}``) or ``timeseries`` (Welch of
+    a CSV record); ``band_hz: [f_lo, f_hi]`` makes it zero outside that band
+    (e.g. an encoder's white noise up to 10 kHz); ``aliasing`` multiplies by
+    eq. (23). Units by location: ``current_sensor`` A^2/Hz,
+    ``position_sensor``, ``output_disturbance`` and ``reference`` m^2/Hz,
+    ``input_voltage`` V^2/Hz.
     """
 
     name: str = Field(min_length=1)
     location: Literal["current_sensor", "position_sensor", "output_disturbance", "input_voltage", "reference"]
     white: PositiveFloat | None = None
-    table: Union[Annotated[tuple[tuple[PositiveFloat, PositiveFloat], ...], Field(min_length=2)], TableFileSpec] | None = None
+    table: Union[Annotated[tuple[tuple[PositiveFloat, PositiveFloat], ...], Field(min_length=2)],
+                 TableFileSpec] | None = None
+    quantization: QuantizationSpec | None = None
+    timeseries: TimeSeriesSpec | None = None
+    band_hz: tuple[float, float] | None = None
     aliasing: AliasingSpec | None = None
     description: str | None = None
 
     @model_validator(mode="after")
     def _one_psd(self) -> NoiseSpec:
-        if (self.white is None) == (self.table is None):
-            raise ValueError("give exactly one of white or table")
+        given = [x is not None for x in (self.white, self.table, self.quantization, self.timeseries)]
+        if sum(given) != 1:
+            raise ValueError("give exactly one of white, table, quantization or timeseries")
         pts = self.table_points()
-        if pts is not None:
+        if pts is not None and self.table is not None:
             fs = [p[0] for p in pts]
             if len(fs) < 2 or any(b <= a for a, b in zip(fs, fs[1:])):
                 raise ValueError("table frequencies must be at least two, strictly increasing")
+        if self.band_hz is not None and not 0 <= self.band_hz[0] < self.band_hz[1]:
+            raise ValueError("band_hz must be [f_lo, f_hi] with 0 <= f_lo < f_hi")
         return self
 
     def table_points(self) -> tuple | None:
-        """The table as ``((f_hz, psd), ...)``, or ``None`` for a white source."""
+        """The tabulated PSD as ``((f_hz, psd), ...)`` (tables and time series), else ``None``."""
+        if self.timeseries is not None:
+            return self.timeseries.points
         if self.table is None:
             return None
         if isinstance(self.table, TableFileSpec):
@@ -510,8 +556,15 @@ class AnalysisSpec(Spec):
 
 
 class TargetsSpec(Spec):
-    """``targets``: the cost of Table I -- ``f3db_hz`` (Hz), ``x_rms_max_m`` (m), weights ``w1``-``w5``."""
+    """``targets``: the cost ``optimize`` minimises.
 
+    ``cost: deb`` (default) is Table I with ``f3db_hz`` (Hz), ``x_rms_max_m``
+    (m) and weights ``w1``-``w5``; ``cost: flatness`` is Eielsen eq. (22),
+    ``||1 - |T|||_2`` over ``flatness_band_hz`` (default: the whole grid).
+    """
+
+    cost: Literal["deb", "flatness"] = "deb"
+    flatness_band_hz: tuple[float, float] | None = None
     f3db_hz: PositiveFloat = 700.0
     x_rms_max_m: PositiveFloat = 1e-9
     w1: PositiveFloat = 10.0

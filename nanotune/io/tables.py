@@ -112,3 +112,50 @@ def read_psd_table(path: Path) -> list[tuple[float, float]]:
     if len(out) < 2:
         raise ConfigError("a PSD table needs at least two rows", file)
     return out
+
+
+def read_columns(path: Path) -> tuple[list[str], list[list[float]], list[int]]:
+    """Read a numeric table with an optional header row.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        CSV file (delimiter detected; decimal commas with semicolons).
+
+    Returns
+    -------
+    names : list of str
+        Column names (``"0"``, ``"1"``, ... without a header).
+    columns : list of list of float
+        The columns.
+    lines : list of int
+        Line number of each row.
+
+    Raises
+    ------
+    ConfigError
+        With ``FILE:LINE`` for a bad cell or a ragged row.
+    """
+    rows = content_lines(path)
+    file = str(path)
+    if not rows:
+        raise ConfigError("empty file: expected rows of numbers", file)
+    delim = detect_delimiter([r[1] for r in rows])
+    dec = delim == ";"
+    first = split_row(rows[0][1], delim)
+    header = any(re.search(r"[A-Za-z_]", c) and not re.fullmatch(r"[-+0-9.,eE]+", c) for c in first)
+    names = [c.strip() for c in first] if header else [str(i) for i in range(len(first))]
+    data, lines = [], []
+    for ln, line in rows[1 if header else 0:]:
+        cells = split_row(line, delim)
+        if len(cells) != len(names):
+            raise ConfigError(f"expected {len(names)} columns, got {len(cells)}", file, None, ln)
+        try:
+            data.append([parse_number(c, dec) for c in cells])
+        except ValueError:
+            raise ConfigError(f"non-numeric or non-finite cell in {cells!r}", file, None, ln) from None
+        lines.append(ln)
+    if len(data) < 16:
+        raise ConfigError(f"a time series needs at least 16 samples (got {len(data)})", file)
+    cols = [list(c) for c in zip(*data)]
+    return names, cols, lines

@@ -63,18 +63,57 @@ class PsdModel:
         table the end values are held.
     factor : float
         Multiplier (e.g. the aliasing factor of eq. 23).
+    band_hz : tuple or None
+        ``(f_lo, f_hi)`` in Hz outside which the PSD is zero.
     """
 
     white: float | None = None
     table_f_hz: np.ndarray | None = None
     table_psd: np.ndarray | None = None
     factor: float = 1.0
+    band_hz: tuple | None = None
 
     def __call__(self, f_hz: np.ndarray) -> np.ndarray:
         """Evaluate the PSD in unit^2/Hz at ``f_hz`` (Hz)."""
         f_hz = np.asarray(f_hz, dtype=float)
         if self.white is not None:
-            return np.full(f_hz.shape, self.white * self.factor)
-        lf = np.log(self.table_f_hz)
-        lp = np.log(self.table_psd)
-        return self.factor * np.exp(np.interp(np.log(f_hz), lf, lp))
+            out = np.full(f_hz.shape, self.white * self.factor)
+        else:
+            # log-log interpolation; a table with zeros (a Welch estimate) is interpolated linearly
+            if np.all(self.table_psd > 0):
+                out = self.factor * np.exp(np.interp(np.log(f_hz), np.log(self.table_f_hz), np.log(self.table_psd)))
+            else:
+                out = self.factor * np.interp(f_hz, self.table_f_hz, self.table_psd)
+        if self.band_hz is not None:
+            out = np.where((f_hz >= self.band_hz[0]) & (f_hz <= self.band_hz[1]), out, 0.0)
+        return out
+
+
+def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "constant") -> tuple[np.ndarray, ...]:
+    """One-sided Welch PSD of a record, Hann window, 50 % overlap, density scaling.
+
+    ``scaling="density"`` divides by the window's noise-power bandwidth, so
+    that ``int P df`` equals the record's variance (the window correction).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Samples (unit).
+    fs : float
+        Sample rate in Hz.
+    nperseg : int, optional
+        Segment length (default: the record in 8 segments).
+    detrend : {"constant", "linear"}
+        Detrending per segment.
+
+    Returns
+    -------
+    f, P : numpy.ndarray
+        Frequencies in Hz (without 0) and PSD in unit^2/Hz.
+    """
+    import scipy.signal
+
+    n = nperseg or max(16, x.size // 8)
+    f, P = scipy.signal.welch(x, fs=fs, window="hann", nperseg=min(n, x.size), noverlap=min(n, x.size) // 2,
+                              detrend=detrend, scaling="density")
+    return f[1:], P[1:]

@@ -7,8 +7,11 @@
 - ``e3 = ||T||_inf`` (dB) and ``e4 = ||S||_inf`` (dB), parabolic peak interpolation;
 - ``e5 = |S(j 2 pi 1 Hz)|`` (1), 1 Hz is a grid point.
 
-A design that fails (Riccati check, unstable sampled loop, non-finite
-figure) gets the finite penalty :data:`PENALTY` and is counted.
+A design that fails (Riccati check, non-finite figure) gets the finite
+penalty :data:`PENALTY` and is counted; an unstable loop gets that penalty
+times ``1 + UNSTABLE_SLOPE (rho - 1)`` (capped at ten times), with ``rho``
+the closed-loop spectral radius, so that a start in the unstable region
+still has a gradient pointing back to stability.
 """
 
 from __future__ import annotations
@@ -18,15 +21,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from nanotune.analysis import metrics
-from nanotune.analysis.loop import close_loop, closed_loop_poles
+from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.budget.deb import band_mask
 from nanotune.config.schema import LqgISpec, TargetsSpec
+from nanotune.design.build import build_controller
 from nanotune.design.lqgi import LqgIDesigner
 from nanotune.errors import DesignError
-from nanotune.optimize.params import ParamSpace, param_space
+from nanotune.optimize.generic import generic_space, with_values
+from nanotune.optimize.params import param_space
 from nanotune.system import S_FREQ_HZ, System
 
 PENALTY = 1.0e6
+UNSTABLE_SLOPE = 1.0e3  # penalty growth per unit of spectral radius above 1
 TERMS = ("e1", "e2", "e3", "e4", "e5")
 
 
@@ -39,9 +45,11 @@ class CostValue:
     cost : float
         ``J`` (1), or :data:`PENALTY` for a failed design.
     terms : dict
-        ``e1`` (Hz), ``e2`` (m), ``e3`` (dB), ``e4`` (dB), ``e5`` (1); empty when failed.
+        ``e1`` (Hz), ``e2`` (m), ``e3`` (dB), ``e4`` (dB), ``e5`` (1), or
+        ``flatness`` (sqrt(Hz)); empty when failed.
     f3db_hz, rms_m, t_peak_db, s_peak_db, s_1hz : float
-        The figures behind the terms.
+        The figures behind the terms (``f3db_hz`` is the bandwidth of
+        ``analysis.bandwidth``).
     ok : bool
         ``False`` for a failed design.
     reason : str
@@ -91,36 +99,64 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
 
 
 class CostFunction:
-    """``J(x)`` for log10 weights ``x`` of one ``lqg_i`` controller on a system.
+    """``J(x)`` for the decision variables ``x`` of one controller on a system.
+
+    For ``lqg_i``, ``x`` is the log10 of the varied weights
+    (:mod:`nanotune.optimize.params`) and the fast designer is used; for every
+    other kind, the varied ``{value, vary, min, max}`` parameters
+    (:mod:`nanotune.optimize.generic`).
+
+    The cost is ``targets.cost``: ``deb`` (Table I) or ``flatness``
+    (Eielsen eq. 22, ``||1 - |T|||_2`` over ``targets.flatness_band_hz`` with
+    the linear frequency measure: ``sqrt(int (1 - |T|)^2 df)`` in sqrt(Hz)).
 
     Parameters
     ----------
     system : System
         Controller-independent part of the analysis.
-    spec : LqgISpec
-        The controller being tuned (start values, bounds, estimator form).
+    spec : Spec
+        The controller being tuned.
     targets : TargetsSpec, optional
         Targets and weights (default: the config's ``targets``).
     """
 
-    def __init__(self, system: System, spec: LqgISpec, targets: TargetsSpec | None = None) -> None:
+    def __init__(self, system: System, spec, targets: TargetsSpec | None = None, name: str = "") -> None:
         self.system = system
         self.spec = spec
         self.targets = targets or system.config.targets
-        self.space: ParamSpace = param_space(spec)
-        self.designer = LqgIDesigner(system.plant, system.Ts)
+        self.lqg = isinstance(spec, LqgISpec)
+        if self.lqg:
+            if system.sampled.continuous:
+                raise DesignError("lqg_i is a sampled design: use domain hybrid or discrete")
+            self.space = param_space(spec)
+            self.designer = LqgIDesigner(system.plant, system.Ts)
+        else:
+            self.space = generic_space(spec, f"controllers.{name}" if name else "controller")
         f = system.f_hz
         self._band = band_mask(f, system.f1_hz, system.f2_hz)
         self._fb = f[self._band]
         self._i1 = int(np.argmin(np.abs(f - S_FREQ_HZ)))
         self._psd = {s.name: system.psd[s.name][self._band] for s in system.sources}
+        band = self.targets.flatness_band_hz or (f[0], f[-1])
+        self._flat = band_mask(f, band[0], band[1])
         self.nfev = 0
         self.nfail = 0
 
+    def tuned_spec(self, x: np.ndarray):
+        """The controller spec with the values of ``x`` written in."""
+        if self.lqg:
+            from nanotune.optimize.export import weights_spec
+
+            return weights_spec(self.spec, self.space.weights(x))
+        return with_values(self.spec, self.space.values(x))
+
     def controller(self, x: np.ndarray):
-        """The designed controller for log10 weights ``x``."""
-        w = self.space.weights(x)
-        return self.designer.design(w["q"], w["R"], w["qn"], w["rn"], self.spec.estimator)
+        """The designed controller for decision variables ``x``."""
+        if self.lqg:
+            w = self.space.weights(x)
+            return self.designer.design(w["q"], w["R"], w["qn"], w["rn"], self.spec.estimator)
+        s = self.system
+        return build_controller(self.tuned_spec(x), s.plant, s.Ts, s.sampled.continuous)
 
     def evaluate(self, x: np.ndarray) -> CostValue:
         """Evaluate design, loop, budget and terms.
@@ -142,14 +178,21 @@ class CostFunction:
                 raise DesignError("non-finite weights")
             ctrl = self.controller(x)
             poles = closed_loop_poles(s.sampled, ctrl, s.plant_d)
-            rho = float(np.max(np.abs(poles)))
+            rho = stability_radius(poles, s.Ts, s.sampled.continuous)
             if not rho < 1.0:
-                raise DesignError(f"sampled closed loop unstable (spectral radius {rho:.6f})")
+                self.nfail += 1
+                # finite, and sloped towards stability so that the solver can walk back out
+                pen = PENALTY * (1.0 + min(UNSTABLE_SLOPE * (rho - 1.0), 9.0))
+                return CostValue(pen, {}, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"),
+                                 False, f"closed loop unstable (spectral radius {rho:.6f})")
             G_uy, G_ur = ctrl.freqresp(s.f_hz)
             cl = close_loop(s.response, G_uy, G_ur)
             t_db = metrics._db(cl.T)
             s_db = metrics._db(cl.S)
-            f3 = metrics.first_crossing(s.f_hz, t_db, -3.0, falling=True)
+            if s.config.analysis.bandwidth == "s":
+                f3 = metrics.first_crossing(s.f_hz, s_db, -3.0, falling=False)
+            else:
+                f3 = metrics.first_crossing(s.f_hz, t_db, -3.0, falling=True)
             tp, _ = metrics.peak_db(s.f_hz, t_db)
             sp, _ = metrics.peak_db(s.f_hz, s_db)
             s1 = float(np.abs(cl.S[self._i1]))
@@ -157,7 +200,11 @@ class CostFunction:
             for src in s.sources:
                 tot += np.abs(cl.sens[src.location][self._band]) ** 2 * self._psd[src.name]
             rms = float(np.sqrt(np.trapezoid(tot, self._fb)))
-            J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
+            if self.targets.cost == "flatness":
+                fl = float(np.sqrt(np.trapezoid((1 - np.abs(cl.T[self._flat])) ** 2, s.f_hz[self._flat])))
+                J, terms = fl, {"flatness": fl}
+            else:
+                J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
             if not np.isfinite(J):
                 raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
             return CostValue(J, terms, f3, rms, tp, sp, s1, True)

@@ -9,6 +9,12 @@ import numpy as np
 from nanotune.optimize.run import StartResult
 
 
+def _varied_names(space) -> list[str]:
+    if hasattr(space, "vary"):
+        return [n for n, m in zip(space.names, space.vary) if m]
+    return list(space.names)
+
+
 def _start_json(r: StartResult, space) -> dict:
     v = r.value
     return {
@@ -16,14 +22,31 @@ def _start_json(r: StartResult, space) -> dict:
         "t_peak_db": v.t_peak_db, "s_peak_db": v.s_peak_db, "s_1hz": v.s_1hz, "ok": v.ok,
         "nit": r.nit, "nfev": r.nfev, "nfail": r.nfail, "success": r.success, "message": r.message,
         "interrupted": r.interrupted, "elapsed_s": r.elapsed_s,
-        "x0_log10": dict(zip([n for n, m in zip(space.names, space.vary) if m], r.x0.tolist())),
+        "x0": dict(zip(_varied_names(space), r.x0.tolist())),
     }
 
 
 def weights_json(space, x: np.ndarray) -> dict:
-    """``{"q": [...], "R": float, "qn": [...], "rn": [...]}`` for log10 weights ``x``."""
+    """The tuned values for decision variables ``x``.
+
+    ``{"q": [...], "R": float, "qn": [...], "rn": [...]}`` for ``lqg_i``; for
+    any other controller kind ``{path: value}`` of its tuned parameters.
+    """
+    if not hasattr(space, "weights"):
+        return space.values(x)
     w = space.weights(x)
     return {k: (float(v) if k == "R" else [float(e) for e in v]) for k, v in w.items()}
+
+
+def weights_spec(spec, weights: dict):
+    """An ``lqg_i`` spec with new numeric weights (``{value, ...}`` entries keep their shape)."""
+    def put(old, v):
+        return old.model_copy(update={"value": float(v)}) if hasattr(old, "model_copy") else float(v)
+
+    return spec.model_copy(update={
+        "q": tuple(put(o, v) for o, v in zip(spec.q, weights["q"])), "R": put(spec.R, weights["R"]),
+        "qn": tuple(put(o, v) for o, v in zip(spec.qn, weights["qn"])),
+        "rn": tuple(put(o, v) for o, v in zip(spec.rn, weights["rn"]))})
 
 
 def optimize_json(results: list[StartResult], best: StartResult, analysis, space, elapsed_s: float,
@@ -55,10 +78,12 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         The document (SI units; see the README).
     """
     v = best.value
+    key = "weights" if hasattr(space, "weights") else "parameters"
     return {
         "controller": controller,
-        "weights": weights_json(space, best.x),
-        "varied": [n for n, m in zip(space.names, space.vary) if m],
+        "kind": analysis.controller.kind,
+        key: weights_json(space, best.x),
+        "varied": _varied_names(space),
         "cost": v.cost,
         "start_cost": start_cost,
         "terms": v.terms,
@@ -79,6 +104,14 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         "best_start": best.index,
         "starts": [_start_json(r, space) for r in results],
     }
+
+
+def controller_json(ctrl, parameters: dict) -> dict:
+    """The tuned controller of a non-LQG kind: its parameters and its (discrete) state space."""
+    return {"Ts": ctrl.Ts, "kind": ctrl.kind, "parameters": parameters,
+            "law": "xi[k+1] = A xi[k] + B_y y[k] + B_r x_d[k]; u[k] = C xi[k] + D_y y[k] + D_r x_d[k]",
+            "state_space": {"A": ctrl.A, "B_y": ctrl.By, "B_r": ctrl.Br, "C": ctrl.C, "D_y": ctrl.Dy, "D_r": ctrl.Dr},
+            "transfer_function": {k: v for k, v in ctrl.info.items() if k.startswith(("num", "den"))}}
 
 
 def gains_json(ctrl, weights: dict, Ts: float) -> dict:
@@ -117,13 +150,19 @@ def gains_json(ctrl, weights: dict, Ts: float) -> dict:
 
 
 def tuned_data(data: dict, controller: str, weights: dict) -> dict:
-    """The config mapping with the tuned weights written in (``{value, ...}`` entries keep their shape)."""
+    """The config mapping with the tuned values written in (``{value, ...}`` entries keep their shape).
+
+    ``weights``: the ``lqg_i`` groups ``q``, ``R``, ``qn``, ``rn``, or dotted parameter paths.
+    """
     out = copy.deepcopy(data)
     c = out["controllers"][controller]
     for g, val in weights.items():
-        if g == "R":
-            c["R"] = {**c["R"], "value": val} if isinstance(c.get("R"), dict) else val
+        if g in ("q", "qn", "rn") and isinstance(val, list):
+            c[g] = [{**o, "value": v} if isinstance(o, dict) else v for o, v in zip(c[g], val)]
             continue
-        old = c[g]
-        c[g] = [{**o, "value": v} if isinstance(o, dict) else v for o, v in zip(old, val)]
+        node, parts = c, g.split(".")
+        for p in parts[:-1]:
+            node = node[p]
+        last = parts[-1]
+        node[last] = {**node[last], "value": val} if isinstance(node.get(last), dict) else val
     return out

@@ -221,7 +221,7 @@ def _run_in_worker(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter:
     cf = _WORKER.get("cf")
     if cf is None or _WORKER.get("key") != (id(cfg), name):
         system = build_system(cfg, points)
-        cf = CostFunction(system, cfg.controllers[name])
+        cf = CostFunction(system, cfg.controllers[name], name=name)
         _WORKER["cf"], _WORKER["key"] = cf, (id(cfg), name)
     q, stop = _WORKER["queue"], _WORKER["stop"]
 
@@ -261,7 +261,7 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
     interrupted : bool
         Whether Ctrl-C or SIGTERM stopped the run.
     """
-    cf = CostFunction(system, system.config.controllers[name])
+    cf = CostFunction(system, system.config.controllers[name], name=name)
     x0s = start_points(cf, starts, seed)
     interrupted = False
     old_term = signal.getsignal(signal.SIGTERM)

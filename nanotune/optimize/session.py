@@ -16,7 +16,7 @@ from nanotune.config.schema import LqgISpec
 from nanotune.errors import ConfigError
 from nanotune.io.results import atomic_folder, provenance, write_json, write_yaml
 from nanotune.optimize.cost import CostFunction
-from nanotune.optimize.export import gains_json, optimize_json, tuned_data, weights_json
+from nanotune.optimize.export import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.run import best_of, run_multistart
 from nanotune.report import plots
 from nanotune.report.bundle import write_budget_bundle
@@ -47,17 +47,20 @@ class Progress:
 
 
 def pick_controller(cfg, name: str | None, file: str) -> str:
-    """The ``lqg_i`` controller to tune: ``name`` or the first of that kind."""
+    """The controller to tune: ``name``, else the first ``lqg_i``, else the first with varied parameters."""
+    from nanotune.optimize.generic import find_params
+
     if name is None:
         for n, c in cfg.controllers.items():
             if isinstance(c, LqgISpec):
                 return n
-        raise ConfigError("no controller of kind lqg_i to optimise", file, "controllers")
+        for n, c in cfg.controllers.items():
+            if any(p.vary for _, p in find_params(c)):
+                return n
+        raise ConfigError("no controller to optimise: an lqg_i, or parameters written as {value, vary: true, ...}",
+                          file, "controllers")
     if name not in cfg.controllers:
         raise ConfigError(f"unknown controller {name!r} (have: {', '.join(cfg.controllers)})", file, "controllers")
-    if not isinstance(cfg.controllers[name], LqgISpec):
-        raise ConfigError(f"controller {name!r} is of kind {cfg.controllers[name].kind}, optimize needs lqg_i",
-                          file, f"controllers.{name}.kind")
     return name
 
 
@@ -117,7 +120,10 @@ def optimize_into(loaded, controller: str | None, starts: int, seed: int, worker
     cfg = loaded.config
     name = pick_controller(cfg, controller, file)
     system = build_system(cfg)
-    cf = CostFunction(system, cfg.controllers[name])
+    try:
+        cf = CostFunction(system, cfg.controllers[name], name=name)
+    except ConfigError as exc:
+        raise ConfigError(exc.message, file, exc.key_path) from None
     start_value = cf.evaluate(cf.space.x0)
     t0 = time.perf_counter()
     results, interrupted = run_multistart(system, name, starts, seed, workers, max_iter, report)
@@ -131,7 +137,7 @@ def optimize_into(loaded, controller: str | None, starts: int, seed: int, worker
     w = weights_json(cf.space, best.x)
     doc = optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name)
     write_json(folder / "optimize.json", doc)
-    write_json(folder / "gains.json", gains_json(ctrl, w, system.Ts))
+    write_json(folder / "gains.json", gains_json(ctrl, w, system.Ts) if cf.lqg else controller_json(ctrl, w))
     write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
     write_yaml(folder / "config.resolved.yaml", portable_data(loaded))
     write_json(folder / "provenance.json", provenance(loaded.sha256, file, "optimize"))

@@ -95,17 +95,19 @@ def sim_plant(sp: SampledPlant) -> SimPlant:
 
     def sensor(ch: int, into_error: float) -> tuple:
         b = np.zeros(n)
-        d = np.zeros(2)
+        d = np.zeros(len(sp.filter_hz))
         if idx[ch] is None:
             d[ch] = 1.0
         else:
             b[idx[ch]] = wc[ch]
         return b, d, into_error
 
+    ny = len(sp.filter_hz)
     cols["output_disturbance"] = sensor(0, 1.0)
     cols["position_sensor"] = sensor(0, 0.0)
-    cols["current_sensor"] = sensor(1, 0.0)
-    cols["input_voltage"] = (aug.B[:, 0].copy(), np.zeros(2), 0.0)
+    if ny > 1:
+        cols["current_sensor"] = sensor(1, 0.0)
+    cols["input_voltage"] = (aug.B[:, 0].copy(), np.zeros(ny), 0.0)
     return SimPlant(Phi, Gu, aug.C[1:], aug.C[:1], cols, aug.A, sp.Ts)
 
 
@@ -223,6 +225,12 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     du = np.zeros((steps, ncol))
     de = np.zeros((steps, ncol))
     du += (ctrl.Dr[0, 0] * r)[:, None]
+    for src in sources:
+        if src.location not in plant.columns:
+            from nanotune.errors import ModelError
+
+            raise ModelError(f"noise source {src.name!r}: location {src.location} cannot be simulated "
+                             "(a reference enters through the reference input)")
     for rr in range(R):
         tot = rr * per + per - 1
         for j, src in enumerate(sources):

@@ -60,7 +60,17 @@ def run_simulate(config: Path, controllers: list[str] | None, duration: float, s
     system = build_system(cfg)
     sp = sim_plant(system.sampled)
     Ts, fs = system.Ts, 1 / system.Ts
-    V_s = cfg.plant.V_s
+    V_s = cfg.plant.V_s if cfg.plant.V_s is not None else float("inf")
+    if system.sampled.continuous:
+        from nanotune.errors import ConfigError
+
+        raise ConfigError("simulate runs the sampled controller: use analysis.domain hybrid or discrete",
+                          str(config), "analysis.domain")
+    if system.plant.Ts is not None:
+        from nanotune.errors import ConfigError
+
+        raise ConfigError("simulate needs a continuous plant model (it propagates the plant between samples)",
+                          str(config), "plant.Ts")
     alias = {n.name: n.aliasing is not None for n in cfg.noise}
     k_tr = int(round(TRANSIENT_S / Ts))
     K = k_tr + int(round(duration / Ts))
