@@ -512,6 +512,41 @@ def load_data(data: dict, file: str = "<config>", marks: _Marks | None = None,
     return LoadedConfig(cfg, resolved, path, canonical_sha256(resolved))
 
 
+def read_yaml_mapping(path: Path) -> tuple[dict, _Marks]:
+    """Read a YAML file whose top level is a mapping, with key marks.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    data : dict
+        The mapping.
+    marks : _Marks
+        Line and column of each key path.
+
+    Raises
+    ------
+    ConfigError
+        Missing, unreadable, empty or malformed file, or a top level that is not a mapping.
+    """
+    file = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("file not found", file) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the file ({exc.__class__.__name__}: {exc})", file) from None
+    if not text.strip():
+        raise ConfigError("empty file: expected a YAML mapping", file, None, 1, 1)
+    data, marks = parse_yaml(text, file)
+    if not isinstance(data, dict):
+        raise ConfigError(f"expected a YAML mapping at the top level (got {type(data).__name__})", file, None, 1, 1)
+    return data, marks
+
+
 def load_config(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> LoadedConfig:
     """Read, override and validate a config file.
 
@@ -534,17 +569,7 @@ def load_config(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -
     """
     path = Path(path)
     file = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("file not found", file) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read the file ({exc.__class__.__name__}: {exc})", file) from None
-    if not text.strip():
-        raise ConfigError("empty file: expected a YAML mapping", file, None, 1, 1)
-    data, marks = parse_yaml(text, file)
-    if not isinstance(data, dict):
-        raise ConfigError(f"expected a YAML mapping at the top level (got {type(data).__name__})", file, None, 1, 1)
+    data, marks = read_yaml_mapping(path)
     for a in overrides:
         apply_override(data, a, marks)
     return load_data(data, file, marks, path.parent, path)

@@ -20,16 +20,16 @@ class Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class Weight(Spec):
-    """A tunable value in lmfit's shape ``{value, vary, min, max}``."""
+class Param(Spec):
+    """A tunable scalar in lmfit's shape ``{value, vary, min, max}`` (bounds may be 0)."""
 
-    value: PositiveFloat
+    value: float
     vary: bool = True
-    min: PositiveFloat | None = None
-    max: PositiveFloat | None = None
+    min: float | None = None
+    max: float | None = None
 
     @model_validator(mode="after")
-    def _bounds(self) -> Weight:
+    def _bounds(self) -> Param:
         if self.min is not None and self.max is not None and not self.min < self.max:
             raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
         if self.min is not None and self.value < self.min or self.max is not None and self.value > self.max:
@@ -37,12 +37,21 @@ class Weight(Spec):
         return self
 
 
+class Weight(Param):
+    """A positive tunable weight ``{value, vary, min, max}`` (varied in log10)."""
+
+    value: PositiveFloat
+    min: PositiveFloat | None = None
+    max: PositiveFloat | None = None
+
+
 WeightValue = Union[PositiveFloat, Weight]
 
 
-def weight_value(w: WeightValue) -> float:
-    """The numeric value of a plain or ``{value, ...}`` weight."""
-    return float(w.value) if isinstance(w, Weight) else float(w)
+def param_value(p) -> float:
+    """The numeric value of a plain or ``{value, ...}`` parameter or weight."""
+    return float(p.value) if isinstance(p, Param) else float(p)
+
 
 
 _EQUIV = (("L1", "L_eq", 2.0), ("R_L1", "R_L_eq", 2.0), ("C1", "C_eq", 0.5),
@@ -432,29 +441,7 @@ class CascadeKfSpec(Spec):
     kalman: KalmanSpec
 
 
-class Param(Spec):
-    """A tunable scalar in lmfit's shape ``{value, vary, min, max}`` (bounds may be 0)."""
-
-    value: float
-    vary: bool = True
-    min: float | None = None
-    max: float | None = None
-
-    @model_validator(mode="after")
-    def _bounds(self) -> Param:
-        if self.min is not None and self.max is not None and not self.min < self.max:
-            raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
-        if self.min is not None and self.value < self.min or self.max is not None and self.value > self.max:
-            raise ValueError(f"value {self.value} lies outside [min, max]")
-        return self
-
-
 ParamValue = Union[float, Param]
-
-
-def param_value(p) -> float:
-    """The numeric value of a plain or ``{value, ...}`` parameter."""
-    return float(p.value) if isinstance(p, (Param, Weight)) else float(p)
 
 
 class PidSpec(Spec):

@@ -12,7 +12,7 @@ from nanotune.config.schema import (
     LqgISpec,
     PidSpec,
     TransferFunctionControllerSpec,
-    weight_value,
+    param_value,
 )
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
@@ -25,10 +25,10 @@ from nanotune.plant.statespace import StateSpace, zoh_matrices
 def lqg_weights(spec: LqgISpec) -> dict:
     """Numeric LQG+I weights ``{"q", "R", "qn", "rn"}`` of a spec (continuous-time)."""
     return {
-        "q": np.array([weight_value(w) for w in spec.q]),
-        "R": weight_value(spec.R),
-        "qn": np.array([weight_value(w) for w in spec.qn]),
-        "rn": np.array([weight_value(w) for w in spec.rn]),
+        "q": np.array([param_value(w) for w in spec.q]),
+        "R": param_value(spec.R),
+        "qn": np.array([param_value(w) for w in spec.qn]),
+        "rn": np.array([param_value(w) for w in spec.rn]),
     }
 
 

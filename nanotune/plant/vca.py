@@ -150,27 +150,45 @@ def _filter_rows(p: VcaParameters, A: np.ndarray, b: np.ndarray, u_n: np.ndarray
     A[4, 4] -= 1.0 / (p.R_s * p.C_s)
 
 
-def _eddy(p: VcaParameters) -> StateSpace:
-    n = 7
-    # i_vca = c_i . x  (from 2a, 2c)
+def _current_row(p: VcaParameters, n: int, iw: int, iphi: int) -> np.ndarray:
+    """``i_vca`` as a row of the states ``dPhi_e/dt`` (index ``iw``) and ``Phi_e`` (``iphi``), eq. (2a), (2c)."""
     c_i = np.zeros(n)
-    c_i[5] = p.G * (p.R_m + p.R_p) / (p.N * p.R_p)
-    c_i[6] = p.R_m / p.N
-    u_n = _node_voltage(p, n, 2, 3, 4, c_i)
-    A = np.zeros((n, n))
-    b = np.zeros((n, 1))
-    # mechanics (3a)
+    c_i[iw] = p.G * (p.R_m + p.R_p) / (p.N * p.R_p)
+    c_i[iphi] = p.R_m / p.N
+    return c_i
+
+
+def _mechanics_rows(p: VcaParameters, A: np.ndarray, c_i: np.ndarray) -> None:
+    """``m x'' = k_m i_vca - k x - d x'`` (3a) in rows 0 (velocity) and 1 (position)."""
     A[0] = p.k_m * c_i / p.m
     A[0, 0] -= p.d / p.m
     A[0, 1] -= p.k / p.m
     A[1, 0] = 1.0
-    _filter_rows(p, A, b, u_n)
-    # magnetics: u_n = R_vca i + N (w + G w'/R_p) + k_m v  ->  w' = R_p/(N G) (u_n - R_vca i - N w - k_m v)
+
+
+def _magnetic_rows(p: VcaParameters, A: np.ndarray, drive: np.ndarray, c_i: np.ndarray, iw: int, iphi: int) -> float:
+    """Rows of the eddy-current flux: ``u = R_vca i + N (w + G w'/R_p) + k_m v`` (2b, 3b) solved for ``w'``.
+
+    ``drive`` is the row of the coil voltage in the states; returns the factor
+    ``R_p/(N G)`` by which an input voltage enters ``w'``.
+    """
     g = p.R_p / (p.N * p.G)
-    A[5] = g * (u_n - p.R_vca * c_i)
-    A[5, 5] -= g * p.N
-    A[5, 0] -= g * p.k_m
-    A[6, 5] = 1.0
+    A[iw] = g * (drive - p.R_vca * c_i)
+    A[iw, iw] -= g * p.N
+    A[iw, 0] -= g * p.k_m
+    A[iphi, iw] = 1.0
+    return g
+
+
+def _eddy(p: VcaParameters) -> StateSpace:
+    n = 7
+    c_i = _current_row(p, n, 5, 6)
+    u_n = _node_voltage(p, n, 2, 3, 4, c_i)
+    A = np.zeros((n, n))
+    b = np.zeros((n, 1))
+    _mechanics_rows(p, A, c_i)
+    _filter_rows(p, A, b, u_n)
+    _magnetic_rows(p, A, u_n, c_i, 5, 6)
     C = np.zeros((2, n))
     C[0, 1] = 1.0
     C[1] = c_i
@@ -185,10 +203,7 @@ def _const_l(p: VcaParameters) -> StateSpace:
     u_n = _node_voltage(p, n, 2, 3, 4, c_i)
     A = np.zeros((n, n))
     b = np.zeros((n, 1))
-    A[0, 5] = p.k_m / p.m
-    A[0, 0] = -p.d / p.m
-    A[0, 1] = -p.k / p.m
-    A[1, 0] = 1.0
+    _mechanics_rows(p, A, c_i)
     _filter_rows(p, A, b, u_n)
     # L_vca di/dt = u_n - R_vca i - k_m v
     A[5] = u_n / L_vca
@@ -203,22 +218,11 @@ def _const_l(p: VcaParameters) -> StateSpace:
 
 def _vca_only(p: VcaParameters) -> StateSpace:
     n = 4
-    c_i = np.zeros(n)
-    c_i[2] = p.G * (p.R_m + p.R_p) / (p.N * p.R_p)
-    c_i[3] = p.R_m / p.N
+    c_i = _current_row(p, n, 2, 3)
     A = np.zeros((n, n))
     b = np.zeros((n, 1))
-    A[0] = p.k_m * c_i / p.m
-    A[0, 0] -= p.d / p.m
-    A[0, 1] -= p.k / p.m
-    A[1, 0] = 1.0
-    # u = R_vca i + N (w + G w'/R_p) + k_m v
-    g = p.R_p / (p.N * p.G)
-    A[2] = -g * p.R_vca * c_i
-    A[2, 2] -= g * p.N
-    A[2, 0] -= g * p.k_m
-    b[2, 0] = g
-    A[3, 2] = 1.0
+    _mechanics_rows(p, A, c_i)
+    b[2, 0] = _magnetic_rows(p, A, np.zeros(n), c_i, 2, 3)
     C = np.zeros((2, n))
     C[0, 1] = 1.0
     C[1] = c_i

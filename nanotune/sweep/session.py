@@ -12,7 +12,7 @@ from pydantic import ValidationError
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from nanotune.config.loader import _Marks, parse_yaml, validation_error
+from nanotune.config.loader import _Marks, read_yaml_mapping, validation_error
 from nanotune.errors import ConfigError
 from nanotune.io.results import to_jsonable
 from nanotune.sweep.runner import clean_stale, is_complete, make_jobs, payloads, run_dask, run_local
@@ -44,17 +44,7 @@ def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
     from nanotune.config.loader import load_config
 
     file = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("file not found", file) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read the file ({exc})", file) from None
-    if not text.strip():
-        raise ConfigError("empty file: expected a sweep mapping", file, None, 1, 1)
-    data, marks = parse_yaml(text, file)
-    if not isinstance(data, dict):
-        raise ConfigError("expected a mapping at the top level", file, None, 1, 1)
+    data, marks = read_yaml_mapping(path)
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
