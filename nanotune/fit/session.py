@@ -154,7 +154,7 @@ def run_fit(config: Path, current: Path | None, position: Path | None, model: st
     Returns
     -------
     int
-        Exit status: 0, or 1 with ``--strict`` and a warning.
+        Exit status: 0, 1 with ``--strict`` and a warning, 130 when interrupted.
     """
     from nanotune.cli import out_dir
     from nanotune.report import fitplots
@@ -166,13 +166,22 @@ def run_fit(config: Path, current: Path | None, position: Path | None, model: st
     which = model or fs.model
     models = ["eddy_current", "constant_inductance"] if which == "both" else [which]
     problems, results = {}, {}
-    for mdl in models:
-        problems[mdl] = build_problem(cfg, meas, mdl)
-        results[mdl] = fit(problems[mdl], starts, seed)
+    from rich.progress import Progress
+
+    with Progress(console=console, transient=True) as prog:
+        for mdl in models:
+            problems[mdl] = build_problem(cfg, meas, mdl)
+            task = prog.add_task(f"fitting {mdl} ({problems[mdl].f.size} points, {len(problems[mdl].names)} "
+                                 "parameters)", total=starts)
+            results[mdl] = fit(problems[mdl], starts, seed, lambda n, task=task: prog.update(task, completed=n))
+            if results[mdl].interrupted:
+                break
+    interrupted = any(r.interrupted for r in results.values())
     main = models[0]
     r, p = results[main], problems[main]
     doc = result_json(r, p)
-    doc["models"] = {m: result_json(results[m], problems[m]) for m in models[1:]}
+    doc["models"] = {m: result_json(results[m], problems[m]) for m in models[1:] if m in results}
+    doc["interrupted"] = interrupted
     doc["measurements"] = [{"file": m.frf.file, "transfer": m.transfer, "points": int(m.frf.f_hz.size),
                             "f_min_hz": float(m.frf.f_hz[0]), "f_max_hz": float(m.frf.f_hz[-1])} for m in meas]
     dest = out_dir(config, out, "_fit")
@@ -188,6 +197,9 @@ def run_fit(config: Path, current: Path | None, position: Path | None, model: st
     for w in r.warnings:
         console.print(f"[yellow]warning:[/yellow] {w}")
     console.print(f"results written to {dest}/")
+    if interrupted:
+        console.print('[yellow]interrupted: the best start so far is written, marked "interrupted": true[/yellow]')
+        return 130
     if strict and r.warnings:
         console.print("[red]--strict: identifiability warnings[/red]")
         return 1

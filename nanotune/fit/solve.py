@@ -75,6 +75,8 @@ class FitResult:
         ``at_bound``, ``correlation`` (matrix), ``warnings``.
     starts : list of dict
         Cost per start.
+    interrupted : bool
+        Ctrl-C stopped the multi-start; the best start so far is kept.
     """
 
     model: str
@@ -92,6 +94,7 @@ class FitResult:
     residual_rms_deg: float
     identifiability: dict = field(default_factory=dict)
     starts: list = field(default_factory=list)
+    interrupted: bool = False
 
     @property
     def warnings(self) -> list[str]:
@@ -242,7 +245,7 @@ def residual_rms(p: FitProblem, x: np.ndarray, model: str | None = None) -> tupl
             float(np.sqrt(np.mean(np.degrees(r.imag) ** 2))))
 
 
-def fit(p: FitProblem, starts: int = 1, seed: int = 0) -> FitResult:
+def fit(p: FitProblem, starts: int = 1, seed: int = 0, progress=None) -> FitResult:
     """Fit the model to the data.
 
     Parameters
@@ -253,24 +256,37 @@ def fit(p: FitProblem, starts: int = 1, seed: int = 0) -> FitResult:
         Number of starts (the given one plus Latin-hypercube points).
     seed : int
         Seed of the extra starts.
+    progress : callable, optional
+        ``progress(done_starts)`` after each start.
 
     Returns
     -------
     FitResult
-        Values, standard errors, identifiability.
+        Values, standard errors, identifiability. Ctrl-C after the first start
+        keeps the best start so far (``interrupted`` set).
     """
-    best, nfev, runs = None, 0, []
+    best, nfev, runs, interrupted = None, 0, [], False
     for i, x0 in enumerate(_starts(p, starts, seed)):
-        r = scipy.optimize.least_squares(p.residual, x0, bounds=(p.lo, p.hi), x_scale="jac", method="trf",
-                                         ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=2000 * (x0.size + 1))
+        try:
+            r = scipy.optimize.least_squares(p.residual, x0, bounds=(p.lo, p.hi), x_scale="jac", method="trf",
+                                             ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=2000 * (x0.size + 1))
+        except KeyboardInterrupt:
+            if best is None:
+                raise
+            interrupted = True
+            break
         nfev += int(r.nfev)
         runs.append({"index": i, "cost": float(r.cost), "success": bool(r.success), "nfev": int(r.nfev)})
         if best is None or r.cost < best.cost:
             best = r
+        if progress is not None:
+            progress(i + 1)
     # a central-difference Jacobian at the solution: the solver's forward differences are too coarse
     # to tell a flat direction (singular value ~1e-12) from a merely weak one
     J = jacobian_central(p.residual, best.x)
     info, stderr, reason, at_bound = identifiability(p, best.x, J, best.fun)
     db, deg = residual_rms(p, best.x)
-    return FitResult(p.model, p.names, best.x, _values(p, best.x), stderr, reason, at_bound, float(best.cost), nfev,
-                     bool(best.success), str(best.message), db, deg, info, runs)
+    res = FitResult(p.model, p.names, best.x, _values(p, best.x), stderr, reason, at_bound, float(best.cost), nfev,
+                    bool(best.success), str(best.message), db, deg, info, runs)
+    res.interrupted = interrupted
+    return res
