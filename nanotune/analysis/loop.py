@@ -309,7 +309,8 @@ class ClosedLoop:
     sens_control: dict = None
 
 
-def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray) -> ClosedLoop:
+def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations: tuple | None = None,
+               control: bool = True) -> ClosedLoop:
     """Close the loop of Fig. 4 for every frequency at once.
 
     Parameters
@@ -320,11 +321,15 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray) -> ClosedL
         Controller from measurements, shape ``(nf, ny)`` (V/m, V/A).
     G_ur : numpy.ndarray
         Controller from the reference, shape ``(nf,)`` (V/m).
+    locations : tuple of str, optional
+        Only these locations' sensitivities (``S`` and ``T`` always); all by default.
+    control : bool
+        Also the control-error sensitivities.
 
     Returns
     -------
     ClosedLoop
-        T, S, loop gain and the error sensitivities of every location.
+        T, S, loop gain and the error sensitivities of the locations.
     """
     Lp = np.einsum("fi,fi->f", G_uy, pr.Pm)
     delta = 1.0 - Lp
@@ -335,21 +340,27 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray) -> ClosedL
     ny = pr.G.shape[1]
     # a source entering the measurements as `a` and the position as `b`:
     #   u = G_uy.a / delta,  x = Px u + b,  y_meas = Pm0 u + a0
+    on_x = np.stack([Fx] + [np.zeros_like(Fx)] * (ny - 1), 1)
+    zero = np.zeros_like(Fx)
     entries = {
-        "output_disturbance": (np.stack([Fx] + [np.zeros_like(Fx)] * (ny - 1), 1), np.ones_like(Fx)),
-        "position_sensor": (np.stack([Fx] + [np.zeros_like(Fx)] * (ny - 1), 1), np.zeros_like(Fx)),
+        "output_disturbance": (on_x, 1.0),
+        "position_sensor": (on_x, zero),
         "input_voltage": (pr.F * pr.G, pr.G[:, 0]),
     }
     if ny > 1:
-        entries["current_sensor"] = (np.stack([np.zeros_like(Fx), pr.F[:, 1]] + [np.zeros_like(Fx)] * (ny - 2), 1),
-                                     np.zeros_like(Fx))
+        entries["current_sensor"] = (np.stack([zero, pr.F[:, 1]] + [zero] * (ny - 2), 1), zero)
     sens, ctrl_err = {}, {}
+    want = set(locations) | {"output_disturbance"} if locations is not None else set(LOCATIONS)
     for loc, (a, b) in entries.items():
+        if loc not in want:
+            continue
         ua = np.einsum("fi,fi->f", G_uy, a)
         sens[loc] = gx * ua + b
-        ctrl_err[loc] = gm * ua + a[:, 0]
+        if control:
+            ctrl_err[loc] = gm * ua + a[:, 0]
     sens["reference"] = 1.0 - T
-    ctrl_err["reference"] = 1.0 - gm * G_ur
+    if control:
+        ctrl_err["reference"] = 1.0 - gm * G_ur
     S = sens["output_disturbance"]
     return ClosedLoop(pr.f_hz, T, S, -Lp, sens, ctrl_err)
 

@@ -74,13 +74,20 @@ class DiscreteController:
         """Number of controller states."""
         return self.A.shape[0]
 
-    def freqresp(self, f_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def points(self, f_hz: np.ndarray) -> np.ndarray:
+        """Evaluation points of ``f_hz``: ``z = exp(j 2 pi f Ts)``, or ``s = j 2 pi f`` if continuous."""
+        w = 2 * np.pi * np.asarray(f_hz, dtype=float)
+        return np.exp(1j * w * self.Ts) if self.Ts is not None else 1j * w
+
+    def freqresp(self, f_hz: np.ndarray, lam: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate ``G_uy`` and ``G_ur`` at ``z = exp(j 2 pi f Ts)`` (at ``s = j 2 pi f`` if continuous).
 
         Parameters
         ----------
         f_hz : numpy.ndarray
             Frequencies in Hz, shape ``(nf,)``.
+        lam : numpy.ndarray, optional
+            The evaluation points ``z`` (or ``s``) of ``f_hz``, when precomputed.
 
         Returns
         -------
@@ -89,8 +96,7 @@ class DiscreteController:
         G_ur : numpy.ndarray
             Shape ``(nf,)``: V/m.
         """
-        w = 2 * np.pi * np.asarray(f_hz, dtype=float)
-        z = np.exp(1j * w * self.Ts) if self.Ts is not None else 1j * w
+        z = lam if lam is not None else self.points(f_hz)
         B = np.hstack([self.By, self.Br])
         D = np.hstack([self.Dy, self.Dr])
         H = freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]

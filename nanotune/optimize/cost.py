@@ -139,6 +139,8 @@ class CostFunction:
         self._psd = {s.name: system.psd[s.name][self._band] for s in system.sources}
         band = self.targets.flatness_band_hz or (f[0], f[-1])
         self._flat = band_mask(f, band[0], band[1])
+        self._lam = None
+        self._locations = tuple({src.location for src in system.sources})
         self.nfev = 0
         self.nfail = 0
 
@@ -185,8 +187,10 @@ class CostFunction:
                 pen = PENALTY * (1.0 + min(UNSTABLE_SLOPE * (rho - 1.0), 9.0))
                 return CostValue(pen, {}, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"),
                                  False, f"closed loop unstable (spectral radius {rho:.6f})")
-            G_uy, G_ur = ctrl.freqresp(s.f_hz)
-            cl = close_loop(s.response, G_uy, G_ur)
+            if self._lam is None:
+                self._lam = ctrl.points(s.f_hz)
+            G_uy, G_ur = ctrl.freqresp(s.f_hz, self._lam)
+            cl = close_loop(s.response, G_uy, G_ur, self._locations, control=False)
             t_db = metrics._db(cl.T)
             s_db = metrics._db(cl.S)
             if s.config.analysis.bandwidth == "s":
