@@ -225,3 +225,20 @@ def test_bandwidth_definition_drives_the_cost():
         v = cf.evaluate(cf.space.x0)
         want = a.bandwidth_s_hz if bw == "s" else a.f3db_hz
         assert v.f3db_hz == pytest.approx(want, rel=2e-3)  # grid interpolation against refined crossing
+
+
+def test_discrete_plant_with_a_given_c_of_z():
+    """P(z) = b/(z - a) (the ZOH equivalent of 1/(s + 1) at Ts) under C(z) = k: the closed-loop pole is a - k b."""
+    Ts = 1e-3
+    a = np.exp(-Ts)
+    b = 1 - a
+    k = 50.0
+    data = {"plant": {"kind": "transfer_function", "num": [b], "den": [1.0, -a], "Ts": Ts},
+            "sampling": {"Ts": Ts},
+            "controllers": {"c": {"kind": "transfer_function", "num": [k], "den": [1.0], "Ts": Ts}}}
+    s = build_system(load_data(data).config)
+    an = analyse_config(s)[0]
+    assert an.spectral_radius == pytest.approx(abs(a - k * b), rel=1e-9)
+    assert an.stable
+    # T(z) = k P/(1 + k P) at DC: k/(1 + k) for a unit-DC-gain plant
+    assert abs(an.loop.T[0]) == pytest.approx(k / (1 + k), rel=1e-4)

@@ -471,8 +471,10 @@ def portable_data(loaded: LoadedConfig) -> dict:
 
 
 def canonical_sha256(data: Any) -> str:
-    """SHA-256 of a mapping's canonical YAML dump (sorted keys)."""
-    return hashlib.sha256(yaml.safe_dump(data, sort_keys=True).encode()).hexdigest()
+    """SHA-256 of a mapping's canonical YAML dump (sorted keys; numpy scalars as plain numbers)."""
+    from nanotune.io.results import to_jsonable
+
+    return hashlib.sha256(yaml.safe_dump(to_jsonable(data), sort_keys=True).encode()).hexdigest()
 
 
 def load_data(data: dict, file: str = "<config>", marks: _Marks | None = None,
