@@ -62,7 +62,8 @@ def main():
         K = control.ss(ctrl.A, np.hstack([ctrl.By, ctrl.Br]), ctrl.C, np.hstack([ctrl.Dy, ctrl.Dr]), Ts,
                        inputs=["xm", "im", "r"], outputs=["u"], name="K")
         cl = control.interconnect([Pn, K], inputs=["r", "dext", "ni"], outputs=["x"])
-        H = control.frequency_response(cl, w).complex  # (1, 3, nf)
+        r = control.frequency_response(cl, w)
+        H = r.frdata if hasattr(r, "frdata") else r.fresp  # (1, 3, nf); python-control 0.10.1 has no frdata
         T, S, Si = H[0, 0], H[0, 1], H[0, 2]
         tdb, sdb = metrics._db(T), metrics._db(S)
         f3 = metrics.first_crossing(f, tdb, -3.0, True)

@@ -89,7 +89,8 @@ def test_discrete_loop_margins_against_brute_force_and_python_control():
     c = build_controller(cfg.controllers["original"], s.plant, s.Ts)
     Ld = -control.ss(c.A, c.By, c.C, c.Dy, s.Ts) * control.ss(d.A, d.B, d.C[1:], d.D[1:], s.Ts)
     f = np.logspace(-1, np.log10(0.49999 / s.Ts), 400_000)
-    H = control.frequency_response(Ld, 2 * np.pi * f).complex.ravel()
+    r = control.frequency_response(Ld, 2 * np.pi * f)
+    H = (r.frdata if hasattr(r, "frdata") else r.fresp).ravel()  # python-control 0.10.1 has no frdata
     mag = np.abs(H)
     idx = np.nonzero(np.diff(np.sign(mag - 1)))[0]
     t = (1 - mag[idx]) / (mag[idx + 1] - mag[idx])  # linear interpolation between the two grid points
