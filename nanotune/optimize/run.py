@@ -31,7 +31,7 @@ from nanotune.optimize.cost import CostFunction, CostValue
 from nanotune.system import System, build_system
 
 STALL_ITERS = 20
-STALL_RTOL = 1e-4
+STALL_RTOL = 1e-3
 
 
 @dataclass
