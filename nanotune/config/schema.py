@@ -32,8 +32,9 @@ class Param(Spec):
     def _bounds(self) -> Param:
         if self.min is not None and self.max is not None and not self.min < self.max:
             raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
-        if self.min is not None and self.value < self.min or self.max is not None and self.value > self.max:
-            raise ValueError(f"value {self.value} lies outside [min, max]")
+        v = self.value
+        if v is not None and (self.min is not None and v < self.min or self.max is not None and v > self.max):
+            raise ValueError(f"value {v} lies outside [min, max]")
         return self
 
 
@@ -575,19 +576,10 @@ class FitMeasurementSpec(Spec):
     weight: PositiveFloat = 1.0
 
 
-class FitParamSpec(Spec):
+class FitParamSpec(Weight):
     """A plant parameter in the fit, lmfit's shape: start ``value`` (default: the plant's), ``vary``, bounds."""
 
     value: PositiveFloat | None = None
-    vary: bool = True
-    min: PositiveFloat | None = None
-    max: PositiveFloat | None = None
-
-    @model_validator(mode="after")
-    def _bounds(self) -> FitParamSpec:
-        if self.min is not None and self.max is not None and not self.min < self.max:
-            raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
-        return self
 
 
 class DelaySpec(Spec):

@@ -87,40 +87,32 @@ def read_psd_table(path: Path) -> list[tuple[float, float]]:
     ConfigError
         With ``FILE:LINE`` for a bad cell, ragged row, or bad frequencies.
     """
-    rows = content_lines(path)
     file = str(path)
-    if not rows:
-        raise ConfigError("empty table: expected rows of frequency_hz, psd", file)
-    delim = detect_delimiter([r[1] for r in rows])
-    dec = delim == ";"
+    names, cols, lines = read_columns(path, min_rows=2, what="a PSD table")
+    if len(cols) != 2:
+        raise ConfigError(f"expected 2 columns (frequency_hz, psd), got {len(cols)}", file, None, lines[0])
     out: list[tuple[float, float]] = []
-    for k, (ln, line) in enumerate(rows):
-        cells = split_row(line, delim)
-        if k == 0 and any(re.search(r"[A-Za-z_]", c) and not re.fullmatch(r"[-+0-9.,eE]+", c) for c in cells):
-            continue  # header
-        if len(cells) != 2:
-            raise ConfigError(f"expected 2 columns (frequency_hz, psd), got {len(cells)}", file, None, ln)
-        try:
-            f, p = (parse_number(c, dec) for c in cells)
-        except ValueError:
-            raise ConfigError(f"non-numeric or non-finite cell in {cells!r}", file, None, ln) from None
+    for ln, f, p in zip(lines, *cols):
         if f <= 0 or p <= 0:
             raise ConfigError(f"frequency and PSD must be positive (got {f}, {p})", file, None, ln)
         if out and f <= out[-1][0]:
             raise ConfigError(f"frequencies must be strictly increasing ({f} after {out[-1][0]})", file, None, ln)
         out.append((f, p))
-    if len(out) < 2:
-        raise ConfigError("a PSD table needs at least two rows", file)
     return out
 
 
-def read_columns(path: Path) -> tuple[list[str], list[list[float]], list[int]]:
+def read_columns(path: Path, min_rows: int = 16,
+                 what: str = "a time series") -> tuple[list[str], list[list[float]], list[int]]:
     """Read a numeric table with an optional header row.
 
     Parameters
     ----------
     path : pathlib.Path
         CSV file (delimiter detected; decimal commas with semicolons).
+    min_rows : int
+        Fewest data rows accepted.
+    what : str
+        What the table is, for messages.
 
     Returns
     -------
@@ -155,7 +147,7 @@ def read_columns(path: Path) -> tuple[list[str], list[list[float]], list[int]]:
         except ValueError:
             raise ConfigError(f"non-numeric or non-finite cell in {cells!r}", file, None, ln) from None
         lines.append(ln)
-    if len(data) < 16:
-        raise ConfigError(f"a time series needs at least 16 samples (got {len(data)})", file)
+    if len(data) < min_rows:
+        raise ConfigError(f"{what} needs at least {min_rows} rows (got {len(data)})", file)
     cols = [list(c) for c in zip(*data)]
     return names, cols, lines
