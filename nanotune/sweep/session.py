@@ -95,6 +95,7 @@ def write_summary(out: Path, rows: list[dict], spec: SweepSpec) -> None:
     okeys = list(dict.fromkeys([k for r in rows for k in r.get("overrides", {})]))
     mkeys = list(dict.fromkeys([k for r in rows for k in r.get("metrics", {})]))
     rkeys = list(spec.require)
+    mkeys = [k for k in mkeys if k not in rkeys]  # a required value already has its column
     header = ["job", "sha256", "status", *okeys]
     for k in rkeys:
         header += [k, f"{k}.min", f"{k}.max", f"{k}.ok"]
