@@ -28,8 +28,17 @@ OutOpt = Annotated[Optional[Path], typer.Option("--out", help="Results folder (d
 CtrlOpt = Annotated[Optional[list[str]], typer.Option("--controller", help="Controller name; repeatable (default all).")]
 
 
+def _version(value: bool) -> None:
+    if value:
+        import nanotune
+
+        console.print(f"nanotune {nanotune.__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                                help="Print the version and exit.")] = False) -> None:
     """nanotune: controller tuning and dynamic error budgets for nanopositioning stages."""
 
 
@@ -95,7 +104,7 @@ def optimize(
     set_: SetOpt = None,
     out: OutOpt = None,
 ) -> None:
-    """Tune the LQG+I weights against the five-term DEB cost (Table I)."""
+    """Tune LQG+I weights (or any controller's {value, vary} parameters) against the DEB or flatness cost."""
     from nanotune.optimize.session import run_optimize
 
     code = run_optimize(config, controller, starts, seed, workers, max_iter, set_ or [], out, console)
