@@ -155,7 +155,18 @@ class SectionSpec(Spec):
 Root = Union[float, Annotated[tuple[float, float], Field(description="[real, imag]")]]
 
 
-class TransferFunctionPlantSpec(Spec):
+class TransferFunctionForm(Spec):
+    """The ways of writing a transfer function: ``num``/``den`` or ``zeros``/``poles``/``gain``; ``Ts`` for ``z``."""
+
+    num: tuple[float, ...] | None = None
+    den: tuple[float, ...] | None = None
+    zeros: tuple[Root, ...] | None = None
+    poles: tuple[Root, ...] | None = None
+    gain: float | None = None
+    Ts: PositiveFloat | None = None
+
+
+class TransferFunctionPlantSpec(TransferFunctionForm):
     """``plant.kind: transfer_function`` -- a SISO plant from the actuator input to the position (m per input unit).
 
     Give exactly one of: ``num`` and ``den`` (highest power first); ``poles``
@@ -167,13 +178,7 @@ class TransferFunctionPlantSpec(Spec):
     """
 
     kind: Literal["transfer_function"]
-    num: tuple[float, ...] | None = None
-    den: tuple[float, ...] | None = None
-    zeros: tuple[Root, ...] | None = None
-    poles: tuple[Root, ...] | None = None
-    gain: float | None = None
     sections: tuple[SectionSpec, ...] | None = None
-    Ts: PositiveFloat | None = None
     delay_s: float = Field(0.0, ge=0)
     V_s: PositiveFloat | None = None
 
@@ -491,7 +496,7 @@ class DampingPiSpec(Spec):
     discretization: DiscretizationSpec = DiscretizationSpec()
 
 
-class TransferFunctionControllerSpec(Spec):
+class TransferFunctionControllerSpec(TransferFunctionForm):
     """``kind: transfer_function`` -- a given controller on the position error.
 
     ``C(s)`` as ``num``/``den`` or ``zeros``/``poles``/``gain``, discretised by
@@ -499,12 +504,6 @@ class TransferFunctionControllerSpec(Spec):
     """
 
     kind: Literal["transfer_function"]
-    num: tuple[float, ...] | None = None
-    den: tuple[float, ...] | None = None
-    zeros: tuple[Root, ...] | None = None
-    poles: tuple[Root, ...] | None = None
-    gain: float | None = None
-    Ts: PositiveFloat | None = None
     discretization: DiscretizationSpec = DiscretizationSpec()
 
     @model_validator(mode="after")

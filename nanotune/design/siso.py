@@ -14,7 +14,7 @@ import numpy as np
 from nanotune.design.cascade import discretize_ss, pid_tf
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import DesignError
-from nanotune.plant.realize import sections_to_ss, zpk_sections
+from nanotune.plant.realize import roots_array, sections_to_ss, zpk_sections
 
 
 def tf_realization(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -105,8 +105,7 @@ def continuous_tf(spec) -> tuple[np.ndarray, np.ndarray]:
         return damping_pi_tf(v(spec.k_p), v(spec.k_i), v(spec.cutoff_hz))
     if spec.num is not None:
         return np.array(spec.num, dtype=float), np.array(spec.den, dtype=float)
-    z = np.array([complex(*q) if isinstance(q, (list, tuple)) else complex(q) for q in (spec.zeros or ())])
-    p = np.array([complex(*q) if isinstance(q, (list, tuple)) else complex(q) for q in spec.poles])
+    z, p = roots_array(spec.zeros), roots_array(spec.poles)
     g = spec.gain if spec.gain is not None else 1.0
     return g * np.real(np.poly(z)) if z.size else np.array([g]), np.real(np.poly(p))
 

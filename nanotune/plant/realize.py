@@ -175,6 +175,12 @@ def zpk_sections(zeros, poles, gain: float) -> tuple[list, float]:
         float(gain)
 
 
+def roots_array(roots) -> np.ndarray:
+    """Complex array of zeros or poles given as numbers or ``[re, im]`` pairs."""
+    return np.array([complex(*q) if isinstance(q, (list, tuple)) else complex(q) for q in (roots or ())],
+                    dtype=complex)
+
+
 def tf_plant(spec) -> StateSpace:
     """State space of a ``kind: transfer_function`` plant (one output: the position).
 
@@ -192,9 +198,8 @@ def tf_plant(spec) -> StateSpace:
         secs = [(np.array(s.num, dtype=float), np.array(s.den, dtype=float)) for s in spec.sections]
         gain = spec.gain if spec.gain is not None else 1.0
     elif spec.poles is not None:
-        z = np.array([complex(*q) if isinstance(q, (list, tuple)) else complex(q) for q in (spec.zeros or ())])
-        p = np.array([complex(*q) if isinstance(q, (list, tuple)) else complex(q) for q in spec.poles])
-        secs, gain = zpk_sections(z, p, spec.gain if spec.gain is not None else 1.0)
+        secs, gain = zpk_sections(roots_array(spec.zeros), roots_array(spec.poles),
+                                  spec.gain if spec.gain is not None else 1.0)
     else:
         num = np.trim_zeros(np.array(spec.num, dtype=float), "f")
         den = np.trim_zeros(np.array(spec.den, dtype=float), "f")
