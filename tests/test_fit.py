@@ -96,6 +96,7 @@ def test_too_few_points_for_the_parameters(tmp_path):
     p = tmp_path / "few.csv"
     write_frf(p, np.array([10.0, 20.0, 30.0]), np.array([0.1, 0.1, 0.1 + 0j]))
     _, output = _run(tmp_path, "--current", str(p), code=2)
+    assert f"{p}: 3 FRF points" in output
     assert "cannot determine 8 parameters" in output
 
 
@@ -106,7 +107,7 @@ def test_band_leaving_no_points(tmp_path):
     r = runner.invoke(app, ["fit", str(cfg), "--out", str(tmp_path / "o"), "--set",
                             f"fit.measurements=[{{file: {CUR}, transfer: u_pwm->i_vca, f_min_hz: 1.0e+6}}]"])
     assert r.exit_code == 2
-    assert "fit.measurements.0" in r.output
+    assert f"{cfg}: fit.measurements.0: the band" in r.output
 
 
 def test_unknown_fit_parameter():
@@ -242,7 +243,7 @@ def test_vca_only_model_fits_a_coil_impedance(tmp_path):
 
 def test_no_measurement_is_an_error(tmp_path):
     _, output = _run(tmp_path, code=2)
-    assert "no FRF measurements" in output
+    assert f"{PAPER}: no FRF measurements" in output
 
 
 def test_fit_error_is_valueerror():

@@ -23,7 +23,8 @@ NOT_IN_MODEL = {"constant_inductance": {"G", "R_p"}, "vca_only": AMPLIFIER | {"V
 DEFAULT_DECADES = 2.0
 
 
-def _measurements(fs: FitSpec, base: Path, current: Path | None, position: Path | None) -> list[Measurement]:
+def _measurements(fs: FitSpec, base: Path, current: Path | None, position: Path | None,
+                  file: str = "<config>") -> list[Measurement]:
     out = []
     if current is not None or position is not None:
         for p, tr in ((current, "u_pwm->i_vca"), (position, "u_pwm->x")):
@@ -35,7 +36,7 @@ def _measurements(fs: FitSpec, base: Path, current: Path | None, position: Path 
         frf = read_frf(p if p.is_absolute() else base / p).band(m.f_min_hz, m.f_max_hz)
         if frf.f_hz.size == 0:
             raise ConfigError(f"the band [{m.f_min_hz}, {m.f_max_hz}] Hz leaves no points of {m.file}",
-                              None, f"fit.measurements.{i}")
+                              file, f"fit.measurements.{i}")
         out.append(Measurement(frf, m.transfer, m.weight))
     return out
 
@@ -162,7 +163,7 @@ def run_fit(config: Path, current: Path | None, position: Path | None, model: st
     loaded = load_config(config, overrides)
     cfg = loaded.config
     fs = cfg.fit or FitSpec()
-    meas = _measurements(fs, config.parent, current, position)
+    meas = _measurements(fs, config.parent, current, position, str(config))
     which = model or fs.model
     models = ["eddy_current", "constant_inductance"] if which == "both" else [which]
     problems, results = {}, {}
@@ -170,7 +171,11 @@ def run_fit(config: Path, current: Path | None, position: Path | None, model: st
 
     with Progress(console=console, transient=True) as prog:
         for mdl in models:
-            problems[mdl] = build_problem(cfg, meas, mdl)
+            try:
+                problems[mdl] = build_problem(cfg, meas, mdl)
+            except FitError as exc:
+                files = ", ".join(sorted({m.frf.file for m in meas})) or str(config)
+                raise FitError(f"{files}: {exc}") from None
             task = prog.add_task(f"fitting {mdl} ({problems[mdl].f.size} points, {len(problems[mdl].names)} "
                                  "parameters)", total=starts)
             results[mdl] = fit(problems[mdl], starts, seed, lambda n, task=task: prog.update(task, completed=n))

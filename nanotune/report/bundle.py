@@ -109,6 +109,9 @@ def robust_into(loaded, controller: str | None, samples: int | None, spread: flo
         if p not in have:
             raise ConfigError(f"{p!r} is not a parameter of the plant (plant parameters: {', '.join(have)})",
                               "--parameter")
+    if not (params or have):
+        raise ConfigError(f"the {cfg.plant.kind} plant has no physical parameters to vary (robust needs a "
+                          "vca_stage plant)", file, "plant.kind")
     doc = monte_carlo(cfg, name, samples or rs.samples, spread if spread is not None else rs.spread, seed,
                       params or None, workers, progress)
     per = {k: v for k, v in doc.items() if k not in ("draws", "results")}
