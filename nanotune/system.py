@@ -26,7 +26,7 @@ from nanotune.budget.deb import Budget, NoiseSource, error_budget
 from nanotune.config.schema import Config, StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
-from nanotune.errors import ModelError
+from nanotune.errors import ModelError, NanotuneError
 from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd
 from nanotune.plant.realize import ss_plant, tf_plant
 from nanotune.plant.statespace import StateSpace
@@ -323,6 +323,9 @@ def analyse_config(system: System, names: list[str] | None = None) -> list[Analy
     names = names or list(cfg.controllers)
     out = []
     for n in names:
-        ctrl = build_controller(cfg.controllers[n], system.plant, system.Ts, system.sampled.continuous)
-        out.append(analyse(system, ctrl, n))
+        try:
+            ctrl = build_controller(cfg.controllers[n], system.plant, system.Ts, system.sampled.continuous)
+            out.append(analyse(system, ctrl, n))
+        except NanotuneError as exc:
+            raise type(exc)(f"controllers.{n}: {exc}") from None
     return out

@@ -50,10 +50,16 @@ def budget_into(loaded, names: list[str] | None, folder: Path, file: str = "<con
     system : System
         The analysed system.
     """
+    from nanotune.errors import ConfigError, NanotuneError
     from nanotune.system import analyse_config, build_system
 
-    system = build_system(loaded.config)
-    analyses = analyse_config(system, names)
+    try:
+        system = build_system(loaded.config)
+        analyses = analyse_config(system, names)
+    except ConfigError:
+        raise
+    except NanotuneError as exc:
+        raise type(exc)(f"{file}: {exc}") from None
     write_budget_bundle(folder, analyses, system)
     write_yaml(folder / "config.resolved.yaml", portable_data(loaded))
     write_json(folder / "provenance.json", provenance(loaded.sha256, file, "budget"))
