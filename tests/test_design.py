@@ -148,3 +148,20 @@ def test_doubling_dare_matches_schur(plant3):
     Phi, Gam, Qd, Rd, Nd = van_loan_cost(A, B, np.diag([3.0, 0.5, 0.1]), np.array([[0.2]]), 0.05)
     X = dare_sda(Phi, Gam, Qd, Rd, Nd)
     np.testing.assert_allclose(X, scipy.linalg.solve_discrete_are(Phi, Gam, Qd, Rd, s=Nd), rtol=1e-9)
+
+
+def test_estimator_forms(paper_cfg):
+    """Predictor (eq. 15): u[k] depends on y up to k-1 only (no feedthrough); current form: on y[k] (M gain)."""
+    from nanotune.design.build import build_controller
+    from nanotune.system import analyse, build_plant, build_system
+
+    plant = build_plant(paper_cfg.plant)
+    Ts = paper_cfg.sampling.Ts
+    pred = build_controller(paper_cfg.controllers["lqg_i"], plant, Ts)
+    cur = build_controller(paper_cfg.controllers["lqg_i"].model_copy(update={"estimator": "current"}), plant, Ts)
+    assert np.all(pred.Dy == 0)
+    # current form: Dy = K_z M
+    np.testing.assert_allclose(cur.Dy[0], cur.info["K_z"] @ cur.info["M"], rtol=1e-12)
+    assert np.any(cur.Dy != 0)
+    s = build_system(paper_cfg, 600)
+    assert analyse(s, cur).stable
