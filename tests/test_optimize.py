@@ -138,7 +138,7 @@ def test_sigint_keeps_best_point(tmp_path):
     for o in detuned_overrides():
         cmd += ["--set", o]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ})
-    time.sleep(5.0)  # import + the first starts; 40 serial starts take far longer
+    time.sleep(8.0)  # import + the first starts; 40 serial starts take far longer (about 80 s)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
