@@ -273,9 +273,6 @@ class PlantResponse:
     Px: np.ndarray
     Pm: np.ndarray
 
-    def select(self, idx) -> PlantResponse:
-        """The response at a subset of the frequencies."""
-        return PlantResponse(self.f_hz[idx], self.G[idx], self.F[idx], self.Px[idx], self.Pm[idx])
 
 
 @dataclass(frozen=True)
@@ -363,32 +360,6 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations:
         ctrl_err["reference"] = 1.0 - gm * G_ur
     S = sens["output_disturbance"]
     return ClosedLoop(pr.f_hz, T, S, -Lp, sens, ctrl_err)
-
-
-def controller_loop(sp: SampledPlant, ctrl: DiscreteController, f_hz: np.ndarray,
-                    pr: PlantResponse | None = None) -> ClosedLoop:
-    """Closed loop of a sampled plant and a controller on a grid.
-
-    Parameters
-    ----------
-    sp : SampledPlant
-        The plant with hold and filters.
-    ctrl : DiscreteController
-        The controller.
-    f_hz : numpy.ndarray
-        Frequencies in Hz.
-    pr : PlantResponse, optional
-        Precomputed plant response on ``f_hz`` (saves time in loops).
-
-    Returns
-    -------
-    ClosedLoop
-        The closed-loop responses.
-    """
-    if pr is None:
-        pr = sp.response(f_hz)
-    G_uy, G_ur = ctrl.freqresp(f_hz)
-    return close_loop(pr, G_uy, G_ur)
 
 
 def closed_loop_poles(sp: SampledPlant, ctrl: DiscreteController, plant_d: StateSpace | None = None) -> np.ndarray:
