@@ -88,6 +88,8 @@ class LqgIDesigner:
         self.Phi, self.Gam = zoh_matrices(A, b, Ts)
         self.C = C
         self.X, self.U = steady_state(A, b, C[0])
+        self._last_lqr: tuple = (None, None)
+        self._last_kf: tuple = (None, None)
 
     def lqr(self, q: np.ndarray, R: float):
         """Discrete LQR+I design for continuous weights ``diag(q)``, ``R`` (``lqrd`` semantics).
@@ -141,10 +143,17 @@ class LqgIDesigner:
             raise DesignError(f"Kalman weights need qn of length {n} and rn of length {self.C.shape[0]}")
         if not (np.isfinite(R) and R > 0):
             raise DesignError(f"lqg_i needs R > 0 (got {R})")
-        lq = self.lqr(q, float(R))
+        # a finite-difference step changes either the LQR or the Kalman weights: reuse the other design
+        key_l = (q.tobytes(), float(R))
+        if self._last_lqr[0] != key_l:
+            self._last_lqr = (key_l, self.lqr(q, float(R)))
+        lq = self._last_lqr[1]
         K = -lq.K
         K_z, K_I = K[:, :n], float(K[0, n])
-        kf = self.kalman(qn, rn)
+        key_k = (qn.tobytes(), rn.tobytes())
+        if self._last_kf[0] != key_k:
+            self._last_kf = (key_k, self.kalman(qn, rn))
+        kf = self._last_kf[1]
         est = estimator_matrices(self.Phi, self.Gam, self.C, kf, estimator)
         ny = self.C.shape[0]
         e1 = np.zeros((1, ny))
