@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from nanotune.errors import FitError
-from nanotune.io.tables import COMMENT
+from nanotune.io.tables import COMMENT, detect_delimiter, split_row
 
 _UNITS = {"hz": 1.0, "khz": 1e3, "mhz": 1e6, "ghz": 1e9, "rad/s": 1 / (2 * np.pi), "rad_s": 1 / (2 * np.pi),
           "rads": 1 / (2 * np.pi), "rad": 1 / (2 * np.pi)}
@@ -138,12 +138,11 @@ def read_frf(path: str | Path) -> Frf:
     if not rows:
         raise FitError(f"{file}: empty file (expected a header row and data rows)")
     head_line, head = rows[0]
-    delim = None
-    for d in (";", "\t", ","):
-        if d in head:
-            delim = d
-            break
-    split = (lambda s: [c.strip() for c in s.split(delim)]) if delim else (lambda s: s.split())
+    delim = detect_delimiter([head])
+
+    def split(line: str) -> list[str]:
+        return split_row(line, delim)
+
     cells = split(head)
     if delim is None:
         # whitespace-separated header: a unit in brackets belongs to the name before it ("f [kHz]")

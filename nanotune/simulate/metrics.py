@@ -15,9 +15,9 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
 from nanotune.budget.deb import band_mask, cumulative_trapezoid
+from nanotune.noise.psd import welch
 
 
 def step_figures(t: np.ndarray, x: np.ndarray, u: np.ndarray, t_step: float, step: float) -> dict:
@@ -72,11 +72,10 @@ def welch_psd(e: np.ndarray, fs: float, f1: float) -> tuple[np.ndarray, np.ndarr
     Returns
     -------
     f, P : numpy.ndarray
-        Frequencies in Hz and PSD in unit^2/Hz.
+        Frequencies in Hz (without 0) and PSD in unit^2/Hz.
     """
     nper = int(min(e.size, 2 ** int(np.ceil(np.log2(4 * fs / f1)))))
-    return scipy.signal.welch(e, fs=fs, window="hann", nperseg=nper, noverlap=nper // 2, detrend="constant",
-                              scaling="density")
+    return welch(e, fs, nper)
 
 
 def band_rms(f: np.ndarray, P: np.ndarray, f1: float, f2: float) -> float:
