@@ -105,11 +105,11 @@ def test_same_seed_same_result_serial_and_parallel(tmp_path):
 def test_r_is_fixed_by_default_and_weights_can_be_bounded():
     spec = load_config(PAPER, ["controllers.lqg_i.R={value: 2.0, vary: true, min: 0.5, max: 8.0}"]).config
     sp = param_space(spec.controllers["lqg_i"])
-    assert sp.vary[sp.names.index("R")]
-    assert sp.lower[list(np.array(sp.names)[sp.vary]).index("R")] == pytest.approx(np.log10(0.5))
+    assert "R" in sp.names
+    assert sp.lower[sp.names.index("R")] == pytest.approx(np.log10(0.5))
     sp0 = param_space(load_config(PAPER).config.controllers["lqg_i"])
-    assert not sp0.vary[sp0.names.index("R")]
-    assert sp0.vary.sum() == 17
+    assert "R" in sp0.all_names and "R" not in sp0.names
+    assert len(sp0.names) == 17
     # plain values: 4 decades either side of the start
     np.testing.assert_allclose(sp0.upper - sp0.x0, 4.0)
 

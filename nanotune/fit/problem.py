@@ -1,8 +1,9 @@
 """The fit problem: model FRFs as functions of log parameters, and the residual.
 
-Parameters are varied as natural logarithms (all are positive and span many
-decades); an optional delay ``T_d`` (s) enters as ``exp(-s T_d)`` and is
-varied linearly, scaled by its upper bound.
+Parameters are a :class:`~nanotune.params.ParameterSet`: varied as base-10
+logarithms (all are positive and span many decades); an optional delay
+``T_d`` (s) enters as ``exp(-s T_d)`` and is varied linearly, scaled by its
+upper bound.
 
 Residuals (stacked real and imaginary parts, per point):
 
@@ -29,9 +30,11 @@ import numpy as np
 from nanotune.config.schema import equivalent_parameters
 from nanotune.errors import FitError, ModelError
 from nanotune.io.frf import Frf
+from nanotune.params import ParameterSet
 from nanotune.plant.statespace import freqresp_matrices
 from nanotune.plant.vca import vca_stage
 
+DELAY = "T_d"
 OUTPUT = {"u_pwm->x": 0, "u_pwm->i_vca": 1}
 UNITS = {"u_pwm->x": "m/V", "u_pwm->i_vca": "A/V"}
 
@@ -95,12 +98,9 @@ class FitProblem:
     plant_values : dict
         All plant parameters (per-side or equivalent names), SI units; the
         fixed ones keep these values.
-    varied : list of str
-        Names of the varied parameters.
-    start : dict
-        Start values of the varied parameters.
-    lower, upper : dict
-        Bounds of the varied parameters.
+    params : ParameterSet
+        The varied plant parameters (log10) and, last, an optional delay ``T_d``
+        in s (linear, scaled by its maximum).
     measurements : list of Measurement
         The data.
     model : str
@@ -109,20 +109,21 @@ class FitProblem:
         ``log``, ``relative`` or ``absolute``.
     weighting, emphasis : str
         See :func:`point_weights`.
-    delay : tuple, optional
-        ``(value, vary, min, max)`` of a delay in s.
+    delay_s : float
+        The (fixed) delay in s when ``T_d`` is not varied.
     """
 
-    def __init__(self, plant_values: dict, varied: list[str], start: dict, lower: dict, upper: dict,
-                 measurements: list[Measurement], model: str = "eddy_current", residual: str = "log",
-                 weighting: str = "none", emphasis: str = "log", delay: tuple | None = None) -> None:
+    def __init__(self, plant_values: dict, params: ParameterSet, measurements: list[Measurement],
+                 model: str = "eddy_current", residual: str = "log", weighting: str = "none", emphasis: str = "log",
+                 delay_s: float = 0.0) -> None:
         self.values = dict(plant_values)
-        self.varied = list(varied)
+        self.space = params
+        self.varied = [n for n in params.names if n != DELAY]
         self.model = model
         self.residual_kind = residual
         self.meas = measurements
-        self.delay = delay
-        self.fit_delay = bool(delay and delay[1])
+        self.fixed_delay_s = float(delay_s)
+        self.fit_delay = DELAY in params.names
         if not measurements:
             raise FitError("no FRF measurements to fit (give --current/--position or fit.measurements)")
         self.f = np.concatenate([m.frf.f_hz for m in measurements])
@@ -133,16 +134,7 @@ class FitProblem:
         # standard errors assume the residual divided by the design weights has one common variance
         self.w_design = np.concatenate([point_weights(m.frf, m.weight, "none", emphasis) for m in measurements])
         self.w = np.concatenate([point_weights(m.frf, m.weight, weighting, emphasis) for m in measurements])
-        self.x0 = np.log([start[n] for n in varied])
-        self.lo = np.log([lower[n] for n in varied])
-        self.hi = np.log([upper[n] for n in varied])
-        if self.fit_delay:
-            scale = delay[3]
-            self.delay_scale = scale
-            self.x0 = np.append(self.x0, delay[0] / scale)
-            self.lo = np.append(self.lo, delay[2] / scale)
-            self.hi = np.append(self.hi, 1.0)
-        self.x0 = np.clip(self.x0, self.lo, self.hi)
+        self.x0, self.lo, self.hi = params.x0, params.lower, params.upper
         n_par = self.x0.size
         if 2 * self.f.size <= n_par:
             raise FitError(f"{self.f.size} FRF points (x2 for real and imaginary parts) cannot determine "
@@ -151,20 +143,19 @@ class FitProblem:
     @property
     def names(self) -> list[str]:
         """Names of the entries of the parameter vector (``T_d`` last when fitted)."""
-        return self.varied + (["T_d"] if self.fit_delay else [])
+        return list(self.space.names)
 
     def params(self, x: np.ndarray) -> dict:
         """All plant values for a parameter vector."""
         vals = dict(self.values)
-        for n, v in zip(self.varied, np.exp(x[:len(self.varied)])):
-            vals[n] = float(v)
+        vals.update({n: v for n, v in self.space.values(x).items() if n != DELAY})
         return vals
 
     def delay_s(self, x: np.ndarray) -> float:
         """The delay in s for a parameter vector."""
         if self.fit_delay:
-            return float(x[-1] * self.delay_scale)
-        return float(self.delay[0]) if self.delay else 0.0
+            return self.space.values(x)[DELAY]
+        return self.fixed_delay_s
 
     def model_response(self, x: np.ndarray, f_hz: np.ndarray | None = None, out: np.ndarray | None = None,
                        model: str | None = None) -> np.ndarray:

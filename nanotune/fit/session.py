@@ -13,14 +13,14 @@ from nanotune.config import load_config
 from nanotune.config.loader import portable_data
 from nanotune.config.schema import FitSpec
 from nanotune.errors import ConfigError, FitError
-from nanotune.fit.problem import FitProblem, Measurement
+from nanotune.fit.problem import DELAY, FitProblem, Measurement
 from nanotune.fit.solve import FitResult, fit
 from nanotune.io.frf import read_frf
+from nanotune.params import Parameter, ParameterSet, make_parameter
 from nanotune.io.results import atomic_folder, provenance, write_json, write_yaml
 
 AMPLIFIER = {"L1", "R_L1", "C1", "R_C1", "C_s1", "R_s1", "L_eq", "R_L_eq", "C_eq", "R_C_eq", "C_s_eq", "R_s_eq"}
 NOT_IN_MODEL = {"constant_inductance": {"G", "R_p"}, "vca_only": AMPLIFIER | {"V_s"}, "eddy_current": set()}
-DEFAULT_DECADES = 2.0
 
 
 def _measurements(fs: FitSpec, base: Path, current: Path | None, position: Path | None,
@@ -60,24 +60,21 @@ def build_problem(cfg, meas: list[Measurement], model: str) -> FitProblem:
     """
     fs = cfg.fit or FitSpec()
     values = cfg.plant.values()
-    varied, start, lo, hi = [], {}, {}, {}
+    params = []
     for name, ps in fs.parameters.items():
         if not ps.vary or name in NOT_IN_MODEL[model]:
             if ps.value is not None:
                 values[name] = ps.value
             continue
         v = ps.value if ps.value is not None else values[name]
-        varied.append(name)
-        start[name] = v
-        lo[name] = ps.min if ps.min is not None else v * 10 ** -DEFAULT_DECADES
-        hi[name] = ps.max if ps.max is not None else v * 10 ** DEFAULT_DECADES
-        if not lo[name] < v < hi[name]:
-            start[name] = float(np.clip(v, lo[name] * (1 + 1e-9), hi[name] * (1 - 1e-9)))
+        params.append(make_parameter(name, v, True, ps.min, ps.max, "parameter", f"fit.parameters.{name}"))
     d = fs.delay
-    delay = (d.value, d.vary, d.min, d.max) if d else None
-    if not varied and not (delay and delay[1]):
+    if d is not None and d.vary:
+        params.append(Parameter(DELAY, d.value, True, d.min, d.max, log=False))
+    if not params:
         raise FitError("nothing to fit: no parameter of fit.parameters is varied")
-    return FitProblem(values, varied, start, lo, hi, meas, model, fs.residual, fs.weighting, fs.emphasis, delay)
+    return FitProblem(values, ParameterSet(tuple(params)), meas, model, fs.residual, fs.weighting, fs.emphasis,
+                      d.value if d is not None else 0.0)
 
 
 def result_json(r: FitResult, p: FitProblem) -> dict:

@@ -1,7 +1,7 @@
 """Least squares, standard errors and identifiability of a :class:`~nanotune.fit.problem.FitProblem`.
 
 Solver: :func:`scipy.optimize.least_squares` (trust-region reflective) in
-log-parameter space with bounds, ``x_scale="jac"``, tolerances 1e-12; the
+log10-parameter space (:class:`~nanotune.params.ParameterSet`) with bounds, ``x_scale="jac"``, tolerances 1e-12; the
 given start plus ``starts - 1`` seeded Latin-hypercube starts in the bounds;
 the lowest cost is kept.
 
@@ -36,8 +36,8 @@ from nanotune.fit.problem import FitProblem
 FLAT_RTOL = 1e-6
 COND_MAX = 1e10
 CORR_MAX = 0.95
-BOUND_ATOL = 1e-6
-JAC_STEP = 1e-5
+BOUND_ATOL = 1e-6 / np.log(10.0)  # in log10 units: a relative distance of 1e-6
+JAC_STEP = 1e-5 / np.log(10.0)  # in log10 units: a relative step of 1e-5
 
 
 @dataclass
@@ -191,7 +191,7 @@ def identifiability(p: FitProblem, x: np.ndarray, J: np.ndarray, resid: np.ndarr
     corr = cov / np.outer(np.where(sd > 0, sd, 1), np.where(sd > 0, sd, 1))
     well = cond < COND_MAX
     stderr, reason, at_bound = {}, {}, {}
-    values = _values(p, x)
+    dv = p.space.dvalue_dx(x)
     for i, nm in enumerate(names):
         at_bound[nm] = bool(abs(x[i] - p.lo[i]) < BOUND_ATOL or abs(x[i] - p.hi[i]) < BOUND_ATOL)
         if nm in in_flat:
@@ -201,8 +201,8 @@ def identifiability(p: FitProblem, x: np.ndarray, J: np.ndarray, resid: np.ndarr
             stderr[nm] = None
             reason[nm] = f"Jacobian ill-conditioned (condition {cond:.2e} > {COND_MAX:.0e})"
         else:
-            # x is ln(value) (delay: value/scale): first-order propagation
-            stderr[nm] = float(sd[i] * (values[nm] if nm != "T_d" else p.delay_scale))
+            # first-order propagation through value(x) (log10, or linear for the delay)
+            stderr[nm] = float(sd[i] * dv[i])
     pairs = []
     for i in range(n):
         for j in range(i + 1, n):
@@ -232,10 +232,7 @@ def jacobian_central(fun, x: np.ndarray, h: float = JAC_STEP) -> np.ndarray:
 
 
 def _values(p: FitProblem, x: np.ndarray) -> dict:
-    vals = {n: float(v) for n, v in zip(p.varied, np.exp(x[:len(p.varied)]))}
-    if p.fit_delay:
-        vals["T_d"] = p.delay_s(x)
-    return vals
+    return p.space.values(x)
 
 
 def residual_rms(p: FitProblem, x: np.ndarray, model: str | None = None) -> tuple[float, float]:

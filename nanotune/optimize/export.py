@@ -10,8 +10,6 @@ from nanotune.optimize.run import StartResult
 
 
 def _varied_names(space) -> list[str]:
-    if hasattr(space, "vary"):
-        return [n for n, m in zip(space.names, space.vary) if m]
     return list(space.names)
 
 
