@@ -34,9 +34,9 @@ import numpy as np
 
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
+from nanotune.noise.locations import LOCATIONS
 from nanotune.plant.statespace import StateSpace, freqresp, freqresp_matrices, zoh_matrices
 
-LOCATIONS = ("output_disturbance", "position_sensor", "current_sensor", "input_voltage", "reference")
 DOMAINS = ("hybrid", "discrete", "continuous")
 
 

@@ -6,12 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-UNITS = {
-    "current_sensor": "A^2/Hz",
-    "position_sensor": "m^2/Hz",
-    "output_disturbance": "m^2/Hz",
-    "input_voltage": "V^2/Hz",
-}
 
 
 def aliasing_factor(cutoff_hz: float, Ts: float) -> float:

@@ -10,9 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nanotune.noise.psd import UNITS  # noqa: E402
-
-SENS_UNITS = {"output_disturbance": "1", "position_sensor": "1", "current_sensor": "m/A", "input_voltage": "m/V"}
+from nanotune.noise.locations import SENSITIVITY_UNITS, UNITS  # noqa: E402
 
 
 def _db(x):
@@ -37,7 +35,7 @@ def plot_sensitivities(analyses, system, path: Path) -> None:
     for ax, src in zip(axes[:, 0], srcs):
         for a in analyses:
             ax.semilogx(a.loop.f_hz, _db(a.loop.sens[src.location]), label=a.name)
-        ax.set_ylabel(f"|S_{src.name}| [dB re {SENS_UNITS[src.location]}]")
+        ax.set_ylabel(f"|S_{src.name}| [dB re {SENSITIVITY_UNITS[src.location]}]")
         ax.grid(True, which="both", alpha=0.3)
         ax2 = ax.twinx()
         ax2.loglog(system.f_hz, system.psd[src.name], color="0.4", ls="--", label=f"PSD {src.name}")
