@@ -1,38 +1,54 @@
-"""The ``nanotune`` command line (Typer). Thin wrappers over the library.
+"""The ``nanotune`` command line (Typer): thin wrappers over :mod:`nanotune.runs`.
 
-This is the only module that prints errors and exits: bad input gives one
-line ``FILE:LINE:COL: key.path: what was expected (got X)`` on stderr and
+This is the only module that prints, picks the matplotlib backend and exits.
+Each command loads the config, builds its typed options
+(:mod:`nanotune.runs.options`), runs into an atomic results folder and renders
+the outcome; the outcome's status maps to the exit code (``ok`` 0, ``failed``
+1, ``interrupted`` 130). Bad input gives one line
+``error: FILE:LINE:COL: key.path: what was expected (got X)`` on stderr and
 exit status 2, never a traceback.
 """
 
 from __future__ import annotations
 
 import functools
+import signal
 import sys
+import time
 from pathlib import Path
 from typing import Annotated, Optional
 
+import click
 import typer
+from pydantic import ValidationError
 from rich.console import Console
+from rich.live import Live
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
 
+from nanotune import __version__
 from nanotune.errors import ConfigError, NanotuneError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
+
+app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None, pretty_exceptions_enable=False,
                   help="Tune nanopositioning controllers and prove their rms error, source by source.")
-console = Console(width=None if sys.stdout.isatty() else 140)
-err_console = Console(stderr=True)
+console = Console(width=None if sys.stdout.isatty() else 140, highlight=False)
+err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 ConfigArg = Annotated[Path, typer.Argument(help="YAML config file.", show_default=False)]
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override key.path=VALUE (YAML value); repeatable.")]
-OutOpt = Annotated[Optional[Path], typer.Option("--out", help="Results folder (default results/<config stem>/).")]
 CtrlOpt = Annotated[Optional[list[str]], typer.Option("--controller", help="Controller name; repeatable (default all).")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed (>= 0).")]
+
+
+def _out(default: str):
+    return Annotated[Optional[Path], typer.Option("--out", help=f"Results folder (default {default}).")]
 
 
 def _version(value: bool) -> None:
     if value:
-        import nanotune
-
-        console.print(f"nanotune {nanotune.__version__}")
+        console.print(f"nanotune {__version__}")
         raise typer.Exit()
 
 
@@ -42,14 +58,21 @@ def _root(version: Annotated[bool, typer.Option("--version", callback=_version, 
     """nanotune: controller tuning and dynamic error budgets for nanopositioning stages."""
 
 
+def _error(msg: str) -> None:
+    err_console.print(f"error: {' '.join(str(msg).split())}", markup=False)
+
+
 def guarded(fn):
-    """Run a command, turning nanotune errors into one line and exit status 2."""
+    """Run a command: nanotune errors and OS errors become one line and exit 2, Ctrl-C exit 130."""
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
         except NanotuneError as exc:
-            err_console.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
+            _error(exc)
+            raise typer.Exit(2) from None
+        except OSError as exc:
+            _error(f"{exc.filename or ''}: {exc.strerror or exc}".lstrip(": "))
             raise typer.Exit(2) from None
         except KeyboardInterrupt:
             err_console.print("interrupted", markup=False)
@@ -57,58 +80,134 @@ def guarded(fn):
     return wrapper
 
 
-def out_dir(config: Path, out: Path | None, suffix: str = "") -> Path:
-    """Results folder: ``--out`` or ``results/<config file stem><suffix>/``."""
-    return out if out is not None else Path("results") / f"{config.stem}{suffix}"
+def make_options(command: str, **values):
+    """The typed options of a command from its flags (a bad value names its ``--flag``)."""
+    from nanotune.runs.options import OPTIONS
+
+    try:
+        return OPTIONS[command](**{k: v for k, v in values.items() if v is not None})
+    except ValidationError as exc:
+        e = exc.errors(include_url=False)[0]
+        flag = f"--{str(e['loc'][0]).replace('_', '-')}" if e["loc"] else "options"
+        raise ConfigError(e["msg"].removeprefix("Value error, "), flag) from None
 
 
-def check_names(cfg, names: list[str] | None, file: str) -> list[str]:
-    """Validate ``--controller`` names against the config."""
-    if not names:
-        return list(cfg.controllers)
-    have = list(cfg.controllers)
-    for n in names:
-        if n not in cfg.controllers:
-            raise ConfigError(f"unknown controller {n!r} (have: {', '.join(have)})", file, "controllers")
-    return list(dict.fromkeys(names))
+class RichProgress:
+    """A rich progress display fed by a run's ``progress(task, done, total, **info)`` reports."""
+
+    def __init__(self) -> None:
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                            console=console, transient=True)
+        self.tasks: dict = {}
+
+    def __enter__(self) -> RichProgress:
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.bar.__exit__(*exc)
+
+    def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
+        """Show ``done`` of ``total`` for ``task``."""
+        if task not in self.tasks:
+            self.tasks[task] = self.bar.add_task(task, total=total)
+        self.bar.update(self.tasks[task], completed=done, total=total)
+
+
+class OptimizeLive:
+    """Live table of the starts of ``optimize``: iteration, best cost, f3dB and rms."""
+
+    def __init__(self, starts: int) -> None:
+        self.rows: dict = {i: None for i in range(starts)}
+        self.t0 = time.perf_counter()
+        self.live = Live(self, console=console, refresh_per_second=4, transient=False)
+
+    def __enter__(self) -> OptimizeLive:
+        self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.live.__exit__(*exc)
+
+    def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
+        """Record iteration ``done`` of start ``info["start"]`` (cost, f3dB in Hz, rms in m)."""
+        self.rows[info["start"]] = (done, info["cost"], info["f3db_hz"], info["rms_m"])
+
+    def __rich__(self) -> Table:
+        t = Table(title=f"nanotune optimize — {time.perf_counter() - self.t0:.1f} s (Ctrl-C keeps the best so far)")
+        for c in ("start", "iteration", "cost J", "f3dB [Hz]", "rms [nm]"):
+            t.add_column(c, justify="right")
+        for i, r in self.rows.items():
+            if r is None:
+                t.add_row(str(i), "…", "", "", "")
+            else:
+                t.add_row(str(i), str(r[0]), f"{r[1]:.5g}", f"{r[2]:.2f}", f"{r[3] * 1e9:.4f}")
+        return t
+
+
+def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, options, display=None):
+    """Load, run into an atomic results folder, return the outcome and the folder."""
+    from nanotune.config import load_config
+    from nanotune.io.results import out_dir, results_folder
+    from nanotune.runs import budget, fit, optimize, robust, simulate
+
+    runs = {"budget": budget.budget_into, "optimize": optimize.optimize_into, "fit": fit.fit_into,
+            "simulate": simulate.simulate_into, "robust": robust.robust_into}
+    loaded = load_config(config, set_ or [])
+    dest = out_dir(config, out, command)
+    display = display or RichProgress()
+    with results_folder(dest, command, protected=(config,)) as tmp, display as progress:
+        outcome = runs[command](loaded, options, tmp, progress=progress)
+    return outcome, dest
+
+
+def _finish(outcome, dest: Path) -> None:
+    for m in outcome.messages:
+        style = "red" if m.startswith(("UNMET", "unstable")) or "UNSTABLE" in m else "yellow"
+        console.print(m, style=style, markup=False)
+    console.print(f"results written to {dest}/", markup=False)
+    if outcome.status == "interrupted":
+        console.print('interrupted: the best result so far is written, marked "interrupted": true', style="yellow")
+    raise typer.Exit(EXIT[outcome.status])
 
 
 @app.command()
 @guarded
-def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None, out: OutOpt = None) -> None:
+def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None,
+           out: _out("results/<config stem>/") = None) -> None:
     """Dynamic error budget of one or several controllers, side by side."""
-    from nanotune.config import load_config
-    from nanotune.io.results import atomic_folder
-    from nanotune.report.bundle import budget_into
     from nanotune.report.tables import budget_table, margins_table
 
-    loaded = load_config(config, set_ or [])
-    names = check_names(loaded.config, controller, str(config))
-    dest = out_dir(config, out)
-    with atomic_folder(dest) as tmp:
-        analyses, system = budget_into(loaded, names, tmp, str(config))
+    outcome, dest = _run("budget", config, set_, out, make_options("budget", controller=controller))
+    analyses, system = outcome.result
     console.print(budget_table(analyses, [s.name for s in system.sources]))
     console.print(margins_table(analyses))
-    console.print(f"results written to {dest}/")
+    _finish(outcome, dest)
 
 
 @app.command()
 @guarded
 def optimize(
     config: ConfigArg,
-    controller: Annotated[Optional[str], typer.Option("--controller", help="lqg_i controller (default: the first).")] = None,
-    starts: Annotated[int, typer.Option("--starts", min=1, help="Number of starts (config's + Sobol points).")] = 1,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the extra starts.")] = 0,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel processes for the starts.")] = 1,
-    max_iter: Annotated[int, typer.Option("--max-iter", min=1, help="Iteration limit per start.")] = 500,
+    controller: Annotated[Optional[str], typer.Option("--controller", help="Controller to tune (default: the "
+                                                                            "first lqg_i).")] = None,
+    starts: Annotated[int, typer.Option("--starts", help="Number of starts (config's + Sobol points).")] = 1,
+    seed: SeedOpt = 0,
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the starts.")] = 1,
+    max_iter: Annotated[int, typer.Option("--max-iter", help="Iteration limit per start.")] = 500,
     set_: SetOpt = None,
-    out: OutOpt = None,
+    out: _out("results/<config stem>_optimize/") = None,
 ) -> None:
     """Tune LQG+I weights (or any controller's {value, vary} parameters) against the DEB or flatness cost."""
-    from nanotune.optimize.session import run_optimize
+    from nanotune.report.tables import optimize_table
 
-    code = run_optimize(config, controller, starts, seed, workers, max_iter, set_ or [], out, console)
-    raise typer.Exit(code)
+    opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
+                        max_iter=max_iter)
+    outcome, dest = _run("optimize", config, set_, out, opts, OptimizeLive(opts.starts))
+    tuned, before, start_cost, nfev, elapsed = outcome.result
+    console.print(optimize_table(outcome.doc, tuned, before, start_cost))
+    console.print(f"{nfev} evaluations in {elapsed:.1f} s", markup=False)
+    _finish(outcome, dest)
 
 
 @app.command()
@@ -119,20 +218,23 @@ def fit(
     position: Annotated[Optional[Path], typer.Option("--position", help="FRF CSV of u_pwm -> x (m/V).")] = None,
     model: Annotated[Optional[str], typer.Option(
         "--model", help="eddy_current | constant_inductance | vca_only | both (default: fit.model).")] = None,
-    starts: Annotated[int, typer.Option("--starts", min=1, help="Number of starts.")] = 1,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the extra starts.")] = 0,
+    starts: Annotated[int, typer.Option("--starts", help="Number of starts.")] = 1,
+    seed: SeedOpt = 0,
     strict: Annotated[bool, typer.Option("--strict", help="Exit 1 on any identifiability warning.")] = False,
     set_: SetOpt = None,
-    out: OutOpt = None,
+    out: _out("results/<config stem>_fit/") = None,
 ) -> None:
     """Identify amplifier and VCA parameters from measured FRF CSVs."""
-    from nanotune.fit.session import run_fit
+    from nanotune.report.tables import fit_table
 
-    if model is not None and model not in ("eddy_current", "constant_inductance", "vca_only", "both"):
-        raise ConfigError(f"--model must be eddy_current, constant_inductance, vca_only or both (got {model!r})",
-                          "--model")
-    code = run_fit(config, current, position, model, starts, seed, strict, set_ or [], out, console)
-    raise typer.Exit(code)
+    opts = make_options("fit", current=str(current) if current else None, position=str(position) if position else None,
+                        model=model, starts=starts, seed=seed, strict=strict)
+    outcome, dest = _run("fit", config, set_, out, opts)
+    for m, r in outcome.result.items():
+        console.print(fit_table(r, m))
+    if outcome.status == "failed":
+        console.print("--strict: identifiability warnings", style="red")
+    _finish(outcome, dest)
 
 
 @app.command()
@@ -140,18 +242,23 @@ def fit(
 def simulate(
     config: ConfigArg,
     controller: CtrlOpt = None,
-    duration: Annotated[float, typer.Option("--duration", min=0.01, help="Noise record per realisation, s.")] = 5.0,
-    realizations: Annotated[int, typer.Option("--realizations", min=1, help="Independent noise realisations.")] = 12,
+    duration: Annotated[float, typer.Option("--duration", help="Noise record per realisation, s.")] = 5.0,
+    realizations: Annotated[int, typer.Option("--realizations", help="Independent noise realisations.")] = 12,
     step_m: Annotated[float, typer.Option("--step-m", help="Reference step, m.")] = 10e-9,
-    seed: Annotated[int, typer.Option("--seed", help="Noise seed.")] = 0,
+    seed: SeedOpt = 0,
     set_: SetOpt = None,
-    out: OutOpt = None,
+    out: _out("results/<config stem>_simulate/") = None,
 ) -> None:
     """Time-domain step and noise runs of the sampled loop, checked against the budget."""
-    from nanotune.simulate.session import run_simulate
+    from nanotune.report.tables import simulate_tables
 
-    code = run_simulate(config, controller, duration, step_m, seed, set_ or [], out, console, realizations)
-    raise typer.Exit(code)
+    opts = make_options("simulate", controller=controller, duration=duration, realizations=realizations,
+                        step_m=step_m, seed=seed)
+    outcome, dest = _run("simulate", config, set_, out, opts)
+    _, system = outcome.result
+    for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz)):
+        console.print(t)
+    _finish(outcome, dest)
 
 
 @app.command()
@@ -159,66 +266,76 @@ def simulate(
 def robust(
     config: ConfigArg,
     controller: Annotated[Optional[str], typer.Option("--controller", help="Controller (default: the first).")] = None,
-    samples: Annotated[Optional[int], typer.Option("--samples", min=1, help="Drawn plants (default 100).")] = None,
-    spread: Annotated[Optional[float], typer.Option("--spread", min=0.0, max=0.99,
-                                                    help="Relative half-width of the draw (default 0.15).")] = None,
+    samples: Annotated[Optional[int], typer.Option("--samples", help="Drawn plants (default 100).")] = None,
+    spread: Annotated[Optional[float], typer.Option("--spread", help="Relative half-width of the draw (default "
+                                                                     "0.15).")] = None,
     parameter: Annotated[Optional[list[str]], typer.Option(
         "--parameter", help="Plant parameter to vary; repeatable (default: all physical ones).")] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the draws.")] = 0,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel processes.")] = 1,
+    seed: SeedOpt = 0,
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 1,
     set_: SetOpt = None,
-    out: OutOpt = None,
+    out: _out("results/<config stem>_robust/") = None,
 ) -> None:
     """Monte-Carlo robustness: the nominal controller on plants drawn within +-spread."""
-    from rich.progress import Progress
-    from rich.table import Table
+    from nanotune.report.tables import robust_table
 
-    from nanotune.config import load_config
-    from nanotune.io.results import atomic_folder
-    from nanotune.report.bundle import robust_into
-
-    loaded = load_config(config, set_ or [])
-    dest = out_dir(config, out, "_robust")
-    with atomic_folder(dest) as tmp, Progress(console=console) as prog:
-        task = prog.add_task("drawing plants", total=samples or (loaded.config.robust.samples
-                                                                 if loaded.config.robust else 100))
-        doc = robust_into(loaded, controller, samples, spread, seed, parameter, workers, tmp, str(config),
-                          lambda n: prog.update(task, completed=n))
-    t = Table(title=f"{doc['controller']}: ±{doc['spread'] * 100:g} % on {len(doc['parameters'])} parameters, "
-                    f"{doc['samples']} samples — stable {doc['stable_fraction'] * 100:.1f} %")
-    for c in ("figure", "p5", "p50", "p95"):
-        t.add_column(c, justify="right")
-    for k, lab, sc in (("f3db_hz", "f3dB [Hz]", 1), ("s_peak_db", "‖S‖∞ [dB]", 1), ("t_peak_db", "‖T‖∞ [dB]", 1),
-                       ("rms_m_total", "rms [nm]", 1e9)):
-        q = doc[k]
-        t.add_row(lab, *["—" if q[p] is None else f"{q[p] * sc:.4g}" for p in ("p5", "p50", "p95")])
-    console.print(t)
-    w = doc["worst"]
-    console.print(f"least stable sample #{w['index']}: spectral radius {w['spectral_radius']:.6f}")
-    console.print(f"results written to {dest}/")
+    opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
+                        seed=seed, workers=workers)
+    outcome, dest = _run("robust", config, set_, out, opts)
+    r = outcome.result
+    console.print(robust_table(r))
+    console.print(f"least stable sample #{r.worst['index']}: spectral radius {r.worst['spectral_radius']:.6f}",
+                  markup=False)
+    _finish(outcome, dest)
 
 
 @app.command()
 @guarded
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep YAML file.", show_default=False)],
-    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="Local processes (default: cores).")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", help="Local processes (default: cores).")] = None,
     scheduler: Annotated[Optional[str], typer.Option(
         "--scheduler", help="Dask scheduler address (default: $DASK_SCHEDULER_ADDRESS; local pool if unset).")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Skip jobs already complete with the same hash.")] = False,
-    out: OutOpt = None,
+    max_jobs: Annotated[int, typer.Option("--max-jobs", help="Refuse a sweep with more jobs than this.")] = 10_000,
+    out: _out("results/<sweep stem>/") = None,
 ) -> None:
-    """Run a family of budget / optimize / robust jobs locally or on a Dask cluster."""
+    """Run a family of budget / optimize / fit / simulate / robust jobs locally or on a Dask cluster."""
     from nanotune.sweep.session import run_sweep
 
-    raise typer.Exit(run_sweep(sweep_file, workers, scheduler, resume, out, console))
+    rows, dest, interrupted = run_sweep(sweep_file, workers, scheduler, resume, out, RichProgress(), max_jobs)
+    n_ok = sum(r["status"] == "ok" for r in rows)
+    resumed = sum(bool(r.get("resumed")) for r in rows)
+    console.print(f"{n_ok}/{len(rows)} jobs ok" + (f", {resumed} resumed" if resumed else "")
+                  + f"; summary in {dest}/summary.csv", markup=False)
+    for r in rows:
+        if r["status"] != "ok":
+            why = r.get("message") or ", ".join(f"{k} = {v['value']}" for k, v in r.get("requirements", {}).items()
+                                                if not v.get("ok"))
+            console.print(f"{r['job']} {r['status']}: {why}", style="red", markup=False)
+    raise typer.Exit(130 if interrupted else 0 if n_ok == len(rows) else 1)
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app(prog_name="nanotune")
+    """Console-script entry point: one-line usage errors, SIGTERM handled like Ctrl-C (results folders cleaned)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        code = app(prog_name="nanotune", standalone_mode=False)
+    except click.exceptions.UsageError as exc:
+        _error(exc.format_message())
+        code = 2
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        err_console.print("interrupted", markup=False)
+        code = 130
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":  # pragma: no cover
     main()
-    sys.exit(0)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,6 +22,55 @@ from nanotune.errors import ModelError
 from nanotune.system import analyse, build_system
 
 PERCENTILES = (5, 50, 95)
+FIGURES = ("f3db_hz", "s_peak_db", "t_peak_db", "rms_m_total")
+
+
+@dataclass(frozen=True)
+class RobustResult:
+    """A Monte-Carlo robustness run.
+
+    Attributes
+    ----------
+    controller : str
+        Controller name.
+    samples : int
+        Drawn plants.
+    spread : float
+        Relative half-width of the uniform draw (1).
+    seed : int
+        Seed of the draws.
+    parameters : tuple of str
+        Varied plant parameters.
+    stable_fraction : float
+        Fraction of the drawn plants with a stable closed loop (1).
+    percentiles : dict
+        Per figure (``f3db_hz`` Hz, ``s_peak_db`` dB, ``t_peak_db`` dB,
+        ``rms_m_total`` m): ``p5``, ``p50``, ``p95``, ``min``, ``max``, ``mean``
+        over the stable samples.
+    worst : dict
+        The least stable sample: ``index``, ``spectral_radius``, ``parameters``, ``relative``.
+    draws : tuple of dict
+        Drawn parameter values per sample (SI).
+    results : tuple of dict
+        Per sample: ``stable``, ``spectral_radius`` and the figures.
+    """
+
+    controller: str
+    samples: int
+    spread: float
+    seed: int
+    parameters: tuple
+    stable_fraction: float
+    percentiles: dict
+    worst: dict
+    draws: tuple
+    results: tuple
+
+    def summary(self) -> dict:
+        """The ``robust.json`` document (without the per-sample lists)."""
+        return {"controller": self.controller, "samples": self.samples, "spread": self.spread, "seed": self.seed,
+                "parameters": list(self.parameters), "stable_fraction": self.stable_fraction,
+                **self.percentiles, "worst": self.worst}
 
 
 def default_parameters(cfg: Config) -> list[str]:
@@ -102,7 +152,7 @@ def percentiles(values: list[float]) -> dict:
 
 
 def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int = 0,
-                names: list[str] | None = None, workers: int = 1, progress=None) -> dict:
+                names: list[str] | None = None, workers: int = 1, progress=None) -> RobustResult:
     """Run the Monte-Carlo check.
 
     Parameters
@@ -126,8 +176,8 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
 
     Returns
     -------
-    dict
-        The ``robust.json`` document plus ``"draws"`` and ``"results"`` per sample.
+    RobustResult
+        Fractions, percentiles, the worst sample and every draw.
     """
     names = list(names or default_parameters(cfg))
     nominal = build_system(cfg)
@@ -148,15 +198,10 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
                     progress(len(results))
     stable = [r for r in results if r["stable"]]
     worst = int(np.argmax([r["spectral_radius"] for r in results]))
-    return {
-        "controller": name, "samples": samples, "spread": spread, "seed": seed, "parameters": names,
-        "stable_fraction": len(stable) / samples,
-        "f3db_hz": percentiles([r["f3db_hz"] for r in stable]),
-        "s_peak_db": percentiles([r["s_peak_db"] for r in stable]),
-        "t_peak_db": percentiles([r["t_peak_db"] for r in stable]),
-        "rms_m_total": percentiles([r["rms_m_total"] for r in stable]),
-        "worst": {"index": worst, "spectral_radius": results[worst]["spectral_radius"],
-                  "parameters": draws[worst], "relative": {n: draws[worst][n] / cfg.plant.values()[n] - 1
-                                                           for n in names}},
-        "draws": draws, "results": results,
-    }
+    nominal = cfg.plant.values()
+    return RobustResult(
+        name, samples, spread, seed, tuple(names), len(stable) / samples,
+        {k: percentiles([r[k] for r in stable]) for k in FIGURES},
+        {"index": worst, "spectral_radius": results[worst]["spectral_radius"], "parameters": draws[worst],
+         "relative": {n: draws[worst][n] / nominal[n] - 1 for n in names}},
+        tuple(draws), tuple(results))

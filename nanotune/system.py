@@ -8,6 +8,7 @@ This is the one place that chains plant -> design -> analysis -> budget.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,17 +23,49 @@ from nanotune.analysis.loop import (
     closed_loop_poles,
     stability_radius,
 )
-from nanotune.budget.deb import Budget, NoiseSource, error_budget
+from nanotune.budget.deb import Budget, error_budget
 from nanotune.config.schema import Config, StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError, NanotuneError
-from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd
+from nanotune.noise.sources import noise_sources, psd_points
 from nanotune.plant.realize import ss_plant, tf_plant
 from nanotune.plant.statespace import StateSpace
-from nanotune.plant.vca import vca_stage
+from nanotune.plant.vca import vca_plant
 
 S_FREQ_HZ = 1.0  # |S(j 2 pi 1 Hz)| of Table I
+
+
+def portable_data(loaded) -> dict:
+    """The resolved config mapping with its data files inlined, loadable from any folder.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        A validated config.
+
+    Returns
+    -------
+    dict
+        A copy of ``loaded.data`` whose ``noise[*].table`` files are inlined as
+        points, and whose ``timeseries`` sources are replaced by their Welch PSD
+        as a table (the description says so).
+    """
+    data = copy.deepcopy(loaded.data)
+    for i, src in enumerate(data.get("noise") or []):
+        spec = loaded.config.noise[i]
+        if spec.timeseries is None and not isinstance(src.get("table"), dict):
+            continue
+        pts = psd_points(spec)
+        if spec.timeseries is not None:
+            pts = pts[pts[:, 1] > 0]
+            del src["timeseries"]
+            note = f"Welch PSD of {spec.timeseries.file} inlined"
+        else:
+            note = f"table inlined from {spec.table.file}"
+        src["table"] = pts.tolist()
+        src["description"] = f"{src['description']} ({note})" if src.get("description") else note
+    return data
 
 
 def build_plant(spec) -> StateSpace:
@@ -50,7 +83,7 @@ def build_plant(spec) -> StateSpace:
         when the spec gives ``Ts``.
     """
     if isinstance(spec, VcaStageSpec):
-        return vca_stage(spec.equivalent(), spec.model)
+        return vca_plant(spec)
     if isinstance(spec, TransferFunctionPlantSpec):
         return tf_plant(spec)
     if isinstance(spec, StateSpacePlantSpec):
@@ -94,24 +127,6 @@ def resonance_points(plant: StateSpace, f_min: float, f_max: float, zeta_max: fl
             half = max(6 * abs(zeta), 0.01)
             out.append(np.logspace(np.log10(fn * (1 - half)), np.log10(fn * (1 + half)), per))
     return np.concatenate(out) if out else np.zeros(0)
-
-
-def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
-    """The config's noise sources as PSD models (aliasing factor applied)."""
-    out = []
-    for n in cfg.noise:
-        factor = aliasing_factor(n.aliasing.cutoff_hz, cfg.sampling.Ts) if n.aliasing else 1.0
-        band = tuple(n.band_hz) if n.band_hz else None
-        pts = n.table_points()
-        if n.quantization is not None:
-            psd = PsdModel(white=quantisation_psd(n.quantization.lsb, cfg.f_nyquist_hz), factor=factor, band_hz=band)
-        elif pts is None:
-            psd = PsdModel(white=n.white, factor=factor, band_hz=band)
-        else:
-            arr = np.asarray(pts, dtype=float)
-            psd = PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor, band_hz=band)
-        out.append(NoiseSource(n.name, n.location, psd))
-    return tuple(out)
 
 
 @dataclass(frozen=True)

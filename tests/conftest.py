@@ -3,6 +3,7 @@ from pathlib import Path
 import pytest
 
 from nanotune.config import load_config
+from nanotune.plant.vca import equivalent_parameters
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "pechgraber2024.yaml"
@@ -15,4 +16,4 @@ def paper_cfg():
 
 @pytest.fixture(scope="session")
 def paper_params(paper_cfg):
-    return paper_cfg.plant.equivalent()
+    return equivalent_parameters(paper_cfg.plant.values())

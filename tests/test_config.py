@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config.loader import load_config
+from nanotune.plant.vca import equivalent_parameters
 from nanotune.errors import ConfigError
 
 from .conftest import PAPER
@@ -82,7 +83,7 @@ def test_missing_key(tmp_path):
     text = TEXT.replace("  m: 47.0e-3       # kg\n", "", 1)
     out, p = _run_bad(tmp_path, text)
     assert f"{p}:" in out
-    assert "plant.m: required key is missing" in out
+    assert "plant: missing m" in out
 
 
 def test_duplicate_key(tmp_path):
@@ -116,7 +117,7 @@ def test_missing_file(tmp_path):
 
 def test_bad_set_override(tmp_path):
     out, _ = _run_bad(tmp_path, TEXT, "--set", "plant.m=-1")
-    assert out.startswith("error: --set: plant.m: expected a value greater than 0")
+    assert out.startswith("error: --set plant.m=-1: plant.m: expected a value greater than 0")
 
 
 def test_set_unknown_path(tmp_path):
@@ -145,9 +146,9 @@ def test_unknown_controller_option(tmp_path):
 
 
 def test_per_side_and_equivalent_give_same_model(tmp_path):
-    base = load_config(PAPER).config.plant.equivalent()
+    base = equivalent_parameters(load_config(PAPER).config.plant.values())
     eq = load_config(PAPER, ["plant.L1=null", "plant.L_eq=45.0e-6", "plant.R_C1=null", "plant.R_C_eq=0.02"])
-    assert eq.config.plant.equivalent() == base
+    assert equivalent_parameters(eq.config.plant.values()) == base
 
 
 def test_both_side_and_equivalent_is_an_error():

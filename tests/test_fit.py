@@ -10,14 +10,13 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
-from nanotune.config.schema import equivalent_parameters
 from nanotune.errors import FitError
 from nanotune.fit.problem import Measurement
-from nanotune.fit.session import build_problem
+from nanotune.fit.problem import build_problem
 from nanotune.fit.solve import fit, residual_rms
 from nanotune.io.frf import read_frf, write_frf
 from nanotune.plant.statespace import freqresp
-from nanotune.plant.vca import vca_stage
+from nanotune.plant.vca import equivalent_parameters, vca_stage
 
 from .conftest import PAPER
 

@@ -11,6 +11,7 @@ from nanotune.analysis.loop import zoh_with_delay
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
+from nanotune.noise.sources import psd_points
 from nanotune.design.build import build_controller
 from nanotune.plant.statespace import freqresp
 from nanotune.system import analyse_config, build_plant, build_system
@@ -149,7 +150,7 @@ def test_timeseries_welch_window_correction(tmp_path):
                 noise=[{"name": "n", "location": "position_sensor",
                         "timeseries": {"file": str(p), "column": "x", "time_column": "t", "nperseg": 1024}}])
     cfg = load_data(data).config
-    pts = np.array(cfg.noise[0].table_points())
+    pts = psd_points(cfg.noise[0])
     assert np.median(pts[:, 1]) == pytest.approx(v / (fs / 2), rel=0.05)
     assert np.trapezoid(pts[:, 1], pts[:, 0]) == pytest.approx(v, rel=0.05)
 

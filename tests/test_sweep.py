@@ -76,14 +76,14 @@ def test_resume_runs_nothing_the_second_time(four):
 
 def test_dask_local_cluster_gives_the_same_results(four, tmp_path):
     distributed = pytest.importorskip("distributed")
-    from nanotune.cli import console
     from nanotune.sweep.session import run_sweep
 
     p, out, _ = four
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
             distributed.Client(lc) as client:
-        code = run_sweep(p, None, None, False, tmp_path / "dask", console, client=client)
-    assert code == 1
+        rows, _, interrupted = run_sweep(p, None, None, False, tmp_path / "dask", client=client)
+    assert not interrupted
+    assert [r["status"] for r in rows].count("ok") < len(rows)  # the failed requirement of the fixture
     a = json.loads((out / "summary.json").read_text())["jobs"]
     b = json.loads((tmp_path / "dask" / "summary.json").read_text())["jobs"]
     for x, y in zip(a, b):
@@ -92,15 +92,37 @@ def test_dask_local_cluster_gives_the_same_results(four, tmp_path):
         assert x["metrics"] == y["metrics"]
 
 
-def test_a_dying_worker_does_not_end_the_sweep(tmp_path, monkeypatch):
-    monkeypatch.setenv("NANOTUNE_SWEEP_KILL", "job-0002")
+@pytest.mark.slow
+def test_a_dying_worker_does_not_end_the_sweep(tmp_path):
+    """A pool worker is killed from outside (SIGKILL) while a job runs: the job is retried, the sweep completes."""
+    import multiprocessing
+    import os
+    import signal
+    import threading
+
     p = _sweep(tmp_path, "command: budget\noptions: {controller: [cc]}\ngrid:\n  analysis.grid.points: [200]\n"
-                         "  plant.m: [0.045, 0.047, 0.049]\n")
+                         "  plant.m: [0.045, 0.047, 0.049, 0.051]\n")
+    jobs = tmp_path / "o" / "jobs"
+    killed = []
+
+    def killer():
+        for _ in range(600):
+            if jobs.is_dir() and any(jobs.glob(".*.tmp-*")):
+                kids = multiprocessing.active_children()
+                if kids:
+                    os.kill(kids[0].pid, signal.SIGKILL)
+                    killed.append(kids[0].pid)
+                    return
+            threading.Event().wait(0.01)
+
+    t = threading.Thread(target=killer)
+    t.start()
     r = runner.invoke(app, ["sweep", str(p), "--workers", "2", "--out", str(tmp_path / "o")])
+    t.join()
+    assert killed, "no worker was killed"
     assert r.exit_code == 0, r.output
     rows = list(csv.DictReader((tmp_path / "o" / "summary.csv").open()))
-    assert [x["status"] for x in rows] == ["ok", "ok", "ok"]
-    assert (tmp_path / "o" / "jobs" / ".killed-job-0002").exists()
+    assert [x["status"] for x in rows] == ["ok"] * 4
 
 
 def test_invalid_job_is_a_failed_job(tmp_path):

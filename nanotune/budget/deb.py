@@ -13,26 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nanotune.analysis.loop import ClosedLoop
-from nanotune.noise.psd import PsdModel
-
-
-@dataclass(frozen=True)
-class NoiseSource:
-    """A named noise source at a loop location.
-
-    Attributes
-    ----------
-    name : str
-        Name used in reports.
-    location : str
-        One of :data:`nanotune.analysis.loop.LOCATIONS`.
-    psd : PsdModel
-        One-sided PSD of the source (unit^2/Hz, see :mod:`nanotune.noise`).
-    """
-
-    name: str
-    location: str
-    psd: PsdModel
+from nanotune.noise.sources import NoiseSource
 
 
 @dataclass(frozen=True)

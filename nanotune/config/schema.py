@@ -1,32 +1,55 @@
-"""Typed, frozen configuration specs (pure data, no file access).
+"""Typed, frozen configuration specs (pure data: no file access, no model building).
 
-Units are SI throughout and given per field. Unknown keys are rejected.
-A library user can build these objects in Python and run the whole pipeline
-without a YAML file.
+Units are SI throughout and given per field (``Field(description=...)``, from
+which ``docs/configuration.md`` is generated). Unknown keys are rejected;
+every number must be finite (``allow_inf_nan=False``) and a number, not a
+boolean or a string. A library user can build these objects in Python and run
+the whole pipeline without a YAML file.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
-from nanotune.plant.vca import VcaParameters
+
+def _number(v):
+    """Refuse booleans and strings where a number is expected (YAML ``true`` is not 1)."""
+    if isinstance(v, bool):
+        raise ValueError(f"expected a number (got {v!r})")
+    if isinstance(v, str):
+        raise ValueError(f"expected a number (got the string {v!r})")
+    return v
+
+
+def _integer(v):
+    """Refuse booleans, strings and non-integral numbers where an integer is expected."""
+    v = _number(v)
+    if isinstance(v, float) and v.is_integer():
+        return int(v)
+    return v
+
+
+Real = Annotated[float, BeforeValidator(_number)]
+PositiveFloat = Annotated[float, BeforeValidator(_number), Field(gt=0)]
+NonNegativeFloat = Annotated[float, BeforeValidator(_number), Field(ge=0)]
+PositiveInt = Annotated[int, BeforeValidator(_integer), Field(gt=0)]
 
 
 class Spec(BaseModel):
-    """Base of every spec: frozen, unknown keys forbidden."""
+    """Base of every spec: frozen, unknown keys forbidden, numbers finite."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Param(Spec):
     """A tunable scalar in lmfit's shape ``{value, vary, min, max}`` (bounds may be 0)."""
 
-    value: float
-    vary: bool = True
-    min: float | None = None
-    max: float | None = None
+    value: Real = Field(description="start (or fixed) value, in the parameter's unit")
+    vary: bool = Field(True, description="whether optimize/fit varies it")
+    min: Real | None = Field(None, description="lower bound (default: two decades below a positive value)")
+    max: Real | None = Field(None, description="upper bound (default: two decades above a positive value)")
 
     @model_validator(mode="after")
     def _bounds(self) -> Param:
@@ -41,9 +64,9 @@ class Param(Spec):
 class Weight(Param):
     """A positive tunable weight ``{value, vary, min, max}`` (varied in log10)."""
 
-    value: PositiveFloat
-    min: PositiveFloat | None = None
-    max: PositiveFloat | None = None
+    value: PositiveFloat = Field(description="start (or fixed) value of the weight")
+    min: PositiveFloat | None = Field(None, description="lower bound (default: four decades below the value)")
+    max: PositiveFloat | None = Field(None, description="upper bound (default: four decades above the value)")
 
 
 WeightValue = Union[PositiveFloat, Weight]
@@ -55,8 +78,10 @@ def param_value(p) -> float:
 
 
 
-_EQUIV = (("L1", "L_eq", 2.0), ("R_L1", "R_L_eq", 2.0), ("C1", "C_eq", 0.5),
-          ("R_C1", "R_C_eq", 2.0), ("C_s1", "C_s_eq", 0.5), ("R_s1", "R_s_eq", 1.0))
+#: per-side output-filter component -> its one-sided equivalent (Pechgraber et al., Sec. II;
+#: the conversion factors live in :mod:`nanotune.plant.vca`)
+PER_SIDE_EQUIVALENT = {"L1": "L_eq", "R_L1": "R_L_eq", "C1": "C_eq", "R_C1": "R_C_eq", "C_s1": "C_s_eq",
+                       "R_s1": "R_s_eq"}
 
 
 class VcaStageSpec(Spec):
@@ -69,19 +94,21 @@ class VcaStageSpec(Spec):
     """
 
     kind: Literal["vca_stage"]
-    model: Literal["eddy_current", "constant_inductance", "vca_only"] = "eddy_current"
-    L1: PositiveFloat | None = None
-    R_L1: PositiveFloat | None = None
-    C1: PositiveFloat | None = None
-    R_C1: PositiveFloat | None = None
-    C_s1: PositiveFloat | None = None
-    R_s1: PositiveFloat | None = None
-    L_eq: PositiveFloat | None = None
-    R_L_eq: PositiveFloat | None = None
-    C_eq: PositiveFloat | None = None
-    R_C_eq: PositiveFloat | None = None
-    C_s_eq: PositiveFloat | None = None
-    R_s_eq: PositiveFloat | None = None
+    model: Literal["eddy_current", "constant_inductance", "vca_only"] = Field(
+        "eddy_current", description="eddy_current (7 states), constant_inductance (6) or vca_only (4: coil and "
+                                    "mechanics, driven by the coil voltage)")
+    L1: PositiveFloat | None = Field(None, description="filter inductance per side, H (L' = 2 L1)")
+    R_L1: PositiveFloat | None = Field(None, description="inductor resistance per side, Ohm (R'_L = 2 R_L1)")
+    C1: PositiveFloat | None = Field(None, description="filter capacitance per side, F (C' = C1/2)")
+    R_C1: PositiveFloat | None = Field(None, description="capacitor resistance per side, Ohm (R'_C = 2 R_C1)")
+    C_s1: PositiveFloat | None = Field(None, description="snubber capacitance per side, F (C'_s = C_s1/2)")
+    R_s1: PositiveFloat | None = Field(None, description="snubber resistance, Ohm (R'_s = R_s1)")
+    L_eq: PositiveFloat | None = Field(None, description="one-sided equivalent filter inductance L', H")
+    R_L_eq: PositiveFloat | None = Field(None, description="one-sided equivalent inductor resistance R'_L, Ohm")
+    C_eq: PositiveFloat | None = Field(None, description="one-sided equivalent filter capacitance C', F")
+    R_C_eq: PositiveFloat | None = Field(None, description="one-sided equivalent capacitor resistance R'_C, Ohm")
+    C_s_eq: PositiveFloat | None = Field(None, description="one-sided equivalent snubber capacitance C'_s, F")
+    R_s_eq: PositiveFloat | None = Field(None, description="one-sided equivalent snubber resistance R'_s, Ohm")
     R_vca: PositiveFloat = Field(description="coil resistance, Ohm")
     G: PositiveFloat = Field(description="eddy-current magnetic inductance, 1/Ohm")
     N: PositiveFloat = Field(description="coil windings, 1")
@@ -91,11 +118,11 @@ class VcaStageSpec(Spec):
     m: PositiveFloat = Field(description="mover mass, kg")
     k: PositiveFloat = Field(description="flexure stiffness, N/m")
     d: PositiveFloat = Field(description="damping, N s/m")
-    V_s: PositiveFloat = Field(description="supply voltage, V")
+    V_s: PositiveFloat = Field(description="supply voltage (the actuator limit), V")
 
     @model_validator(mode="after")
     def _one_of_each(self) -> VcaStageSpec:
-        for side, eq, _ in _EQUIV:
+        for side, eq in PER_SIDE_EQUIVALENT.items():
             a, b = getattr(self, side), getattr(self, eq)
             if a is None and b is None:
                 raise ValueError(f"give {side} (per side) or {eq} (one-sided equivalent)")
@@ -117,53 +144,37 @@ class VcaStageSpec(Spec):
         """The physical parameters given (per-side or equivalent names), SI units."""
         return {k: v for k, v in self.model_dump().items() if k not in ("kind", "model") and v is not None}
 
-    def equivalent(self) -> VcaParameters:
-        """One-sided equivalent parameters (seed-facts 2)."""
-        return equivalent_parameters(self.values())
 
-
-def equivalent_parameters(values: dict) -> VcaParameters:
-    """One-sided equivalent parameters from per-side or equivalent values (seed-facts 2).
-
-    Parameters
-    ----------
-    values : dict
-        ``L1`` or ``L_eq``, ... (one of each pair) and the VCA and mechanical
-        parameters, SI units.
-
-    Returns
-    -------
-    VcaParameters
-        ``L' = 2 L1``, ``R'_L = 2 R_L1``, ``C' = C1/2``, ``R'_C = 2 R_C1``,
-        ``C'_s = C_s1/2``, ``R'_s = R_s1``; the rest unchanged.
-    """
-    eq = {}
-    for side, name, factor in _EQUIV:
-        v = values.get(name)
-        eq[name[:-3]] = float(v) if v is not None else float(values[side]) * factor
-    rest = {k: float(values[k]) for k in ("R_vca", "G", "N", "R_p", "R_m", "k_m", "m", "k", "d", "V_s")}
-    return VcaParameters(**eq, **rest)
+def _degree(coefficients) -> int:
+    """Degree of a polynomial given highest power first (leading zeros ignored)."""
+    c = list(coefficients)
+    while c and c[0] == 0:
+        c.pop(0)
+    return max(len(c) - 1, 0)
 
 
 class SectionSpec(Spec):
     """A first- or second-order factor ``num(s)/den(s)`` (coefficients, highest power first)."""
 
-    num: Annotated[tuple[float, ...], Field(min_length=1, max_length=3)]
-    den: Annotated[tuple[float, ...], Field(min_length=1, max_length=3)]
+    num: Annotated[tuple[Real, ...], Field(min_length=1, max_length=3,
+                                           description="numerator coefficients, highest power of s first")]
+    den: Annotated[tuple[Real, ...], Field(min_length=1, max_length=3,
+                                           description="denominator coefficients, highest power of s first")]
 
 
-Root = Union[float, Annotated[tuple[float, float], Field(description="[real, imag]")]]
+Root = Union[Real, Annotated[tuple[Real, Real], Field(description="[real, imag]")]]
 
 
 class TransferFunctionForm(Spec):
     """The ways of writing a transfer function: ``num``/``den`` or ``zeros``/``poles``/``gain``; ``Ts`` for ``z``."""
 
-    num: tuple[float, ...] | None = None
-    den: tuple[float, ...] | None = None
-    zeros: tuple[Root, ...] | None = None
-    poles: tuple[Root, ...] | None = None
-    gain: float | None = None
-    Ts: PositiveFloat | None = None
+    num: tuple[Real, ...] | None = Field(None, description="numerator coefficients, highest power first")
+    den: tuple[Real, ...] | None = Field(None, description="denominator coefficients, highest power first")
+    zeros: tuple[Root, ...] | None = Field(None, description="zeros in rad/s (a number or [re, im]; complex ones "
+                                                             "in conjugate pairs)")
+    poles: tuple[Root, ...] | None = Field(None, description="poles in rad/s (a number or [re, im])")
+    gain: Real | None = Field(None, description="gain k of k prod(s - z)/prod(s - p), or of the sections")
+    Ts: PositiveFloat | None = Field(None, description="sample time in s: the transfer function is in z")
 
 
 class TransferFunctionPlantSpec(TransferFunctionForm):
@@ -178,9 +189,10 @@ class TransferFunctionPlantSpec(TransferFunctionForm):
     """
 
     kind: Literal["transfer_function"]
-    sections: tuple[SectionSpec, ...] | None = None
-    delay_s: float = Field(0.0, ge=0)
-    V_s: PositiveFloat | None = None
+    sections: tuple[SectionSpec, ...] | None = Field(None, min_length=1,
+                                                     description="first- and second-order factors in s")
+    delay_s: NonNegativeFloat = Field(0.0, description="input delay, s")
+    V_s: PositiveFloat | None = Field(None, description="actuator limit, in the plant's input unit (V)")
 
     @model_validator(mode="after")
     def _one_form(self) -> TransferFunctionPlantSpec:
@@ -205,10 +217,12 @@ class TransferFunctionPlantSpec(TransferFunctionForm):
 
     @property
     def n_states(self) -> int:
-        """Order of the realisation."""
-        from nanotune.plant.realize import tf_plant
-
-        return tf_plant(self).n
+        """Order of the realisation (the denominator degree; no realisation is built)."""
+        if self.sections is not None:
+            return sum(_degree(sec.den) for sec in self.sections)
+        if self.poles is not None:
+            return len(self.poles)
+        return _degree(self.den)
 
 
 class StateSpacePlantSpec(Spec):
@@ -219,13 +233,13 @@ class StateSpacePlantSpec(Spec):
     """
 
     kind: Literal["state_space"]
-    A: tuple[tuple[float, ...], ...]
-    B: tuple[tuple[float, ...], ...]
-    C: tuple[tuple[float, ...], ...]
-    D: tuple[tuple[float, ...], ...] | None = None
-    Ts: PositiveFloat | None = None
-    delay_s: float = Field(0.0, ge=0)
-    V_s: PositiveFloat | None = None
+    A: tuple[tuple[Real, ...], ...] = Field(description="state matrix, n x n (1/s)")
+    B: tuple[tuple[Real, ...], ...] = Field(description="input matrix, n x 1")
+    C: tuple[tuple[Real, ...], ...] = Field(description="output matrix, 1 x n (position, m) or 2 x n (and current, A)")
+    D: tuple[tuple[Real, ...], ...] | None = Field(None, description="feedthrough, 1 x 1 or 2 x 1 (default 0)")
+    Ts: PositiveFloat | None = Field(None, description="sample time in s for a discrete plant")
+    delay_s: NonNegativeFloat = Field(0.0, description="input delay, s")
+    V_s: PositiveFloat | None = Field(None, description="actuator limit, in the plant's input unit (V)")
 
     @model_validator(mode="after")
     def _shapes(self) -> StateSpacePlantSpec:
@@ -259,61 +273,59 @@ PlantSpec = Annotated[Union[VcaStageSpec, TransferFunctionPlantSpec, StateSpaceP
 
 
 class SamplingSpec(Spec):
-    """``sampling``: ``Ts`` sample time of the controller in s."""
+    """``sampling``: the controller's sample time."""
 
-    Ts: PositiveFloat
+    Ts: PositiveFloat = Field(description="sample time of the controller, s")
 
 
 class FilterSpec(Spec):
-    """A first-order anti-aliasing low-pass, ``cutoff_hz`` in Hz."""
+    """A first-order anti-aliasing low-pass."""
 
-    cutoff_hz: PositiveFloat
+    cutoff_hz: PositiveFloat = Field(description="cut-off frequency, Hz")
 
 
 class FiltersSpec(Spec):
     """``filters``: anti-aliasing low-passes on the current and position measurements (``null``: none)."""
 
-    current: FilterSpec | None = None
-    position: FilterSpec | None = None
+    current: FilterSpec | None = Field(None, description="low-pass on the current measurement")
+    position: FilterSpec | None = Field(None, description="low-pass on the position measurement")
 
 
 class AliasingSpec(Spec):
     """``aliasing``: multiply the PSD by ``k_alias = pi cutoff_hz Ts`` (eq. 23)."""
 
-    cutoff_hz: PositiveFloat
+    cutoff_hz: PositiveFloat = Field(description="cut-off of the sensor's first-order filter, Hz")
 
 
 class TableFileSpec(Spec):
     """A PSD table in a CSV file with two columns, frequency (Hz) and PSD (unit^2/Hz)."""
 
-    file: str
-    points: tuple[tuple[PositiveFloat, PositiveFloat], ...] | None = None
+    file: str = Field(description="CSV file, relative to the config")
+    points: tuple[tuple[PositiveFloat, PositiveFloat], ...] | None = Field(
+        None, description="filled in by the loader from the file: [[f_hz, psd], ...]")
 
 
 class QuantizationSpec(Spec):
-    """Uniform quantisation of step ``lsb`` (unit of the location): white ``lsb^2/12`` over ``0 ... f_N``."""
+    """Uniform quantisation: white ``lsb^2/12`` over ``0 ... f_N``."""
 
-    lsb: PositiveFloat
+    lsb: PositiveFloat = Field(description="quantisation step, in the unit of the location (V for input_voltage)")
 
 
 class TimeSeriesSpec(Spec):
     """A PSD estimated (Welch) from a sampled signal in a CSV file.
 
-    ``file`` (relative to the config), ``column`` (name or 0-based index of
-    the signal, in the unit of the location), ``sample_rate_hz`` or
-    ``time_column``; ``nperseg`` (default: the record in 8 segments),
-    ``detrend`` (``constant`` or ``linear``). The Hann window's noise-power
-    bandwidth is corrected (scipy's ``scaling="density"``), so the PSD
-    integrates to the signal's variance.
+    The Hann window's noise-power bandwidth is corrected (scipy's
+    ``scaling="density"``), so the PSD integrates to the signal's variance.
     """
 
-    file: str
-    column: Union[str, int] = 1
-    sample_rate_hz: PositiveFloat | None = None
-    time_column: Union[str, int, None] = None
-    nperseg: PositiveInt | None = None
-    detrend: Literal["constant", "linear"] = "constant"
-    points: tuple[tuple[PositiveFloat, float], ...] | None = None
+    file: str = Field(description="CSV file, relative to the config")
+    column: Union[str, int] = Field(1, description="name or 0-based index of the signal column (unit of the location)")
+    sample_rate_hz: PositiveFloat | None = Field(None, description="sample rate, Hz (or give time_column)")
+    time_column: Union[str, int, None] = Field(None, description="name or index of a uniformly spaced time column, s")
+    nperseg: PositiveInt | None = Field(None, description="Welch segment length (default: the record in 8 segments)")
+    detrend: Literal["constant", "linear"] = Field("constant", description="detrending per segment")
+    samples: tuple[Real, ...] | None = Field(None, description="filled in by the loader: the signal")
+    rate_hz: PositiveFloat | None = Field(None, description="filled in by the loader: the sample rate, Hz")
 
     @model_validator(mode="after")
     def _rate(self) -> TimeSeriesSpec:
@@ -322,28 +334,29 @@ class TimeSeriesSpec(Spec):
         return self
 
 
-class NoiseSpec(Spec):
-    """A noise source: ``name``, ``location`` and a one-sided PSD.
+LOCATION_NAMES = ("output_disturbance", "position_sensor", "current_sensor", "input_voltage", "reference")
 
-    The PSD is one of ``white`` (unit^2/Hz), ``table`` (``[[f, psd], ...]`` or
-    ``{file: CSV}``), ``quantization`` (``{lsb}``) or ``timeseries`` (Welch of
-    a CSV record); ``band_hz: [f_lo, f_hi]`` makes it zero outside that band
-    (e.g. an encoder's white noise up to 10 kHz); ``aliasing`` multiplies by
-    eq. (23). Units by location: ``current_sensor`` A^2/Hz,
-    ``position_sensor``, ``output_disturbance`` and ``reference`` m^2/Hz,
-    ``input_voltage`` V^2/Hz.
+
+class NoiseSpec(Spec):
+    """A noise source: ``name``, ``location`` and a one-sided PSD (one of ``white``, ``table``, ``quantization``, ``timeseries``).
+
+    Units by location: ``current_sensor`` A^2/Hz; ``position_sensor``,
+    ``output_disturbance`` and ``reference`` m^2/Hz; ``input_voltage`` V^2/Hz
+    (the table of :mod:`nanotune.noise.locations`).
     """
 
-    name: str = Field(min_length=1)
-    location: Literal["current_sensor", "position_sensor", "output_disturbance", "input_voltage", "reference"]
-    white: PositiveFloat | None = None
+    name: str = Field(min_length=1, description="name in reports")
+    location: Literal[LOCATION_NAMES] = Field(description="where it enters the loop")
+    white: PositiveFloat | None = Field(None, description="white PSD level, unit^2/Hz")
     table: Union[Annotated[tuple[tuple[PositiveFloat, PositiveFloat], ...], Field(min_length=2)],
-                 TableFileSpec] | None = None
-    quantization: QuantizationSpec | None = None
-    timeseries: TimeSeriesSpec | None = None
-    band_hz: tuple[float, float] | None = None
-    aliasing: AliasingSpec | None = None
-    description: str | None = None
+                 TableFileSpec] | None = Field(None, description="[[f_hz, psd], ...] (log-log interpolated, end "
+                                                                 "values held) or {file: CSV}")
+    quantization: QuantizationSpec | None = Field(None, description="quantisation noise {lsb}")
+    timeseries: TimeSeriesSpec | None = Field(None, description="Welch PSD of a recorded signal")
+    band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
+        None, description="[f_lo, f_hi] in Hz outside which the PSD is zero")
+    aliasing: AliasingSpec | None = Field(None, description="multiply by k_alias of eq. (23)")
+    description: str | None = Field(None, description="free text (where the numbers come from)")
 
     @model_validator(mode="after")
     def _one_psd(self) -> NoiseSpec:
@@ -351,18 +364,16 @@ class NoiseSpec(Spec):
         if sum(given) != 1:
             raise ValueError("give exactly one of white, table, quantization or timeseries")
         pts = self.table_points()
-        if pts is not None and self.table is not None:
+        if pts is not None:
             fs = [p[0] for p in pts]
-            if len(fs) < 2 or any(b <= a for a, b in zip(fs, fs[1:])):
+            if len(fs) < 2 or any(b <= a for a, b in zip(fs, fs[1:], strict=False)):
                 raise ValueError("table frequencies must be at least two, strictly increasing")
-        if self.band_hz is not None and not 0 <= self.band_hz[0] < self.band_hz[1]:
+        if self.band_hz is not None and not self.band_hz[0] < self.band_hz[1]:
             raise ValueError("band_hz must be [f_lo, f_hi] with 0 <= f_lo < f_hi")
         return self
 
     def table_points(self) -> tuple | None:
-        """The tabulated PSD as ``((f_hz, psd), ...)`` (tables and time series), else ``None``."""
-        if self.timeseries is not None:
-            return self.timeseries.points
+        """The tabulated PSD as ``((f_hz, psd), ...)``, else ``None`` (time series: see :mod:`nanotune.noise`)."""
         if self.table is None:
             return None
         if isinstance(self.table, TableFileSpec):
@@ -373,138 +384,155 @@ class NoiseSpec(Spec):
 class LqgISpec(Spec):
     """``kind: lqg_i`` -- LQR with integrator + Kalman filter, continuous-time weights (Table II).
 
-    ``q``: diagonal of Q, one entry per plant state plus the integrator
-    (8 for the eddy-current VCA stage); ``R``: input weight (1/V^2);
-    ``qn``: diagonal of the process-noise intensity (one per plant state);
-    ``rn``: measurement-noise intensities of ``[x, i]`` (m^2 s, A^2 s).
-    Each entry is a number or ``{value, vary, min, max}`` for ``optimize``.
+    The state order of ``q`` and ``qn`` is the plant's (for the eddy-current
+    VCA stage ``[x_dot, x, i_L', u_c', u_cs', dPhi_e/dt, Phi_e]``, then the
+    integrator ``z_I`` in ``q``; ``nanotune describe`` lists it). Each entry is
+    a number or ``{value, vary, min, max}`` for ``optimize``.
     """
 
     kind: Literal["lqg_i"]
-    q: tuple[WeightValue, ...]
-    R: WeightValue = 1.0
-    qn: tuple[WeightValue, ...]
-    rn: Annotated[tuple[WeightValue, ...], Field(min_length=1, max_length=2)]
-    estimator: Literal["predictor", "current"] = "predictor"
+    q: tuple[WeightValue, ...] = Field(description="diagonal of Q: one per plant state (1/state unit^2 s), then "
+                                                   "the integrator z_I (1/(m s)^2 s)")
+    R: WeightValue = Field(1.0, description="input weight, 1/V^2 s (held fixed unless {vary: true})")
+    qn: tuple[WeightValue, ...] = Field(description="process-noise intensity per plant state, state unit^2/s")
+    rn: Annotated[tuple[WeightValue, ...], Field(min_length=1, max_length=2)] = Field(
+        description="measurement-noise intensities of [x, i], m^2 s and A^2 s (Rd = Rn/Ts)")
+    estimator: Literal["predictor", "current"] = Field("predictor", description="predictor (eq. 15) or current form")
 
 
 class NotchSpec(Spec):
-    """Notch of eq. (17b): ``omega_n`` rad/s, depth ``D`` (1), damping ``xi`` (1)."""
+    """Notch of eq. (17b)."""
 
-    omega_n: PositiveFloat
-    D: PositiveFloat
-    xi: PositiveFloat
+    omega_n: PositiveFloat = Field(description="notch frequency, rad/s")
+    D: PositiveFloat = Field(description="depth, 1")
+    xi: PositiveFloat = Field(description="damping, 1")
 
 
 class CurrentPISpec(Spec):
-    """Current controller ``C_c = k_i (1 + s T_i)/s * notch`` (eq. 17): ``k_i`` V/(A s), ``T_i`` s."""
+    """Current controller ``C_c = k_i (1 + s T_i)/s * notch`` (eq. 17)."""
 
-    k_i: PositiveFloat
-    T_i: PositiveFloat
-    notch: NotchSpec | None = None
+    k_i: PositiveFloat = Field(description="integral gain, V/(A s)")
+    T_i: PositiveFloat = Field(description="lead time constant, s")
+    notch: NotchSpec | None = Field(None, description="optional notch")
 
 
 class PositionPIDSpec(Spec):
-    """Position PID ``k_p + k_i/s + k_d s/(1 + s T_t)`` (eq. 18): A/m, A/(m s), A s/m, s."""
+    """Position PID ``k_p + k_i/s + k_d s/(1 + s T_t)`` (eq. 18), output a current set-point in A."""
 
-    k_p: float = Field(ge=0)
-    k_i: float = Field(ge=0)
-    k_d: float = Field(ge=0)
-    T_t: PositiveFloat
+    k_p: NonNegativeFloat = Field(description="proportional gain, A/m")
+    k_i: NonNegativeFloat = Field(description="integral gain, A/(m s)")
+    k_d: NonNegativeFloat = Field(description="derivative gain, A s/m")
+    T_t: PositiveFloat = Field(description="derivative filter time constant, s")
+
+    @model_validator(mode="after")
+    def _some_gain(self) -> PositionPIDSpec:
+        if self.k_p == 0 and self.k_i == 0 and self.k_d == 0:
+            raise ValueError("all gains are zero: the position loop would be open")
+        return self
 
 
 class DiscretizationSpec(Spec):
-    """How a continuous controller is discretised: ``tustin`` (optionally ``prewarp_hz``) or ``zoh``."""
+    """How a continuous controller is discretised."""
 
-    method: Literal["tustin", "zoh"] = "tustin"
-    prewarp_hz: PositiveFloat | None = None
+    method: Literal["tustin", "zoh"] = Field("tustin", description="tustin (bilinear) or zoh")
+    prewarp_hz: PositiveFloat | None = Field(None, description="Tustin prewarping frequency, Hz")
 
 
 class KalmanSpec(Spec):
     """Kalman filter weights (continuous, ``kalmd`` semantics) and estimator form."""
 
-    qn: tuple[PositiveFloat, ...]
-    rn: Annotated[tuple[PositiveFloat, PositiveFloat], Field()]
-    estimator: Literal["predictor", "current"] = "predictor"
+    qn: tuple[PositiveFloat, ...] = Field(description="process-noise intensity per plant state, state unit^2/s")
+    rn: tuple[PositiveFloat, PositiveFloat] = Field(description="measurement-noise intensities of [x, i], m^2 s, A^2 s")
+    estimator: Literal["predictor", "current"] = Field("predictor", description="predictor or current form")
 
 
 class CascadeSpec(Spec):
     """``kind: cascade`` -- current PI + notch inside a position PID (CC)."""
 
     kind: Literal["cascade"]
-    current: CurrentPISpec
-    position: PositionPIDSpec
-    discretization: DiscretizationSpec = DiscretizationSpec()
+    current: CurrentPISpec = Field(description="inner current loop")
+    position: PositionPIDSpec = Field(description="outer position loop")
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of both")
 
 
 class CascadeKfSpec(Spec):
     """``kind: cascade_kf`` -- the cascade fed with the Kalman filter's current estimate (CC+KF)."""
 
     kind: Literal["cascade_kf"]
-    current: CurrentPISpec
-    position: PositionPIDSpec
-    discretization: DiscretizationSpec = DiscretizationSpec()
-    kalman: KalmanSpec
+    current: CurrentPISpec = Field(description="inner current loop")
+    position: PositionPIDSpec = Field(description="outer position loop")
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of both")
+    kalman: KalmanSpec = Field(description="the Kalman filter whose current estimate the inner loop uses")
 
 
-ParamValue = Union[float, Param]
+ParamValue = Union[Real, Param]
 
 
 class PidSpec(Spec):
-    """``kind: pid`` -- ``k_p + k_i/s + k_d s/(1 + s T_f)`` on the position error (V/m, V/(m s), V s/m, s)."""
+    """``kind: pid`` -- ``k_p + k_i/s + k_d s/(1 + s T_f)`` on the position error."""
 
     kind: Literal["pid"]
-    k_p: ParamValue = 0.0
-    k_i: ParamValue = 0.0
-    k_d: ParamValue = 0.0
-    T_f: ParamValue = 1e-4
-    discretization: DiscretizationSpec = DiscretizationSpec()
+    k_p: ParamValue = Field(0.0, description="proportional gain, V/m")
+    k_i: ParamValue = Field(0.0, description="integral gain, V/(m s)")
+    k_d: ParamValue = Field(0.0, description="derivative gain, V s/m")
+    T_f: ParamValue = Field(1e-4, description="derivative filter time constant, s")
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation")
+
+    @model_validator(mode="after")
+    def _some_gain(self) -> PidSpec:
+        if all(param_value(getattr(self, k)) == 0 for k in ("k_p", "k_i", "k_d")):
+            raise ValueError("all gains are zero: the loop would be open")
+        if param_value(self.T_f) <= 0:
+            raise PathError("T_f", "expected a positive filter time constant")
+        return self
 
 
 class LeadLagStageSpec(Spec):
-    """One section ``(T s + 1)/(D T s + 1)``: a lead for ``0 < D < 1``, a lag for ``D > 1`` (T in s)."""
+    """One section ``(T s + 1)/(D T s + 1)``: a lead for ``0 < D < 1``, a lag for ``D > 1``."""
 
-    T: ParamValue
-    D: ParamValue
+    T: ParamValue = Field(description="time constant, s")
+    D: ParamValue = Field(description="pole/zero ratio, 1")
 
 
 class LeadLagSpec(Spec):
-    """``kind: lead_lag`` -- Okyay et al. eq. (7): ``K_p (T_a s + 1)/(D_a T_a s + 1) (T_d s + 1)/(D_d T_d s + 1)``.
-
-    ``K_p`` in V/m; ``lead`` (``0 < D < 1``) and ``lag`` (``D > 1``) sections, either optional.
-    """
+    """``kind: lead_lag`` -- Okyay et al. eq. (7): ``K_p (T_a s + 1)/(D_a T_a s + 1) (T_d s + 1)/(D_d T_d s + 1)``."""
 
     kind: Literal["lead_lag"]
-    K_p: ParamValue
-    lead: LeadLagStageSpec | None = None
-    lag: LeadLagStageSpec | None = None
-    discretization: DiscretizationSpec = DiscretizationSpec()
+    K_p: ParamValue = Field(description="gain, V/m")
+    lead: LeadLagStageSpec | None = Field(None, description="lead section (0 < D < 1)")
+    lag: LeadLagStageSpec | None = Field(None, description="lag section (D > 1)")
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation")
+
+    @model_validator(mode="after")
+    def _nonzero(self) -> LeadLagSpec:
+        if param_value(self.K_p) == 0:
+            raise PathError("K_p", "a zero gain opens the loop")
+        return self
 
 
 class DampingPiSpec(Spec):
     """``kind: damping_pi`` -- Eielsen et al. eq. (16)-(18): ``W(s) (k_p s + k_i)/s W(s)``.
 
     ``W = w_c^2/(s^2 + sqrt(2) w_c s + w_c^2)`` (second-order Butterworth, the
-    anti-aliasing and reconstruction filters with a common cut-off
-    ``cutoff_hz``); ``k_p`` in V/m, ``k_i`` in V/(m s).
+    anti-aliasing and reconstruction filters with a common cut-off).
     """
 
     kind: Literal["damping_pi"]
-    k_p: ParamValue
-    k_i: ParamValue
-    cutoff_hz: ParamValue
-    discretization: DiscretizationSpec = DiscretizationSpec()
+    k_p: ParamValue = Field(description="proportional (damping) gain, V/m")
+    k_i: ParamValue = Field(description="integral gain, V/(m s)")
+    cutoff_hz: ParamValue = Field(description="cut-off of the Butterworth filters W_a = W_r, Hz")
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation")
 
 
 class TransferFunctionControllerSpec(TransferFunctionForm):
-    """``kind: transfer_function`` -- a given controller on the position error.
+    """``kind: transfer_function`` -- a given controller on the position error (V/m).
 
     ``C(s)`` as ``num``/``den`` or ``zeros``/``poles``/``gain``, discretised by
     ``discretization``; or, with ``Ts`` (s), a given ``C(z)``.
     """
 
     kind: Literal["transfer_function"]
-    discretization: DiscretizationSpec = DiscretizationSpec()
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of C(s)")
 
     @model_validator(mode="after")
     def _one_form(self) -> TransferFunctionControllerSpec:
@@ -512,6 +540,12 @@ class TransferFunctionControllerSpec(TransferFunctionForm):
         b = self.poles is not None
         if a == b:
             raise ValueError("give num and den, or poles (with zeros and gain)")
+        if a and not any(self.num):
+            raise PathError("num", "a zero numerator is no controller")
+        if a and not any(self.den):
+            raise PathError("den", "the denominator is zero")
+        if b and self.gain == 0:
+            raise PathError("gain", "a zero gain is no controller")
         return self
 
 
@@ -520,178 +554,131 @@ ControllerSpec = Annotated[Union[LqgISpec, CascadeSpec, CascadeKfSpec, PidSpec, 
 
 
 class GridSpec(Spec):
-    """Frequency grid: ``f_min_hz``, ``f_max_hz`` (default: Nyquist) in Hz, ``points`` log-spaced."""
+    """Frequency grid of the analysis (log-spaced, refined at resonances)."""
 
-    f_min_hz: PositiveFloat = 0.1
-    f_max_hz: PositiveFloat | None = None
-    points: Annotated[int, Field(ge=50, le=200000)] = 2000
+    f_min_hz: PositiveFloat = Field(0.1, description="lowest frequency, Hz")
+    f_max_hz: PositiveFloat | None = Field(None, description="highest frequency, Hz (default: Nyquist)")
+    points: Annotated[int, BeforeValidator(_integer), Field(ge=50, le=200000)] = Field(
+        2000, description="log-spaced points (50 ... 200000)")
 
 
 class AnalysisSpec(Spec):
-    """``analysis``: grid, rms band ``f1_hz``-``f2_hz`` (default 1 Hz to Nyquist), domain, bandwidth definition.
+    """``analysis``: grid, rms band, domain and bandwidth definition."""
 
-    ``bandwidth``: ``t`` (first -3 dB fall of ``|T|``, the main paper) or ``s``
-    (first -3 dB rise of ``|S|``, the XY-stage and damping-PI papers) -- the
-    one the cost's ``e1`` uses.
-    """
-
-    grid: GridSpec = GridSpec()
-    f1_hz: PositiveFloat = 1.0
-    f2_hz: PositiveFloat | None = None
-    domain: Literal["hybrid", "discrete", "continuous"] = "hybrid"
-    bandwidth: Literal["t", "s"] = "t"
+    grid: GridSpec = Field(GridSpec(), description="frequency grid")
+    f1_hz: PositiveFloat = Field(1.0, description="lower limit of the rms band, Hz")
+    f2_hz: PositiveFloat | None = Field(None, description="upper limit of the rms band, Hz (default: Nyquist)")
+    domain: Literal["hybrid", "discrete", "continuous"] = Field(
+        "hybrid", description="hybrid (plant at s with the hold, controller at z), discrete (ZOH plant at z) or "
+                              "continuous (C(s), no hold)")
+    bandwidth: Literal["t", "s"] = Field(
+        "t", description="t: first -3 dB fall of |T| (main paper); s: first -3 dB rise of |S| (XY-stage and "
+                         "damping-PI papers); the one the cost's e1 uses")
 
 
 class TargetsSpec(Spec):
     """``targets``: the cost ``optimize`` minimises.
 
-    ``cost: deb`` (default) is Table I with ``f3db_hz`` (Hz), ``x_rms_max_m``
-    (m) and weights ``w1``-``w5``; ``cost: flatness`` is Eielsen eq. (22),
-    ``||1 - |T|||_2`` over ``flatness_band_hz`` (default: the whole grid).
+    ``cost: deb`` (default) is Table I, ``J = sum_k (e_k/w_k)^2``; ``cost:
+    flatness`` is Eielsen eq. (22), ``||1 - |T|||_2`` over ``flatness_band_hz``.
     """
 
-    cost: Literal["deb", "flatness"] = "deb"
-    flatness_band_hz: tuple[float, float] | None = None
-    f3db_hz: PositiveFloat = 700.0
-    x_rms_max_m: PositiveFloat = 1e-9
-    w1: PositiveFloat = 10.0
-    w2: PositiveFloat = 1e-9
-    w3: PositiveFloat = 1.0
-    w4: PositiveFloat = 2.0
-    w5: PositiveFloat = 5e-3
+    cost: Literal["deb", "flatness"] = Field("deb", description="deb (Table I) or flatness (Eielsen eq. 22)")
+    flatness_band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
+        None, description="[f_lo, f_hi] of the flatness cost, Hz (default: the whole grid)")
+    f3db_hz: PositiveFloat = Field(700.0, description="bandwidth target f3dB_d, Hz")
+    x_rms_max_m: PositiveFloat = Field(1e-9, description="rms error limit, m")
+    w1: PositiveFloat = Field(10.0, description="normalisation of e1 = f3dB - f3dB_d, Hz")
+    w2: PositiveFloat = Field(1e-9, description="normalisation of e2 = max(0, x_rms - x_rms_max), m")
+    w3: PositiveFloat = Field(1.0, description="normalisation of e3 = ||T||inf, dB")
+    w4: PositiveFloat = Field(2.0, description="normalisation of e4 = ||S||inf, dB")
+    w5: PositiveFloat = Field(5e-3, description="normalisation of e5 = |S(j 2 pi 1 Hz)|, 1")
+
+    @model_validator(mode="after")
+    def _band(self) -> TargetsSpec:
+        if self.flatness_band_hz is not None and not self.flatness_band_hz[0] < self.flatness_band_hz[1]:
+            raise PathError("flatness_band_hz", "expected [f_lo, f_hi] with f_lo < f_hi")
+        return self
 
 
 class FitMeasurementSpec(Spec):
-    """A measured FRF: ``file`` (CSV, relative to the config), ``transfer``, band (Hz), ``weight`` (1).
+    """A measured FRF for ``fit``."""
 
-    ``transfer``: ``u_pwm->i_vca`` (A/V) or ``u_pwm->x`` (m/V); for the
-    ``vca_only`` model the input is the coil voltage.
-    """
-
-    file: str
-    transfer: Literal["u_pwm->i_vca", "u_pwm->x"]
-    f_min_hz: PositiveFloat | None = None
-    f_max_hz: PositiveFloat | None = None
-    weight: PositiveFloat = 1.0
+    file: str = Field(description="FRF CSV file, relative to the config")
+    transfer: Literal["u_pwm->i_vca", "u_pwm->x"] = Field(
+        description="u_pwm->i_vca (A/V) or u_pwm->x (m/V); for the vca_only model the input is the coil voltage")
+    f_min_hz: PositiveFloat | None = Field(None, description="lowest frequency used, Hz")
+    f_max_hz: PositiveFloat | None = Field(None, description="highest frequency used, Hz")
+    weight: PositiveFloat = Field(1.0, description="weight of this measurement, 1")
 
 
 class FitParamSpec(Weight):
     """A plant parameter in the fit, lmfit's shape: start ``value`` (default: the plant's), ``vary``, bounds."""
 
-    value: PositiveFloat | None = None
+    value: PositiveFloat | None = Field(None, description="start value (default: the plant's), parameter unit")
 
 
 class DelaySpec(Spec):
-    """An FRF delay ``exp(-s T_d)``: ``value``, ``min``, ``max`` in s, ``vary``."""
+    """An FRF delay ``exp(-s T_d)``."""
 
-    value: float = Field(0.0, ge=0)
-    vary: bool = True
-    min: float = Field(0.0, ge=0)
-    max: PositiveFloat = 1e-3
+    value: NonNegativeFloat = Field(0.0, description="start (or fixed) delay, s")
+    vary: bool = Field(True, description="whether it is fitted")
+    min: NonNegativeFloat = Field(0.0, description="lower bound, s")
+    max: PositiveFloat = Field(1e-3, description="upper bound, s")
+
+    @model_validator(mode="after")
+    def _inside(self) -> DelaySpec:
+        if not self.min < self.max:
+            raise ValueError(f"min must be below max (got min={self.min}, max={self.max})")
+        if not self.min <= self.value <= self.max:
+            raise PathError("value", f"expected a delay inside [min, max] = [{self.min}, {self.max}] s")
+        return self
 
 
 class FitSpec(Spec):
-    """``fit``: FRF measurements, the parameters to identify and how.
+    """``fit``: FRF measurements, the parameters to identify and how."""
 
-    ``model``: ``eddy_current``, ``constant_inductance``, ``vca_only`` or ``both``
-    (eddy-current and constant-inductance); ``residual``: ``log`` (log-magnitude
-    and phase error, default), ``relative`` or ``absolute``; ``weighting``:
-    ``none`` or ``coherence``; ``emphasis``: ``log`` (weight each point by
-    ``sqrt(delta log f)`` so that dense linear grids do not let the top decade
-    dominate) or ``none``; ``delay``: an optional fitted delay.
-    """
-
-    model: Literal["eddy_current", "constant_inductance", "vca_only", "both"] = "eddy_current"
-    measurements: tuple[FitMeasurementSpec, ...] = ()
-    parameters: dict[str, FitParamSpec] = Field(default_factory=dict)
-    residual: Literal["log", "relative", "absolute"] = "log"
-    weighting: Literal["none", "coherence"] = "none"
-    emphasis: Literal["log", "none"] = "log"
-    delay: DelaySpec | None = None
+    model: Literal["eddy_current", "constant_inductance", "vca_only", "both"] = Field(
+        "eddy_current", description="model to fit; both: eddy_current and constant_inductance side by side")
+    measurements: tuple[FitMeasurementSpec, ...] = Field((), description="FRF files (or --current/--position)")
+    parameters: dict[str, FitParamSpec] = Field(default_factory=dict, description="plant parameters to fit")
+    residual: Literal["log", "relative", "absolute"] = Field(
+        "log", description="log (log-magnitude and phase error), relative or absolute")
+    weighting: Literal["none", "coherence"] = Field("none", description="none, or coherence (needs that column)")
+    emphasis: Literal["log", "none"] = Field(
+        "log", description="log: weight points by sqrt(delta log f) so that dense linear grids do not dominate")
+    delay: DelaySpec | None = Field(None, description="an optional fitted delay")
 
 
 class RobustSpec(Spec):
-    """``robust``: Monte-Carlo plant variation of the ``nanotune robust`` command.
+    """``robust``: Monte-Carlo plant variation of the ``nanotune robust`` command."""
 
-    ``parameters`` (plant names; default all but ``V_s``), ``spread`` (relative
-    half-width of the uniform draw, 1), ``samples``.
-    """
-
-    parameters: tuple[str, ...] | None = None
-    spread: float = Field(0.15, gt=0, lt=1)
-    samples: PositiveInt = 100
+    parameters: tuple[str, ...] | None = Field(None, description="plant parameter names (default: all but V_s)")
+    spread: Annotated[float, BeforeValidator(_number), Field(gt=0, lt=1)] = Field(
+        0.15, description="relative half-width of the uniform draw, 1")
+    samples: PositiveInt = Field(100, description="number of drawn plants")
 
 
 class Config(Spec):
     """A whole nanotune configuration."""
 
-    plant: PlantSpec
-    sampling: SamplingSpec
-    filters: FiltersSpec = FiltersSpec()
-    noise: tuple[NoiseSpec, ...] = ()
-    controllers: dict[str, ControllerSpec] = Field(min_length=1)
-    analysis: AnalysisSpec = AnalysisSpec()
-    targets: TargetsSpec = TargetsSpec()
-    fit: FitSpec | None = None
-    robust: RobustSpec | None = None
+    plant: PlantSpec = Field(description="the plant (kind: vca_stage, transfer_function or state_space)")
+    sampling: SamplingSpec = Field(description="the controller's sampling")
+    filters: FiltersSpec = Field(FiltersSpec(), description="anti-aliasing filters")
+    noise: tuple[NoiseSpec, ...] = Field((), description="uncorrelated noise sources")
+    controllers: dict[str, ControllerSpec] = Field(min_length=1, description="controllers by name")
+    analysis: AnalysisSpec = Field(AnalysisSpec(), description="frequency-domain analysis")
+    targets: TargetsSpec = Field(TargetsSpec(), description="the optimisation targets and cost")
+    fit: FitSpec | None = Field(None, description="the FRF fit of `nanotune fit`")
+    robust: RobustSpec | None = Field(None, description="defaults of `nanotune robust`")
 
     @model_validator(mode="after")
     def _consistent(self) -> Config:
-        if self.robust is not None and self.robust.parameters:
-            have = list(self.plant.values())
-            for i, name in enumerate(self.robust.parameters):
-                if name not in have:
-                    raise PathError(f"robust.parameters.{i}", f"{name!r} is not a parameter of the plant "
-                                                              f"(plant parameters: {', '.join(have)})")
-        if self.fit is not None:
-            have = list(self.plant.values())
-            for name in self.fit.parameters:
-                if name not in have:
-                    import difflib
-
-                    hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
-                    extra = f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
-                    raise PathError(f"fit.parameters.{name}", "not a parameter of the plant" + extra)
-        ny = self.plant.n_outputs
-        if ny < 2:
-            for i, src in enumerate(self.noise):
-                if src.location == "current_sensor":
-                    raise PathError(f"noise.{i}.location", "the plant has no current output for a current_sensor source")
-            if self.filters.current is not None:
-                raise PathError("filters.current", "the plant has no current output to filter")
-            for name, c in self.controllers.items():
-                if isinstance(c, (LqgISpec, CascadeSpec, CascadeKfSpec)) and not isinstance(c, LqgISpec):
-                    raise PathError(f"controllers.{name}.kind", f"{c.kind} needs a plant with a current output")
-        if getattr(self.plant, "Ts", None) is not None and (self.filters.current or self.filters.position):
-            raise PathError("filters", "a discrete plant (plant.Ts) already contains its filters: give none")
-        n = self.plant.n_states
-        for name, c in self.controllers.items():
-            states = f"for a {n}-state plant"
-            outputs = f"(one per measured output of the plant, {ny})"
-            if isinstance(c, LqgISpec):
-                checks = (("q", c.q, n + 1, states), ("qn", c.qn, n, states), ("rn", c.rn, ny, outputs))
-            elif isinstance(c, CascadeKfSpec):
-                checks = (("kalman.qn", c.kalman.qn, n, states), ("kalman.rn", c.kalman.rn, ny, outputs))
-            else:
-                checks = ()
-            for key, vec, want, why in checks:
-                if len(vec) != want:
-                    raise PathError(f"controllers.{name}.{key}", f"expected {want} values {why} (got {len(vec)})")
-        names = [s.name for s in self.noise]
-        dup = {x for x in names if names.count(x) > 1}
-        if dup:
-            raise PathError("noise", f"noise source names must be unique (repeated: {', '.join(sorted(dup))})")
-        fN = 0.5 / self.sampling.Ts
-        g = self.analysis.grid
-        fmax = g.f_max_hz or fN
-        if not g.f_min_hz < fmax:
-            raise PathError("analysis.grid", f"f_min_hz must be below f_max_hz ({fmax} Hz)")
-        f2 = self.analysis.f2_hz or fN
-        if not self.analysis.f1_hz < f2:
-            raise PathError("analysis", f"f1_hz must be below f2_hz ({f2} Hz)")
-        if not (g.f_min_hz <= self.analysis.f1_hz and f2 <= fmax * (1 + 1e-12)):
-            raise PathError("analysis", f"the rms band [{self.analysis.f1_hz}, {f2}] Hz must lie inside the grid "
-                                        f"[{g.f_min_hz}, {fmax}] Hz")
+        _check_parameter_names(self)
+        _check_outputs(self)
+        _check_vector_lengths(self)
+        _check_noise_names(self)
+        _check_bands(self)
         return self
 
     @property
@@ -700,10 +687,95 @@ class Config(Spec):
         return 0.5 / self.sampling.Ts
 
 
-class PathError(ValueError):
-    """A validation error that knows its key path (raised inside validators)."""
+def _close_names(name: str, have: list[str]) -> str:
+    import difflib
 
-    def __init__(self, path: str, message: str) -> None:
+    hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
+    return f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
+
+
+def _check_parameter_names(cfg: Config) -> None:
+    have = list(cfg.plant.values())
+    if cfg.robust is not None:
+        for i, name in enumerate(cfg.robust.parameters or ()):
+            if name not in have:
+                raise RootError(f"robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
+                                + _close_names(name, have))
+    if cfg.fit is not None:
+        for name in cfg.fit.parameters:
+            if name not in have:
+                raise RootError(f"fit.parameters.{name}", "not a parameter of the plant" + _close_names(name, have))
+
+
+def _check_outputs(cfg: Config) -> None:
+    if cfg.plant.n_outputs < 2:
+        for i, src in enumerate(cfg.noise):
+            if src.location == "current_sensor":
+                raise RootError(f"noise.{i}.location", "the plant has no current output for a current_sensor source")
+        if cfg.filters.current is not None:
+            raise RootError("filters.current", "the plant has no current output to filter")
+        for name, c in cfg.controllers.items():
+            if isinstance(c, (CascadeSpec, CascadeKfSpec)):
+                raise RootError(f"controllers.{name}.kind", f"{c.kind} needs a plant with a current output")
+    if getattr(cfg.plant, "Ts", None) is not None and (cfg.filters.current or cfg.filters.position):
+        raise RootError("filters", "a discrete plant (plant.Ts) already contains its filters: give none")
+
+
+def _check_vector_lengths(cfg: Config) -> None:
+    n, ny = cfg.plant.n_states, cfg.plant.n_outputs
+    states = f"for a {n}-state plant"
+    outputs = f"(one per measured output of the plant, {ny})"
+    for name, c in cfg.controllers.items():
+        if isinstance(c, LqgISpec):
+            checks = (("q", c.q, n + 1, states + " plus the integrator"), ("qn", c.qn, n, states),
+                      ("rn", c.rn, ny, outputs))
+        elif isinstance(c, CascadeKfSpec):
+            checks = (("kalman.qn", c.kalman.qn, n, states), ("kalman.rn", c.kalman.rn, ny, outputs))
+        else:
+            checks = ()
+        for key, vec, want, why in checks:
+            if len(vec) != want:
+                raise RootError(f"controllers.{name}.{key}", f"expected {want} values {why} (got {len(vec)})")
+
+
+def _check_noise_names(cfg: Config) -> None:
+    names = [s.name for s in cfg.noise]
+    dup = {x for x in names if names.count(x) > 1}
+    if dup:
+        raise RootError("noise", f"noise source names must be unique (repeated: {', '.join(sorted(dup))})")
+
+
+def _check_bands(cfg: Config) -> None:
+    fN = cfg.f_nyquist_hz
+    g = cfg.analysis.grid
+    fmax = g.f_max_hz or fN
+    if not g.f_min_hz < fmax:
+        raise RootError("analysis.grid", f"f_min_hz must be below f_max_hz ({fmax} Hz)")
+    f2 = cfg.analysis.f2_hz or fN
+    if not cfg.analysis.f1_hz < f2:
+        raise RootError("analysis", f"f1_hz must be below f2_hz ({f2} Hz)")
+    if not (g.f_min_hz <= cfg.analysis.f1_hz and f2 <= fmax * (1 + 1e-12)):
+        raise RootError("analysis", f"the rms band [{cfg.analysis.f1_hz}, {f2}] Hz must lie inside the grid "
+                                    f"[{g.f_min_hz}, {fmax}] Hz")
+    if cfg.analysis.domain == "discrete" and f2 > fN * (1 + 1e-12):
+        raise RootError("analysis.f2_hz", f"the discrete domain ends at the Nyquist frequency ({fN:g} Hz)")
+
+
+class PathError(ValueError):
+    """A validation error that knows its key path (raised inside validators).
+
+    ``path`` is relative to the mapping being validated, or from the document's
+    root with ``absolute=True`` (the checks of the whole :class:`Config`).
+    """
+
+    def __init__(self, path: str, message: str, absolute: bool = False) -> None:
         self.path = path
         self.message = message
-        super().__init__(f"@{path}@ {message}")
+        super().__init__(f"@{'/' if absolute else ''}{path}@ {message}")
+
+
+class RootError(PathError):
+    """A :class:`PathError` whose path starts at the document's root."""
+
+    def __init__(self, path: str, message: str) -> None:
+        super().__init__(path, message, absolute=True)

@@ -27,14 +27,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nanotune.config.schema import equivalent_parameters
+from nanotune.config.schema import FitSpec
 from nanotune.errors import FitError, ModelError
 from nanotune.io.frf import Frf
-from nanotune.params import ParameterSet
+from nanotune.params import Parameter, ParameterSet, make_parameter
 from nanotune.plant.statespace import freqresp_matrices
-from nanotune.plant.vca import vca_stage
+from nanotune.plant.vca import equivalent_parameters, vca_stage
 
 DELAY = "T_d"
+AMPLIFIER = {"L1", "R_L1", "C1", "R_C1", "C_s1", "R_s1", "L_eq", "R_L_eq", "C_eq", "R_C_eq", "C_s_eq", "R_s_eq"}
+NOT_IN_MODEL = {"constant_inductance": {"G", "R_p"}, "vca_only": AMPLIFIER | {"V_s"}, "eddy_current": set()}
 OUTPUT = {"u_pwm->x": 0, "u_pwm->i_vca": 1}
 UNITS = {"u_pwm->x": "m/V", "u_pwm->i_vca": "A/V"}
 
@@ -204,3 +206,39 @@ class FitProblem:
         r = r * self.w
         out = np.concatenate([r.real, r.imag])
         return np.where(np.isfinite(out), out, 1e3)
+
+
+def build_problem(cfg, meas: list[Measurement], model: str) -> FitProblem:
+    """The fit problem of a config for one model.
+
+    Parameters
+    ----------
+    cfg : Config
+        Validated config with a ``fit`` section (or none: nothing varied).
+    meas : list of Measurement
+        The data.
+    model : str
+        ``eddy_current``, ``constant_inductance`` or ``vca_only``.
+
+    Returns
+    -------
+    FitProblem
+        Parameters varied are those of ``fit.parameters`` with ``vary`` that exist in the model.
+    """
+    fs = cfg.fit or FitSpec()
+    values = cfg.plant.values()
+    params = []
+    for name, ps in fs.parameters.items():
+        if not ps.vary or name in NOT_IN_MODEL[model]:
+            if ps.value is not None:
+                values[name] = ps.value
+            continue
+        v = ps.value if ps.value is not None else values[name]
+        params.append(make_parameter(name, v, True, ps.min, ps.max, "parameter", f"fit.parameters.{name}"))
+    d = fs.delay
+    if d is not None and d.vary:
+        params.append(Parameter(DELAY, d.value, True, d.min, d.max, log=False))
+    if not params:
+        raise FitError("nothing to fit: no parameter of fit.parameters is varied")
+    return FitProblem(values, ParameterSet(tuple(params)), meas, model, fs.residual, fs.weighting, fs.emphasis,
+                      d.value if d is not None else 0.0)

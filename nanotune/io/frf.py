@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from nanotune.errors import FitError
+from nanotune.io.files import read_text
 from nanotune.io.tables import COMMENT, detect_delimiter, split_row
 
 _UNITS = {"hz": 1.0, "khz": 1e3, "mhz": 1e6, "ghz": 1e9, "rad/s": 1 / (2 * np.pi), "rad_s": 1 / (2 * np.pi),
@@ -127,12 +128,7 @@ def read_frf(path: str | Path) -> Frf:
     """
     path = Path(path)
     file = str(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise FitError(f"{file}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FitError(f"{file}: cannot read the file ({exc})") from None
+    text = read_text(path, error=FitError)
     rows = [(i, ln.strip()) for i, ln in enumerate(text.splitlines(), start=1)
             if ln.strip() and not ln.strip().startswith(COMMENT)]
     if not rows:

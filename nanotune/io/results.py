@@ -1,8 +1,9 @@
-"""Results folders written atomically, and provenance.
+"""Results folders written atomically and never over a user's files, and provenance.
 
 A command writes everything into a temporary sibling folder, then renames it
-into place (replacing an older folder of the same name), so that an
-interrupted or failed run never leaves a half-written results folder.
+into place, so that an interrupted or failed run never leaves a half-written
+results folder. Every results folder holds the marker :data:`MARKER`; an
+existing path is replaced only when it carries it (or is an empty folder).
 """
 
 from __future__ import annotations
@@ -14,11 +15,14 @@ import os
 import platform
 import shutil
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import yaml
+
+from nanotune.errors import ConfigError
 
 
 def to_jsonable(obj):
@@ -63,36 +67,163 @@ def write_yaml(path: Path, data) -> None:
     path.write_text(yaml.dump(to_jsonable(data), Dumper=_Dumper, sort_keys=False, width=120), encoding="utf-8")
 
 
+MARKER = ".nanotune-results"
+STALE_S = 3600.0
+
+
+def default_out(config: Path, command: str) -> Path:
+    """The default results folder: ``results/<stem>/`` for ``budget``, ``results/<stem>_<command>/`` otherwise."""
+    stem = Path(config).stem
+    return Path("results") / (stem if command == "budget" else f"{stem}_{command}")
+
+
+def out_dir(config: Path, out: Path | None, command: str) -> Path:
+    """``--out`` or the default results folder of a command (see :func:`default_out`)."""
+    return Path(out) if out is not None else default_out(config, command)
+
+
+def is_results_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder nanotune created (it holds the marker file)."""
+    return (Path(path) / MARKER).is_file()
+
+
+def _is_within(child: Path, parent: Path) -> bool:
+    try:
+        child.relative_to(parent)
+        return True
+    except ValueError:
+        return False
+
+
+def check_replaceable(out: Path, protected: tuple = ()) -> None:
+    """Refuse a results path nanotune must not replace.
+
+    A path may be written when it does not exist, is an empty folder, or is a
+    results folder nanotune created (:data:`MARKER`). Never: a file, a folder
+    with anything else in it, the working directory or one of its ancestors, or
+    a folder holding one of the ``protected`` paths (the config).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The results folder.
+    protected : tuple of pathlib.Path
+        Paths that must stay untouched (inputs of the run).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``--out`` and why.
+    """
+    if not str(out).strip():
+        raise ConfigError("expected a folder name (got an empty path)", "--out")
+    res = Path(os.path.abspath(out))
+    cwd = Path.cwd().resolve()
+    real = res.resolve()
+    if _is_within(cwd, real):
+        raise ConfigError(f"{out} is the working directory or one of its parents: give a new folder", "--out")
+    for p in protected:
+        if _is_within(Path(p).resolve(), real):
+            raise ConfigError(f"{out} holds the input {p}: give a new folder", "--out")
+    if res.is_symlink() or (res.exists() and not res.is_dir()):
+        raise ConfigError(f"{out} exists and is not a folder: nanotune replaces only results folders it created",
+                          "--out")
+    if res.is_dir() and not is_results_folder(res) and any(res.iterdir()):
+        raise ConfigError(f"{out} is a folder nanotune did not create (no {MARKER} in it): give a new or "
+                          "empty folder", "--out")
+
+
+def _umask() -> int:
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
+def sweep_stale(parent: Path, older_than_s: float = STALE_S) -> None:
+    """Remove temporary results folders that an interrupted run left in ``parent`` (marker, older than an hour)."""
+    now = time.time()
+    for p in Path(parent).glob(".*.tmp-*"):
+        try:
+            if p.is_dir() and is_results_folder(p) and now - p.stat().st_mtime > older_than_s:
+                shutil.rmtree(p, ignore_errors=True)
+        except OSError:
+            continue
+
+
+def write_marker(folder: Path, command: str) -> None:
+    """The marker file that makes ``folder`` a nanotune results folder."""
+    from nanotune import __version__
+
+    (Path(folder) / MARKER).write_text(json.dumps({"command": command, "nanotune": __version__}) + "\n",
+                                       encoding="utf-8")
+
+
 @contextlib.contextmanager
-def atomic_folder(out: Path) -> Iterator[Path]:
+def results_folder(out: Path, command: str, protected: tuple = ()) -> Iterator[Path]:
     """Yield a temporary folder that replaces ``out`` when the block succeeds.
+
+    ``out`` is checked first (:func:`check_replaceable`). The temporary folder
+    is a sibling of ``out`` holding the marker, with the permissions of the
+    umask; on any exception (Ctrl-C, SIGTERM turned into ``KeyboardInterrupt``
+    or ``SystemExit`` by the CLI, a full disk) it is removed and ``out`` is left
+    as it was.
 
     Parameters
     ----------
     out : pathlib.Path
         Final results folder.
+    command : str
+        The nanotune command (written into the marker).
+    protected : tuple of pathlib.Path
+        Inputs the folder must not contain.
 
     Yields
     ------
     pathlib.Path
-        Temporary folder to write into (same parent as ``out``).
+        Temporary folder to write into.
+
+    Raises
+    ------
+    ConfigError
+        A path that may not be replaced or cannot be created.
     """
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    check_replaceable(out, protected)
+    parent = Path(os.path.abspath(out)).parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        sweep_stale(parent)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name[:60]}.tmp-", dir=parent))
+        os.chmod(tmp, 0o777 & ~_umask())
+        write_marker(tmp, command)
+    except OSError as exc:
+        raise ConfigError(f"cannot create {out} ({exc.strerror or exc})", "--out") from None
     try:
         yield tmp
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    _replace(out, tmp)
+
+
+def _replace(out: Path, tmp: Path) -> None:
     old = None
-    if out.exists():
-        old = out.parent / f".{out.name}.old-{os.getpid()}"
-        shutil.rmtree(old, ignore_errors=True)
-        out.rename(old)
-    tmp.rename(out)
+    try:
+        if out.exists():
+            old = out.parent / f".{out.name[:60]}.old-{os.getpid()}"
+            shutil.rmtree(old, ignore_errors=True)
+            out.rename(old)
+        tmp.rename(out)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out.exists():
+            old.rename(out)
+        raise ConfigError(f"cannot move the results into {out} ({exc.strerror or exc})", "--out") from None
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+atomic_folder = results_folder
 
 
 def provenance(config_sha256: str, config_path: str | None, command: str) -> dict:

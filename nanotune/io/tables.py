@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 
 from nanotune.errors import ConfigError
+from nanotune.io.files import read_text
 
 COMMENT = ("#", "!", "*", "%")
 
@@ -44,12 +45,7 @@ def content_lines(path: Path) -> list[tuple[int, str]]:
     list of (int, str)
         Line number and text.
     """
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise ConfigError("file not found", str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read the file ({exc})", str(path)) from None
+    text = read_text(path)
     out = []
     for i, line in enumerate(text.splitlines(), start=1):
         s = line.strip()

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 import numpy as np
 
 
-
 def aliasing_factor(cutoff_hz: float, Ts: float) -> float:
     """``k_alias = pi f_c Ts`` of eq. (23): noise folded in by sampling behind a first-order filter.
 

@@ -28,7 +28,7 @@ from nanotune.design.build import build_controller
 from nanotune.design.lqgi import LqgIDesigner
 from nanotune.errors import DesignError
 from nanotune.optimize.generic import generic_space, with_values
-from nanotune.optimize.params import param_space
+from nanotune.optimize.params import param_space, weights_spec
 from nanotune.system import S_FREQ_HZ, System
 
 PENALTY = 1.0e6
@@ -147,8 +147,6 @@ class CostFunction:
     def tuned_spec(self, x: np.ndarray):
         """The controller spec with the values of ``x`` written in."""
         if self.lqg:
-            from nanotune.optimize.export import weights_spec
-
             return weights_spec(self.spec, self.space.weights(x))
         return with_values(self.spec, self.space.values(x))
 

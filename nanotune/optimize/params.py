@@ -75,3 +75,14 @@ def param_space(spec: LqgISpec, where: str = "controller") -> WeightSpace:
             else:
                 params.append(make_parameter(name, float(e), g != "R", kind="weight", where=key))
     return WeightSpace(tuple(params), sizes)
+
+
+def weights_spec(spec, weights: dict):
+    """An ``lqg_i`` spec with new numeric weights (``{value, ...}`` entries keep their shape)."""
+    def put(old, v):
+        return old.model_copy(update={"value": float(v)}) if hasattr(old, "model_copy") else float(v)
+
+    return spec.model_copy(update={
+        "q": tuple(put(o, v) for o, v in zip(spec.q, weights["q"])), "R": put(spec.R, weights["R"]),
+        "qn": tuple(put(o, v) for o, v in zip(spec.qn, weights["qn"])),
+        "rn": tuple(put(o, v) for o, v in zip(spec.rn, weights["rn"]))})

@@ -29,6 +29,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from nanotune.config.schema import PER_SIDE_EQUIVALENT
 from nanotune.errors import ModelError
 from nanotune.plant.statespace import StateSpace
 
@@ -89,6 +90,40 @@ class VcaParameters:
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         values.update(changes)
         return VcaParameters(**values)
+
+
+#: per-side value -> one-sided equivalent by series connection: L' = 2 L1, R'_L = 2 R_L1, C' = C1/2,
+#: R'_C = 2 R_C1, C'_s = C_s1/2, R'_s = R_s1 (the paper gives L', C', C'_s, R'_s; the parasitic
+#: resistances follow from the series connection of the two sides)
+SERIES_FACTOR = {"L1": 2.0, "R_L1": 2.0, "C1": 0.5, "R_C1": 2.0, "C_s1": 0.5, "R_s1": 1.0}
+OTHER = ("R_vca", "G", "N", "R_p", "R_m", "k_m", "m", "k", "d", "V_s")
+
+
+def equivalent_parameters(values: dict) -> VcaParameters:
+    """One-sided equivalent parameters from per-side or equivalent values.
+
+    Parameters
+    ----------
+    values : dict
+        ``L1`` or ``L_eq``, ... (one of each pair of
+        :data:`~nanotune.config.schema.PER_SIDE_EQUIVALENT`) and the VCA and
+        mechanical parameters, SI units.
+
+    Returns
+    -------
+    VcaParameters
+        Per-side values converted by :data:`SERIES_FACTOR`; the rest unchanged.
+    """
+    eq = {}
+    for side, name in PER_SIDE_EQUIVALENT.items():
+        v = values.get(name)
+        eq[name[:-3]] = float(v) if v is not None else float(values[side]) * SERIES_FACTOR[side]
+    return VcaParameters(**eq, **{k: float(values[k]) for k in OTHER})
+
+
+def vca_plant(spec) -> StateSpace:
+    """The plant of a ``kind: vca_stage`` spec (see :func:`vca_stage`)."""
+    return vca_stage(equivalent_parameters(spec.values()), spec.model)
 
 
 def _check(p: VcaParameters) -> None:

@@ -22,7 +22,7 @@ def analysis_json(a) -> dict:
         source and ``total``, m), ``rms_control_error_m`` (control error),
         ``margins``, ``disk_margin``, ``modulus_margin``, ``spectral_radius``, ``kind``.
     """
-    return {
+    doc = {
         "kind": a.controller.kind,
         "stable": a.stable,
         "spectral_radius": a.spectral_radius,
@@ -40,6 +40,16 @@ def analysis_json(a) -> dict:
         "bandwidth_hz": a.bandwidth_hz,
         "bandwidth_definition": a.bandwidth_definition,
     }
+    if not a.stable:
+        # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason
+        for k in ("f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "disk_margin",
+                  "modulus_margin", "bandwidth_hz"):
+            doc[k] = None
+        doc["rms_m"] = {k: None for k in doc["rms_m"]}
+        doc["rms_control_error_m"] = {k: None for k in (doc["rms_control_error_m"] or {})}
+        doc["margins"] = []
+        doc["reason"] = f"closed loop unstable (spectral radius {a.spectral_radius:.6f})"
+    return doc
 
 
 def budget_json(analyses, system) -> dict:

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from nanotune.fit.problem import OUTPUT, UNITS  # noqa: E402
+from nanotune.fit.problem import OUTPUT, UNITS
+from nanotune.report.figures import subplots
 
 
 def _by_measurement(problem):
@@ -21,21 +19,24 @@ def _by_measurement(problem):
         k += n
 
 
-def plot_frf_fits(problems: dict, results: dict, path: Path) -> None:
+def plot_frf_fits(problems: dict, results: dict) -> Figure:
     """Magnitude and phase of each measurement with every fitted model and the start.
 
     Parameters
     ----------
     problems, results : dict
         Fit problems and results by model name.
-    path : pathlib.Path
-        PNG file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     first = next(iter(problems.values()))
     nm = len(first.meas)
     has_coh = any(m.frf.coherence is not None for m in first.meas)
     rows = 3 if has_coh else 2
-    fig, axes = plt.subplots(rows, nm, figsize=(6.5 * nm, 2.8 * rows + 1), squeeze=False, sharex="col")
+    fig, axes = subplots(rows, nm, figsize=(6.5 * nm, 2.8 * rows + 1), squeeze=False, sharex="col")
     for j, (m, sl) in enumerate(_by_measurement(first)):
         f = m.frf.f_hz
         ax_m, ax_p = axes[0, j], axes[1, j]
@@ -63,23 +64,25 @@ def plot_frf_fits(problems: dict, results: dict, path: Path) -> None:
             ax_c.grid(True, which="both", alpha=0.3)
         axes[-1, j].set_xlabel("frequency [Hz]")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def plot_residuals(problems: dict, results: dict, path: Path) -> None:
+def plot_residuals(problems: dict, results: dict) -> Figure:
     """Magnitude (dB) and phase (deg) residuals of each model, per measurement.
 
     Parameters
     ----------
     problems, results : dict
         Fit problems and results by model name.
-    path : pathlib.Path
-        PNG file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     first = next(iter(problems.values()))
     nm = len(first.meas)
-    fig, axes = plt.subplots(2, nm, figsize=(6.5 * nm, 5), squeeze=False, sharex="col")
+    fig, axes = subplots(2, nm, figsize=(6.5 * nm, 5), squeeze=False, sharex="col")
     for name, p in problems.items():
         r = np.log(p.model_response(results[name].x) / p.H)
         for j, (m, sl) in enumerate(_by_measurement(p)):
@@ -94,24 +97,26 @@ def plot_residuals(problems: dict, results: dict, path: Path) -> None:
         for ax in axes[:, j]:
             ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def plot_correlation(result, path: Path) -> None:
+def plot_correlation(result) -> Figure:
     """Heat map of the parameter correlation matrix (log parameters).
 
     Parameters
     ----------
     result : FitResult
         The fit.
-    path : pathlib.Path
-        PNG file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     c = result.identifiability["correlation"]
     M = np.array(c["matrix"])
     names = c["names"]
-    fig, ax = plt.subplots(figsize=(1 + 0.6 * len(names), 0.8 + 0.6 * len(names)))
+    fig, ax = subplots(figsize=(1 + 0.6 * len(names), 0.8 + 0.6 * len(names)))
     im = ax.imshow(M, vmin=-1, vmax=1, cmap="RdBu_r")
     ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
     ax.set_yticks(range(len(names)), names)
@@ -121,8 +126,7 @@ def plot_correlation(result, path: Path) -> None:
     fig.colorbar(im, ax=ax, label="correlation [1]")
     ax.set_title("parameter correlation")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
 __all__ = ["OUTPUT", "plot_correlation", "plot_frf_fits", "plot_residuals"]

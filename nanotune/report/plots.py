@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import numpy as np
+from matplotlib.figure import Figure
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from nanotune.noise.locations import SENSITIVITY_UNITS, UNITS  # noqa: E402
+from nanotune.noise.locations import SENSITIVITY_UNITS, UNITS
+from nanotune.report.figures import subplots
 
 
 def _db(x):
     return 20 * np.log10(np.maximum(np.abs(x), 1e-300))
 
 
-def plot_sensitivities(analyses, system, path: Path) -> None:
+def plot_sensitivities(analyses, system) -> Figure:
     """Error sensitivities of every noise location with the noise PSDs (Fig. 5).
 
     Parameters
@@ -26,12 +22,15 @@ def plot_sensitivities(analyses, system, path: Path) -> None:
         Results per controller.
     system : System
         The analysed system (noise PSDs).
-    path : pathlib.Path
-        PNG file to write.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     srcs = system.sources
     n = max(len(srcs), 1)
-    fig, axes = plt.subplots(n, 1, figsize=(8, 3.2 * n), squeeze=False, sharex=True)
+    fig, axes = subplots(n, 1, figsize=(8, 3.2 * n), squeeze=False, sharex=True)
     for ax, src in zip(axes[:, 0], srcs):
         for a in analyses:
             ax.semilogx(a.loop.f_hz, _db(a.loop.sens[src.location]), label=a.name)
@@ -45,22 +44,24 @@ def plot_sensitivities(analyses, system, path: Path) -> None:
         ax2.legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("frequency [Hz]")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
-def plot_cumulative(analyses, path: Path) -> None:
+def plot_cumulative(analyses) -> Figure:
     """Cumulative PSD of the position error split by source, per controller (Fig. 8, bottom).
 
     Parameters
     ----------
     analyses : list of Analysis
         Results per controller.
-    path : pathlib.Path
-        PNG file to write.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     n = len(analyses)
-    fig, axes = plt.subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=True)
+    fig, axes = subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=True)
     for ax, a in zip(axes[0], analyses):
         b = a.budget
         for name, c in b.cumulative.items():
@@ -73,23 +74,25 @@ def plot_cumulative(analyses, path: Path) -> None:
         ax.legend(fontsize=8)
     axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
-def plot_st(analyses, path: Path, labels: list[str] | None = None) -> None:
+def plot_st(analyses, labels: list[str] | None = None) -> Figure:
     """|S| and |T| of several controllers.
 
     Parameters
     ----------
     analyses : list of Analysis
         Results per controller.
-    path : pathlib.Path
-        PNG file to write.
     labels : list of str, optional
         Legend labels (default: the controller names).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True)
     for k, a in enumerate(analyses):
         lab = labels[k] if labels else a.name
         a1.semilogx(a.loop.f_hz, _db(a.loop.T), label=f"{lab} (f3dB {a.f3db_hz:.0f} Hz)")
@@ -102,11 +105,10 @@ def plot_st(analyses, path: Path, labels: list[str] | None = None) -> None:
     a1.set_ylim(-60, 10)
     a2.set_xlabel("frequency [Hz]")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
-def plot_convergence(history: list[dict], targets, path: Path, all_starts: list | None = None) -> None:
+def plot_convergence(history: list[dict], targets, all_starts: list | None = None) -> Figure:
     """Cost and each normalised term ``(e_k/w_k)^2`` against iteration.
 
     Parameters
@@ -115,12 +117,15 @@ def plot_convergence(history: list[dict], targets, path: Path, all_starts: list 
         Per iteration of the best start: ``nit``, ``cost``, ``e1`` ... ``e5``.
     targets : TargetsSpec
         Normalisation weights.
-    path : pathlib.Path
-        PNG file to write.
     all_starts : list of list of dict, optional
         Histories of every start (cost only, thin lines).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = subplots(figsize=(8, 4.5))
     if all_starts:
         for h in all_starts:
             if h:
@@ -137,5 +142,4 @@ def plot_convergence(history: list[dict], targets, path: Path, all_starts: list 
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig

@@ -2,33 +2,32 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import numpy as np
+from matplotlib.figure import Figure
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from nanotune.simulate.metrics import cumulative  # noqa: E402
+from nanotune.report.figures import subplots
+from nanotune.simulate.metrics import cumulative
 
 
-def plot_steps(runs: dict, Ts: float, path: Path) -> None:
+def plot_steps(runs: dict, Ts: float) -> Figure:
     """Step responses and control values of every controller (Fig. 9).
 
     Parameters
     ----------
     runs : dict
-        Per controller: ``step`` (SimRun) and ``t_step``.
+        :class:`~nanotune.simulate.run.ControllerSimulation` per controller name.
     Ts : float
         Sample time in s.
-    path : pathlib.Path
-        PNG file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True)
     for name, r in runs.items():
-        st = r["step"]
-        t = (st.t - r["t_step"]) * 1e3
+        st = r.step
+        t = (st.t - r.t_step) * 1e3
         a1.plot(t, st.e[:, 0] * 1e9, label=name)
         a2.step(t, st.u[:, 0], where="post", label=name)
     a1.set_ylabel("position x [nm]")
@@ -39,26 +38,28 @@ def plot_steps(runs: dict, Ts: float, path: Path) -> None:
         ax.legend(fontsize=8)
     a1.set_xlim(-0.5, 10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
-def plot_histograms(runs: dict, Ts: float, path: Path) -> None:
+def plot_histograms(runs: dict, Ts: float) -> Figure:
     """Steady-state position trace with its histogram and a Gaussian fit (Fig. 10).
 
     Parameters
     ----------
     runs : dict
-        Per controller: ``noise`` (error samples, last column = all sources).
+        :class:`~nanotune.simulate.run.ControllerSimulation` per controller name.
     Ts : float
         Sample time in s.
-    path : pathlib.Path
-        PNG file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     n = len(runs)
-    fig, axes = plt.subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
+    fig, axes = subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
     for (name, r), (a1, a2) in zip(runs.items(), axes):
-        e = r["noise"][:, -1] * 1e9
+        e = r.noise_total * 1e9
         show = e[: min(e.size, int(0.05 / Ts))]
         a1.plot(np.arange(show.size) * Ts * 1e3, show, lw=0.6)
         a1.set_ylabel(f"{name}\nposition error [nm]")
@@ -72,11 +73,10 @@ def plot_histograms(runs: dict, Ts: float, path: Path) -> None:
         a2.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time [ms]")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
-def plot_sim_vs_budget(runs: dict, system, path: Path) -> None:
+def plot_sim_vs_budget(runs: dict, system) -> Figure:
     """Cumulative PSD of the simulated error (circles) over the budget's prediction (lines), Fig. 8.
 
     Parameters
@@ -85,17 +85,20 @@ def plot_sim_vs_budget(runs: dict, system, path: Path) -> None:
         Per controller: ``psd`` (Welch PSD per source and total) and ``analysis``.
     system : System
         Gives the band.
-    path : pathlib.Path
-        PNG file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     n = len(runs)
-    fig, axes = plt.subplots(1, n, figsize=(4.8 * n, 4), squeeze=False, sharey=True)
+    fig, axes = subplots(1, n, figsize=(4.8 * n, 4), squeeze=False, sharey=True)
     for ax, (name, r) in zip(axes[0], runs.items()):
-        b = r["analysis"].budget
+        b = r.analysis.budget
         for k, (src, c) in enumerate(b.cumulative.items()):
             col = f"C{k}"
             ax.semilogx(b.f_hz, c, color=col, label=f"budget {src}")
-            f, P = r["psd"][src]
+            f, P = r.psd[src]
             fc, cc = cumulative(f, P, system.f1_hz, system.f2_hz)
             sel = np.unique(np.round(np.logspace(0, np.log10(fc.size - 1), 40)).astype(int))
             ax.semilogx(fc[sel], cc[sel], "o", mfc="none", color=col, ms=4)
@@ -106,5 +109,4 @@ def plot_sim_vs_budget(runs: dict, system, path: Path) -> None:
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig

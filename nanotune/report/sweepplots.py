@@ -1,15 +1,13 @@
-"""The sweep's scatter plot: rms against f3dB per job, coloured by pass/fail.
-
-matplotlib is imported inside the function: the sweep's parent process only pickles a reference
-and a warm worker draws the plot.
-"""
+"""The sweep's scatter plot: rms against f3dB per job, coloured by pass/fail."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from matplotlib.figure import Figure
+
+from nanotune.report.figures import subplots
 
 
-def plot_scatter(rows: list[dict], command: str, path: Path) -> None:
+def plot_scatter(rows: list[dict], command: str) -> Figure:
     """Rms (nm) against f3dB (Hz) across jobs (one point per controller for a budget sweep).
 
     Parameters
@@ -18,15 +16,13 @@ def plot_scatter(rows: list[dict], command: str, path: Path) -> None:
         Summary rows.
     command : str
         ``budget`` or ``optimize``.
-    path : pathlib.Path
-        PNG file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = subplots(figsize=(7, 4.5))
     pts = {"ok": [], "failed": []}
     for r in rows:
         m = r.get("metrics", {})
@@ -51,5 +47,4 @@ def plot_scatter(rows: list[dict], command: str, path: Path) -> None:
     ax.legend()
     ax.set_title("sweep: rms against bandwidth")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from rich.table import Table
 
 
@@ -28,9 +29,11 @@ def budget_table(analyses, source_names: list[str]) -> Table:
     t.add_column("total [nm]", justify="right", style="bold")
     for a in analyses:
         r = a.budget.rms_m
-        t.add_row(a.name, "yes" if a.stable else "[red]NO[/red]", f"{a.f3db_hz:.1f}", f"{a.t_peak_db:.2f}",
-                  f"{a.s_peak_db:.2f}", f"{a.s_1hz:.2e}", *[f"{r[n] * 1e9:.3f}" for n in source_names],
-                  f"{r['total'] * 1e9:.3f}")
+        if not a.stable:  # the figures of an unstable loop are not results
+            t.add_row(a.name, "[red]NO[/red]", *["—"] * (4 + len(source_names) + 1))
+            continue
+        t.add_row(a.name, "yes", _fmt(a.f3db_hz, ".1f"), _fmt(a.t_peak_db, ".2f"), _fmt(a.s_peak_db, ".2f"),
+                  _fmt(a.s_1hz, ".2e"), *[_fmt(r[n], ".3f", 1e9) for n in source_names], _fmt(r["total"], ".3f", 1e9))
     return t
 
 
@@ -55,3 +58,121 @@ def margins_table(analyses) -> Table:
             val = f"{m['margin_deg']:.1f} deg" if m["type"] == "phase_margin" else f"{m['margin_db']:.2f} dB"
             t.add_row(a.name, m["type"].replace("_", " "), f"{m['frequency_hz']:.1f}", val)
     return t
+
+
+def fit_table(r, title: str) -> Table:
+    """Value +- stderr, bound flags and the residual of one fitted model.
+
+    Parameters
+    ----------
+    r : FitResult
+        The fit.
+    title : str
+        Table title (the model).
+
+    Returns
+    -------
+    rich.table.Table
+        The table.
+    """
+    t = Table(title=f"{title}: residual {r.residual_rms_db:.3f} dB rms, {r.residual_rms_deg:.3f} deg rms")
+    for c in ("parameter", "value", "± stderr", "rel.", "flags"):
+        t.add_column(c, justify="left" if c in ("parameter", "flags") else "right")
+    for n in r.names:
+        v, e = r.values[n], r.stderr[n]
+        flags = "[yellow]at bound[/yellow]" if r.at_bound[n] else ""
+        if e is None:
+            flags = (flags + " " if flags else "") + "[red]not determined[/red]"
+        t.add_row(n, f"{v:.6g}", "—" if e is None else f"{e:.3g}", "—" if e is None else f"{e / abs(v) * 100:.3g} %",
+                  flags)
+    return t
+
+
+def _fmt(v, spec: str, scale: float = 1.0) -> str:
+    return "—" if v is None or not np.isfinite(v) else format(v * scale, spec)
+
+
+def robust_table(r) -> Table:
+    """Percentiles of the figures over the stable drawn plants.
+
+    Parameters
+    ----------
+    r : RobustResult
+        The Monte-Carlo run.
+
+    Returns
+    -------
+    rich.table.Table
+        The table.
+    """
+    t = Table(title=f"{r.controller}: ±{r.spread * 100:g} % on {len(r.parameters)} parameters, "
+                    f"{r.samples} samples — stable {r.stable_fraction * 100:.1f} %")
+    for c in ("figure", "p5", "p50", "p95"):
+        t.add_column(c, justify="right")
+    for k, lab, sc in (("f3db_hz", "f3dB [Hz]", 1), ("s_peak_db", "‖S‖∞ [dB]", 1), ("t_peak_db", "‖T‖∞ [dB]", 1),
+                       ("rms_m_total", "rms [nm]", 1e9)):
+        q = r.percentiles[k]
+        t.add_row(lab, *[_fmt(q[p], ".4g", sc) for p in ("p5", "p50", "p95")])
+    return t
+
+
+def optimize_table(doc: dict, tuned, before, start_cost: float) -> Table:
+    """Start and tuned figures of an optimisation.
+
+    Parameters
+    ----------
+    doc : dict
+        ``optimize.json``.
+    tuned, before : Analysis
+        The tuned controller and the start (``None`` if the start fails).
+    start_cost : float
+        Cost of the start.
+
+    Returns
+    -------
+    rich.table.Table
+        The table.
+    """
+    t = Table(title=f"optimize {doc['controller']}: best of {len(doc['starts'])} start(s)"
+              + (" — INTERRUPTED" if doc["interrupted"] else ""))
+    for c in ("", "cost J", "f3dB [Hz]", "rms [nm]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
+        t.add_column(c, justify="right")
+    for label, a, cost in (("start", before, start_cost), ("tuned", tuned, doc["cost"])):
+        if a is not None:
+            t.add_row(label, f"{cost:.5g}", f"{a.f3db_hz:.2f}", f"{a.budget.rms_m['total'] * 1e9:.4f}",
+                      f"{a.t_peak_db:.3f}", f"{a.s_peak_db:.3f}", f"{a.s_1hz:.2e}")
+    return t
+
+
+def simulate_tables(doc: dict, band: tuple) -> list[Table]:
+    """Simulated against predicted rms per controller and source, and the step figures.
+
+    Parameters
+    ----------
+    doc : dict
+        ``simulate.json``.
+    band : tuple
+        ``(f1, f2)`` in Hz.
+
+    Returns
+    -------
+    list of rich.table.Table
+        The rms table and the step table.
+    """
+    res = doc["controllers"]
+    t = Table(title=f"simulated against predicted rms [nm] over [{band[0]:g}, {band[1]:g}] Hz"
+              + (" — INTERRUPTED" if doc["interrupted"] else ""))
+    for c in ("controller", "source", "simulated", "budget", "diff", "± (1σ stat.)"):
+        t.add_column(c, justify="left" if c in ("controller", "source") else "right")
+    for name, r in res.items():
+        for src, v in r["rms_sim_m"].items():
+            d = r["rms_deb_m"][src]
+            t.add_row(name, src, f"{v * 1e9:.4f}", f"{d * 1e9:.4f}", f"{(v / d - 1) * 100:+.1f} %",
+                      f"{r['rms_sim_rel_uncertainty'][src] * 100:.1f} %")
+    s = Table(title="step response")
+    for c in ("controller", "rise 10-90 % [ms]", "overshoot [%]", "settling 2 % [ms]", "u peak [V]", "saturated"):
+        s.add_column(c, justify="right")
+    for name, r in res.items():
+        s.add_row(name, _fmt(r["rise_time_s"], ".3f", 1e3), _fmt(r["overshoot_pct"], ".1f"),
+                  _fmt(r["settling_time_s"], ".2f", 1e3), _fmt(r["u_peak_v"], ".2f"), "yes" if r["saturated"] else "no")
+    return [t, s]

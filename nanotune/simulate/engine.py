@@ -32,9 +32,9 @@ import numpy as np
 import scipy.linalg
 
 from nanotune.analysis.loop import SampledPlant
-from nanotune.budget.deb import NoiseSource
 from nanotune.design.controller import DiscreteController
 from nanotune.design.riccati import process_noise_integral
+from nanotune.noise.sources import NoiseSource
 from nanotune.plant.statespace import zoh_matrices
 
 

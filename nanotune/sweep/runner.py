@@ -7,23 +7,31 @@ into a hidden temporary folder beside its final one, writes
 hash covers the resolved config, the command and its options: a folder
 whose manifest carries its own hash is complete, and ``--resume`` skips it.
 
-Local runs use a process pool (spawned workers, BLAS threads set to 1 in
-each). A worker that dies (``BrokenProcessPool``) does not end the sweep:
-the pool is rebuilt and the unfinished jobs are resubmitted, each at most
-``retries`` more times. With a scheduler address the same job function runs
-on a Dask distributed cluster, with Dask's own ``retries``.
+A resumed job is never trusted blindly: its stored result document is read
+again and every requirement of the *current* sweep file is re-evaluated on
+it; a job whose folder, manifest or result document is missing or unreadable
+is run again.
 
-Fault injection for tests: ``NANOTUNE_SWEEP_KILL=JOB_ID`` makes the worker
-running that job exit abruptly on its first attempt.
+Local runs use a process pool (spawned workers, BLAS threads set to 1 in
+each; on Linux each worker asks the kernel to kill it when the parent dies,
+so that neither SIGTERM nor SIGKILL of the parent leaves workers running). A
+worker that dies (``BrokenProcessPool``) does not end the sweep: the pool is
+rebuilt and the unfinished jobs are resubmitted, each at most ``retries``
+more times. With a scheduler address the same job function runs on a Dask
+distributed cluster, with Dask's own ``retries``.
 """
 
 from __future__ import annotations
 
 import copy
+import ctypes
 import hashlib
 import json
+import multiprocessing as mp
 import os
 import shutil
+import signal
+import sys
 import tempfile
 import time
 import traceback
@@ -35,8 +43,19 @@ from typing import Any
 
 import yaml
 
+from nanotune.config.loader import load_data
+from nanotune.config.overrides import set_path
+from nanotune.errors import ConfigError, NanotuneError
+from nanotune.runs.budget import budget_into
+from nanotune.runs.fit import fit_into
+from nanotune.runs.optimize import optimize_into
+from nanotune.runs.options import OPTIONS, RESULT_FILE
+from nanotune.runs.robust import robust_into
+from nanotune.runs.simulate import simulate_into
 from nanotune.sweep.spec import SweepSpec, get_path
+from nanotune.system import portable_data
 
+PR_SET_PDEATHSIG = 1
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
@@ -92,9 +111,6 @@ def make_jobs(spec: SweepSpec, base_data: dict, base_dir: Path, sweep_file: str)
     list of Job
         Jobs in order; invalid ones carry their error.
     """
-    from nanotune.config.loader import load_data, portable_data, set_path
-    from nanotune.errors import ConfigError
-
     opts = spec.parsed_options().model_dump()
     jobs = []
     for i, ov in enumerate(spec.combinations(), start=1):
@@ -118,7 +134,39 @@ def is_complete(folder: Path, sha: str) -> dict | None:
         man = json.loads(m.read_text())
     except (OSError, ValueError):
         return None
-    return man if man.get("sha256") == sha and man.get("complete") else None
+    return man if isinstance(man, dict) and man.get("sha256") == sha and man.get("complete") else None
+
+
+def resumed_row(folder: Path, payload: dict) -> dict | None:
+    """The summary row of a complete job, its requirements re-evaluated against the current sweep file.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The job's folder.
+    payload : dict
+        The job's payload (command, current requirements).
+
+    Returns
+    -------
+    dict or None
+        The row, or ``None`` when the job must run again (no manifest, another
+        hash, a missing or unreadable result document).
+    """
+    man = is_complete(folder, payload["sha256"])
+    if man is None or man.get("status") == "error":
+        return None
+    try:
+        doc = json.loads((folder / RESULT_FILE[payload["command"]]).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict):
+        return None
+    ok, req = evaluate_requirements(doc, payload["require"])
+    return {"job": payload["id"], "sha256": payload["sha256"], "overrides": payload["overrides"],
+            "status": "ok" if ok else "failed-requirement", "requirements": req,
+            "metrics": main_metrics(payload["command"], doc), "elapsed_s": man.get("elapsed_s", 0.0),
+            "message": "", "resumed": True}
 
 
 def evaluate_requirements(doc: dict, require: dict) -> tuple[bool, dict]:
@@ -164,8 +212,15 @@ def main_metrics(command: str, doc: dict) -> dict:
         return {"cost": doc.get("cost"), "f3db_hz": doc.get("f3db_hz"),
                 "rms_m_total": doc.get("rms_m", {}).get("total"), "t_peak_db": doc.get("t_peak_db"),
                 "stable": doc.get("stable")}
-    return {"stable_fraction": doc.get("stable_fraction"), "f3db_hz_p50": (doc.get("f3db_hz") or {}).get("p50"),
-            "rms_m_total_p50": (doc.get("rms_m_total") or {}).get("p50")}
+    if command == "robust":
+        return {"stable_fraction": doc.get("stable_fraction"),
+                "f3db_hz_p50": (doc.get("f3db_hz") or {}).get("p50"),
+                "rms_m_total_p50": (doc.get("rms_m_total") or {}).get("p50")}
+    if command == "fit":
+        return {"residual_rms_db": doc.get("residual_rms_db"), "residual_rms_deg": doc.get("residual_rms_deg"),
+                "success": doc.get("success")}
+    return {f"{n}.rms_sim_m_total": (c.get("rms_sim_m") or {}).get("total")
+            for n, c in (doc.get("controllers") or {}).items()}
 
 
 def run_job(payload: dict) -> dict:
@@ -182,16 +237,7 @@ def run_job(payload: dict) -> dict:
     dict
         The job's summary row (status ``ok``, ``failed-requirement`` or ``error``).
     """
-    kill = os.environ.get("NANOTUNE_SWEEP_KILL")
     jobs_dir = Path(payload["jobs_dir"])
-    if kill and kill == payload["id"]:
-        marker = jobs_dir / f".killed-{payload['id']}"
-        if not marker.exists():
-            marker.write_text("1")
-            os._exit(17)
-    from nanotune.config.loader import load_data
-    from nanotune.errors import NanotuneError
-
     t0 = time.perf_counter()
     row = {"job": payload["id"], "sha256": payload["sha256"], "overrides": payload["overrides"]}
     final = jobs_dir / payload["sha256"]
@@ -221,23 +267,13 @@ def run_job(payload: dict) -> dict:
     return row
 
 
+RUNS = {"budget": budget_into, "optimize": optimize_into, "fit": fit_into, "simulate": simulate_into,
+        "robust": robust_into}
+
+
 def _run_command(command: str, options: dict, loaded, folder: Path, name: str) -> dict:
-    from nanotune.report.bundle import budget_into, robust_into
-
-    if command == "budget":
-        from nanotune.report.export import budget_json
-
-        analyses, system = budget_into(loaded, list(options.get("controller") or []) or None, folder, name)
-        return budget_json(analyses, system)
-    if command == "optimize":
-        from nanotune.optimize.session import optimize_into
-
-        oc = optimize_into(loaded, options.get("controller"), options["starts"], options["seed"], options["workers"],
-                           options["max_iter"], folder, None, name)
-        return oc.doc
-    return robust_into(loaded, options.get("controller"), options.get("samples"), options.get("spread"),
-                       options["seed"], list(options.get("parameters") or []) or None, options["workers"], folder,
-                       name)
+    outcome = RUNS[command](loaded, OPTIONS[command].model_validate(options), folder)
+    return outcome.doc
 
 
 def payloads(jobs: list[Job], spec: SweepSpec, jobs_dir: Path, base_dir: Path) -> dict[str, dict]:
@@ -249,14 +285,26 @@ def payloads(jobs: list[Job], spec: SweepSpec, jobs_dir: Path, base_dir: Path) -
             for j in jobs if j.data is not None}
 
 
-def _pool(workers: int) -> ProcessPoolExecutor:
-    import multiprocessing as mp
+def _die_with_parent() -> None:
+    """Worker initializer: on Linux, be killed (SIGKILL) when the parent process dies, and ignore Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        except OSError:  # pragma: no cover - no glibc
+            pass
+    if os.getppid() == 1:  # the parent died before the request took effect
+        os._exit(1)
 
+
+def _pool(workers: int) -> ProcessPoolExecutor:
     saved = {v: os.environ.get(v) for v in THREAD_VARS}
     for v in THREAD_VARS:
         os.environ[v] = "1"  # inherited by the spawned workers before they import numpy
     try:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                   initializer=_die_with_parent)
         # start the workers now, while the environment says one thread
         list(pool.map(int, range(workers)))
     finally:
@@ -350,12 +398,14 @@ def run_dask(todo: dict[str, dict], address: str | Any, retries: int, on_done) -
     try:
         from distributed import Client, as_completed
     except ImportError:
-        from nanotune.errors import ConfigError
-
         raise ConfigError('a Dask scheduler was given but Dask is not installed: pip install "nanotune[dask]"',
                           "--scheduler") from None
     own = not hasattr(address, "submit")
-    client = Client(address) if own else address
+    try:
+        client = Client(address, timeout="10s") if own else address
+    except (OSError, ValueError, TypeError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler {address!r} ({exc.__class__.__name__}: {exc})",
+                          "--scheduler") from None
     try:
         keys = {}
         futs = []

@@ -1,21 +1,29 @@
-"""The ``nanotune sweep`` run: validation (exit 2), jobs, progress, summary, scatter plot, exit status."""
+"""The ``nanotune sweep`` run: validation (exit 2 before any job), jobs, progress, summary, scatter plot.
+
+Everything about the sweep file is checked before a job runs: the file, the
+base config, the command's options, the job count (against ``--max-jobs``,
+computed without expanding the grid) and the thresholds.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
-import time
 from pathlib import Path
 
 from pydantic import ValidationError
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from nanotune.config.loader import _Marks, read_yaml_mapping, validation_error
+from nanotune.config.loader import load_config
+from nanotune.config.messages import validation_error
+from nanotune.config.yamlio import read_yaml_mapping
 from nanotune.errors import ConfigError
-from nanotune.io.results import to_jsonable
-from nanotune.sweep.runner import clean_stale, is_complete, make_jobs, payloads, run_dask, run_local
+from nanotune.io.results import check_replaceable, is_results_folder, to_jsonable, write_marker
+from nanotune.report.figures import save_figure
+from nanotune.report.sweepplots import plot_scatter
+from nanotune.runs.common import with_schema
+from nanotune.sweep.runner import clean_stale, make_jobs, payloads, resumed_row, run_dask, run_local
 from nanotune.sweep.spec import OPTIONS, SweepSpec
 
 
@@ -41,8 +49,6 @@ def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
     ConfigError
         A bad sweep file or base config (exit 2 before any job runs).
     """
-    from nanotune.config.loader import load_config
-
     file = str(path)
     data, marks = read_yaml_mapping(path)
     try:
@@ -52,7 +58,7 @@ def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
     try:
         spec.parsed_options()
     except ValidationError as exc:
-        err = validation_error(exc, data.get("options") or {}, _shift(marks, "options"), file,
+        err = validation_error(exc, data.get("options") or {}, marks.shifted("options"), file,
                                OPTIONS[spec.command])
         raise ConfigError(err.message, file, f"options.{err.key_path}" if err.key_path else "options",
                           err.line, err.column) from None
@@ -61,15 +67,6 @@ def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
         base = path.parent / base
     loaded = load_config(base)
     return spec, loaded.data, base.parent
-
-
-def _shift(marks: _Marks, prefix: str) -> _Marks:
-    out = _Marks()
-    for k, v in marks.pos.items():
-        if k and k[0] == prefix:
-            out.pos[k[1:]] = v
-    out.pos[()] = marks.pos.get((prefix,), (None, None, None))
-    return out
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -90,7 +87,7 @@ def write_summary(out: Path, rows: list[dict], spec: SweepSpec) -> None:
     spec : SweepSpec
         The sweep (grid keys, requirements).
     """
-    _atomic_write(out / "summary.json", json.dumps(to_jsonable({"command": spec.command, "jobs": rows}),
+    _atomic_write(out / "summary.json", json.dumps(to_jsonable(with_schema({"command": spec.command, "jobs": rows})),
                                                    indent=2, default=str) + "\n")
     okeys = list(dict.fromkeys([k for r in rows for k in r.get("overrides", {})]))
     mkeys = list(dict.fromkeys([k for r in rows for k in r.get("metrics", {})]))
@@ -120,8 +117,26 @@ def write_summary(out: Path, rows: list[dict], spec: SweepSpec) -> None:
     os.replace(tmp, out / "summary.csv")
 
 
+def _sweep_folder(dest: Path) -> Path:
+    """The sweep's results folder: created with the marker, or an existing one nanotune created."""
+    check_replaceable(dest)
+    try:
+        dest.mkdir(parents=True, exist_ok=True)
+        if not is_results_folder(dest):
+            write_marker(dest, "sweep")
+        (dest / "jobs").mkdir(exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create {dest} ({exc.strerror or exc})", "--out") from None
+    return dest / "jobs"
+
+
+def _error_row(jid: str, j, message: str) -> dict:
+    return {"job": jid, "sha256": getattr(j, "sha256", ""), "overrides": j.overrides, "status": "error",
+            "requirements": {}, "metrics": {}, "elapsed_s": 0.0, "message": message}
+
+
 def run_sweep(sweep: Path, workers: int | None, scheduler: str | None, resume: bool, out: Path | None,
-              console: Console, client=None) -> int:
+              progress=None, max_jobs: int = 10_000, client=None) -> tuple[list[dict], Path, bool]:
     """Run ``nanotune sweep``.
 
     Parameters
@@ -133,97 +148,67 @@ def run_sweep(sweep: Path, workers: int | None, scheduler: str | None, resume: b
     scheduler : str or None
         Dask scheduler address (or ``DASK_SCHEDULER_ADDRESS``); local pool when absent.
     resume : bool
-        Skip jobs whose folder is complete with a matching hash.
+        Skip jobs whose folder is complete with a matching hash (their requirements re-evaluated).
     out : pathlib.Path or None
         Results folder (default ``results/<sweep stem>/``).
-    console : rich.console.Console
-        Where to print.
+    progress : callable, optional
+        ``progress(task, done, total)``.
+    max_jobs : int
+        Refuse a sweep with more jobs (exit 2 before any job runs).
     client : distributed.Client, optional
         An existing Dask client (library use and tests).
 
     Returns
     -------
-    int
-        0 when every job ran and met every requirement, 1 otherwise, 130 when interrupted.
+    rows : list of dict
+        One summary row per job, in job order.
+    dest : pathlib.Path
+        The sweep's folder.
+    interrupted : bool
+        Whether Ctrl-C stopped it.
     """
-    from nanotune.report.sweepplots import plot_scatter
-
     spec, base_data, base_dir = load_sweep(sweep)
+    n = spec.job_count()
+    if n > max_jobs:
+        raise ConfigError(f"the sweep has {n:,} jobs, more than --max-jobs {max_jobs:,}", str(sweep), "grid")
     jobs = make_jobs(spec, base_data, base_dir, str(sweep))
     dest = out if out is not None else Path("results") / sweep.stem
-    jobs_dir = dest / "jobs"
-    jobs_dir.mkdir(parents=True, exist_ok=True)
+    jobs_dir = _sweep_folder(Path(dest))
     clean_stale(jobs_dir)
-    rows: dict[str, dict] = {}
-    for j in jobs:
-        if j.data is None:
-            rows[j.id] = {"job": j.id, "sha256": "", "overrides": j.overrides, "status": "error",
-                          "requirements": {}, "metrics": {}, "elapsed_s": 0.0, "message": j.error}
+    rows: dict[str, dict] = {j.id: _error_row(j.id, j, j.error) for j in jobs if j.data is None}
     todo = payloads(jobs, spec, jobs_dir, base_dir)
     if resume:
         for jid in list(todo):
-            man = is_complete(jobs_dir / todo[jid]["sha256"], todo[jid]["sha256"])
-            if man is not None:
-                rows[jid] = {k: man[k] for k in ("job", "sha256", "overrides", "status", "requirements", "metrics",
-                                                 "elapsed_s", "message") if k in man}
-                rows[jid]["job"] = jid
-                rows[jid]["resumed"] = True
+            row = resumed_row(jobs_dir / todo[jid]["sha256"], todo[jid])
+            if row is not None:
+                rows[jid] = row
                 del todo[jid]
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
-    n_workers = workers or os.cpu_count() or 1
+    task = f"sweep {sweep.name} ({spec.command})"
+    state = {"done": 0}
+
+    def on_done(row):
+        rows[row["job"]] = row
+        state["done"] += 1
+        if progress:
+            progress(task, state["done"], len(todo))
+
     interrupted = False
-    t0 = time.perf_counter()
-    skipped = len(jobs) - len(todo) - sum(1 for j in jobs if j.data is None)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=console) as prog:
-        task = prog.add_task(f"sweep {sweep.name} ({spec.command})", total=len(todo), failed=0, rate="")
-        state = {"done": 0, "failed": 0}
-
-        def on_done(row):
-            rows[row["job"]] = row
-            state["done"] += 1
-            state["failed"] += row["status"] != "ok"
-            rate = state["done"] / max(time.perf_counter() - t0, 1e-9)
-            prog.update(task, completed=state["done"], failed=state["failed"], rate=f"{rate:.2f} jobs/s")
-
-        def ordered_rows():
-            return [rows.get(j.id) or {"job": j.id, "sha256": j.sha256, "overrides": j.overrides,
-                                       "status": "not-run", "requirements": {}, "metrics": {}, "elapsed_s": 0.0,
-                                       "message": "interrupted"} for j in jobs]
-
-        plotted = {"done": False}
-        scatter = spec.command in ("budget", "optimize")
-
-        def after(submit):
-            # the scatter plot on a warm worker: the parent never imports matplotlib
-            if scatter:
-                submit(plot_scatter, ordered_rows(), spec.command, dest / "scatter.png").result()
-                plotted["done"] = True
-
+    display = progress if hasattr(progress, "__enter__") else contextlib.nullcontext()
+    with display:
+        if progress:
+            progress(task, 0, len(todo))
         try:
             if todo:
                 if client is not None or address:
                     run_dask(todo, client if client is not None else address, spec.retries, on_done)
                 else:
-                    run_local(todo, n_workers, spec.retries, on_done, after)
+                    run_local(todo, workers or os.cpu_count() or 1, spec.retries, on_done)
         except KeyboardInterrupt:
             interrupted = True
             clean_stale(jobs_dir)
-    ordered = ordered_rows()
-    write_summary(dest, ordered, spec)
-    if scatter and not plotted["done"]:
-        from nanotune.report.sweepplots import plot_scatter as _plot
-
-        _plot(ordered, spec.command, dest / "scatter.png")
-    n_ok = sum(r["status"] == "ok" for r in ordered)
-    console.print(f"{n_ok}/{len(ordered)} jobs ok" + (f", {skipped} resumed" if skipped else "")
-                  + f"; summary in {dest}/summary.csv")
-    for r in ordered:
-        if r["status"] != "ok":
-            why = r.get("message") or ", ".join(f"{k} = {v['value']}" for k, v in r.get("requirements", {}).items()
-                                                if not v.get("ok"))
-            console.print(f"[red]{r['job']}[/red] {r['status']}: {why}", markup=True, highlight=False)
-    if interrupted:
-        return 130
-    return 0 if n_ok == len(ordered) else 1
+    ordered = [rows.get(j.id) or {**_error_row(j.id, j, "interrupted"), "status": "not-run"} for j in jobs]
+    write_summary(Path(dest), ordered, spec)
+    if spec.command in ("budget", "optimize"):
+        save_figure(plot_scatter(ordered, spec.command), Path(dest) / "scatter.png", dpi=120)
+    return ordered, Path(dest), interrupted

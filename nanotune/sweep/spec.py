@@ -3,7 +3,7 @@
 ::
 
     base: ../pechgraber2024.yaml          # relative to the sweep file
-    command: budget                       # budget | optimize | robust
+    command: budget                       # budget | optimize | fit | simulate | robust
     options: {controller: [lqg_i]}        # that command's options
     grid:                                 # Cartesian product of dotted key paths -> values
       plant.m: [0.04, 0.047, 0.055]
@@ -18,44 +18,20 @@
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from nanotune.runs.options import OPTIONS, RESULT_FILE
 
 
 class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class BudgetOptions(_Spec):
-    """Options of a ``budget`` job: ``controller`` (names; default all)."""
-
-    controller: tuple[str, ...] | None = None
-
-
-class OptimizeOptions(_Spec):
-    """Options of an ``optimize`` job (as the command's)."""
-
-    controller: str | None = None
-    starts: PositiveInt = 1
-    seed: int = 0
-    workers: PositiveInt = 1
-    max_iter: PositiveInt = 500
-
-
-class RobustOptions(_Spec):
-    """Options of a ``robust`` job (as the command's)."""
-
-    controller: str | None = None
-    samples: PositiveInt | None = None
-    spread: float | None = Field(None, gt=0, lt=1)
-    seed: int = 0
-    parameters: tuple[str, ...] | None = None
-    workers: PositiveInt = 1
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Threshold(_Spec):
-    """A requirement on a result value: ``min`` and/or ``max``."""
+    """A requirement on a result value: ``min`` and/or ``max`` (``min <= max``)."""
 
     min: float | None = None
     max: float | None = None
@@ -64,18 +40,16 @@ class Threshold(_Spec):
     def _some(self) -> Threshold:
         if self.min is None and self.max is None:
             raise ValueError("give min and/or max")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"min must not exceed max (got min={self.min}, max={self.max})")
         return self
-
-
-OPTIONS = {"budget": BudgetOptions, "optimize": OptimizeOptions, "robust": RobustOptions}
-RESULT_FILE = {"budget": "budget.json", "optimize": "optimize.json", "robust": "robust.json"}
 
 
 class SweepSpec(_Spec):
     """A whole sweep file."""
 
     base: str = Field(min_length=1)
-    command: Literal["budget", "optimize", "robust"]
+    command: Literal["budget", "optimize", "fit", "simulate", "robust"]
     options: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     cases: list[dict[str, Any]] = Field(default_factory=list)
@@ -92,6 +66,10 @@ class SweepSpec(_Spec):
     def parsed_options(self) -> BaseModel:
         """The options validated for the command."""
         return OPTIONS[self.command].model_validate(self.options)
+
+    def job_count(self) -> int:
+        """Number of jobs, computed without expanding the grid."""
+        return math.prod(len(v) for v in self.grid.values()) * max(len(self.cases), 1)
 
     def combinations(self) -> list[dict[str, Any]]:
         """The jobs' overrides: the grid's Cartesian product, each combined with every case."""
@@ -112,4 +90,4 @@ def get_path(doc: Any, path: str) -> Any:
     return node
 
 
-__all__ = ["OPTIONS", "RESULT_FILE", "PositiveFloat", "SweepSpec", "Threshold", "get_path"]
+__all__ = ["OPTIONS", "RESULT_FILE", "SweepSpec", "Threshold", "get_path"]

@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from nanotune.config.schema import equivalent_parameters
 from nanotune.plant.statespace import freqresp
-from nanotune.plant.vca import vca_stage
+from nanotune.plant.vca import equivalent_parameters, vca_stage
 
 HERE = Path(__file__).parent
 NOISE = 0.005

@@ -36,17 +36,6 @@ def weights_json(space, x: np.ndarray) -> dict:
     return {k: (float(v) if k == "R" else [float(e) for e in v]) for k, v in w.items()}
 
 
-def weights_spec(spec, weights: dict):
-    """An ``lqg_i`` spec with new numeric weights (``{value, ...}`` entries keep their shape)."""
-    def put(old, v):
-        return old.model_copy(update={"value": float(v)}) if hasattr(old, "model_copy") else float(v)
-
-    return spec.model_copy(update={
-        "q": tuple(put(o, v) for o, v in zip(spec.q, weights["q"])), "R": put(spec.R, weights["R"]),
-        "qn": tuple(put(o, v) for o, v in zip(spec.qn, weights["qn"])),
-        "rn": tuple(put(o, v) for o, v in zip(spec.rn, weights["rn"]))})
-
-
 def optimize_json(results: list[StartResult], best: StartResult, analysis, space, elapsed_s: float,
                   interrupted: bool, start_cost: float, controller: str) -> dict:
     """The ``optimize.json`` document.

@@ -1,0 +1,92 @@
+"""Files a config refers to, read into its data: PSD tables and recorded signals.
+
+``noise[*].table: {file}`` gains ``points`` (``[[f_hz, psd], ...]``);
+``noise[*].timeseries: {file, column, ...}`` gains ``samples`` and
+``rate_hz`` (the PSD estimate itself belongs to :mod:`nanotune.noise`).
+Relative paths are relative to the config's folder.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nanotune.config.yamlio import Marks
+from nanotune.errors import ConfigError
+from nanotune.io.tables import read_columns, read_psd_table
+
+
+def _column(names: list[str], cols: list, key, file: str, what: str):
+    if isinstance(key, int) and not isinstance(key, bool):
+        if not 0 <= key < len(cols):
+            raise ConfigError(f"{what} {key} out of range (the file has {len(cols)} columns)", file)
+        return cols[key]
+    if key not in names:
+        raise ConfigError(f"no column {key!r} (columns: {', '.join(names)})", file)
+    return cols[names.index(key)]
+
+
+def _path(base: Path, fname: str) -> Path:
+    p = Path(fname)
+    return p if p.is_absolute() else base / p
+
+
+def _located(exc: ConfigError, marks: Marks, file: str, key: tuple) -> ConfigError:
+    """A data-file error without a file of its own, placed at the config key that names the file."""
+    if exc.file is not None:
+        return exc
+    _, line, col = marks.get(key)
+    return ConfigError(exc.message, file, ".".join(map(str, key)), line, col)
+
+
+def _timeseries(ts: dict, base: Path) -> None:
+    p = _path(base, ts["file"])
+    names, cols, _ = read_columns(p)
+    ts["samples"] = _column(names, cols, ts.get("column", 1), str(p), "column")
+    if ts.get("time_column") is not None:
+        t = np.asarray(_column(names, cols, ts["time_column"], str(p), "time_column"), dtype=float)
+        dt = np.diff(t)
+        if np.any(dt <= 0) or np.ptp(dt) > 1e-6 * dt.mean():
+            raise ConfigError("the time column must be strictly increasing and uniformly spaced", str(p))
+        ts["rate_hz"] = float(1.0 / dt.mean())
+    elif isinstance(ts.get("sample_rate_hz"), (int, float)):
+        ts["rate_hz"] = ts["sample_rate_hz"]
+
+
+def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
+    """Read the PSD tables and recorded signals a config names into its data, in place.
+
+    Parameters
+    ----------
+    data : dict
+        The raw config mapping (modified).
+    base : pathlib.Path
+        Folder relative paths are resolved against.
+    marks : Marks
+        Key positions, for messages.
+    file : str
+        The config's name, for messages.
+
+    Raises
+    ------
+    ConfigError
+        An unreadable or malformed data file, named with the config key that refers to it.
+    """
+    noise = data.get("noise") if isinstance(data, dict) else None
+    if not isinstance(noise, list):
+        return
+    for i, src in enumerate(noise):
+        if not isinstance(src, dict):
+            continue
+        ts, tab = src.get("timeseries"), src.get("table")
+        try:
+            if isinstance(ts, dict) and isinstance(ts.get("file"), str):
+                key = ("noise", i, "timeseries", "file")
+                _timeseries(ts, base)
+            if isinstance(tab, dict) and isinstance(tab.get("file"), str):
+                key = ("noise", i, "table", "file")
+                tab["points"] = [list(x) for x in read_psd_table(_path(base, tab["file"]))]
+        except ConfigError as exc:
+            raise _located(exc, marks, file, key) from None

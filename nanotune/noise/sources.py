@@ -1,0 +1,96 @@
+"""Noise sources of a config as PSD models: white, table, quantisation, Welch estimate of a record.
+
+A time series (``noise[*].timeseries``) reaches this layer as its samples and
+sample rate (the loader reads the file); its PSD is the one-sided Welch
+estimate of :func:`nanotune.noise.psd.welch`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nanotune.config.schema import Config, NoiseSpec
+from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd, welch
+
+
+@dataclass(frozen=True)
+class NoiseSource:
+    """A named noise source at a loop location.
+
+    Attributes
+    ----------
+    name : str
+        Name used in reports.
+    location : str
+        One of :data:`nanotune.noise.locations.LOCATIONS`.
+    psd : PsdModel
+        One-sided PSD of the source (unit^2/Hz, see :mod:`nanotune.noise.locations`).
+    """
+
+    name: str
+    location: str
+    psd: PsdModel
+
+
+def psd_points(spec: NoiseSpec) -> np.ndarray | None:
+    """The tabulated PSD of a source as an ``(n, 2)`` array ``[f_hz, psd]``, or ``None`` for a level.
+
+    Parameters
+    ----------
+    spec : NoiseSpec
+        The source; a time series needs its ``samples`` and ``rate_hz``.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        Frequencies in Hz and one-sided PSD in unit^2/Hz (a time series: its Welch estimate).
+    """
+    ts = spec.timeseries
+    if ts is not None:
+        f, P = welch(np.asarray(ts.samples, dtype=float), ts.rate_hz, ts.nperseg, ts.detrend)
+        return np.column_stack([f, P])
+    pts = spec.table_points()
+    return None if pts is None else np.asarray(pts, dtype=float)
+
+
+def psd_model(spec: NoiseSpec, Ts: float) -> PsdModel:
+    """The PSD model of a source (aliasing factor and band applied).
+
+    Parameters
+    ----------
+    spec : NoiseSpec
+        The source.
+    Ts : float
+        Sample time in s (quantisation spreads over ``0 ... 1/(2 Ts)``; eq. 23 uses it).
+
+    Returns
+    -------
+    PsdModel
+        The one-sided PSD in unit^2/Hz.
+    """
+    factor = aliasing_factor(spec.aliasing.cutoff_hz, Ts) if spec.aliasing else 1.0
+    band = tuple(spec.band_hz) if spec.band_hz else None
+    if spec.quantization is not None:
+        return PsdModel(white=quantisation_psd(spec.quantization.lsb, 0.5 / Ts), factor=factor, band_hz=band)
+    if spec.white is not None:
+        return PsdModel(white=spec.white, factor=factor, band_hz=band)
+    arr = psd_points(spec)
+    return PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor, band_hz=band)
+
+
+def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
+    """The config's noise sources as PSD models.
+
+    Parameters
+    ----------
+    cfg : Config
+        Validated config.
+
+    Returns
+    -------
+    tuple of NoiseSource
+        In config order.
+    """
+    return tuple(NoiseSource(n.name, n.location, psd_model(n, cfg.sampling.Ts)) for n in cfg.noise)

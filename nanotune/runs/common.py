@@ -1,0 +1,96 @@
+"""What every run shares: controller selection, outcomes, progress, the provenance files."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from nanotune.errors import ConfigError
+from nanotune.io.results import provenance, write_json, write_yaml
+from nanotune.system import portable_data
+
+#: ``progress(task, done, total=None, **info)``: a run reports its progress through this callable
+Progress = Callable[..., None]
+
+#: version of the layout of every JSON document nanotune writes
+SCHEMA_VERSION = 1
+
+
+def select_controllers(cfg, names, file: str) -> list[str]:
+    """The controllers to run: the given names (validated, in order, once each), else all.
+
+    Parameters
+    ----------
+    cfg : Config
+        Validated config.
+    names : sequence of str or None
+        ``--controller`` names.
+    file : str
+        The config's name for messages.
+
+    Returns
+    -------
+    list of str
+        Controller names.
+
+    Raises
+    ------
+    ConfigError
+        An unknown name (the config's controllers are listed).
+    """
+    if not names:
+        return list(cfg.controllers)
+    for n in names:
+        if n not in cfg.controllers:
+            raise ConfigError(f"unknown controller {n!r} (have: {', '.join(cfg.controllers)})", file, "controllers")
+    return list(dict.fromkeys(names))
+
+
+def select_one(cfg, name: str | None, file: str) -> str:
+    """One controller: ``name`` (validated) or the config's first."""
+    return select_controllers(cfg, [name], file)[0] if name else next(iter(cfg.controllers))
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a run produced.
+
+    Attributes
+    ----------
+    command : str
+        The command.
+    doc : dict
+        Its main JSON document (as written).
+    status : str
+        ``ok``, ``failed`` (a target or ``--strict`` check not met) or ``interrupted``.
+    messages : tuple of str
+        Warnings and unmet targets, one line each.
+    result : object
+        The command's result objects (for the CLI's tables).
+    """
+
+    command: str
+    doc: dict
+    status: str = "ok"
+    messages: tuple = ()
+    result: object = field(default=None, repr=False)
+
+
+def with_schema(doc: dict) -> dict:
+    """A JSON document with ``schema_version`` first."""
+    return {"schema_version": SCHEMA_VERSION, **doc}
+
+
+def write_document(folder: Path, name: str, doc: dict) -> dict:
+    """Write ``doc`` (with ``schema_version``) as ``folder/name`` and return what was written."""
+    out = with_schema(doc)
+    write_json(folder / name, out)
+    return out
+
+
+def write_provenance(folder: Path, loaded, command: str, resolved: bool = True) -> None:
+    """``provenance.json`` and (optionally) ``config.resolved.yaml`` of a run."""
+    if resolved:
+        write_yaml(folder / "config.resolved.yaml", portable_data(loaded))
+    write_document(folder, "provenance.json", provenance(loaded.sha256, loaded.file, command))

@@ -1,0 +1,112 @@
+"""``nanotune optimize``: tune a controller, write the tuned config, gains, budget and figures."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from nanotune.config.schema import LqgISpec
+from nanotune.errors import ConfigError
+from nanotune.io.results import write_yaml
+from nanotune.optimize.cost import CostFunction
+from nanotune.optimize.documents import controller_json, gains_json, optimize_json, tuned_data, weights_json
+from nanotune.optimize.generic import find_params
+from nanotune.optimize.run import best_of, run_multistart
+from nanotune.report import plots
+from nanotune.report.figures import save_figure
+from nanotune.runs.budget import write_budget_files
+from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
+from nanotune.runs.options import OptimizeOptions
+from nanotune.system import analyse, build_system, portable_data
+
+
+def pick_controller(cfg, name: str | None, file: str) -> str:
+    """The controller to tune: ``name``, else the first ``lqg_i``, else the first with varied parameters.
+
+    Parameters
+    ----------
+    cfg : Config
+        Validated config.
+    name : str or None
+        ``--controller``.
+    file : str
+        The config's name for messages.
+
+    Returns
+    -------
+    str
+        Controller name.
+    """
+    if name is not None:
+        return select_one(cfg, name, file)
+    for n, c in cfg.controllers.items():
+        if isinstance(c, LqgISpec):
+            return n
+    for n, c in cfg.controllers.items():
+        if any(p.vary for _, p in find_params(c)):
+            return n
+    raise ConfigError("no controller to optimise: an lqg_i, or parameters written as {value, vary: true, ...}",
+                      file, "controllers")
+
+
+def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
+    """Run ``optimize`` into a folder.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+    options : OptimizeOptions
+        Controller and multi-start settings.
+    folder : pathlib.Path
+        Destination (the caller makes it atomic).
+    progress : callable, optional
+        ``progress("optimize", iteration, None, start=i, cost=J, f3db_hz=..., rms_m=...)`` per iteration.
+
+    Returns
+    -------
+    Outcome
+        ``doc`` is ``optimize.json``; ``result`` is ``(tuned, before, start_cost, nfev, elapsed_s)``;
+        ``interrupted`` when Ctrl-C / SIGTERM stopped it (the best point so far is written).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        When interrupted before any start reported a point.
+    """
+    cfg = loaded.config
+    name = pick_controller(cfg, options.controller, loaded.file)
+    system = build_system(cfg)
+    try:
+        cf = CostFunction(system, cfg.controllers[name], name=name)
+    except ConfigError as exc:
+        raise ConfigError(exc.message, loaded.file, exc.key_path) from None
+    start_value = cf.evaluate(cf.space.x0)
+    report = None
+    if progress:
+        def report(i, nit, cost, f3, rms):
+            progress("optimize", nit, None, start=i, cost=cost, f3db_hz=f3, rms_m=rms)
+    t0 = time.perf_counter()
+    results, interrupted = run_multistart(system, name, options.starts, options.seed, options.workers,
+                                          options.max_iter, report)
+    elapsed = time.perf_counter() - t0
+    if not results:
+        raise KeyboardInterrupt
+    best = best_of(results)
+    ctrl = cf.controller(best.x)
+    tuned = analyse(system, ctrl, name)
+    before = analyse(system, cf.controller(cf.space.x0), name) if start_value.ok else None
+    w = weights_json(cf.space, best.x)
+    doc = write_document(folder, "optimize.json",
+                         optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name))
+    write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts) if cf.lqg else controller_json(ctrl, w))
+    write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
+    write_provenance(folder, loaded, "optimize")
+    write_budget_files(folder, [tuned], system)
+    save_figure(plots.plot_convergence(best.history, cfg.targets, [r.history for r in results]),
+                folder / "convergence.png")
+    if before is not None:
+        save_figure(plots.plot_st([before, tuned], ["start", "tuned"]), folder / "st_before_after.png")
+    nfev = sum(r.nfev for r in results)
+    return Outcome("optimize", doc, "interrupted" if interrupted else "ok", (),
+                   (tuned, before, start_value.cost, nfev, elapsed))

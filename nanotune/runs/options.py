@@ -1,0 +1,95 @@
+"""Typed options of every command: the one contract shared by the CLI and sweep files.
+
+Each model is frozen, rejects unknown keys and bounds every number (seeds are
+non-negative, durations and sample counts capped so that no run asks for
+more memory than the machine has).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from nanotune.config.schema import NonNegativeFloat, PositiveFloat, PositiveInt, Real
+
+Seed = Annotated[int, Field(ge=0, le=2**32 - 1, description="random seed (0 ... 2^32 - 1)")]
+Names = tuple[str, ...] | None
+
+#: the largest simulated record (realisations x duration), s of loop time
+MAX_SIMULATED_S = 3600.0
+
+
+class Options(BaseModel):
+    """Base of the option models: frozen, unknown keys forbidden, finite numbers."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class BudgetOptions(Options):
+    """``nanotune budget``."""
+
+    controller: Names = Field(None, description="controller names (default: all)")
+
+
+class OptimizeOptions(Options):
+    """``nanotune optimize``."""
+
+    controller: str | None = Field(None, description="controller to tune (default: the first lqg_i, else the first "
+                                                      "with varied parameters)")
+    starts: Annotated[int, Field(ge=1, le=1024)] = Field(1, description="starts (the config's plus Sobol points)")
+    seed: Seed = 0
+    workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
+    max_iter: Annotated[int, Field(ge=1, le=100_000)] = Field(500, description="iteration limit per start")
+
+
+class FitOptions(Options):
+    """``nanotune fit``."""
+
+    current: str | None = Field(None, description="FRF CSV of u_pwm -> i_vca (replaces fit.measurements)")
+    position: str | None = Field(None, description="FRF CSV of u_pwm -> x (replaces fit.measurements)")
+    model: Literal["eddy_current", "constant_inductance", "vca_only", "both"] | None = Field(
+        None, description="model (default: fit.model)")
+    starts: Annotated[int, Field(ge=1, le=1024)] = Field(1, description="starts")
+    seed: Seed = 0
+    strict: bool = Field(False, description="an identifiability warning fails the run (exit 1)")
+
+
+class SimulateOptions(Options):
+    """``nanotune simulate``."""
+
+    controller: Names = Field(None, description="controller names (default: all)")
+    duration: Annotated[float, Field(ge=0.01, le=MAX_SIMULATED_S)] = Field(
+        5.0, description="noise record per realisation, s")
+    realizations: Annotated[int, Field(ge=1, le=1000)] = Field(12, description="independent noise realisations")
+    step_m: Real = Field(10e-9, description="reference step, m (non-zero)")
+    seed: Seed = 0
+
+    @model_validator(mode="after")
+    def _bounded(self) -> SimulateOptions:
+        if self.step_m == 0:
+            raise ValueError("step_m must be non-zero")
+        if self.duration * self.realizations > MAX_SIMULATED_S:
+            raise ValueError(f"duration x realizations must be at most {MAX_SIMULATED_S:g} s of loop time")
+        return self
+
+
+class RobustOptions(Options):
+    """``nanotune robust``."""
+
+    controller: str | None = Field(None, description="controller (default: the first)")
+    samples: PositiveInt | None = Field(None, description="drawn plants (default: robust.samples or 100)")
+    spread: Annotated[float, Field(gt=0, lt=1)] | None = Field(None, description="relative half-width (default 0.15)")
+    parameters: Names = Field(None, description="plant parameters to vary (default: all physical ones)")
+    seed: Seed = 0
+    workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
+
+
+OPTIONS = {"budget": BudgetOptions, "optimize": OptimizeOptions, "fit": FitOptions, "simulate": SimulateOptions,
+           "robust": RobustOptions}
+#: the main result document of each command
+RESULT_FILE = {"budget": "budget.json", "optimize": "optimize.json", "fit": "fit.json",
+               "simulate": "simulate.json", "robust": "robust.json"}
+
+__all__ = ["OPTIONS", "RESULT_FILE", "BudgetOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
+           "PositiveFloat", "RobustOptions", "SimulateOptions"]

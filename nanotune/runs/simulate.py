@@ -1,0 +1,88 @@
+"""``nanotune simulate``: step and noise runs per controller against the budget; files and figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from nanotune.design.build import build_controller
+from nanotune.errors import ConfigError
+from nanotune.report import simplots
+from nanotune.report.figures import save_figure
+from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.runs.options import SimulateOptions
+from nanotune.simulate.engine import sim_plant
+from nanotune.simulate.run import TRANSIENT_S, simulate_controller
+from nanotune.system import analyse, build_system
+
+#: the largest simulation state (steps x realisations x sources) held in memory, in samples
+MAX_SAMPLES = 400_000_000
+
+
+def _check(loaded, system, options: SimulateOptions) -> None:
+    if system.sampled.continuous:
+        raise ConfigError("simulate runs the sampled controller: use analysis.domain hybrid or discrete",
+                          loaded.file, "analysis.domain")
+    if system.plant.Ts is not None:
+        raise ConfigError("simulate needs a continuous plant model (it propagates the plant between samples)",
+                          loaded.file, "plant.Ts")
+    steps = (options.duration + TRANSIENT_S) / system.Ts
+    need = steps * options.realizations * (len(system.sources) + 1)
+    if need > MAX_SAMPLES:
+        raise ConfigError(f"duration x realizations needs {need * 8 / 2**30:.1f} GiB of error samples (limit "
+                          f"{MAX_SAMPLES * 8 / 2**30:.0f} GiB): shorten --duration or use fewer --realizations",
+                          "--duration")
+
+
+def _json(r, options: SimulateOptions) -> dict:
+    return {**r.figures, "saturated": r.saturated_step or r.saturated_noise, "saturated_step": r.saturated_step,
+            "saturated_noise": r.saturated_noise, "rms_sim_m": r.rms_sim_m, "rms_deb_m": r.rms_deb_m,
+            "rms_sim_rel_uncertainty": r.rms_sim_rel_uncertainty, "duration_s": options.duration,
+            "realizations": options.realizations, "effective_duration_s": options.duration * options.realizations,
+            "step_m": options.step_m}
+
+
+def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
+    """Run ``simulate`` into a folder: ``simulate.json`` and the step, histogram and cumulative figures.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+    options : SimulateOptions
+        Controllers, duration, realisations, step, seed.
+    folder : pathlib.Path
+        Destination (the caller makes it atomic).
+    progress : callable, optional
+        ``progress(controller, done_steps, total_steps)``.
+
+    Returns
+    -------
+    Outcome
+        ``interrupted`` when Ctrl-C stopped it after at least one controller (the finished ones are written).
+    """
+    cfg = loaded.config
+    names = select_controllers(cfg, options.controller, loaded.file)
+    system = build_system(cfg)
+    _check(loaded, system, options)
+    sp = sim_plant(system.sampled)
+    V_s = cfg.plant.V_s if cfg.plant.V_s is not None else float("inf")
+    runs, interrupted = {}, False
+    try:
+        for name in names:
+            ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
+            a = analyse(system, ctrl, name)
+            report = (lambda k, n, name=name: progress(name, k, n)) if progress else None
+            runs[name] = simulate_controller(system, sp, ctrl, a, name, options.duration, options.step_m,
+                                             options.seed, options.realizations, V_s, report)
+    except KeyboardInterrupt:
+        if not runs:
+            raise
+        interrupted = True
+    doc = {"controllers": {n: _json(r, options) for n, r in runs.items()}, "band_hz": [system.f1_hz, system.f2_hz],
+           "seed": options.seed, "Ts": system.Ts, "transient_discarded_s": TRANSIENT_S, "interrupted": interrupted}
+    doc = write_document(folder, "simulate.json", doc)
+    write_provenance(folder, loaded, "simulate", resolved=False)
+    save_figure(simplots.plot_steps(runs, system.Ts), folder / "step_response.png")
+    save_figure(simplots.plot_histograms(runs, system.Ts), folder / "position_histogram.png")
+    save_figure(simplots.plot_sim_vs_budget(runs, system), folder / "cumulative_sim_vs_budget.png")
+    return Outcome("simulate", doc, "interrupted" if interrupted else "ok", (), (runs, system))

@@ -1,0 +1,133 @@
+"""One controller's time-domain runs: a reference step and seeded noise realisations, against its budget."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nanotune.simulate.engine import SimPlant, SimRun, simulate
+from nanotune.simulate.metrics import band_rms, rms_uncertainty, step_figures, welch_psd
+
+TRANSIENT_S = 0.2
+STEP_AT_S = 1e-3
+STEP_WINDOW_S = 20e-3
+
+
+@dataclass(frozen=True)
+class ControllerSimulation:
+    """Step and noise simulation of one controller.
+
+    Attributes
+    ----------
+    name : str
+        Controller name.
+    step : SimRun
+        The step run.
+    t_step : float
+        Time of the step in s.
+    figures : dict
+        Step figures (rise, overshoot, settling in s and %, ``u_peak_v``).
+    noise_total : numpy.ndarray
+        Total position error of the first realisation after the transient, m.
+    psd : dict
+        Per source and ``total``: ``(f_hz, psd)`` of the simulated error (m^2/Hz, mean over realisations).
+    rms_sim_m : dict
+        Simulated rms per source and total over the budget band, m.
+    rms_deb_m : dict
+        The budget's rms of the same band, m.
+    rms_sim_rel_uncertainty : dict
+        Relative 1-sigma statistical uncertainty of each simulated rms (1).
+    saturated_step, saturated_noise : bool
+        Whether the control value hit ``+-V_s``.
+    analysis : Analysis
+        The frequency-domain analysis of the controller.
+    """
+
+    name: str
+    step: SimRun
+    t_step: float
+    figures: dict
+    noise_total: np.ndarray
+    psd: dict
+    rms_sim_m: dict
+    rms_deb_m: dict
+    rms_sim_rel_uncertainty: dict
+    saturated_step: bool
+    saturated_noise: bool
+    analysis: object
+
+
+def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: float, f1: float, f2: float):
+    per = len(names)
+    sim_rms, unc, psd = {}, {}, {}
+    for j, nm in enumerate(names):
+        Ps, ms = [], []
+        for rr in range(realizations):
+            f, P = welch_psd(e[:, rr * per + j], fs, f1)
+            Ps.append(P)
+            ms.append(band_rms(f, P, f1, f2) ** 2)
+        P = np.mean(Ps, axis=0)
+        sim_rms[nm] = band_rms(f, P, f1, f2)
+        # independent realisations: relative standard uncertainty of the rms
+        unc[nm] = (float(0.5 * np.std(ms, ddof=1) / np.mean(ms) / np.sqrt(realizations))
+                   if realizations > 1 else rms_uncertainty(e[:, j]))
+        psd[nm] = (f, P)
+    return sim_rms, unc, psd
+
+
+def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
+                        seed: int, realizations: int, V_s: float, progress=None) -> ControllerSimulation:
+    """Simulate a step and noise realisations of one controller.
+
+    Parameters
+    ----------
+    system : System
+        The analysed system (sources, band, sample time, aliasing flags).
+    plant : SimPlant
+        The plant for simulation.
+    ctrl : DiscreteController
+        The controller.
+    analysis : Analysis
+        Its frequency-domain analysis (the budget to compare with).
+    name : str
+        Controller name.
+    duration : float
+        Steady-state noise record per realisation in s (after a discarded 0.2 s transient).
+    step_m : float
+        Reference step in m.
+    seed : int
+        Noise seed.
+    realizations : int
+        Independent noise realisations (run side by side).
+    V_s : float
+        Actuator limit in V (``inf`` for none).
+    progress : callable, optional
+        ``progress(done_steps, total_steps)``.
+
+    Returns
+    -------
+    ControllerSimulation
+        Figures, simulated and predicted rms.
+    """
+    Ts = system.Ts
+    alias = {n.name: n.aliasing is not None for n in system.config.noise}
+    k_tr = int(round(TRANSIENT_S / Ts))
+    K = k_tr + int(round(duration / Ts))
+    k_step = int(round(STEP_AT_S / Ts))
+    K_step = k_step + int(round(STEP_WINDOW_S / Ts))
+    ref = np.zeros(K_step)
+    ref[k_step:] = step_m
+    st = simulate(plant, ctrl, K_step, V_s, ref=ref)
+    if progress:
+        progress(K_step, K + K_step)
+    nz = simulate(plant, ctrl, K, V_s, sources=system.sources, aliasing=alias, seed=seed,
+                  progress=(lambda k: progress(K_step + k, K + K_step)) if progress else None,
+                  realizations=realizations, store_u=False)
+    e = nz.e[k_tr:]
+    names = [s.name for s in system.sources] + ["total"]
+    sim_rms, unc, psd = _rms_per_source(e, names, realizations, 1 / Ts, system.f1_hz, system.f2_hz)
+    fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], k_step * Ts, step_m)
+    return ControllerSimulation(name, st, k_step * Ts, fig, e[:, len(names) - 1], psd, sim_rms,
+                                dict(analysis.budget.rms_m), unc, bool(st.saturated.any()),
+                                bool(nz.saturated.any()), analysis)
