@@ -9,9 +9,11 @@ This is the one place that chains plant -> design -> analysis -> budget.
 from __future__ import annotations
 
 import copy
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.signal
 
 from nanotune.analysis import metrics
 from nanotune.analysis.grid import make_grid
@@ -101,10 +103,6 @@ def resonance_points(plant: StateSpace, f_min: float, f_max: float, zeta_max: fl
     """
     roots = [np.linalg.eigvals(plant.A)] if plant.n else []
     try:
-        import warnings
-
-        import scipy.signal
-
         if plant.n and plant.C.shape[0] >= 1:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

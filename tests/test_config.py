@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config.loader import load_config
-from nanotune.plant.vca import equivalent_parameters
 from nanotune.errors import ConfigError
+from nanotune.plant.vca import equivalent_parameters
 
 from .conftest import PAPER
 

@@ -11,8 +11,7 @@ from typer.testing import CliRunner
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.errors import FitError
-from nanotune.fit.problem import Measurement
-from nanotune.fit.problem import build_problem
+from nanotune.fit.problem import Measurement, build_problem
 from nanotune.fit.solve import fit, residual_rms
 from nanotune.io.frf import read_frf, write_frf
 from nanotune.plant.statespace import freqresp
@@ -49,15 +48,15 @@ def test_reader_formats(tmp_path):
     H = np.array([1 + 1j, 0.5 - 0.2j, 0.1 + 0.01j])
     p = tmp_path / "a.csv"
     p.write_text("! comment\n* another\nf [kHz]\tmag\tphase_rad\tcoh\n" + "\n".join(
-        f"{a / 1e3}\t{abs(h)}\t{np.angle(h)}\t0.9" for a, h in zip(f, H)))
+        f"{a / 1e3}\t{abs(h)}\t{np.angle(h)}\t0.9" for a, h in zip(f, H, strict=True)))
     d = read_frf(p)
     np.testing.assert_allclose(d.f_hz, f)
     np.testing.assert_allclose(d.H, H)
     np.testing.assert_allclose(d.coherence, 0.9)
-    p.write_text("w [rad/s] re im\n" + "\n".join(f"{2 * np.pi * a} {h.real} {h.imag}" for a, h in zip(f, H)))
+    p.write_text("w [rad/s] re im\n" + "\n".join(f"{2 * np.pi * a} {h.real} {h.imag}" for a, h in zip(f, H, strict=True)))
     np.testing.assert_allclose(read_frf(p).f_hz, f)
     p.write_text("% x\nfrequency_hz;magnitude_db;phase_deg\n" + "\n".join(
-        f"{a};{20 * np.log10(abs(h))};{np.degrees(np.angle(h))}".replace(".", ",") for a, h in zip(f, H)))
+        f"{a};{20 * np.log10(abs(h))};{np.degrees(np.angle(h))}".replace(".", ",") for a, h in zip(f, H, strict=True)))
     np.testing.assert_allclose(read_frf(p).H, H)
     write_frf(p, f, H, "written")
     np.testing.assert_allclose(read_frf(p).H, H, rtol=1e-9)
@@ -185,7 +184,7 @@ def test_freeing_n_names_the_reluctance_flat_direction(tmp_path):
     d = json.loads((out / "fit.json").read_text())
     flats = d["identifiability"]["flat_directions"]
     assert len(flats) == 1
-    f = dict(zip(flats[0]["parameters"], flats[0]["log_direction"]))
+    f = dict(zip(flats[0]["parameters"], flats[0]["log_direction"], strict=True))
     # N : R_m : R_p : G = 0.5 : 1 : 1 : 1 leaves i/u and x/u unchanged
     assert set(f) == {"N", "R_m", "R_p", "G"}
     for k, v in {"N": 0.5, "R_m": 1.0, "R_p": 1.0, "G": 1.0}.items():
@@ -203,7 +202,7 @@ def test_current_only_leaves_the_mechanics_scale_free(tmp_path):
     d = json.loads((out / "fit.json").read_text())
     flats = d["identifiability"]["flat_directions"]
     assert len(flats) == 1
-    f = dict(zip(flats[0]["parameters"], flats[0]["log_direction"]))
+    f = dict(zip(flats[0]["parameters"], flats[0]["log_direction"], strict=True))
     assert set(f) == {"m", "k", "d", "k_m"}
     for k, v in {"m": 1.0, "k": 1.0, "d": 1.0, "k_m": 0.5}.items():
         assert f[k] == pytest.approx(v, abs=1e-3)

@@ -99,7 +99,7 @@ def test_discrete_loop_margins_against_brute_force_and_python_control():
     brute_pm = (np.degrees(np.angle(Hc)) + 180 + 180) % 360 - 180
     ours = [m for m in a.margins if m["type"] == "phase_margin"]
     assert len(ours) == len(brute_fc)
-    for m, fb, pb in zip(ours, brute_fc, brute_pm):
+    for m, fb, pb in zip(ours, brute_fc, brute_pm, strict=True):
         assert m["frequency_hz"] == pytest.approx(fb, rel=1e-5)  # brute-force grid spacing 2.7e-5
         assert m["margin_deg"] == pytest.approx(pb, abs=0.05)
     # modulus margin: min |1 + L| over the dense grid

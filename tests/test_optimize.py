@@ -108,7 +108,8 @@ def test_r_is_fixed_by_default_and_weights_can_be_bounded():
     assert "R" in sp.names
     assert sp.lower[sp.names.index("R")] == pytest.approx(np.log10(0.5))
     sp0 = param_space(load_config(PAPER).config.controllers["lqg_i"])
-    assert "R" in sp0.all_names and "R" not in sp0.names
+    assert "R" in sp0.all_names
+    assert "R" not in sp0.names
     assert len(sp0.names) == 17
     # plain values: 4 decades either side of the start
     np.testing.assert_allclose(sp0.upper - sp0.x0, 4.0)

@@ -86,7 +86,7 @@ def test_dask_local_cluster_gives_the_same_results(four, tmp_path):
     assert [r["status"] for r in rows].count("ok") < len(rows)  # the failed requirement of the fixture
     a = json.loads((out / "summary.json").read_text())["jobs"]
     b = json.loads((tmp_path / "dask" / "summary.json").read_text())["jobs"]
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         assert x["sha256"] == y["sha256"]
         assert x["status"] == y["status"]
         assert x["metrics"] == y["metrics"]

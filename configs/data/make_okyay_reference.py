@@ -29,7 +29,7 @@ def main() -> None:
     b, a = scipy.signal.bilinear([wn * wn], [1, 2 * z * wn, wn * wn], FS)
     x = scipy.signal.lfilter(b, a, raw)
     lines = ["# smoothed 200 nm step trajectory (Okyay et al.), written by make_okyay_reference.py",
-             "time_s,x_ref_m"] + [f"{a:.6e},{c:.9e}" for a, c in zip(t, x)]
+             "time_s,x_ref_m"] + [f"{a:.6e},{c:.9e}" for a, c in zip(t, x, strict=True)]
     (HERE / "okyay_reference.csv").write_text("\n".join(lines) + "\n")
 
 

@@ -111,8 +111,8 @@ def peak_db(f: np.ndarray, y_db: np.ndarray, fn: Callable[[float], float] | None
         Its frequency in Hz.
     """
     i = int(np.argmax(y_db))
-    if 0 < i < f.size - 1:
-        x = np.log(f[i - 1:i + 2])
+    x = np.log(f[max(i - 1, 0):i + 2])
+    if 0 < i < f.size - 1 and np.all(np.diff(x) > 0) and np.all(np.isfinite(y_db[i - 1:i + 2])):
         y = y_db[i - 1:i + 2]
         # parabola through three points (non-uniform spacing)
         d1 = (y[1] - y[0]) / (x[1] - x[0])

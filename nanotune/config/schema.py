@@ -9,6 +9,7 @@ the whole pipeline without a YAML file.
 
 from __future__ import annotations
 
+import difflib
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
@@ -688,8 +689,6 @@ class Config(Spec):
 
 
 def _close_names(name: str, have: list[str]) -> str:
-    import difflib
-
     hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
     return f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
 

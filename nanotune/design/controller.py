@@ -24,6 +24,7 @@ import numpy as np
 import scipy.linalg
 
 from nanotune.design.riccati import KalmanDesign
+from nanotune.plant.statespace import freqresp_matrices
 
 
 @dataclass(frozen=True)
@@ -124,8 +125,6 @@ def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     numpy.ndarray
         Shape ``(nf, n_outputs, n_inputs)``.
     """
-    from nanotune.plant.statespace import freqresp_matrices
-
     if A.shape[0] == 0:
         return freqresp_matrices(A, B, C, D, lam)
     # a diagonal similarity (exact powers of two) first: state units span many decades

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from nanotune.config.schema import param_value
 from nanotune.design.cascade import discretize_ss, pid_tf
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import DesignError
@@ -82,8 +83,7 @@ def siso_controller(ss: tuple, ny: int, kind: str, Ts: float | None, info: dict 
 
 def continuous_tf(spec) -> tuple[np.ndarray, np.ndarray]:
     """``C(s)`` of a pid, lead_lag, damping_pi or continuous transfer_function spec (numerator, denominator)."""
-    from nanotune.config.schema import param_value as v
-
+    v = param_value
     k = spec.kind
     if k == "pid":
         if v(spec.T_f) <= 0:

@@ -108,13 +108,102 @@ def _role(name: str, unit: str) -> str | None:
     return None
 
 
+MAX_POINTS = 100_000
+
+
+def _header_cells(head: str, delim: str | None) -> list[str]:
+    cells = split_row(head, delim)
+    if delim is not None:
+        return cells
+    # whitespace-separated header: a unit in brackets belongs to the name before it ("f [kHz]")
+    merged: list[str] = []
+    for c in cells:
+        if merged and re.fullmatch(r"[\[(].*[\])]", c):
+            merged[-1] += f" {c}"
+        else:
+            merged.append(c)
+    return merged
+
+
+def _roles(cells: list[str], file: str, head_line: int) -> tuple[dict, bool]:
+    """Column roles of a header (frequency, magnitude/phase or real/imag, coherence); ``polar`` or not."""
+    roles: dict[str, tuple[int, str]] = {}
+    for j, c in enumerate(cells):
+        name, unit = _norm(c)
+        r = _role(name, unit)
+        if r is None:
+            continue
+        if r in roles:
+            raise FitError(f"{file}:{head_line}: column {c!r} duplicates {cells[roles[r][0]]!r}")
+        roles[r] = (j, unit)
+    if "freq" not in roles:
+        raise FitError(f"{file}:{head_line}: no frequency column (expected frequency_hz, freq or f) in header {cells}")
+    polar = ("mag_db" in roles or "mag" in roles) and "phase" in roles
+    if not (polar or ("real" in roles and "imag" in roles)):
+        raise FitError(f"{file}:{head_line}: expected magnitude_db or magnitude with phase_deg/phase_rad, or real and "
+                       f"imag columns (got {cells})")
+    fu = roles["freq"][1]
+    if fu and fu not in _UNITS:
+        raise FitError(f"{file}:{head_line}: unknown frequency unit {fu!r} (expected Hz, kHz, MHz or rad/s)")
+    return roles, polar
+
+
+def _rows(rows: list, ncol: int, delim: str | None, file: str) -> tuple[np.ndarray, list[int]]:
+    decimal_comma = delim == ";"
+    data, lines = [], []
+    for ln, line in rows:
+        vals = split_row(line, delim)
+        if len(vals) != ncol:
+            raise FitError(f"{file}:{ln}: expected {ncol} columns as in the header, got {len(vals)}")
+        try:
+            nums = [float(v.replace(",", ".") if decimal_comma else v) for v in vals]
+        except ValueError:
+            bad = next(v for v in vals if not _isnum(v, decimal_comma))
+            raise FitError(f"{file}:{ln}: non-numeric cell {bad!r}") from None
+        if not all(np.isfinite(nums)):
+            raise FitError(f"{file}:{ln}: NaN or infinite value")
+        data.append(nums)
+        lines.append(ln)
+    if not data:
+        raise FitError(f"{file}: no data rows after the header")
+    return np.array(data), lines
+
+
+def _check_frequencies(f: np.ndarray, lines: list[int], file: str) -> None:
+    bad = np.nonzero(f <= 0)[0]
+    if bad.size:
+        raise FitError(f"{file}:{lines[bad[0]]}: non-positive frequency {f[bad[0]]:g}")
+    d = np.diff(f)
+    bad = np.nonzero(d <= 0)[0]
+    if bad.size:
+        k = int(bad[0]) + 1
+        what = "duplicate frequency" if d[k - 1] == 0 else "frequencies not sorted"
+        detail = f"{f[k]:g}" if d[k - 1] == 0 else f"({f[k]:g} after {f[k - 1]:g})"
+        raise FitError(f"{file}:{lines[k]}: {what} {detail}")
+
+
+def _response(arr: np.ndarray, roles: dict, polar: bool, cells: list[str], lines: list[int], file: str) -> np.ndarray:
+    if not polar:
+        return arr[:, roles["real"][0]] + 1j * arr[:, roles["imag"][0]]
+    if "mag_db" in roles:
+        mag = 10 ** (arr[:, roles["mag_db"][0]] / 20)
+    else:
+        mag = arr[:, roles["mag"][0]]
+        if np.any(mag < 0):
+            raise FitError(f"{file}:{lines[int(np.argmax(mag < 0))]}: negative linear magnitude")
+    pj, pu = roles["phase"]
+    ph = arr[:, pj]
+    rad = pu.startswith("rad") or _norm(cells[pj])[0].endswith("rad")
+    return mag * np.exp(1j * (ph if rad else np.radians(ph)))
+
+
 def read_frf(path: str | Path) -> Frf:
     """Read an FRF file.
 
     Parameters
     ----------
     path : str or pathlib.Path
-        The file.
+        The file (at most :data:`MAX_POINTS` data rows).
 
     Returns
     -------
@@ -133,85 +222,23 @@ def read_frf(path: str | Path) -> Frf:
             if ln.strip() and not ln.strip().startswith(COMMENT)]
     if not rows:
         raise FitError(f"{file}: empty file (expected a header row and data rows)")
+    if len(rows) - 1 > MAX_POINTS:
+        raise FitError(f"{file}: {len(rows) - 1:,} data rows, more than {MAX_POINTS:,}: decimate the FRF or keep "
+                       "the band of interest")
     head_line, head = rows[0]
     delim = detect_delimiter([head])
-
-    def split(line: str) -> list[str]:
-        return split_row(line, delim)
-
-    cells = split(head)
-    if delim is None:
-        # whitespace-separated header: a unit in brackets belongs to the name before it ("f [kHz]")
-        merged: list[str] = []
-        for c in cells:
-            if merged and re.fullmatch(r"[\[(].*[\])]", c):
-                merged[-1] += f" {c}"
-            else:
-                merged.append(c)
-        cells = merged
-    roles: dict[str, tuple[int, str]] = {}
-    for j, c in enumerate(cells):
-        name, unit = _norm(c)
-        r = _role(name, unit)
-        if r is None:
-            continue
-        if r in roles:
-            raise FitError(f"{file}:{head_line}: column {c!r} duplicates {cells[roles[r][0]]!r}")
-        roles[r] = (j, unit)
-    if "freq" not in roles:
-        raise FitError(f"{file}:{head_line}: no frequency column (expected frequency_hz, freq or f) in header {cells}")
-    polar = ("mag_db" in roles or "mag" in roles) and "phase" in roles
-    cart = "real" in roles and "imag" in roles
-    if not (polar or cart):
-        raise FitError(f"{file}:{head_line}: expected magnitude_db or magnitude with phase_deg/phase_rad, or real and "
-                       f"imag columns (got {cells})")
+    cells = _header_cells(head, delim)
+    roles, polar = _roles(cells, file, head_line)
     fu = roles["freq"][1]
-    if fu and fu not in _UNITS:
-        raise FitError(f"{file}:{head_line}: unknown frequency unit {fu!r} (expected Hz, kHz, MHz or rad/s)")
     fscale = _UNITS.get(fu, 1.0)
     if not fu and _norm(cells[roles["freq"][0]])[0] in ("w", "omega"):
         fscale = 1 / (2 * np.pi)
-    decimal_comma = delim == ";"
-    data = []
-    for ln, line in rows[1:]:
-        vals = split(line)
-        if len(vals) != len(cells):
-            raise FitError(f"{file}:{ln}: expected {len(cells)} columns as in the header, got {len(vals)}")
-        try:
-            nums = [float(v.replace(",", ".") if decimal_comma else v) for v in vals]
-        except ValueError:
-            bad = next(v for v in vals if not _isnum(v, decimal_comma))
-            raise FitError(f"{file}:{ln}: non-numeric cell {bad!r}") from None
-        if not all(np.isfinite(nums)):
-            raise FitError(f"{file}:{ln}: NaN or infinite value")
-        data.append((ln, nums))
-    if not data:
-        raise FitError(f"{file}: no data rows after the header")
-    arr = np.array([d[1] for d in data])
-    lines = [d[0] for d in data]
+    arr, lines = _rows(rows[1:], len(cells), delim, file)
     f = arr[:, roles["freq"][0]] * fscale
-    for k in range(f.size):
-        if f[k] <= 0:
-            raise FitError(f"{file}:{lines[k]}: non-positive frequency {f[k]:g}")
-        if k and f[k] == f[k - 1]:
-            raise FitError(f"{file}:{lines[k]}: duplicate frequency {f[k]:g}")
-        if k and f[k] < f[k - 1]:
-            raise FitError(f"{file}:{lines[k]}: frequencies not sorted ({f[k]:g} after {f[k - 1]:g})")
-    if polar:
-        if "mag_db" in roles:
-            mag = 10 ** (arr[:, roles["mag_db"][0]] / 20)
-        else:
-            mag = arr[:, roles["mag"][0]]
-            if np.any(mag < 0):
-                k = int(np.argmax(mag < 0))
-                raise FitError(f"{file}:{lines[k]}: negative linear magnitude")
-        pj, pu = roles["phase"]
-        name = _norm(cells[pj])[0]
-        ph = arr[:, pj]
-        rad = pu.startswith("rad") or name.endswith("rad")
-        H = mag * np.exp(1j * (ph if rad else np.radians(ph)))
-    else:
-        H = arr[:, roles["real"][0]] + 1j * arr[:, roles["imag"][0]]
+    _check_frequencies(f, lines, file)
+    H = _response(arr, roles, polar, cells, lines, file)
+    if not np.any(np.abs(H) > 0):
+        raise FitError(f"{file}: the response is zero at every frequency")
     coh = None
     if "coherence" in roles:
         coh = arr[:, roles["coherence"][0]]
@@ -252,5 +279,5 @@ def write_frf(path: Path, f_hz: np.ndarray, H: np.ndarray, header_comment: str =
         cols.append(coherence)
         names.append("coherence")
     lines = [f"# {c}" for c in header_comment.splitlines() if c] + [",".join(names)]
-    lines += [",".join(f"{v:.10e}" for v in row) for row in zip(*cols)]
+    lines += [",".join(f"{v:.10e}" for v in row) for row in zip(*cols, strict=True)]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import importlib.metadata
 import json
 import os
 import platform
@@ -20,8 +21,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import scipy
 import yaml
 
+from nanotune import __version__
 from nanotune.errors import ConfigError
 
 
@@ -152,8 +155,6 @@ def sweep_stale(parent: Path, older_than_s: float = STALE_S) -> None:
 
 def write_marker(folder: Path, command: str) -> None:
     """The marker file that makes ``folder`` a nanotune results folder."""
-    from nanotune import __version__
-
     (Path(folder) / MARKER).write_text(json.dumps({"command": command, "nanotune": __version__}) + "\n",
                                        encoding="utf-8")
 
@@ -244,17 +245,9 @@ def provenance(config_sha256: str, config_path: str | None, command: str) -> dic
         ``nanotune``, ``python``, ``numpy``, ``scipy``, ``control`` versions,
         the config hash and path, the command and the UTC time.
     """
-    import scipy
-
-    import nanotune
-
-    try:
-        import control
-        control_version = control.__version__
-    except ImportError:  # pragma: no cover
-        control_version = None
+    control_version = importlib.metadata.version("control")
     return {
-        "nanotune": nanotune.__version__,
+        "nanotune": __version__,
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,

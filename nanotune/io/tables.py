@@ -88,7 +88,7 @@ def read_psd_table(path: Path) -> list[tuple[float, float]]:
     if len(cols) != 2:
         raise ConfigError(f"expected 2 columns (frequency_hz, psd), got {len(cols)}", file, None, lines[0])
     out: list[tuple[float, float]] = []
-    for ln, f, p in zip(lines, *cols):
+    for ln, f, p in zip(lines, *cols, strict=True):
         if f <= 0 or p <= 0:
             raise ConfigError(f"frequency and PSD must be positive (got {f}, {p})", file, None, ln)
         if out and f <= out[-1][0]:
@@ -145,5 +145,5 @@ def read_columns(path: Path, min_rows: int = 16,
         lines.append(ln)
     if len(data) < min_rows:
         raise ConfigError(f"{what} needs at least {min_rows} rows (got {len(data)})", file)
-    cols = [list(c) for c in zip(*data)]
+    cols = [list(c) for c in zip(*data, strict=True)]
     return names, cols, lines

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.signal
 
 
 def aliasing_factor(cutoff_hz: float, Ts: float) -> float:
@@ -104,8 +105,6 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     f, P : numpy.ndarray
         Frequencies in Hz (without 0) and PSD in unit^2/Hz.
     """
-    import scipy.signal
-
     n = nperseg or max(16, x.size // 8)
     f, P = scipy.signal.welch(x, fs=fs, window="hann", nperseg=min(n, x.size), noverlap=min(n, x.size) // 2,
                               detrend=detrend, scaling="density")

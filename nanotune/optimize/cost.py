@@ -94,7 +94,7 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
     e = {"e1": f3db_hz - t.f3db_hz, "e2": max(0.0, rms_m - t.x_rms_max_m), "e3": t_peak_db,
          "e4": s_peak_db, "e5": s_1hz}
     w = (t.w1, t.w2, t.w3, t.w4, t.w5)
-    J = float(sum((e[k] / wk) ** 2 for k, wk in zip(TERMS, w)))
+    J = float(sum((e[k] / wk) ** 2 for k, wk in zip(TERMS, w, strict=True)))
     return J, e
 
 

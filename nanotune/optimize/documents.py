@@ -20,7 +20,7 @@ def _start_json(r: StartResult, space) -> dict:
         "t_peak_db": v.t_peak_db, "s_peak_db": v.s_peak_db, "s_1hz": v.s_1hz, "ok": v.ok,
         "nit": r.nit, "nfev": r.nfev, "nfail": r.nfail, "success": r.success, "message": r.message,
         "interrupted": r.interrupted, "elapsed_s": r.elapsed_s,
-        "x0": dict(zip(_varied_names(space), r.x0.tolist())),
+        "x0": dict(zip(_varied_names(space), r.x0.tolist(), strict=True)),
     }
 
 
@@ -145,7 +145,7 @@ def tuned_data(data: dict, controller: str, weights: dict) -> dict:
     c = out["controllers"][controller]
     for g, val in weights.items():
         if g in ("q", "qn", "rn") and isinstance(val, list):
-            c[g] = [{**o, "value": v} if isinstance(o, dict) else v for o, v in zip(c[g], val)]
+            c[g] = [{**o, "value": v} if isinstance(o, dict) else v for o, v in zip(c[g], val, strict=True)]
             continue
         node, parts = c, g.split(".")
         for p in parts[:-1]:

@@ -83,6 +83,6 @@ def weights_spec(spec, weights: dict):
         return old.model_copy(update={"value": float(v)}) if hasattr(old, "model_copy") else float(v)
 
     return spec.model_copy(update={
-        "q": tuple(put(o, v) for o, v in zip(spec.q, weights["q"])), "R": put(spec.R, weights["R"]),
-        "qn": tuple(put(o, v) for o, v in zip(spec.qn, weights["qn"])),
-        "rn": tuple(put(o, v) for o, v in zip(spec.rn, weights["rn"]))})
+        "q": tuple(put(o, v) for o, v in zip(spec.q, weights["q"], strict=True)), "R": put(spec.R, weights["R"]),
+        "qn": tuple(put(o, v) for o, v in zip(spec.qn, weights["qn"], strict=True)),
+        "rn": tuple(put(o, v) for o, v in zip(spec.rn, weights["rn"], strict=True))})

@@ -95,5 +95,5 @@ def write_budget_csv(path: Path, analyses) -> None:
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
-        for row in zip(*data):
+        for row in zip(*data, strict=True):
             w.writerow([f"{v:.8e}" for v in row])

@@ -31,7 +31,7 @@ def plot_sensitivities(analyses, system) -> Figure:
     srcs = system.sources
     n = max(len(srcs), 1)
     fig, axes = subplots(n, 1, figsize=(8, 3.2 * n), squeeze=False, sharex=True)
-    for ax, src in zip(axes[:, 0], srcs):
+    for ax, src in zip(axes[:, 0], srcs, strict=True):
         for a in analyses:
             ax.semilogx(a.loop.f_hz, _db(a.loop.sens[src.location]), label=a.name)
         ax.set_ylabel(f"|S_{src.name}| [dB re {SENSITIVITY_UNITS[src.location]}]")
@@ -62,7 +62,7 @@ def plot_cumulative(analyses) -> Figure:
     """
     n = len(analyses)
     fig, axes = subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=True)
-    for ax, a in zip(axes[0], analyses):
+    for ax, a in zip(axes[0], analyses, strict=True):
         b = a.budget
         for name, c in b.cumulative.items():
             style = dict(color="k", lw=2) if name == "total" else {}

@@ -25,7 +25,7 @@ def plot_histograms(r) -> Figure:
     items = (("f3db_hz", "f3dB [Hz]", 1.0), ("s_peak_db", "‖S‖∞ [dB]", 1.0), ("t_peak_db", "‖T‖∞ [dB]", 1.0),
              ("rms_m_total", "total rms [nm]", 1e9))
     fig, axes = subplots(1, 4, figsize=(14, 3.2))
-    for ax, (k, label, sc) in zip(axes, items):
+    for ax, (k, label, sc) in zip(axes, items, strict=True):
         v = np.array([x[k] for x in res if x.get(k) is not None and np.isfinite(x[k])]) * sc
         if v.size:
             ax.hist(v, bins=25, color="tab:blue", alpha=0.8)

@@ -58,7 +58,7 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
     """
     n = len(runs)
     fig, axes = subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
-    for (name, r), (a1, a2) in zip(runs.items(), axes):
+    for (name, r), (a1, a2) in zip(runs.items(), axes, strict=True):
         e = r.noise_total * 1e9
         show = e[: min(e.size, int(0.05 / Ts))]
         a1.plot(np.arange(show.size) * Ts * 1e3, show, lw=0.6)
@@ -93,7 +93,7 @@ def plot_sim_vs_budget(runs: dict, system) -> Figure:
     """
     n = len(runs)
     fig, axes = subplots(1, n, figsize=(4.8 * n, 4), squeeze=False, sharey=True)
-    for ax, (name, r) in zip(axes[0], runs.items()):
+    for ax, (name, r) in zip(axes[0], runs.items(), strict=True):
         b = r.analysis.budget
         for k, (src, c) in enumerate(b.cumulative.items()):
             col = f"C{k}"

@@ -38,7 +38,7 @@ def plot_scatter(rows: list[dict], command: str) -> Figure:
                         pts[key].append((v, rms * 1e9, f"{r['job']}:{k.split('.')[0]}"))
     for key, color in (("ok", "tab:green"), ("failed", "tab:red")):
         if pts[key]:
-            x, y, _ = zip(*pts[key])
+            x, y, _ = zip(*pts[key], strict=True)
             ax.scatter(x, y, c=color, label=f"{key} ({len(x)})", s=25)
     ax.set_xlabel("f3dB [Hz]")
     ax.set_ylabel("total rms position error [nm]")

@@ -34,6 +34,7 @@ import scipy.linalg
 from nanotune.analysis.loop import SampledPlant
 from nanotune.design.controller import DiscreteController
 from nanotune.design.riccati import process_noise_integral
+from nanotune.errors import ModelError
 from nanotune.noise.sources import NoiseSource
 from nanotune.plant.statespace import zoh_matrices
 
@@ -227,7 +228,6 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     du += (ctrl.Dr[0, 0] * r)[:, None]
     for src in sources:
         if src.location not in plant.columns:
-            from nanotune.errors import ModelError
 
             raise ModelError(f"noise source {src.name!r}: location {src.location} cannot be simulated "
                              "(a reference enters through the reference input)")

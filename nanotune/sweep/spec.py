@@ -74,7 +74,7 @@ class SweepSpec(_Spec):
     def combinations(self) -> list[dict[str, Any]]:
         """The jobs' overrides: the grid's Cartesian product, each combined with every case."""
         keys = list(self.grid)
-        points = [dict(zip(keys, vals)) for vals in itertools.product(*(self.grid[k] for k in keys))] or [{}]
+        points = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*(self.grid[k] for k in keys))] or [{}]
         cases = self.cases or [{}]
         return [{**p, **c} for p in points for c in cases]
 

@@ -54,14 +54,14 @@ def main() -> None:
              "# true: " + ", ".join(f"{k}={v:g}" for k, v in TRUE.items()),
              "frequency_hz,magnitude_db,phase_deg,coherence"]
     lines += [f"{a:.6f},{b:.10f},{c:.10f},{d:.4f}" for a, b, c, d in
-              zip(f, 20 * np.log10(np.abs(H)), np.degrees(np.angle(H)), coh)]
+              zip(f, 20 * np.log10(np.abs(H)), np.degrees(np.angle(H)), coh, strict=True)]
     (HERE / "frf_current.csv").write_text("\n".join(lines) + "\n")
 
     f = np.logspace(np.log10(5.0), np.log10(5000.0), 400)
     H = noisy(response(f, 0), rng)
     lines = ["% synthetic u_pwm -> x [m/V], 0.5 % complex noise, written by make_frf.py",
              "freq [kHz];real;imag"]
-    lines += [f"{a / 1e3:.9e};{b:.10e};{c:.10e}".replace(".", ",") for a, b, c in zip(f, H.real, H.imag)]
+    lines += [f"{a / 1e3:.9e};{b:.10e};{c:.10e}".replace(".", ",") for a, b, c in zip(f, H.real, H.imag, strict=True)]
     (HERE / "frf_position.csv").write_text("\n".join(lines) + "\n")
 
 

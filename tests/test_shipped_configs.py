@@ -1,0 +1,61 @@
+"""Every shipped config through the CLI: budget always; robust, simulate and optimize where the config allows."""
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from nanotune.cli import app
+from nanotune.config import load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+runner = CliRunner()
+SMALL = ["--set", "analysis.grid.points=300"]
+
+
+def _ids(p):
+    return p.stem
+
+
+def test_there_are_shipped_configs():
+    assert len(CONFIGS) >= 4
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=_ids)
+def test_budget(config, tmp_path):
+    out = tmp_path / "b"
+    r = runner.invoke(app, ["budget", str(config), "--out", str(out), *SMALL])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((out / "budget.json").read_text())
+    assert doc["schema_version"] == 1
+    cfg = load_config(config).config
+    assert set(doc["controllers"]) == set(cfg.controllers)
+    assert (out / ".nanotune-results").is_file()
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=_ids)
+def test_robust_simulate_optimize_where_allowed(config, tmp_path):
+    cfg = load_config(config).config
+    if cfg.plant.values():
+        r = runner.invoke(app, ["robust", str(config), "--samples", "3", "--out", str(tmp_path / "r"), *SMALL])
+        assert r.exit_code == 0, r.output
+        assert json.loads((tmp_path / "r" / "robust.json").read_text())["samples"] == 3
+    simulable = (cfg.analysis.domain != "continuous" and getattr(cfg.plant, "Ts", None) is None
+                 and all(n.location != "reference" for n in cfg.noise))
+    if simulable:
+        first = next(iter(cfg.controllers))
+        r = runner.invoke(app, ["simulate", str(config), "--controller", first, "--duration", "0.05",
+                                "--realizations", "2", "--out", str(tmp_path / "s"), *SMALL])
+        assert r.exit_code == 0, r.output
+        assert first in json.loads((tmp_path / "s" / "simulate.json").read_text())["controllers"]
+    r = runner.invoke(app, ["optimize", str(config), "--max-iter", "2", "--out", str(tmp_path / "o"), *SMALL])
+    tunable = any(c.kind == "lqg_i" or any(getattr(v, "vary", False) for v in dict(c).values())
+                  for c in cfg.controllers.values())
+    if tunable:
+        assert r.exit_code == 0, r.output
+        assert json.loads((tmp_path / "o" / "optimize.json").read_text())["nit"] <= 2
+    else:  # nothing to tune: a one-line error, exit 2
+        assert r.exit_code == 2
+        assert "no controller to optimise" in r.output
