@@ -131,7 +131,10 @@ class OptimizeLive:
 
     def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
         """Record iteration ``done`` of start ``info["start"]`` (cost, f3dB in Hz, rms in m)."""
+        first = self.rows.get(info["start"]) is None
         self.rows[info["start"]] = (done, info["cost"], info["f3db_hz"], info["rms_m"])
+        if first and not console.is_terminal:  # a log line per start where no live table is drawn
+            err_console.print(f"start {info['start']}: iteration {done}, cost {info['cost']:.5g}", markup=False)
 
     def __rich__(self) -> Table:
         t = Table(title=f"nanotune optimize — {time.perf_counter() - self.t0:.1f} s (Ctrl-C keeps the best so far)")

@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from nanotune.cli import app
@@ -48,6 +49,7 @@ def test_budget_one_controller(tmp_path):
     assert list(b["controllers"]) == ["cc"]
 
 
+@pytest.mark.slow
 def test_python_m_entry_point():
     import subprocess
     import sys

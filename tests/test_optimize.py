@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -87,6 +86,7 @@ def test_tuned_yaml_runs_in_budget(detuned_run, tmp_path):
     np.testing.assert_allclose(weights, d["weights"]["q"], rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_same_seed_same_result_serial_and_parallel(tmp_path):
     base = ["optimize", str(PAPER), "--set", "analysis.grid.points=300", "--starts", "3", "--seed", "7",
             "--max-iter", "6"]
@@ -131,6 +131,7 @@ def test_optimize_rejects_non_lqg_controller(tmp_path):
     assert "no parameter to tune" in r.output
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_sigint_keeps_best_point(tmp_path):
     out = tmp_path / "int"
@@ -139,9 +140,15 @@ def test_sigint_keeps_best_point(tmp_path):
     for o in detuned_overrides():
         cmd += ["--set", o]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ})
-    time.sleep(8.0)  # import + the first starts; 40 serial starts take far longer (about 80 s)
+    # wait for the first progress line of the second start (40 serial starts take about 80 s), then interrupt
+    seen = []
+    for line in p.stderr:
+        seen.append(line)
+        if line.startswith("start 1:"):
+            break
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+    out_text, err = p.communicate(timeout=60)
+    err = "".join(seen) + err
     assert p.returncode == 130, err
     d = json.loads((out / "optimize.json").read_text())
     assert d["interrupted"] is True

@@ -29,6 +29,7 @@ def sim_run(tmp_path_factory):
     return json.loads((out / "simulate.json").read_text()), out
 
 
+@pytest.mark.slow
 def test_simulated_rms_matches_budget(sim_run):
     d, _ = sim_run
     for name in ("lqg_i", "cc", "cc_kf"):
@@ -42,6 +43,7 @@ def test_simulated_rms_matches_budget(sim_run):
             assert sim == pytest.approx(deb, rel=0.05), (name, src, sim, deb)
 
 
+@pytest.mark.slow
 def test_step_response_figures(sim_run):
     d, out = sim_run
     lq, cc = d["controllers"]["lqg_i"], d["controllers"]["cc"]

@@ -42,6 +42,7 @@ def four(tmp_path_factory):
     return p, out, r
 
 
+@pytest.mark.slow
 def test_four_job_sweep_with_a_failed_requirement(four):
     _, out, r = four
     assert r.exit_code == 1, r.output
@@ -64,6 +65,7 @@ def test_four_job_sweep_with_a_failed_requirement(four):
         assert (out / "jobs" / row["sha256"] / "budget.json").is_file()
 
 
+@pytest.mark.slow
 def test_resume_runs_nothing_the_second_time(four):
     p, out, _ = four
     before = {x.name: x.stat().st_mtime_ns for x in (out / "jobs").iterdir()}
@@ -74,6 +76,7 @@ def test_resume_runs_nothing_the_second_time(four):
     assert before == after
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_results(four, tmp_path):
     distributed = pytest.importorskip("distributed")
     from nanotune.sweep.session import run_sweep
@@ -125,6 +128,7 @@ def test_a_dying_worker_does_not_end_the_sweep(tmp_path):
     assert [x["status"] for x in rows] == ["ok"] * 4
 
 
+@pytest.mark.slow
 def test_invalid_job_is_a_failed_job(tmp_path):
     p = _sweep(tmp_path, "command: budget\noptions: {controller: [cc]}\ngrid:\n  analysis.grid.points: [200]\n"
                          "  plant.m: [0.047, -1.0]\n")
