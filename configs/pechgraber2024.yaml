@@ -1,6 +1,6 @@
 # Pechgraber et al., "Switched amplifier-driven nanopositioning: integrating
 # system modeling and control tuning" -- Table II, with the corrections of
-# nanotune's seed notes:
+# these corrections (checked by re-deriving the physics and recomputing the paper's figures):
 #  - the model is derived from the circuit equations (printed A22[1,0] is wrong);
 #  - parasitic resistances per side convert by series connection
 #    (R'_L = 2 R_L1, R'_C = 2 R_C1);

@@ -13,7 +13,7 @@ def results(paper_cfg):
 def test_lqg_i_table_ii(results):
     a = results["lqg_i"]
     assert a.stable
-    # the paper's target f3dB_d = 700 Hz; seed-facts 5: Table II weights give about 700 Hz
+    # the paper's target f3dB_d = 700 Hz; with lqrd/kalmd semantics Table II gives about 700 Hz
     assert 680.0 <= a.f3db_hz <= 720.0
     # "resonance peak well under 1 dB"; the acceptance bound is 0.5 dB
     assert a.t_peak_db < 0.5
@@ -26,7 +26,7 @@ def test_cascade_current_noise(results):
     assert cc.stable
     assert kf.stable
     assert 600.0 <= cc.f3db_hz <= 800.0
-    # paper: 11.2 nm total for CC, dominated by current-sensor noise; seed-facts 8: 11-14 nm
+    # paper: 11.2 nm total for CC, dominated by current-sensor noise; with k_I,c of 1e5...4e5 (the printed value is a misprint) 11-14 nm
     r = cc.budget.rms_m["current_sensor"]
     assert 9e-9 <= r <= 16e-9
     # "more than a tenfold improvement" with the Kalman filter

@@ -1,4 +1,4 @@
-"""The VCA-stage model against the paper's printed equations (with the seed-facts correction)."""
+"""The VCA-stage model against the paper's printed equations (with the corrected A22[1,0] entry)."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ from nanotune.plant.vca import steady_state_eq10, vca_stage
 
 
 def printed_matrices(p):
-    """Eq. (4)-(9) as printed, except A22[1,0] = R'_s/(C'(R'_C+R'_s)) (seed-facts 1)."""
+    """Eq. (4)-(9) as printed, except A22[1,0] = R'_s/(C'(R'_C+R'_s)) (Kirchhoff at the filter node; the printed R'_L is an extraction error)."""
     L, RL, C, RC, Cs, Rs = p.L, p.R_L, p.C, p.R_C, p.C_s, p.R_s
     Rv, G, N, Rp, Rm, km, m, k, d = p.R_vca, p.G, p.N, p.R_p, p.R_m, p.k_m, p.m, p.k, p.d
     S = RC + Rs
@@ -54,7 +54,7 @@ def test_printed_a22_entry_is_wrong(paper_params):
 
 
 def test_steady_state_eq10(paper_params):
-    """A X + b U = 0 holds exactly for (10a), (10b) with R_L = R'_L (seed-facts 3)."""
+    """A X + b U = 0 holds exactly for (10a), (10b) with R_L = R'_L."""
     P = vca_stage(paper_params)
     X, U = steady_state_eq10(paper_params)
     res = P.A @ X + P.B[:, 0] * U

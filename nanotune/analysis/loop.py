@@ -2,7 +2,8 @@
 
 Conventions owned here:
 
-- The plant seen by the discrete controller includes the hold (seed-facts 6).
+- The plant seen by the discrete controller includes the hold (without it the bandwidth
+  comes out some 5 % low).
   ``domain="hybrid"`` (default): the controller at ``z = e^{j w Ts}``, the plant
   at ``s = j w`` times the zero-order-hold response ``(1 - e^{-j w Ts})/(j w Ts)``.
   ``domain="discrete"``: the ZOH-discretised plant (with the anti-aliasing

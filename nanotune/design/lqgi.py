@@ -1,6 +1,7 @@
 """LQG+I: LQR with integrator and Kalman filter (Pechgraber et al., Sec. III-A, eq. 10-16).
 
-Semantics of seed-facts 4: the LQR is designed on the *continuous* plant
+The paper gives its weights "in the continuous domain" (Table II); what reproduces its
+figures: the LQR is designed on the *continuous* plant
 augmented with ``dz_I/dt = x_d - x`` (printed ``[[A, 0], [-C1, 0]]``),
 discretised with ``lqrd``; the Kalman filter with ``kalmd``. The implemented
 integrator is ``z_I[k+1] = z_I[k] + Ts (x_d[k] - x_meas[k])`` and the law is

@@ -1,0 +1,36 @@
+"""Regenerate the golden budget figures of every shipped config (a CHANGE DETECTOR, not evidence of correctness).
+
+Run from the repository root: ``python tests/references/golden/make_golden.py``. It writes
+``<config stem>.json`` beside this script with each controller's headline figures from
+``nanotune budget`` at the config's own grid. Regenerate only on purpose, with the reason in the
+commit message; ``tests/test_golden.py`` compares a fresh run with these at 1e-6 relative.
+"""
+
+import json
+from pathlib import Path
+
+from nanotune.config import load_config
+from nanotune.report.export import budget_json
+from nanotune.system import analyse_config, build_system
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[2]
+KEYS = ("stable", "f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "modulus_margin", "rms_m")
+
+
+def figures(config: Path) -> dict:
+    """The headline figures of every controller of a config (SI units)."""
+    system = build_system(load_config(config).config)
+    doc = budget_json(analyse_config(system), system)
+    return {name: {k: c[k] for k in KEYS} for name, c in doc["controllers"].items()}
+
+
+def main() -> None:
+    for config in sorted((ROOT / "configs").glob("*.yaml")):
+        out = HERE / f"{config.stem}.json"
+        out.write_text(json.dumps(figures(config), indent=2, sort_keys=True) + "\n", encoding="utf-8")
+        print(f"wrote {out.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
