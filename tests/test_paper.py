@@ -26,7 +26,7 @@ def test_cascade_current_noise(results):
     assert cc.stable
     assert kf.stable
     assert 600.0 <= cc.f3db_hz <= 800.0
-    # paper: 11.2 nm total for CC, dominated by current-sensor noise; with k_I,c of 1e5...4e5 (the printed value is a misprint) 11-14 nm
+    # paper: 11.2 nm total for CC, dominated by current-sensor noise; k_I,c of 1e5...4e5 (misprint) gives 11-14 nm
     r = cc.budget.rms_m["current_sensor"]
     assert 9e-9 <= r <= 16e-9
     # "more than a tenfold improvement" with the Kalman filter

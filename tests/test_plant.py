@@ -8,7 +8,8 @@ from nanotune.plant.vca import steady_state_eq10, vca_stage
 
 
 def printed_matrices(p):
-    """Eq. (4)-(9) as printed, except A22[1,0] = R'_s/(C'(R'_C+R'_s)) (Kirchhoff at the filter node; the printed R'_L is an extraction error)."""
+    """Eq. (4)-(9) as printed, except A22[1,0] = R'_s/(C'(R'_C+R'_s)) (Kirchhoff at the
+    filter node; the printed R'_L is an extraction error)."""
     L, RL, C, RC, Cs, Rs = p.L, p.R_L, p.C, p.R_C, p.C_s, p.R_s
     Rv, G, N, Rp, Rm, km, m, k, d = p.R_vca, p.G, p.N, p.R_p, p.R_m, p.k_m, p.m, p.k, p.d
     S = RC + Rs

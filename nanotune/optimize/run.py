@@ -2,7 +2,8 @@
 
 Solver: :func:`scipy.optimize.minimize` with ``method="trust-constr"`` and
 bounds (its interior-point path for bound constraints), finite-difference
-gradients and a BFGS Hessian approximation, in log10 weights. Besides
+gradients and a BFGS Hessian approximation, in the decision variables of a
+:class:`~nanotune.params.ParameterSet` (log10 for positive parameters). Besides
 ``--max-iter``, a start stops when its best cost has improved by less than
 :data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` iterations: the DEB
 cost has a long flat tail where the solver creeps at no visible benefit.
@@ -43,7 +44,7 @@ class StartResult:
     index : int
         Start number (0 is the config's weights).
     x0, x : numpy.ndarray
-        Start and best log10 weights.
+        Start and best decision vectors.
     value : CostValue
         Cost and figures at ``x``.
     nit, nfev, nfail : int
@@ -105,7 +106,7 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     cf : CostFunction
         The cost.
     x0 : numpy.ndarray
-        Start log10 weights (clipped into the bounds).
+        Start decision vector (clipped into the bounds).
     index : int
         Start number, for reports.
     max_iter : int
