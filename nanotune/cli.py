@@ -325,9 +325,14 @@ def _terminate(signum, frame):
 
 def main() -> None:
     """Console-script entry point: one-line usage errors, SIGTERM handled like Ctrl-C (results folders cleaned)."""
+    import warnings
+
     import matplotlib
 
     matplotlib.use("Agg")
+    # numerical warnings are the library's business (tests treat nanotune's own as errors); a user sees results
+    # or a one-line error, not warnings printed before it
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
     signal.signal(signal.SIGTERM, _terminate)
     try:
         code = app(prog_name="nanotune", standalone_mode=False)

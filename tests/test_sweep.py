@@ -201,3 +201,102 @@ def test_robust_is_reproducible_and_parameters_selectable(tmp_path):
     r = runner.invoke(app, ["robust", str(PAPER), "--parameter", "mass", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2
     assert "'mass' is not a parameter" in r.output
+
+
+TWO_OK = """command: budget
+options: {controller: [lqg_i]}
+grid:
+  analysis.grid.points: [300]
+  plant.m: [0.047, 0.05]
+require:
+  controllers.lqg_i.f3db_hz: {min: 650}
+"""
+
+
+@pytest.mark.slow
+def test_resume_re_evaluates_tightened_requirements_and_reruns_broken_jobs(tmp_path):
+    p = _sweep(tmp_path, TWO_OK)
+    out = tmp_path / "o"
+    r = runner.invoke(app, ["sweep", str(p), "--workers", "1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    # tighten the requirement: the stored results fail it, and --resume must say so (exit 1, jobs named)
+    p.write_text(p.read_text().replace("{min: 650}", "{min: 650, max: 650.5}"))
+    r = runner.invoke(app, ["sweep", str(p), "--resume", "--workers", "1", "--out", str(out)])
+    assert r.exit_code == 1, r.output
+    assert "2 resumed" in r.output
+    assert "job-0001 failed-requirement" in r.output
+    assert "job-0002 failed-requirement" in r.output
+    # a job whose result document was garbled is run again, not counted as resumed
+    jobs = json.loads((out / "summary.json").read_text())["jobs"]
+    (out / "jobs" / jobs[0]["sha256"] / "budget.json").write_text("{garbled")
+    p.write_text(p.read_text().replace("{min: 650, max: 650.5}", "{min: 650}"))
+    r = runner.invoke(app, ["sweep", str(p), "--resume", "--workers", "1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "1 resumed" in r.output
+    assert json.loads((out / "jobs" / jobs[0]["sha256"] / "budget.json").read_text())["schema_version"] == 1
+
+
+@pytest.mark.parametrize(("body", "words"), [
+    ("command: budget\ngrid:\n" + "".join(f"  plant.m{i}: [{', '.join(['0.047'] * 10)}]\n" for i in range(8)),
+     "more than --max-jobs"),
+    ("command: budget\nrequire:\n  controllers.lqg_i.f3db: {min: 1}\n", "did you mean 'f3db_hz'"),
+    ("command: budget\nrequire:\n  controllers.nope.f3db_hz: {min: 1}\n", "unknown controller 'nope'"),
+    ("command: budget\nrequire:\n  controllers.lqg_i.f3db_hz: {min: 2, max: 1}\n", "min must not exceed max"),
+    ("command: optimize\nrequire:\n  costt: {max: 1}\n", "did you mean 'cost'"),
+])
+def test_sweep_problems_are_exit_2_before_any_job(tmp_path, body, words):
+    p = _sweep(tmp_path, body)
+    r = runner.invoke(app, ["sweep", str(p), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2, r.output
+    assert words in r.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_sweep_out_on_a_file_is_refused(tmp_path):
+    p = _sweep(tmp_path, "command: budget\n")
+    f = tmp_path / "f.txt"
+    f.write_text("keep")
+    r = runner.invoke(app, ["sweep", str(p), "--out", str(f)])
+    assert r.exit_code == 2
+    assert f.read_text() == "keep"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+def test_killing_the_sweep_parent_leaves_no_worker(tmp_path, sig):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    body = "command: robust\noptions: {samples: 400}\ngrid:\n  plant.m: [0.045, 0.046, 0.047, 0.048]\n"
+    p = _sweep(tmp_path, body)
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "nanotune", "sweep", str(p), "--workers", "2", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def children():
+        r = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True)
+        return [int(x) for x in r.stdout.split()]
+
+    kids = []
+    for _ in range(600):  # until both workers run a job
+        kids = children()
+        if len(kids) >= 2 and any((out / "jobs").glob(".*.tmp-*")):
+            break
+        time.sleep(0.05)
+    assert kids, "the sweep started no worker"
+    proc.send_signal(getattr(signal, sig))
+    proc.wait(timeout=30)
+    time.sleep(5.0)
+    alive = []
+    for pid in kids:
+        try:
+            os.kill(pid, 0)
+            with open(f"/proc/{pid}/stat") as fh:
+                if fh.read().split()[2] != "Z":
+                    alive.append(pid)
+        except (ProcessLookupError, FileNotFoundError):
+            pass
+    assert alive == []

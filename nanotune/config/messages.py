@@ -163,6 +163,14 @@ def _describe(err: dict, data: Any, path: tuple, root: type[BaseModel] = schema.
     return f"{err['msg']}{got}", path
 
 
+def _error_path(err: dict, data: Any) -> tuple:
+    """The data path of an error; a missing key is always the last component of its location."""
+    loc = tuple(err["loc"])
+    if err["type"] == "missing" and loc:
+        return _data_path(loc[:-1], data) + (loc[-1],)
+    return _data_path(loc, data)
+
+
 def validation_error(exc: ValidationError, data: Any, marks: Marks, file: str,
                      root: type[BaseModel] = schema.Config) -> ConfigError:
     """Turn the most telling pydantic error into a :class:`ConfigError` with file, line and key path.
@@ -189,10 +197,10 @@ def validation_error(exc: ValidationError, data: Any, marks: Marks, file: str,
     # an unknown key usually explains a missing one beside it (a typo): report it first
     rank = {"extra_forbidden": 0, "union_tag_invalid": 1, "union_tag_not_found": 1, "missing": 3}
     err = min(errs, key=lambda e: rank.get(e["type"], 2))
-    path = _data_path(tuple(err["loc"]), data)
+    path = _error_path(err, data)
     msg, where = _describe(err, data, path, root)
     if err["type"] == "missing":
-        paths = [_data_path(tuple(e["loc"]), data) for e in errs if e["type"] == "missing"]
+        paths = [_error_path(e, data) for e in errs if e["type"] == "missing"]
         names = list(dict.fromkeys(str(p[-1]) for p in paths if p and p[:-1] == where))
         msg = "missing " + ", ".join(names)
     f, line, col = marks.get(where)

@@ -205,6 +205,17 @@ class TransferFunctionPlantSpec(TransferFunctionForm):
             raise ValueError("give both num and den")
         if forms[1] and self.poles is None:
             raise ValueError("give poles (and zeros) with gain")
+        if forms[0]:
+            if not self.den or not any(self.den):
+                raise PathError("den", "the denominator is zero (or empty): expected coefficients, highest power first")
+            if not self.num or not any(self.num):
+                raise PathError("num", "the numerator is zero (or empty): the plant would have no gain")
+        if self.gain == 0:
+            raise PathError("gain", "a zero gain: the plant would have no gain")
+        if forms[2] and any(not any(sec.den) for sec in self.sections):
+            raise PathError("sections", "a section with a zero denominator")
+        if forms[2] and any(not any(sec.num) for sec in self.sections):
+            raise PathError("sections", "a section with a zero numerator: the plant would have no gain")
         return self
 
     def values(self) -> dict:
@@ -253,6 +264,10 @@ class StateSpacePlantSpec(Spec):
             raise ValueError(f"C must be 1 x {n} or 2 x {n}")
         if self.D is not None and (len(self.D) != len(self.C) or any(len(r) != 1 for r in self.D)):
             raise ValueError(f"D must be {len(self.C)} x 1")
+        if not any(v for r in self.B for v in r):
+            raise PathError("B", "the input matrix is zero: the input reaches no state")
+        if not any(v for v in self.C[0]) and not (self.D and self.D[0][0]):
+            raise PathError("C", "the position output (row 0 of C) is zero")
         return self
 
     def values(self) -> dict:
@@ -660,6 +675,11 @@ class RobustSpec(Spec):
     samples: PositiveInt = Field(100, description="number of drawn plants")
 
 
+MAX_CONTROLLERS = 64
+#: the most input-delay samples a plant may have (each is a state of the sampled loop)
+MAX_DELAY_SAMPLES = 400
+
+
 class Config(Spec):
     """A whole nanotune configuration."""
 
@@ -667,7 +687,8 @@ class Config(Spec):
     sampling: SamplingSpec = Field(description="the controller's sampling")
     filters: FiltersSpec = Field(FiltersSpec(), description="anti-aliasing filters")
     noise: tuple[NoiseSpec, ...] = Field((), description="uncorrelated noise sources")
-    controllers: dict[str, ControllerSpec] = Field(min_length=1, description="controllers by name")
+    controllers: dict[str, ControllerSpec] = Field(min_length=1, max_length=MAX_CONTROLLERS,
+                                                   description=f"controllers by name (at most {MAX_CONTROLLERS})")
     analysis: AnalysisSpec = Field(AnalysisSpec(), description="frequency-domain analysis")
     targets: TargetsSpec = Field(TargetsSpec(), description="the optimisation targets and cost")
     fit: FitSpec | None = Field(None, description="the FRF fit of `nanotune fit`")
@@ -680,6 +701,7 @@ class Config(Spec):
         _check_vector_lengths(self)
         _check_noise_names(self)
         _check_bands(self)
+        _check_delay(self)
         return self
 
     @property
@@ -744,6 +766,14 @@ def _check_noise_names(cfg: Config) -> None:
         raise RootError("noise", f"noise source names must be unique (repeated: {', '.join(sorted(dup))})")
 
 
+def _check_delay(cfg: Config) -> None:
+    delay = getattr(cfg.plant, "delay_s", 0.0)
+    n = delay / cfg.sampling.Ts
+    if n > MAX_DELAY_SAMPLES:
+        raise RootError("plant.delay_s", f"a delay of {delay:g} s is {n:,.0f} samples; at most {MAX_DELAY_SAMPLES} "
+                                         "are supported (each is a state of the sampled loop)")
+
+
 def _check_bands(cfg: Config) -> None:
     fN = cfg.f_nyquist_hz
     g = cfg.analysis.grid
@@ -751,13 +781,14 @@ def _check_bands(cfg: Config) -> None:
     if not g.f_min_hz < fmax:
         raise RootError("analysis.grid", f"f_min_hz must be below f_max_hz ({fmax} Hz)")
     f2 = cfg.analysis.f2_hz or fN
+    if cfg.analysis.domain == "discrete" and f2 > fN * (1 + 1e-12):
+        raise RootError("analysis.f2_hz", f"the discrete domain ends at the Nyquist frequency ({fN:g} Hz)")
     if not cfg.analysis.f1_hz < f2:
         raise RootError("analysis", f"f1_hz must be below f2_hz ({f2} Hz)")
     if not (g.f_min_hz <= cfg.analysis.f1_hz and f2 <= fmax * (1 + 1e-12)):
-        raise RootError("analysis", f"the rms band [{cfg.analysis.f1_hz}, {f2}] Hz must lie inside the grid "
-                                    f"[{g.f_min_hz}, {fmax}] Hz")
-    if cfg.analysis.domain == "discrete" and f2 > fN * (1 + 1e-12):
-        raise RootError("analysis.f2_hz", f"the discrete domain ends at the Nyquist frequency ({fN:g} Hz)")
+        raise RootError("analysis", f"the rms band [{cfg.analysis.f1_hz:g}, {f2:g}] Hz must lie inside the "
+                                    f"grid [{g.f_min_hz:g}, {fmax:g}] Hz")
+
 
 
 class PathError(ValueError):

@@ -131,7 +131,7 @@ class _Builder:
         return out
 
 
-_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\ufffe\uffff]")
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x84\x86-\x9f\ud800-\udfff\ufffe\uffff]")
 
 
 def _check_characters(text: str, file: str) -> None:
@@ -168,7 +168,10 @@ def parse_yaml(text: str, file: str) -> tuple[Any, Marks]:
     """
     _check_characters(text, file)
     marks = Marks()
-    loader = CoreLoader(text)
+    try:
+        loader = CoreLoader(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"malformed YAML: {' '.join(str(exc).split())}", file) from None
     try:
         node = loader.get_single_node()
         if node is None:

@@ -80,7 +80,9 @@ def point_weights(frf: Frf, weight: float, weighting: str, emphasis: str) -> np.
         Weights, one per frequency point.
     """
     w = np.full(frf.f_hz.size, float(weight))
-    if weighting == "coherence" and frf.coherence is not None:
+    if weighting == "coherence" and frf.coherence is None:
+        raise FitError(f"{frf.file}: weighting: coherence needs a coherence column in the FRF file")
+    if weighting == "coherence":
         g = np.clip(frf.coherence, 1e-6, 1 - 1e-9)
         snr = np.sqrt(g / (1 - g))
         w *= snr / np.median(snr)

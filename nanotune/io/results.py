@@ -224,8 +224,6 @@ def _replace(out: Path, tmp: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-atomic_folder = results_folder
-
 
 def provenance(config_sha256: str, config_path: str | None, command: str) -> dict:
     """Versions and inputs of a run.

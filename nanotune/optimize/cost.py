@@ -93,8 +93,10 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
     """
     e = {"e1": f3db_hz - t.f3db_hz, "e2": max(0.0, rms_m - t.x_rms_max_m), "e3": t_peak_db,
          "e4": s_peak_db, "e5": s_1hz}
-    w = (t.w1, t.w2, t.w3, t.w4, t.w5)
-    J = float(sum((e[k] / wk) ** 2 for k, wk in zip(TERMS, w, strict=True)))
+    w = np.array([t.w1, t.w2, t.w3, t.w4, t.w5])
+    with np.errstate(over="ignore", invalid="ignore"):
+        # an extreme weight (w1 = 1e-300) overflows to inf: a non-finite cost, never a success
+        J = float(np.sum((np.array([e[k] for k in TERMS]) / w) ** 2))
     return J, e
 
 

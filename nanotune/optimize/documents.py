@@ -85,7 +85,7 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         "nfail": int(sum(r.nfail for r in results)),
         "nit": int(best.nit),
         "elapsed_s": elapsed_s,
-        "success": bool(best.success),
+        "success": bool(best.success and v.ok and np.isfinite(v.cost)),
         "message": best.message,
         "interrupted": bool(interrupted),
         "best_start": best.index,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from rich.markup import escape
 from rich.table import Table
 
 
@@ -25,14 +26,14 @@ def budget_table(analyses, source_names: list[str]) -> Table:
     for col in ("controller", "stable", "f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
         t.add_column(col, justify="right" if col != "controller" else "left")
     for n in source_names:
-        t.add_column(f"{n} [nm]", justify="right")
+        t.add_column(escape(f"{n} [nm]"), justify="right")
     t.add_column("total [nm]", justify="right", style="bold")
     for a in analyses:
         r = a.budget.rms_m
         if not a.stable:  # the figures of an unstable loop are not results
-            t.add_row(a.name, "[red]NO[/red]", *["—"] * (4 + len(source_names) + 1))
+            t.add_row(escape(a.name), "[red]NO[/red]", *["—"] * (4 + len(source_names) + 1))
             continue
-        t.add_row(a.name, "yes", _fmt(a.f3db_hz, ".1f"), _fmt(a.t_peak_db, ".2f"), _fmt(a.s_peak_db, ".2f"),
+        t.add_row(escape(a.name), "yes", _fmt(a.f3db_hz, ".1f"), _fmt(a.t_peak_db, ".2f"), _fmt(a.s_peak_db, ".2f"),
                   _fmt(a.s_1hz, ".2e"), *[_fmt(r[n], ".3f", 1e9) for n in source_names], _fmt(r["total"], ".3f", 1e9))
     return t
 
@@ -56,7 +57,7 @@ def margins_table(analyses) -> Table:
     for a in analyses:
         for m in a.margins:
             val = f"{m['margin_deg']:.1f} deg" if m["type"] == "phase_margin" else f"{m['margin_db']:.2f} dB"
-            t.add_row(a.name, m["type"].replace("_", " "), f"{m['frequency_hz']:.1f}", val)
+            t.add_row(escape(a.name), m["type"].replace("_", " "), f"{m['frequency_hz']:.1f}", val)
     return t
 
 
@@ -83,7 +84,7 @@ def fit_table(r, title: str) -> Table:
         flags = "[yellow]at bound[/yellow]" if r.at_bound[n] else ""
         if e is None:
             flags = (flags + " " if flags else "") + "[red]not determined[/red]"
-        t.add_row(n, f"{v:.6g}", "—" if e is None else f"{e:.3g}", "—" if e is None else f"{e / abs(v) * 100:.3g} %",
+        t.add_row(escape(n), f"{v:.6g}", "—" if e is None else f"{e:.3g}", "—" if e is None else f"{e / abs(v) * 100:.3g} %",
                   flags)
     return t
 
@@ -105,7 +106,7 @@ def robust_table(r) -> Table:
     rich.table.Table
         The table.
     """
-    t = Table(title=f"{r.controller}: ±{r.spread * 100:g} % on {len(r.parameters)} parameters, "
+    t = Table(title=f"{escape(r.controller)}: ±{r.spread * 100:g} % on {len(r.parameters)} parameters, "
                     f"{r.samples} samples — stable {r.stable_fraction * 100:.1f} %")
     for c in ("figure", "p5", "p50", "p95"):
         t.add_column(c, justify="right")
@@ -133,7 +134,7 @@ def optimize_table(doc: dict, tuned, before, start_cost: float) -> Table:
     rich.table.Table
         The table.
     """
-    t = Table(title=f"optimize {doc['controller']}: best of {len(doc['starts'])} start(s)"
+    t = Table(title=f"optimize {escape(doc['controller'])}: best of {len(doc['starts'])} start(s)"
               + (" — INTERRUPTED" if doc["interrupted"] else ""))
     for c in ("", "cost J", "f3dB [Hz]", "rms [nm]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
         t.add_column(c, justify="right")
@@ -167,12 +168,12 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
     for name, r in res.items():
         for src, v in r["rms_sim_m"].items():
             d = r["rms_deb_m"][src]
-            t.add_row(name, src, f"{v * 1e9:.4f}", f"{d * 1e9:.4f}", f"{(v / d - 1) * 100:+.1f} %",
+            t.add_row(escape(name), escape(src), f"{v * 1e9:.4f}", f"{d * 1e9:.4f}", f"{(v / d - 1) * 100:+.1f} %",
                       f"{r['rms_sim_rel_uncertainty'][src] * 100:.1f} %")
     s = Table(title="step response")
     for c in ("controller", "rise 10-90 % [ms]", "overshoot [%]", "settling 2 % [ms]", "u peak [V]", "saturated"):
         s.add_column(c, justify="right")
     for name, r in res.items():
-        s.add_row(name, _fmt(r["rise_time_s"], ".3f", 1e3), _fmt(r["overshoot_pct"], ".1f"),
+        s.add_row(escape(name), _fmt(r["rise_time_s"], ".3f", 1e3), _fmt(r["overshoot_pct"], ".1f"),
                   _fmt(r["settling_time_s"], ".2f", 1e3), _fmt(r["u_peak_v"], ".2f"), "yes" if r["saturated"] else "no")
     return [t, s]

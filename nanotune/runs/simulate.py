@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from nanotune.design.build import build_controller
@@ -67,6 +68,7 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     sp = sim_plant(system.sampled)
     V_s = cfg.plant.V_s if cfg.plant.V_s is not None else float("inf")
     runs, interrupted = {}, False
+    t0 = time.perf_counter()
     try:
         for name in names:
             ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
@@ -79,7 +81,8 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
             raise
         interrupted = True
     doc = {"controllers": {n: _json(r, options) for n, r in runs.items()}, "band_hz": [system.f1_hz, system.f2_hz],
-           "seed": options.seed, "Ts": system.Ts, "transient_discarded_s": TRANSIENT_S, "interrupted": interrupted}
+           "seed": options.seed, "Ts": system.Ts, "transient_discarded_s": TRANSIENT_S, "interrupted": interrupted,
+           "elapsed_s": time.perf_counter() - t0}
     doc = write_document(folder, "simulate.json", doc)
     write_provenance(folder, loaded, "simulate", resolved=False)
     save_figure(simplots.plot_steps(runs, system.Ts), folder / "step_response.png")

@@ -316,7 +316,7 @@ def _pool(workers: int) -> ProcessPoolExecutor:
     return pool
 
 
-def run_local(todo: dict[str, dict], workers: int, retries: int, on_done, after=None) -> None:
+def run_local(todo: dict[str, dict], workers: int, retries: int, on_done) -> None:
     """Run payloads on a local process pool, surviving dead workers.
 
     Parameters
@@ -329,9 +329,6 @@ def run_local(todo: dict[str, dict], workers: int, retries: int, on_done, after=
         Further attempts for a job whose worker died.
     on_done : callable
         ``on_done(row)`` for every finished job (in completion order).
-    after : callable, optional
-        ``after(submit)`` once every job is done, while the (warm) pool is
-        still up, e.g. to draw the summary plot there rather than in the parent.
     """
     attempts = {k: 0 for k in todo}
     pending = dict(todo)
@@ -355,8 +352,6 @@ def run_local(todo: dict[str, dict], workers: int, retries: int, on_done, after=
                     on_done(row)
                 if broken:
                     break
-            if not broken and not pending and after is not None:
-                after(pool.submit)
         except KeyboardInterrupt:
             _kill(pool)
             raise

@@ -24,7 +24,7 @@ from nanotune.report.figures import save_figure
 from nanotune.report.sweepplots import plot_scatter
 from nanotune.runs.common import with_schema
 from nanotune.sweep.runner import clean_stale, make_jobs, payloads, resumed_row, run_dask, run_local
-from nanotune.sweep.spec import OPTIONS, SweepSpec
+from nanotune.sweep.spec import OPTIONS, SweepSpec, require_problem
 
 
 def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
@@ -66,6 +66,17 @@ def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
     if not base.is_absolute():
         base = path.parent / base
     loaded = load_config(base)
+    names = list(spec.options.get("controller") or loaded.config.controllers)
+    names = [names] if isinstance(names, str) else names
+    for key in spec.require:
+        why = require_problem(spec.command, key, [str(n) for n in names])
+        if why:
+            _, line, col = marks.get(("require", key))
+            raise ConfigError(why, file, f"require.{key}", line, col)
+    if spec.command == "fit":  # data files of a fit sweep are relative to the sweep file
+        opts = {k: (str(path.parent / v) if k in ("current", "position") and v and not Path(v).is_absolute() else v)
+                for k, v in spec.options.items()}
+        spec = spec.model_copy(update={"options": opts})
     return spec, loaded.data, base.parent
 
 

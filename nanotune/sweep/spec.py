@@ -79,6 +79,44 @@ class SweepSpec(_Spec):
         return [{**p, **c} for p in points for c in cases]
 
 
+#: the keys of each command's result document a requirement may name (per controller for budget and simulate)
+RESULT_KEYS = {
+    "budget": ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db",
+               "s_peak_db", "s_1hz", "rms_m", "rms_control_error_m", "margins", "disk_margin", "modulus_margin",
+               "bandwidth_hz", "bandwidth_definition", "reason"),
+    "simulate": ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", "saturated", "saturated_step",
+                 "saturated_noise", "rms_sim_m", "rms_deb_m", "rms_sim_rel_uncertainty", "duration_s",
+                 "realizations", "effective_duration_s", "step_m"),
+    "optimize": ("controller", "kind", "weights", "parameters", "varied", "cost", "start_cost", "terms", "f3db_hz",
+                 "rms_m", "t_peak_db", "s_peak_db", "s_1hz", "stable", "margins", "nfev", "nfail", "nit",
+                 "elapsed_s", "success", "message", "interrupted", "best_start", "starts"),
+    "robust": ("controller", "samples", "spread", "seed", "parameters", "stable_fraction", "f3db_hz", "s_peak_db",
+               "t_peak_db", "rms_m_total", "worst"),
+    "fit": ("model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success", "message",
+            "identifiability", "starts", "points", "models", "interrupted", "measurements"),
+}
+
+
+def require_problem(command: str, path: str, controllers: list[str]) -> str | None:
+    """Why a requirement path cannot name a value of the command's result, or ``None`` if it can."""
+    import difflib
+
+    parts = path.split(".")
+    keys = RESULT_KEYS[command]
+    if command in ("budget", "simulate"):
+        if len(parts) < 3 or parts[0] != "controllers":
+            return "expected controllers.NAME.KEY"
+        if parts[1] not in controllers:
+            return f"unknown controller {parts[1]!r} (have: {', '.join(controllers)})"
+        key = parts[2]
+    else:
+        key = parts[0]
+    if key not in keys:
+        hint = difflib.get_close_matches(key, keys, n=1, cutoff=0.5)
+        return f"unknown result key {key!r}" + (f" (did you mean {hint[0]!r}?)" if hint else "")
+    return None
+
+
 def get_path(doc: Any, path: str) -> Any:
     """The value at a dotted path of a JSON document (``KeyError`` if absent)."""
     node = doc

@@ -1,0 +1,255 @@
+"""The hostile-and-careless-user audit as tests: every bad input is exit 2, one line, no traceback, nothing written.
+
+One case per family of the audit (data loss, tracebacks, hangs, silently accepted nonsense,
+misleading messages). Each case mutates a shipped config (or gives bad options) and runs the
+CLI; the results folder must not appear and no temporary folder may be left behind.
+"""
+
+import json
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from nanotune.cli import app
+from nanotune.config.loader import load_data
+from nanotune.config.overrides import apply_override
+from nanotune.config.yamlio import parse_yaml
+from nanotune.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+P = (ROOT / "configs" / "pechgraber2024.yaml").read_text().replace(
+    "file: data/dext_synthetic.csv", f"file: {ROOT / 'configs' / 'data' / 'dext_synthetic.csv'}")
+E = (ROOT / "configs" / "eielsen2011.yaml").read_text()
+A = (ROOT / "configs" / "antoniak_xy.yaml").read_text()
+runner = CliRunner()
+SMALL = ["--set", "analysis.grid.points=200"]
+
+SS = """plant: {kind: state_space, A: [[0, 1], [-100, -1]], B: [[0], [0]], C: [[1, 0]]}
+sampling: {Ts: 1.0e-4}
+controllers: {p: {kind: pid, k_p: 1.0, k_i: 10.0}}
+"""
+
+# (id, base text, replacements [(old, new)], command, extra args, words expected in the message)
+CASES = [
+    ("nul-byte", P, [("kind: vca_stage", "kind: vca\x00_stage")], "budget", [], "control character"),
+    ("bell", P, [("model: eddy_current", "model: eddy\x07current")], "budget", [], "control character"),
+    ("recursive-anchor", P, [("sampling:", "loop: &a [*a]\nsampling:")], "budget", [], "recursive alias"),
+    ("deep-nesting", P, [("sampling:", "x: " + "[" * 5000 + "]" * 5000 + "\nsampling:")], "budget", [], "nest"),
+    ("billion-laughs", P, [("sampling:", "a: &a [x, x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a]\n"
+                            "c: &c [*b, *b, *b, *b, *b, *b, *b, *b]\nd: &d [*c, *c, *c, *c, *c, *c, *c, *c]\n"
+                            "e: &e [*d, *d, *d, *d, *d, *d, *d, *d]\nf: &f [*e, *e, *e, *e, *e, *e, *e, *e]\n"
+                            "g: &g [*f, *f, *f, *f, *f, *f, *f, *f]\nsampling:")], "budget", [], "values"),
+    ("merge-key", P, [("sampling:", "base: &b {Ts: 2.0e-5}\nsampling:\n  <<: *b\nsampling_x:")], "budget", [],
+     "merge keys"),
+    ("inf-filter", P, [("current: {cutoff_hz: 1.0e+5}", "current: {cutoff_hz: .inf}")], "budget", [], "finite"),
+    ("inf-cascade-gain", P, [("k_i: 2.0e+5        #", "k_i: .inf        #")], "budget", [], "finite"),
+    ("inf-notch", P, [("notch: {omega_n: 33.6e+3,", "notch: {omega_n: .inf,")], "budget", [], "finite"),
+    ("inf-grid", P, [("grid: {f_min_hz: 0.1, points: 2000}", "grid: {f_min_hz: 0.1, f_max_hz: .inf}")], "budget", [],
+     "finite"),
+    ("inf-psd", P, [("white: 6.0e-12", "white: .inf")], "budget", [], "finite"),
+    ("inf-alias", P, [("aliasing: {cutoff_hz: 1.0e+5}", "aliasing: {cutoff_hz: .inf}")], "budget", [], "finite"),
+    ("bool-as-number", P, [("m: 47.0e-3", "m: true")], "budget", [], "expected a number"),
+    ("sexagesimal", P, [("m: 47.0e-3", "m: 1:30")], "budget", [], "expected a number"),
+    ("yes-as-bool", P, [("kind: vca_stage", "kind: vca_stage\n  extra_flag: yes")], "budget", [], "unknown key"),
+    ("num-zero", E, [("num: [2.81]", "num: [0]")], "budget", [], "numerator is zero"),
+    ("num-empty", E, [("num: [2.81]", "num: []")], "budget", [], "numerator"),
+    ("den-zero", E, [("den: [1.0, 79.4, 2.08e+7]", "den: [0, 0, 0]")], "budget", [], "denominator is zero"),
+    ("den-nan", E, [("den: [1.0, 79.4, 2.08e+7]", "den: [1.0, .nan, 2.08e+7]")], "budget", [], "finite"),
+    ("gain-zero", A, [("gain: -8.38e+6", "gain: 0")], "budget", [], "zero gain"),
+    ("sections-empty", A, [("  sections:\n", "  sections: []\n  old_sections:\n")], "budget", [], ""),
+    ("delay-huge", A, [("V_s: 22.0", "V_s: 22.0\n  delay_s: 1000")], "budget", [], "at most"),
+    ("pid-zero", E, [("  optimal:                          # the paper's optimum of eq. (22)\n    kind: damping_pi",
+                      "  zero: {kind: pid, k_p: 0, k_i: 0, k_d: 0}\n  optimal:\n    kind: damping_pi")],
+     "budget", [], "all gains are zero"),
+    ("ss-b-zero", SS, [], "budget", [], "input matrix is zero"),
+    ("discrete-f2-above-nyquist", P, [("domain: hybrid", "domain: discrete\n  f2_hz: 30000")], "budget", [],
+     "Nyquist"),
+    ("flatness-band-inverted", E, [("f3db_hz: 100.0", "f3db_hz: 100.0\n  flatness_band_hz: [1000, 10]")], "budget",
+     [], "f_lo < f_hi"),
+    ("fit-min-above-max", P, [("R_vca: {min: 1.0, max: 20.0}", "R_vca: {min: 20.0, max: 1.0}")], "budget", [],
+     "min must be below max"),
+    ("fit-value-inf", P, [("R_vca: {min: 1.0, max: 20.0}", "R_vca: {value: .inf}")], "budget", [], "finite"),
+    ("fit-delay-outside", P, [("emphasis: log", "emphasis: log\n  delay: {value: 0.5, max: 1.0e-3}")], "budget", [],
+     "inside"),
+    ("missing-kind", P, [("  kind: vca_stage\n", "")], "budget", [], "missing 'kind'"),
+    ("missing-keys", P, [("  G: 1.98e+3       # 1/Ohm\n", ""), ("  R_p: 1.0e+8      # 1/H\n", "")], "budget", [],
+     "missing G, R_p"),
+    ("too-many-controllers", E, [("controllers:\n", "controllers:\n" + "".join(
+        f"  c{i}: {{kind: pid, k_p: 1.0}}\n" for i in range(70)))], "budget", [], "at most 64"),
+    ("seed-negative-simulate", P, [], "simulate", ["--seed", "-1"], "--seed"),
+    ("seed-negative-robust", P, [], "robust", ["--seed", "-1"], "--seed"),
+    ("seed-negative-optimize", P, [], "optimize", ["--seed", "-1"], "--seed"),
+    ("duration-inf", P, [], "simulate", ["--duration", "inf"], "--duration"),
+    ("duration-huge", P, [], "simulate", ["--duration", "1e9"], "--duration"),
+    ("realizations-huge", P, [], "simulate", ["--realizations", "100000"], "--realizations"),
+    ("step-nan", P, [], "simulate", ["--step-m", "nan"], "--step-m"),
+    ("step-zero", P, [], "simulate", ["--step-m", "0"], "non-zero"),
+    ("set-negative-index", P, [], "budget", ["--set", "noise.-1.white=1e-12"], "negative list index"),
+    ("set-bad-yaml", P, [], "budget", ["--set", "plant.m=[1, 2"], "--set plant.m=[1, 2"),
+    ("set-bad-value", P, [], "budget", ["--set", "plant.m=abc"], "--set plant.m=abc"),
+    ("unknown-controller", P, [], "budget", ["--controller", "nope"], "unknown controller"),
+]
+
+
+def _run(tmp_path, text, repl, command, extra, config_name="c.yaml"):
+    for old, new in repl:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    cfg = tmp_path / config_name
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    r = runner.invoke(app, [command, str(cfg), "--out", str(out), *SMALL, *extra])
+    return r, out
+
+
+def _one_line_error(r):
+    lines = [ln for ln in (r.stderr or r.output).splitlines() if ln.strip()]
+    return lines
+
+
+@pytest.mark.parametrize(("text", "repl", "command", "extra", "words"), [c[1:] for c in CASES],
+                         ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, text, repl, command, extra, words):
+    r, out = _run(tmp_path, text, repl, command, extra)
+    lines = _one_line_error(r)
+    assert r.exit_code == 2, r.output
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("error: ")
+    assert words in lines[0]
+    assert "Traceback" not in r.output
+    assert not out.exists()
+    assert not list(tmp_path.glob(".*tmp-*"))
+
+
+def test_configs_dev_zero_and_oversized(tmp_path):
+    r = runner.invoke(app, ["budget", "/dev/zero", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "not a regular file" in r.output
+    big = tmp_path / "big.yaml"
+    big.write_text("# " + "x" * (5 * 2**20))
+    r = runner.invoke(app, ["budget", str(big), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "larger than the limit" in r.output
+
+
+def test_out_never_replaces_a_users_folder_or_file(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(P)
+    thesis = tmp_path / "thesis"
+    thesis.mkdir()
+    (thesis / "chapter1.tex").write_text("precious")
+    afile = tmp_path / "f.txt"
+    afile.write_text("also precious")
+    for target in (thesis, afile, tmp_path, Path(".")):
+        r = runner.invoke(app, ["budget", str(cfg), "--out", str(target), *SMALL])
+        assert r.exit_code == 2, (target, r.output)
+        assert "--out" in r.output
+    assert (thesis / "chapter1.tex").read_text() == "precious"
+    assert afile.read_text() == "also precious"
+    assert cfg.is_file()
+    # a folder nanotune created is replaced, with the usual permissions
+    res = tmp_path / "res"
+    for _ in range(2):
+        r = runner.invoke(app, ["budget", str(cfg), "--out", str(res), *SMALL])
+        assert r.exit_code == 0, r.output
+    assert (res / ".nanotune-results").is_file()
+    assert res.stat().st_mode & 0o055 == 0o055  # group/other read+execute under the default umask 022
+    # a 250-character folder name works (the temporary sibling's name is shortened); 300 is past the OS limit
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(tmp_path / ("x" * 250)), *SMALL])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(tmp_path / ("y" * 300)), *SMALL])
+    assert r.exit_code == 2
+    assert len(_one_line_error(r)) == 1
+    assert not list(tmp_path.glob(".*tmp-*"))
+
+
+def test_unstable_controller_has_null_figures(tmp_path):
+    text = E.replace("k_i: 7.05e+9                    # V/(m s)", "k_i: 7.05e+12")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(text)
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(tmp_path / "o"), *SMALL])
+    assert r.exit_code == 0, r.output
+    c = json.loads((tmp_path / "o" / "budget.json").read_text())["controllers"]["optimal"]
+    assert c["stable"] is False
+    assert c["f3db_hz"] is None
+    assert c["rms_m"]["total"] is None
+    assert "unstable" in c["reason"]
+    assert "UNSTABLE" in r.output
+
+
+def test_fit_of_a_zero_frf_and_coherence_without_a_column(tmp_path):
+    z = tmp_path / "z.csv"
+    z.write_text("frequency_hz,real,imag\n" + "\n".join(f"{10 + k},0,0" for k in range(50)))
+    r = runner.invoke(app, ["fit", str(ROOT / "configs" / "pechgraber2024.yaml"), "--current", str(z),
+                            "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "zero at every frequency" in r.output
+    cur = tmp_path / "nocoh.csv"
+    cur.write_text("frequency_hz,real,imag\n" + "\n".join(f"{10 + k},1.0,0.1" for k in range(50)))
+    r = runner.invoke(app, ["fit", str(ROOT / "configs" / "pechgraber2024.yaml"), "--current", str(cur),
+                            "--set", "fit.weighting=coherence", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "coherence column" in r.output
+
+
+def test_extreme_weight_is_never_a_success(tmp_path):
+    from nanotune.config.schema import TargetsSpec
+    from nanotune.optimize.cost import cost_from_figures
+
+    J, _ = cost_from_figures(710.0, 1e-9, 0.1, 1.0, 1e-3, TargetsSpec(w1=1e-300))
+    assert J == float("inf")
+
+
+SCALARS = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
+                    st.text(max_size=12))
+DOCS = st.recursive(SCALARS, lambda ch: st.lists(ch, max_size=4) | st.dictionaries(
+    st.sampled_from(["plant", "kind", "m", "Ts", "sampling", "controllers", "noise", "q", "white", "x", "table"]),
+    ch, max_size=5), max_leaves=25)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(doc=DOCS)
+def test_random_documents_are_valid_or_config_errors(doc):
+    try:
+        load_data(doc if isinstance(doc, dict) else {"x": doc})
+    except ConfigError:
+        pass
+
+
+@settings(max_examples=150, deadline=None)
+@given(key=st.text(max_size=20), value=st.text(max_size=30))
+def test_random_set_overrides_are_valid_or_config_errors(key, value):
+    data, _ = parse_yaml(P.replace("file: data/dext_synthetic.csv", "file: x.csv"), "p.yaml")
+    try:
+        apply_override(data, f"{key}={value}")
+    except ConfigError:
+        pass
+
+
+@pytest.mark.slow
+def test_sigterm_during_budget_leaves_no_temporary_folder(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(P)
+    out = tmp_path / "res"
+    proc = subprocess.Popen([sys.executable, "-m", "nanotune", "budget", str(cfg), "--out", str(out),
+                             "--set", "analysis.grid.points=150000"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    for _ in range(1200):
+        if list(tmp_path.glob(".res.tmp-*")):
+            break
+        time.sleep(0.02)
+    assert list(tmp_path.glob(".res.tmp-*")), "no temporary folder appeared"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert not list(tmp_path.glob(".res.*"))
+    assert not out.exists()
