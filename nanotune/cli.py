@@ -23,6 +23,7 @@ import typer
 from pydantic import ValidationError
 from rich.console import Console
 from rich.live import Live
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -132,19 +133,22 @@ class OptimizeLive:
     def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
         """Record iteration ``done`` of start ``info["start"]`` (cost, f3dB in Hz, rms in m)."""
         first = self.rows.get(info["start"]) is None
-        self.rows[info["start"]] = (done, info["cost"], info["f3db_hz"], info["rms_m"])
+        m = info.get("margins") or {}
+        self.rows[info["start"]] = (done, info["cost"], info["f3db_hz"], info["rms_m"],
+                                    m.get("phase_margin_deg", float("nan")), m.get("modulus_margin", float("nan")))
         if first and not console.is_terminal:  # a log line per start where no live table is drawn
             err_console.print(f"start {info['start']}: iteration {done}, cost {info['cost']:.5g}", markup=False)
 
     def __rich__(self) -> Table:
         t = Table(title=f"nanotune optimize — {time.perf_counter() - self.t0:.1f} s (Ctrl-C keeps the best so far)")
-        for c in ("start", "iteration", "cost J", "f3dB [Hz]", "rms [nm]"):
-            t.add_column(c, justify="right")
+        for c in ("start", "iteration", "cost J", "f3dB [Hz]", "rms [nm]", "PM min [deg]", "modulus"):
+            t.add_column(escape(c), justify="right")
         for i, r in self.rows.items():
             if r is None:
-                t.add_row(str(i), "…", "", "", "")
+                t.add_row(str(i), "…", "", "", "", "", "")
             else:
-                t.add_row(str(i), str(r[0]), f"{r[1]:.5g}", f"{r[2]:.2f}", f"{r[3] * 1e9:.4f}")
+                t.add_row(str(i), str(r[0]), f"{r[1]:.5g}", f"{r[2]:.2f}", f"{r[3] * 1e9:.4f}", f"{r[4]:.1f}",
+                          f"{r[5]:.3f}")
         return t
 
 
@@ -166,7 +170,7 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
 
 def _finish(outcome, dest: Path) -> None:
     for m in outcome.messages:
-        style = "red" if m.startswith(("UNMET", "unstable")) or "UNSTABLE" in m else "yellow"
+        style = "red" if m.startswith("UNMET") or "UNSTABLE" in m else "yellow"
         console.print(m, style=style, markup=False)
     console.print(f"results written to {dest}/", markup=False)
     if outcome.status == "interrupted":
@@ -198,6 +202,7 @@ def optimize(
     seed: SeedOpt = 0,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the starts.")] = 1,
     max_iter: Annotated[int, typer.Option("--max-iter", help="Iteration limit per start.")] = 500,
+    strict: Annotated[bool, typer.Option("--strict", help="Exit 1 when a target is not met.")] = False,
     set_: SetOpt = None,
     out: _out("results/<config stem>_optimize/") = None,
 ) -> None:
@@ -205,7 +210,7 @@ def optimize(
     from nanotune.report.tables import optimize_table
 
     opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
-                        max_iter=max_iter)
+                        max_iter=max_iter, strict=strict)
     outcome, dest = _run("optimize", config, set_, out, opts, OptimizeLive(opts.starts))
     tuned, before, start_cost, nfev, elapsed = outcome.result
     console.print(optimize_table(outcome.doc, tuned, before, start_cost))

@@ -177,13 +177,21 @@ class ParameterSet:
         """Whether each varied parameter is log-varied."""
         return np.array([p.log for p in self.varied], dtype=bool)
 
+    @property
+    def scale(self) -> np.ndarray:
+        """Scale of each varied parameter's linear decision variable (its ``max``; 1 for log ones)."""
+        return np.array([1.0 if p.log else p.max for p in self.varied], dtype=float)
+
     def to_x(self, values: np.ndarray) -> np.ndarray:
-        """Decision vector of values of the varied parameters."""
-        return np.array([p.to_x(v) for p, v in zip(self.varied, np.asarray(values, dtype=float), strict=True)])
+        """Decision vector of values of the varied parameters (vectorised)."""
+        v = np.asarray(values, dtype=float)
+        log = self.log
+        return np.where(log, np.log10(np.where(log, v, 1.0)), v / self.scale)
 
     def from_x(self, x: np.ndarray) -> np.ndarray:
-        """Values of the varied parameters for a decision vector."""
-        return np.array([p.from_x(v) for p, v in zip(self.varied, np.asarray(x, dtype=float), strict=True)])
+        """Values of the varied parameters for a decision vector (vectorised: one power for all)."""
+        x = np.asarray(x, dtype=float)
+        return np.where(self.log, 10.0 ** x, x * self.scale)
 
     def values(self, x: np.ndarray) -> dict:
         """``{name: value}`` of the varied parameters for a decision vector."""

@@ -19,6 +19,7 @@ from nanotune.config.schema import Config
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
+from nanotune.plant import perturb
 from nanotune.system import analyse, build_system
 
 PERCENTILES = (5, 50, 95)
@@ -74,35 +75,13 @@ class RobustResult:
 
 
 def default_parameters(cfg: Config) -> list[str]:
-    """The physical plant parameters varied by default (all given values but the supply ``V_s``)."""
-    return [k for k in cfg.plant.values() if k != "V_s"]
+    """The plant parameters varied by default (:func:`nanotune.plant.perturb.nominal`)."""
+    return list(perturb.nominal(cfg.plant))
 
 
 def draw(cfg: Config, names: list[str], spread: float, samples: int, seed: int) -> list[dict]:
-    """Draw plant parameter sets uniformly within ``+-spread`` of nominal.
-
-    Parameters
-    ----------
-    cfg : Config
-        Nominal config.
-    names : list of str
-        Parameters to vary.
-    spread : float
-        Relative half-width (1), e.g. 0.15.
-    samples : int
-        Number of draws.
-    seed : int
-        Seed.
-
-    Returns
-    -------
-    list of dict
-        ``{name: value}`` per sample (SI units).
-    """
-    nominal = cfg.plant.values()
-    rng = np.random.default_rng(seed)
-    u = rng.uniform(-spread, spread, size=(samples, len(names)))
-    return [{n: float(nominal[n] * (1 + u[i, j])) for j, n in enumerate(names)} for i in range(samples)]
+    """Draw plant parameter sets uniformly within ``+-spread`` of nominal (:func:`nanotune.plant.perturb.draw`)."""
+    return perturb.draw(cfg.plant, names, spread, samples, seed)
 
 
 def evaluate(cfg: Config, ctrl: DiscreteController, drawn: dict) -> dict:
@@ -122,10 +101,10 @@ def evaluate(cfg: Config, ctrl: DiscreteController, drawn: dict) -> dict:
     dict
         ``stable``, ``spectral_radius``, ``f3db_hz``, ``s_peak_db``, ``t_peak_db``, ``rms_m_total``.
     """
-    c = cfg.model_copy(update={"plant": cfg.plant.model_copy(update=drawn)})
     try:
+        c = cfg.model_copy(update={"plant": perturb.with_values(cfg.plant, drawn)})
         a = analyse(build_system(c), ctrl, refine=False)
-    except (ModelError, np.linalg.LinAlgError) as exc:
+    except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
         return {"stable": False, "spectral_radius": float("inf"), "error": str(exc)}
     return {"stable": a.stable, "spectral_radius": a.spectral_radius, "f3db_hz": a.f3db_hz,
             "s_peak_db": a.s_peak_db, "t_peak_db": a.t_peak_db, "rms_m_total": a.budget.rms_m["total"]}
@@ -181,7 +160,7 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
     """
     names = list(names or default_parameters(cfg))
     nominal = build_system(cfg)
-    ctrl = build_controller(cfg.controllers[name], nominal.plant, nominal.Ts)
+    ctrl = build_controller(cfg.controllers[name], nominal.plant, nominal.Ts, nominal.sampled.continuous)
     draws = draw(cfg, names, spread, samples, seed)
     chunks = [draws[i:i + 10] for i in range(0, len(draws), 10)]
     results: list[dict] = []
@@ -198,10 +177,10 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
                     progress(len(results))
     stable = [r for r in results if r["stable"]]
     worst = int(np.argmax([r["spectral_radius"] for r in results]))
-    nominal = cfg.plant.values()
+    nominal = perturb.nominal(cfg.plant)
     return RobustResult(
         name, samples, spread, seed, tuple(names), len(stable) / samples,
         {k: percentiles([r[k] for r in stable]) for k in FIGURES},
         {"index": worst, "spectral_radius": results[worst]["spectral_radius"], "parameters": draws[worst],
-         "relative": {n: draws[worst][n] / nominal[n] - 1 for n in names}},
+         "relative": {n: draws[worst][n] / nominal[n] - 1 if nominal[n] else 0.0 for n in names}},
         tuple(draws), tuple(results))

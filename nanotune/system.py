@@ -170,6 +170,55 @@ class System:
         return self.config.sampling.Ts
 
 
+def sampled_plant(cfg: Config, spec, plant: StateSpace | None = None) -> SampledPlant:
+    """A plant spec with the config's hold, filters, domain and delay.
+
+    Parameters
+    ----------
+    cfg : Config
+        The config (sampling, filters, domain).
+    spec : PlantSpec
+        The plant (the config's own, or a drawn variant of it).
+    plant : StateSpace, optional
+        Its model, when already built.
+
+    Returns
+    -------
+    SampledPlant
+        The plant seen by the sampled controller.
+    """
+    plant = plant if plant is not None else build_plant(spec)
+    fl = cfg.filters
+    filt = (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None)
+    return SampledPlant(plant, cfg.sampling.Ts, filt[:plant.C.shape[0]], cfg.analysis.domain,
+                        getattr(spec, "delay_s", 0.0))
+
+
+@dataclass(frozen=True)
+class PlantVariant:
+    """A drawn plant evaluated on the nominal system's grid (for robust constraints).
+
+    Attributes
+    ----------
+    sampled : SampledPlant
+        The drawn plant with hold and filters.
+    response : PlantResponse
+        Its paths on the nominal grid.
+    plant_d : StateSpace
+        Its sampled model (closed-loop poles).
+    """
+
+    sampled: SampledPlant
+    response: PlantResponse
+    plant_d: StateSpace
+
+
+def plant_variant(system: System, spec) -> PlantVariant:
+    """A drawn plant spec as a :class:`PlantVariant` on ``system``'s grid."""
+    sp = sampled_plant(system.config, spec)
+    return PlantVariant(sp, sp.response(system.f_hz), sp.discrete())
+
+
 def build_system(cfg: Config, points: int | None = None) -> System:
     """Build the controller-independent part of the analysis.
 
@@ -186,10 +235,7 @@ def build_system(cfg: Config, points: int | None = None) -> System:
         Plant, grid and noise, evaluated once.
     """
     plant = build_plant(cfg.plant)
-    fl = cfg.filters
-    filt = (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None)
-    sp = SampledPlant(plant, cfg.sampling.Ts, filt[:plant.C.shape[0]], cfg.analysis.domain,
-                      getattr(cfg.plant, "delay_s", 0.0))
+    sp = sampled_plant(cfg, cfg.plant, plant)
     fN = cfg.f_nyquist_hz
     g = cfg.analysis.grid
     f1 = cfg.analysis.f1_hz
@@ -257,6 +303,13 @@ class Analysis:
     disk_margin: dict = None
     modulus_margin: float = float("nan")
     bandwidth_definition: str = "t"
+
+    @property
+    def margin_figures(self) -> dict:
+        """``modulus_margin``, ``disk_margin`` (alpha), ``phase_margin_deg``, ``gain_margin_db`` (smallest)."""
+        pm, gm = metrics.smallest_margins(self.margins)
+        return {"modulus_margin": self.modulus_margin, "disk_margin": self.disk_margin["alpha"],
+                "phase_margin_deg": pm, "gain_margin_db": gm}
 
     @property
     def bandwidth_hz(self) -> float:

@@ -200,7 +200,7 @@ def test_robust_is_reproducible_and_parameters_selectable(tmp_path):
     assert docs[0]["parameters"] == ["m", "k"]
     r = runner.invoke(app, ["robust", str(PAPER), "--parameter", "mass", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2
-    assert "'mass' is not a parameter" in r.output
+    assert "'mass' is not a varied parameter" in r.output
 
 
 TWO_OK = """command: budget

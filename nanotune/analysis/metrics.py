@@ -241,3 +241,46 @@ def modulus_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> flo
     g = (lambda x: float(_db(1.0 / (1.0 + fn(np.array([x]))))[0])) if fn else None
     pk, _ = peak_db(f, y, g)
     return float(10 ** (-pk / 20))
+
+
+#: the phase margin of a loop that never crosses |L| = 1 and the gain margin of one that never crosses -180 deg
+NO_CROSSING_PM_DEG = 180.0
+NO_CROSSING_GM_DB = 100.0
+
+
+def smallest_margins(crossings: list[dict]) -> tuple[float, float]:
+    """The smallest phase margin (deg) and gain margin (dB) over every crossing of :func:`margins`.
+
+    The phase margin of a crossing is its angular distance from -1, ``|180 deg + arg L|``
+    (wrapped to [0, 180]): a crossing near ``L = +1`` is 170 deg away from the critical point,
+    not -170 deg. Each crossing's signed margin is in :func:`margins`. A loop without a gain
+    crossover has :data:`NO_CROSSING_PM_DEG`, one without a phase crossover
+    :data:`NO_CROSSING_GM_DB` (finite, so that a constraint on it stays finite).
+    """
+    pm = [abs(m["margin_deg"]) for m in crossings if m["type"] == "phase_margin"]
+    gm = [m["margin_db"] for m in crossings if m["type"] == "gain_margin"]
+    return (min(pm) if pm else NO_CROSSING_PM_DEG), (min(gm) if gm else NO_CROSSING_GM_DB)
+
+
+def margin_figures(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dict:
+    """The four margin figures of a loop broken at the plant input.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    loop : numpy.ndarray
+        Loop gain (negative-feedback form).
+    fn : callable, optional
+        ``fn(f_hz_array) -> L`` for refinement between grid points.
+
+    Returns
+    -------
+    dict
+        ``modulus_margin`` (1), ``disk_margin`` (alpha, 1), ``phase_margin_deg`` and
+        ``gain_margin_db`` (the smallest over all crossings, deg and dB).
+    """
+    with np.errstate(all="ignore"):
+        pm, gm = smallest_margins(margins(f, loop, fn))
+        return {"modulus_margin": modulus_margin(f, loop, fn), "disk_margin": disk_margin(f, loop, fn)["alpha"],
+                "phase_margin_deg": pm, "gain_margin_db": gm}

@@ -592,11 +592,26 @@ class AnalysisSpec(Spec):
                          "damping-PI papers); the one the cost's e1 uses")
 
 
+class RobustTargetSpec(Spec):
+    """``targets.robust``: the constraints must also hold on plants drawn as ``nanotune robust`` draws them."""
+
+    samples: PositiveInt = Field(8, description="drawn plants, fixed for the whole run")
+    spread: Annotated[float, BeforeValidator(_number), Field(gt=0, lt=1)] = Field(
+        0.1, description="relative half-width of the uniform draw, 1")
+    parameters: tuple[str, ...] | None = Field(None, description="plant parameters to vary (default: all physical "
+                                                                 "ones; for transfer-function plants the gain and "
+                                                                 "each pole/zero frequency and damping)")
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="seed of the draw")
+
+
 class TargetsSpec(Spec):
-    """``targets``: the cost ``optimize`` minimises.
+    """``targets``: the cost ``optimize`` minimises, the targets it must meet and its constraints.
 
     ``cost: deb`` (default) is Table I, ``J = sum_k (e_k/w_k)^2``; ``cost:
     flatness`` is Eielsen eq. (22), ``||1 - |T|||_2`` over ``flatness_band_hz``.
+    The constraints (all optional) are hard constraints of the interior-point
+    solver, evaluated with the loop broken at the plant input; with ``robust``
+    they hold on the nominal plant and on every drawn plant.
     """
 
     cost: Literal["deb", "flatness"] = Field("deb", description="deb (Table I) or flatness (Eielsen eq. 22)")
@@ -609,6 +624,23 @@ class TargetsSpec(Spec):
     w3: PositiveFloat = Field(1.0, description="normalisation of e3 = ||T||inf, dB")
     w4: PositiveFloat = Field(2.0, description="normalisation of e4 = ||S||inf, dB")
     w5: PositiveFloat = Field(5e-3, description="normalisation of e5 = |S(j 2 pi 1 Hz)|, 1")
+    f3db_tol_hz: PositiveFloat | None = Field(None, description="the f3dB target is met within this, Hz "
+                                                                "(default: 1 % of f3db_hz)")
+    modulus_margin_min: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1)] | None = Field(
+        None, description="constraint: min over frequency of |1 + L| (budget.json modulus_margin), 1")
+    disk_margin_min: Annotated[float, BeforeValidator(_number), Field(gt=0, lt=2)] | None = Field(
+        None, description="constraint: symmetric disk margin alpha (budget.json disk_margin.alpha), 1")
+    phase_margin_min_deg: Annotated[float, BeforeValidator(_number), Field(gt=0, lt=180)] | None = Field(
+        None, description="constraint: the smallest phase margin over all gain crossings, deg")
+    gain_margin_min_db: PositiveFloat | None = Field(
+        None, description="constraint: the smallest gain margin over all phase crossings, dB")
+    robust: RobustTargetSpec | None = Field(None, description="the constraints also on drawn plants")
+
+    @property
+    def constrained(self) -> bool:
+        """Whether any constraint is set."""
+        return any(v is not None for v in (self.modulus_margin_min, self.disk_margin_min,
+                                           self.phase_margin_min_deg, self.gain_margin_min_db, self.robust))
 
     @model_validator(mode="after")
     def _band(self) -> TargetsSpec:
@@ -717,6 +749,11 @@ def _close_names(name: str, have: list[str]) -> str:
 
 def _check_parameter_names(cfg: Config) -> None:
     have = list(cfg.plant.values())
+    rt = cfg.targets.robust
+    for i, name in enumerate((rt.parameters or ()) if rt is not None and have else ()):
+        if name not in have:
+            raise RootError(f"targets.robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
+                            + _close_names(name, have))
     if cfg.robust is not None:
         for i, name in enumerate(cfg.robust.parameters or ()):
             if name not in have:

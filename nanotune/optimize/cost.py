@@ -16,7 +16,7 @@ still has a gradient pointing back to stability.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +27,7 @@ from nanotune.config.schema import LqgISpec, TargetsSpec
 from nanotune.design.build import build_controller
 from nanotune.design.lqgi import LqgIDesigner
 from nanotune.errors import DesignError
+from nanotune.optimize.constraints import ConstraintSet
 from nanotune.optimize.generic import generic_space, with_values
 from nanotune.optimize.params import param_space, weights_spec
 from nanotune.system import S_FREQ_HZ, System
@@ -54,6 +55,11 @@ class CostValue:
         ``False`` for a failed design.
     reason : str
         Why it failed.
+    margins : dict
+        Margin figures of the nominal loop (worst over the drawn plants when constrained robustly):
+        ``modulus_margin``, ``disk_margin``, ``phase_margin_deg``, ``gain_margin_db`` (and ``stability``).
+    g : numpy.ndarray
+        Constraint residuals (``>= 0`` when feasible; empty without constraints).
     """
 
     cost: float
@@ -65,6 +71,19 @@ class CostValue:
     s_1hz: float
     ok: bool
     reason: str = ""
+    margins: dict = field(default_factory=dict)
+    g: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    loop: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def violation(self) -> float:
+        """The largest constraint violation (0 when feasible)."""
+        return ConstraintSet.violation(self.g)
+
+    def rank(self) -> tuple:
+        """Order of preference: feasible before infeasible, then by cost (feasible) or violation (infeasible)."""
+        v = self.violation
+        return (v > 0, v if v > 0 else self.cost)
 
 
 def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db: float, s_1hz: float,
@@ -93,10 +112,11 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
     """
     e = {"e1": f3db_hz - t.f3db_hz, "e2": max(0.0, rms_m - t.x_rms_max_m), "e3": t_peak_db,
          "e4": s_peak_db, "e5": s_1hz}
-    w = np.array([t.w1, t.w2, t.w3, t.w4, t.w5])
-    with np.errstate(over="ignore", invalid="ignore"):
-        # an extreme weight (w1 = 1e-300) overflows to inf: a non-finite cost, never a success
-        J = float(np.sum((np.array([e[k] for k in TERMS]) / w) ** 2))
+    w = (t.w1, t.w2, t.w3, t.w4, t.w5)
+    try:
+        J = float(sum((e[k] / wk) ** 2 for k, wk in zip(TERMS, w, strict=True)))
+    except OverflowError:  # an extreme weight (w1 = 1e-300): a non-finite cost, never a success
+        J = float("inf")
     return J, e
 
 
@@ -143,6 +163,7 @@ class CostFunction:
         self._flat = band_mask(f, band[0], band[1])
         self._lam = None
         self._locations = tuple({src.location for src in system.sources})
+        self.constraints = ConstraintSet(system, self.targets)
         self.nfev = 0
         self.nfail = 0
 
@@ -182,11 +203,9 @@ class CostFunction:
             poles = closed_loop_poles(s.sampled, ctrl, s.plant_d)
             rho = stability_radius(poles, s.Ts, s.sampled.continuous)
             if not rho < 1.0:
-                self.nfail += 1
                 # finite, and sloped towards stability so that the solver can walk back out
                 pen = PENALTY * (1.0 + min(UNSTABLE_SLOPE * (rho - 1.0), 9.0))
-                return CostValue(pen, {}, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"),
-                                 False, f"closed loop unstable (spectral radius {rho:.6f})")
+                return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen)
             if self._lam is None:
                 self._lam = ctrl.points(s.f_hz)
             G_uy, G_ur = ctrl.freqresp(s.f_hz, self._lam)
@@ -211,12 +230,30 @@ class CostFunction:
                 J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
             if not np.isfinite(J):
                 raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
-            return CostValue(J, terms, f3, rms, tp, sp, s1, True)
+            if self.constraints.active:
+                mg = self.constraints.figures(ctrl, G_uy, G_ur, cl.loop)
+                return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", mg, self.constraints.residuals(mg), cl.loop)
+            # without constraints the margins are computed only for the iterates reported (margins_of)
+            return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop)
         except (DesignError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
-            self.nfail += 1
-            return CostValue(PENALTY, {}, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"),
-                             False, str(exc))
+            return self._failed(str(exc))
+
+    def _failed(self, reason: str, cost: float = PENALTY) -> CostValue:
+        self.nfail += 1
+        nan = float("nan")
+        g = self.constraints.residuals(None) if self.constraints.active else np.zeros(0)
+        return CostValue(cost, {}, nan, nan, nan, nan, nan, False, reason, {}, g)
 
     def __call__(self, x: np.ndarray) -> float:
         """``J(x)``."""
         return self.evaluate(x).cost
+
+    def margins_of(self, v: CostValue) -> dict:
+        """The margin figures of an evaluation (computed here when the constraints did not need them)."""
+        if v.margins or v.loop is None:
+            return v.margins
+        return metrics.margin_figures(self.system.f_hz, v.loop)
+
+    def limits(self) -> dict:
+        """The constraint limits by figure name (``stability``: ``1 - rho >= 0``)."""
+        return dict(self.constraints.limits)

@@ -37,7 +37,7 @@ def weights_json(space, x: np.ndarray) -> dict:
 
 
 def optimize_json(results: list[StartResult], best: StartResult, analysis, space, elapsed_s: float,
-                  interrupted: bool, start_cost: float, controller: str) -> dict:
+                  interrupted: bool, start_cost: float, controller: str, targets: list | None = None) -> dict:
     """The ``optimize.json`` document.
 
     Parameters
@@ -58,6 +58,8 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         Cost of the config's own weights.
     controller : str
         Name of the tuned controller.
+    targets : list of dict, optional
+        The targets with value, limit and ``met`` (:func:`nanotune.optimize.constraints.target_report`).
 
     Returns
     -------
@@ -85,7 +87,12 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         "nfail": int(sum(r.nfail for r in results)),
         "nit": int(best.nit),
         "elapsed_s": elapsed_s,
-        "success": bool(best.success and v.ok and np.isfinite(v.cost)),
+        "converged": bool(best.success),
+        "targets": targets or [],
+        # success: the solver converged, the design is valid and every target holds
+        "success": bool(best.success and v.ok and np.isfinite(v.cost) and all(t["met"] for t in targets or [])),
+        "modulus_margin": analysis.modulus_margin,
+        "disk_margin": analysis.disk_margin,
         "message": best.message,
         "interrupted": bool(interrupted),
         "best_start": best.index,

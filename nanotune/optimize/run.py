@@ -112,7 +112,7 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     max_iter : int
         Iteration limit.
     report : callable, optional
-        ``report(index, nit, CostValue)`` after every iteration.
+        ``report(index, nit, CostValue, margins)`` after every iteration (the best point so far).
     should_stop : callable, optional
         Returns ``True`` to stop at the next iteration (interruption).
 
@@ -128,32 +128,40 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     nfev0, nfail0 = cf.nfev, cf.nfail
     best = {"x": x0.copy(), "v": f.value(x0)}
     res = StartResult(index, x0, x0.copy(), best["v"])
-    bests: list[float] = []
+    bests: list[tuple] = []
     state = {"stalled": False, "stop": False}
 
     def callback(intermediate_result):
         xk = np.array(intermediate_result.x, dtype=float)
         v = f.value(xk)
-        if v.cost < best["v"].cost:
+        # feasible before infeasible; among feasible points the lowest cost, else the least violation
+        if v.rank() < best["v"].rank():
             best["x"], best["v"] = xk.copy(), v
         nit = len(res.history) + 1
-        res.history.append({"nit": nit, "cost": v.cost, **v.terms, "f3db_hz": v.f3db_hz, "rms_m": v.rms_m})
-        bests.append(best["v"].cost)
+        res.history.append({"nit": nit, "cost": v.cost, **v.terms, "f3db_hz": v.f3db_hz, "rms_m": v.rms_m,
+                            **cf.margins_of(v), "violation": v.violation})
+        bests.append(best["v"].rank())
         if report is not None:
-            report(index, nit, best["v"])
+            report(index, nit, best["v"], cf.margins_of(best["v"]))
         if should_stop is not None and should_stop():
             state["stop"] = True
             return True
-        if len(bests) > STALL_ITERS and bests[-STALL_ITERS - 1] - bests[-1] < STALL_RTOL * abs(bests[-1]):
-            state["stalled"] = True
-            return True
+        if len(bests) > STALL_ITERS:
+            (inf0, s0), (inf1, s1) = bests[-STALL_ITERS - 1], bests[-1]
+            if inf0 == inf1 and s0 - s1 < STALL_RTOL * abs(s1):
+                state["stalled"] = True
+                return True
         return False
+
+    constraints = ()
+    if cf.constraints.active:
+        constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf),)
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = scipy.optimize.minimize(
-                f, x0, method="trust-constr", bounds=scipy.optimize.Bounds(lo, hi),
+                f, x0, method="trust-constr", bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
                 hess=scipy.optimize.BFGS(), callback=callback,
                 options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0})
         res.nit = int(r.nit)
@@ -162,7 +170,8 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
             res.message = "interrupted"
         elif state["stalled"]:
             res.success = True
-            res.message = f"cost improved by less than {STALL_RTOL:g} (relative) over {STALL_ITERS} iterations"
+            res.message = (f"{'cost' if best['v'].violation == 0 else 'constraint violation'} improved by less than "
+                           f"{STALL_RTOL:g} (relative) over {STALL_ITERS} iterations")
         else:
             res.success = bool(r.success) or r.status in (1, 2, 3)
             res.message = str(r.message)
@@ -226,8 +235,8 @@ def _run_in_worker(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter:
         _WORKER["cf"], _WORKER["key"] = cf, (id(cfg), name)
     q, stop = _WORKER["queue"], _WORKER["stop"]
 
-    def report(i, nit, v):
-        q.put((i, nit, v.cost, v.f3db_hz, v.rms_m))
+    def report(i, nit, v, margins):
+        q.put((i, nit, v.cost, v.f3db_hz, v.rms_m, margins))
 
     return run_start(cf, x0, index, max_iter, report, stop.is_set)
 
@@ -251,7 +260,7 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
     max_iter : int
         Iteration limit per start.
     report : callable, optional
-        ``report(index, nit, cost, f3db_hz, rms_m)`` on progress.
+        ``report(index, nit, cost, f3db_hz, rms_m, margins)`` on progress.
     points : int, optional
         Grid-point override the workers must use (as the system was built).
 
@@ -282,7 +291,8 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
                 if stop["flag"]:
                     break
                 r = run_start(cf, x0, i, max_iter,
-                              (lambda i_, n_, v: report(i_, n_, v.cost, v.f3db_hz, v.rms_m)) if report else None)
+                              (lambda i_, n_, v, m: report(i_, n_, v.cost, v.f3db_hz, v.rms_m, m))
+                              if report else None)
                 out.append(r)
                 if r.interrupted:
                     interrupted = stop["flag"] = True
@@ -319,5 +329,5 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
 
 
 def best_of(results: list[StartResult]) -> StartResult:
-    """The start with the lowest cost (the lowest index on ties)."""
-    return min(results, key=lambda r: (r.value.cost, r.index))
+    """The best start: feasible before infeasible, then the lowest cost (or violation), the lowest index on ties."""
+    return min(results, key=lambda r: (*r.value.rank(), r.index))

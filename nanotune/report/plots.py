@@ -108,24 +108,30 @@ def plot_st(analyses, labels: list[str] | None = None) -> Figure:
     return fig
 
 
-def plot_convergence(history: list[dict], targets, all_starts: list | None = None) -> Figure:
-    """Cost and each normalised term ``(e_k/w_k)^2`` against iteration.
+def plot_convergence(history: list[dict], targets, all_starts: list | None = None,
+                     limits: dict | None = None) -> Figure:
+    """Cost and each normalised term ``(e_k/w_k)^2`` against iteration; constraints against their limits.
 
     Parameters
     ----------
     history : list of dict
-        Per iteration of the best start: ``nit``, ``cost``, ``e1`` ... ``e5``.
+        Per iteration of the best start: ``nit``, ``cost``, ``e1`` ... ``e5`` and the margin figures.
     targets : TargetsSpec
         Normalisation weights.
     all_starts : list of list of dict, optional
         Histories of every start (cost only, thin lines).
+    limits : dict, optional
+        Constraint limits by figure (``modulus_margin``, ``disk_margin``, ``phase_margin_deg``,
+        ``gain_margin_db``): a second panel shows each figure over its limit.
 
     Returns
     -------
     matplotlib.figure.Figure
         The figure.
     """
-    fig, ax = subplots(figsize=(8, 4.5))
+    limits = limits or {}
+    fig, axes = subplots(1 + bool(limits), 1, figsize=(8, 4.5 + 3.0 * bool(limits)), squeeze=False, sharex=True)
+    ax = axes[0, 0]
     if all_starts:
         for h in all_starts:
             if h:
@@ -137,9 +143,19 @@ def plot_convergence(history: list[dict], targets, all_starts: list | None = Non
     for k in ("e1", "e2", "e3", "e4", "e5"):
         vals = [(r[k] / w[k]) ** 2 if k in r else np.nan for r in history]
         ax.semilogy(it, np.maximum(vals, 1e-12), label=f"({names[k]} / w)²")
-    ax.set_xlabel("iteration")
     ax.set_ylabel("cost term [1]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
+    if limits:
+        ax2 = axes[1, 0]
+        label = {"modulus_margin": "modulus margin", "disk_margin": "disk margin α",
+                 "phase_margin_deg": "phase margin [deg]", "gain_margin_db": "gain margin [dB]"}
+        for k, (name, lim) in enumerate(limits.items()):
+            vals = [r.get(name, np.nan) / lim for r in history]
+            ax2.plot(it, vals, color=f"C{k}", label=f"{label[name]} / limit {lim:g}")
+        ax2.axhline(1.0, color="r", ls="--", lw=1, label="limit")
+        ax2.set_ylabel("constraint / limit [1]")
+        ax2.grid(True, alpha=0.3)
+        ax2.legend(fontsize=8)
+    axes[-1, 0].set_xlabel("iteration")
     return fig

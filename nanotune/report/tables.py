@@ -24,10 +24,10 @@ def budget_table(analyses, source_names: list[str]) -> Table:
     """
     t = Table(title="Dynamic error budget")
     for col in ("controller", "stable", "f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
-        t.add_column(col, justify="right" if col != "controller" else "left")
+        t.add_column(escape(col), justify="right" if col != "controller" else "left")
     for n in source_names:
         t.add_column(escape(f"{n} [nm]"), justify="right")
-    t.add_column("total [nm]", justify="right", style="bold")
+    t.add_column(escape("total [nm]"), justify="right", style="bold")
     for a in analyses:
         r = a.budget.rms_m
         if not a.stable:  # the figures of an unstable loop are not results
@@ -53,7 +53,7 @@ def margins_table(analyses) -> Table:
     """
     t = Table(title="Margins at every crossing (loop broken at the plant input)")
     for col in ("controller", "type", "frequency [Hz]", "margin"):
-        t.add_column(col)
+        t.add_column(escape(col))
     for a in analyses:
         for m in a.margins:
             val = f"{m['margin_deg']:.1f} deg" if m["type"] == "phase_margin" else f"{m['margin_db']:.2f} dB"
@@ -78,7 +78,7 @@ def fit_table(r, title: str) -> Table:
     """
     t = Table(title=f"{title}: residual {r.residual_rms_db:.3f} dB rms, {r.residual_rms_deg:.3f} deg rms")
     for c in ("parameter", "value", "± stderr", "rel.", "flags"):
-        t.add_column(c, justify="left" if c in ("parameter", "flags") else "right")
+        t.add_column(escape(c), justify="left" if c in ("parameter", "flags") else "right")
     for n in r.names:
         v, e = r.values[n], r.stderr[n]
         flags = "[yellow]at bound[/yellow]" if r.at_bound[n] else ""
@@ -109,11 +109,11 @@ def robust_table(r) -> Table:
     t = Table(title=f"{escape(r.controller)}: ±{r.spread * 100:g} % on {len(r.parameters)} parameters, "
                     f"{r.samples} samples — stable {r.stable_fraction * 100:.1f} %")
     for c in ("figure", "p5", "p50", "p95"):
-        t.add_column(c, justify="right")
+        t.add_column(escape(c), justify="right")
     for k, lab, sc in (("f3db_hz", "f3dB [Hz]", 1), ("s_peak_db", "‖S‖∞ [dB]", 1), ("t_peak_db", "‖T‖∞ [dB]", 1),
                        ("rms_m_total", "rms [nm]", 1e9)):
         q = r.percentiles[k]
-        t.add_row(lab, *[_fmt(q[p], ".4g", sc) for p in ("p5", "p50", "p95")])
+        t.add_row(escape(lab), *[_fmt(q[p], ".4g", sc) for p in ("p5", "p50", "p95")])
     return t
 
 
@@ -136,12 +136,15 @@ def optimize_table(doc: dict, tuned, before, start_cost: float) -> Table:
     """
     t = Table(title=f"optimize {escape(doc['controller'])}: best of {len(doc['starts'])} start(s)"
               + (" — INTERRUPTED" if doc["interrupted"] else ""))
-    for c in ("", "cost J", "f3dB [Hz]", "rms [nm]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
-        t.add_column(c, justify="right")
+    for c in ("", "cost J", "f3dB [Hz]", "rms [nm]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|", "PM min [deg]",
+              "GM min [dB]", "modulus", "disk α"):
+        t.add_column(escape(c), justify="right")
     for label, a, cost in (("start", before, start_cost), ("tuned", tuned, doc["cost"])):
-        if a is not None:
+        if a is not None and a.stable:
+            m = a.margin_figures
             t.add_row(label, f"{cost:.5g}", f"{a.f3db_hz:.2f}", f"{a.budget.rms_m['total'] * 1e9:.4f}",
-                      f"{a.t_peak_db:.3f}", f"{a.s_peak_db:.3f}", f"{a.s_1hz:.2e}")
+                      f"{a.t_peak_db:.3f}", f"{a.s_peak_db:.3f}", f"{a.s_1hz:.2e}", f"{m['phase_margin_deg']:.1f}",
+                      f"{m['gain_margin_db']:.2f}", f"{m['modulus_margin']:.3f}", f"{m['disk_margin']:.3f}")
     return t
 
 
@@ -164,7 +167,7 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
     t = Table(title=f"simulated against predicted rms [nm] over [{band[0]:g}, {band[1]:g}] Hz"
               + (" — INTERRUPTED" if doc["interrupted"] else ""))
     for c in ("controller", "source", "simulated", "budget", "diff", "± (1σ stat.)"):
-        t.add_column(c, justify="left" if c in ("controller", "source") else "right")
+        t.add_column(escape(c), justify="left" if c in ("controller", "source") else "right")
     for name, r in res.items():
         for src, v in r["rms_sim_m"].items():
             d = r["rms_deb_m"][src]
@@ -172,7 +175,7 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
                       f"{r['rms_sim_rel_uncertainty'][src] * 100:.1f} %")
     s = Table(title="step response")
     for c in ("controller", "rise 10-90 % [ms]", "overshoot [%]", "settling 2 % [ms]", "u peak [V]", "saturated"):
-        s.add_column(c, justify="right")
+        s.add_column(escape(c), justify="right")
     for name, r in res.items():
         s.add_row(escape(name), _fmt(r["rise_time_s"], ".3f", 1e3), _fmt(r["overshoot_pct"], ".1f"),
                   _fmt(r["settling_time_s"], ".2f", 1e3), _fmt(r["u_peak_v"], ".2f"), "yes" if r["saturated"] else "no")

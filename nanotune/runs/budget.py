@@ -97,7 +97,31 @@ def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progr
     return Outcome("budget", doc, "ok", tuple(budget_warnings(analyses)), (analyses, system))
 
 
+#: below these a controller gets a warning line: modulus margin (1), phase margin (deg), gain margin (dB)
+WARN_MODULUS, WARN_PHASE_DEG, WARN_GAIN_DB = 0.3, 20.0, 3.0
+
+
+def margin_warnings(analyses) -> list[str]:
+    """A line per controller whose smallest margins are dangerously small, or whose f3dB the feedforward sets."""
+    out = []
+    for a in analyses:
+        if not a.stable:
+            continue
+        m = a.margin_figures
+        low = [f"modulus margin {m['modulus_margin']:.3f} < {WARN_MODULUS}"] if m["modulus_margin"] < WARN_MODULUS else []
+        if m["phase_margin_deg"] < WARN_PHASE_DEG:
+            low.append(f"phase margin {m['phase_margin_deg']:.1f} deg < {WARN_PHASE_DEG:g} deg")
+        if m["gain_margin_db"] < WARN_GAIN_DB:
+            low.append(f"gain margin {m['gain_margin_db']:.2f} dB < {WARN_GAIN_DB:g} dB")
+        if low:
+            out.append(f"warning: {a.name}: " + ", ".join(low))
+        if a.f3db_hz > 3 * a.bandwidth_s_hz:
+            out.append(f"note: {a.name}: the |T| bandwidth ({a.f3db_hz:.0f} Hz) is more than 3x the |S| bandwidth "
+                       f"({a.bandwidth_s_hz:.0f} Hz): the reference feedforward, not the feedback, sets f3dB")
+    return out
+
+
 def budget_warnings(analyses) -> list[str]:
-    """One line per controller that is unstable (its figures are not a result)."""
+    """Lines for unstable controllers (their figures are not results) and for small margins."""
     return [f"{a.name}: closed loop UNSTABLE (spectral radius {a.spectral_radius:.6f}): its figures are null"
-            for a in analyses if not a.stable]
+            for a in analyses if not a.stable] + margin_warnings(analyses)

@@ -8,13 +8,14 @@ from pathlib import Path
 from nanotune.config.schema import LqgISpec
 from nanotune.errors import ConfigError
 from nanotune.io.results import write_yaml
+from nanotune.optimize.constraints import target_report
 from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.documents import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.generic import find_params
 from nanotune.optimize.run import best_of, run_multistart
 from nanotune.report import plots
 from nanotune.report.figures import save_figure
-from nanotune.runs.budget import write_budget_files
+from nanotune.runs.budget import margin_warnings, write_budget_files
 from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
 from nanotune.runs.options import OptimizeOptions
 from nanotune.system import analyse, build_system, portable_data
@@ -84,8 +85,8 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     start_value = cf.evaluate(cf.space.x0)
     report = None
     if progress:
-        def report(i, nit, cost, f3, rms):
-            progress("optimize", nit, None, start=i, cost=cost, f3db_hz=f3, rms_m=rms)
+        def report(i, nit, cost, f3, rms, margins):
+            progress("optimize", nit, None, start=i, cost=cost, f3db_hz=f3, rms_m=rms, margins=margins)
     t0 = time.perf_counter()
     results, interrupted = run_multistart(system, name, options.starts, options.seed, options.workers,
                                           options.max_iter, report)
@@ -97,16 +98,20 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     tuned = analyse(system, ctrl, name)
     before = analyse(system, cf.controller(cf.space.x0), name) if start_value.ok else None
     w = weights_json(cf.space, best.x)
-    doc = write_document(folder, "optimize.json",
-                         optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name))
+    targets = target_report(system, ctrl, tuned, cfg.targets, cf.constraints)
+    doc = write_document(folder, "optimize.json", optimize_json(results, best, tuned, cf.space, elapsed, interrupted,
+                                                                start_value.cost, name, targets))
     write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts) if cf.lqg else controller_json(ctrl, w))
     write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
     write_provenance(folder, loaded, "optimize")
     write_budget_files(folder, [tuned], system)
-    save_figure(plots.plot_convergence(best.history, cfg.targets, [r.history for r in results]),
+    save_figure(plots.plot_convergence(best.history, cfg.targets, [r.history for r in results], cf.limits()),
                 folder / "convergence.png")
     if before is not None:
         save_figure(plots.plot_st([before, tuned], ["start", "tuned"]), folder / "st_before_after.png")
     nfev = sum(r.nfev for r in results)
-    return Outcome("optimize", doc, "interrupted" if interrupted else "ok", (),
+    unmet = tuple(f"UNMET target {t['name']}: {t['value']:.6g} (limit {t['limit']:.6g})" for t in targets
+                  if not t["met"])
+    status = "interrupted" if interrupted else "failed" if options.strict and unmet else "ok"
+    return Outcome("optimize", doc, status, unmet + tuple(margin_warnings([tuned])),
                    (tuned, before, start_value.cost, nfev, elapsed))

@@ -41,6 +41,7 @@ class OptimizeOptions(Options):
     seed: Seed = 0
     workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
     max_iter: Annotated[int, Field(ge=1, le=100_000)] = Field(500, description="iteration limit per start")
+    strict: bool = Field(False, description="an unmet target fails the run (exit 1)")
 
 
 class FitOptions(Options):

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from nanotune.config.schema import RobustSpec
-from nanotune.errors import ConfigError
+from nanotune.errors import ConfigError, ModelError
+from nanotune.plant import perturb
 from nanotune.report.figures import save_figure
 from nanotune.report.robustplots import plot_histograms
 from nanotune.robust import FIGURES, monte_carlo
@@ -15,14 +16,14 @@ from nanotune.runs.options import RobustOptions
 
 def _parameters(cfg, options: RobustOptions, rs: RobustSpec, file: str) -> list[str] | None:
     params = list(options.parameters or rs.parameters or [])
-    have = list(cfg.plant.values())
+    try:
+        have = list(perturb.nominal(cfg.plant))
+    except ModelError as exc:
+        raise ConfigError(str(exc), file, "plant") from None
     for p in params:
         if p not in have:
-            raise ConfigError(f"{p!r} is not a parameter of the plant (plant parameters: {', '.join(have)})",
+            raise ConfigError(f"{p!r} is not a varied parameter of the plant (have: {', '.join(have)})",
                               "--parameter")
-    if not (params or have):
-        raise ConfigError(f"the {cfg.plant.kind} plant has no physical parameters to vary (robust needs a "
-                          "vca_stage plant)", file, "plant.kind")
     return params or None
 
 

@@ -1,0 +1,166 @@
+"""Margin and robustness constraints of ``optimize``: hard constraints of the interior-point solver.
+
+Each constraint of ``targets`` is ``c(x) = (value(x) - limit) / limit >= 0`` with the value read
+from the loop broken at the plant input (:mod:`nanotune.analysis.metrics`):
+
+- ``modulus_margin_min``: ``min_f |1 + L|``, its minimum interpolated between grid points
+  (parabolic in log f through the grid minimum), so that it is continuous in the parameters;
+- ``disk_margin_min``: the symmetric disk margin ``alpha``, interpolated the same way;
+- ``phase_margin_min_deg`` and ``gain_margin_min_db``: the smallest margin over every
+  crossing, the crossings interpolated linearly in log f. These jump where a crossing
+  appears or vanishes: the solver's finite-difference gradients see a steep slope there.
+
+With ``targets.robust`` the same figures, and closed-loop stability (``1 - rho >= 0`` with
+``rho`` the spectral radius), must hold on ``samples`` plants drawn as ``nanotune robust`` draws
+them (:func:`nanotune.plant.perturb.draw`), fixed for the whole run; each constraint value is the worst
+over the nominal and the drawn plants. The five-term cost is unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nanotune.analysis import metrics
+from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
+from nanotune.config.schema import TargetsSpec
+from nanotune.plant import perturb
+from nanotune.system import System, analyse, build_system, plant_variant
+
+#: config key of each constraint -> the margin figure it bounds
+LIMITS = {"modulus_margin_min": "modulus_margin", "disk_margin_min": "disk_margin",
+          "phase_margin_min_deg": "phase_margin_deg", "gain_margin_min_db": "gain_margin_db"}
+#: a violated constraint's value for a design that fails or a drawn plant that is unstable
+FAILED = -1.0
+#: the solver aims this far (relative) inside each limit: interior-point iterates hover on the boundary of
+#: the constraint they aim at, and a point counts as feasible when it meets the limit itself
+AIM = 1e-3
+
+
+class ConstraintSet:
+    """The constraints of ``targets`` on a system (and its drawn plants).
+
+    Parameters
+    ----------
+    system : System
+        The nominal system.
+    targets : TargetsSpec
+        Limits and the robust draw.
+    """
+
+    def __init__(self, system: System, targets: TargetsSpec) -> None:
+        self.system = system
+        self.limits = {LIMITS[k]: float(getattr(targets, k)) for k in LIMITS if getattr(targets, k) is not None}
+        self.variants, self.specs = [], []
+        rt = targets.robust
+        if rt is not None:
+            cfg = system.config
+            names = list(rt.parameters or perturb.nominal(cfg.plant))
+            self.specs = [perturb.with_values(cfg.plant, d)
+                          for d in perturb.draw(cfg.plant, names, rt.spread, rt.samples, rt.seed)]
+            self.variants = [plant_variant(system, spec) for spec in self.specs]
+        self.names = tuple(self.limits) + (("stability",) if self.variants else ())
+
+    @property
+    def active(self) -> bool:
+        """Whether there is any constraint."""
+        return bool(self.names)
+
+    def figures(self, ctrl, G_uy: np.ndarray, G_ur: np.ndarray, loop: np.ndarray) -> dict:
+        """Margin figures, worst over the nominal loop and every drawn plant; ``stability`` is ``1 - rho``.
+
+        Parameters
+        ----------
+        ctrl : DiscreteController
+            The controller (designed on the nominal plant).
+        G_uy, G_ur : numpy.ndarray
+            Its frequency responses on the grid.
+        loop : numpy.ndarray
+            The nominal loop broken at the plant input.
+
+        Returns
+        -------
+        dict
+            ``modulus_margin``, ``disk_margin``, ``phase_margin_deg``, ``gain_margin_db`` and, with drawn
+            plants, ``stability`` (``1 - max rho``).
+        """
+        f = self.system.f_hz
+        worst = metrics.margin_figures(f, loop)
+        if not self.variants:
+            return worst
+        rho = 0.0
+        for v in self.variants:
+            poles = closed_loop_poles(v.sampled, ctrl, v.plant_d)
+            rho = max(rho, stability_radius(poles, self.system.Ts, v.sampled.continuous))
+            lv = close_loop(v.response, G_uy, G_ur, (), control=False).loop
+            for k, val in metrics.margin_figures(f, lv).items():
+                worst[k] = min(worst[k], val)
+        worst["stability"] = 1.0 - rho
+        return worst
+
+    def residuals(self, figures: dict | None) -> np.ndarray:
+        """``c >= 0`` per constraint: ``(value - limit)/limit - AIM``; :data:`FAILED` for a failed design."""
+        if figures is None:
+            return np.full(len(self.names), FAILED)
+        out = [(figures[k] - lim) / lim - AIM for k, lim in self.limits.items()]
+        if self.variants:
+            out.append(figures["stability"] * 100.0 - AIM)
+        return np.nan_to_num(np.array(out, dtype=float), nan=FAILED, neginf=FAILED, posinf=1e6)
+
+    @staticmethod
+    def violation(g: np.ndarray) -> float:
+        """The largest violation of a limit itself (0 when every limit holds; the aim :data:`AIM` is slack)."""
+        return float(max(0.0, -float(np.min(g)) - AIM)) if g.size else 0.0
+
+
+def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: ConstraintSet) -> list[dict]:
+    """Every target of an optimisation with its value, limit and whether it is met.
+
+    The figures are those of the refined analysis (as ``nanotune budget`` reports them); robust
+    constraints take the worst over the nominal and every drawn plant, each analysed on its own.
+
+    Parameters
+    ----------
+    system : System
+        The nominal system.
+    ctrl : DiscreteController
+        The tuned controller.
+    tuned : Analysis
+        Its analysis on the nominal system.
+    targets : TargetsSpec
+        The targets.
+    cs : ConstraintSet
+        The constraints (and drawn plants) of the run.
+
+    Returns
+    -------
+    list of dict
+        ``{"name", "value", "limit", "met"}``: ``f3db_hz`` (met within ``f3db_tol_hz``, default 1 %) and
+        ``x_rms_max_m`` for the DEB cost, then each constraint (``..._min`` limits), and ``robust_stability``
+        (the largest spectral radius over the drawn plants, limit 1).
+    """
+    out = []
+    if targets.cost == "deb":
+        tol = targets.f3db_tol_hz if targets.f3db_tol_hz is not None else 0.01 * targets.f3db_hz
+        f3 = tuned.bandwidth_hz
+        out.append({"name": "f3db_hz", "value": f3, "limit": targets.f3db_hz, "tolerance": tol,
+                    "met": bool(tuned.stable and np.isfinite(f3) and abs(f3 - targets.f3db_hz) <= tol)})
+        rms = tuned.budget.rms_m["total"]
+        out.append({"name": "x_rms_max_m", "value": rms, "limit": targets.x_rms_max_m,
+                    "met": bool(tuned.stable and rms <= targets.x_rms_max_m)})
+    worst = dict(tuned.margin_figures) if tuned.stable else {k: float("nan") for k in LIMITS.values()}
+    rho = tuned.spectral_radius
+    cfg = system.config
+    for spec in cs.specs:
+        a = analyse(build_system(cfg.model_copy(update={"plant": spec})), ctrl)
+        rho = max(rho, a.spectral_radius)
+        for k, v in (a.margin_figures.items() if a.stable else ((k, float("nan")) for k in worst)):
+            worst[k] = min(worst[k], v) if np.isfinite(v) else float("nan")
+    for key, fig in LIMITS.items():
+        lim = getattr(targets, key)
+        if lim is not None:
+            v = worst[fig]
+            out.append({"name": key, "value": v, "limit": float(lim), "met": bool(np.isfinite(v) and v >= lim)})
+    if cs.specs:
+        out.append({"name": "robust_stability", "value": rho, "limit": 1.0, "met": bool(rho < 1.0),
+                    "samples": len(cs.specs)})
+    return out
