@@ -156,10 +156,10 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
     """Load, run into an atomic results folder, return the outcome and the folder."""
     from nanotune.config import load_config
     from nanotune.io.results import out_dir, results_folder
-    from nanotune.runs import budget, fit, optimize, robust, simulate
+    from nanotune.runs import budget, export, fit, optimize, robust, simulate
 
     runs = {"budget": budget.budget_into, "optimize": optimize.optimize_into, "fit": fit.fit_into,
-            "simulate": simulate.simulate_into, "robust": robust.robust_into}
+            "simulate": simulate.simulate_into, "robust": robust.robust_into, "export": export.export_into}
     loaded = load_config(config, set_ or [])
     dest = out_dir(config, out, command)
     display = display or RichProgress()
@@ -294,6 +294,32 @@ def robust(
     console.print(robust_table(r))
     console.print(f"least stable sample #{r.worst['index']}: spectral radius {r.worst['spectral_radius']:.6f}",
                   markup=False)
+    _finish(outcome, dest)
+
+
+@app.command()
+@guarded
+def export(
+    config: ConfigArg,
+    controller: CtrlOpt = None,
+    precision: Annotated[str, typer.Option("--precision", help="double | float: nanotune_real of the C code.")] = "double",
+    check: Annotated[bool, typer.Option("--check", help="Compile the C (cc), replay a recorded run and compare.")] = False,
+    set_: SetOpt = None,
+    out: _out("results/<config stem>_export/") = None,
+) -> None:
+    """The tuned controllers as C99 code, controller.json and .mat for the real-time target."""
+    opts = make_options("export", controller=controller, precision=precision, check=check)
+    outcome, dest = _run("export", config, set_, out, opts)
+    t = Table(title="exported controllers")
+    for c in ("controller", "states", "realization", "cond.", "double err", "float err", "ρ float", "stable float"):
+        t.add_column(escape(c), justify="right")
+    for name, e in outcome.result.items():
+        ck = e.get("check") or {}
+        t.add_row(escape(name), str(e["nx"]), e["realization"], f"{e['condition_number']:.3g}",
+                  f"{ck['max_rel_err_double']:.2e}" if ck else "—", f"{ck['max_rel_err_float']:.2e}" if ck else "—",
+                  f"{ck['spectral_radius_float']:.6f}" if ck else "—",
+                  ("yes" if ck["stable_float"] else "NO") if ck else "—")
+    console.print(t)
     _finish(outcome, dest)
 
 

@@ -86,11 +86,19 @@ class RobustOptions(Options):
     workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
 
 
+class ExportOptions(Options):
+    """``nanotune export``."""
+
+    controller: Names = Field(None, description="controller names (default: all)")
+    precision: Literal["double", "float"] = Field("double", description="nanotune_real of the C code")
+    check: bool = Field(False, description="compile the C and compare it with nanotune's controller")
+
+
 OPTIONS = {"budget": BudgetOptions, "optimize": OptimizeOptions, "fit": FitOptions, "simulate": SimulateOptions,
-           "robust": RobustOptions}
+           "robust": RobustOptions, "export": ExportOptions}
 #: the main result document of each command
 RESULT_FILE = {"budget": "budget.json", "optimize": "optimize.json", "fit": "fit.json",
-               "simulate": "simulate.json", "robust": "robust.json"}
+               "simulate": "simulate.json", "robust": "robust.json", "export": "export.json"}
 
-__all__ = ["OPTIONS", "RESULT_FILE", "BudgetOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
+__all__ = ["OPTIONS", "RESULT_FILE", "BudgetOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
            "PositiveFloat", "RobustOptions", "SimulateOptions"]

@@ -47,6 +47,7 @@ from nanotune.config.loader import load_data
 from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.runs.budget import budget_into
+from nanotune.runs.export import export_into
 from nanotune.runs.fit import fit_into
 from nanotune.runs.optimize import optimize_into
 from nanotune.runs.options import OPTIONS, RESULT_FILE
@@ -268,7 +269,7 @@ def run_job(payload: dict) -> dict:
 
 
 RUNS = {"budget": budget_into, "optimize": optimize_into, "fit": fit_into, "simulate": simulate_into,
-        "robust": robust_into}
+        "robust": robust_into, "export": export_into}
 
 
 def _run_command(command: str, options: dict, loaded, folder: Path, name: str) -> dict:

@@ -49,7 +49,7 @@ class SweepSpec(_Spec):
     """A whole sweep file."""
 
     base: str = Field(min_length=1)
-    command: Literal["budget", "optimize", "fit", "simulate", "robust"]
+    command: Literal["budget", "optimize", "fit", "simulate", "robust", "export"]
     options: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     cases: list[dict[str, Any]] = Field(default_factory=list)
@@ -92,6 +92,7 @@ RESULT_KEYS = {
                  "elapsed_s", "success", "message", "interrupted", "best_start", "starts"),
     "robust": ("controller", "samples", "spread", "seed", "parameters", "stable_fraction", "f3db_hz", "s_peak_db",
                "t_peak_db", "rms_m_total", "worst"),
+    "export": ("controllers", "Ts", "u_limit"),
     "fit": ("model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success", "message",
             "identifiability", "starts", "points", "models", "interrupted", "measurements"),
 }

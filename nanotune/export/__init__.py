@@ -1,0 +1,1 @@
+"""Export of a designed controller to a real-time target: realisation, ``controller.json``, C99, ``.mat``, python-control."""

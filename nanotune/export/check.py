@@ -1,0 +1,149 @@
+"""``nanotune export --check``: compile the generated C, replay a recorded run through it, compare with nanotune.
+
+The recording: 10,000 samples of nanotune's own controller in closed loop with the sampled plant
+(hold, filters, delay states), a reference step of 10 nm at sample 100 and seeded white
+measurement noise (1 nm on the position, 1 mA on the current), with the saturation of
+``simulate``. The generated C (double, then float) is compiled with the system C compiler
+(``cc -std=c99 -Wall -Wextra -Werror -pedantic``) and fed the recorded ``r`` and ``y``; its
+``u`` is compared with the recorded one, relative to the largest ``|u|``. The closed-loop
+spectral radius is computed with nanotune's controller and with the exported coefficients
+rounded to float32.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from nanotune.analysis.loop import closed_loop_poles, stability_radius
+from nanotune.errors import ConfigError
+from nanotune.export.ccode import c_identifier, c_sources
+from nanotune.export.controller import ExportedController, as_discrete_controller
+
+STEPS = 10_000
+STEP_M = 10e-9
+NOISE = (1e-9, 1e-3)  # white measurement noise on x_meas (m) and i_meas (A)
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
+FLOAT_TOL = 1e-3
+
+
+def compiler() -> str:
+    """The system C compiler (``cc``), or a one-line error when there is none."""
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if cc is None:
+        raise ConfigError("--check needs a C compiler (cc) on PATH, and there is none", "--check")
+    return cc
+
+
+def record(system, ctrl, u_limit: float | None, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A closed-loop run of nanotune's controller: reference ``r`` (m), measurements ``y`` and control ``u`` (V).
+
+    Parameters
+    ----------
+    system : System
+        The analysed system (its sampled plant).
+    ctrl : DiscreteController
+        The controller.
+    u_limit : float or None
+        Saturation of ``u`` in V.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    r, y, u : numpy.ndarray
+        Shapes ``(STEPS,)``, ``(STEPS, ny)``, ``(STEPS,)``.
+    """
+    d = system.plant_d
+    ny = ctrl.By.shape[1]
+    rng = np.random.default_rng(seed)
+    r = np.where(np.arange(STEPS) >= 100, STEP_M, 0.0)
+    noise = rng.standard_normal((STEPS, ny)) * np.array(NOISE[:ny])
+    lim = np.inf if u_limit is None else u_limit
+    A0, By0, Br0 = ctrl.A - ctrl.Bu @ ctrl.C, ctrl.By - ctrl.Bu @ ctrl.Dy, ctrl.Br - ctrl.Bu @ ctrl.Dr
+    xp, xc = np.zeros(d.A.shape[0]), np.zeros(ctrl.n)
+    y_out, u_out = np.zeros((STEPS, ny)), np.zeros(STEPS)
+    for k in range(STEPS):
+        y = d.C[1:] @ xp + noise[k]
+        u = float(ctrl.C[0] @ xc + ctrl.Dy[0] @ y + ctrl.Dr[0, 0] * r[k])
+        ua = min(max(u, -lim), lim)
+        xc = A0 @ xc + By0 @ y + Br0[:, 0] * r[k] + ctrl.Bu[:, 0] * ua
+        xp = d.A @ xp + d.B[:, 0] * ua
+        y_out[k], u_out[k] = y, ua
+    return r, y_out, u_out
+
+
+def _harness(name: str, ny: int) -> str:
+    return f"""#include <stdio.h>
+#include "{name}.h"
+int main(void)
+{{
+    nanotune_{name}_state s;
+    double r, v;
+    nanotune_real y[{max(ny, 1)}];
+    int j;
+    nanotune_{name}_init(&s);
+    while (scanf("%lf", &r) == 1) {{
+        for (j = 0; j < {ny}; ++j) {{
+            if (scanf("%lf", &v) != 1) return 1;
+            y[j] = (nanotune_real)v;
+        }}
+        printf("%.17g\\n", (double)nanotune_{name}_step(&s, (nanotune_real)r, y));
+    }}
+    return 0;
+}}
+"""
+
+
+def run_c(exp: ExportedController, precision: str, r: np.ndarray, y: np.ndarray, workdir: Path) -> np.ndarray:
+    """Compile the controller's C in ``precision`` with a replay harness and return its ``u`` for ``r``, ``y``."""
+    name = c_identifier(exp.name)
+    d = workdir / precision
+    d.mkdir(parents=True, exist_ok=True)
+    h, c = c_sources(exp, precision)
+    (d / f"{name}.h").write_text(h)
+    (d / f"{name}.c").write_text(c)
+    (d / "harness.c").write_text(_harness(name, exp.ny))
+    exe = d / "harness"
+    res = subprocess.run([compiler(), *CFLAGS, "-o", str(exe), str(d / "harness.c"), str(d / f"{name}.c")],
+                         capture_output=True, text=True, check=False)
+    if res.returncode:
+        raise ConfigError(f"the generated C does not compile: {res.stderr.strip().splitlines()[0]}", "--check")
+    data = "\n".join(" ".join(f"{v:.17g}" for v in (rk, *yk)) for rk, yk in zip(r, y, strict=True)) + "\n"
+    out = subprocess.run([str(exe)], input=data, capture_output=True, text=True, check=True, timeout=120)
+    return np.array(out.stdout.split(), dtype=float)
+
+
+def check(system, ctrl, exp: ExportedController) -> dict:
+    """The ``export_check.json`` document of one controller.
+
+    Parameters
+    ----------
+    system : System
+        The analysed system.
+    ctrl : DiscreteController
+        nanotune's controller.
+    exp : ExportedController
+        Its export.
+
+    Returns
+    -------
+    dict
+        ``max_rel_err_double``, ``max_rel_err_float`` (1, relative to the largest ``|u|``),
+        ``spectral_radius``, ``spectral_radius_float``, ``stable_float``, ``ok_float`` (stable and
+        within :data:`FLOAT_TOL`), ``steps``, ``u_peak_v``.
+    """
+    r, y, u = record(system, ctrl, exp.u_limit)
+    scale = max(float(np.max(np.abs(u))), 1e-300)
+    with tempfile.TemporaryDirectory(prefix="nanotune-check-") as tmp:
+        err = {p: float(np.max(np.abs(run_c(exp, p, r, y, Path(tmp)) - u)) / scale) for p in ("double", "float")}
+    rho = stability_radius(closed_loop_poles(system.sampled, ctrl, system.plant_d), system.Ts, False)
+    cf = as_discrete_controller(exp, np.float32)
+    rho_f = stability_radius(closed_loop_poles(system.sampled, cf, system.plant_d), system.Ts, False)
+    return {"max_rel_err_double": err["double"], "max_rel_err_float": err["float"], "spectral_radius": rho,
+            "spectral_radius_float": rho_f, "stable_float": bool(rho_f < 1.0),
+            "ok_float": bool(rho_f < 1.0 and err["float"] <= FLOAT_TOL), "steps": STEPS, "u_peak_v": scale}

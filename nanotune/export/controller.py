@@ -1,0 +1,162 @@
+"""The exported controller: ``controller.json`` contents, second-order sections, ``.mat``, python-control objects.
+
+The controller is ``x[k+1] = A x[k] + B w[k]``, ``u[k] = C x[k] + D w[k]`` with ``w = [r, y...]``:
+``r`` the position reference (m) and ``y`` the measurements as the controller uses them
+(``x_meas`` in m and ``i_meas`` in A for the VCA stage; ``x_meas`` for single-loop plants),
+valid while ``|u| < u_limit``. At the limit the applied value ``sat(u)`` replaces ``u`` in the
+state update through ``Bu``: ``x[k+1] = A x + B w + Bu (sat(u) - u)`` -- exactly what
+``nanotune simulate`` does. For ``lqg_i`` and ``cascade_kf`` ``Bu`` is the estimator's input
+matrix (anti-windup through the estimator); for the other kinds ``Bu`` is zero and the state
+runs on unsaturated (their integrators wind up at the limit: add a limit of your own on the target).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.io
+import scipy.signal
+
+from nanotune.design.controller import DiscreteController
+from nanotune.errors import DesignError
+from nanotune.export.realize import Realization, well_conditioned
+
+MEASUREMENTS = (("x_meas", "m"), ("i_meas", "A"))
+
+
+@dataclass(frozen=True)
+class ExportedController:
+    """A controller ready for a real-time target.
+
+    Attributes
+    ----------
+    name : str
+        Controller key in the config.
+    kind : str
+        Controller kind.
+    Ts : float
+        Sample time in s.
+    inputs, input_units : tuple of str
+        ``r`` then the measurements, with units.
+    u_limit : float or None
+        ``|u|`` limit (the plant's ``V_s``), ``None`` for none.
+    realization : Realization
+        The exported matrices.
+    sos : dict or None
+        For single-measurement controllers: ``{"r": sos, "y": sos}`` (scipy's layout, rows
+        ``[b0, b1, b2, 1, a1, a2]``) of ``u/r`` and ``u/y``.
+    """
+
+    name: str
+    kind: str
+    Ts: float
+    inputs: tuple
+    input_units: tuple
+    u_limit: float | None
+    realization: Realization
+    sos: dict | None
+
+    @property
+    def nx(self) -> int:
+        """Number of states."""
+        return self.realization.A.shape[0]
+
+    @property
+    def ny(self) -> int:
+        """Number of measurements."""
+        return len(self.inputs) - 1
+
+    def to_json(self) -> dict:
+        """The ``controller.json`` document (keys are an interface)."""
+        r = self.realization
+        out = {"name": self.name, "kind": self.kind, "Ts": self.Ts, "inputs": list(self.inputs),
+               "outputs": ["u"], "input_units": list(self.input_units), "output_units": ["V"],
+               "law": "x[k+1] = A x[k] + B w[k] + Bu (sat(u[k]) - u[k]); u[k] = C x[k] + D w[k]; "
+                      "w = [r, y...]; sat clips at +-u_limit",
+               "A": r.A, "B": r.B, "C": r.C, "D": r.D, "Bu": r.Bu[:, 0], "u_limit": self.u_limit,
+               "realization": r.kind, "condition_number": r.condition_number}
+        if self.sos is not None:
+            out["sos"] = self.sos
+        return out
+
+    def write_mat(self, path) -> None:
+        """``controller.mat`` (scipy.io) with ``A``, ``B``, ``C``, ``D``, ``Bu``, ``Ts``, ``u_limit`` for MATLAB/Simulink."""
+        r = self.realization
+        scipy.io.savemat(path, {"A": r.A, "B": r.B, "C": r.C, "D": r.D, "Bu": r.Bu, "Ts": self.Ts,
+                                "u_limit": np.inf if self.u_limit is None else self.u_limit,
+                                "inputs": np.array(self.inputs, dtype=object)})
+
+
+def _sos(A, B, C, D) -> np.ndarray:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        z, p, k = scipy.signal.ss2zpk(A, B, C, D)
+    z = z[np.isfinite(z)]
+    return scipy.signal.zpk2sos(z, p, k)
+
+
+def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None) -> ExportedController:
+    """The exported form of a designed discrete controller.
+
+    Parameters
+    ----------
+    name : str
+        Controller key.
+    ctrl : DiscreteController
+        A sampled controller (``Ts`` set).
+    u_limit : float or None
+        ``|u|`` limit in V.
+
+    Returns
+    -------
+    ExportedController
+        Well-conditioned realisation and, for one measurement, second-order sections.
+    """
+    if ctrl.Ts is None:
+        raise DesignError("only a sampled controller can be exported")
+    ny = ctrl.By.shape[1]
+    B = np.hstack([ctrl.Br, ctrl.By])
+    D = np.hstack([ctrl.Dr, ctrl.Dy])
+    real = well_conditioned(ctrl.A, B, ctrl.C, D, ctrl.Bu)
+    sos = None
+    if ny == 1:
+        sos = {"r": _sos(ctrl.A, ctrl.Br, ctrl.C, ctrl.Dr).tolist(), "y": _sos(ctrl.A, ctrl.By, ctrl.C, ctrl.Dy).tolist()}
+    meas = MEASUREMENTS[:ny]
+    return ExportedController(name, ctrl.kind, float(ctrl.Ts), ("r", *(m[0] for m in meas)),
+                              ("m", *(m[1] for m in meas)), u_limit, real, sos)
+
+
+def as_discrete_controller(exp: ExportedController, dtype=np.float64) -> DiscreteController:
+    """The exported realisation with its coefficients rounded as the C code stores them.
+
+    In single precision the C code stores ``A - I`` (incremental form), in double ``A``.
+    """
+    r = exp.realization
+    n = r.A.shape[0]
+    B, C, D, Bu = (np.asarray(m, dtype=dtype).astype(float) for m in (r.B, r.C, r.D, r.Bu))
+    if np.dtype(dtype) == np.float32:
+        A = np.eye(n) + (r.A - np.eye(n)).astype(np.float32).astype(float)
+    else:
+        A = np.asarray(r.A, dtype=dtype).astype(float)
+    return DiscreteController(A, B[:, 1:], B[:, :1], C, D[:, 1:], D[:, :1], Bu, exp.Ts, exp.kind)
+
+
+def control_statespace(exp: ExportedController):
+    """The exported controller as a python-control ``StateSpace`` (``dt = Ts``, named inputs and output).
+
+    Parameters
+    ----------
+    exp : ExportedController
+        The controller.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``r``, ``x_meas`` (and ``i_meas``), output ``u``.
+    """
+    import control
+
+    r = exp.realization
+    return control.ss(r.A, r.B, r.C, r.D, exp.Ts, inputs=list(exp.inputs), outputs=["u"], name=exp.name)

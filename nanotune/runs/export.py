@@ -1,0 +1,80 @@
+"""``nanotune export``: each controller as ``controller.json``, C99 code and ``controller.mat``; ``--check``.
+
+A controller of a continuous-domain config is exported as the sampled controller its
+``discretization`` gives at ``sampling.Ts`` (the real-time loop is sampled).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from nanotune.design.build import build_controller
+from nanotune.errors import ConfigError, NanotuneError
+from nanotune.export.ccode import c_identifier, c_sources
+from nanotune.export.check import FLOAT_TOL, check, compiler
+from nanotune.export.controller import export_controller
+from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.runs.options import ExportOptions
+from nanotune.system import build_system
+
+
+def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
+    """Run ``export`` into a folder: per controller ``NAME/controller.json``, ``NAME.h``, ``NAME.c``, ``controller.mat``.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+    options : ExportOptions
+        Controllers, precision, ``check``.
+    folder : pathlib.Path
+        Destination (the caller makes it atomic).
+    progress : callable, optional
+        ``progress("export", done, total)``.
+
+    Returns
+    -------
+    Outcome
+        ``doc`` is ``export.json``; ``failed`` when ``--check`` finds a float export unstable or off
+        by more than 1e-3.
+    """
+    cfg = loaded.config
+    names = select_controllers(cfg, options.controller, loaded.file)
+    if options.check:
+        compiler()
+    system = build_system(cfg.model_copy(update={"analysis": cfg.analysis.model_copy(
+        update={"domain": "hybrid" if cfg.analysis.domain == "continuous" else cfg.analysis.domain})}))
+    u_limit = getattr(cfg.plant, "V_s", None)
+    docs, msgs, failed = {}, [], False
+    for k, name in enumerate(names):
+        try:
+            ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
+            exp = export_controller(name, ctrl, u_limit)
+        except NanotuneError as exc:
+            raise type(exc)(f"{loaded.file}: controllers.{name}: {exc}") from None
+        d = folder / name
+        d.mkdir()
+        cname = c_identifier(name)
+        write_document(d, "controller.json", exp.to_json())
+        h, c = c_sources(exp, options.precision)
+        (d / f"{cname}.h").write_text(h, encoding="utf-8")
+        (d / f"{cname}.c").write_text(c, encoding="utf-8")
+        exp.write_mat(d / "controller.mat")
+        entry = {"folder": name, "c_name": cname, "nx": exp.nx, "ny": exp.ny, "realization": exp.realization.kind,
+                 "condition_number": exp.realization.condition_number, "precision": options.precision}
+        if options.check:
+            res = write_document(d, "export_check.json", check(system, ctrl, exp))
+            entry["check"] = res
+            if not res["ok_float"]:
+                failed = True
+                msgs.append(f"UNMET {name}: the float export is {'unstable' if not res['stable_float'] else 'off'} "
+                            f"(spectral radius {res['spectral_radius_float']:.6f}, max rel. error "
+                            f"{res['max_rel_err_float']:.2e} > {FLOAT_TOL:g})")
+        docs[name] = entry
+        if progress:
+            progress("export", k + 1, len(names))
+    doc = write_document(folder, "export.json", {"controllers": docs, "Ts": system.Ts, "u_limit": u_limit})
+    write_provenance(folder, loaded, "export")
+    if not docs:
+        raise ConfigError("no controller to export", loaded.file, "controllers")
+    return Outcome("export", doc, "failed" if failed else "ok", tuple(msgs), docs)
