@@ -48,7 +48,7 @@ def test_eielsen_nominal(eielsen):
     assert any(600 < m["frequency_hz"] < 900 for m in a.margins if m["type"] == "phase_margin")
 
 
-def test_eielsen_minimum_over_crossings_is_misleading(eielsen):
+def test_python_control_margin_is_misleading_on_eielsens_loop(eielsen):
     """python-control's margin() reports the minimum over crossings: a negative phase margin for a stable loop."""
     control = pytest.importorskip("control")
     wc = 2 * np.pi * 728
@@ -78,7 +78,7 @@ def test_antoniak_original(antoniak):
     assert any(300 < m["frequency_hz"] < 450 for m in gc)
 
 
-def test_discrete_loop_margins_against_brute_force_and_python_control():
+def test_margins_match_brute_force_where_python_control_misreports_the_xy_loop():
     """On the sampled XY loop python-control's stability_margins misreports the crossings; nanotune's list
     matches a brute-force evaluation of the same loop on 400,000 frequencies."""
     control = pytest.importorskip("control")

@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -300,3 +301,20 @@ def test_killing_the_sweep_parent_leaves_no_worker(tmp_path, sig):
         except (ProcessLookupError, FileNotFoundError):
             pass
     assert alive == []
+
+
+@pytest.mark.slow
+def test_a_sweep_runs_simulate_and_fit_jobs(tmp_path):
+    """The options of every command are one contract: simulate and fit run as sweep jobs too."""
+    p = _sweep(tmp_path, "command: simulate\noptions: {controller: [lqg_i], duration: 0.05, realizations: 2}\n"
+                         "grid:\n  analysis.grid.points: [200]\n")
+    r = runner.invoke(app, ["sweep", str(p), "--workers", "1", "--out", str(tmp_path / "s")])
+    assert r.exit_code == 0, r.output
+    job = json.loads((tmp_path / "s" / "summary.json").read_text())["jobs"][0]
+    assert job["metrics"]["lqg_i.rms_sim_m_total"] > 0
+    frf = Path(__file__).parent / "references" / "frf_current.csv"
+    (tmp_path / "frf.csv").write_text(frf.read_text())
+    p = _sweep(tmp_path, "command: fit\noptions: {current: frf.csv, model: constant_inductance}\n"
+                         "require:\n  residual_rms_db: {max: 5}\n")
+    r = runner.invoke(app, ["sweep", str(p), "--workers", "1", "--out", str(tmp_path / "f")])
+    assert r.exit_code == 0, r.output
