@@ -170,7 +170,7 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
 
 def _finish(outcome, dest: Path) -> None:
     for m in outcome.messages:
-        style = "red" if m.startswith("UNMET") or "UNSTABLE" in m else "yellow"
+        style = "red" if m.startswith(("UNMET", "DISAGREE")) or "UNSTABLE" in m else "yellow"
         console.print(m, style=style, markup=False)
     console.print(f"results written to {dest}/", markup=False)
     if outcome.status == "interrupted":

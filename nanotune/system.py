@@ -30,7 +30,7 @@ from nanotune.config.schema import Config, StateSpacePlantSpec, TransferFunction
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError, NanotuneError
-from nanotune.noise.sources import noise_sources, psd_points
+from nanotune.noise.sources import SAMPLED_LOCATIONS, noise_sources, psd_points, source_psd
 from nanotune.plant.realize import ss_plant, tf_plant
 from nanotune.plant.statespace import StateSpace
 from nanotune.plant.vca import vca_plant
@@ -244,7 +244,8 @@ def build_system(cfg: Config, points: int | None = None) -> System:
     f = make_grid(g.f_min_hz, fmax, points or g.points,
                   (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax)))
     sources = noise_sources(cfg)
-    psd = {s.name: s.psd(f) for s in sources}
+    periodic = cfg.analysis.domain == "hybrid"
+    psd = {s.name: source_psd(s, f, cfg.sampling.Ts, periodic) for s in sources}
     return System(cfg, plant, sp, f, sp.response(f), sources, psd, f1, f2, sp.discrete())
 
 
@@ -285,6 +286,15 @@ class Analysis:
         ``gain_margin_db`` ``[low, high]``, ``phase_margin_deg``, ``frequency_hz``.
     modulus_margin : float
         ``1/||S_in||_inf`` of the loop broken at the plant input (1).
+    domain : str
+        The analysis domain.
+    above_nyquist : Budget or None
+        Hybrid domain: the continuous error's budget from the Nyquist frequency to
+        :data:`ABOVE_NYQUIST_FACTOR` times it (sampled sources periodic there).
+    above_nyquist_tail_m : float or None
+        An estimate of the rms beyond that limit (m), integrating to infinity the power law through
+        the mean PSD of the last two sampling periods; ``None`` when the spectrum does not decay
+        faster than ``1/f`` there (a white output disturbance has no finite bound).
     """
 
     name: str
@@ -303,6 +313,14 @@ class Analysis:
     disk_margin: dict = None
     modulus_margin: float = float("nan")
     bandwidth_definition: str = "t"
+    domain: str = "hybrid"
+    above_nyquist: Budget | None = None
+    above_nyquist_tail_m: float | None = None
+
+    @property
+    def error_kind(self) -> str:
+        """``continuous`` (hybrid and continuous domains: the position x(t)) or ``sampled`` (discrete: x[k])."""
+        return "sampled" if self.domain == "discrete" else "continuous"
 
     @property
     def margin_figures(self) -> dict:
@@ -366,8 +384,41 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     mm = metrics.modulus_margin(f, cl.loop, (lambda x: at(x).loop) if at else None)
     bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
     bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
+    above, tail = _above_nyquist(system, ctrl) if system.sampled.domain == "hybrid" else (None, None)
     return Analysis(name, ctrl, bool(rho < 1.0), rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
-                    system.config.analysis.bandwidth)
+                    system.config.analysis.bandwidth, system.sampled.domain, above, tail)
+
+
+#: the continuous error above the Nyquist frequency is integrated up to this multiple of it
+ABOVE_NYQUIST_FACTOR = 10
+#: points per sampling period of that integration (the spectrum repeats with f_s)
+POINTS_PER_PERIOD = 400
+
+
+def _above_nyquist(system: System, ctrl: DiscreteController) -> tuple[Budget, float | None]:
+    """The continuous error's budget from ``f_N`` to ``10 f_N`` and a bound on what lies beyond."""
+    fN, fs = system.config.f_nyquist_hz, 1.0 / system.Ts
+    periods = (ABOVE_NYQUIST_FACTOR - 1) * fN / fs
+    f = fN + np.linspace(0.0, periods * fs, int(round(periods * POINTS_PER_PERIOD)) + 1)
+    f[0] *= 1 + 1e-9  # just above Nyquist (the hold's response is exact there too)
+    G_uy, G_ur = ctrl.freqresp(f)
+    cl = close_loop(system.sampled.response(f), G_uy, G_ur, tuple({s.location for s in system.sources}),
+                    control=False)
+    # a continuous source's table is not extrapolated above its last frequency here (holding its end value
+    # would give a flat spectrum without end); sampled sources repeat their band [0, f_N]
+    psd = {s.name: source_psd(s, f, system.Ts, True) if s.location in SAMPLED_LOCATIONS else s.psd.beyond_table(f)
+           for s in system.sources}
+    bud = error_budget(cl, system.sources, f[0], f[-1], psd)
+    # the tail: average PSD over each of the last two periods, a power law through them, integrated to infinity
+    tot = bud.psd_x["total"]
+    n = POINTS_PER_PERIOD
+    p1, p2 = np.mean(tot[-2 * n:-n]), np.mean(tot[-n:])
+    f1m, f2m = np.mean(f[-2 * n:-n]), np.mean(f[-n:])
+    if p1 <= 0 or p2 <= 0:
+        return bud, 0.0
+    alpha = -np.log(p2 / p1) / np.log(f2m / f1m)
+    tail = float(np.sqrt(p2 * f[-1] / (alpha - 1))) if alpha > 1 else None
+    return bud, tail
 
 
 def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:

@@ -42,7 +42,8 @@ def _budget(tmp_path, tuned: Path):
     ("disk_margin_min", 0.7, lambda c: c["disk_margin"]["alpha"]),
     ("phase_margin_min_deg", 40.0, lambda c: min(abs(m["margin_deg"]) for m in c["margins"]
                                                  if m["type"] == "phase_margin")),
-    ("gain_margin_min_db", 6.0, lambda c: min(m["margin_db"] for m in c["margins"] if m["type"] == "gain_margin")),
+    ("gain_margin_min_db", 6.0, lambda c: min(abs(m["margin_db"]) for m in c["margins"]
+                                              if m["type"] == "gain_margin")),
 ])
 def test_each_constraint_holds_and_equals_the_budget_figure(tmp_path, key, limit, figure):
     r, out = _optimize(tmp_path, f"targets.{key}={limit}")

@@ -35,7 +35,7 @@ def test_cascade_current_noise(results):
 
 
 def test_hybrid_and_discrete_domains_agree(paper_cfg):
-    """Seed-facts 6: the hold in the hybrid evaluation gives the same figures as the ZOH-discretised plant."""
+    """The hybrid evaluation (continuous position) and the ZOH-discretised one (sampled) agree well below Nyquist."""
     d = paper_cfg.model_copy(update={"analysis": paper_cfg.analysis.model_copy(update={"domain": "discrete"})})
     hyb = {a.name: a for a in analyse_config(build_system(paper_cfg), ["lqg_i"])}["lqg_i"]
     dis = {a.name: a for a in analyse_config(build_system(d), ["lqg_i"])}["lqg_i"]
@@ -44,7 +44,7 @@ def test_hybrid_and_discrete_domains_agree(paper_cfg):
 
 
 def test_without_hold_bandwidth_is_low(paper_cfg):
-    """Seed-facts 6: omitting the ZOH response lowers the bandwidth by some 5 %: the hold matters."""
+    """Omitting the ZOH response lowers the bandwidth by some 5 %: the hold matters."""
     import numpy as np
 
     from nanotune.analysis import metrics

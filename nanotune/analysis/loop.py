@@ -4,8 +4,13 @@ Conventions owned here:
 
 - The plant seen by the discrete controller includes the hold (without it the bandwidth
   comes out some 5 % low).
-  ``domain="hybrid"`` (default): the controller at ``z = e^{j w Ts}``, the plant
-  at ``s = j w`` times the zero-order-hold response ``(1 - e^{-j w Ts})/(j w Ts)``.
+  ``domain="hybrid"`` (default): the *continuous* error of the sampled loop. The loop closes
+  through the samples -- the controller at ``z = e^{j w Ts}`` and the exact ZOH-discretised
+  measurement path ``Pd_m(z)`` (filters and delay states included, with its aliases) -- and the
+  true position is the continuous plant at ``s = j w`` times the zero-order-hold response
+  ``(1 - e^{-j w Ts})/(j w Ts)``. Evaluating the measurement path continuously at the same
+  frequency (the single-frequency approximation) instead put the continuous error of a design
+  that amplifies noise near Nyquist 12 % below its true value (and its sampled one).
   ``domain="discrete"``: the ZOH-discretised plant (with the anti-aliasing
   filters) at ``z``. ``domain="continuous"``: a continuous controller
   ``C(s)`` and the plant at ``s = j w``, no hold (for designs analysed in
@@ -29,6 +34,7 @@ Conventions owned here:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,8 +179,12 @@ class SampledPlant:
     def discrete(self) -> StateSpace:
         """The sampled plant (ZOH, filters, delay states) with outputs ``[x, y_meas...]``.
 
-        In the continuous domain, the continuous augmented plant (``Ts = None``).
+        In the continuous domain, the continuous augmented plant (``Ts = None``). Computed once.
         """
+        return self._discrete
+
+    @functools.cached_property
+    def _discrete(self) -> StateSpace:
         P = self.plant
         if P.Ts is not None:
             C = np.vstack([P.C[:1], P.C])
@@ -224,7 +234,10 @@ class SampledPlant:
             wT = w * self.Ts
             zoh = np.where(wT > 0, (1 - np.exp(-1j * wT)) / (1j * np.where(wT > 0, wT, 1.0)), 1.0)
             Px = G[:, 0] * zoh
-            Pm = F * G * zoh[:, None]
+            # the loop closes through the samples: the exact ZOH-discretised measurement path (with its
+            # aliases), not the continuous one at the same frequency
+            d = self.discrete()
+            Pm = freqresp_matrices(d.A, d.B, d.C[1:], d.D[1:], np.exp(1j * wT))[:, :, 0]
         elif self.domain == "continuous":
             Px, Pm = G[:, 0], F * G
         else:

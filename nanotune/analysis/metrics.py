@@ -253,12 +253,14 @@ def smallest_margins(crossings: list[dict]) -> tuple[float, float]:
 
     The phase margin of a crossing is its angular distance from -1, ``|180 deg + arg L|``
     (wrapped to [0, 180]): a crossing near ``L = +1`` is 170 deg away from the critical point,
-    not -170 deg. Each crossing's signed margin is in :func:`margins`. A loop without a gain
+    not -170 deg. Likewise the gain margin of a phase crossover is its distance ``|20 log10 |L||``
+    in dB: a crossover where ``|L| > 1`` (a conditionally stable loop at low frequency) tolerates a
+    gain *reduction* of that much. Each crossing's signed margin is in :func:`margins`. A loop without a gain
     crossover has :data:`NO_CROSSING_PM_DEG`, one without a phase crossover
     :data:`NO_CROSSING_GM_DB` (finite, so that a constraint on it stays finite).
     """
     pm = [abs(m["margin_deg"]) for m in crossings if m["type"] == "phase_margin"]
-    gm = [m["margin_db"] for m in crossings if m["type"] == "gain_margin"]
+    gm = [abs(m["margin_db"]) for m in crossings if m["type"] == "gain_margin"]
     return (min(pm) if pm else NO_CROSSING_PM_DEG), (min(gm) if gm else NO_CROSSING_GM_DB)
 
 

@@ -124,12 +124,19 @@ def pid_tf(k_p: float, k_i: float, k_d: float, T_t: float):
     Returns
     -------
     num, den : numpy.ndarray
-        Polynomial coefficients in ``s``.
+        Polynomial coefficients in ``s``. Only the terms with a non-zero gain are realised: a PID
+        without integral action has no pole at ``s = 0`` (a hidden integrator would sit on the unit
+        circle), one without derivative action no filter pole.
     """
-    num = np.polyadd(np.polyadd(k_p * np.array([T_t, 1.0, 0.0]), k_i * np.array([T_t, 1.0])),
-                     k_d * np.array([1.0, 0.0, 0.0]))
-    den = np.array([T_t, 1.0, 0.0])
-    return num, den
+    den_i = np.array([1.0, 0.0]) if k_i else np.array([1.0])
+    den_d = np.array([T_t, 1.0]) if k_d else np.array([1.0])
+    den = np.polymul(den_i, den_d)
+    num = k_p * den
+    if k_i:
+        num = np.polyadd(num, k_i * den_d)
+    if k_d:
+        num = np.polyadd(num, k_d * np.polymul(np.array([1.0, 0.0]), den_i))
+    return np.atleast_1d(num), den
 
 
 def design_cascade(current: tuple, position: tuple, Ts: float, n_plant_out: int = 2,

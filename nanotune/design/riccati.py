@@ -1,6 +1,6 @@
 """Discretised LQR and Kalman designs with MATLAB ``lqrd`` / ``kalmd`` semantics.
 
-Seed-facts 4 (Pechgraber et al., Table II): the weights are continuous-time.
+Pechgraber et al. give the weights of Table II "in the continuous domain"; what reproduces the paper:
 
 - ``lqrd``: the continuous cost ``int x'Qx + u'Ru dt`` is discretised under
   zero-order hold with Van Loan's integral, giving ``Qd``, ``Rd`` and the

@@ -67,6 +67,13 @@ class PsdModel:
     factor: float = 1.0
     band_hz: tuple | None = None
 
+    def beyond_table(self, f_hz: np.ndarray) -> np.ndarray:
+        """The PSD without extrapolation: zero above the last tabulated frequency (unit^2/Hz)."""
+        out = self(f_hz)
+        if self.table_f_hz is not None:
+            out = np.where(np.asarray(f_hz) <= self.table_f_hz[-1] * (1 + 1e-12), out, 0.0)
+        return out
+
     def __call__(self, f_hz: np.ndarray) -> np.ndarray:
         """Evaluate the PSD in unit^2/Hz at ``f_hz`` (Hz)."""
         f_hz = np.asarray(f_hz, dtype=float)
@@ -75,7 +82,9 @@ class PsdModel:
         else:
             # log-log interpolation; a table with zeros (a Welch estimate) is interpolated linearly
             if np.all(self.table_psd > 0):
-                out = self.factor * np.exp(np.interp(np.log(f_hz), np.log(self.table_f_hz), np.log(self.table_psd)))
+                # below the table the first value is held (also at f = 0, where a folded spectrum can land)
+                lf = np.log(np.maximum(f_hz, self.table_f_hz[0]))
+                out = self.factor * np.exp(np.interp(lf, np.log(self.table_f_hz), np.log(self.table_psd)))
             else:
                 out = self.factor * np.interp(f_hz, self.table_f_hz, self.table_psd)
         if self.band_hz is not None:

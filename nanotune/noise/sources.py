@@ -80,6 +80,42 @@ def psd_model(spec: NoiseSpec, Ts: float) -> PsdModel:
     return PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor, band_hz=band)
 
 
+#: locations whose source enters through the sampler (or is itself a sampled signal): above the Nyquist
+#: frequency its spectrum is periodic, the image of the band [0, f_N]
+SAMPLED_LOCATIONS = ("position_sensor", "current_sensor", "input_voltage", "reference")
+
+
+def folded(f_hz: np.ndarray, Ts: float) -> np.ndarray:
+    """Frequencies folded into ``[0, f_N]``: ``|((f + f_N) mod f_s) - f_N|`` (Hz)."""
+    fs = 1.0 / Ts
+    return np.abs(np.mod(np.asarray(f_hz, dtype=float) + fs / 2, fs) - fs / 2)
+
+
+def source_psd(src: NoiseSource, f_hz: np.ndarray, Ts: float, periodic: bool) -> np.ndarray:
+    """A source's PSD on a grid (unit^2/Hz); with ``periodic``, sampled sources repeat above Nyquist.
+
+    Parameters
+    ----------
+    src : NoiseSource
+        The source.
+    f_hz : numpy.ndarray
+        Frequencies in Hz (possibly above the Nyquist frequency).
+    Ts : float
+        Sample time in s.
+    periodic : bool
+        Whether the analysis is hybrid: a sampled signal (:data:`SAMPLED_LOCATIONS`) has a periodic
+        spectrum; an output disturbance is continuous and is evaluated as it is.
+
+    Returns
+    -------
+    numpy.ndarray
+        One-sided PSD.
+    """
+    if periodic and src.location in SAMPLED_LOCATIONS:
+        return src.psd(folded(f_hz, Ts))
+    return src.psd(f_hz)
+
+
 def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
     """The config's noise sources as PSD models.
 

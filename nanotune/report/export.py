@@ -39,6 +39,11 @@ def analysis_json(a) -> dict:
         "modulus_margin": a.modulus_margin,
         "bandwidth_hz": a.bandwidth_hz,
         "bandwidth_definition": a.bandwidth_definition,
+        "error_kind": a.error_kind,
+        "rms_above_nyquist_m": dict(a.above_nyquist.rms_m) if a.above_nyquist is not None else None,
+        "rms_above_nyquist_tail_m": a.above_nyquist_tail_m,
+        "above_nyquist_band_hz": ([float(a.above_nyquist.f_hz[0]), float(a.above_nyquist.f_hz[-1])]
+                                  if a.above_nyquist is not None else None),
     }
     if not a.stable:
         # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason
@@ -47,6 +52,8 @@ def analysis_json(a) -> dict:
             doc[k] = None
         doc["rms_m"] = {k: None for k in doc["rms_m"]}
         doc["rms_control_error_m"] = {k: None for k in (doc["rms_control_error_m"] or {})}
+        doc["rms_above_nyquist_m"] = None
+        doc["rms_above_nyquist_tail_m"] = None
         doc["margins"] = []
         doc["reason"] = f"closed loop unstable (spectral radius {a.spectral_radius:.6f})"
     return doc

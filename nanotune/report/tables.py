@@ -164,14 +164,19 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
         The rms table and the step table.
     """
     res = doc["controllers"]
-    t = Table(title=f"simulated against predicted rms [nm] over [{band[0]:g}, {band[1]:g}] Hz"
-              + (" — INTERRUPTED" if doc["interrupted"] else ""))
-    for c in ("controller", "source", "simulated", "budget", "diff", "± (1σ stat.)"):
+    t = Table(title=f"simulated against predicted rms [nm] over [{band[0]:g}, {band[1]:g}] Hz: the sampled error "
+                    "x[k] and the continuous error x(t)" + (" — INTERRUPTED" if doc["interrupted"] else ""))
+    for c in ("controller", "source", "sampled sim", "sampled budget", "diff", "continuous sim", "continuous budget",
+              "diff ", "± (1σ stat.)"):
         t.add_column(escape(c), justify="left" if c in ("controller", "source") else "right")
     for name, r in res.items():
+        cont, cdeb = r.get("rms_sim_continuous_m") or {}, r.get("rms_deb_continuous_m") or {}
         for src, v in r["rms_sim_m"].items():
             d = r["rms_deb_m"][src]
+            c, cd = cont.get(src), cdeb.get(src)
             t.add_row(escape(name), escape(src), f"{v * 1e9:.4f}", f"{d * 1e9:.4f}", f"{(v / d - 1) * 100:+.1f} %",
+                      "—" if c is None else f"{c * 1e9:.4f}", "—" if cd is None else f"{cd * 1e9:.4f}",
+                      "—" if c is None or not cd else f"{(c / cd - 1) * 100:+.1f} %",
                       f"{r['rms_sim_rel_uncertainty'][src] * 100:.1f} %")
     s = Table(title="step response")
     for c in ("controller", "rise 10-90 % [ms]", "overshoot [%]", "settling 2 % [ms]", "u peak [V]", "saturated"):

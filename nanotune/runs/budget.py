@@ -121,7 +121,24 @@ def margin_warnings(analyses) -> list[str]:
     return out
 
 
+#: the continuous error above the Nyquist frequency gets a warning above this fraction of the in-band total
+WARN_ABOVE_NYQUIST = 0.05
+
+
+def above_nyquist_warnings(analyses) -> list[str]:
+    """A line per controller whose continuous error above Nyquist exceeds 5 % of the in-band total."""
+    out = []
+    for a in analyses:
+        if a.stable and a.above_nyquist is not None:
+            above, inband = a.above_nyquist.rms_m["total"], a.budget.rms_m["total"]
+            if inband > 0 and above > WARN_ABOVE_NYQUIST * inband:
+                out.append(f"warning: {a.name}: the continuous error above the Nyquist frequency is "
+                           f"{above * 1e9:.4g} nm rms, {above / inband * 100:.0f} % of the in-band total "
+                           f"(rms_above_nyquist_m)")
+    return out
+
+
 def budget_warnings(analyses) -> list[str]:
-    """Lines for unstable controllers (their figures are not results) and for small margins."""
-    return [f"{a.name}: closed loop UNSTABLE (spectral radius {a.spectral_radius:.6f}): its figures are null"
-            for a in analyses if not a.stable] + margin_warnings(analyses)
+    """Lines for unstable controllers (their figures are not results), small margins and content above Nyquist."""
+    return ([f"{a.name}: closed loop UNSTABLE (spectral radius {a.spectral_radius:.6f}): its figures are null"
+             for a in analyses if not a.stable] + margin_warnings(analyses) + above_nyquist_warnings(analyses))

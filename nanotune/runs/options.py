@@ -65,6 +65,8 @@ class SimulateOptions(Options):
     realizations: Annotated[int, Field(ge=1, le=1000)] = Field(12, description="independent noise realisations")
     step_m: Real = Field(10e-9, description="reference step, m (non-zero)")
     seed: Seed = 0
+    oversample: Annotated[int, Field(ge=1, le=64)] = Field(
+        8, description="instants per sample period at which the continuous position error is recorded")
 
     @model_validator(mode="after")
     def _bounded(self) -> SimulateOptions:

@@ -27,17 +27,31 @@ def _check(loaded, system, options: SimulateOptions) -> None:
         raise ConfigError("simulate needs a continuous plant model (it propagates the plant between samples)",
                           loaded.file, "plant.Ts")
     steps = (options.duration + TRANSIENT_S) / system.Ts
-    need = steps * options.realizations * (len(system.sources) + 1)
+    need = steps * options.realizations * (len(system.sources) + 1) * (1 + options.oversample / 2)
     if need > MAX_SAMPLES:
         raise ConfigError(f"duration x realizations needs {need * 8 / 2**30:.1f} GiB of error samples (limit "
                           f"{MAX_SAMPLES * 8 / 2**30:.0f} GiB): shorten --duration or use fewer --realizations",
                           "--duration")
 
 
+def _domain(cfg, domain: str):
+    f2 = cfg.analysis.f2_hz
+    upd = {"domain": domain}
+    if domain == "discrete" and f2 is not None and f2 > cfg.f_nyquist_hz:
+        upd["f2_hz"] = cfg.f_nyquist_hz  # the sampled error has no content above Nyquist
+    return cfg.model_copy(update={"analysis": cfg.analysis.model_copy(update=upd)})
+
+
 def _json(r, options: SimulateOptions) -> dict:
     return {**r.figures, "saturated": r.saturated_step or r.saturated_noise, "saturated_step": r.saturated_step,
-            "saturated_noise": r.saturated_noise, "rms_sim_m": r.rms_sim_m, "rms_deb_m": r.rms_deb_m,
-            "rms_sim_rel_uncertainty": r.rms_sim_rel_uncertainty, "duration_s": options.duration,
+            "saturated_noise": r.saturated_noise,
+            # rms_sim_m / rms_deb_m: the sampled pair (aliases of rms_sim_sampled_m / rms_deb_sampled_m)
+            "rms_sim_m": r.rms_sim_m, "rms_deb_m": r.rms_deb_m,
+            "rms_sim_sampled_m": r.rms_sim_m, "rms_deb_sampled_m": r.rms_deb_m,
+            "rms_sim_continuous_m": r.rms_sim_continuous_m or None, "rms_deb_continuous_m": r.rms_deb_continuous_m or None,
+            "rms_sim_rel_uncertainty": r.rms_sim_rel_uncertainty,
+            "rms_sim_continuous_rel_uncertainty": r.rms_sim_continuous_rel_uncertainty or None,
+            "oversample": options.oversample, "duration_s": options.duration,
             "realizations": options.realizations, "effective_duration_s": options.duration * options.realizations,
             "step_m": options.step_m}
 
@@ -67,15 +81,20 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     _check(loaded, system, options)
     sp = sim_plant(system.sampled)
     V_s = cfg.plant.V_s if cfg.plant.V_s is not None else float("inf")
+    # the two budgets the two simulated errors compare with: continuous (hybrid) and sampled (discrete)
+    hybrid = system if cfg.analysis.domain == "hybrid" else build_system(_domain(cfg, "hybrid"))
+    discrete = system if cfg.analysis.domain == "discrete" else build_system(_domain(cfg, "discrete"))
     runs, interrupted = {}, False
     t0 = time.perf_counter()
     try:
         for name in names:
             ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
-            a = analyse(system, ctrl, name)
+            a = analyse(hybrid, ctrl, name)
+            sampled = analyse(discrete, ctrl, name, refine=False).budget.rms_m
             report = (lambda k, n, name=name: progress(name, k, n)) if progress else None
-            runs[name] = simulate_controller(system, sp, ctrl, a, name, options.duration, options.step_m,
-                                             options.seed, options.realizations, V_s, report)
+            runs[name] = simulate_controller(hybrid, sp, ctrl, a, name, options.duration, options.step_m,
+                                             options.seed, options.realizations, V_s, report, options.oversample,
+                                             sampled)
     except KeyboardInterrupt:
         if not runs:
             raise
@@ -88,4 +107,5 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     save_figure(simplots.plot_steps(runs, system.Ts), folder / "step_response.png")
     save_figure(simplots.plot_histograms(runs, system.Ts), folder / "position_histogram.png")
     save_figure(simplots.plot_sim_vs_budget(runs, system), folder / "cumulative_sim_vs_budget.png")
-    return Outcome("simulate", doc, "interrupted" if interrupted else "ok", (), (runs, system))
+    msgs = tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())
+    return Outcome("simulate", doc, "interrupted" if interrupted else "ok", msgs, (runs, hybrid))

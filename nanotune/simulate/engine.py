@@ -140,6 +140,66 @@ def shaped_noise(psd_fn, n: int, fs: float, rng: np.random.Generator) -> np.ndar
     return np.fft.irfft(X, m)[:n]
 
 
+def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols: tuple, steps: int,
+               aliasing: dict, rng: np.random.Generator, fine, K: int, By0: np.ndarray, du: np.ndarray,
+               de: np.ndarray) -> list:
+    """The noise generators of one source column (``du``, ``de`` get its direct terms in place)."""
+    Ts = plant.Ts
+    fs = 1 / Ts
+    n, nc = plant.Phi.shape[0], ctrl.n
+    b, dmeas, derr = plant.columns[src.location]
+    white = src.psd.white is not None
+    cont = white and (src.location == "input_voltage" or (aliasing.get(src.name) and np.any(b)))
+    if cont and K > 1 and src.location == "input_voltage":
+        # continuous white noise into the plant, drawn per sub-interval: the position between samples
+        # sees the partial sums, the next sample their exact sum
+        full, partial = _sub_interval_noise(plant, fine, K, np.outer(b, b) * src.psd.white / 2)
+        return [(cols, "fine", np.random.default_rng(rng.integers(2**63)), (full, partial))]
+    if cont:
+        # continuous white noise: exact covariance of its effect over one sample (Van Loan)
+        Lq = _sqrtm_psd(process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts))
+        Lq = Lq[:, np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)]
+        return [(cols, "cont", rng.standard_normal((steps, Lq.shape[1])), Lq)]
+    if white:
+        seq = rng.standard_normal(steps) * np.sqrt(src.psd.white * src.psd.factor * fs / 2)
+    else:
+        seq = shaped_noise(src.psd, steps, fs, rng)
+    Gb = zoh_matrices(plant.A, b[:, None], Ts)[1][:, 0] if np.any(b) else np.zeros(n)
+    # a sampled signal: through a filter it is held over the interval *ending* at its sample, so
+    # that the filtered measurement at sample k sees seq[k], the same value the error adds
+    ahead = np.append(seq[1:], seq[-1])
+    out = [(cols, "held", ahead, np.concatenate([Gb, np.zeros(nc)]))]
+    if np.any(dmeas):
+        out.append((cols, "held", seq, np.concatenate([np.zeros(n), By0 @ dmeas])))
+    du[:, list(cols)] += (seq * float(ctrl.Dy[0] @ dmeas))[:, None]
+    de[:, list(cols)] += (seq * derr)[:, None]
+    return out
+
+
+def _chunk_inputs(gens: list, k0: int, k1: int, n: int, nc: int, ncol: int, r: np.ndarray, br: np.ndarray,
+                  K: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """The state increments of samples ``k0 ... k1 - 1`` per column, and the intra-sample position noise."""
+    W = np.zeros((k1 - k0, n + nc, ncol))
+    W += (r[k0:k1, None] * br[None, :])[:, :, None]
+    P_in = np.zeros((k1 - k0, K, ncol)) if K > 1 else None
+    for cols, kind, data, mat in gens:
+        inc = np.zeros((k1 - k0, n + nc))
+        if kind == "fine":
+            full, partial = mat
+            xi = data.standard_normal((k1 - k0, K, full.shape[2]))  # the sub-interval draws of this chunk
+            inc[:, :n] = np.einsum("tjm,jnm->tn", xi, full)
+            part = np.einsum("tim,jim->tj", xi, partial)
+            for c in cols:
+                P_in[:, :, c] += part
+        elif kind == "cont":
+            inc[:, :n] = data[k0:k1] @ mat.T
+        else:
+            inc = data[k0:k1, None] * mat[None, :]
+        for c in cols:
+            W[:, :, c] += inc
+    return W, P_in
+
+
 def _sqrtm_psd(Q: np.ndarray) -> np.ndarray:
     w, V = scipy.linalg.eigh(0.5 * (Q + Q.T))
     return V * np.sqrt(np.clip(w, 0, None))
@@ -159,17 +219,21 @@ class SimRun:
         Control value per column, V, shape ``(K, S)``.
     saturated : numpy.ndarray
         Whether each column hit ``+-V_s``.
+    e_fine : numpy.ndarray or None
+        With oversampling ``K``: the position error at ``K`` instants per sample period
+        (``t_k + j Ts/K``), shape ``(K steps, S)``, m.
     """
 
     t: np.ndarray
     e: np.ndarray
     u: np.ndarray
     saturated: np.ndarray
+    e_fine: np.ndarray | None = None
 
 
 def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, ref: np.ndarray | None = None,
              sources: tuple[NoiseSource, ...] = (), aliasing: dict | None = None, seed: int = 0,
-             progress=None, realizations: int = 1, store_u: bool = True) -> SimRun:
+             progress=None, realizations: int = 1, store_u: bool = True, oversample: int = 1) -> SimRun:
     """Run the sampled loop.
 
     Parameters
@@ -199,6 +263,11 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
         is source ``j`` (the last: all sources) of realisation ``r``.
     store_u : bool
         Keep the control values of every sample (else only the last).
+    oversample : int
+        ``K > 1`` also records the continuous position error at ``K`` instants per sample period:
+        the plant is propagated exactly from each sample over ``j Ts/K`` under the held control
+        value; continuous white input noise is generated per sub-interval (its full-step effect is
+        their exact sum), sampled signals are held over the interval.
 
     Returns
     -------
@@ -207,7 +276,6 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     """
     aliasing = aliasing or {}
     Ts = plant.Ts
-    fs = 1 / Ts
     n, nc = plant.Phi.shape[0], ctrl.n
     per = len(sources) + 1 if sources else 1
     R = max(int(realizations), 1) if sources else 1
@@ -222,43 +290,21 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     cu = np.concatenate([(ctrl.Dy @ plant.Cm)[0], ctrl.C[0]])
     ce = np.concatenate([plant.Cx[0], np.zeros(nc)])
     r = np.zeros(steps) if ref is None else np.asarray(ref, dtype=float)
-    gens = []  # per source: (column, state increments (steps, n+nc) builder, u offset, error offset)
+    K = max(int(oversample), 1)
+    fine = _fine(plant, K) if K > 1 else None
     du = np.zeros((steps, ncol))
     de = np.zeros((steps, ncol))
     du += (ctrl.Dr[0, 0] * r)[:, None]
     for src in sources:
         if src.location not in plant.columns:
-
             raise ModelError(f"noise source {src.name!r}: location {src.location} cannot be simulated "
                              "(a reference enters through the reference input)")
+    gens = []  # per source column: (columns, kind, data, matrix)
     for rr in range(R):
         tot = rr * per + per - 1
         for j, src in enumerate(sources):
-            col = rr * per + j
-            b, dmeas, derr = plant.columns[src.location]
-            white = src.psd.white is not None
-            cont = white and (src.location == "input_voltage" or (aliasing.get(src.name) and np.any(b)))
-            if cont:
-                # continuous white noise: exact covariance of its effect over one sample (Van Loan)
-                Qd = process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts)
-                Lq = _sqrtm_psd(Qd)
-                keep = np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)
-                Lq = Lq[:, keep]
-                gens.append(((col, tot), "cont", rng.standard_normal((steps, Lq.shape[1])), Lq))
-            else:
-                if white:
-                    seq = rng.standard_normal(steps) * np.sqrt(src.psd.white * src.psd.factor * fs / 2)
-                else:
-                    seq = shaped_noise(src.psd, steps, fs, rng)
-                Gb = zoh_matrices(plant.A, b[:, None], Ts)[1][:, 0] if np.any(b) else np.zeros(n)
-                # a sampled signal: through a filter it is held over the interval *ending* at its sample, so
-                # that the filtered measurement at sample k sees seq[k], the same value the error adds
-                ahead = np.append(seq[1:], seq[-1])
-                gens.append(((col, tot), "held", ahead, np.concatenate([Gb, np.zeros(nc)])))
-                if np.any(dmeas):
-                    gens.append(((col, tot), "held", seq, np.concatenate([np.zeros(n), By0 @ dmeas])))
-                du[:, [col, tot]] += (seq * float(ctrl.Dy[0] @ dmeas))[:, None]
-                de[:, [col, tot]] += (seq * derr)[:, None]
+            gens += _generator(plant, ctrl, src, (rr * per + j, tot), steps, aliasing, rng, fine, K, By0, du, de)
+    e_fine = np.empty((steps * K, ncol), dtype=np.float32) if K > 1 else None
     S = np.zeros((n + nc, ncol))
     e = np.empty((steps, ncol))
     u_out = np.empty((steps if store_u else 1, ncol))
@@ -267,16 +313,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     CH = 8192
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
-        W = np.zeros((k1 - k0, n + nc, ncol))
-        W += (r[k0:k1, None] * br[None, :])[:, :, None]
-        for cols, kind, data, mat in gens:
-            if kind == "cont":
-                inc = np.zeros((k1 - k0, n + nc))
-                inc[:, :n] = data[k0:k1] @ mat.T
-            else:
-                inc = data[k0:k1, None] * mat[None, :]
-            for c in cols:
-                W[:, :, c] += inc
+        W, P_in = _chunk_inputs(gens, k0, k1, n, nc, ncol, r, br, K)
         for i in range(k1 - k0):
             k = k0 + i
             u = cu @ S + du[k]
@@ -284,8 +321,65 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
             if (ua != u).any():
                 sat |= ua != u
             e[k] = ce @ S + de[k]
+            if K > 1:
+                # the error's direct terms (an output disturbance) interpolated linearly between samples
+                dk = de[k] + np.outer(fine.frac, de[min(k + 1, steps - 1)] - de[k])
+                e_fine[k * K:(k + 1) * K] = fine.PX @ S[:n] + np.outer(fine.GX, ua) + dk + P_in[i]
             u_out[k if store_u else 0] = ua
             S = M @ S + np.outer(bu, ua) + W[i]
         if progress is not None:
             progress(k1)
-    return SimRun(np.arange(steps) * Ts, e, u_out, sat)
+    return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine)
+
+
+@dataclass(frozen=True)
+class _Fine:
+    """Matrices of the intra-sample propagation over ``K`` sub-intervals of ``h = Ts/K``.
+
+    Attributes
+    ----------
+    PX : numpy.ndarray
+        ``(K, n)``: position at ``t_k + j h`` per plant state at ``t_k``.
+    GX : numpy.ndarray
+        ``(K,)``: position at ``t_k + j h`` per held control value.
+    pows : list of numpy.ndarray
+        ``Phi_h^j`` for ``j = 0 ... K``.
+    frac : numpy.ndarray
+        ``j / K``: linear interpolation weights of signals defined at the samples.
+    """
+
+    PX: np.ndarray
+    GX: np.ndarray
+    pows: list
+    frac: np.ndarray
+
+
+def _fine(plant: SimPlant, K: int) -> _Fine:
+    n = plant.A.shape[0]
+    h = plant.Ts / K
+    bu = plant.columns["input_voltage"][0][:, None]
+    cx = plant.Cx[0]
+    Ph, _ = zoh_matrices(plant.A, bu, h)
+    pows = [np.eye(n)]
+    for _ in range(K):
+        pows.append(Ph @ pows[-1])
+    PX = np.array([cx @ pows[j] for j in range(K)])
+    GX = np.array([cx @ zoh_matrices(plant.A, bu, j * h)[1][:, 0] if j else 0.0 for j in range(K)])
+    return _Fine(PX, GX, pows, np.arange(K) / K)
+
+
+def _sub_interval_noise(plant: SimPlant, fine: _Fine, K: int, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-interval matrices of continuous white noise of intensity ``Q``.
+
+    Returns its full-step state effect per sub-interval draw ``(K, n, m)`` and its position effect at
+    ``t_k + j h`` per draw of sub-interval ``i < j`` ``(K, K, m)``.
+    """
+    Lh = _sqrtm_psd(process_noise_integral(plant.A, Q, plant.Ts / K))
+    Lh = Lh[:, np.linalg.norm(Lh, axis=0) > 1e-9 * np.linalg.norm(Lh)]
+    cx = plant.Cx[0]
+    full = np.array([fine.pows[K - 1 - j] @ Lh for j in range(K)])
+    partial = np.zeros((K, K, Lh.shape[1]))
+    for j in range(K):
+        for i in range(j):
+            partial[j, i] = cx @ fine.pows[j - 1 - i] @ Lh
+    return full, partial

@@ -33,11 +33,17 @@ class ControllerSimulation:
     psd : dict
         Per source and ``total``: ``(f_hz, psd)`` of the simulated error (m^2/Hz, mean over realisations).
     rms_sim_m : dict
-        Simulated rms per source and total over the budget band, m.
+        Simulated rms of the *sampled* error (at the sampling instants) per source and total over the
+        budget band, m.
     rms_deb_m : dict
-        The budget's rms of the same band, m.
+        The sampled (discrete-domain) budget of the same band, m.
     rms_sim_rel_uncertainty : dict
-        Relative 1-sigma statistical uncertainty of each simulated rms (1).
+        Relative 1-sigma statistical uncertainty of each simulated sampled rms (1).
+    rms_sim_continuous_m, rms_deb_continuous_m : dict
+        With oversampling: the simulated *continuous* error (the position between samples) and the
+        hybrid budget of the same band, m; empty without oversampling.
+    rms_sim_continuous_rel_uncertainty : dict
+        Relative 1-sigma statistical uncertainty of each simulated continuous rms (1).
     saturated_step, saturated_noise : bool
         Whether the control value hit ``+-V_s``.
     analysis : Analysis
@@ -56,6 +62,22 @@ class ControllerSimulation:
     saturated_step: bool
     saturated_noise: bool
     analysis: object
+    rms_sim_continuous_m: dict
+    rms_deb_continuous_m: dict
+    rms_sim_continuous_rel_uncertainty: dict
+
+    def disagreements(self, tolerance: float = 0.02, sigmas: float = 3.0) -> list[str]:
+        """Like-for-like pairs that differ by more than ``sigmas`` of the simulation's uncertainty plus ``tolerance``."""
+        out = []
+        for kind, sim, deb, unc in (("sampled", self.rms_sim_m, self.rms_deb_m, self.rms_sim_rel_uncertainty),
+                                    ("continuous", self.rms_sim_continuous_m, self.rms_deb_continuous_m,
+                                     self.rms_sim_continuous_rel_uncertainty)):
+            for src, v in sim.items():
+                d = deb.get(src)
+                if d and abs(v / d - 1) > sigmas * unc[src] + tolerance:
+                    out.append(f"{self.name}: {src}: simulated {kind} rms {v * 1e9:.4g} nm differs from the {kind} "
+                               f"budget {d * 1e9:.4g} nm by {(v / d - 1) * 100:+.1f} %")
+        return out
 
 
 def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: float, f1: float, f2: float):
@@ -77,7 +99,8 @@ def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: floa
 
 
 def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
-                        seed: int, realizations: int, V_s: float, progress=None) -> ControllerSimulation:
+                        seed: int, realizations: int, V_s: float, progress=None, oversample: int = 1,
+                        sampled_budget: dict | None = None) -> ControllerSimulation:
     """Simulate a step and noise realisations of one controller.
 
     Parameters
@@ -104,6 +127,10 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
         Actuator limit in V (``inf`` for none).
     progress : callable, optional
         ``progress(done_steps, total_steps)``.
+    oversample : int
+        Instants per sample period at which the continuous error is recorded (1: none).
+    sampled_budget : dict, optional
+        The sampled (discrete-domain) budget per source, m (default: ``analysis``'s own).
 
     Returns
     -------
@@ -123,11 +150,16 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
         progress(K_step, K + K_step)
     nz = simulate(plant, ctrl, K, V_s, sources=system.sources, aliasing=alias, seed=seed,
                   progress=(lambda k: progress(K_step + k, K + K_step)) if progress else None,
-                  realizations=realizations, store_u=False)
+                  realizations=realizations, store_u=False, oversample=oversample)
     e = nz.e[k_tr:]
     names = [s.name for s in system.sources] + ["total"]
     sim_rms, unc, psd = _rms_per_source(e, names, realizations, 1 / Ts, system.f1_hz, system.f2_hz)
+    sim_c, unc_c, deb_c = {}, {}, {}
+    if nz.e_fine is not None:
+        ef = nz.e_fine[k_tr * oversample:].astype(float)
+        sim_c, unc_c, _ = _rms_per_source(ef, names, realizations, oversample / Ts, system.f1_hz, system.f2_hz)
+        deb_c = dict(analysis.budget.rms_m)
     fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], k_step * Ts, step_m)
-    return ControllerSimulation(name, st, k_step * Ts, fig, e[:, len(names) - 1], psd, sim_rms,
-                                dict(analysis.budget.rms_m), unc, bool(st.saturated.any()),
-                                bool(nz.saturated.any()), analysis)
+    deb = dict(sampled_budget) if sampled_budget is not None else dict(analysis.budget.rms_m)
+    return ControllerSimulation(name, st, k_step * Ts, fig, e[:, len(names) - 1], psd, sim_rms, deb, unc,
+                                bool(st.saturated.any()), bool(nz.saturated.any()), analysis, sim_c, deb_c, unc_c)
