@@ -33,6 +33,14 @@ noise:
   - name: dac
     location: input_voltage
     quantization: {lsb: 0.305e-3}              # V: LSB^2/12 over 0..f_N = 7.8e-13 V^2/Hz
+  - name: encoder_periodic
+    location: position_sensor
+    periodic: {feedrate_m_s: 3.0e-3, period_m: 4.0e-6, harmonics_m: [15.0e-9, 8.0e-9]}
+    description: >-
+      ASSUMED amplitudes of the encoder's uncorrected interpolation error at the paper's 3 mm/s over the
+      4 um signal period (750 Hz and 1.5 kHz): the paper reports about +-45 nm of control error without
+      compensation and gives no harmonic amplitudes. `nanotune encoder fit` measures them from A/B
+      records (use periodic: {from: encoder.json}).
   - name: reference
     location: reference
     timeseries: {file: data/okyay_reference.csv, column: x_ref_m, time_column: time_s, nperseg: 20000}

@@ -253,6 +253,8 @@ def simulate(
     duration: Annotated[float, typer.Option("--duration", help="Noise record per realisation, s.")] = 5.0,
     realizations: Annotated[int, typer.Option("--realizations", help="Independent noise realisations.")] = 12,
     step_m: Annotated[float, typer.Option("--step-m", help="Reference step, m.")] = 10e-9,
+    oversample: Annotated[int, typer.Option("--oversample", help="Instants per sample period of the continuous "
+                                                                  "error (1: only the sampled error).")] = 8,
     seed: SeedOpt = 0,
     set_: SetOpt = None,
     out: _out("results/<config stem>_simulate/") = None,
@@ -261,7 +263,7 @@ def simulate(
     from nanotune.report.tables import simulate_tables
 
     opts = make_options("simulate", controller=controller, duration=duration, realizations=realizations,
-                        step_m=step_m, seed=seed)
+                        step_m=step_m, seed=seed, oversample=oversample)
     outcome, dest = _run("simulate", config, set_, out, opts)
     _, system = outcome.result
     for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz)):
@@ -320,6 +322,42 @@ def export(
                   f"{ck['spectral_radius_float']:.6f}" if ck else "—",
                   ("yes" if ck["stable_float"] else "NO") if ck else "—")
     console.print(t)
+    _finish(outcome, dest)
+
+
+encoder_app = typer.Typer(no_args_is_help=True, help="Incremental-encoder quadrature signals (Heydemann).")
+app.add_typer(encoder_app, name="encoder")
+
+
+@encoder_app.command("fit")
+@guarded
+def encoder_fit(
+    signals: Annotated[Path, typer.Argument(help="CSV with columns a, b (and position_m or time_s).",
+                                            show_default=False)],
+    period_m: Annotated[float, typer.Option("--period-m", help="Signal period of the scale, m.")] = 4e-6,
+    out: _out("results/<signals stem>_encoder/") = None,
+) -> None:
+    """Fit Heydemann's model to A/B samples: offsets, amplitudes, quadrature error; the periodic error."""
+    from nanotune.io.results import out_dir, results_folder
+    from nanotune.runs.encoder import encoder_into
+
+    dest = out_dir(signals, out, "encoder")
+    with results_folder(dest, "encoder", protected=(signals,)) as tmp:
+        outcome = encoder_into(signals, period_m, tmp)
+    d = outcome.doc
+    t = Table(title=f"Heydemann fit of {escape(str(signals))}: {d['samples']} samples, residual {d['residual_rms']:.3g}")
+    for c in ("parameter", "value", "± stderr"):
+        t.add_column(c, justify="right")
+    for k in ("a", "b", "phase_rad", "offset_a", "offset_b"):
+        t.add_row(k, f"{d[k]['value']:.6g}", f"{d[k]['stderr']:.3g}")
+    console.print(t)
+    h = Table(title=f"periodic error against {d['reference']} [nm]")
+    for c in ("harmonic", "uncorrected", "corrected"):
+        h.add_column(c, justify="right")
+    for i, n in enumerate(d["harmonics"]):
+        after = d["harmonics_after_m"]
+        h.add_row(str(n), f"{d['harmonics_before_m'][i] * 1e9:.4g}", "—" if after is None else f"{after[i] * 1e9:.4g}")
+    console.print(h)
     _finish(outcome, dest)
 
 

@@ -56,6 +56,13 @@ def portable_data(loaded) -> dict:
     data = copy.deepcopy(loaded.data)
     for i, src in enumerate(data.get("noise") or []):
         spec = loaded.config.noise[i]
+        if spec.periodic is not None and isinstance(src.get("periodic"), dict) and "from" in src["periodic"]:
+            per = src["periodic"]
+            note = f"harmonics inlined from {per.pop('from')}"
+            per.pop("corrected", None)
+            per["harmonics_m"] = list(spec.periodic.harmonics_m)
+            src["description"] = f"{src['description']} ({note})" if src.get("description") else note
+            continue
         if spec.timeseries is None and not isinstance(src.get("table"), dict):
             continue
         pts = psd_points(spec)
@@ -241,9 +248,10 @@ def build_system(cfg: Config, points: int | None = None) -> System:
     f1 = cfg.analysis.f1_hz
     f2 = cfg.analysis.f2_hz or fN
     fmax = g.f_max_hz or fN
-    f = make_grid(g.f_min_hz, fmax, points or g.points,
-                  (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax)))
     sources = noise_sources(cfg)
+    lines = [fl for s in sources for fl, _ in s.lines]  # spectral lines: exact grid points
+    f = make_grid(g.f_min_hz, fmax, points or g.points,
+                  (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax), *lines))
     periodic = cfg.analysis.domain == "hybrid"
     psd = {s.name: source_psd(s, f, cfg.sampling.Ts, periodic) for s in sources}
     return System(cfg, plant, sp, f, sp.response(f), sources, psd, f1, f2, sp.discrete())
@@ -404,6 +412,8 @@ def _above_nyquist(system: System, ctrl: DiscreteController) -> tuple[Budget, fl
     G_uy, G_ur = ctrl.freqresp(f)
     cl = close_loop(system.sampled.response(f), G_uy, G_ur, tuple({s.location for s in system.sources}),
                     control=False)
+    # the set-point trajectory x_d(t) is smooth: above Nyquist only the images of the position, T x_d[k], remain
+    cl.sens["reference"] = -cl.T
     # a continuous source's table is not extrapolated above its last frequency here (holding its end value
     # would give a flat spectrum without end); sampled sources repeat their band [0, f_N]
     psd = {s.name: source_psd(s, f, system.Ts, True) if s.location in SAMPLED_LOCATIONS else s.psd.beyond_table(f)

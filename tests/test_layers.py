@@ -17,7 +17,7 @@ RANK = {
     "analysis": 5,
     "budget": 6,
     "system": 7,
-    "optimize": 8, "fit": 8, "simulate": 8, "robust": 8,
+    "optimize": 8, "fit": 8, "simulate": 8, "robust": 8, "encoder": 8,
     "report": 9, "export": 9,
     "runs": 10,
     "sweep": 11,

@@ -87,15 +87,46 @@ def error_budget(cl: ClosedLoop, sources: tuple[NoiseSource, ...], f1: float, f2
     f = cl.f_hz[m]
     psd_x, cum, rms = {}, {}, {}
     total = np.zeros(f.size)
+    steps = np.zeros(f.size)
+    sens = cl.sens_control if control else cl.sens
     for src in sources:
         d = psd_values[src.name][m] if psd_values is not None else src.psd(f)
-        sens = cl.sens_control if control else cl.sens
         p = np.abs(sens[src.location][m]) ** 2 * d
         psd_x[src.name] = p
         cum[src.name] = cumulative_trapezoid(p, f)
+        if src.lines:  # spectral lines: exact powers |S(j 2 pi f_h)|^2 A_h^2 / 2, steps of the cumulative PSD
+            step = line_steps(f, np.abs(sens[src.location][m]), src.lines)
+            cum[src.name] = cum[src.name] + step
+            steps = steps + step
         rms[src.name] = float(np.sqrt(cum[src.name][-1])) if f.size else 0.0
         total = total + p
     psd_x["total"] = total
-    cum["total"] = cumulative_trapezoid(total, f)
+    cum["total"] = cumulative_trapezoid(total, f) + steps
     rms["total"] = float(np.sqrt(cum["total"][-1])) if f.size else 0.0
     return Budget(f, psd_x, cum, rms)
+
+
+def line_steps(f_hz: np.ndarray, sens_mag: np.ndarray, lines: tuple) -> np.ndarray:
+    """The cumulative power (unit^2) of spectral lines on a grid that contains their frequencies.
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        The band's grid in Hz (it holds every line frequency inside the band exactly).
+    sens_mag : numpy.ndarray
+        ``|S|`` of the lines' location on that grid.
+    lines : tuple
+        ``((f_hz, amplitude), ...)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        From each line's frequency on, its power ``|S(f_h)|^2 A_h^2 / 2`` added (lines outside the band: none).
+    """
+    out = np.zeros(f_hz.size)
+    for fl, amp in lines:
+        if f_hz.size == 0 or not f_hz[0] * (1 - 1e-12) <= fl <= f_hz[-1] * (1 + 1e-12):
+            continue
+        j = int(np.argmin(np.abs(f_hz - fl)))
+        out[j:] += 0.5 * amp**2 * sens_mag[j] ** 2
+    return out

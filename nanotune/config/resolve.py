@@ -2,12 +2,14 @@
 
 ``noise[*].table: {file}`` gains ``points`` (``[[f_hz, psd], ...]``);
 ``noise[*].timeseries: {file, column, ...}`` gains ``samples`` and
-``rate_hz`` (the PSD estimate itself belongs to :mod:`nanotune.noise`).
+``rate_hz`` (the PSD estimate itself belongs to :mod:`nanotune.noise`);
+``noise[*].periodic: {from: encoder.json}`` gains ``harmonics_m``.
 Relative paths are relative to the config's folder.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +17,7 @@ import numpy as np
 
 from nanotune.config.yamlio import Marks
 from nanotune.errors import ConfigError
+from nanotune.io.files import read_text
 from nanotune.io.tables import read_columns, read_psd_table
 
 
@@ -55,6 +58,19 @@ def _timeseries(ts: dict, base: Path) -> None:
         ts["rate_hz"] = ts["sample_rate_hz"]
 
 
+def _periodic(per: dict, base: Path) -> None:
+    p = _path(base, per["from"])
+    try:
+        doc = json.loads(read_text(p))
+    except ValueError:
+        raise ConfigError("not a JSON document (expected the encoder.json of nanotune encoder fit)", str(p)) from None
+    key = "harmonics_after_m" if per.get("corrected", True) else "harmonics_before_m"
+    amps = doc.get(key) if isinstance(doc, dict) else None
+    if not isinstance(amps, list) or not amps:
+        raise ConfigError(f"no {key} in it (an encoder fit without position_m has no corrected amplitudes)", str(p))
+    per["harmonics_m"] = amps
+
+
 def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     """Read the PSD tables and recorded signals a config names into its data, in place.
 
@@ -80,8 +96,11 @@ def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     for i, src in enumerate(noise):
         if not isinstance(src, dict):
             continue
-        ts, tab = src.get("timeseries"), src.get("table")
+        ts, tab, per = src.get("timeseries"), src.get("table"), src.get("periodic")
         try:
+            if isinstance(per, dict) and isinstance(per.get("from"), str):
+                key = ("noise", i, "periodic", "from")
+                _periodic(per, base)
             if isinstance(ts, dict) and isinstance(ts.get("file"), str):
                 key = ("noise", i, "timeseries", "file")
                 _timeseries(ts, base)

@@ -350,6 +350,37 @@ class TimeSeriesSpec(Spec):
         return self
 
 
+class PeriodicSpec(Spec):
+    """A periodic position error (an encoder's interpolation error) at a constant feedrate: spectral lines.
+
+    The harmonic ``h`` of the signal period is a sinusoid of amplitude ``harmonics_m[h-1]`` at
+    ``h feedrate_m_s / period_m`` Hz (3 mm/s over 4 um: 750 Hz). Give the amplitudes, or ``from``
+    an ``encoder.json`` of ``nanotune encoder fit`` (``corrected`` picks the amplitudes after or
+    before correction).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True)
+
+    feedrate_m_s: PositiveFloat = Field(description="scan speed, m/s")
+    period_m: PositiveFloat = Field(description="signal period of the scale, m")
+    harmonics_m: tuple[NonNegativeFloat, ...] | None = Field(
+        None, min_length=1, description="amplitude of harmonic 1, 2, ... of the signal period, m")
+    from_file: str | None = Field(None, alias="from", description="an encoder.json to take the amplitudes from "
+                                                                  "(relative to the config)")
+    corrected: bool = Field(True, description="with from: the amplitudes after (true) or before correction")
+
+    @model_validator(mode="after")
+    def _one(self) -> PeriodicSpec:
+        if self.harmonics_m is None:
+            raise ValueError("give harmonics_m, or from: an encoder.json")
+        return self
+
+    def lines(self) -> tuple:
+        """``((f_hz, amplitude_m), ...)`` of the harmonics."""
+        f1 = self.feedrate_m_s / self.period_m
+        return tuple(((h + 1) * f1, a) for h, a in enumerate(self.harmonics_m) if a > 0)
+
+
 LOCATION_NAMES = ("output_disturbance", "position_sensor", "current_sensor", "input_voltage", "reference")
 
 
@@ -369,6 +400,7 @@ class NoiseSpec(Spec):
                                                                  "values held) or {file: CSV}")
     quantization: QuantizationSpec | None = Field(None, description="quantisation noise {lsb}")
     timeseries: TimeSeriesSpec | None = Field(None, description="Welch PSD of a recorded signal")
+    periodic: PeriodicSpec | None = Field(None, description="spectral lines of a periodic error (position_sensor)")
     band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
         None, description="[f_lo, f_hi] in Hz outside which the PSD is zero")
     aliasing: AliasingSpec | None = Field(None, description="multiply by k_alias of eq. (23)")
@@ -376,9 +408,11 @@ class NoiseSpec(Spec):
 
     @model_validator(mode="after")
     def _one_psd(self) -> NoiseSpec:
-        given = [x is not None for x in (self.white, self.table, self.quantization, self.timeseries)]
+        given = [x is not None for x in (self.white, self.table, self.quantization, self.timeseries, self.periodic)]
         if sum(given) != 1:
-            raise ValueError("give exactly one of white, table, quantization or timeseries")
+            raise ValueError("give exactly one of white, table, quantization, timeseries or periodic")
+        if self.periodic is not None and self.location != "position_sensor":
+            raise PathError("location", "a periodic source is a position-sensor error: location position_sensor")
         pts = self.table_points()
         if pts is not None:
             fs = [p[0] for p in pts]

@@ -27,11 +27,14 @@ class NoiseSource:
         One of :data:`nanotune.noise.locations.LOCATIONS`.
     psd : PsdModel
         One-sided PSD of the source (unit^2/Hz, see :mod:`nanotune.noise.locations`).
+    lines : tuple
+        Spectral lines ``((f_hz, amplitude), ...)`` of a periodic source (its PSD is zero).
     """
 
     name: str
     location: str
     psd: PsdModel
+    lines: tuple = ()
 
 
 def psd_points(spec: NoiseSpec) -> np.ndarray | None:
@@ -76,6 +79,8 @@ def psd_model(spec: NoiseSpec, Ts: float) -> PsdModel:
         return PsdModel(white=quantisation_psd(spec.quantization.lsb, 0.5 / Ts), factor=factor, band_hz=band)
     if spec.white is not None:
         return PsdModel(white=spec.white, factor=factor, band_hz=band)
+    if spec.periodic is not None:
+        return PsdModel(white=0.0)
     arr = psd_points(spec)
     return PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor, band_hz=band)
 
@@ -129,4 +134,5 @@ def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
     tuple of NoiseSource
         In config order.
     """
-    return tuple(NoiseSource(n.name, n.location, psd_model(n, cfg.sampling.Ts)) for n in cfg.noise)
+    return tuple(NoiseSource(n.name, n.location, psd_model(n, cfg.sampling.Ts),
+                             n.periodic.lines() if n.periodic is not None else ()) for n in cfg.noise)

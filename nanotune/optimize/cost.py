@@ -22,7 +22,7 @@ import numpy as np
 
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
-from nanotune.budget.deb import band_mask
+from nanotune.budget.deb import band_mask, line_steps
 from nanotune.config.schema import LqgISpec, TargetsSpec
 from nanotune.design.build import build_controller
 from nanotune.design.lqgi import LqgIDesigner
@@ -220,9 +220,13 @@ class CostFunction:
             sp, _ = metrics.peak_db(s.f_hz, s_db)
             s1 = float(np.abs(cl.S[self._i1]))
             tot = np.zeros(self._fb.size)
+            lines = 0.0
             for src in s.sources:
-                tot += np.abs(cl.sens[src.location][self._band]) ** 2 * self._psd[src.name]
-            rms = float(np.sqrt(np.trapezoid(tot, self._fb)))
+                mag = np.abs(cl.sens[src.location][self._band])
+                tot += mag**2 * self._psd[src.name]
+                if src.lines:
+                    lines += float(line_steps(self._fb, mag, src.lines)[-1])
+            rms = float(np.sqrt(np.trapezoid(tot, self._fb) + lines))
             if self.targets.cost == "flatness":
                 fl = float(np.sqrt(np.trapezoid((1 - np.abs(cl.T[self._flat])) ** 2, s.f_hz[self._flat])))
                 J, terms = fl, {"flatness": fl}

@@ -148,7 +148,7 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols
     fs = 1 / Ts
     n, nc = plant.Phi.shape[0], ctrl.n
     b, dmeas, derr = plant.columns[src.location]
-    white = src.psd.white is not None
+    white = src.psd.white is not None and not src.lines
     cont = white and (src.location == "input_voltage" or (aliasing.get(src.name) and np.any(b)))
     if cont and K > 1 and src.location == "input_voltage":
         # continuous white noise into the plant, drawn per sub-interval: the position between samples
@@ -160,7 +160,10 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols
         Lq = _sqrtm_psd(process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts))
         Lq = Lq[:, np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)]
         return [(cols, "cont", rng.standard_normal((steps, Lq.shape[1])), Lq)]
-    if white:
+    if src.lines:  # a periodic error: its harmonics as sinusoids with random phases
+        t = np.arange(steps) * Ts
+        seq = sum(amp * np.sin(2 * np.pi * fl * t + rng.uniform(0, 2 * np.pi)) for fl, amp in src.lines)
+    elif white:
         seq = rng.standard_normal(steps) * np.sqrt(src.psd.white * src.psd.factor * fs / 2)
     else:
         seq = shaped_noise(src.psd, steps, fs, rng)

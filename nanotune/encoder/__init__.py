@@ -1,0 +1,1 @@
+"""Incremental-encoder (or interferometer) quadrature signals: Heydemann fit, correction, periodic error."""

@@ -1,0 +1,81 @@
+"""``nanotune encoder fit``: Heydemann fit of A/B samples, corrected phase, periodic error, figures.
+
+Input: a CSV (the table reader's conventions) with columns ``a`` and ``b`` and optionally
+``position_m`` (the true position, e.g. from a reference interferometer) or ``time_s``. With
+``position_m`` the periodic error before and after correction is measured against it; without,
+the error before correction is measured against the corrected phase (and after correction it is
+unknown: ``null``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from nanotune.encoder.heydemann import HARMONICS, MIN_SAMPLES, fit, harmonics, naive_phase
+from nanotune.errors import ConfigError
+from nanotune.io.tables import read_columns
+from nanotune.report.encoderplots import plot_lissajous, plot_periodic_error
+from nanotune.report.figures import save_figure
+from nanotune.runs.common import Outcome, write_document
+
+MODEL = "A' = a cos(phi) + offset_a, B' = b sin(phi + phase_rad) + offset_b, phi = 2 pi x / period_m"
+
+
+def read_signals(path: Path) -> dict:
+    """The columns ``a``, ``b`` (and ``position_m`` or ``time_s``) of a signals CSV as arrays."""
+    names, cols, _ = read_columns(path, min_rows=MIN_SAMPLES, what="a quadrature record")
+    low = [n.lower() for n in names]
+    out = {}
+    for key in ("a", "b", "position_m", "time_s"):
+        if key in low:
+            out[key] = np.asarray(cols[low.index(key)], dtype=float)
+    if "a" not in out or "b" not in out:
+        raise ConfigError(f"expected columns a and b (columns: {', '.join(names)})", str(path))
+    return out
+
+
+def encoder_into(signals: Path, period_m: float, folder: Path) -> Outcome:
+    """Run ``encoder fit`` into a folder: ``encoder.json``, ``corrected.csv``, ``lissajous.png``, ``periodic_error.png``.
+
+    Parameters
+    ----------
+    signals : pathlib.Path
+        The CSV of A/B samples.
+    period_m : float
+        Signal period of the scale in m (4 µm in Okyay et al.).
+    folder : pathlib.Path
+        Destination (the caller makes it atomic).
+
+    Returns
+    -------
+    Outcome
+        ``doc`` is ``encoder.json``; ``result`` the fit.
+    """
+    if not (np.isfinite(period_m) and period_m > 0):
+        raise ConfigError(f"expected a positive signal period in m (got {period_m})", "--period-m")
+    s = read_signals(Path(signals))
+    A, B = s["a"], s["b"]
+    f = fit(A, B, str(signals))
+    phi = f.phase(A, B)
+    x_corr = phi / (2 * np.pi) * period_m
+    x_raw = naive_phase(A, B) / (2 * np.pi) * period_m
+    truth = s.get("position_m")
+    ref = truth if truth is not None else x_corr
+    before = x_raw - ref
+    after = x_corr - truth if truth is not None else None
+    ph_ref = 2 * np.pi * ref / period_m
+    hb = harmonics(ph_ref, before - before.mean())
+    ha = harmonics(ph_ref, after - after.mean()) if after is not None else None
+    doc = {"model": MODEL, "period_m": period_m, "samples": f.samples,
+           **{k: {"value": f.values[k], "stderr": f.stderr[k]} for k in f.values},
+           "residual_rms": f.residual_rms, "reference": "position_m" if truth is not None else "corrected phase",
+           "harmonics": list(range(1, HARMONICS + 1)), "harmonics_before_m": hb.tolist(),
+           "harmonics_after_m": ha.tolist() if ha is not None else None}
+    doc = write_document(folder, "encoder.json", doc)
+    rows = "\n".join(f"{p:.12e},{x:.12e}" for p, x in zip(phi, x_corr, strict=True))
+    (folder / "corrected.csv").write_text("phase_rad,position_m\n" + rows + "\n", encoding="utf-8")
+    save_figure(plot_lissajous(A, B, f), folder / "lissajous.png")
+    save_figure(plot_periodic_error(ref - ref[0], before, after), folder / "periodic_error.png")
+    return Outcome("encoder", doc, "ok", (), f)
