@@ -253,3 +253,25 @@ def test_sigterm_during_budget_leaves_no_temporary_folder(tmp_path):
     assert "Traceback" not in err
     assert not list(tmp_path.glob(".res.*"))
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("target", "error", "words"), [
+    ("nanotune.runs.common.write_json", OSError(28, "No space left on device"), "No space left on device"),
+    ("nanotune.io.results.tempfile.mkdtemp", PermissionError(13, "Permission denied"), "Permission denied"),
+])
+def test_a_full_disk_or_a_read_only_parent_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, target, error,
+                                                                          words):
+    """As root, permissions and disk space cannot be taken away here: the OS errors they raise are injected."""
+    def boom(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(target, boom)
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(P)
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(tmp_path / "res"), *SMALL])
+    assert r.exit_code == 2, r.output
+    lines = _one_line_error(r)
+    assert len(lines) == 1
+    assert words in lines[0]
+    assert not (tmp_path / "res").exists()
+    assert not list(tmp_path.glob(".res.*"))
