@@ -135,6 +135,7 @@ def test_configs_dev_zero_and_oversized(tmp_path):
     assert "larger than the limit" in r.output
 
 
+@pytest.mark.slow
 def test_out_never_replaces_a_users_folder_or_file(tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text(P)

@@ -37,6 +37,7 @@ def _budget(tmp_path, tuned: Path):
     return json.loads((out / "budget.json").read_text())["controllers"]["lqg"], r.output
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("key", "limit", "figure"), [
     ("modulus_margin_min", 0.5, lambda c: c["modulus_margin"]),
     ("disk_margin_min", 0.7, lambda c: c["disk_margin"]["alpha"]),

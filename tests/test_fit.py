@@ -178,6 +178,7 @@ def test_fitted_yaml_runs_in_budget(recovered, tmp_path):
 
 # ------------------------------------------------------------------ identifiability
 
+@pytest.mark.slow
 def test_freeing_n_names_the_reluctance_flat_direction(tmp_path):
     out, output = _run(tmp_path, "--current", str(CUR), "--position", str(POS), "--strict",
                        "--set", "fit.parameters.N={min: 10, max: 2000}", code=1)

@@ -78,6 +78,7 @@ def test_antoniak_original(antoniak):
     assert any(300 < m["frequency_hz"] < 450 for m in gc)
 
 
+@pytest.mark.slow
 def test_margins_match_brute_force_where_python_control_misreports_the_xy_loop():
     """On the sampled XY loop python-control's stability_margins misreports the crossings; nanotune's list
     matches a brute-force evaluation of the same loop on 400,000 frequencies."""

@@ -35,6 +35,7 @@ def test_budget(config, tmp_path):
     assert (out / ".nanotune-results").is_file()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", CONFIGS, ids=_ids)
 def test_robust_simulate_optimize_where_allowed(config, tmp_path):
     cfg = load_config(config).config

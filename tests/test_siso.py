@@ -75,6 +75,7 @@ def test_delay_discretisation_against_the_exact_step():
     np.testing.assert_allclose(out, exact, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_delayed_plant_margin_matches_the_delay():
     """k/s with delay tau: phase margin 90 deg - w_c tau at w_c = k (continuous plant, hybrid loop adds the hold)."""
     k, tau = 200.0, 1e-3
