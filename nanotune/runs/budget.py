@@ -6,7 +6,7 @@ from pathlib import Path
 
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.report import plots
-from nanotune.report.export import budget_json, write_budget_csv
+from nanotune.report.documents import budget_json, write_budget_csv
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import BudgetOptions

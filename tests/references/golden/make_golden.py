@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 
 from nanotune.config import load_config
-from nanotune.report.export import budget_json
+from nanotune.report.documents import budget_json
 from nanotune.system import analyse_config, build_system
 
 HERE = Path(__file__).resolve().parent

@@ -1,4 +1,4 @@
-"""Machine-readable exports of budget results (JSON keys and CSV columns are an interface)."""
+"""The budget's machine-readable documents: ``budget.json`` and ``budget.csv`` (their keys and columns are an interface)."""
 
 from __future__ import annotations
 
