@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 from typing import Annotated, Optional
 
-import click
 import typer
 from pydantic import ValidationError
 from rich.console import Console
@@ -405,13 +404,27 @@ def main() -> None:
     signal.signal(signal.SIGTERM, _terminate)
     try:
         code = app(prog_name="nanotune", standalone_mode=False)
-    except click.exceptions.UsageError as exc:
-        _error(exc.format_message())
-        code = 2
-    except (click.exceptions.Abort, KeyboardInterrupt):
+    except KeyboardInterrupt:
         err_console.print("interrupted", markup=False)
         code = 130
+    except Exception as exc:  # noqa: BLE001 - click's exceptions (Typer may vendor its own click): by interface
+        code = _click_exit(exc)
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def _click_exit(exc: Exception) -> int:
+    """The exit status of a command-line parsing exception (re-raised when it is none)."""
+    name = type(exc).__name__
+    if name == "NoArgsIsHelpError":  # "nanotune" alone: the help
+        console.print(exc.format_message(), markup=False)
+        return 0
+    if name == "Abort":
+        err_console.print("interrupted", markup=False)
+        return 130
+    if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # a usage error: one line
+        _error(exc.format_message())
+        return 2
+    raise exc
 
 
 if __name__ == "__main__":  # pragma: no cover

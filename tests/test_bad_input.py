@@ -276,3 +276,22 @@ def test_a_full_disk_or_a_read_only_parent_is_one_line_and_leaves_nothing(tmp_pa
     assert words in lines[0]
     assert not (tmp_path / "res").exists()
     assert not list(tmp_path.glob(".res.*"))
+
+
+def test_a_results_folder_of_an_earlier_nanotune_is_replaced(tmp_path):
+    """Folders written before the marker existed carry nanotune's provenance.json: they are nanotune's."""
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "provenance.json").write_text(json.dumps({"nanotune": "0.1.0", "command": "budget"}))
+    (old / "budget.json").write_text("{}")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(P)
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(old), *SMALL])
+    assert r.exit_code == 0, r.output
+    assert (old / ".nanotune-results").is_file()
+    # a provenance.json that is not nanotune's does not count
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "provenance.json").write_text(json.dumps({"tool": "x"}))
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(other), *SMALL])
+    assert r.exit_code == 2

@@ -57,3 +57,22 @@ def test_python_m_entry_point():
     r = subprocess.run([sys.executable, "-m", "nanotune", "--help"], capture_output=True, text=True)
     assert r.returncode == 0
     assert "budget" in r.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("args", "code", "words"), [
+    (["budgte", "x.yaml"], 2, "No such command 'budgte'"),
+    (["budget"], 2, "Missing argument"),
+    (["budget", str(PAPER), "--seed", "1"], 2, "No such option"),
+    ([], 0, "Usage"),
+])
+def test_usage_errors_through_the_entry_point_are_one_line(args, code, words):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "nanotune", *args], capture_output=True, text=True)
+    assert r.returncode == code, r.stderr
+    assert "Traceback" not in r.stderr
+    assert words in r.stdout + r.stderr
+    if code == 2:
+        assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1

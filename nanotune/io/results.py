@@ -86,8 +86,19 @@ def out_dir(config: Path, out: Path | None, command: str) -> Path:
 
 
 def is_results_folder(path: Path) -> bool:
-    """Whether ``path`` is a folder nanotune created (it holds the marker file)."""
-    return (Path(path) / MARKER).is_file()
+    """Whether ``path`` is a folder nanotune created: it holds the marker file, or (written before the
+    marker existed) a ``provenance.json`` naming nanotune and its command, or a sweep's ``summary.json``."""
+    path = Path(path)
+    if (path / MARKER).is_file():
+        return True
+    for name, keys in (("provenance.json", ("nanotune", "command")), ("summary.json", ("command", "jobs"))):
+        try:
+            doc = json.loads((path / name).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(doc, dict) and all(k in doc for k in keys):
+            return True
+    return False
 
 
 def _is_within(child: Path, parent: Path) -> bool:
