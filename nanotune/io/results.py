@@ -86,8 +86,11 @@ def out_dir(config: Path, out: Path | None, command: str) -> Path:
 
 
 def is_results_folder(path: Path) -> bool:
-    """Whether ``path`` is a folder nanotune created: it holds the marker file, or (written before the
-    marker existed) a ``provenance.json`` naming nanotune and its command, or a sweep's ``summary.json``."""
+    """Whether ``path`` is a folder nanotune created.
+
+    It holds the marker file or, written before the marker existed, a ``provenance.json`` naming
+    nanotune and its command, or a sweep's ``summary.json``.
+    """
     path = Path(path)
     if (path / MARKER).is_file():
         return True
