@@ -324,6 +324,40 @@ def export(
     _finish(outcome, dest)
 
 
+@app.command()
+@guarded
+def describe(config: ConfigArg, set_: SetOpt = None) -> None:
+    """The plant: states in the order the LQG weights use (with units), inputs, outputs, poles, zeros, DC gains."""
+    from nanotune.config import load_config
+    from nanotune.runs.describe import describe_config
+
+    loaded = load_config(config, set_ or [])
+    d = describe_config(loaded)
+    t = Table(title=f"{escape(loaded.config.plant.kind)} plant: {len(d.states)} states"
+              + (" (discrete, z)" if d.discrete else ""))
+    for c in ("#", "state [unit]"):
+        t.add_column(c)
+    for i, s in enumerate(d.states):
+        t.add_row(str(i), escape(s))
+    console.print(t)
+    console.print(f"input: {', '.join(d.inputs)}; outputs: {', '.join(d.outputs)}", markup=False)
+    w = Table(title="lqg_i weights: what each entry weighs")
+    for c in ("key", "weighs", "unit"):
+        w.add_column(c)
+    for key, what, unit in d.weights(len(d.outputs)):
+        w.add_row(key, escape(what), escape(unit))
+    console.print(w)
+    p = Table(title="open-loop poles and the zeros of each output")
+    for c in ("", "value", "f [Hz]", "damping ζ"):
+        p.add_column(c, justify="right")
+    for label, roots in (("pole", d.poles), *[(f"zero of {o}", z) for o, z in zip(d.outputs, d.zeros, strict=True)]):
+        for r in roots:
+            p.add_row(escape(label), f"{r.value:.6g}", f"{r.f_hz:.6g}", f"{r.zeta:.4g}")
+    console.print(p)
+    console.print("DC gains: " + ", ".join(f"{o}: {g:.6g}" for o, g in zip(d.outputs, d.dc_gains, strict=True))
+                  + " per input unit", markup=False)
+
+
 encoder_app = typer.Typer(no_args_is_help=True, help="Incremental-encoder quadrature signals (Heydemann).")
 app.add_typer(encoder_app, name="encoder")
 
