@@ -326,6 +326,26 @@ def export(
 
 @app.command()
 @guarded
+def init(
+    kind: Annotated[str, typer.Argument(help="vca_stage | transfer_function | state_space", show_default=False)],
+    out: Annotated[Optional[Path], typer.Option("--out", help="File to write (default: print the config).")] = None,
+) -> None:
+    """A commented starter config for a plant kind, with every key and its unit; it runs budget as it is."""
+    from nanotune.config.templates import TEMPLATES
+
+    if kind not in TEMPLATES:
+        raise ConfigError(f"unknown plant kind {kind!r} (expected one of: {', '.join(TEMPLATES)})", "init")
+    if out is None:
+        console.print(TEMPLATES[kind], markup=False, highlight=False, end="")
+        return
+    if out.exists():
+        raise ConfigError(f"{out} exists: nanotune init does not overwrite files", "--out")
+    out.write_text(TEMPLATES[kind], encoding="utf-8")
+    console.print(f"wrote {out}; run: nanotune budget {out}", markup=False)
+
+
+@app.command()
+@guarded
 def describe(config: ConfigArg, set_: SetOpt = None) -> None:
     """The plant: states in the order the LQG weights use (with units), inputs, outputs, poles, zeros, DC gains."""
     from nanotune.config import load_config

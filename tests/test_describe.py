@@ -37,3 +37,16 @@ def test_describe_cli_prints_states_and_weights():
     r = runner.invoke(app, ["describe", str(ROOT / "configs" / "okyay2018.yaml")])
     assert r.exit_code == 0, r.output
     assert "inf" in r.output  # a double integrator: no finite DC gain
+
+
+@pytest.mark.parametrize("kind", ["vca_stage", "transfer_function", "state_space"])
+def test_init_writes_a_starter_config_that_runs_budget(tmp_path, kind):
+    cfg = tmp_path / f"{kind}.yaml"
+    r = runner.invoke(app, ["init", kind, "--out", str(cfg)])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(tmp_path / "b"), "--set", "analysis.grid.points=400"])
+    assert r.exit_code == 0, r.output
+    assert "yes" in r.output  # the starter controller is stable
+    r = runner.invoke(app, ["init", kind, "--out", str(cfg)])
+    assert r.exit_code == 2  # never overwrites
+    assert runner.invoke(app, ["init", "nope"]).exit_code == 2
