@@ -282,6 +282,7 @@ def robust(
         "--parameter", help="Plant parameter to vary; repeatable (default: all physical ones).")] = None,
     seed: SeedOpt = 0,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 1,
+    min_stable: Annotated[float, typer.Option("--min-stable", help="Exit 1 below this stable fraction.")] = 0.95,
     set_: SetOpt = None,
     out: _out("results/<config stem>_robust/") = None,
 ) -> None:
@@ -289,10 +290,16 @@ def robust(
     from nanotune.report.tables import robust_table
 
     opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
-                        seed=seed, workers=workers)
+                        seed=seed, workers=workers, min_stable=min_stable)
     outcome, dest = _run("robust", config, set_, out, opts)
     r = outcome.result
     console.print(robust_table(r))
+    d = Table(title="what drives instability: rank correlation of each drawn value with the spectral radius")
+    for c in ("parameter", "rank correlation"):
+        d.add_column(c, justify="right")
+    for x in r.drivers()[:8]:
+        d.add_row(escape(x["parameter"]), f"{x['rank_correlation']:+.3f}")
+    console.print(d)
     console.print(f"least stable sample #{r.worst['index']}: spectral radius {r.worst['spectral_radius']:.6f}",
                   markup=False)
     _finish(outcome, dest)

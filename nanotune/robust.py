@@ -14,6 +14,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.stats
 
 from nanotune.config.schema import Config
 from nanotune.design.build import build_controller
@@ -67,11 +68,28 @@ class RobustResult:
     draws: tuple
     results: tuple
 
+    def drivers(self) -> list[dict]:
+        """The parameters ranked by how strongly they drive instability.
+
+        Spearman's rank correlation between each drawn value and the closed-loop spectral radius
+        over all samples (a positive value: a larger parameter, a less stable loop), largest
+        ``|correlation|`` first.
+        """
+        rho = np.array([r["spectral_radius"] for r in self.results], dtype=float)
+        rho = np.where(np.isfinite(rho), rho, np.nanmax(np.where(np.isfinite(rho), rho, np.nan)) + 1.0
+                       if np.any(np.isfinite(rho)) else 1.0)
+        out = []
+        for p in self.parameters:
+            v = np.array([d[p] for d in self.draws], dtype=float)
+            c = scipy.stats.spearmanr(v, rho).statistic if np.ptp(v) > 0 and np.ptp(rho) > 0 else 0.0
+            out.append({"parameter": p, "rank_correlation": float(c) if np.isfinite(c) else 0.0})
+        return sorted(out, key=lambda d: -abs(d["rank_correlation"]))
+
     def summary(self) -> dict:
         """The ``robust.json`` document (without the per-sample lists)."""
         return {"controller": self.controller, "samples": self.samples, "spread": self.spread, "seed": self.seed,
                 "parameters": list(self.parameters), "stable_fraction": self.stable_fraction,
-                **self.percentiles, "worst": self.worst}
+                **self.percentiles, "worst": self.worst, "drivers": self.drivers()}
 
 
 def default_parameters(cfg: Config) -> list[str]:

@@ -40,7 +40,8 @@ def test_budget(config, tmp_path):
 def test_robust_simulate_optimize_where_allowed(config, tmp_path):
     cfg = load_config(config).config
     if cfg.plant.values():
-        r = runner.invoke(app, ["robust", str(config), "--samples", "3", "--out", str(tmp_path / "r"), *SMALL])
+        r = runner.invoke(app, ["robust", str(config), "--samples", "3", "--min-stable", "0", "--out", str(tmp_path / "r"),
+                                *SMALL])
         assert r.exit_code == 0, r.output
         assert json.loads((tmp_path / "r" / "robust.json").read_text())["samples"] == 3
     simulable = (cfg.analysis.domain != "continuous" and getattr(cfg.plant, "Ts", None) is None

@@ -318,3 +318,20 @@ def test_a_sweep_runs_simulate_and_fit_jobs(tmp_path):
                          "require:\n  residual_rms_db: {max: 5}\n")
     r = runner.invoke(app, ["sweep", str(p), "--workers", "1", "--out", str(tmp_path / "f")])
     assert r.exit_code == 0, r.output
+
+
+def test_robust_min_stable_fails_and_ranks_the_drivers(tmp_path):
+    """The unconstrained 500 Hz stage is one drift away from instability: robust names what drives it."""
+    stage = Path(__file__).parent / "data" / "stage500_tuned.yaml"
+    r = runner.invoke(app, ["robust", str(stage), "--samples", "40", "--spread", "0.1",
+                            "--set", "analysis.grid.points=300", "--out", str(tmp_path / "r")])
+    assert r.exit_code == 1, r.output
+    assert "UNMET stable fraction" in r.output
+    d = json.loads((tmp_path / "r" / "robust.json").read_text())
+    assert d["stable_fraction"] < 0.95
+    corr = [x["rank_correlation"] for x in d["drivers"]]
+    assert corr == sorted(corr, key=lambda c: -abs(c))
+    assert abs(corr[0]) > 0.3  # one parameter clearly drives the spectral radius
+    r = runner.invoke(app, ["robust", str(stage), "--samples", "10", "--spread", "0.1", "--min-stable", "0",
+                            "--set", "analysis.grid.points=300", "--out", str(tmp_path / "r2")])
+    assert r.exit_code == 0, r.output

@@ -86,6 +86,8 @@ class RobustOptions(Options):
     parameters: Names = Field(None, description="plant parameters to vary (default: all physical ones)")
     seed: Seed = 0
     workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
+    min_stable: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.95, description="below this stable fraction the run fails (exit 1)")
 
 
 class ExportOptions(Options):

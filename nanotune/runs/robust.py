@@ -68,4 +68,9 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     write_samples_csv(folder / "robust_samples.csv", r)
     write_provenance(folder, loaded, "robust", resolved=False)
     save_figure(plot_histograms(r), folder / "robust_histograms.png")
+    if r.stable_fraction < options.min_stable:
+        top = ", ".join(f"{d['parameter']} ({d['rank_correlation']:+.2f})" for d in r.drivers()[:3])
+        return Outcome("robust", doc, "failed", (f"UNMET stable fraction {r.stable_fraction * 100:.1f} % < "
+                                                 f"{options.min_stable * 100:g} % (--min-stable); instability "
+                                                 f"driven most by: {top}",), r)
     return Outcome("robust", doc, "ok", (), r)

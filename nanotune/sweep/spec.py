@@ -91,7 +91,7 @@ RESULT_KEYS = {
                  "rms_m", "t_peak_db", "s_peak_db", "s_1hz", "stable", "margins", "nfev", "nfail", "nit",
                  "elapsed_s", "success", "message", "interrupted", "best_start", "starts"),
     "robust": ("controller", "samples", "spread", "seed", "parameters", "stable_fraction", "f3db_hz", "s_peak_db",
-               "t_peak_db", "rms_m_total", "worst"),
+               "t_peak_db", "rms_m_total", "worst", "drivers"),
     "export": ("controllers", "Ts", "u_limit"),
     "fit": ("model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success", "message",
             "identifiability", "starts", "points", "models", "interrupted", "measurements"),
