@@ -335,3 +335,17 @@ def test_robust_min_stable_fails_and_ranks_the_drivers(tmp_path):
     r = runner.invoke(app, ["robust", str(stage), "--samples", "10", "--spread", "0.1", "--min-stable", "0",
                             "--set", "analysis.grid.points=300", "--out", str(tmp_path / "r2")])
     assert r.exit_code == 0, r.output
+
+
+@pytest.mark.parametrize(("body", "words"), [
+    ("command: budget\ngrid:\n  plant.mass: [0.04]\n", "did you mean 'm'"),
+    ("command: budget\ncases:\n  - {analysis.grid.pionts: 300}\n", "did you mean 'points'"),
+    ("command: budget\ngrid:\n  noise.nope.white: [1.0e-12]\n", "no list entry named 'nope'"),
+])
+def test_unknown_grid_or_case_keys_are_exit_2_before_any_job(tmp_path, body, words):
+    p = _sweep(tmp_path, body)
+    r = runner.invoke(app, ["sweep", str(p), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2, r.output
+    assert words in r.output
+    assert f"{p}:" in r.output
+    assert not (tmp_path / "o").exists()

@@ -8,6 +8,7 @@ computed without expanding the grid) and the thresholds.
 from __future__ import annotations
 
 import contextlib
+import copy
 import csv
 import json
 import os
@@ -15,8 +16,9 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from nanotune.config.loader import load_config
+from nanotune.config.loader import load_config, load_data
 from nanotune.config.messages import validation_error
+from nanotune.config.overrides import set_path
 from nanotune.config.yamlio import read_yaml_mapping
 from nanotune.errors import ConfigError
 from nanotune.io.results import check_replaceable, is_results_folder, to_jsonable, write_marker
@@ -27,13 +29,15 @@ from nanotune.sweep.runner import clean_stale, make_jobs, payloads, resumed_row,
 from nanotune.sweep.spec import OPTIONS, SweepSpec, require_problem
 
 
-def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
+def load_sweep(path: Path, max_jobs: int = 10_000) -> tuple[SweepSpec, dict, Path]:
     """Read and validate a sweep file and its base config.
 
     Parameters
     ----------
     path : pathlib.Path
         The sweep file.
+    max_jobs : int
+        The most jobs accepted.
 
     Returns
     -------
@@ -66,6 +70,10 @@ def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
     if not base.is_absolute():
         base = path.parent / base
     loaded = load_config(base)
+    n = spec.job_count()
+    if n > max_jobs:
+        raise ConfigError(f"the sweep has {n:,} jobs, more than --max-jobs {max_jobs:,}", file, "grid")
+    _check_keys(spec, loaded.data, marks, file, base.parent)
     names = list(spec.options.get("controller") or loaded.config.controllers)
     names = [names] if isinstance(names, str) else names
     for key in spec.require:
@@ -128,6 +136,23 @@ def write_summary(out: Path, rows: list[dict], spec: SweepSpec) -> None:
     os.replace(tmp, out / "summary.csv")
 
 
+def _check_keys(spec: SweepSpec, base_data: dict, marks, file: str, base_dir: Path) -> None:
+    """Every grid and case key must name a key of the config: an unknown one is exit 2 before any job runs."""
+    keys = {k: ("grid", k) for k in spec.grid}
+    keys.update({k: ("cases", i, k) for i, c in enumerate(spec.cases) for k in c})
+    for key, where in keys.items():
+        value = spec.grid[key][0] if key in spec.grid else next(c[key] for c in spec.cases if key in c)
+        data = copy.deepcopy(base_data)
+        try:
+            set_path(data, key, copy.deepcopy(value), origin=file)
+            load_data(data, file, base=base_dir)
+        except ConfigError as exc:
+            if exc.message.startswith("unknown key") or exc.message.startswith("no list entry") \
+                    or exc.message.startswith("index") or exc.message.startswith("cannot set"):
+                _, line, col = marks.get(where)
+                raise ConfigError(exc.message, file, ".".join(map(str, where[:1] + where[-1:])), line, col) from None
+
+
 def _sweep_folder(dest: Path) -> Path:
     """The sweep's results folder: created with the marker, or an existing one nanotune created."""
     check_replaceable(dest)
@@ -178,10 +203,7 @@ def run_sweep(sweep: Path, workers: int | None, scheduler: str | None, resume: b
     interrupted : bool
         Whether Ctrl-C stopped it.
     """
-    spec, base_data, base_dir = load_sweep(sweep)
-    n = spec.job_count()
-    if n > max_jobs:
-        raise ConfigError(f"the sweep has {n:,} jobs, more than --max-jobs {max_jobs:,}", str(sweep), "grid")
+    spec, base_data, base_dir = load_sweep(sweep, max_jobs)
     jobs = make_jobs(spec, base_data, base_dir, str(sweep))
     dest = out if out is not None else Path("results") / sweep.stem
     jobs_dir = _sweep_folder(Path(dest))
