@@ -98,6 +98,9 @@ class VcaStageSpec(Spec):
     model: Literal["eddy_current", "constant_inductance", "vca_only"] = Field(
         "eddy_current", description="eddy_current (7 states), constant_inductance (6) or vca_only (4: coil and "
                                     "mechanics, driven by the coil voltage)")
+    amplifier: Literal["switched", "linear"] = Field(
+        "switched", description="switched: PWM amplifier with its LC output filter (the filter keys); linear: the "
+                                "coil driven directly by the amplifier voltage (no filter states)")
     L1: PositiveFloat | None = Field(None, description="filter inductance per side, H (L' = 2 L1)")
     R_L1: PositiveFloat | None = Field(None, description="inductor resistance per side, Ohm (R'_L = 2 R_L1)")
     C1: PositiveFloat | None = Field(None, description="filter capacitance per side, F (C' = C1/2)")
@@ -111,10 +114,12 @@ class VcaStageSpec(Spec):
     C_s_eq: PositiveFloat | None = Field(None, description="one-sided equivalent snubber capacitance C'_s, F")
     R_s_eq: PositiveFloat | None = Field(None, description="one-sided equivalent snubber resistance R'_s, Ohm")
     R_vca: PositiveFloat = Field(description="coil resistance, Ohm")
-    G: PositiveFloat = Field(description="eddy-current magnetic inductance, 1/Ohm")
-    N: PositiveFloat = Field(description="coil windings, 1")
-    R_p: PositiveFloat = Field(description="parallel reluctance, 1/H")
-    R_m: PositiveFloat = Field(description="main reluctance, 1/H")
+    G: PositiveFloat | None = Field(None, description="eddy-current magnetic inductance, 1/Ohm (eddy_current)")
+    N: PositiveFloat | None = Field(None, description="coil windings, 1 (or L_vca for constant_inductance)")
+    R_p: PositiveFloat | None = Field(None, description="parallel reluctance, 1/H (eddy_current)")
+    R_m: PositiveFloat | None = Field(None, description="main reluctance, 1/H (or L_vca for constant_inductance)")
+    L_vca: PositiveFloat | None = Field(None, description="coil inductance, H (constant_inductance: instead of "
+                                                          "N and R_m, L_vca = N^2/R_m)")
     k_m: PositiveFloat = Field(description="motor constant, N/A")
     m: PositiveFloat = Field(description="mover mass, kg")
     k: PositiveFloat = Field(description="flexure stiffness, N/m")
@@ -123,18 +128,34 @@ class VcaStageSpec(Spec):
 
     @model_validator(mode="after")
     def _one_of_each(self) -> VcaStageSpec:
-        for side, eq in PER_SIDE_EQUIVALENT.items():
-            a, b = getattr(self, side), getattr(self, eq)
-            if a is None and b is None:
-                raise ValueError(f"give {side} (per side) or {eq} (one-sided equivalent)")
-            if a is not None and b is not None:
-                raise ValueError(f"give either {side} or {eq}, not both")
+        if self.amplifier == "switched" and self.model != "vca_only":
+            for side, eq in PER_SIDE_EQUIVALENT.items():
+                a, b = getattr(self, side), getattr(self, eq)
+                if a is None and b is None:
+                    raise ValueError(f"give {side} (per side) or {eq} (one-sided equivalent)")
+                if a is not None and b is not None:
+                    raise ValueError(f"give either {side} or {eq}, not both")
+        if self.model == "constant_inductance":
+            if self.L_vca is not None and (self.N is not None or self.R_m is not None):
+                raise ValueError("give L_vca, or N and R_m (L_vca = N^2/R_m), not both")
+            need = [] if self.L_vca is not None else [k for k in ("N", "R_m") if getattr(self, k) is None]
+        else:
+            if self.L_vca is not None:
+                raise PathError("L_vca", f"the {self.model} model needs N, R_m, G and R_p (L_vca is for "
+                                         "constant_inductance)")
+            need = [k for k in ("G", "N", "R_p", "R_m") if getattr(self, k) is None]
+        if need:
+            alt = " (or L_vca)" if self.model == "constant_inductance" else ""
+            raise ValueError(f"missing {', '.join(need)}{alt} (needed by model {self.model})")
         return self
 
     @property
     def n_states(self) -> int:
         """Order of the plant model."""
-        return {"eddy_current": 7, "constant_inductance": 6, "vca_only": 4}[self.model]
+        if self.model == "vca_only":
+            return 4
+        filt = 3 if self.amplifier == "switched" else 0
+        return {"eddy_current": 4, "constant_inductance": 3}[self.model] + filt
 
     @property
     def n_outputs(self) -> int:
@@ -143,7 +164,7 @@ class VcaStageSpec(Spec):
 
     def values(self) -> dict:
         """The physical parameters given (per-side or equivalent names), SI units."""
-        return {k: v for k, v in self.model_dump().items() if k not in ("kind", "model") and v is not None}
+        return {k: v for k, v in self.model_dump().items() if k not in ("kind", "model", "amplifier") and v is not None}
 
 
 def _degree(coefficients) -> int:

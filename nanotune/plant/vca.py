@@ -97,6 +97,9 @@ class VcaParameters:
 #: resistances follow from the series connection of the two sides)
 SERIES_FACTOR = {"L1": 2.0, "R_L1": 2.0, "C1": 0.5, "R_C1": 2.0, "C_s1": 0.5, "R_s1": 1.0}
 OTHER = ("R_vca", "G", "N", "R_p", "R_m", "k_m", "m", "k", "d", "V_s")
+#: the value of a parameter a model does not use (the output filter of a linear amplifier, G and R_p of the
+#: constant-inductance model): positive, so that the parameter set stays valid, and never read
+UNUSED = 1.0
 
 
 def equivalent_parameters(values: dict) -> VcaParameters:
@@ -117,13 +120,23 @@ def equivalent_parameters(values: dict) -> VcaParameters:
     eq = {}
     for side, name in PER_SIDE_EQUIVALENT.items():
         v = values.get(name)
-        eq[name[:-3]] = float(v) if v is not None else float(values[side]) * SERIES_FACTOR[side]
-    return VcaParameters(**eq, **{k: float(values[k]) for k in OTHER})
+        if v is None and values.get(side) is None:
+            eq[name[:-3]] = UNUSED  # a linear amplifier has no output filter
+        else:
+            eq[name[:-3]] = float(v) if v is not None else float(values[side]) * SERIES_FACTOR[side]
+    rest = {k: float(values[k]) if values.get(k) is not None else UNUSED for k in OTHER}
+    if values.get("L_vca") is not None:  # constant inductance given directly: N = 1, R_m = 1/L_vca
+        rest["N"], rest["R_m"] = 1.0, 1.0 / float(values["L_vca"])
+    return VcaParameters(**eq, **rest)
 
 
 def vca_plant(spec) -> StateSpace:
-    """The plant of a ``kind: vca_stage`` spec (see :func:`vca_stage`)."""
-    return vca_stage(equivalent_parameters(spec.values()), spec.model)
+    """The plant of a ``kind: vca_stage`` spec (see :func:`vca_stage`; ``amplifier: linear`` drops the filter)."""
+    p = equivalent_parameters(spec.values())
+    if getattr(spec, "amplifier", "switched") == "linear":
+        _check(p)
+        return _vca_only(p) if spec.model in ("eddy_current", "vca_only") else _const_l_linear(p)
+    return vca_stage(p, spec.model)
 
 
 def _check(p: VcaParameters) -> None:
@@ -263,6 +276,21 @@ def _vca_only(p: VcaParameters) -> StateSpace:
     C[1] = c_i
     states = (STATES[0], STATES[1], STATES[5], STATES[6])
     return StateSpace(A, b, C, np.zeros((2, 1)), None, states, ("u_vca [V]",), ("x [m]", "i_vca [A]"))
+
+
+def _const_l_linear(p: VcaParameters) -> StateSpace:
+    """The coil with constant inductance driven directly by a linear amplifier: states ``[x_dot, x, i_vca]``."""
+    L_vca = p.N**2 / p.R_m
+    A = np.zeros((3, 3))
+    b = np.zeros((3, 1))
+    c_i = np.array([0.0, 0.0, 1.0])
+    _mechanics_rows(p, A, c_i)
+    A[2, 2] = -p.R_vca / L_vca
+    A[2, 0] = -p.k_m / L_vca
+    b[2, 0] = 1.0 / L_vca
+    C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    return StateSpace(A, b, C, np.zeros((2, 1)), None, (STATES[0], STATES[1], "i_vca [A]"), ("u_vca [V]",),
+                      ("x [m]", "i_vca [A]"))
 
 
 def steady_state_eq10(p: VcaParameters) -> tuple[np.ndarray, float]:
