@@ -17,8 +17,10 @@ def test_budget_writes_results(tmp_path):
     r = runner.invoke(app, ["budget", str(PAPER), "--set", "analysis.grid.points=400", "--out", str(out)])
     assert r.exit_code == 0, r.output
     for name in ("budget.json", "budget.csv", "config.resolved.yaml", "provenance.json",
-                 "sensitivities.png", "cumulative_psd.png", "sensitivity_complementary.png"):
+                 "sensitivities.png", "cumulative_psd.png", "sensitivity_complementary.png", "loop_bode.png",
+                 "nyquist.png", "error_psd.png"):
         assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 0, name
     b = json.loads((out / "budget.json").read_text())
     assert set(b["controllers"]) == {"lqg_i", "cc", "cc_kf"}
     c = b["controllers"]["lqg_i"]

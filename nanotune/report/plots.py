@@ -13,8 +13,14 @@ def _db(x):
     return 20 * np.log10(np.maximum(np.abs(x), 1e-300))
 
 
+def _clip_db(ax, curves: list, span_db: float = 120.0) -> None:
+    """y-limits from the data that matters: the highest curve point down to ``span_db`` below it."""
+    top = max((float(np.max(c)) for c in curves if np.size(c)), default=0.0)
+    ax.set_ylim(top - span_db, top + 10.0)
+
+
 def plot_sensitivities(analyses, system) -> Figure:
-    """Error sensitivities of every noise location with the noise PSDs (Fig. 5).
+    """Error sensitivity of every noise location (left) and the source's PSD (right), per source (Fig. 5).
 
     Parameters
     ----------
@@ -30,20 +36,141 @@ def plot_sensitivities(analyses, system) -> Figure:
     """
     srcs = system.sources
     n = max(len(srcs), 1)
-    fig, axes = subplots(n, 1, figsize=(8, 3.2 * n), squeeze=False, sharex=True)
-    for ax, src in zip(axes[:, 0], srcs, strict=True):
+    fig, axes = subplots(n, 2, figsize=(12, 3.0 * n), squeeze=False, sharex=True)
+    for row, src in enumerate(srcs):
+        ax, ax2 = axes[row]
+        curves = []
         for a in analyses:
-            ax.semilogx(a.loop.f_hz, _db(a.loop.sens[src.location]), label=a.name)
-        ax.set_ylabel(f"|S_{src.name}| [dB re {SENSITIVITY_UNITS[src.location]}]")
-        ax.grid(True, which="both", alpha=0.3)
-        ax2 = ax.twinx()
-        ax2.loglog(system.f_hz, system.psd[src.name], color="0.4", ls="--", label=f"PSD {src.name}")
-        ax2.set_ylabel(f"PSD [{UNITS[src.location]}]")
-        ax.set_title(f"{src.name} ({src.location})")
+            y = _db(a.loop.sens[src.location])
+            curves.append(y)
+            ax.semilogx(a.loop.f_hz, y, label=a.name)
+        for fl, _ in src.lines:
+            ax.axvline(fl, color="r", ls=":", lw=0.8)
+        _clip_db(ax, curves)
+        ax.set_ylabel(f"|S| [dB re {SENSITIVITY_UNITS[src.location]}]")
+        ax.set_title(f"{src.name} ({src.location}): error sensitivity")
         ax.legend(loc="lower left", fontsize=8)
-        ax2.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel("frequency [Hz]")
-    fig.tight_layout()
+        psd = system.psd[src.name]
+        pos = psd > 0
+        if np.any(pos):
+            ax2.loglog(system.f_hz[pos], psd[pos], color="0.3")
+        for fl, amp in src.lines:
+            ax2.axvline(fl, color="r", ls=":", lw=0.8, label=f"line {fl:g} Hz, {amp * 1e9:.3g} nm")
+        if src.lines:
+            ax2.legend(fontsize=7)
+        ax2.set_ylabel(f"PSD [{UNITS[src.location]}]")
+        ax2.set_title(f"{src.name}: one-sided PSD")
+        for x in (ax, ax2):
+            x.grid(True, which="both", alpha=0.3)
+    for x in axes[-1]:
+        x.set_xlabel("frequency [Hz]")
+    return fig
+
+
+def plot_loop_bode(analyses) -> Figure:
+    """|L| and unwrapped phase of the loop broken at the plant input, every crossing marked with its margin.
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results per controller.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
+    fig, (a1, a2) = subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    for k, a in enumerate(analyses):
+        f, L = a.loop.f_hz, a.loop.loop
+        col = f"C{k}"
+        a1.semilogx(f, _db(L), color=col, label=a.name)
+        a2.semilogx(f, np.degrees(np.unwrap(np.angle(L))), color=col)
+        for m in a.margins:
+            if m["type"] == "phase_margin":
+                a1.plot(m["frequency_hz"], 0.0, "o", color=col, ms=4)
+                a1.annotate(f"PM {m['margin_deg']:.1f}°", (m["frequency_hz"], 0.0), fontsize=7, color=col,
+                            xytext=(3, 4), textcoords="offset points")
+            else:
+                a2.plot(m["frequency_hz"], -180.0, "s", color=col, ms=4)
+                a2.annotate(f"GM {m['margin_db']:.1f} dB", (m["frequency_hz"], -180.0), fontsize=7, color=col,
+                            xytext=(3, 4), textcoords="offset points")
+    a1.axhline(0.0, color="0.5", lw=0.8)
+    a2.axhline(-180.0, color="0.5", lw=0.8)
+    top = max(float(np.max(_db(a.loop.loop))) for a in analyses)
+    a1.set_ylim(-80.0, min(max(top, 20.0), 100.0) + 10.0)  # the crossover region always in view
+    a1.set_ylabel("|L| [dB]")
+    a2.set_ylabel("∠L [deg], unwrapped")
+    a2.set_xlabel("frequency [Hz]")
+    a1.set_title("loop broken at the plant input")
+    for x in (a1, a2):
+        x.grid(True, which="both", alpha=0.3)
+    a1.legend(fontsize=8)
+    return fig
+
+
+def plot_nyquist(analyses) -> Figure:
+    """The loop gain L in the complex plane with the unit circle, -1 and the modulus-margin circle.
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results per controller.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (zoomed to |L| <= 3 around the critical point).
+    """
+    fig, ax = subplots(figsize=(7, 7))
+    t = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(t), np.sin(t), color="0.6", lw=0.8, label="unit circle")
+    ax.plot(-1, 0, "r+", ms=12, mew=2, label="critical point -1")
+    for k, a in enumerate(analyses):
+        L = a.loop.loop
+        col = f"C{k}"
+        ax.plot(L.real, L.imag, color=col, label=f"{a.name} (modulus margin {a.modulus_margin:.3f})")
+        ax.plot(L.real, -L.imag, color=col, lw=0.6, ls="--")
+        mm = a.modulus_margin
+        if np.isfinite(mm):
+            ax.plot(-1 + mm * np.cos(t), mm * np.sin(t), color=col, lw=0.8, ls=":")
+    ax.set_xlim(-3, 3)
+    ax.set_ylim(-3, 3)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re L")
+    ax.set_ylabel("Im L")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+def plot_error_psd(analyses) -> Figure:
+    """The position-error PSD per source and total, the quantity the budget integrates (m^2/Hz).
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results per controller.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (spectral lines of periodic sources are marked at their frequency).
+    """
+    n = len(analyses)
+    fig, axes = subplots(1, n, figsize=(5.5 * n, 4.0), squeeze=False, sharey=True)
+    for ax, a in zip(axes[0], analyses, strict=True):
+        b = a.budget
+        for name, p in b.psd_x.items():
+            pos = p > 0
+            if np.any(pos):
+                style = dict(color="k", lw=2) if name == "total" else {}
+                ax.loglog(b.f_hz[pos], p[pos], label=f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms", **style)
+        ax.set_title(f"{a.name}: position-error PSD ({a.error_kind})")
+        ax.set_xlabel("frequency [Hz]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("PSD of the position error [m²/Hz]")
     return fig
 
 

@@ -13,7 +13,7 @@ from nanotune.runs.options import BudgetOptions
 from nanotune.system import analyse_config, build_system
 
 FILES = ("budget.json", "budget.csv", "sensitivities.png", "cumulative_psd.png", "sensitivity_complementary.png",
-         "config.resolved.yaml", "provenance.json")
+         "loop_bode.png", "nyquist.png", "error_psd.png", "config.resolved.yaml", "provenance.json")
 
 
 def write_budget_files(folder: Path, analyses, system) -> dict:
@@ -38,6 +38,11 @@ def write_budget_files(folder: Path, analyses, system) -> dict:
     save_figure(plots.plot_sensitivities(analyses, system), folder / "sensitivities.png")
     save_figure(plots.plot_cumulative(analyses), folder / "cumulative_psd.png")
     save_figure(plots.plot_st(analyses), folder / "sensitivity_complementary.png")
+    stable = [a for a in analyses if a.stable]
+    if stable:
+        save_figure(plots.plot_loop_bode(stable), folder / "loop_bode.png")
+        save_figure(plots.plot_nyquist(stable), folder / "nyquist.png")
+        save_figure(plots.plot_error_psd(stable), folder / "error_psd.png")
     return doc
 
 
