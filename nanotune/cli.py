@@ -254,6 +254,8 @@ def simulate(
     step_m: Annotated[float, typer.Option("--step-m", help="Reference step, m.")] = 10e-9,
     oversample: Annotated[int, typer.Option("--oversample", help="Instants per sample period of the continuous "
                                                                   "error (1: only the sampled error).")] = 8,
+    step_window: Annotated[Optional[float], typer.Option("--step-window", help="Step run after the step, s "
+                                                                                "(default: 20 / bandwidth).")] = None,
     seed: SeedOpt = 0,
     set_: SetOpt = None,
     out: _out("results/<config stem>_simulate/") = None,
@@ -262,7 +264,7 @@ def simulate(
     from nanotune.report.tables import simulate_tables
 
     opts = make_options("simulate", controller=controller, duration=duration, realizations=realizations,
-                        step_m=step_m, seed=seed, oversample=oversample)
+                        step_m=step_m, seed=seed, oversample=oversample, step_window=step_window)
     outcome, dest = _run("simulate", config, set_, out, opts)
     _, system = outcome.result
     for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz)):

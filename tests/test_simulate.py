@@ -1,6 +1,7 @@
 """`nanotune simulate`: the time-domain loop against the budget and against exact variances."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -110,3 +111,23 @@ def test_saturation_is_applied_and_reported():
     run = simulate(sp, ctrl, 3000, cfg.plant.V_s, ref=ref)
     assert run.saturated[0]
     assert np.max(np.abs(run.u)) == pytest.approx(cfg.plant.V_s)
+
+
+def test_step_window_follows_the_bandwidth(tmp_path):
+    """A slow loop (the XY stage, 44 Hz) needs a longer step run than 20 ms: the default is 20 / bandwidth."""
+    from nanotune.simulate.run import step_window
+
+    assert step_window(44.0) == pytest.approx(20 / 44.0)
+    assert step_window(5000.0) == pytest.approx(20e-3)  # never below 20 ms
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "antoniak_xy.yaml"
+    r = CliRunner().invoke(app, ["simulate", str(cfg), "--duration", "0.05", "--realizations", "1",
+                                 "--oversample", "1", "--set", "analysis.grid.points=400", "--out", str(tmp_path / "s")])
+    assert r.exit_code == 0, r.output
+    c = json.loads((tmp_path / "s" / "simulate.json").read_text())["controllers"]["original"]
+    assert np.isfinite(c["settling_time_s"])
+    r = CliRunner().invoke(app, ["simulate", str(cfg), "--duration", "0.05", "--realizations", "1", "--oversample",
+                                 "1", "--step-window", "0.01", "--set", "analysis.grid.points=400",
+                                 "--out", str(tmp_path / "s2")])
+    assert r.exit_code == 0, r.output
+    c2 = json.loads((tmp_path / "s2" / "simulate.json").read_text())["controllers"]["original"]
+    assert c2["settling_time_s"] is None  # 10 ms is too short for this loop to settle (nan is written as null)

@@ -9,7 +9,7 @@ from nanotune.report.figures import subplots
 from nanotune.simulate.metrics import cumulative
 
 
-def plot_steps(runs: dict, Ts: float) -> Figure:
+def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
     """Step responses and control values of every controller (Fig. 9).
 
     Parameters
@@ -18,11 +18,13 @@ def plot_steps(runs: dict, Ts: float) -> Figure:
         :class:`~nanotune.simulate.run.ControllerSimulation` per controller name.
     Ts : float
         Sample time in s.
+    u_label : str
+        The plant's input with its unit (the actuator signal).
 
     Returns
     -------
     matplotlib.figure.Figure
-        The figure.
+        The figure (the whole step window).
     """
     fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True)
     for name, r in runs.items():
@@ -31,12 +33,12 @@ def plot_steps(runs: dict, Ts: float) -> Figure:
         a1.plot(t, st.e[:, 0] * 1e9, label=name)
         a2.step(t, st.u[:, 0], where="post", label=name)
     a1.set_ylabel("position x [nm]")
-    a2.set_ylabel("control u_pwm [V]")
+    a2.set_ylabel(f"control {u_label}")
     a2.set_xlabel("time after the step [ms]")
     for ax in (a1, a2):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    a1.set_xlim(-0.5, 10)
+    a1.set_xlim(-0.5, max(((r.step.t[-1] - r.t_step) * 1e3 for r in runs.values()), default=10.0))
     fig.tight_layout()
     return fig
 

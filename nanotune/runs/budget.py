@@ -12,9 +12,6 @@ from nanotune.runs.common import Outcome, Progress, select_controllers, write_do
 from nanotune.runs.options import BudgetOptions
 from nanotune.system import analyse_config, build_system
 
-FILES = ("budget.json", "budget.csv", "sensitivities.png", "cumulative_psd.png", "sensitivity_complementary.png",
-         "loop_bode.png", "nyquist.png", "error_psd.png", "config.resolved.yaml", "provenance.json")
-
 
 def write_budget_files(folder: Path, analyses, system) -> dict:
     """Write ``budget.json``, ``budget.csv`` and the three budget figures.

@@ -67,6 +67,8 @@ class SimulateOptions(Options):
     seed: Seed = 0
     oversample: Annotated[int, Field(ge=1, le=64)] = Field(
         8, description="instants per sample period at which the continuous position error is recorded")
+    step_window: Annotated[float, Field(gt=0, le=60.0)] | None = Field(
+        None, description="length of the step run after the step, s (default: 20 / closed-loop bandwidth)")
 
     @model_validator(mode="after")
     def _bounded(self) -> SimulateOptions:

@@ -94,7 +94,7 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
             report = (lambda k, n, name=name: progress(name, k, n)) if progress else None
             runs[name] = simulate_controller(hybrid, sp, ctrl, a, name, options.duration, options.step_m,
                                              options.seed, options.realizations, V_s, report, options.oversample,
-                                             sampled)
+                                             sampled, options.step_window)
     except KeyboardInterrupt:
         if not runs:
             raise
@@ -104,7 +104,8 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
            "elapsed_s": time.perf_counter() - t0}
     doc = write_document(folder, "simulate.json", doc)
     write_provenance(folder, loaded, "simulate", resolved=False)
-    save_figure(simplots.plot_steps(runs, system.Ts), folder / "step_response.png")
+    u_label = (system.plant.inputs or ("u [V]",))[0]
+    save_figure(simplots.plot_steps(runs, system.Ts, u_label), folder / "step_response.png")
     save_figure(simplots.plot_histograms(runs, system.Ts), folder / "position_histogram.png")
     save_figure(simplots.plot_sim_vs_budget(runs, system), folder / "cumulative_sim_vs_budget.png")
     msgs = tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())

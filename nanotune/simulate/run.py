@@ -12,6 +12,15 @@ from nanotune.simulate.metrics import band_rms, rms_uncertainty, step_figures, w
 TRANSIENT_S = 0.2
 STEP_AT_S = 1e-3
 STEP_WINDOW_S = 20e-3
+#: the default step window: this many closed-loop time constants 1/(2 pi f_bw), at least STEP_WINDOW_S
+STEP_WINDOW_BANDWIDTHS = 20.0
+
+
+def step_window(bandwidth_hz: float) -> float:
+    """The default window of the step run in s: ``20 / bandwidth`` (at least 20 ms)."""
+    if not (np.isfinite(bandwidth_hz) and bandwidth_hz > 0):
+        return STEP_WINDOW_S
+    return max(STEP_WINDOW_S, STEP_WINDOW_BANDWIDTHS / bandwidth_hz)
 
 
 @dataclass(frozen=True)
@@ -100,7 +109,7 @@ def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: floa
 
 def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
                         seed: int, realizations: int, V_s: float, progress=None, oversample: int = 1,
-                        sampled_budget: dict | None = None) -> ControllerSimulation:
+                        sampled_budget: dict | None = None, window_s: float | None = None) -> ControllerSimulation:
     """Simulate a step and noise realisations of one controller.
 
     Parameters
@@ -131,6 +140,8 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
         Instants per sample period at which the continuous error is recorded (1: none).
     sampled_budget : dict, optional
         The sampled (discrete-domain) budget per source, m (default: ``analysis``'s own).
+    window_s : float, optional
+        Length of the step run after the step in s (default: :func:`step_window` of the bandwidth).
 
     Returns
     -------
@@ -142,7 +153,8 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
     k_tr = int(round(TRANSIENT_S / Ts))
     K = k_tr + int(round(duration / Ts))
     k_step = int(round(STEP_AT_S / Ts))
-    K_step = k_step + int(round(STEP_WINDOW_S / Ts))
+    window = window_s if window_s is not None else step_window(analysis.bandwidth_hz)
+    K_step = k_step + int(round(window / Ts))
     ref = np.zeros(K_step)
     ref[k_step:] = step_m
     st = simulate(plant, ctrl, K_step, V_s, ref=ref)
