@@ -387,6 +387,37 @@ def describe(config: ConfigArg, set_: SetOpt = None) -> None:
                   + " per input unit", markup=False)
 
 
+@app.command()
+@guarded
+def compare(
+    results: Annotated[list[Path], typer.Argument(help="Results folders (or budget.json files).", show_default=False)],
+    out: _out("results/compare/") = None,
+) -> None:
+    """Every controller of several budget results side by side, with differences and overlaid |S|, |T|, PSDs."""
+    from nanotune.io.results import results_folder
+    from nanotune.runs.compare import compare_into
+
+    dest = out if out is not None else Path("results") / "compare"
+    with results_folder(dest, "compare", protected=tuple(results)) as tmp:
+        outcome = compare_into(list(results), tmp)
+    t = Table(title="budget results side by side (differences against the first result)")
+    for c in ("result", "controller", "f3dB [Hz]", "Δ f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "modulus",
+              "rms [nm]", "Δ rms [%]"):
+        t.add_column(escape(c), justify="left" if c in ("result", "controller") else "right")
+
+    def fmt(v, spec, scale=1.0):
+        return "—" if v is None else format(v * scale, spec)
+
+    for r in outcome.result:
+        d = r["diff"]
+        t.add_row(escape(Path(r["result"]).name), escape(r["controller"]), fmt(r["f3db_hz"], ".1f"),
+                  fmt(d.get("f3db_hz"), "+.1f"), fmt(r["t_peak_db"], ".2f"), fmt(r["s_peak_db"], ".2f"),
+                  fmt(r["modulus_margin"], ".3f"), fmt(r["rms_total_m"], ".4g", 1e9),
+                  fmt(d.get("rms_total_rel"), "+.1f", 100))
+    console.print(t)
+    _finish(outcome, dest)
+
+
 encoder_app = typer.Typer(no_args_is_help=True, help="Incremental-encoder quadrature signals (Heydemann).")
 app.add_typer(encoder_app, name="encoder")
 

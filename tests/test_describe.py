@@ -50,3 +50,27 @@ def test_init_writes_a_starter_config_that_runs_budget(tmp_path, kind):
     r = runner.invoke(app, ["init", kind, "--out", str(cfg)])
     assert r.exit_code == 2  # never overwrites
     assert runner.invoke(app, ["init", "nope"]).exit_code == 2
+
+
+def test_compare_two_budget_results(tmp_path):
+    a, b, o = tmp_path / "a", tmp_path / "b", tmp_path / "o"
+    for out, sets in ((a, []), (b, ["--set", "plant.m=0.055"])):
+        r = runner.invoke(app, ["budget", str(PAPER), "--controller", "lqg_i", "--controller", "cc", "--out", str(out),
+                                "--set", "analysis.grid.points=300", *sets])
+        assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["compare", str(a), str(b / "budget.json"), "--out", str(o)])
+    assert r.exit_code == 0, r.output
+    import json
+
+    doc = json.loads((o / "compare.json").read_text())
+    ja = json.loads((a / "budget.json").read_text())["controllers"]
+    jb = json.loads((b / "budget.json").read_text())["controllers"]
+    rows = {(r["result"], r["controller"]): r for r in doc["rows"]}
+    d = rows[(str(b / "budget.json"), "cc")]["diff"]
+    assert d["f3db_hz"] == pytest.approx(jb["cc"]["f3db_hz"] - ja["cc"]["f3db_hz"], rel=1e-12)
+    assert d["rms_total_rel"] == pytest.approx(jb["cc"]["rms_m"]["total"] / ja["cc"]["rms_m"]["total"] - 1, rel=1e-12)
+    assert (o / "compare_st.png").is_file()
+    assert runner.invoke(app, ["compare", str(a), "--out", str(tmp_path / "x")]).exit_code == 2
+    (tmp_path / "bad.json").write_text("{}")
+    assert runner.invoke(app, ["compare", str(a), str(tmp_path / "bad.json"), "--out",
+                               str(tmp_path / "y")]).exit_code == 2

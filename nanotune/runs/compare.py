@@ -1,0 +1,91 @@
+"""``nanotune compare``: the controllers of several budget results side by side, with differences and overlays.
+
+Each result is a results folder (or its ``budget.json``). The table and ``compare.json`` come from
+the ``budget.json`` files; the overlaid |S|, |T| and cumulative PSDs re-analyse each folder's
+``config.resolved.yaml`` (portable: its tables are inlined), so a result without one appears in
+the table only.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from nanotune.config.loader import load_config
+from nanotune.errors import ConfigError
+from nanotune.io.files import read_text
+from nanotune.report import plots
+from nanotune.report.figures import save_figure
+from nanotune.runs.common import Outcome, write_document
+from nanotune.system import analyse_config, build_system
+
+FIGURES = ("f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "modulus_margin")
+
+
+def _budget(path: Path) -> tuple[dict, Path]:
+    p = Path(path)
+    f = p / "budget.json" if p.is_dir() else p
+    try:
+        doc = json.loads(read_text(f))
+    except ValueError:
+        raise ConfigError("not a JSON document (expected a budget.json)", str(f)) from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("controllers"), dict):
+        raise ConfigError("no controllers in it (expected the budget.json of nanotune budget)", str(f))
+    return doc, f.parent
+
+
+def _rows(label: str, doc: dict) -> list[dict]:
+    out = []
+    for name, c in doc["controllers"].items():
+        row = {"result": label, "controller": name, "stable": c.get("stable")}
+        row.update({k: c.get(k) for k in FIGURES})
+        row["rms_total_m"] = (c.get("rms_m") or {}).get("total")
+        out.append(row)
+    return out
+
+
+def compare_into(results: list[Path], folder: Path) -> Outcome:
+    """Run ``compare`` into a folder: ``compare.json`` and ``compare_st.png``, ``compare_cumulative.png``.
+
+    Parameters
+    ----------
+    results : list of pathlib.Path
+        Results folders (or their ``budget.json``), at least two.
+    folder : pathlib.Path
+        Destination (the caller makes it atomic).
+
+    Returns
+    -------
+    Outcome
+        ``doc`` is ``compare.json``: one row per result and controller, and each figure's difference
+        from the first result's row of the same controller (absolute; ``rms_total_m`` also relative).
+    """
+    if len(results) < 2:
+        raise ConfigError("give at least two results folders (or budget.json files) to compare", "compare")
+    rows, analyses, labels = [], [], []
+    for path in results:
+        doc, base = _budget(path)
+        label = str(path)
+        rows += _rows(label, doc)
+        cfg = base / "config.resolved.yaml"
+        if cfg.is_file():
+            system = build_system(load_config(cfg).config)
+            for a in analyse_config(system, [n for n in doc["controllers"] if n in system.config.controllers]):
+                analyses.append(a)
+                labels.append(f"{Path(label).name}: {a.name}")
+    first = {r["controller"]: r for r in rows if r["result"] == rows[0]["result"]}
+    for r in rows:
+        ref = first.get(r["controller"])
+        r["diff"] = {}
+        if ref is not None and r is not ref:
+            for k in (*FIGURES, "rms_total_m"):
+                if r.get(k) is not None and ref.get(k) is not None:
+                    r["diff"][k] = r[k] - ref[k]
+            if r.get("rms_total_m") and ref.get("rms_total_m"):
+                r["diff"]["rms_total_rel"] = r["rms_total_m"] / ref["rms_total_m"] - 1
+    doc = write_document(folder, "compare.json", {"results": [str(p) for p in results], "rows": rows})
+    if analyses:
+        save_figure(plots.plot_st(analyses, labels), folder / "compare_st.png")
+        renamed = [a.__class__(**{**a.__dict__, "name": lab}) for a, lab in zip(analyses, labels, strict=True)]
+        save_figure(plots.plot_cumulative(renamed), folder / "compare_cumulative.png")
+    return Outcome("compare", doc, "ok", (), rows)
