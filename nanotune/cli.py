@@ -28,6 +28,7 @@ from rich.table import Table
 
 from nanotune import __version__
 from nanotune.errors import ConfigError, NanotuneError
+from nanotune.report.html import write_report
 
 EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
 
@@ -164,6 +165,7 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
     display = display or RichProgress()
     with results_folder(dest, command, protected=(config,)) as tmp, display as progress:
         outcome = runs[command](loaded, options, tmp, progress=progress)
+        write_report(tmp, command, outcome.doc)
     return outcome, dest
 
 
@@ -400,6 +402,7 @@ def compare(
     dest = out if out is not None else Path("results") / "compare"
     with results_folder(dest, "compare", protected=tuple(results)) as tmp:
         outcome = compare_into(list(results), tmp)
+        write_report(tmp, "compare", outcome.doc)
     t = Table(title="budget results side by side (differences against the first result)")
     for c in ("result", "controller", "f3dB [Hz]", "Δ f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "modulus",
               "rms [nm]", "Δ rms [%]"):
@@ -437,6 +440,7 @@ def encoder_fit(
     dest = out_dir(signals, out, "encoder")
     with results_folder(dest, "encoder", protected=(signals,)) as tmp:
         outcome = encoder_into(signals, period_m, tmp)
+        write_report(tmp, "encoder", outcome.doc)
     d = outcome.doc
     t = Table(title=f"Heydemann fit of {escape(str(signals))}: {d['samples']} samples, residual {d['residual_rms']:.3g}")
     for c in ("parameter", "value", "± stderr"):
