@@ -357,12 +357,35 @@ def init(
 
 @app.command()
 @guarded
-def describe(config: ConfigArg, set_: SetOpt = None) -> None:
+def describe(
+    config: ConfigArg,
+    bryson: Annotated[Optional[Path], typer.Option("--bryson", help="YAML of maximum values (states, integrator, "
+                                                                   "u_max): Bryson's-rule q and R.")] = None,
+    write: Annotated[Optional[Path], typer.Option("--write", help="With --bryson: write the config with the "
+                                                                  "weights to this file.")] = None,
+    controller: Annotated[Optional[str], typer.Option("--controller", help="The lqg_i for --bryson.")] = None,
+    set_: SetOpt = None,
+) -> None:
     """The plant: states in the order the LQG weights use (with units), inputs, outputs, poles, zeros, DC gains."""
     from nanotune.config import load_config
-    from nanotune.runs.describe import describe_config
+    from nanotune.config.yamlio import read_yaml_mapping
+    from nanotune.io.results import write_yaml
+    from nanotune.runs.describe import bryson_weights, describe_config
+    from nanotune.system import portable_data
 
     loaded = load_config(config, set_ or [])
+    if bryson is not None:
+        mx, _ = read_yaml_mapping(bryson)
+        name, w = bryson_weights(loaded, mx, controller)
+        console.print(f"Bryson's rule for {name}: q = {w['q']}, R = {w['R']:.6g}", markup=False)
+        if write is not None:
+            if write.exists():
+                raise ConfigError(f"{write} exists: --write does not overwrite files", "--write")
+            data = portable_data(loaded)
+            data["controllers"][name] = {**data["controllers"][name], "q": w["q"], "R": w["R"]}
+            write_yaml(write, data)
+            console.print(f"wrote {write}", markup=False)
+        return
     d = describe_config(loaded)
     t = Table(title=f"{escape(loaded.config.plant.kind)} plant: {len(d.states)} states"
               + (" (discrete, z)" if d.discrete else ""))

@@ -55,6 +55,8 @@ class RobustResult:
         Drawn parameter values per sample (SI).
     results : tuple of dict
         Per sample: ``stable``, ``spectral_radius`` and the figures.
+    nominal : dict
+        The same figures on the nominal plant.
     """
 
     controller: str
@@ -67,6 +69,7 @@ class RobustResult:
     worst: dict
     draws: tuple
     results: tuple
+    nominal: dict = None
 
     def drivers(self) -> list[dict]:
         """The parameters ranked by how strongly they drive instability.
@@ -89,7 +92,7 @@ class RobustResult:
         """The ``robust.json`` document (without the per-sample lists)."""
         return {"controller": self.controller, "samples": self.samples, "spread": self.spread, "seed": self.seed,
                 "parameters": list(self.parameters), "stable_fraction": self.stable_fraction,
-                **self.percentiles, "worst": self.worst, "drivers": self.drivers()}
+                **self.percentiles, "worst": self.worst, "drivers": self.drivers(), "nominal": self.nominal}
 
 
 def default_parameters(cfg: Config) -> list[str]:
@@ -201,4 +204,4 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
         {k: percentiles([r[k] for r in stable]) for k in FIGURES},
         {"index": worst, "spectral_radius": results[worst]["spectral_radius"], "parameters": draws[worst],
          "relative": {n: draws[worst][n] / nominal[n] - 1 if nominal[n] else 0.0 for n in names}},
-        tuple(draws), tuple(results))
+        tuple(draws), tuple(results), evaluate(cfg, ctrl, {}))

@@ -74,3 +74,22 @@ def test_compare_two_budget_results(tmp_path):
     (tmp_path / "bad.json").write_text("{}")
     assert runner.invoke(app, ["compare", str(a), str(tmp_path / "bad.json"), "--out",
                                str(tmp_path / "y")]).exit_code == 2
+
+
+def test_bryson_rule_writes_starting_weights(tmp_path):
+    mx = tmp_path / "max.yaml"
+    mx.write_text("u_max: 16.0\nstates: [1.0e-3, 1.0e-7, 2.0, 5.0, 5.0, 1.0e-2, 1.0e-4]\nintegrator: 1.0e-10\n")
+    out = tmp_path / "bryson.yaml"
+    r = runner.invoke(app, ["describe", str(PAPER), "--bryson", str(mx), "--write", str(out)])
+    assert r.exit_code == 0, r.output
+    c = load_config(out).config.controllers["lqg_i"]
+    q = [float(w) for w in c.q]
+    assert q == pytest.approx([1e6, 1e14, 0.25, 0.04, 0.04, 1e4, 1e8, 1e20], rel=1e-12)  # 1/x_max^2
+    assert float(c.R) == pytest.approx(1 / 16.0**2, rel=1e-12)  # 1/u_max^2
+    r = runner.invoke(app, ["budget", str(out), "--controller", "lqg_i", "--out", str(tmp_path / "b"),
+                            "--set", "analysis.grid.points=300"])
+    assert r.exit_code == 0, r.output
+    mx.write_text("u_max: 16.0\nstates: [1.0, 2.0]\nintegrator: 1.0\n")
+    r = runner.invoke(app, ["describe", str(PAPER), "--bryson", str(mx)])
+    assert r.exit_code == 2
+    assert "expected 7 maximum values" in r.output

@@ -320,6 +320,20 @@ def test_a_sweep_runs_simulate_and_fit_jobs(tmp_path):
     assert r.exit_code == 0, r.output
 
 
+def test_robust_reports_the_nominal_figures(tmp_path):
+    r = runner.invoke(app, ["robust", str(PAPER), "--samples", "4", "--set", "analysis.grid.points=400",
+                            "--out", str(tmp_path / "r")])
+    assert r.exit_code == 0, r.output
+    nom = json.loads((tmp_path / "r" / "robust.json").read_text())["nominal"]
+    b = runner.invoke(app, ["budget", str(PAPER), "--controller", "lqg_i", "--set", "analysis.grid.points=400",
+                            "--out", str(tmp_path / "b")])
+    assert b.exit_code == 0, b.output
+    c = json.loads((tmp_path / "b" / "budget.json").read_text())["controllers"]["lqg_i"]
+    # robust evaluates without the refinement between grid points: 1e-3 on a 400-point grid
+    assert nom["f3db_hz"] == pytest.approx(c["f3db_hz"], rel=1e-3)
+    assert nom["rms_m_total"] == pytest.approx(c["rms_m"]["total"], rel=1e-3)
+
+
 def test_robust_min_stable_fails_and_ranks_the_drivers(tmp_path):
     """The unconstrained 500 Hz stage is one drift away from instability: robust names what drives it."""
     stage = Path(__file__).parent / "data" / "stage500_tuned.yaml"

@@ -41,14 +41,14 @@ def plot_frf_fits(problems: dict, results: dict) -> Figure:
         f = m.frf.f_hz
         ax_m, ax_p = axes[0, j], axes[1, j]
         ax_m.semilogx(f, 20 * np.log10(np.abs(m.frf.H)), ".", ms=2, color="0.3", label="measured")
-        ax_p.semilogx(f, np.degrees(np.angle(m.frf.H)), ".", ms=2, color="0.3")
+        ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(m.frf.H))), ".", ms=2, color="0.3")
         H0 = first.model_response(first.x0)[sl]
         ax_m.semilogx(f, 20 * np.log10(np.abs(H0)), ":", color="0.6", label="start")
-        ax_p.semilogx(f, np.degrees(np.angle(H0)), ":", color="0.6")
+        ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(H0))), ":", color="0.6")
         for name, p in problems.items():
             H = p.model_response(results[name].x)[sl]
             ax_m.semilogx(f, 20 * np.log10(np.abs(H)), label=f"{name} ({results[name].residual_rms_db:.2f} dB rms)")
-            ax_p.semilogx(f, np.degrees(np.angle(H)))
+            ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(H))))
         ax_m.set_title(f"{m.transfer}  ({Path(m.frf.file).name})")
         ax_m.set_ylabel(f"|H| [dB re 1 {UNITS[m.transfer]}]")
         ax_p.set_ylabel("phase [deg]")

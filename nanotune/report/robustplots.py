@@ -29,6 +29,10 @@ def plot_histograms(r) -> Figure:
         v = np.array([x[k] for x in res if x.get(k) is not None and np.isfinite(x[k])]) * sc
         if v.size:
             ax.hist(v, bins=25, color="tab:blue", alpha=0.8)
+        nom = (r.nominal or {}).get(k)
+        if nom is not None and np.isfinite(nom):
+            ax.axvline(nom * sc, color="r", lw=1.5, label="nominal")
+            ax.legend(fontsize=7)
         ax.set_xlabel(label)
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("samples")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
+
+from nanotune.errors import ConfigError
 from nanotune.plant.describe import PlantDescription, describe
 from nanotune.system import build_plant
 
@@ -20,3 +23,45 @@ def describe_config(loaded) -> PlantDescription:
         See :func:`nanotune.plant.describe.describe`.
     """
     return describe(build_plant(loaded.config.plant))
+
+
+def bryson_weights(loaded, max_values: dict, controller: str | None = None) -> tuple[str, dict]:
+    """Bryson's-rule LQR weights ``q_i = 1/x_i,max^2``, ``R = 1/u_max^2`` for an ``lqg_i`` controller.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+    max_values : dict
+        ``u_max`` (V), ``states`` (the largest acceptable value of each plant state, in its unit, in
+        the order of :func:`describe_config`) and ``integrator`` (of ``z_I``, m s).
+    controller : str, optional
+        The ``lqg_i`` controller (default: the first).
+
+    Returns
+    -------
+    name : str
+        The controller.
+    weights : dict
+        ``{"q": [...], "R": float}``.
+
+    Raises
+    ------
+    ConfigError
+        No ``lqg_i``, or maximum values of the wrong length, sign or kind.
+    """
+    cfg = loaded.config
+    names = [n for n, c in cfg.controllers.items() if c.kind == "lqg_i"]
+    name = controller or (names[0] if names else None)
+    if name is None or name not in names:
+        raise ConfigError("Bryson's rule writes lqg_i weights: the config has no such controller" if not names
+                          else f"{controller!r} is not an lqg_i controller (have: {', '.join(names)})", "--bryson")
+    n = cfg.plant.n_states
+    states, u_max, z_max = max_values.get("states"), max_values.get("u_max"), max_values.get("integrator")
+    if not isinstance(states, list) or len(states) != n:
+        raise ConfigError(f"states: expected {n} maximum values, one per plant state (nanotune describe lists them)",
+                          "--bryson", "states")
+    vals = [*states, z_max, u_max]
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 and np.isfinite(v) for v in vals):
+        raise ConfigError("states, integrator and u_max must be positive numbers", "--bryson")
+    return name, {"q": [1.0 / float(v) ** 2 for v in (*states, z_max)], "R": 1.0 / float(u_max) ** 2}
