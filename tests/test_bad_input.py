@@ -167,6 +167,7 @@ def test_out_never_replaces_a_users_folder_or_file(tmp_path):
     assert not list(tmp_path.glob(".*tmp-*"))
 
 
+@pytest.mark.slow
 def test_unstable_controller_has_null_figures(tmp_path):
     text = E.replace("k_i: 7.05e+9                    # V/(m s)", "k_i: 7.05e+12")
     cfg = tmp_path / "c.yaml"
@@ -278,6 +279,7 @@ def test_a_full_disk_or_a_read_only_parent_is_one_line_and_leaves_nothing(tmp_pa
     assert not list(tmp_path.glob(".res.*"))
 
 
+@pytest.mark.slow
 def test_a_results_folder_of_an_earlier_nanotune_is_replaced(tmp_path):
     """Folders written before the marker existed carry nanotune's provenance.json: they are nanotune's."""
     old = tmp_path / "old"

@@ -42,6 +42,7 @@ def test_budget_writes_results(tmp_path):
     assert "analysis:\n  grid:\n    f_min_hz: 0.1\n    points: 400" in (out / "config.resolved.yaml").read_text()
 
 
+@pytest.mark.slow
 def test_budget_one_controller(tmp_path):
     out = tmp_path / "res"
     r = runner.invoke(app, ["budget", str(PAPER), "--controller", "cc", "--set", "analysis.grid.points=300",

@@ -100,6 +100,7 @@ def test_an_unreachable_target_is_no_success_and_strict_exits_1(tmp_path):
     assert r.exit_code == 0  # without --strict an unmet target is reported, not an error
 
 
+@pytest.mark.slow
 def test_constraints_tune_other_controller_kinds(tmp_path):
     cfg = ROOT / "configs" / "eielsen2011.yaml"
     out = tmp_path / "pi"

@@ -39,6 +39,7 @@ def test_describe_cli_prints_states_and_weights():
     assert "inf" in r.output  # a double integrator: no finite DC gain
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["vca_stage", "transfer_function", "state_space"])
 def test_init_writes_a_starter_config_that_runs_budget(tmp_path, kind):
     cfg = tmp_path / f"{kind}.yaml"
@@ -52,6 +53,7 @@ def test_init_writes_a_starter_config_that_runs_budget(tmp_path, kind):
     assert runner.invoke(app, ["init", "nope"]).exit_code == 2
 
 
+@pytest.mark.slow
 def test_compare_two_budget_results(tmp_path):
     a, b, o = tmp_path / "a", tmp_path / "b", tmp_path / "o"
     for out, sets in ((a, []), (b, ["--set", "plant.m=0.055"])):
@@ -76,6 +78,7 @@ def test_compare_two_budget_results(tmp_path):
                                str(tmp_path / "y")]).exit_code == 2
 
 
+@pytest.mark.slow
 def test_bryson_rule_writes_starting_weights(tmp_path):
     mx = tmp_path / "max.yaml"
     mx.write_text("u_max: 16.0\nstates: [1.0e-3, 1.0e-7, 2.0, 5.0, 5.0, 1.0e-2, 1.0e-4]\nintegrator: 1.0e-10\n")

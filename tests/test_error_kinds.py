@@ -70,6 +70,7 @@ def test_continuous_budget_equals_the_closed_form_average_variance():
     assert abs(C / V - 1) > 0.05  # the case is one where the two errors really differ
 
 
+@pytest.mark.slow
 def test_budget_json_names_the_error_kind_and_the_content_above_nyquist(tmp_path):
     p = tmp_path / "c.yaml"
     import yaml

@@ -28,6 +28,7 @@ LINEAR = STAGE.replace("model: constant_inductance,", "model: constant_inductanc
 
 
 # DC current gain (closed form): the series resistances, with the filter's 2 R_L1 on the switched amplifier
+@pytest.mark.slow
 @pytest.mark.parametrize(("text", "states", "i_dc"), [(STAGE, 6, 1 / (3.5 + 2 * 0.05)), (LINEAR, 3, 1 / 3.5)],
                          ids=["switched", "linear"])
 def test_stage_with_l_vca_runs_budget_optimize_simulate(tmp_path, text, states, i_dc):

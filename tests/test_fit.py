@@ -168,6 +168,7 @@ def test_constant_inductance_deviates_at_high_frequency():
     assert res["constant_inductance"][1] > 3 * res["constant_inductance"][0]
 
 
+@pytest.mark.slow
 def test_fitted_yaml_runs_in_budget(recovered, tmp_path):
     r = runner.invoke(app, ["budget", str(recovered / "fitted.yaml"), "--controller", "lqg_i",
                             "--set", "analysis.grid.points=300", "--out", str(tmp_path / "b")])

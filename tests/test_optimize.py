@@ -74,6 +74,7 @@ def test_results_folder(detuned_run):
     assert g["Ts"] == 2e-5
 
 
+@pytest.mark.slow
 def test_tuned_yaml_runs_in_budget(detuned_run, tmp_path):
     tuned = detuned_run / "tuned.yaml"
     r = runner.invoke(app, ["budget", str(tuned), "--controller", "lqg_i", "--out", str(tmp_path / "b")])

@@ -28,6 +28,7 @@ def _browser():
     return exe
 
 
+@pytest.mark.slow
 def test_budget_report_has_tables_and_every_figure_and_renders(tmp_path):
     out = tmp_path / "b"
     r = runner.invoke(app, ["budget", str(ROOT / "configs" / "pechgraber2024.yaml"), "--out", str(out),
@@ -57,6 +58,7 @@ def test_budget_report_has_tables_and_every_figure_and_renders(tmp_path):
     assert np.std(img) > 0.05  # tables and figures drawn, not an empty page
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["robust", "optimize"])
 def test_every_command_writes_a_report(tmp_path, command):
     extra = ["--samples", "3", "--min-stable", "0"] if command == "robust" else ["--max-iter", "2"]

@@ -113,6 +113,7 @@ def test_saturation_is_applied_and_reported():
     assert np.max(np.abs(run.u)) == pytest.approx(cfg.plant.V_s)
 
 
+@pytest.mark.slow
 def test_step_window_follows_the_bandwidth(tmp_path):
     """A slow loop (the XY stage, 44 Hz) needs a longer step run than 20 ms: the default is 20 / bandwidth."""
     from nanotune.simulate.run import step_window

@@ -178,6 +178,7 @@ def test_current_sensor_needs_a_current_output(tmp_path):
         load_data(data)
 
 
+@pytest.mark.slow
 def test_budget_json_single_loop(tmp_path):
     out = tmp_path / "e"
     r = runner.invoke(app, ["budget", str(EIELSEN), "--out", str(out)])
@@ -191,6 +192,7 @@ def test_budget_json_single_loop(tmp_path):
     assert 0 < c["disk_margin"]["alpha"] < 2
 
 
+@pytest.mark.slow
 def test_damping_pi_flatness_tuning_reaches_the_paper_optimum(tmp_path):
     """Eielsen eq. (22): k_p fixed at 1 V/um, k_i in [0, 23.9 k_i*] from k_i = 1000 V/(s um) and 1 kHz.
 

@@ -320,6 +320,7 @@ def test_a_sweep_runs_simulate_and_fit_jobs(tmp_path):
     assert r.exit_code == 0, r.output
 
 
+@pytest.mark.slow
 def test_robust_reports_the_nominal_figures(tmp_path):
     r = runner.invoke(app, ["robust", str(PAPER), "--samples", "4", "--set", "analysis.grid.points=400",
                             "--out", str(tmp_path / "r")])

@@ -63,7 +63,6 @@ def plot_frf_fits(problems: dict, results: dict) -> Figure:
             ax_c.set_ylim(0, 1.05)
             ax_c.grid(True, which="both", alpha=0.3)
         axes[-1, j].set_xlabel("frequency [Hz]")
-    fig.tight_layout()
     return fig
 
 
@@ -96,7 +95,6 @@ def plot_residuals(problems: dict, results: dict) -> Figure:
         axes[0, j].legend(fontsize=7)
         for ax in axes[:, j]:
             ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
     return fig
 
 
@@ -125,7 +123,6 @@ def plot_correlation(result) -> Figure:
             ax.text(j, i, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=7)
     fig.colorbar(im, ax=ax, label="correlation [1]")
     ax.set_title("parameter correlation")
-    fig.tight_layout()
     return fig
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
 
 from nanotune.noise.locations import SENSITIVITY_UNITS, UNITS
 from nanotune.report.figures import subplots
@@ -11,6 +12,17 @@ from nanotune.report.figures import subplots
 
 def _db(x):
     return 20 * np.log10(np.maximum(np.abs(x), 1e-300))
+
+
+def _grid(ax) -> None:
+    """Major grid lines, and minor ones along the frequency axis only.
+
+    A log y axis over 20 decades with minor grid lines takes a second to draw.
+    """
+    if ax.get_yscale() == "log":  # no minor ticks on a y axis over many decades: they dominate the drawing time
+        ax.yaxis.set_minor_locator(NullLocator())
+    ax.grid(True, which="major", alpha=0.3)
+    ax.grid(True, which="minor", axis="x", alpha=0.15)
 
 
 def _clip_db(ax, curves: list, span_db: float = 120.0) -> None:
@@ -61,7 +73,7 @@ def plot_sensitivities(analyses, system) -> Figure:
         ax2.set_ylabel(f"PSD [{UNITS[src.location]}]")
         ax2.set_title(f"{src.name}: one-sided PSD")
         for x in (ax, ax2):
-            x.grid(True, which="both", alpha=0.3)
+            _grid(x)
     for x in axes[-1]:
         x.set_xlabel("frequency [Hz]")
     return fig
@@ -168,7 +180,7 @@ def plot_error_psd(analyses) -> Figure:
                 ax.loglog(b.f_hz[pos], p[pos], label=f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms", **style)
         ax.set_title(f"{a.name}: position-error PSD ({a.error_kind})")
         ax.set_xlabel("frequency [Hz]")
-        ax.grid(True, which="both", alpha=0.3)
+        _grid(ax)
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("PSD of the position error [m²/Hz]")
     return fig
@@ -197,10 +209,9 @@ def plot_cumulative(analyses) -> Figure:
         ax.set_yscale("log")
         ax.set_title(a.name)
         ax.set_xlabel("frequency [Hz]")
-        ax.grid(True, which="both", alpha=0.3)
+        _grid(ax)
         ax.legend(fontsize=8)
     axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
-    fig.tight_layout()
     return fig
 
 
@@ -231,7 +242,6 @@ def plot_st(analyses, labels: list[str] | None = None) -> Figure:
     a1.axhline(-3, color="0.5", ls=":")
     a1.set_ylim(-60, 10)
     a2.set_xlabel("frequency [Hz]")
-    fig.tight_layout()
     return fig
 
 

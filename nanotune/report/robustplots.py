@@ -38,5 +38,4 @@ def plot_histograms(r) -> Figure:
     axes[0].set_ylabel("samples")
     fig.suptitle(f"{r.controller}: ±{r.spread * 100:g} % on {len(r.parameters)} parameters, "
                  f"{r.samples} samples, stable {r.stable_fraction * 100:.1f} %")
-    fig.tight_layout()
     return fig

@@ -39,7 +39,6 @@ def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     a1.set_xlim(-0.5, max(((r.step.t[-1] - r.t_step) * 1e3 for r in runs.values()), default=10.0))
-    fig.tight_layout()
     return fig
 
 
@@ -74,7 +73,6 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
         a2.set_xlabel("EPDF [1/nm]")
         a2.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time [ms]")
-    fig.tight_layout()
     return fig
 
 
@@ -110,5 +108,4 @@ def plot_sim_vs_budget(runs: dict, system) -> Figure:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
-    fig.tight_layout()
     return fig

@@ -50,5 +50,4 @@ def plot_scatter(rows: list[dict], command: str) -> Figure:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     ax.set_title("sweep: rms against bandwidth")
-    fig.tight_layout()
     return fig
