@@ -61,9 +61,11 @@ def test_four_job_sweep_with_a_failed_requirement(four):
     s = json.loads((out / "summary.json").read_text())
     assert len(s["jobs"]) == 4
     assert (out / "scatter.png").is_file()
+    assert (out / "report.html").is_file()
     for row in s["jobs"]:
         assert (out / "jobs" / row["sha256"] / "manifest.json").is_file()
         assert (out / "jobs" / row["sha256"] / "budget.json").is_file()
+        assert (out / "jobs" / row["sha256"] / "report.html").is_file()
 
 
 @pytest.mark.slow

@@ -46,6 +46,7 @@ import yaml
 from nanotune.config.loader import load_data
 from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
+from nanotune.report.html import write_report
 from nanotune.runs.budget import budget_into
 from nanotune.runs.export import export_into
 from nanotune.runs.fit import fit_into
@@ -246,6 +247,7 @@ def run_job(payload: dict) -> dict:
     try:
         loaded = load_data(copy.deepcopy(payload["data"]), payload["id"], base=Path(payload["base_dir"]))
         doc = _run_command(payload["command"], payload["options"], loaded, tmp, payload["id"])
+        write_report(tmp, payload["command"], doc)
         ok, req = evaluate_requirements(doc, payload["require"])
         row.update({"status": "ok" if ok else "failed-requirement", "requirements": req,
                     "metrics": main_metrics(payload["command"], doc), "message": ""})

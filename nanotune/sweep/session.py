@@ -23,6 +23,7 @@ from nanotune.config.yamlio import read_yaml_mapping
 from nanotune.errors import ConfigError
 from nanotune.io.results import check_replaceable, is_results_folder, to_jsonable, write_marker
 from nanotune.report.figures import save_figure
+from nanotune.report.html import write_report
 from nanotune.report.sweepplots import plot_scatter
 from nanotune.runs.common import with_schema
 from nanotune.sweep.runner import clean_stale, make_jobs, payloads, resumed_row, run_dask, run_local
@@ -244,4 +245,8 @@ def run_sweep(sweep: Path, workers: int | None, scheduler: str | None, resume: b
     write_summary(Path(dest), ordered, spec)
     if spec.command in ("budget", "optimize"):
         save_figure(plot_scatter(ordered, spec.command), Path(dest) / "scatter.png", dpi=120)
+    write_report(Path(dest), "sweep", {"command": spec.command, "jobs": len(ordered),
+                                       "ok": sum(r["status"] == "ok" for r in ordered),
+                                       "rows": [{k: r.get(k) for k in ("job", "status", "message")} | r.get("metrics", {})
+                                                for r in ordered]})
     return ordered, Path(dest), interrupted
