@@ -124,7 +124,7 @@ def evaluate(cfg: Config, ctrl: DiscreteController, drawn: dict) -> dict:
     """
     try:
         c = cfg.model_copy(update={"plant": perturb.with_values(cfg.plant, drawn)})
-        a = analyse(build_system(c), ctrl, refine=False)
+        a = analyse(build_system(c), ctrl, refine=False, above_nyquist=False)  # robust reports no such figure
     except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
         return {"stable": False, "spectral_radius": float("inf"), "error": str(exc)}
     return {"stable": a.stable, "spectral_radius": a.spectral_radius, "f3db_hz": a.f3db_hz,

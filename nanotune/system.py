@@ -352,7 +352,8 @@ def _point_fn(system: System, ctrl: DiscreteController):
     return at
 
 
-def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bool = True) -> Analysis:
+def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bool = True,
+            above_nyquist: bool = True) -> Analysis:
     """Evaluate one controller: stability, S, T, margins, figures and budgets.
 
     Parameters
@@ -366,6 +367,9 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     refine : bool
         Refine crossings and peaks by evaluating between grid points
         (exact to ~1e-9 relative); otherwise interpolate on the grid.
+    above_nyquist : bool
+        In the hybrid domain, also the budget above the Nyquist frequency (a second frequency
+        evaluation of the loop; callers that do not report it skip it).
 
     Returns
     -------
@@ -392,7 +396,8 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     mm = metrics.modulus_margin(f, cl.loop, (lambda x: at(x).loop) if at else None)
     bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
     bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
-    above, tail = _above_nyquist(system, ctrl) if system.sampled.domain == "hybrid" else (None, None)
+    hybrid = above_nyquist and system.sampled.domain == "hybrid"
+    above, tail = _above_nyquist(system, ctrl) if hybrid else (None, None)
     return Analysis(name, ctrl, bool(rho < 1.0), rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
                     system.config.analysis.bandwidth, system.sampled.domain, above, tail)
 
