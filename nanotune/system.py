@@ -197,8 +197,9 @@ def sampled_plant(cfg: Config, spec, plant: StateSpace | None = None) -> Sampled
     plant = plant if plant is not None else build_plant(spec)
     fl = cfg.filters
     filt = (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None)
+    states = any(c.kind == "lqr" for c in cfg.controllers.values())  # a state feedback measures the states
     return SampledPlant(plant, cfg.sampling.Ts, filt[:plant.C.shape[0]], cfg.analysis.domain,
-                        getattr(spec, "delay_s", 0.0))
+                        getattr(spec, "delay_s", 0.0), states)
 
 
 @dataclass(frozen=True)

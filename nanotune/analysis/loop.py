@@ -111,6 +111,10 @@ class SampledPlant:
         ``hybrid``, ``discrete`` or ``continuous`` (see module docstring).
     delay_s : float
         Input delay of the plant in s.
+    state_outputs : bool
+        The plant's states are measured as well (exactly, at the sampling
+        instants, after the measured outputs): the inputs of a state feedback
+        (``kind: lqr``). A controller with fewer inputs uses the first ones.
     """
 
     plant: StateSpace
@@ -118,6 +122,7 @@ class SampledPlant:
     filter_hz: tuple
     domain: str = "hybrid"
     delay_s: float = 0.0
+    state_outputs: bool = False
 
     def __post_init__(self) -> None:
         if len(self.filter_hz) != self.plant.C.shape[0]:
@@ -136,6 +141,16 @@ class SampledPlant:
     def ny(self) -> int:
         """Number of measured outputs."""
         return self.plant.C.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of signals a controller may use: the measured outputs, then the states if measured."""
+        return self.ny + (self.plant.n if self.state_outputs else 0)
+
+    def _state_rows(self, n_total: int) -> tuple[np.ndarray, np.ndarray]:
+        """Output rows ``[I_n, 0]`` measuring the plant's states in a model with ``n_total`` states."""
+        n = self.plant.n if self.state_outputs else 0
+        return np.eye(n, n_total), np.zeros((n, 1))
 
     @property
     def continuous(self) -> bool:
@@ -160,6 +175,7 @@ class SampledPlant:
         B = np.vstack([P.B, np.zeros((nf, 1))])
         C = np.zeros((1 + ny, n + nf))
         D = np.zeros((1 + ny, 1))
+        Cs, Ds = self._state_rows(n + nf)
         C[0, :n] = P.C[0]
         D[0] = P.D[0]
         j = n
@@ -174,7 +190,7 @@ class SampledPlant:
                 A[j, j] = -wc
                 C[1 + row, j] = 1.0
                 j += 1
-        return StateSpace(A, B, C, D)
+        return StateSpace(A, B, np.vstack([C, Cs]), np.vstack([D, Ds]))
 
     def discrete(self) -> StateSpace:
         """The sampled plant (ZOH, filters, delay states) with outputs ``[x, y_meas...]``.
@@ -187,8 +203,9 @@ class SampledPlant:
     def _discrete(self) -> StateSpace:
         P = self.plant
         if P.Ts is not None:
-            C = np.vstack([P.C[:1], P.C])
-            D = np.vstack([P.D[:1], P.D])
+            Cs, Ds = self._state_rows(P.n)
+            C = np.vstack([P.C[:1], P.C, Cs])
+            D = np.vstack([P.D[:1], P.D, Ds])
             if self.delay_s:
                 ell = int(round(self.delay_s / self.Ts))
                 if abs(ell * self.Ts - self.delay_s) > 1e-9 * self.Ts:
@@ -224,10 +241,15 @@ class SampledPlant:
         """
         f_hz = np.asarray(f_hz, dtype=float)
         w = 2 * np.pi * f_hz
-        G = freqresp(self.plant, f_hz)[:, :, 0]
+        P = self.plant
+        G = freqresp(P, f_hz)[:, :, 0]
+        F = self.filters(f_hz)
+        if self.state_outputs:
+            # the states' responses, unfiltered
+            G = np.hstack([G, freqresp(StateSpace(P.A, P.B, np.eye(P.n), np.zeros((P.n, 1)), P.Ts), f_hz)[:, :, 0]])
+            F = np.hstack([F, np.ones((F.shape[0], P.n))])
         if self.delay_s:
             G = G * np.exp(-1j * w * self.delay_s)[:, None]
-        F = self.filters(f_hz)
         if self.plant.Ts is not None:
             Px, Pm = G[:, 0], G
         elif self.domain == "hybrid":
@@ -245,7 +267,7 @@ class SampledPlant:
             z = np.exp(1j * w * self.Ts)
             H = freqresp_matrices(d.A, d.B, d.C, d.D, z)[:, :, 0]
             Px, Pm = H[:, 0], H[:, 1:]
-        return PlantResponse(f_hz, G, F, Px, Pm)
+        return PlantResponse(f_hz, G, F, Px, Pm, self.ny)
 
 
 def _delay_states(P: StateSpace, ell: int) -> StateSpace:
@@ -279,6 +301,8 @@ class PlantResponse:
         True position per sampled control value, through the hold (m/V).
     Pm : numpy.ndarray
         Measurements per sampled control value (m/V, A/V), shape ``(nf, 2)``.
+    n_meas : int or None
+        Measured outputs among the columns (the rest are measured states); all when ``None``.
     """
 
     f_hz: np.ndarray
@@ -286,6 +310,7 @@ class PlantResponse:
     F: np.ndarray
     Px: np.ndarray
     Pm: np.ndarray
+    n_meas: int | None = None
 
 
 
@@ -342,6 +367,8 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations:
     ClosedLoop
         T, S, loop gain and the error sensitivities of the locations.
     """
+    if G_uy.shape[1] < pr.Pm.shape[1]:  # a controller using only the first signals
+        G_uy = np.hstack([G_uy, np.zeros((G_uy.shape[0], pr.Pm.shape[1] - G_uy.shape[1]), dtype=G_uy.dtype)])
     Lp = np.einsum("fi,fi->f", G_uy, pr.Pm)
     delta = 1.0 - Lp
     T = pr.Px * G_ur / delta
@@ -358,7 +385,7 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations:
         "position_sensor": (on_x, zero),
         "input_voltage": (pr.F * pr.G, pr.G[:, 0]),
     }
-    if ny > 1:
+    if (pr.n_meas or ny) > 1:
         entries["current_sensor"] = (np.stack([zero, pr.F[:, 1]] + [zero] * (ny - 2), 1), zero)
     sens, ctrl_err = {}, {}
     want = set(locations) | {"output_disturbance"} if locations is not None else set(LOCATIONS)
@@ -397,7 +424,8 @@ def closed_loop_poles(sp: SampledPlant, ctrl: DiscreteController, plant_d: State
     d = plant_d if plant_d is not None else sp.discrete()
     if (ctrl.Ts is None) != (d.Ts is None):
         raise ModelError("a continuous controller needs the continuous domain, a sampled one a sampled domain")
-    Cm, Dm = d.C[1:], d.D[1:]
+    nu = ctrl.By.shape[1]
+    Cm, Dm = d.C[1:1 + nu], d.D[1:1 + nu]
     if np.any(Dm) and np.any(ctrl.Dy):
         raise ModelError("algebraic loop: plant and controller both have feedthrough")
     Acl = np.block([

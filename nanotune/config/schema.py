@@ -620,8 +620,131 @@ class TransferFunctionControllerSpec(TransferFunctionForm):
         return self
 
 
+DiagEntry = Union[NonNegativeFloat, Weight]
+Matrix = tuple[tuple[Real, ...], ...]
+
+
+class ModelReductionSpec(Spec):
+    """The design model: the plant's realisation, or its balanced truncation to ``order`` states."""
+
+    order: PositiveInt | None = Field(None, description="balanced truncation of the (stable) plant to this many "
+                                                        "states before the design; none: the plant's realisation")
+
+
+class StateFeedbackSpec(Spec):
+    """Weights common to ``lqr`` and ``lqg``: a discrete LQR on the ZOH-discretised design model.
+
+    The states are those of the design model: the plant's realisation in
+    the order ``nanotune describe`` lists, or with ``model.order`` the
+    balanced states ordered by Hankel singular value (largest first).
+    """
+
+    Q: Union[tuple[DiagEntry, ...], Matrix] = Field(
+        description="state weight of sum x'Qx + u'Ru: its diagonal (one entry per design-model state, "
+                    "each a number >= 0 or {value, vary, min, max}) or the full symmetric matrix")
+    R: WeightValue = Field(description="input weight, 1/V^2 (a number or {value, vary, min, max})")
+    integrator: WeightValue | None = Field(
+        None, description="weight on an integrator state z[k+1] = z[k] + Ts (x_d - x_meas), 1/(m s)^2; "
+                          "the reference then enters through the steady state (as lqg_i), not through N")
+    precompensator: Union[Literal["dc"], Real] = Field(
+        "dc", description="reference gain N of u = -K x + N x_d (V/m): dc = unit DC gain of the design "
+                          "model's closed loop, or a number (ignored with integrator)")
+    model: ModelReductionSpec = Field(ModelReductionSpec(), description="the design model")
+
+
+class LqrSpec(StateFeedbackSpec):
+    """``kind: lqr`` -- discrete state feedback ``u = -K x + N x_d`` with every plant state measured.
+
+    For analysis (the LQR row of Antoniak et al., Table I): the loop
+    measures the plant's states exactly, without noise or filters, at the
+    sampling instants. Its sensitivity ``S`` to an output disturbance is 1
+    (nothing measures the position); the loop broken at the plant input,
+    its margins and ``1/(1 + L)`` are the figures of a state feedback.
+    """
+
+    kind: Literal["lqr"]
+
+
+class LqgSpec(StateFeedbackSpec):
+    """``kind: lqg`` -- discrete LQR plus a Kalman filter on the measured outputs, on any plant.
+
+    The filter's model is ``x[k+1] = Phi x + Gamma u + w``, ``y = C x + v``
+    with ``cov(w) = W`` (per state of the design model) and ``cov(v) = V``
+    (per measured output: the position, m^2, and a measured current, A^2).
+    """
+
+    kind: Literal["lqg"]
+    W: Union[tuple[DiagEntry, ...], Matrix] = Field(
+        description="process-noise covariance: its diagonal (one entry per design-model state) or the full matrix")
+    V: Union[WeightValue, tuple[WeightValue, ...]] = Field(
+        description="measurement-noise covariance per measured output (m^2, A^2)")
+    estimator: Literal["predictor", "current"] = Field("predictor", description="predictor or current form")
+
+
+class WeightShapeSpec(Spec):
+    """A first-order weight through three points (as MATLAB ``makeweight``).
+
+    ``W(s) = (h s + d w0)/(s + w0)``, ``d`` and ``h`` the DC and high-frequency
+    gains, ``w0`` such that ``|W(j crossover)| = 1``; ``d`` and ``h`` lie on
+    opposite sides of 0 dB.
+    """
+
+    dc_gain_db: Real = Field(description="gain at DC, dB")
+    hf_gain_db: Real = Field(description="gain at high frequency, dB")
+    crossover_rad_s: PositiveFloat = Field(description="frequency of 0 dB, rad/s")
+
+    @model_validator(mode="after")
+    def _sides(self) -> WeightShapeSpec:
+        if self.dc_gain_db * self.hf_gain_db >= 0:
+            raise ValueError("dc_gain_db and hf_gain_db must lie on opposite sides of 0 dB")
+        return self
+
+
+class WeightTfSpec(Spec):
+    """A weight as a proper transfer function in s."""
+
+    num: tuple[Real, ...] = Field(min_length=1, description="numerator coefficients, highest power first")
+    den: tuple[Real, ...] = Field(min_length=1, description="denominator coefficients, highest power first")
+
+    @model_validator(mode="after")
+    def _proper(self) -> WeightTfSpec:
+        if not any(self.den):
+            raise PathError("den", "the denominator is zero")
+        if _degree(self.num) > _degree(self.den):
+            raise ValueError("an improper weight: the numerator's degree exceeds the denominator's")
+        return self
+
+
+WeightFn = Union[WeightShapeSpec, WeightTfSpec, PositiveFloat]
+
+
+class MixsynSpec(Spec):
+    """``kind: mixsyn`` -- H-infinity mixed-sensitivity synthesis on the position error.
+
+    Minimises ``gamma = ||[W1 S; W2 K S; W3 T]||_inf`` (python-control ``mixsyn``,
+    needs slycot: ``pip install "nanotune[hinf]"``) on the continuous plant's
+    position path (the design model), then discretises ``K(s)``; ``order``
+    reduces ``K`` by balanced truncation first. Each weight is a transfer
+    function, a first-order shape or a constant; W2 and W3 may be omitted.
+    """
+
+    kind: Literal["mixsyn"]
+    W1: WeightFn = Field(description="weight on S (performance)")
+    W2: WeightFn | None = Field(None, description="weight on K S (control effort)")
+    W3: Union[WeightFn, Literal["inverse_W1"]] | None = Field(
+        None, description="weight on T (robustness); inverse_W1 for W1^-1 as Antoniak et al.")
+    synthesis: Literal["sampled", "continuous"] | None = Field(
+        None, description="sampled: on the ZOH-discretised model in the w-plane (gamma of the sampled loop; the "
+                          "default in the hybrid and discrete domains); continuous: on G(s), then discretised")
+    order: PositiveInt | None = Field(None, description="reduce the controller to this order (balanced truncation)")
+    model: ModelReductionSpec = Field(ModelReductionSpec(), description="the design model")
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of K(s) "
+                                               "(synthesis: continuous; a sampled one maps back by Tustin)")
+
+
 ControllerSpec = Annotated[Union[LqgISpec, CascadeSpec, CascadeKfSpec, PidSpec, LeadLagSpec, DampingPiSpec,
-                                 TransferFunctionControllerSpec], Field(discriminator="kind")]
+                                 TransferFunctionControllerSpec, LqrSpec, LqgSpec, MixsynSpec],
+                           Field(discriminator="kind")]
 
 
 class GridSpec(Spec):

@@ -10,6 +10,9 @@ from nanotune.config.schema import (
     DampingPiSpec,
     LeadLagSpec,
     LqgISpec,
+    LqgSpec,
+    LqrSpec,
+    MixsynSpec,
     PidSpec,
     TransferFunctionControllerSpec,
     param_value,
@@ -17,7 +20,9 @@ from nanotune.config.schema import (
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
 from nanotune.design.lqgi import design_kalman, design_lqg_i
+from nanotune.design.hinf import design_mixsyn
 from nanotune.design.siso import build_siso
+from nanotune.design.statefb import design_lqg, design_lqr
 from nanotune.errors import DesignError
 from nanotune.plant.statespace import StateSpace, zoh_matrices
 
@@ -37,8 +42,8 @@ def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = Fals
 
     Parameters
     ----------
-    spec : LqgISpec or CascadeSpec or CascadeKfSpec
-        Controller spec.
+    spec : ControllerSpec
+        Controller spec (any kind).
     plant : StateSpace
         Continuous plant, input ``u`` (V), outputs ``[x (m), i (A)]``.
     Ts : float
@@ -60,6 +65,12 @@ def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = Fals
     ny = plant.C.shape[0]
     if isinstance(spec, (PidSpec, LeadLagSpec, DampingPiSpec, TransferFunctionControllerSpec)):
         return build_siso(spec, ny, None if continuous else Ts)
+    if isinstance(spec, MixsynSpec):
+        return design_mixsyn(spec, plant, ny, None if continuous else Ts)
+    if isinstance(spec, (LqrSpec, LqgSpec)):
+        if continuous:
+            raise DesignError(f"{spec.kind} is a sampled design: use domain hybrid or discrete")
+        return design_lqr(spec, plant, Ts) if isinstance(spec, LqrSpec) else design_lqg(spec, plant, Ts)
     if continuous and isinstance(spec, (LqgISpec, CascadeKfSpec)):
         raise DesignError(f"{spec.kind} is a sampled design (Kalman filter): use domain hybrid or discrete")
     if plant.Ts is not None and isinstance(spec, (LqgISpec, CascadeKfSpec)):

@@ -75,6 +75,21 @@ class DiscreteController:
         """Number of controller states."""
         return self.A.shape[0]
 
+    def with_inputs(self, n_inputs: int) -> DiscreteController:
+        """The same controller taking ``n_inputs`` measured signals, the extra ones unused.
+
+        A loop whose plant also measures its states (for a state feedback) offers every
+        controller ``[y_meas, x]``; a controller of the measured outputs ignores the rest.
+        """
+        extra = n_inputs - self.By.shape[1]
+        if extra < 0:
+            raise ValueError(f"the controller uses {self.By.shape[1]} signals, the loop offers {n_inputs}")
+        if extra == 0:
+            return self
+        pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], extra))]))
+        return DiscreteController(self.A, pad(self.By), self.Br, self.C, pad(self.Dy), self.Dr, self.Bu, self.Ts,
+                                  self.kind, self.info)
+
     def points(self, f_hz: np.ndarray) -> np.ndarray:
         """Evaluation points of ``f_hz``: ``z = exp(j 2 pi f Ts)``, or ``s = j 2 pi f`` if continuous."""
         w = 2 * np.pi * np.asarray(f_hz, dtype=float)

@@ -62,13 +62,14 @@ def record(system, ctrl, u_limit: float | None, seed: int = 0) -> tuple[np.ndarr
     ny = ctrl.By.shape[1]
     rng = np.random.default_rng(seed)
     r = np.where(np.arange(STEPS) >= 100, STEP_M, 0.0)
-    noise = rng.standard_normal((STEPS, ny)) * np.array(NOISE[:ny])
+    # measured states (a state feedback's inputs after the outputs) are noise-free
+    noise = rng.standard_normal((STEPS, ny)) * np.array(NOISE[:ny] + (0.0,) * max(ny - len(NOISE), 0))
     lim = np.inf if u_limit is None else u_limit
     A0, By0, Br0 = ctrl.A - ctrl.Bu @ ctrl.C, ctrl.By - ctrl.Bu @ ctrl.Dy, ctrl.Br - ctrl.Bu @ ctrl.Dr
     xp, xc = np.zeros(d.A.shape[0]), np.zeros(ctrl.n)
     y_out, u_out = np.zeros((STEPS, ny)), np.zeros(STEPS)
     for k in range(STEPS):
-        y = d.C[1:] @ xp + noise[k]
+        y = d.C[1:1 + ny] @ xp + noise[k]
         u = float(ctrl.C[0] @ xc + ctrl.Dy[0] @ y + ctrl.Dr[0, 0] * r[k])
         ua = min(max(u, -lim), lim)
         xc = A0 @ xc + By0 @ y + Br0[:, 0] * r[k] + ctrl.Bu[:, 0] * ua

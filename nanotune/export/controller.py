@@ -123,7 +123,8 @@ def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None
     sos = None
     if ny == 1:
         sos = {"r": _sos(ctrl.A, ctrl.Br, ctrl.C, ctrl.Dr).tolist(), "y": _sos(ctrl.A, ctrl.By, ctrl.C, ctrl.Dy).tolist()}
-    meas = MEASUREMENTS[:ny]
+    n_meas = int(ctrl.info.get("n_measured", ny))  # a state feedback's further inputs are the plant's states
+    meas = MEASUREMENTS[:n_meas] + tuple((f"state{k}", "state unit") for k in range(ny - n_meas))
     return ExportedController(name, ctrl.kind, float(ctrl.Ts), ("r", *(m[0] for m in meas)),
                               ("m", *(m[1] for m in meas)), u_limit, real, sos)
 

@@ -25,7 +25,8 @@ def plant_statespace(system: System):
     import control
 
     d = system.plant_d
-    outs = ["x", "x_meas", "i_meas"][: d.C.shape[0]]
+    outs = ["x", "x_meas", "i_meas"][: 1 + system.sampled.ny]
+    outs += [f"state{k}" for k in range(d.C.shape[0] - len(outs))]  # measured states (a state feedback)
     return control.ss(d.A, d.B, d.C, d.D, d.Ts if d.Ts is not None else 0, inputs=["u"], outputs=outs,
                       name="plant")
 

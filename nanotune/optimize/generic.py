@@ -24,6 +24,8 @@ def find_params(spec, prefix: str = "") -> list[tuple[str, Param]]:
             out.append((path, v))
         elif isinstance(v, Spec):
             out += find_params(v, path + ".")
+        elif isinstance(v, tuple):  # a diagonal of weights: entries NAME.0, NAME.1, ...
+            out += [(f"{path}.{i}", e) for i, e in enumerate(v) if isinstance(e, Param)]
     return out
 
 
@@ -68,8 +70,15 @@ def with_values(spec, values: dict):
     upd = {}
     for head, v in nested.items():
         cur = getattr(spec, head)
-        if isinstance(v, dict):
+        if isinstance(cur, tuple) and isinstance(v, dict):
+            upd[head] = tuple(_with_value(e, v[str(i)]) if str(i) in v else e for i, e in enumerate(cur))
+        elif isinstance(v, dict):
             upd[head] = with_values(cur, v)
         else:
-            upd[head] = cur.model_copy(update={"value": float(v)}) if isinstance(cur, Param) else float(v)
+            upd[head] = _with_value(cur, v)
     return spec.model_copy(update=upd)
+
+
+def _with_value(cur, v):
+    """A parameter (or plain number) with a new value, its shape kept."""
+    return cur.model_copy(update={"value": float(v)}) if isinstance(cur, Param) else float(v)

@@ -174,7 +174,7 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
         for src, v in r["rms_sim_m"].items():
             d = r["rms_deb_m"][src]
             c, cd = cont.get(src), cdeb.get(src)
-            t.add_row(escape(name), escape(src), f"{v * 1e9:.4f}", f"{d * 1e9:.4f}", f"{(v / d - 1) * 100:+.1f} %",
+            t.add_row(escape(name), escape(src), f"{v * 1e9:.4f}", f"{d * 1e9:.4f}", f"{(v / d - 1) * 100:+.1f} %" if d else "—",
                       "—" if c is None else f"{c * 1e9:.4f}", "—" if cd is None else f"{cd * 1e9:.4f}",
                       "—" if c is None or not cd else f"{(c / cd - 1) * 100:+.1f} %",
                       f"{r['rms_sim_rel_uncertainty'][src] * 100:.1f} %")

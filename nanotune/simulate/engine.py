@@ -94,9 +94,11 @@ def sim_plant(sp: SampledPlant) -> SimPlant:
         j += fc is not None
     wc = [2 * np.pi * fc if fc is not None else 0.0 for fc in sp.filter_hz]
 
+    nu = sp.n_inputs  # the measured outputs, then the states when a state feedback measures them
+
     def sensor(ch: int, into_error: float) -> tuple:
         b = np.zeros(n)
-        d = np.zeros(len(sp.filter_hz))
+        d = np.zeros(nu)
         if idx[ch] is None:
             d[ch] = 1.0
         else:
@@ -108,7 +110,7 @@ def sim_plant(sp: SampledPlant) -> SimPlant:
     cols["position_sensor"] = sensor(0, 0.0)
     if ny > 1:
         cols["current_sensor"] = sensor(1, 0.0)
-    cols["input_voltage"] = (aug.B[:, 0].copy(), np.zeros(ny), 0.0)
+    cols["input_voltage"] = (aug.B[:, 0].copy(), np.zeros(nu), 0.0)
     return SimPlant(Phi, Gu, aug.C[1:], aug.C[:1], cols, aug.A, sp.Ts)
 
 
@@ -284,6 +286,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     R = max(int(realizations), 1) if sources else 1
     ncol = per * R
     rng = np.random.default_rng(seed)
+    ctrl = ctrl.with_inputs(plant.Cm.shape[0])
     # combined state [plant; controller]
     A0 = ctrl.A - ctrl.Bu @ ctrl.C
     By0 = ctrl.By - ctrl.Bu @ ctrl.Dy

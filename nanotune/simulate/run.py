@@ -153,7 +153,8 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
     k_tr = int(round(TRANSIENT_S / Ts))
     K = k_tr + int(round(duration / Ts))
     k_step = int(round(STEP_AT_S / Ts))
-    window = window_s if window_s is not None else step_window(analysis.bandwidth_hz)
+    bw = analysis.bandwidth_hz if np.isfinite(analysis.bandwidth_hz) else analysis.f3db_hz  # |S| may never rise
+    window = window_s if window_s is not None else step_window(bw)
     K_step = k_step + int(round(window / Ts))
     ref = np.zeros(K_step)
     ref[k_step:] = step_m

@@ -1,0 +1,202 @@
+"""H-infinity mixed-sensitivity synthesis (Antoniak et al., Sec. II-F; MATLAB ``mixsyn``).
+
+``K`` minimises ``gamma = ||[W1 S; W2 K S; W3 T]||_inf`` over the loop
+``u = K (x_d - x)`` of the design model (the plant's position path,
+optionally reduced by balanced truncation), ``S = 1/(1 + G K)``,
+``T = G K S``. The synthesis is python-control's ``mixsyn`` (``augw`` and
+``hinfsyn``, SLICOT's SB10AD through slycot, an optional extra).
+
+- ``synthesis: sampled`` (default in the sampled domains): on the
+  ZOH-discretised model mapped to the w-plane by the inverse bilinear
+  transform ``z = (1 + s Ts/2)/(1 - s Ts/2)``. The H-infinity norm is
+  invariant under that map, so ``gamma`` is that of the sampled loop (hold
+  included) and ``K(w)`` maps back to ``K(z)`` by Tustin exactly; the weights
+  are read at the w-plane frequency ``(2/Ts) tan(w Ts/2)``.
+- ``synthesis: continuous``: on ``G(s)``; ``K(s)`` is discretised by
+  ``discretization`` (the hold's delay is then not part of the design).
+
+``order`` reduces ``K`` by balanced truncation (``balred``) before it is discretised.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nanotune.config.schema import MixsynSpec, WeightShapeSpec, WeightTfSpec
+from nanotune.design.cascade import discretize_ss
+from nanotune.design.controller import DiscreteController
+from nanotune.design.siso import siso_controller
+from nanotune.design.statefb import design_model
+from nanotune.errors import DesignError
+from nanotune.plant.reduce import balanced_truncation
+from nanotune.plant.statespace import StateSpace
+
+HINF_EXTRA = 'mixsyn needs slycot: pip install "nanotune[hinf]"'
+
+
+def shape_weight(dc_gain_db: float, hf_gain_db: float, crossover_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """First-order weight ``(h s + d w0)/(s + w0)`` with ``|W(j crossover)| = 1``.
+
+    Parameters
+    ----------
+    dc_gain_db, hf_gain_db : float
+        Gains at DC and at high frequency, dB (on opposite sides of 0 dB).
+    crossover_rad_s : float
+        Frequency of 0 dB, rad/s.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        Coefficients in s, highest power first.
+    """
+    d, h = 10 ** (dc_gain_db / 20), 10 ** (hf_gain_db / 20)
+    if (d - 1) * (h - 1) >= 0:
+        raise DesignError("a weight's DC and high-frequency gains must lie on opposite sides of 0 dB")
+    # |W(jw)|^2 = (h^2 w^2 + d^2 w0^2)/(w^2 + w0^2) = 1 at w = crossover
+    w0 = crossover_rad_s * np.sqrt((1 - h * h) / (d * d - 1))
+    return np.array([h, d * w0]), np.array([1.0, w0])
+
+
+def weight_tf(w) -> tuple[np.ndarray, np.ndarray]:
+    """A weight spec (shape, transfer function or constant) as ``(num, den)`` in s."""
+    if isinstance(w, WeightShapeSpec):
+        return shape_weight(w.dc_gain_db, w.hf_gain_db, w.crossover_rad_s)
+    if isinstance(w, WeightTfSpec):
+        return np.array(w.num, dtype=float), np.array(w.den, dtype=float)
+    return np.array([float(w)]), np.array([1.0])
+
+
+def w_plane(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, D: np.ndarray,
+            Ts: float) -> tuple[np.ndarray, ...]:
+    """The continuous system whose Tustin discretisation at ``Ts`` is the given discrete one.
+
+    With ``M = I + Phi``: ``A = (2/Ts) M^-1 (Phi - I)``, ``B = M^-1 Gamma``,
+    ``C_w = (4/Ts) C M^-1``, ``D_w = D - C M^-1 Gamma``, so that
+    ``H_w((2/Ts)(z - 1)/(z + 1)) = H(z)`` exactly.
+
+    Parameters
+    ----------
+    Phi, Gamma, C, D : numpy.ndarray
+        Discrete system.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(A, B, C, D)`` in the w-plane.
+    """
+    n = Phi.shape[0]
+    M = np.eye(n) + Phi
+    if np.min(np.abs(np.linalg.eigvals(M))) < 1e-12:
+        raise DesignError("the sampled model has a pole at z = -1: no w-plane equivalent")
+    MiG = np.linalg.solve(M, Gamma)
+    CMi = np.linalg.solve(M.T, C.T).T
+    return (2.0 / Ts) * np.linalg.solve(M, Phi - np.eye(n)), MiG, (4.0 / Ts) * CMi, D - C @ MiG
+
+
+def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
+    """Run the synthesis on the design model.
+
+    Parameters
+    ----------
+    spec : MixsynSpec
+        The spec.
+    plant : StateSpace
+        Plant (position output first), input V.
+    Ts : float or None
+        Sample time in s of a sampled synthesis (the result is then in the w-plane).
+
+    Returns
+    -------
+    K : tuple of numpy.ndarray
+        ``(A, B, C, D)`` of ``K(s)`` in V/m, reduced when ``order`` is set.
+    info : dict
+        ``gamma`` (1), ``full_order``, ``order``, the weights.
+    """
+    try:
+        import control
+        import slycot  # noqa: F401  (hinfsyn's backend: fail here with the install hint)
+    except ImportError:
+        raise DesignError(HINF_EXTRA) from None
+    pos = StateSpace(plant.A, plant.B, plant.C[:1], plant.D[:1], plant.Ts)
+    if Ts is not None:
+        m = design_model(pos, Ts, spec.model.order)
+        A, B, C, D = w_plane(m.Phi, m.Gamma, m.C, pos.D, Ts)
+    else:
+        if plant.Ts is not None:
+            raise DesignError("synthesis: continuous needs a continuous plant model")
+        A, B, C, D = pos.A, pos.B, pos.C, pos.D
+        if spec.model.order is not None and spec.model.order < plant.n:
+            red = balanced_truncation(A, B, C, D, spec.model.order)
+            A, B, C, D = red.A, red.B, red.C, red.D
+    G = control.ss(A, B, C, D)
+    w1 = weight_tf(spec.W1)
+    ws = [control.tf(*w1)]
+    w2 = weight_tf(spec.W2) if spec.W2 is not None else None
+    ws.append(control.tf(*w2) if w2 is not None else None)
+    if spec.W3 == "inverse_W1":
+        w3 = (w1[1], w1[0])
+    else:
+        w3 = weight_tf(spec.W3) if spec.W3 is not None else None
+    ws.append(control.tf(*w3) if w3 is not None else None)
+    try:
+        K, _, (gamma, _) = control.mixsyn(G, *ws)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise DesignError(f"mixsyn failed: {str(exc).splitlines()[0]}") from None
+    except Exception as exc:  # slycot reports failures as its own exception classes
+        if type(exc).__module__.startswith("slycot"):
+            raise DesignError(f"mixsyn failed (SLICOT): {str(exc).splitlines()[0]}") from None
+        raise
+    full = K.nstates
+    Kss = (np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
+    if spec.order is not None and spec.order < full:
+        try:
+            Kr = control.balred(K, spec.order, method="truncate")
+        except Exception as exc:
+            raise DesignError(f"reducing the controller to order {spec.order} failed: "
+                              f"{str(exc).splitlines()[0]}") from None
+        Kss = (np.asarray(Kr.A), np.asarray(Kr.B), np.asarray(Kr.C), np.asarray(Kr.D))
+    info = {"gamma": float(gamma), "full_order": int(full), "order": int(Kss[0].shape[0]),
+            "design_order": int(A.shape[0]),
+            "W1": [w1[0].tolist(), w1[1].tolist()],
+            "W2": [w2[0].tolist(), w2[1].tolist()] if w2 is not None else None,
+            "W3": [np.asarray(w3[0]).tolist(), np.asarray(w3[1]).tolist()] if w3 is not None else None}
+    return Kss, info
+
+
+def design_mixsyn(spec: MixsynSpec, plant: StateSpace, ny: int, Ts: float | None) -> DiscreteController:
+    """The synthesised controller on the position error, discretised (or continuous).
+
+    Parameters
+    ----------
+    spec : MixsynSpec
+        The spec.
+    plant : StateSpace
+        Continuous plant.
+    ny : int
+        Measured outputs of the plant (the controller uses the first).
+    Ts : float or None
+        Sample time in s; ``None`` in the continuous domain.
+
+    Returns
+    -------
+    DiscreteController
+        The controller; ``info["gamma"]`` is the achieved H-infinity norm.
+    """
+    mode = spec.synthesis or ("continuous" if Ts is None else "sampled")
+    if mode == "sampled" and Ts is None:
+        raise DesignError("synthesis: sampled needs a sampled domain (hybrid or discrete)")
+    K, info = synthesize(spec, plant, Ts if mode == "sampled" else None)
+    d = spec.discretization
+    if mode == "sampled":
+        ss = discretize_ss(K, Ts, "tustin", None)  # the exact inverse of the w-plane map
+        info["discretization"] = "tustin (w-plane)"
+    else:
+        ss = discretize_ss(K, Ts, d.method, d.prewarp_hz)
+        info["discretization"] = d.method if Ts else "continuous"
+    info["synthesis"] = mode
+    return siso_controller(ss, ny, "mixsyn", Ts, info)
+
+
+__all__ = ["HINF_EXTRA", "design_mixsyn", "shape_weight", "synthesize", "w_plane", "weight_tf"]
