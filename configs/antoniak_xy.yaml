@@ -6,6 +6,7 @@
 # Controller "original" = eq. (2), C(s) = 260 (s + 100)^2 / (s (s + 2000)(s + 3000)), discretised by
 # Tustin at 10 kHz (the printed C(z) of eq. (3) is rounded and does not stabilise the plant).
 # Bandwidth: the first frequency where |S| rises through -3 dB (analysis.bandwidth: s).
+# The five rows of the paper's Table I side by side with nanotune's: docs/configs.md.
 
 plant:
   kind: transfer_function
@@ -35,6 +36,40 @@ controllers:
     poles: [0.0, -2000.0, -3000.0]
     gain: 260.0
     discretization: {method: tustin}
+
+  # The root-locus design of eq. (13), as printed: C(z) = 0.14 (z - 0.994)(z - 0.976)/((z - 1)(z + 0.2)(z - 0.8)).
+  classical:
+    kind: transfer_function
+    Ts: 1.0e-4
+    zeros: [0.994, 0.976]
+    poles: [1.0, -0.2, 0.8]
+    gain: 0.14
+
+  # Sec. III-D: the paper's Q and R (on its 8th-order fitfrd model, not printed) applied to the
+  # 8-state balanced truncation of the printed plant; every plant state measured (for analysis).
+  lqr:
+    kind: lqr
+    Q: [1000, 750, 1, 1000, 1000, 1, 1, 1]
+    R: 200
+    model: {order: 8}
+
+  # Sec. III-E: the same LQR on a Kalman filter of the position measurement (W, V as printed).
+  lqg:
+    kind: lqg
+    Q: [1000, 750, 1, 1000, 1000, 1, 1, 1]
+    R: 200
+    W: [0.2, 0.3, 1.0, 1.0, 0.1, 0.1, 0.15, 0.1]
+    V: 15000
+    model: {order: 8}
+
+  # Sec. II-F / III-F: mixed sensitivity with W1 120 dB -> -6 dB, W3 = 1/W1, W2 20 dB -> -20 dB, all
+  # crossing 0 dB at one frequency; 668 rad/s is the paper's choice (the sweep
+  # configs/sweeps/antoniak_hinf.yaml repeats Fig. 11). Synthesised on the sampled plant (w-plane).
+  hinf:
+    kind: mixsyn
+    W1: {dc_gain_db: 120, hf_gain_db: -6, crossover_rad_s: 668}
+    W2: {dc_gain_db: 20, hf_gain_db: -20, crossover_rad_s: 668}
+    W3: inverse_W1
 
 analysis:
   grid: {f_min_hz: 0.1, points: 4000}

@@ -12,6 +12,7 @@ exit status 2, never a traceback.
 from __future__ import annotations
 
 import functools
+import json
 import signal
 import sys
 import time
@@ -504,8 +505,18 @@ def sweep(
         if r["status"] != "ok":
             why = r.get("message") or ", ".join(f"{k} = {v['value']}" for k, v in r.get("requirements", {}).items()
                                                 if not v.get("ok"))
-            console.print(f"{r['job']} {r['status']}: {why}", style="red", markup=False)
-    raise typer.Exit(130 if interrupted else 0 if n_ok == len(rows) else 1)
+            console.print(f"{r['job']} {r['status']}: {why}", style="yellow" if r["status"] == "failed-requirement"
+                          else "red", markup=False)
+    summary = json.loads((dest / "summary.json").read_text(encoding="utf-8"))
+    best, gate = summary.get("best"), summary.get("gate", True)
+    if best is not None:
+        where = ", ".join(f"{k} = {v}" for k, v in best["overrides"].items())
+        console.print(f"best ({best['goal']} {best['key']}): {best['job']}, {best['value']:.6g}"
+                      + (f" at {where}" if where else ""), style="bold", markup=False)
+    elif "best" in summary:
+        console.print("best: no job meets every requirement", style="red", markup=False)
+    failed = sum(r["status"] != "ok" and (gate or r["status"] != "failed-requirement") for r in rows)
+    raise typer.Exit(130 if interrupted else 0 if failed == 0 else 1)
 
 
 def _terminate(signum, frame):

@@ -20,6 +20,8 @@ optionally reduced by balanced truncation), ``S = 1/(1 + G K)``,
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from nanotune.config.schema import MixsynSpec, WeightShapeSpec, WeightTfSpec
@@ -28,10 +30,12 @@ from nanotune.design.controller import DiscreteController
 from nanotune.design.siso import siso_controller
 from nanotune.design.statefb import design_model
 from nanotune.errors import DesignError
-from nanotune.plant.reduce import balanced_truncation
+from nanotune.plant.reduce import balanced_truncation, residualize_fast
 from nanotune.plant.statespace import StateSpace
 
 HINF_EXTRA = 'mixsyn needs slycot: pip install "nanotune[hinf]"'
+#: modes of K faster than this multiple of 2/Ts (rad/s) are residualised before the discretisation
+FAST_MODE_FACTOR = 1e3
 
 
 def shape_weight(dc_gain_db: float, hf_gain_db: float, crossover_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -141,7 +145,9 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
         w3 = weight_tf(spec.W3) if spec.W3 is not None else None
     ws.append(control.tf(*w3) if w3 is not None else None)
     try:
-        K, _, (gamma, _) = control.mixsyn(G, *ws)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # python-control's own use of connect()
+            K, _, (gamma, _) = control.mixsyn(G, *ws)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         raise DesignError(f"mixsyn failed: {str(exc).splitlines()[0]}") from None
     except Exception as exc:  # slycot reports failures as its own exception classes
@@ -188,6 +194,11 @@ def design_mixsyn(spec: MixsynSpec, plant: StateSpace, ny: int, Ts: float | None
     if mode == "sampled" and Ts is None:
         raise DesignError("synthesis: sampled needs a sampled domain (hybrid or discrete)")
     K, info = synthesize(spec, plant, Ts if mode == "sampled" else None)
+    if Ts is not None:
+        # modes far beyond the Nyquist frequency (in the w-plane: within 0.1 % of it) would become poles
+        # next to z = -1 and make the discretisation ill-conditioned: residualise them (DC gain kept)
+        K, info["residualised_modes"] = residualize_fast(*K, FAST_MODE_FACTOR * 2.0 / Ts)
+        info["order"] = int(K[0].shape[0])
     d = spec.discretization
     if mode == "sampled":
         ss = discretize_ss(K, Ts, "tustin", None)  # the exact inverse of the w-plane map

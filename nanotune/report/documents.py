@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 
@@ -20,7 +21,9 @@ def analysis_json(a) -> dict:
         ``stable``, ``f3db_hz``, ``bandwidth_t_hz``, ``bandwidth_s_hz``,
         ``t_peak_db``, ``s_peak_db``, ``s_1hz``, ``rms_m`` (actual error, per
         source and ``total``, m), ``rms_control_error_m`` (control error),
-        ``margins``, ``disk_margin``, ``modulus_margin``, ``spectral_radius``, ``kind``.
+        ``margins``, ``disk_margin``, ``modulus_margin``, ``phase_margin_deg`` and
+        ``gain_margin_db`` (smallest over the crossings), ``s_input_peak_db``
+        (``||1/(1 + L)||_inf`` at the plant input), ``spectral_radius``, ``kind``.
     """
     doc = {
         "kind": a.controller.kind,
@@ -37,6 +40,11 @@ def analysis_json(a) -> dict:
         "margins": a.margins,
         "disk_margin": a.disk_margin,
         "modulus_margin": a.modulus_margin,
+        # the smallest |PM| and |GM| over every crossing, and ||1/(1 + L)||_inf at the plant input
+        "phase_margin_deg": a.margin_figures["phase_margin_deg"],
+        "gain_margin_db": a.margin_figures["gain_margin_db"],
+        "s_input_peak_db": (-20.0 * math.log10(a.modulus_margin)
+                            if a.modulus_margin > 0 and math.isfinite(a.modulus_margin) else None),
         "bandwidth_hz": a.bandwidth_hz,
         "bandwidth_definition": a.bandwidth_definition,
         "error_kind": a.error_kind,
@@ -48,7 +56,7 @@ def analysis_json(a) -> dict:
     if not a.stable:
         # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason
         for k in ("f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "disk_margin",
-                  "modulus_margin", "bandwidth_hz"):
+                  "modulus_margin", "bandwidth_hz", "phase_margin_deg", "gain_margin_db", "s_input_peak_db"):
             doc[k] = None
         doc["rms_m"] = {k: None for k in doc["rms_m"]}
         doc["rms_control_error_m"] = {k: None for k in (doc["rms_control_error_m"] or {})}

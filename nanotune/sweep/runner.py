@@ -167,7 +167,7 @@ def resumed_row(folder: Path, payload: dict) -> dict | None:
     ok, req = evaluate_requirements(doc, payload["require"])
     return {"job": payload["id"], "sha256": payload["sha256"], "overrides": payload["overrides"],
             "status": "ok" if ok else "failed-requirement", "requirements": req,
-            "metrics": main_metrics(payload["command"], doc), "elapsed_s": man.get("elapsed_s", 0.0),
+            "metrics": job_metrics(payload, doc), "elapsed_s": man.get("elapsed_s", 0.0),
             "message": "", "resumed": True}
 
 
@@ -225,6 +225,19 @@ def main_metrics(command: str, doc: dict) -> dict:
             for n, c in (doc.get("controllers") or {}).items()}
 
 
+def job_metrics(payload: dict, doc: dict) -> dict:
+    """:func:`main_metrics` and the value the sweep's ``best`` ranks by."""
+    out = main_metrics(payload["command"], doc)
+    key = payload.get("best")
+    if key:
+        try:
+            v = get_path(doc, key)
+            out[key] = float(v) if v is not None else None
+        except (KeyError, IndexError, ValueError, TypeError):
+            out[key] = None
+    return out
+
+
 def run_job(payload: dict) -> dict:
     """Run one job into its folder (in a worker process, local or on a Dask worker).
 
@@ -250,7 +263,7 @@ def run_job(payload: dict) -> dict:
         write_report(tmp, payload["command"], doc)
         ok, req = evaluate_requirements(doc, payload["require"])
         row.update({"status": "ok" if ok else "failed-requirement", "requirements": req,
-                    "metrics": main_metrics(payload["command"], doc), "message": ""})
+                    "metrics": job_metrics(payload, doc), "message": ""})
     except (NanotuneError, ArithmeticError, ValueError, KeyError) as exc:
         row.update({"status": "error", "requirements": {}, "metrics": {},
                     "message": str(exc) or exc.__class__.__name__})
@@ -284,7 +297,8 @@ def payloads(jobs: list[Job], spec: SweepSpec, jobs_dir: Path, base_dir: Path) -
     opts = spec.parsed_options().model_dump()
     req = {k: v.model_dump() for k, v in spec.require.items()}
     return {j.id: {"id": j.id, "data": j.data, "command": spec.command, "options": opts, "sha256": j.sha256,
-                   "jobs_dir": str(jobs_dir), "base_dir": str(base_dir), "require": req, "overrides": j.overrides}
+                   "jobs_dir": str(jobs_dir), "base_dir": str(base_dir), "require": req, "overrides": j.overrides,
+                   "best": spec.best.key if spec.best else None}
             for j in jobs if j.data is not None}
 
 

@@ -27,7 +27,7 @@ from nanotune.report.html import write_report
 from nanotune.report.sweepplots import plot_scatter
 from nanotune.runs.common import with_schema
 from nanotune.sweep.runner import clean_stale, make_jobs, payloads, resumed_row, run_dask, run_local
-from nanotune.sweep.spec import OPTIONS, SweepSpec, require_problem
+from nanotune.sweep.spec import OPTIONS, SweepSpec, best_job, require_problem
 
 
 def load_sweep(path: Path, max_jobs: int = 10_000) -> tuple[SweepSpec, dict, Path]:
@@ -82,6 +82,11 @@ def load_sweep(path: Path, max_jobs: int = 10_000) -> tuple[SweepSpec, dict, Pat
         if why:
             _, line, col = marks.get(("require", key))
             raise ConfigError(why, file, f"require.{key}", line, col)
+    if spec.best is not None:
+        why = require_problem(spec.command, spec.best.key, [str(n) for n in names])
+        if why:
+            _, line, col = marks.get(("best", "key"))
+            raise ConfigError(why, file, "best.key", line, col)
     if spec.command == "fit":  # data files of a fit sweep are relative to the sweep file
         opts = {k: (str(path.parent / v) if k in ("current", "position") and v and not Path(v).is_absolute() else v)
                 for k, v in spec.options.items()}
@@ -107,8 +112,10 @@ def write_summary(out: Path, rows: list[dict], spec: SweepSpec) -> None:
     spec : SweepSpec
         The sweep (grid keys, requirements).
     """
-    _atomic_write(out / "summary.json", json.dumps(to_jsonable(with_schema({"command": spec.command, "jobs": rows})),
-                                                   indent=2, default=str) + "\n")
+    doc = {"command": spec.command, "gate": spec.gate, "jobs": rows}
+    if spec.best is not None:
+        doc["best"] = best_job(rows, spec.best)
+    _atomic_write(out / "summary.json", json.dumps(to_jsonable(with_schema(doc)), indent=2, default=str) + "\n")
     okeys = list(dict.fromkeys([k for r in rows for k in r.get("overrides", {})]))
     mkeys = list(dict.fromkeys([k for r in rows for k in r.get("metrics", {})]))
     rkeys = list(spec.require)

@@ -13,6 +13,8 @@
     require:                              # thresholds on the job's result JSON, by dotted path
       controllers.lqg_i.f3db_hz: {min: 650}
       controllers.lqg_i.rms_m.total: {max: 1.0e-9}
+    best: {key: controllers.lqg_i.f3db_hz, goal: max}   # optional: the best job meeting every requirement
+    gate: true                            # false: failed requirements select jobs but do not fail the sweep
 """
 
 from __future__ import annotations
@@ -45,6 +47,13 @@ class Threshold(_Spec):
         return self
 
 
+class Best(_Spec):
+    """Which job is best: the largest (or smallest) value at ``key`` among the jobs meeting every requirement."""
+
+    key: str = Field(min_length=1)
+    goal: Literal["max", "min"] = "max"
+
+
 class SweepSpec(_Spec):
     """A whole sweep file."""
 
@@ -54,6 +63,8 @@ class SweepSpec(_Spec):
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     cases: list[dict[str, Any]] = Field(default_factory=list)
     require: dict[str, Threshold] = Field(default_factory=dict)
+    best: Best | None = None
+    gate: bool = True
     retries: int = Field(2, ge=0, le=10)
 
     @model_validator(mode="after")
@@ -83,7 +94,8 @@ class SweepSpec(_Spec):
 RESULT_KEYS = {
     "budget": ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db",
                "s_peak_db", "s_1hz", "rms_m", "rms_control_error_m", "margins", "disk_margin", "modulus_margin",
-               "bandwidth_hz", "bandwidth_definition", "reason"),
+               "bandwidth_hz", "bandwidth_definition", "reason", "phase_margin_deg", "gain_margin_db",
+               "s_input_peak_db"),
     "simulate": ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", "saturated", "saturated_step",
                  "saturated_noise", "rms_sim_m", "rms_deb_m", "rms_sim_rel_uncertainty", "duration_s",
                  "realizations", "effective_duration_s", "step_m"),
@@ -118,6 +130,31 @@ def require_problem(command: str, path: str, controllers: list[str]) -> str | No
     return None
 
 
+def best_job(rows: list[dict], best: Best | None) -> dict | None:
+    """The best of the jobs that ran and met every requirement (``None`` without ``best`` or such a job).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Summary rows; each carries the ``best`` key's value among its ``metrics``.
+    best : Best or None
+        The selection.
+
+    Returns
+    -------
+    dict or None
+        ``{"job", "key", "goal", "value", "overrides"}``.
+    """
+    if best is None:
+        return None
+    cand = [(r["metrics"].get(best.key), r) for r in rows if r.get("status") == "ok"]
+    cand = [(v, r) for v, r in cand if isinstance(v, (int, float)) and math.isfinite(v)]
+    if not cand:
+        return None
+    v, r = (max if best.goal == "max" else min)(cand, key=lambda c: c[0])
+    return {"job": r["job"], "key": best.key, "goal": best.goal, "value": v, "overrides": r.get("overrides", {})}
+
+
 def get_path(doc: Any, path: str) -> Any:
     """The value at a dotted path of a JSON document (``KeyError`` if absent)."""
     node = doc
@@ -129,4 +166,4 @@ def get_path(doc: Any, path: str) -> Any:
     return node
 
 
-__all__ = ["OPTIONS", "RESULT_FILE", "SweepSpec", "Threshold", "get_path"]
+__all__ = ["OPTIONS", "RESULT_FILE", "Best", "SweepSpec", "Threshold", "best_job", "get_path"]
