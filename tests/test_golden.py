@@ -6,6 +6,7 @@ regression. Regenerate with the script on purpose and say why in the commit mess
 """
 
 import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -26,7 +27,10 @@ def _close(a, b, path=""):
         for k in a:
             _close(a[k], b[k], f"{path}.{k}")
     elif isinstance(a, (int, float)) and not isinstance(a, bool) and a is not None:
-        assert b == pytest.approx(a, rel=1e-6, abs=1e-30), path
+        if math.isnan(a):  # an undefined figure (a state feedback's |S| bandwidth) must stay undefined
+            assert isinstance(b, float) and math.isnan(b), path
+        else:
+            assert b == pytest.approx(a, rel=1e-6, abs=1e-30), path
     else:
         assert a == b, path
 

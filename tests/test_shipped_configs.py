@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
+from nanotune.optimize.generic import find_params
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
@@ -53,8 +54,7 @@ def test_robust_simulate_optimize_where_allowed(config, tmp_path):
         assert r.exit_code == 0, r.output
         assert first in json.loads((tmp_path / "s" / "simulate.json").read_text())["controllers"]
     r = runner.invoke(app, ["optimize", str(config), "--max-iter", "2", "--out", str(tmp_path / "o"), *SMALL])
-    tunable = any(c.kind == "lqg_i" or any(getattr(v, "vary", False) for v in dict(c).values())
-                  for c in cfg.controllers.values())
+    tunable = any(c.kind == "lqg_i" or any(p.vary for _, p in find_params(c)) for c in cfg.controllers.values())
     if tunable:
         assert r.exit_code == 0, r.output
         assert json.loads((tmp_path / "o" / "optimize.json").read_text())["nit"] <= 2

@@ -736,6 +736,9 @@ class MixsynSpec(Spec):
     synthesis: Literal["sampled", "continuous"] | None = Field(
         None, description="sampled: on the ZOH-discretised model in the w-plane (gamma of the sampled loop; the "
                           "default in the hybrid and discrete domains); continuous: on G(s), then discretised")
+    gamma_tolerance: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1)] = Field(
+        0.01, description="the central controller at gamma = (1 + tolerance) gamma_opt (0: the optimum, where a "
+                          "controller pole escapes towards infinity)")
     order: PositiveInt | None = Field(None, description="reduce the controller to this order (balanced truncation)")
     model: ModelReductionSpec = Field(ModelReductionSpec(), description="the design model")
     discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of K(s) "

@@ -19,8 +19,8 @@ from nanotune.config.schema import (
 )
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
-from nanotune.design.lqgi import design_kalman, design_lqg_i
 from nanotune.design.hinf import design_mixsyn
+from nanotune.design.lqgi import design_kalman, design_lqg_i
 from nanotune.design.siso import build_siso
 from nanotune.design.statefb import design_lqg, design_lqr
 from nanotune.errors import DesignError

@@ -86,7 +86,8 @@ class DiscreteController:
             raise ValueError(f"the controller uses {self.By.shape[1]} signals, the loop offers {n_inputs}")
         if extra == 0:
             return self
-        pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], extra))]))
+        def pad(M):
+            return (np.hstack([M, np.zeros((M.shape[0], extra))]))
         return DiscreteController(self.A, pad(self.By), self.Br, self.C, pad(self.Dy), self.Dr, self.Bu, self.Ts,
                                   self.kind, self.info)
 

@@ -4,7 +4,9 @@
 ``u = K (x_d - x)`` of the design model (the plant's position path,
 optionally reduced by balanced truncation), ``S = 1/(1 + G K)``,
 ``T = G K S``. The synthesis is python-control's ``mixsyn`` (``augw`` and
-``hinfsyn``, SLICOT's SB10AD through slycot, an optional extra).
+``hinfsyn``: SLICOT's SB10AD through slycot, an optional extra). The
+controller is the central one at ``gamma = (1 + gamma_tolerance) gamma_opt``:
+at the optimum itself a pole of ``K`` escapes towards infinity.
 
 - ``synthesis: sampled`` (default in the sampled domains): on the
   ZOH-discretised model mapped to the w-plane by the inverse bilinear
@@ -30,12 +32,10 @@ from nanotune.design.controller import DiscreteController
 from nanotune.design.siso import siso_controller
 from nanotune.design.statefb import design_model
 from nanotune.errors import DesignError
-from nanotune.plant.reduce import balanced_truncation, residualize_fast
+from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import StateSpace
 
 HINF_EXTRA = 'mixsyn needs slycot: pip install "nanotune[hinf]"'
-#: modes of K faster than this multiple of 2/Ts (rad/s) are residualised before the discretisation
-FAST_MODE_FACTOR = 1e3
 
 
 def shape_weight(dc_gain_db: float, hf_gain_db: float, crossover_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -99,6 +99,15 @@ def w_plane(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, D: np.ndarray,
     return (2.0 / Ts) * np.linalg.solve(M, Phi - np.eye(n)), MiG, (4.0 / Ts) * CMi, D - C @ MiG
 
 
+def _slicot_message(exc: Exception) -> str:
+    """One line from a SLICOT failure, with the usual cause of each."""
+    text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    if "imaginary axis" in str(exc) or "jw-axis" in str(exc).lower():
+        return text
+    return (f"{text} (H-infinity synthesis needs a plant without poles or zeros on the imaginary axis, "
+            "e.g. no pure integrator, and W2 > 0 at high frequency)")
+
+
 def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
     """Run the synthesis on the design model.
 
@@ -120,7 +129,8 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
     """
     try:
         import control
-        import slycot  # noqa: F401  (hinfsyn's backend: fail here with the install hint)
+        import slycot
+        import slycot.exceptions
     except ImportError:
         raise DesignError(HINF_EXTRA) from None
     pos = StateSpace(plant.A, plant.B, plant.C[:1], plant.D[:1], plant.Ts)
@@ -144,16 +154,20 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
     else:
         w3 = weight_tf(spec.W3) if spec.W3 is not None else None
     ws.append(control.tf(*w3) if w3 is not None else None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # python-control's own use of connect()
+        P = control.augw(G, *ws)
+    n, m, p = P.A.shape[0], P.B.shape[1], P.C.shape[0]
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)  # python-control's own use of connect()
-            K, _, (gamma, _) = control.mixsyn(G, *ws)
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        raise DesignError(f"mixsyn failed: {str(exc).splitlines()[0]}") from None
-    except Exception as exc:  # slycot reports failures as its own exception classes
-        if type(exc).__module__.startswith("slycot"):
-            raise DesignError(f"mixsyn failed (SLICOT): {str(exc).splitlines()[0]}") from None
-        raise
+        gamma_opt = float(slycot.sb10ad(n, m, p, 1, 1, 1e100, P.A, P.B, P.C, P.D)[0])
+        # the optimal controller has a pole escaping to infinity: take the central controller at a
+        # slightly larger gamma (MATLAB's hinfsyn stops its bisection about as far from the optimum)
+        gamma = gamma_opt * (1.0 + spec.gamma_tolerance)
+        out = slycot.sb10ad(n, m, p, 1, 1, gamma, P.A, P.B, P.C, P.D, job=4) if spec.gamma_tolerance > 0 else \
+            slycot.sb10ad(n, m, p, 1, 1, 1e100, P.A, P.B, P.C, P.D)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError, slycot.exceptions.SlycotError) as exc:
+        raise DesignError(f"mixsyn failed: {_slicot_message(exc)}") from None
+    K = control.ss(out[1], out[2], out[3], out[4])
     full = K.nstates
     Kss = (np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
     if spec.order is not None and spec.order < full:
@@ -163,7 +177,7 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
             raise DesignError(f"reducing the controller to order {spec.order} failed: "
                               f"{str(exc).splitlines()[0]}") from None
         Kss = (np.asarray(Kr.A), np.asarray(Kr.B), np.asarray(Kr.C), np.asarray(Kr.D))
-    info = {"gamma": float(gamma), "full_order": int(full), "order": int(Kss[0].shape[0]),
+    info = {"gamma": float(gamma), "gamma_opt": gamma_opt, "full_order": int(full), "order": int(Kss[0].shape[0]),
             "design_order": int(A.shape[0]),
             "W1": [w1[0].tolist(), w1[1].tolist()],
             "W2": [w2[0].tolist(), w2[1].tolist()] if w2 is not None else None,
@@ -194,11 +208,6 @@ def design_mixsyn(spec: MixsynSpec, plant: StateSpace, ny: int, Ts: float | None
     if mode == "sampled" and Ts is None:
         raise DesignError("synthesis: sampled needs a sampled domain (hybrid or discrete)")
     K, info = synthesize(spec, plant, Ts if mode == "sampled" else None)
-    if Ts is not None:
-        # modes far beyond the Nyquist frequency (in the w-plane: within 0.1 % of it) would become poles
-        # next to z = -1 and make the discretisation ill-conditioned: residualise them (DC gain kept)
-        K, info["residualised_modes"] = residualize_fast(*K, FAST_MODE_FACTOR * 2.0 / Ts)
-        info["order"] = int(K[0].shape[0])
     d = spec.discretization
     if mode == "sampled":
         ss = discretize_ss(K, Ts, "tustin", None)  # the exact inverse of the w-plane map

@@ -156,7 +156,7 @@ def tuned_data(data: dict, controller: str, weights: dict) -> dict:
             continue
         node, parts = c, g.split(".")
         for p in parts[:-1]:
-            node = node[p]
-        last = parts[-1]
-        node[last] = {**node[last], "value": val} if isinstance(node.get(last), dict) else val
+            node = node[int(p)] if isinstance(node, list) else node[p]
+        last = int(parts[-1]) if isinstance(node, list) else parts[-1]  # Q.3: an entry of a diagonal
+        node[last] = {**node[last], "value": val} if isinstance(node[last], dict) else val
     return out

@@ -103,37 +103,4 @@ def balanced_truncation(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarr
     return Reduction(T @ A @ Ti, T @ B, C @ Ti, D.copy(), T, Ti, s, float(2.0 * np.sum(s[r:])))
 
 
-def residualize_fast(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                     limit: float) -> tuple[tuple[np.ndarray, ...], int]:
-    """Remove the modes faster than ``limit`` by singular perturbation (their DC gain kept).
-
-    In ordered real Schur coordinates ``[xi_s; xi_f]`` (``|lambda| <= limit`` first) the fast
-    states obey ``xi_f' = T22 xi_f + B_f u``; setting ``xi_f' = 0`` gives
-    ``A_r = T11``, ``B_r = B_s - T12 T22^-1 B_f``, ``C_r = C_s``, ``D_r = D - C_f T22^-1 B_f``.
-
-    Parameters
-    ----------
-    A, B, C, D : numpy.ndarray
-        A continuous system.
-    limit : float
-        Largest eigenvalue magnitude kept, rad/s.
-
-    Returns
-    -------
-    system : tuple of numpy.ndarray
-        ``(A, B, C, D)`` without the fast modes (the input unchanged when there are none).
-    removed : int
-        Number of modes removed.
-    """
-    if A.shape[0] == 0:
-        return (A, B, C, D), 0
-    T, Z, k = scipy.linalg.schur(A, output="real", sort=lambda lam: abs(lam) <= limit)
-    n = A.shape[0]
-    if k == n:
-        return (A, B, C, D), 0
-    Bz, Cz = Z.T @ B, C @ Z
-    T22i_Bf = np.linalg.solve(T[k:, k:], Bz[k:])
-    return (T[:k, :k], Bz[:k] - T[:k, k:] @ T22i_Bf, Cz[:, :k], D - Cz[:, k:] @ T22i_Bf), n - k
-
-
-__all__ = ["Reduction", "balanced_truncation", "residualize_fast"]
+__all__ = ["Reduction", "balanced_truncation"]
