@@ -28,7 +28,8 @@ def _close(a, b, path=""):
             _close(a[k], b[k], f"{path}.{k}")
     elif isinstance(a, (int, float)) and not isinstance(a, bool) and a is not None:
         if math.isnan(a):  # an undefined figure (a state feedback's |S| bandwidth) must stay undefined
-            assert isinstance(b, float) and math.isnan(b), path
+            assert isinstance(b, float), path
+            assert math.isnan(b), path
         else:
             assert b == pytest.approx(a, rel=1e-6, abs=1e-30), path
     else:
