@@ -371,7 +371,7 @@ def describe(
     from nanotune.config import load_config
     from nanotune.config.yamlio import read_yaml_mapping
     from nanotune.io.results import write_yaml
-    from nanotune.runs.describe import bryson_weights, describe_config
+    from nanotune.runs.describe import bryson_weights, describe_config, design_models
     from nanotune.system import portable_data
 
     loaded = load_config(config, set_ or [])
@@ -411,6 +411,16 @@ def describe(
     console.print(p)
     console.print("DC gains: " + ", ".join(f"{o}: {g:.6g}" for o, g in zip(d.outputs, d.dc_gains, strict=True))
                   + " per input unit", markup=False)
+    for m in design_models(loaded):
+        t = Table(title=f"{escape(m['name'])} ({m['kind']}): Q and W weigh these {m['order']} design-model states")
+        for c in ("#", "state"):
+            t.add_column(c)
+        for i, s in enumerate(m["states"]):
+            t.add_row(str(i), escape(s))
+        console.print(t)
+        if m["hsv"] is not None:
+            console.print(f"balanced truncation of the plant: H-infinity error at most {m['error_bound']:.4g} "
+                          "(output per input unit)", markup=False)
 
 
 @app.command()

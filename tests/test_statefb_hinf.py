@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+from nanotune.analysis.loop import closed_loop_poles
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.schema import LqgSpec, LqrSpec, MixsynSpec
@@ -309,3 +311,45 @@ def test_antoniak_hinf_sweep_selects_the_best_design(tmp_path):
     ok = [row for row in rows if row["status"] == "ok"]
     assert best["value"] == max(row["metrics"]["controllers.hinf.bandwidth_s_hz"] for row in ok)
     assert "best (max controllers.hinf.bandwidth_s_hz)" in r.output
+
+
+def test_printed_eq3_destabilises_the_printed_plant(tmp_path):
+    """Eq. (3), the printed (rounded) C(z) of the original design: a real closed-loop pole outside the unit circle."""
+    d = yaml.safe_load(ANTONIAK.read_text())
+    d["controllers"] = {"eq3": {"kind": "transfer_function", "Ts": 1.0e-4, "num": [0.0248, -0.0455, 0.02007],
+                                "den": [1.0, -2.56, 2.166, -0.6065]}}
+    p = tmp_path / "eq3.yaml"
+    p.write_text(yaml.safe_dump(d))
+    system = build_system(load_config(p).config)
+    a = analyse_config(system)[0]
+    poles = closed_loop_poles(system.sampled, a.controller, system.plant_d)
+    worst = poles[np.argmax(np.abs(poles))]
+    assert not a.stable
+    assert abs(worst.imag) < 1e-9  # real: the rounded integrator pole left the unit circle
+    assert worst.real == pytest.approx(1.0641, abs=1e-3)
+
+
+def test_describe_lists_the_design_model_states():
+    r = runner.invoke(app, ["describe", str(ANTONIAK)])
+    assert r.exit_code == 0, r.output
+    assert "lqg (lqg): Q and W weigh these 8 design-model states" in r.output
+    assert "b7 [balanced state, Hankel singular value" in r.output
+
+
+def test_docs_table_i_matches_a_fresh_run():
+    """docs/configs.md's Table I: the nanotune side of each row is what `budget` computes (to its printed digits)."""
+    text = (ROOT / "docs" / "configs.md").read_text()
+    rows = {m.group(1): [x.strip() for x in m.group(2).split("|")]
+            for m in re.finditer(r"^\| [^|]*\(`(\w+)`\) \|(.*)\|$", text, flags=re.M)}
+    assert set(rows) == {"original", "classical", "lqr", "lqg", "hinf"}
+    res = {a.name: a for a in analyse_config(build_system(load_config(ANTONIAK).config))}
+    for name, cells in rows.items():
+        a = res[name]
+        mf = a.margin_figures
+        ours = lambda cell: float(cell.split("/")[1].split()[0])  # noqa: E731
+        s_db = -20 * math.log10(a.modulus_margin) if name == "lqr" else a.s_peak_db
+        bw = a.f3db_hz if name in ("lqr", "lqg") else a.bandwidth_s_hz
+        for cell, value in zip(cells[:4], (s_db, mf["gain_margin_db"], abs(mf["phase_margin_deg"]), bw), strict=True):
+            digits = len(cell.split("/")[1].split()[0].split(".")[1])
+            assert round(value, digits) == pytest.approx(ours(cell), abs=1.01 * 10 ** -digits), (name, cell)
+        assert a.spectral_radius == pytest.approx(float(cells[4]), abs=2e-6), name

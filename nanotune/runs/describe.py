@@ -6,6 +6,7 @@ import numpy as np
 
 from nanotune.errors import ConfigError
 from nanotune.plant.describe import PlantDescription, describe
+from nanotune.plant.reduce import balanced_truncation
 from nanotune.system import build_plant
 
 
@@ -65,3 +66,37 @@ def bryson_weights(loaded, max_values: dict, controller: str | None = None) -> t
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 and np.isfinite(v) for v in vals):
         raise ConfigError("states, integrator and u_max must be positive numbers", "--bryson")
     return name, {"q": [1.0 / float(v) ** 2 for v in (*states, z_max)], "R": 1.0 / float(u_max) ** 2}
+
+
+def design_models(loaded) -> list[dict]:
+    """The states ``Q`` and ``W`` weigh for each ``lqr``/``lqg`` controller of a config.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+
+    Returns
+    -------
+    list of dict
+        Per controller: ``name``, ``kind``, ``order`` and ``states`` (names: the plant's own, or
+        ``b<k>`` for the balanced states), ``hsv`` (Hankel singular values of the plant, largest first,
+        when reduced) and ``error_bound`` (H-infinity bound of the reduction, output per input unit).
+    """
+    cfg = loaded.config
+    plant = build_plant(cfg.plant)
+    d = describe(plant)
+    out = []
+    for name, c in cfg.controllers.items():
+        if c.kind not in ("lqr", "lqg"):
+            continue
+        r = c.model.order
+        if r is None or r >= plant.n:
+            out.append({"name": name, "kind": c.kind, "order": plant.n, "states": list(d.states), "hsv": None,
+                        "error_bound": None})
+            continue
+        red = balanced_truncation(plant.A, plant.B, plant.C, plant.D, r, discrete=plant.Ts is not None)
+        out.append({"name": name, "kind": c.kind, "order": r,
+                    "states": [f"b{k} [balanced state, Hankel singular value {red.hsv[k]:.4g}]" for k in range(r)],
+                    "hsv": red.hsv.tolist(), "error_bound": red.error_bound})
+    return out
