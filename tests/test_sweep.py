@@ -246,6 +246,8 @@ def test_resume_re_evaluates_tightened_requirements_and_reruns_broken_jobs(tmp_p
     ("command: budget\nrequire:\n  controllers.nope.f3db_hz: {min: 1}\n", "unknown controller 'nope'"),
     ("command: budget\nrequire:\n  controllers.lqg_i.f3db_hz: {min: 2, max: 1}\n", "min must not exceed max"),
     ("command: optimize\nrequire:\n  costt: {max: 1}\n", "did you mean 'cost'"),
+    ("command: budget\nbest: {key: controllers.lqg_i.f3db}\n", "best.key"),
+    ("command: budget\nbest: {key: controllers.lqg_i.f3db_hz, goal: most}\n", "best.goal"),
 ])
 def test_sweep_problems_are_exit_2_before_any_job(tmp_path, body, words):
     p = _sweep(tmp_path, body)
@@ -366,3 +368,18 @@ def test_unknown_grid_or_case_keys_are_exit_2_before_any_job(tmp_path, body, wor
     assert words in r.output
     assert f"{p}:" in r.output
     assert not (tmp_path / "o").exists()
+
+
+def test_best_job_selects_among_the_jobs_meeting_every_requirement():
+    from nanotune.sweep.spec import Best, best_job
+
+    rows = [{"job": "a", "status": "ok", "metrics": {"k": 3.0}, "overrides": {"x": 1}},
+            {"job": "b", "status": "failed-requirement", "metrics": {"k": 9.0}},
+            {"job": "c", "status": "ok", "metrics": {"k": float("nan")}},
+            {"job": "d", "status": "ok", "metrics": {"k": 5.0}, "overrides": {"x": 2}},
+            {"job": "e", "status": "error", "metrics": {}}]
+    assert best_job(rows, Best(key="k"))["job"] == "d"  # b is larger but missed a requirement; NaN never wins
+    assert best_job(rows, Best(key="k", goal="min")) == {"job": "a", "key": "k", "goal": "min", "value": 3.0,
+                                                         "overrides": {"x": 1}}
+    assert best_job(rows[1:2], Best(key="k")) is None
+    assert best_job(rows, None) is None
