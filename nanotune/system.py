@@ -25,6 +25,7 @@ from nanotune.analysis.loop import (
     closed_loop_poles,
     stability_radius,
 )
+from nanotune.analysis.repetitive import repetitive_figures
 from nanotune.budget.deb import Budget, error_budget
 from nanotune.config.schema import Config, StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
 from nanotune.design.build import build_controller
@@ -227,6 +228,23 @@ def plant_variant(system: System, spec) -> PlantVariant:
     return PlantVariant(sp, sp.response(system.f_hz), sp.discrete())
 
 
+#: harmonics of a repetitive controller's period put on the grid (its notches), up to this multiple of Q's cut-off
+HARMONICS_Q_FACTOR = 2.0
+MAX_HARMONICS = 200
+
+
+def repetitive_harmonics(cfg: Config, f_min: float, f_max: float) -> list[float]:
+    """The harmonics ``k / Tp`` of every repetitive plug-in up to twice its ``Q`` cut-off (at most 200 each)."""
+    out = []
+    for c in cfg.controllers.values():
+        rc = getattr(c, "repetitive", None)
+        if rc is not None:
+            fp = 1.0 / rc.period
+            k = np.arange(1, min(int(HARMONICS_Q_FACTOR * rc.q.cutoff_hz / fp), MAX_HARMONICS) + 1)
+            out += [float(x) for x in k * fp if f_min <= x <= f_max]
+    return out
+
+
 def build_system(cfg: Config, points: int | None = None) -> System:
     """Build the controller-independent part of the analysis.
 
@@ -252,7 +270,8 @@ def build_system(cfg: Config, points: int | None = None) -> System:
     sources = noise_sources(cfg)
     lines = [fl for s in sources for fl, _ in s.lines]  # spectral lines: exact grid points
     f = make_grid(g.f_min_hz, fmax, points or g.points,
-                  (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax), *lines))
+                  (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax), *lines,
+                   *repetitive_harmonics(cfg, g.f_min_hz, fmax)))
     periodic = cfg.analysis.domain == "hybrid"
     psd = {s.name: source_psd(s, f, cfg.sampling.Ts, periodic) for s in sources}
     return System(cfg, plant, sp, f, sp.response(f), sources, psd, f1, f2, sp.discrete())
@@ -304,6 +323,9 @@ class Analysis:
         An estimate of the rms beyond that limit (m), integrating to infinity the power law through
         the mean PSD of the last two sampling periods; ``None`` when the spectrum does not decay
         faster than ``1/f`` there (a white output disturbance has no finite bound).
+    repetitive : dict or None
+        A repetitive plug-in's criteria (10) and (15), stability with the delay and design values
+        (:func:`nanotune.analysis.repetitive.repetitive_figures`).
     """
 
     name: str
@@ -325,6 +347,7 @@ class Analysis:
     domain: str = "hybrid"
     above_nyquist: Budget | None = None
     above_nyquist_tail_m: float | None = None
+    repetitive: dict | None = None
 
     @property
     def error_kind(self) -> str:
@@ -399,8 +422,14 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
     above, tail = _above_nyquist(system, ctrl) if hybrid else (None, None)
-    return Analysis(name, ctrl, bool(rho < 1.0), rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
-                    system.config.analysis.bandwidth, system.sampled.domain, above, tail)
+    rc = None
+    stable = bool(rho < 1.0)
+    if ctrl.plugin is not None:  # the poles above are the base loop's; the RC adds its own roots
+        rc = repetitive_figures(system.sampled, ctrl, f, system.response, system.plant_d)
+        stable = stable and rc["stable"]
+        rho = max(rho, rc.get("spectral_radius", rho))
+    return Analysis(name, ctrl, stable, rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
+                    system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc)
 
 
 #: the continuous error above the Nyquist frequency is integrated up to this multiple of it

@@ -539,6 +539,100 @@ class CascadeKfSpec(Spec):
 ParamValue = Union[Real, Param]
 
 
+class WeightTfSpec(Spec):
+    """A weight as a proper transfer function in s."""
+
+    num: tuple[Real, ...] = Field(min_length=1, description="numerator coefficients, highest power first")
+    den: tuple[Real, ...] = Field(min_length=1, description="denominator coefficients, highest power first")
+
+    @model_validator(mode="after")
+    def _proper(self) -> WeightTfSpec:
+        if not any(self.den):
+            raise PathError("den", "the denominator is zero")
+        if _degree(self.num) > _degree(self.den):
+            raise ValueError("an improper weight: the numerator's degree exceeds the denominator's")
+        return self
+
+
+class ButterworthSpec(Spec):
+    """A unity-gain Butterworth low-pass of the given order."""
+
+    order: Annotated[int, BeforeValidator(_integer), Field(ge=1, le=12)] = Field(6, description="order (1 ... 12)")
+    cutoff_hz: PositiveFloat = Field(description="cut-off frequency, Hz")
+
+
+class WtSpec(Spec):
+    """``W_T``: a Butterworth all-pole filter whose inverse shapes ``R = W_T^-1 Q`` (Eielsen eq. 11).
+
+    Convention (the paper's): ``k_t`` is the DC gain of ``W_T^-1``, so
+    ``W_T^-1 = k_t / B(s)`` with ``B`` the unity-gain Butterworth at ``cutoff_hz``
+    (the paper's optimum ``k_T 0.43`` is ``W_T`` with DC gain 2.34).
+    """
+
+    order: Annotated[int, BeforeValidator(_integer), Field(ge=1, le=12)] = Field(6, description="order (<= q.order)")
+    k_t: ParamValue = Field(description="DC gain of W_T^-1 (1); a number or {value, vary, min, max}")
+    cutoff_hz: ParamValue = Field(description="cut-off of W_T, Hz; a number or {value, vary, min, max}")
+
+
+class UncertaintySpec(Spec):
+    """A multiplicative plant-uncertainty weight ``w_G`` (Eielsen eq. 13-15): ``|w_G|`` as a table or a ``tf``."""
+
+    table: tuple[tuple[PositiveFloat, NonNegativeFloat], ...] | None = Field(
+        None, description="[[f_hz, |w_G|], ...] (log-log interpolation, end values held)")
+    tf: WeightTfSpec | None = Field(None, description="w_G(s) as {num, den}")
+
+    @model_validator(mode="after")
+    def _one(self) -> UncertaintySpec:
+        if (self.table is None) == (self.tf is None):
+            raise ValueError("give table or tf")
+        if self.table is not None:
+            fs = [f for f, _ in self.table]
+            if len(fs) < 2 or any(b <= a for a, b in zip(fs, fs[1:], strict=False)):
+                raise PathError("table", "expected at least two rows with strictly increasing frequencies")
+        return self
+
+
+class ReferenceShapeSpec(Spec):
+    """The periodic reference ``delta_s: auto`` is tuned for (Eielsen eq. 27)."""
+
+    shape: Literal["triangle", "sine"] = Field("triangle", description="triangle (modified, Sec. IV-B) or sine")
+    smooth: Annotated[float, BeforeValidator(_number), Field(ge=0, lt=1)] = Field(
+        0.1, description="fraction of each period of the triangle replaced by an interpolating polynomial")
+
+
+class RepetitiveSpec(Spec):
+    """``repetitive``: a plug-in repetitive controller on the error (Eielsen et al. eq. 5, 11).
+
+    ``Gamma = R e^{-Tp~ s} / (1 - Q e^{-Tp~ s})``, ``R = W_T^-1 Q``, ``Tp~ = Tp - delta``; the
+    controller becomes ``C (1 + Gamma)``. Sampled: the delay is ``N0`` samples and a first-order
+    Thiran all-pass for the fraction (unit gain, exact DC group delay), ``Q`` and ``R`` by Tustin.
+    """
+
+    period_s: PositiveFloat | None = Field(None, description="period Tp of the reference, s")
+    f_p_hz: PositiveFloat | None = Field(None, description="or its fundamental frequency, Hz")
+    q: ButterworthSpec = Field(description="Q: unity-gain Butterworth low-pass (order, cutoff_hz)")
+    w_t: WtSpec = Field(description="W_T (order, k_t, cutoff_hz)")
+    delta_s: Union[NonNegativeFloat, Literal["auto"]] = Field(
+        "auto", description="delta of Tp~ = Tp - delta, s; auto: minimise J(delta) of eq. (27) for the reference")
+    reference: ReferenceShapeSpec = Field(ReferenceShapeSpec(), description="the reference delta auto is tuned for")
+    uncertainty: UncertaintySpec | None = Field(None, description="w_G for the robust criterion (15)")
+
+    @model_validator(mode="after")
+    def _period(self) -> RepetitiveSpec:
+        if (self.period_s is None) == (self.f_p_hz is None):
+            raise ValueError("give period_s or f_p_hz")
+        if self.w_t.order > self.q.order:
+            raise PathError("w_t.order", f"R = W_T^-1 Q must be proper: w_t.order <= q.order ({self.q.order})")
+        if self.delta_s != "auto" and self.delta_s >= self.period:
+            raise PathError("delta_s", f"expected delta below the period ({self.period} s)")
+        return self
+
+    @property
+    def period(self) -> float:
+        """``Tp`` in s."""
+        return float(self.period_s) if self.period_s is not None else 1.0 / float(self.f_p_hz)
+
+
 class PidSpec(Spec):
     """``kind: pid`` -- ``k_p + k_i/s + k_d s/(1 + s T_f)`` on the position error."""
 
@@ -548,6 +642,7 @@ class PidSpec(Spec):
     k_d: ParamValue = Field(0.0, description="derivative gain, V s/m")
     T_f: ParamValue = Field(1e-4, description="derivative filter time constant, s")
     discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation")
+    repetitive: RepetitiveSpec | None = Field(None, description="a plug-in repetitive controller on the error")
 
     @model_validator(mode="after")
     def _some_gain(self) -> PidSpec:
@@ -573,6 +668,7 @@ class LeadLagSpec(Spec):
     lead: LeadLagStageSpec | None = Field(None, description="lead section (0 < D < 1)")
     lag: LeadLagStageSpec | None = Field(None, description="lag section (D > 1)")
     discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation")
+    repetitive: RepetitiveSpec | None = Field(None, description="a plug-in repetitive controller on the error")
 
     @model_validator(mode="after")
     def _nonzero(self) -> LeadLagSpec:
@@ -593,6 +689,7 @@ class DampingPiSpec(Spec):
     k_i: ParamValue = Field(description="integral gain, V/(m s)")
     cutoff_hz: ParamValue = Field(description="cut-off of the Butterworth filters W_a = W_r, Hz")
     discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation")
+    repetitive: RepetitiveSpec | None = Field(None, description="a plug-in repetitive controller on the error")
 
 
 class TransferFunctionControllerSpec(TransferFunctionForm):
@@ -604,6 +701,7 @@ class TransferFunctionControllerSpec(TransferFunctionForm):
 
     kind: Literal["transfer_function"]
     discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of C(s)")
+    repetitive: RepetitiveSpec | None = Field(None, description="a plug-in repetitive controller on the error")
 
     @model_validator(mode="after")
     def _one_form(self) -> TransferFunctionControllerSpec:
@@ -700,21 +798,6 @@ class WeightShapeSpec(Spec):
         return self
 
 
-class WeightTfSpec(Spec):
-    """A weight as a proper transfer function in s."""
-
-    num: tuple[Real, ...] = Field(min_length=1, description="numerator coefficients, highest power first")
-    den: tuple[Real, ...] = Field(min_length=1, description="denominator coefficients, highest power first")
-
-    @model_validator(mode="after")
-    def _proper(self) -> WeightTfSpec:
-        if not any(self.den):
-            raise PathError("den", "the denominator is zero")
-        if _degree(self.num) > _degree(self.den):
-            raise ValueError("an improper weight: the numerator's degree exceeds the denominator's")
-        return self
-
-
 WeightFn = Union[WeightShapeSpec, WeightTfSpec, PositiveFloat]
 
 
@@ -743,6 +826,7 @@ class MixsynSpec(Spec):
     model: ModelReductionSpec = Field(ModelReductionSpec(), description="the design model")
     discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of K(s) "
                                                "(synthesis: continuous; a sampled one maps back by Tustin)")
+    repetitive: RepetitiveSpec | None = Field(None, description="a plug-in repetitive controller on the error")
 
 
 ControllerSpec = Annotated[Union[LqgISpec, CascadeSpec, CascadeKfSpec, PidSpec, LeadLagSpec, DampingPiSpec,

@@ -57,6 +57,9 @@ class DiscreteController:
         Controller kind (``lqg_i``, ``cascade``, ...).
     info : dict
         Design quantities for export (gains, Riccati residuals, ...).
+    plugin : RepetitivePlugin or None
+        A plug-in repetitive controller on the error (:mod:`nanotune.design.repetitive`): the
+        frequency response is then ``(1 + Gamma)`` times that of ``A, By, ...`` (the base law).
     """
 
     A: np.ndarray
@@ -69,6 +72,7 @@ class DiscreteController:
     Ts: float | None
     kind: str
     info: dict = field(default_factory=dict, compare=False)
+    plugin: object = field(default=None, compare=False)
 
     @property
     def n(self) -> int:
@@ -89,7 +93,7 @@ class DiscreteController:
         def pad(M):
             return (np.hstack([M, np.zeros((M.shape[0], extra))]))
         return DiscreteController(self.A, pad(self.By), self.Br, self.C, pad(self.Dy), self.Dr, self.Bu, self.Ts,
-                                  self.kind, self.info)
+                                  self.kind, self.info, self.plugin)
 
     def points(self, f_hz: np.ndarray) -> np.ndarray:
         """Evaluation points of ``f_hz``: ``z = exp(j 2 pi f Ts)``, or ``s = j 2 pi f`` if continuous."""
@@ -117,8 +121,18 @@ class DiscreteController:
         B = np.hstack([self.By, self.Br])
         D = np.hstack([self.Dy, self.Dr])
         H = freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]
+        if self.plugin is not None:  # u = C (1 + Gamma) eps
+            H = H * (1.0 + self.plugin.gamma(z))[:, None]
         ny = self.By.shape[1]
         return H[:, :ny], H[:, ny]
+
+    @property
+    def base(self) -> DiscreteController:
+        """The controller without its plug-in (itself when it has none)."""
+        if self.plugin is None:
+            return self
+        return DiscreteController(self.A, self.By, self.Br, self.C, self.Dy, self.Dr, self.Bu, self.Ts, self.kind,
+                                  self.info)
 
 
 def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,

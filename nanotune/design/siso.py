@@ -9,27 +9,16 @@ Tustin with prewarp, or ZOH), or kept continuous in the continuous domain.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from nanotune.config.schema import param_value
 from nanotune.design.cascade import discretize_ss, pid_tf
 from nanotune.design.controller import DiscreteController
+from nanotune.design.repetitive import build_plugin
 from nanotune.errors import DesignError
-from nanotune.plant.realize import roots_array, sections_to_ss, zpk_sections
-
-
-def tf_realization(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Well-conditioned ``(A, B, C, D)`` of a proper SISO ``num/den`` (via zeros, poles and sections)."""
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
-    if den.size == 0:
-        raise DesignError("controller denominator is zero")
-    if num.size > den.size:
-        raise DesignError("improper controller: numerator degree above denominator degree")
-    if num.size == 0:
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1))
-    secs, k = zpk_sections(np.roots(num), np.roots(den), num[0] / den[0])
-    return sections_to_ss(secs, k)
+from nanotune.plant.realize import roots_array, tf_realization
 
 
 def lead_lag_tf(K_p: float, lead: tuple | None, lag: tuple | None) -> tuple[np.ndarray, np.ndarray]:
@@ -111,6 +100,35 @@ def continuous_tf(spec) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build_siso(spec, ny: int, Ts: float | None) -> DiscreteController:
+    """Design a single-loop controller from its spec, with its repetitive plug-in if configured.
+
+    Parameters
+    ----------
+    spec : PidSpec or LeadLagSpec or DampingPiSpec or TransferFunctionControllerSpec
+        The spec.
+    ny : int
+        Plant outputs.
+    Ts : float or None
+        Sample time in s; ``None`` in the continuous domain.
+
+    Returns
+    -------
+    DiscreteController
+        The controller.
+    """
+    return with_repetitive(_build_siso(spec, ny, Ts), spec, Ts)
+
+
+def with_repetitive(ctrl: DiscreteController, spec, Ts: float | None) -> DiscreteController:
+    """Attach the spec's ``repetitive`` block (if any) to a single-loop controller."""
+    rc = getattr(spec, "repetitive", None)
+    if rc is None:
+        return ctrl
+    plugin = build_plugin(rc, Ts)
+    return dataclasses.replace(ctrl, plugin=plugin, info={**ctrl.info, "repetitive": plugin.info})
+
+
+def _build_siso(spec, ny: int, Ts: float | None) -> DiscreteController:
     """Design a single-loop controller from its spec.
 
     Parameters

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from nanotune.errors import ModelError
+from nanotune.errors import DesignError, ModelError
 from nanotune.plant.statespace import StateSpace
 
 
@@ -173,6 +173,20 @@ def zpk_sections(zeros, poles, gain: float) -> tuple[list, float]:
         best["z"].append(z)
     return [(np.real(np.poly(s["z"])) if s["z"] else np.array([1.0]), np.real(np.poly(s["p"]))) for s in secs], \
         float(gain)
+
+
+def tf_realization(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Well-conditioned ``(A, B, C, D)`` of a proper SISO ``num/den`` (via zeros, poles and sections)."""
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    if den.size == 0:
+        raise DesignError("controller denominator is zero")
+    if num.size > den.size:
+        raise DesignError("improper controller: numerator degree above denominator degree")
+    if num.size == 0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1))
+    secs, k = zpk_sections(np.roots(num), np.roots(den), num[0] / den[0])
+    return sections_to_ss(secs, k)
 
 
 def roots_array(roots) -> np.ndarray:

@@ -53,6 +53,8 @@ def analysis_json(a) -> dict:
         "above_nyquist_band_hz": ([float(a.above_nyquist.f_hz[0]), float(a.above_nyquist.f_hz[-1])]
                                   if a.above_nyquist is not None else None),
     }
+    if a.repetitive is not None:  # the plug-in's criteria (10)/(15), stability with the delay, design values
+        doc["repetitive"] = {k: v for k, v in a.repetitive.items() if k != "curves"}
     if not a.stable:
         # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason
         for k in ("f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "disk_margin",

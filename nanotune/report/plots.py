@@ -245,6 +245,33 @@ def plot_st(analyses, labels: list[str] | None = None) -> Figure:
     return fig
 
 
+def plot_repetitive(analyses) -> Figure:
+    """The repetitive plug-ins' stability criteria (Eielsen eq. 10 and 15) against frequency.
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        Results of controllers with a repetitive plug-in.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``|Q - T R|`` (and ``|Q - T R| + |T w_T R|``) with the limit 1.
+    """
+    fig, ax = subplots(1, 1, figsize=(8, 4.5))
+    for a in analyses:
+        c = a.repetitive["curves"]
+        ax.semilogx(c["f_hz"], c["nominal"], label=f"{a.name}: |Q - T R| (10), max {c['nominal'].max():.3f}")
+        if "robust" in c:
+            ax.semilogx(c["f_hz"], c["robust"], ls="--", label=f"{a.name}: |Q - T R| + |T w_T R| (15)")
+    ax.axhline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("criterion [1] (stable below 1)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
 def plot_convergence(history: list[dict], targets, all_starts: list | None = None,
                      limits: dict | None = None) -> Figure:
     """Cost and each normalised term ``(e_k/w_k)^2`` against iteration; constraints against their limits.

@@ -35,6 +35,9 @@ def write_budget_files(folder: Path, analyses, system) -> dict:
     save_figure(plots.plot_sensitivities(analyses, system), folder / "sensitivities.png")
     save_figure(plots.plot_cumulative(analyses), folder / "cumulative_psd.png")
     save_figure(plots.plot_st(analyses), folder / "sensitivity_complementary.png")
+    if any(a.repetitive is not None for a in analyses):
+        save_figure(plots.plot_repetitive([a for a in analyses if a.repetitive is not None]),
+                    folder / "repetitive_criteria.png")
     stable = [a for a in analyses if a.stable]
     if stable:
         save_figure(plots.plot_loop_bode(stable), folder / "loop_bode.png")
@@ -140,7 +143,28 @@ def above_nyquist_warnings(analyses) -> list[str]:
     return out
 
 
+def repetitive_notes(analyses) -> list[str]:
+    """A line per repetitive plug-in: criterion (10) (and (15)), the delay, and how stability was decided."""
+    out = []
+    for a in analyses:
+        r = a.repetitive
+        if r is None:
+            continue
+        line = (f"{a.name}: repetitive Tp {r['period_s']:.6g} s, delta {r['delta_s']:.7g} s"
+                + (f" ({r['delay_samples']} + {r['fractional_delay_samples']:.4f} samples)" if "delay_samples" in r
+                   else "")
+                + f"; ||Q - T R|| = {r['criterion_nominal']:.3f} at {r['criterion_nominal_f_hz']:.0f} Hz"
+                + (" < 1" if r["criterion_nominal"] < 1 else " >= 1 (criterion (10) fails)"))
+        if "criterion_robust" in r:
+            line += f"; robust (15) {r['criterion_robust']:.3f}" + (" < 1" if r["criterion_robust"] < 1 else " >= 1")
+        roots = r["unstable_roots"]
+        line += "; stable" if r["stable"] else f"; UNSTABLE ({roots} roots outside)"
+        out.append(("note: " if r["stable"] else "warning: ") + line + f" ({r['stability_method']})")
+    return out
+
+
 def budget_warnings(analyses) -> list[str]:
     """Lines for unstable controllers (their figures are not results), small margins and content above Nyquist."""
     return ([f"{a.name}: closed loop UNSTABLE (spectral radius {a.spectral_radius:.6f}): its figures are null"
-             for a in analyses if not a.stable] + margin_warnings(analyses) + above_nyquist_warnings(analyses))
+             for a in analyses if not a.stable] + margin_warnings(analyses) + above_nyquist_warnings(analyses)
+            + repetitive_notes(analyses))
