@@ -29,6 +29,17 @@ controllers:
     k_p: 1.0e+6                     # V/m
     k_i: 7.05e+9                    # V/(m s)
     cutoff_hz: 728.0
+  optimal_rc:                       # Sec. III-E: the optimal PI with the plug-in repetitive controller
+    kind: damping_pi
+    k_p: 1.0e+6
+    k_i: 7.05e+9
+    cutoff_hz: 728.0
+    repetitive:
+      f_p_hz: 200.0                 # the scan of Fig. 13 (simulate --f-p sets another)
+      q: {order: 6, cutoff_hz: 2000.0}
+      w_t: {order: 6, k_t: 0.3, cutoff_hz: 550.0}   # k_t: DC gain of W_T^-1 (the paper's convention)
+      delta_s: auto                 # eq. (27) for the modified triangle (Table I)
+      reference: {shape: triangle, smooth: 0.1}
   nominal:                          # filters at the Nyquist frequency, k_i matched for the gain margin
     kind: damping_pi
     k_p: 1.0e+6

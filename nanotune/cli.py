@@ -259,16 +259,28 @@ def simulate(
                                                                   "error (1: only the sampled error).")] = 8,
     step_window: Annotated[Optional[float], typer.Option("--step-window", help="Step run after the step, s "
                                                                                 "(default: 20 / bandwidth).")] = None,
+    reference: Annotated[Optional[str], typer.Option(
+        "--reference", help="Track a periodic reference instead: triangle, sine or a CSV of one period.")] = None,
+    f_p: Annotated[Optional[float], typer.Option("--f-p", help="Its fundamental frequency, Hz (default: the "
+                                                                "repetitive controller's).")] = None,
+    amplitude: Annotated[float, typer.Option("--amplitude", help="Its amplitude, m.")] = 1e-6,
+    smooth: Annotated[float, typer.Option("--smooth", help="Triangle: fraction of each period smoothed.")] = 0.1,
+    periods: Annotated[int, typer.Option("--periods", help="Periods to simulate (the last: steady state).")] = 30,
     seed: SeedOpt = 0,
     set_: SetOpt = None,
     out: _out("results/<config stem>_simulate/") = None,
 ) -> None:
-    """Time-domain step and noise runs of the sampled loop, checked against the budget."""
-    from nanotune.report.tables import simulate_tables
+    """Time-domain step and noise runs of the sampled loop checked against the budget, or tracking (--reference)."""
+    from nanotune.report.tables import simulate_tables, tracking_table
 
     opts = make_options("simulate", controller=controller, duration=duration, realizations=realizations,
-                        step_m=step_m, seed=seed, oversample=oversample, step_window=step_window)
+                        step_m=step_m, seed=seed, oversample=oversample, step_window=step_window,
+                        reference=reference, f_p=f_p, amplitude=amplitude, smooth=smooth, periods=periods)
     outcome, dest = _run("simulate", config, set_, out, opts)
+    if reference is not None:
+        console.print(tracking_table(outcome.doc))
+        _finish(outcome, dest)
+        return
     _, system = outcome.result
     for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz)):
         console.print(t)

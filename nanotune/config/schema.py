@@ -873,13 +873,18 @@ class TargetsSpec(Spec):
     """``targets``: the cost ``optimize`` minimises, the targets it must meet and its constraints.
 
     ``cost: deb`` (default) is Table I, ``J = sum_k (e_k/w_k)^2``; ``cost:
-    flatness`` is Eielsen eq. (22), ``||1 - |T|||_2`` over ``flatness_band_hz``.
+    flatness`` is Eielsen eq. (22), ``||1 - |T|||_2`` over ``flatness_band_hz``;
+    ``cost: rc_filter`` is Eielsen eq. (24), ``J_T = ||1 - W_T^-1 T||_inf`` of a
+    repetitive controller's ``w_t`` (``k_t`` and ``cutoff_hz`` vary; the loop
+    without the RC is fixed).
     The constraints (all optional) are hard constraints of the interior-point
     solver, evaluated with the loop broken at the plant input; with ``robust``
     they hold on the nominal plant and on every drawn plant.
     """
 
-    cost: Literal["deb", "flatness"] = Field("deb", description="deb (Table I) or flatness (Eielsen eq. 22)")
+    cost: Literal["deb", "flatness", "rc_filter"] = Field(
+        "deb", description="deb (Table I), flatness (Eielsen eq. 22) or rc_filter (Eielsen eq. 24: "
+                           "||1 - W_T^-1 T||_inf over repetitive.w_t, the loop without the RC fixed)")
     flatness_band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
         None, description="[f_lo, f_hi] of the flatness cost, Hz (default: the whole grid)")
     f3db_hz: PositiveFloat = Field(700.0, description="bandwidth target f3dB_d, Hz")

@@ -23,6 +23,7 @@ periodic reference ``r = sum_k c_k e^{j k w_p t}`` leaves
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -66,14 +67,14 @@ def rc_filters(spec: RepetitiveSpec) -> tuple[tuple, tuple]:
     return (qn, qd), (k_t * np.polymul(td, qn) / tn[-1], qd)
 
 
-def triangle(n: int, smooth: float = 0.1) -> np.ndarray:
-    """One period of the modified triangle of Eielsen et al. Sec. IV-B, peak 1, ``n`` samples.
+def triangle_at(phase: np.ndarray, smooth: float = 0.1) -> np.ndarray:
+    """The modified triangle of Eielsen et al. Sec. IV-B at ``phase`` in ``[0, 1)`` (periods), peak 1.
 
-    The triangle ``1 - 4 |t - 1/2|`` (``t`` in periods) with ``smooth`` of each period (half at each
-    corner) replaced by the even quartic ``c0 + c2 tau^2 + c4 tau^4`` that matches the straight
-    segments' value, slope and (zero) curvature at both ends; scaled so that its maximum is 1.
+    The triangle ``1 - 4 |t - 1/2|`` with ``smooth`` of each period (half at each corner) replaced by
+    the even quartic ``c0 + c2 tau^2 + c4 tau^4`` that matches the straight segments' value, slope
+    and (zero) curvature at both ends of the window; scaled so that its maximum is 1.
     """
-    t = np.arange(n) / n
+    t = np.asarray(phase, dtype=float)
     r = 1.0 - 4.0 * np.abs(t - 0.5)
     if smooth > 0:
         h, a = smooth / 4.0, 4.0  # half-width of each corner window (periods), slope of the segments
@@ -82,8 +83,19 @@ def triangle(n: int, smooth: float = 0.1) -> np.ndarray:
             m = np.abs(t - t0) <= h
             tau = t[m] - t0
             r[m] = sign * (c0 + c2 * tau ** 2 + c4 * tau ** 4)
-        r /= c0
+        r = r / c0
     return r
+
+
+def triangle(n: int, smooth: float = 0.1) -> np.ndarray:
+    """One period of :func:`triangle_at`, ``n`` uniform samples."""
+    return triangle_at(np.arange(n) / n, smooth)
+
+
+def w_t_inverse(spec: RepetitiveSpec, f_hz: np.ndarray) -> np.ndarray:
+    """``W_T^-1(j 2 pi f) = k_t / B_T`` on a grid (1; a polynomial: it grows as ``f^order``)."""
+    tn, td = butterworth(spec.w_t.order, param_value(spec.w_t.cutoff_hz))
+    return param_value(spec.w_t.k_t) * np.polyval(td, 2j * np.pi * np.asarray(f_hz)) / tn[-1]
 
 
 def reference_period(shape: str, n: int, smooth: float = 0.1) -> np.ndarray:
@@ -231,6 +243,12 @@ class RepetitivePlugin:
         return A, B, C, np.ones((1, 1))
 
 
+@functools.lru_cache(maxsize=256)
+def _auto_delta(order: int, cutoff_hz: float, period_s: float, shape: str, smooth: float) -> float:
+    """``delta`` of eq. (27) for a configured reference shape (cached: tuning rebuilds the plug-in often)."""
+    return optimal_delta(butterworth(order, cutoff_hz), period_s, reference_period(shape, 8192, smooth))
+
+
 def build_plugin(spec: RepetitiveSpec, Ts: float | None, samples: np.ndarray | None = None) -> RepetitivePlugin:
     """The repetitive controller of a spec, for a sampled (``Ts``) or continuous (``None``) loop.
 
@@ -252,8 +270,9 @@ def build_plugin(spec: RepetitiveSpec, Ts: float | None, samples: np.ndarray | N
     Tp = spec.period
     if spec.delta_s == "auto":
         if samples is None:
-            samples = reference_period(spec.reference.shape, 8192, spec.reference.smooth)
-        delta = optimal_delta(q, Tp, samples)
+            delta = _auto_delta(spec.q.order, spec.q.cutoff_hz, Tp, spec.reference.shape, spec.reference.smooth)
+        else:
+            delta = optimal_delta(q, Tp, samples)
     else:
         delta = float(spec.delta_s)
     info = {"period_s": Tp, "f_p_hz": 1.0 / Tp, "delta_s": delta, "delta_auto": spec.delta_s == "auto",
@@ -301,30 +320,5 @@ def criteria(plugin: RepetitivePlugin, lam: np.ndarray, T_bar: np.ndarray, S_bar
     return out
 
 
-def winding_unstable(F: np.ndarray, phase: np.ndarray) -> int:
-    """Closed-loop poles outside the stability region of ``1 - F e^{-j phase}`` (argument principle).
-
-    ``F`` (a stable rational function) and ``phase`` (the delay's phase) sampled from frequency 0 to
-    the end of the contour (Nyquist, or where ``|F|`` has decayed); by conjugate symmetry the whole
-    contour winds twice the half. The number of unstable roots is minus the winding number of
-    ``1 - F e^{-j phase}`` about the origin.
-
-    Parameters
-    ----------
-    F : numpy.ndarray
-        ``Q - T R`` (times the all-pass in a sampled loop) on a grid fine enough to resolve the phase.
-    phase : numpy.ndarray
-        The delay's phase at the same points (rad).
-
-    Returns
-    -------
-    int
-        Unstable roots (0: stable).
-    """
-    phi = 1.0 - F * np.exp(-1j * phase)
-    dang = np.angle(phi[1:] / phi[:-1])
-    return int(-round(2.0 * float(np.sum(dang)) / (2 * np.pi)))
-
-
 __all__ = ["RepetitivePlugin", "build_plugin", "butterworth", "criteria", "group_delay_dc", "optimal_delta",
-           "rc_filters", "reference_period", "triangle", "winding_unstable"]
+           "rc_filters", "reference_period", "triangle", "triangle_at", "w_t_inverse"]

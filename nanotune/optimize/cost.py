@@ -26,9 +26,10 @@ from nanotune.budget.deb import band_mask, line_steps
 from nanotune.config.schema import LqgISpec, TargetsSpec
 from nanotune.design.build import build_controller
 from nanotune.design.lqgi import LqgIDesigner
+from nanotune.design.repetitive import w_t_inverse
 from nanotune.errors import DesignError
 from nanotune.optimize.constraints import ConstraintSet
-from nanotune.optimize.generic import generic_space, with_values
+from nanotune.optimize.generic import generic_space, rc_filter_space, with_values
 from nanotune.optimize.params import param_space, weights_spec
 from nanotune.system import S_FREQ_HZ, System
 
@@ -152,6 +153,8 @@ class CostFunction:
                 raise DesignError("lqg_i is a sampled design: use domain hybrid or discrete")
             self.space = param_space(spec)
             self.designer = LqgIDesigner(system.plant, system.Ts)
+        elif self.targets.cost == "rc_filter":
+            self.space = rc_filter_space(spec, f"controllers.{name}" if name else "controller")
         else:
             self.space = generic_space(spec, f"controllers.{name}" if name else "controller")
         f = system.f_hz
@@ -164,6 +167,7 @@ class CostFunction:
         self._lam = None
         self._locations = tuple({src.location for src in system.sources})
         self.constraints = ConstraintSet(system, self.targets)
+        self._t_bar = None
         self.nfev = 0
         self.nfail = 0
 
@@ -230,6 +234,9 @@ class CostFunction:
             if self.targets.cost == "flatness":
                 fl = float(np.sqrt(np.trapezoid((1 - np.abs(cl.T[self._flat])) ** 2, s.f_hz[self._flat])))
                 J, terms = fl, {"flatness": fl}
+            elif self.targets.cost == "rc_filter":
+                jt = self._rc_filter_cost(ctrl, x)
+                J, terms = jt, {"rc_filter": jt}
             else:
                 J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
             if not np.isfinite(J):
@@ -241,6 +248,16 @@ class CostFunction:
             return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop)
         except (DesignError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
             return self._failed(str(exc))
+
+    def _rc_filter_cost(self, ctrl, x: np.ndarray) -> float:
+        """Eielsen eq. (24): ``||1 - W_T^-1 T_bar||_inf`` with ``T_bar`` of the loop without the RC."""
+        s = self.system
+        if self._t_bar is None:  # the base loop does not change: only W_T varies
+            G_uy, G_ur = ctrl.base.freqresp(s.f_hz)
+            L = close_loop(s.response, G_uy, G_ur, (), control=False).loop
+            self._t_bar = L / (1.0 + L)
+        rc = self.tuned_spec(x).repetitive
+        return float(np.max(np.abs(1.0 - w_t_inverse(rc, s.f_hz) * self._t_bar)))
 
     def _failed(self, reason: str, cost: float = PENALTY) -> CostValue:
         self.nfail += 1

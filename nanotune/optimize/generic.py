@@ -57,6 +57,47 @@ def generic_space(spec, where: str = "controller") -> ParameterSet:
     return ParameterSet(tuple(params))
 
 
+#: default bounds of the rc_filter cost's W_T parameters when none is marked vary: a factor of 10 each way
+RC_FILTER_RANGE = 10.0
+
+
+def rc_filter_space(spec, where: str = "controller") -> ParameterSet:
+    """The ``repetitive.w_t`` parameters the ``rc_filter`` cost (Eielsen eq. 24) varies.
+
+    Those written as ``{value, vary: true, ...}``; when none is, ``k_t`` and ``cutoff_hz`` both,
+    within a factor of :data:`RC_FILTER_RANGE` of their values. Other parameters stay fixed: the
+    cost is defined for a given loop.
+
+    Parameters
+    ----------
+    spec : Spec
+        The controller spec (with ``repetitive``).
+    where : str
+        Key path of the controller, for messages.
+
+    Returns
+    -------
+    ParameterSet
+        The varied ``repetitive.w_t.*`` parameters.
+    """
+    rc = getattr(spec, "repetitive", None)
+    if rc is None:
+        raise ConfigError("targets.cost rc_filter tunes a repetitive controller's w_t: this controller has no "
+                          "repetitive block", None, where)
+    prefix = "repetitive.w_t."
+    marked = [(path, p) for path, p in find_params(rc.w_t, prefix) if p.vary]
+    if marked:
+        params = [make_parameter(path, p.value, True, p.min, p.max, "parameter", f"{where}.{path}")
+                  for path, p in marked]
+    else:
+        params = []
+        for key in ("k_t", "cutoff_hz"):
+            v = float(getattr(rc.w_t, key).value if isinstance(getattr(rc.w_t, key), Param) else getattr(rc.w_t, key))
+            params.append(make_parameter(prefix + key, v, True, v / RC_FILTER_RANGE, v * RC_FILTER_RANGE,
+                                         "parameter", f"{where}.{prefix}{key}"))
+    return ParameterSet(tuple(params))
+
+
 def with_values(spec, values: dict):
     """A copy of a spec with new values for the given ``Param`` paths (their shape kept)."""
     nested: dict = {}

@@ -146,13 +146,14 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
         if should_stop is not None and should_stop():
             state["stop"] = True
             return True
-        if len(bests) > STALL_ITERS:
+        if smooth and len(bests) > STALL_ITERS:
             (inf0, s0), (inf1, s1) = bests[-STALL_ITERS - 1], bests[-1]
             if inf0 == inf1 and s0 - s1 < STALL_RTOL * abs(s1):
                 state["stalled"] = True
                 return True
         return False
 
+    smooth = cf.targets.cost != "rc_filter" or cf.constraints.active
     constraints = ()
     if cf.constraints.active:
         constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf),)
@@ -160,10 +161,15 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = scipy.optimize.minimize(
-                f, x0, method="trust-constr", bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
-                hess=scipy.optimize.BFGS(), callback=callback,
-                options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0})
+            if smooth:
+                r = scipy.optimize.minimize(
+                    f, x0, method="trust-constr", bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
+                    hess=scipy.optimize.BFGS(), callback=callback,
+                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0})
+            else:  # a minimax cost (rc_filter): its gradient jumps between peaks; a simplex needs none
+                r = scipy.optimize.minimize(
+                    f, x0, method="Nelder-Mead", bounds=scipy.optimize.Bounds(lo, hi), callback=callback,
+                    options={"maxiter": int(max_iter), "xatol": 1e-7, "fatol": 1e-10})
         res.nit = int(r.nit)
         if state["stop"]:
             res.interrupted = True

@@ -185,3 +185,20 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
         s.add_row(escape(name), _fmt(r["rise_time_s"], ".3f", 1e3), _fmt(r["overshoot_pct"], ".1f"),
                   _fmt(r["settling_time_s"], ".2f", 1e3), _fmt(r["u_peak_v"], ".2f"), "yes" if r["saturated"] else "no")
     return [t, s]
+
+
+def tracking_table(doc: dict) -> Table:
+    """The tracking figures per controller (Eielsen et al., Table II's columns)."""
+    ref = doc["reference"]
+    t = Table(title=f"tracking: {escape(str(ref['shape']))} at {ref['f_p_hz']:g} Hz, amplitude "
+                    f"{ref['amplitude_m'] * 1e6:.4g} µm (steady state: the last period)")
+    for c in ("controller", "ME [µm]", "ME [%]", "RMSE [µm]", "RMSE [%]", "ME W_a(r-x) [%]", "converged [periods]",
+              "u peak [V]", "saturated"):
+        t.add_column(escape(c), justify="left" if c == "controller" else "right")
+    for name, r in doc["controllers"].items():
+        meas = r.get("me_measured_rel")
+        t.add_row(escape(name), f"{r['me_m'] * 1e6:.4g}", f"{r['me_rel'] * 100:.3g}", f"{r['rmse_m'] * 1e6:.4g}",
+                  f"{r['rmse_rel'] * 100:.3g}", "—" if meas is None else f"{meas * 100:.3g}",
+                  "—" if r["periods_to_converge"] is None else str(r["periods_to_converge"]),
+                  f"{r['u_peak_v']:.3g}", "yes" if r["saturated"] else "no")
+    return t

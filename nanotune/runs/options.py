@@ -69,6 +69,16 @@ class SimulateOptions(Options):
         8, description="instants per sample period at which the continuous position error is recorded")
     step_window: Annotated[float, Field(gt=0, le=60.0)] | None = Field(
         None, description="length of the step run after the step, s (default: 20 / closed-loop bandwidth)")
+    reference: str | None = Field(
+        None, description="track a periodic reference instead of the step and noise runs: triangle (modified, "
+                          "Eielsen et al. Sec. IV-B), sine, or a CSV file of one period (time or phase, value)")
+    f_p: Annotated[float, Field(gt=0)] | None = Field(
+        None, description="its fundamental frequency, Hz (default: the repetitive controller's)")
+    amplitude: Annotated[float, Field(gt=0)] = Field(1e-6, description="its amplitude, m")
+    smooth: Annotated[float, Field(ge=0, lt=1)] = Field(
+        0.1, description="triangle: fraction of each period replaced by an interpolating polynomial")
+    periods: Annotated[int, Field(ge=2, le=10000)] = Field(30, description="periods to simulate (the last is "
+                                                                            "the steady state)")
 
     @model_validator(mode="after")
     def _bounded(self) -> SimulateOptions:

@@ -11,6 +11,7 @@ from nanotune.report import simplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import SimulateOptions
+from nanotune.runs.tracking import tracking_into
 from nanotune.simulate.engine import sim_plant
 from nanotune.simulate.run import TRANSIENT_S, simulate_controller
 from nanotune.system import analyse, build_system
@@ -75,6 +76,8 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     Outcome
         ``interrupted`` when Ctrl-C stopped it after at least one controller (the finished ones are written).
     """
+    if options.reference is not None:  # a periodic reference instead of the step and noise runs
+        return tracking_into(loaded, options, folder, progress=progress)
     cfg = loaded.config
     names = select_controllers(cfg, options.controller, loaded.file)
     system = build_system(cfg)

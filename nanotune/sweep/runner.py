@@ -221,6 +221,8 @@ def main_metrics(command: str, doc: dict) -> dict:
     if command == "fit":
         return {"residual_rms_db": doc.get("residual_rms_db"), "residual_rms_deg": doc.get("residual_rms_deg"),
                 "success": doc.get("success")}
+    if doc.get("mode") == "tracking":
+        return {f"{n}.me_rel": c.get("me_rel") for n, c in (doc.get("controllers") or {}).items()}
     return {f"{n}.rms_sim_m_total": (c.get("rms_sim_m") or {}).get("total")
             for n, c in (doc.get("controllers") or {}).items()}
 

@@ -1,0 +1,136 @@
+"""``nanotune simulate --reference``: tracking of a periodic reference (Eielsen et al., Table II)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.signal
+
+from nanotune.config.schema import DampingPiSpec, param_value
+from nanotune.design.build import build_controller
+from nanotune.design.repetitive import optimal_delta, rc_filters
+from nanotune.errors import ConfigError
+from nanotune.io.tables import read_columns
+from nanotune.report import trackplots
+from nanotune.report.figures import save_figure
+from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.runs.options import SimulateOptions
+from nanotune.simulate.tracking import reference_fn, simulate_tracking
+from nanotune.system import build_system
+
+#: samples of a table reference's period used to tune delta (eq. 27)
+TABLE_SAMPLES = 8192
+
+
+def _sampled(cfg):
+    """The config in the hybrid domain when it is analysed continuously: the loop that runs is sampled."""
+    if cfg.analysis.domain != "continuous":
+        return cfg
+    return cfg.model_copy(update={"analysis": cfg.analysis.model_copy(update={"domain": "hybrid"})})
+
+
+def _table_reference(path: str, file) -> np.ndarray:
+    """One period from a CSV (first column time or phase, second the value), as ``(phase, value / peak)``."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("expected triangle, sine or a CSV file of one period", "--reference")
+    names, cols, _ = read_columns(p, 4, "a reference period")
+    if len(cols) < 2:
+        raise ConfigError(f"expected two columns (time or phase, value), got {len(cols)}", str(p))
+    t, v = np.asarray(cols[0], dtype=float), np.asarray(cols[1], dtype=float)
+    if t.size < 4 or np.any(np.diff(t) <= 0):
+        raise ConfigError("a reference table needs at least 4 rows with increasing time", str(p), "column 1")
+    span = t[-1] - t[0] + (t[1] - t[0])  # the period: one step past the last row
+    peak = np.max(np.abs(v))
+    if peak == 0:
+        raise ConfigError("the reference table is zero", str(p), "column 2")
+    return np.column_stack([(t - t[0]) / span, v / peak])
+
+
+def _measured_filter(spec, Ts: float):
+    """``W_a`` of a damping PI (Eielsen eq. 17) at ``Ts`` by Tustin, as ``(b, a)``; else ``None``."""
+    if not isinstance(spec, DampingPiSpec):
+        return None
+    wc = 2 * np.pi * param_value(spec.cutoff_hz)
+    return scipy.signal.bilinear([wc * wc], [1.0, np.sqrt(2) * wc, wc * wc], 1.0 / Ts)
+
+
+def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
+    """Run the tracking simulation into a folder: ``simulate.json`` and three figures.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+    options : SimulateOptions
+        ``reference``, ``f_p``, ``amplitude``, ``smooth``, ``periods`` and the controllers.
+    folder : pathlib.Path
+        Destination (the caller makes it atomic).
+    progress : callable, optional
+        ``progress(controller, done, total)``.
+
+    Returns
+    -------
+    Outcome
+        ``result`` is ``(runs, system)``.
+    """
+    cfg = _sampled(loaded.config)
+    names = select_controllers(cfg, options.controller, loaded.file)
+    system = build_system(cfg)
+    if system.plant.Ts is not None:
+        raise ConfigError("the tracking simulation needs a continuous plant model", loaded.file, "plant.Ts")
+    table = None
+    shape = options.reference
+    if shape not in ("triangle", "sine"):
+        table = _table_reference(shape, loaded.file)
+        shape = "table"
+    ref = reference_fn(shape, options.smooth, table)
+    periods_rc = [cfg.controllers[n].repetitive.period for n in names
+                  if getattr(cfg.controllers[n], "repetitive", None) is not None]
+    f_p = options.f_p or (1.0 / periods_rc[0] if periods_rc else None)
+    if f_p is None:
+        raise ConfigError("--f-p is needed: no selected controller has a repetitive period", "--f-p")
+    V_s = cfg.plant.V_s
+    runs, notes = {}, []
+    t0 = time.perf_counter()
+    for i, name in enumerate(names):
+        spec = cfg.controllers[name]
+        rc = getattr(spec, "repetitive", None)
+        if rc is not None:
+            upd = {"period_s": 1.0 / f_p, "f_p_hz": None}
+            if abs(rc.period * f_p - 1.0) > 1e-12:
+                notes.append(f"note: {name}: repetitive period set to the reference's 1/f_p = {1.0 / f_p:.6g} s "
+                             f"(configured {rc.period:.6g} s)")
+            if rc.delta_s == "auto":  # tune delta (eq. 27) for the reference actually tracked
+                if shape == "table":
+                    ph = np.arange(TABLE_SAMPLES) / TABLE_SAMPLES
+                    upd["delta_s"] = optimal_delta(rc_filters(rc)[0], 1.0 / f_p, ref(ph))
+                else:
+                    upd["reference"] = rc.reference.model_copy(update={"shape": shape, "smooth": options.smooth})
+            spec = spec.model_copy(update={"repetitive": rc.model_copy(update=upd)})
+        ctrl = build_controller(spec, system.plant, system.Ts)
+        run = simulate_tracking(system.plant_d, ctrl, ref, f_p, options.amplitude, options.periods, V_s,
+                                _measured_filter(spec, system.Ts))
+        fig = dict(run.figures)
+        if ctrl.plugin is not None:
+            fig["repetitive"] = dict(ctrl.plugin.info)
+        runs[name] = (run, fig)
+        if progress:
+            progress("tracking", i + 1, len(names))
+    doc = {"mode": "tracking", "controllers": {n: f for n, (_, f) in runs.items()},
+           "reference": {"shape": options.reference, "f_p_hz": f_p, "amplitude_m": options.amplitude,
+                         "smooth": options.smooth if shape == "triangle" else None},
+           "Ts": system.Ts, "domain": system.sampled.domain, "elapsed_s": time.perf_counter() - t0}
+    doc = write_document(folder, "simulate.json", doc)
+    write_provenance(folder, loaded, "simulate", resolved=False)
+    rr = {n: r for n, (r, _) in runs.items()}
+    save_figure(trackplots.plot_transient(rr), folder / "tracking_transient.png")
+    save_figure(trackplots.plot_steady_state(rr, V_s), folder / "tracking_steady_state.png")
+    save_figure(trackplots.plot_error_psd(rr, f_p, system.Ts), folder / "tracking_error_psd.png")
+    saturated = [f"warning: {n}: the control signal reaches the actuator limit +-{V_s:g} V (saturated)"
+                 for n, (_, f) in runs.items() if f["saturated"]]
+    unconverged = [f"warning: {n}: not converged within {options.periods} periods (--periods)"
+                   for n, (_, f) in runs.items() if f["periods_to_converge"] is None]
+    return Outcome("simulate", doc, "ok", tuple(notes + saturated + unconverged), (rr, system))
