@@ -336,6 +336,7 @@ def test_describe_lists_the_design_model_states():
     assert "b7 [balanced state, Hankel singular value" in r.output
 
 
+@pytest.mark.slow
 def test_docs_table_i_matches_a_fresh_run():
     """docs/configs.md's Table I: the nanotune side of each row is what `budget` computes (to its printed digits)."""
     text = (ROOT / "docs" / "configs.md").read_text()
