@@ -340,7 +340,8 @@ def export(
         t.add_column(escape(c), justify="right")
     for name, e in outcome.result.items():
         ck = e.get("check") or {}
-        t.add_row(escape(name), str(e["nx"]), e["realization"], f"{e['condition_number']:.3g}",
+        nx = str(e["nx"]) + (f" + RC {e['repetitive_states']}" if e.get("repetitive_states") else "")
+        t.add_row(escape(name), nx, e["realization"], f"{e['condition_number']:.3g}",
                   f"{ck['max_rel_err_double']:.2e}" if ck else "—", f"{ck['max_rel_err_float']:.2e}" if ck else "—",
                   f"{ck['spectral_radius_float']:.6f}" if ck else "—",
                   ("yes" if ck["stable_float"] else "NO") if ck else "—")

@@ -239,3 +239,30 @@ def test_budget_reports_the_repetitive_criteria(tmp_path):
     assert rc["delta_s"] == pytest.approx(3.090099e-4, rel=3e-3)  # Table I, 200 Hz
     assert (out / "repetitive_criteria.png").is_file()
     assert "||Q - T R|| = 0.78" in r.output
+
+
+@pytest.mark.slow
+def test_export_of_the_repetitive_controller(tmp_path):
+    """C99 with a ring buffer: compiled (-Werror) and replayed against nanotune's loop; the .mat/json/python-control
+    forms carry the plug-in, and the python-control object is the analysed controller (1 + Gamma) C."""
+    from nanotune.export.controller import control_statespace, export_controller
+
+    out = tmp_path / "e"
+    r = runner.invoke(app, ["export", str(EIELSEN), "--controller", "optimal_rc", "--check", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    chk = json.loads((out / "optimal_rc" / "export_check.json").read_text())
+    assert chk["max_rel_err_double"] < 1e-9
+    assert chk["max_rel_err_float"] < 1e-3
+    assert chk["stable_float"]
+    doc = json.loads((out / "optimal_rc" / "controller.json").read_text())
+    assert doc["repetitive"]["n_delay"] == 468  # (5 ms - delta) / 10 us = 468 + 1.08
+    assert "nanotune_optimal_rc_base_step" in (out / "optimal_rc" / "optimal_rc.c").read_text()
+    cfg = load_config(EIELSEN).config
+    system = build_system(_sampled(cfg))
+    ctrl = build_controller(cfg.controllers["optimal_rc"], system.plant, system.Ts)
+    sys_c = control_statespace(export_controller("optimal_rc", ctrl, 100.0))
+    f = np.array([10.0, 200.0, 333.0, 1500.0])
+    z = np.exp(2j * np.pi * f * system.Ts)
+    H = np.array([sys_c(zk) for zk in z])[:, 0, :]  # inputs [r, x_meas]
+    _, G_ur = ctrl.freqresp(f)
+    np.testing.assert_allclose(H[:, 0], G_ur, rtol=1e-7)

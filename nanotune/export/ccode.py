@@ -21,6 +21,7 @@ circle, while ``A - I`` keeps their offsets to seven significant digits. Double 
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
@@ -63,6 +64,8 @@ def c_sources(exp: ExportedController, precision: str = "double") -> tuple[str, 
     header, source : str
         ``NAME.h`` and ``NAME.c``.
     """
+    if exp.repetitive is not None:
+        return _rc_sources(exp, precision)
     name = c_identifier(exp.name)
     up = name.upper()
     nx, nw = exp.nx, exp.ny + 1
@@ -144,6 +147,105 @@ nanotune_real nanotune_{name}_step(nanotune_{name}_state *s, nanotune_real r,
 {update}    for (j = 0; j < {nw}; ++j) u += D[j] * w[j];
     us = u;
 {sat}{step_state}    return us;
+}}
+"""
+    return header, source
+
+
+def _block(prefix: str, r, precision: str, signal: str, out_var: str, state: str) -> tuple[str, str, str]:
+    """Coefficients, output and state update of a SISO block ``x+ = A x + B in``, ``out = C x + D in``."""
+    n = r.A.shape[0]
+    inc = precision == "float"
+    A = r.A - np.eye(n) if inc else r.A
+    coef = (f"static const nanotune_real {prefix}A[{n}][{n}] = {_array(A, precision)};\n"
+            f"static const nanotune_real {prefix}B[{n}] = {_array(r.B[:, 0], precision)[1:-1].strip()};\n"
+            f"static const nanotune_real {prefix}C[{n}] = {_array(r.C[0], precision)[1:-1].strip()};\n"
+            f"static const nanotune_real {prefix}D = {_lit(r.D[0, 0], precision)};\n")
+    out = (f"    {out_var} = {prefix}D * {signal};\n"
+           f"    for (i = 0; i < {n}; ++i) {out_var} += {prefix}C[i] * s->{state}[i];\n")
+    upd = (f"    for (i = 0; i < {n}; ++i) {{\n"
+           f"        nanotune_real acc = {prefix}B[i] * {signal};\n"
+           f"        for (j = 0; j < {n}; ++j) acc += {prefix}A[i][j] * s->{state}[j];\n"
+           f"        t[i] = {'s->' + state + '[i] + acc' if inc else 'acc'};\n"
+           f"    }}\n"
+           f"    for (i = 0; i < {n}; ++i) s->{state}[i] = t[i];\n")
+    return coef, out, upd
+
+
+def _rc_sources(exp: ExportedController, precision: str) -> tuple[str, str]:
+    """A controller with a repetitive plug-in: the base law (``NAME_base``) behind the RC on the error.
+
+    Per sample: ``eps = r - y[0]``; ``m[k - N0]`` leaves the ring buffer; the Thiran all-pass gives
+    ``y_d = (1 - a^2) x_a + a m[k - N0]`` (``x_a <- -a x_a + m[k - N0]``); ``m[k] = eps + Q y_d``
+    enters it; ``v = eps + R y_d``; the base law runs on ``v`` (its ``step(v, 0)`` is ``C v``).
+    """
+    name = c_identifier(exp.name)
+    up = name.upper()
+    rc = exp.repetitive
+    base = dataclasses.replace(exp, name=exp.name + "_base", repetitive=None)
+    bname = c_identifier(base.name)
+    bh, bc = c_sources(base, precision)
+    N, a = int(rc["n_delay"]), float(rc["allpass"])
+    nq, nr = rc["q"].A.shape[0], rc["r"].A.shape[0]
+    header = bh + f"""
+/* nanotune controller {exp.name!r}: the law above ({bname}) with a plug-in repetitive controller
+ * (period {rc["period_s"]:.9g} s, delay {N} samples + a Thiran all-pass, Q and R of order {nq}, {nr}).
+ * Call nanotune_{name}_step once per sample period; it calls nanotune_{bname}_step. */
+#ifndef NANOTUNE_{up}_H
+#define NANOTUNE_{up}_H
+
+#define NANOTUNE_{up}_NY {exp.ny}
+#define NANOTUNE_{up}_N0 {N}
+
+typedef struct {{
+    nanotune_{bname}_state base;
+    nanotune_real m[NANOTUNE_{up}_N0]; /* ring buffer of eps + Q y_d */
+    int k;
+    nanotune_real xa;
+    nanotune_real xq[{nq}];
+    nanotune_real xr[{nr}];
+}} nanotune_{name}_state;
+
+void nanotune_{name}_init(nanotune_{name}_state *s);
+nanotune_real nanotune_{name}_step(nanotune_{name}_state *s, nanotune_real r,
+                                   const nanotune_real y[NANOTUNE_{up}_NY]);
+
+#endif
+"""
+    qc, qo, qu = _block("Q", rc["q"], precision, "yd", "q", "xq")
+    rcoef, ro, ru = _block("R", rc["r"], precision, "yd", "w", "xr")
+    source = bc.replace(f'#include "{bname}.h"', f'#include "{name}.h"') + f"""
+{qc}{rcoef}static const nanotune_real AP = {_lit(a, precision)};
+static const nanotune_real AP1 = {_lit(1.0 - a * a, precision)};
+
+void nanotune_{name}_init(nanotune_{name}_state *s)
+{{
+    int i;
+    nanotune_{bname}_init(&s->base);
+    for (i = 0; i < NANOTUNE_{up}_N0; ++i) s->m[i] = 0;
+    s->k = 0;
+    s->xa = 0;
+    for (i = 0; i < {nq}; ++i) s->xq[i] = 0;
+    for (i = 0; i < {nr}; ++i) s->xr[i] = 0;
+}}
+
+nanotune_real nanotune_{name}_step(nanotune_{name}_state *s, nanotune_real r,
+                                   const nanotune_real y[NANOTUNE_{up}_NY])
+{{
+    int i;
+    int j;
+    nanotune_real t[{max(nq, nr)}];
+    nanotune_real zero[NANOTUNE_{up}_NY];
+    nanotune_real eps = r - y[0];
+    nanotune_real md = s->m[s->k];
+    nanotune_real yd = AP1 * s->xa + AP * md;
+    nanotune_real q;
+    nanotune_real w;
+    s->xa = -AP * s->xa + md;
+{qo}{qu}{ro}{ru}    s->m[s->k] = eps + q;
+    s->k = s->k + 1 == NANOTUNE_{up}_N0 ? 0 : s->k + 1;
+    for (j = 0; j < NANOTUNE_{up}_NY; ++j) zero[j] = 0;
+    return nanotune_{bname}_step(&s->base, eps + w, zero);
 }}
 """
     return header, source

@@ -20,9 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from nanotune.analysis.loop import closed_loop_poles, stability_radius
+from nanotune.analysis.repetitive import MAX_DENSE_STATES, composite, unstable_roots
 from nanotune.errors import ConfigError
 from nanotune.export.ccode import c_identifier, c_sources
 from nanotune.export.controller import ExportedController, as_discrete_controller
+from nanotune.simulate.tracking import run_loop
 
 STEPS = 10_000
 STEP_M = 10e-9
@@ -58,24 +60,13 @@ def record(system, ctrl, u_limit: float | None, seed: int = 0) -> tuple[np.ndarr
     r, y, u : numpy.ndarray
         Shapes ``(STEPS,)``, ``(STEPS, ny)``, ``(STEPS,)``.
     """
-    d = system.plant_d
     ny = ctrl.By.shape[1]
     rng = np.random.default_rng(seed)
     r = np.where(np.arange(STEPS) >= 100, STEP_M, 0.0)
     # measured states (a state feedback's inputs after the outputs) are noise-free
     noise = rng.standard_normal((STEPS, ny)) * np.array(NOISE[:ny] + (0.0,) * max(ny - len(NOISE), 0))
-    lim = np.inf if u_limit is None else u_limit
-    A0, By0, Br0 = ctrl.A - ctrl.Bu @ ctrl.C, ctrl.By - ctrl.Bu @ ctrl.Dy, ctrl.Br - ctrl.Bu @ ctrl.Dr
-    xp, xc = np.zeros(d.A.shape[0]), np.zeros(ctrl.n)
-    y_out, u_out = np.zeros((STEPS, ny)), np.zeros(STEPS)
-    for k in range(STEPS):
-        y = d.C[1:1 + ny] @ xp + noise[k]
-        u = float(ctrl.C[0] @ xc + ctrl.Dy[0] @ y + ctrl.Dr[0, 0] * r[k])
-        ua = min(max(u, -lim), lim)
-        xc = A0 @ xc + By0 @ y + Br0[:, 0] * r[k] + ctrl.Bu[:, 0] * ua
-        xp = d.A @ xp + d.B[:, 0] * ua
-        y_out[k], u_out[k] = y, ua
-    return r, y_out, u_out
+    _, y, u = run_loop(system.plant_d, ctrl, r, np.inf if u_limit is None else u_limit, noise)
+    return r, y, u
 
 
 def _harness(name: str, ny: int) -> str:
@@ -119,6 +110,22 @@ def run_c(exp: ExportedController, precision: str, r: np.ndarray, y: np.ndarray,
     return np.array(out.stdout.split(), dtype=float)
 
 
+def _radius(system, ctrl) -> float:
+    """The sampled closed loop's spectral radius; with a repetitive plug-in, its delay states included.
+
+    Beyond :data:`~nanotune.analysis.repetitive.MAX_DENSE_STATES` states the RC's roots are counted
+    by the argument principle instead: the radius is then the base loop's, or 1 + (unstable roots).
+    """
+    if ctrl.plugin is not None:
+        full = composite(ctrl)
+        if full.n + system.plant_d.n <= MAX_DENSE_STATES:
+            return stability_radius(closed_loop_poles(system.sampled, full, system.plant_d), system.Ts, False)
+        bad, _ = unstable_roots(system.sampled, ctrl)
+        if bad:
+            return 1.0 + bad
+    return stability_radius(closed_loop_poles(system.sampled, ctrl, system.plant_d), system.Ts, False)
+
+
 def check(system, ctrl, exp: ExportedController) -> dict:
     """The ``export_check.json`` document of one controller.
 
@@ -142,9 +149,8 @@ def check(system, ctrl, exp: ExportedController) -> dict:
     scale = max(float(np.max(np.abs(u))), 1e-300)
     with tempfile.TemporaryDirectory(prefix="nanotune-check-") as tmp:
         err = {p: float(np.max(np.abs(run_c(exp, p, r, y, Path(tmp)) - u)) / scale) for p in ("double", "float")}
-    rho = stability_radius(closed_loop_poles(system.sampled, ctrl, system.plant_d), system.Ts, False)
     cf = as_discrete_controller(exp, np.float32)
-    rho_f = stability_radius(closed_loop_poles(system.sampled, cf, system.plant_d), system.Ts, False)
+    rho, rho_f = (_radius(system, c) for c in (ctrl, cf))
     return {"max_rel_err_double": err["double"], "max_rel_err_float": err["float"], "spectral_radius": rho,
             "spectral_radius_float": rho_f, "stable_float": bool(rho_f < 1.0),
             "ok_float": bool(rho_f < 1.0 and err["float"] <= FLOAT_TOL), "steps": STEPS, "u_peak_v": scale}

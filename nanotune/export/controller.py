@@ -19,7 +19,9 @@ import numpy as np
 import scipy.io
 import scipy.signal
 
+from nanotune.analysis.repetitive import composite
 from nanotune.design.controller import DiscreteController
+from nanotune.design.repetitive import RepetitivePlugin
 from nanotune.errors import DesignError
 from nanotune.export.realize import Realization, well_conditioned
 
@@ -47,6 +49,10 @@ class ExportedController:
     sos : dict or None
         For single-measurement controllers: ``{"r": sos, "y": sos}`` (scipy's layout, rows
         ``[b0, b1, b2, 1, a1, a2]``) of ``u/r`` and ``u/y``.
+    repetitive : dict or None
+        A repetitive plug-in in front of the law above: ``n_delay`` (samples), ``allpass`` (the
+        Thiran coefficient), ``q`` and ``r`` (:class:`Realization` of ``Q`` and ``R``), ``period_s``,
+        ``delta_s``; the realisation and ``sos`` are then those of the base law.
     """
 
     name: str
@@ -57,6 +63,7 @@ class ExportedController:
     u_limit: float | None
     realization: Realization
     sos: dict | None
+    repetitive: dict | None = None
 
     @property
     def nx(self) -> int:
@@ -79,14 +86,27 @@ class ExportedController:
                "realization": r.kind, "condition_number": r.condition_number}
         if self.sos is not None:
             out["sos"] = self.sos
+        if self.repetitive is not None:
+            rc = self.repetitive
+            out["repetitive"] = {
+                "law": "eps = r - y[0]; y_d = (1 - a^2) x_a + a m[k-N0]; x_a <- -a x_a + m[k-N0]; "
+                       "m[k] = eps + Q y_d; w = R y_d; the law above runs on r = eps + w, y = 0",
+                "n_delay": rc["n_delay"], "allpass": rc["allpass"], "period_s": rc["period_s"],
+                "delta_s": rc["delta_s"],
+                **{k: {"A": rc[k].A, "B": rc[k].B, "C": rc[k].C, "D": rc[k].D} for k in ("q", "r")}}
         return out
 
     def write_mat(self, path) -> None:
         """``controller.mat`` (scipy.io) with ``A``, ``B``, ``C``, ``D``, ``Bu``, ``Ts``, ``u_limit`` for MATLAB/Simulink."""
         r = self.realization
-        scipy.io.savemat(path, {"A": r.A, "B": r.B, "C": r.C, "D": r.D, "Bu": r.Bu, "Ts": self.Ts,
-                                "u_limit": np.inf if self.u_limit is None else self.u_limit,
-                                "inputs": np.array(self.inputs, dtype=object)})
+        data = {"A": r.A, "B": r.B, "C": r.C, "D": r.D, "Bu": r.Bu, "Ts": self.Ts,
+                "u_limit": np.inf if self.u_limit is None else self.u_limit,
+                "inputs": np.array(self.inputs, dtype=object)}
+        if self.repetitive is not None:
+            rc = self.repetitive
+            data.update({"rc_n_delay": rc["n_delay"], "rc_allpass": rc["allpass"], "rc_period_s": rc["period_s"],
+                         **{f"rc_{k}_{m}": getattr(rc[k], m) for k in ("q", "r") for m in "ABCD"}})
+        scipy.io.savemat(path, data)
 
 
 def _sos(A, B, C, D) -> np.ndarray:
@@ -123,10 +143,17 @@ def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None
     sos = None
     if ny == 1:
         sos = {"r": _sos(ctrl.A, ctrl.Br, ctrl.C, ctrl.Dr).tolist(), "y": _sos(ctrl.A, ctrl.By, ctrl.C, ctrl.Dy).tolist()}
+    rc = None
+    if ctrl.plugin is not None:
+        p = ctrl.plugin
+        none = np.zeros((0, 1))
+        rc = {"n_delay": p.n_delay, "allpass": p.allpass, "period_s": p.period_s, "delta_s": p.delta_s,
+              **{k: well_conditioned(m[0], m[1], m[2], m[3], none if m[0].shape[0] == 0 else
+                                     np.zeros((m[0].shape[0], 1))) for k, m in (("q", p.q_ss), ("r", p.r_ss))}}
     n_meas = int(ctrl.info.get("n_measured", ny))  # a state feedback's further inputs are the plant's states
     meas = MEASUREMENTS[:n_meas] + tuple((f"state{k}", "state unit") for k in range(ny - n_meas))
     return ExportedController(name, ctrl.kind, float(ctrl.Ts), ("r", *(m[0] for m in meas)),
-                              ("m", *(m[1] for m in meas)), u_limit, real, sos)
+                              ("m", *(m[1] for m in meas)), u_limit, real, sos, rc)
 
 
 def as_discrete_controller(exp: ExportedController, dtype=np.float64) -> DiscreteController:
@@ -135,13 +162,25 @@ def as_discrete_controller(exp: ExportedController, dtype=np.float64) -> Discret
     In single precision the C code stores ``A - I`` (incremental form), in double ``A``.
     """
     r = exp.realization
+    A, B, C, D, Bu = _rounded(r, dtype)
+    plugin = None
+    if exp.repetitive is not None:  # the repetitive block as the C code stores it
+        rc = exp.repetitive
+        qs, rs = (_rounded(rc[k], dtype)[:4] for k in ("q", "r"))
+        a = float(np.asarray(rc["allpass"], dtype=dtype))
+        plugin = RepetitivePlugin(rc["period_s"], rc["delta_s"], (), (), exp.Ts, qs, rs, rc["n_delay"], a)
+    return DiscreteController(A, B[:, 1:], B[:, :1], C, D[:, 1:], D[:, :1], Bu, exp.Ts, exp.kind, plugin=plugin)
+
+
+def _rounded(r: Realization, dtype) -> tuple[np.ndarray, ...]:
+    """``(A, B, C, D, Bu)`` rounded to ``dtype`` (``A - I`` in single precision, as the C code stores it)."""
     n = r.A.shape[0]
     B, C, D, Bu = (np.asarray(m, dtype=dtype).astype(float) for m in (r.B, r.C, r.D, r.Bu))
     if np.dtype(dtype) == np.float32:
         A = np.eye(n) + (r.A - np.eye(n)).astype(np.float32).astype(float)
     else:
         A = np.asarray(r.A, dtype=dtype).astype(float)
-    return DiscreteController(A, B[:, 1:], B[:, :1], C, D[:, 1:], D[:, :1], Bu, exp.Ts, exp.kind)
+    return A, B, C, D, Bu
 
 
 def control_statespace(exp: ExportedController):
@@ -159,5 +198,9 @@ def control_statespace(exp: ExportedController):
     """
     import control
 
+    if exp.repetitive is not None:  # one state-space law with the plug-in's delay states
+        c = composite(as_discrete_controller(exp))
+        return control.ss(c.A, np.hstack([c.Br, c.By]), c.C, np.hstack([c.Dr, c.Dy]), exp.Ts,
+                          inputs=list(exp.inputs), outputs=["u"], name=exp.name)
     r = exp.realization
     return control.ss(r.A, r.B, r.C, r.D, exp.Ts, inputs=list(exp.inputs), outputs=["u"], name=exp.name)

@@ -62,6 +62,10 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
         exp.write_mat(d / "controller.mat")
         entry = {"folder": name, "c_name": cname, "nx": exp.nx, "ny": exp.ny, "realization": exp.realization.kind,
                  "condition_number": exp.realization.condition_number, "precision": options.precision}
+        if exp.repetitive is not None:  # ring buffer, all-pass, Q and R states of the plug-in
+            rc = exp.repetitive
+            entry["repetitive_states"] = rc["n_delay"] + 1 + rc["q"].A.shape[0] + rc["r"].A.shape[0]
+            entry["repetitive_delay_samples"] = rc["n_delay"]
         if options.check:
             res = write_document(d, "export_check.json", check(system, ctrl, exp))
             entry["check"] = res

@@ -95,28 +95,48 @@ class TrackingRun:
     figures: dict
 
 
-def _run_loop(plant_d: StateSpace, ctrl: DiscreteController, r: np.ndarray, u_lim: float) -> tuple[np.ndarray, ...]:
-    """Step the sampled loop; the repetitive plug-in as a ring buffer."""
+def run_loop(plant_d: StateSpace, ctrl: DiscreteController, r: np.ndarray, u_lim: float,
+             noise: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step the sampled loop sample by sample; a repetitive plug-in runs as a ring buffer.
+
+    Parameters
+    ----------
+    plant_d : StateSpace
+        The sampled plant with filters, outputs ``[x, y_meas...]``.
+    ctrl : DiscreteController
+        The controller (anti-windup through ``Bu``).
+    r : numpy.ndarray
+        Reference per sample, m.
+    u_lim : float
+        ``|u|`` limit, V (``inf`` for none).
+    noise : numpy.ndarray, optional
+        Added to the measurements, shape ``(steps, ny)``.
+
+    Returns
+    -------
+    x, y, u : numpy.ndarray
+        True position (m), measurements (with the noise) and applied control value (V) per sample.
+    """
     Phi, Gam = plant_d.A, plant_d.B[:, 0]
     cx = plant_d.C[0]
     ny = ctrl.By.shape[1]
     Cm = plant_d.C[1:1 + ny]
     steps = r.size
+    noise = np.zeros((steps, ny)) if noise is None else noise
     xp = np.zeros(Phi.shape[0])
-    xs, us = np.zeros(steps), np.zeros(steps)
+    xs, us, ys = np.zeros(steps), np.zeros(steps), np.zeros((steps, ny))
     p = ctrl.plugin
     if p is None:
         A0, By0, Br0 = ctrl.A - ctrl.Bu @ ctrl.C, ctrl.By - ctrl.Bu @ ctrl.Dy, ctrl.Br[:, 0] - ctrl.Bu[:, 0] * ctrl.Dr[0, 0]
         xc = np.zeros(ctrl.n)
         for k in range(steps):
-            y = Cm @ xp
+            y = Cm @ xp + noise[k]
             u = float(ctrl.C[0] @ xc + ctrl.Dy[0] @ y + ctrl.Dr[0, 0] * r[k])
             ua = min(max(u, -u_lim), u_lim)
             xc = A0 @ xc + By0 @ y + Br0 * r[k] + ctrl.Bu[:, 0] * ua
-            xs[k] = cx @ xp
-            us[k] = ua
+            xs[k], ys[k], us[k] = cx @ xp, y, ua
             xp = Phi @ xp + Gam * ua
-        return xs, us
+        return xs, ys, us
     # u = C (eps + w): the base law on v = eps + w, eps = r - y_0
     Ab, Bb, Cb, Db = ctrl.A, ctrl.Br[:, 0], ctrl.C[0], float(ctrl.Dr[0, 0])
     Aq, Bq, Cq, Dq = (np.asarray(m, dtype=float) for m in p.q_ss)
@@ -127,8 +147,8 @@ def _run_loop(plant_d: StateSpace, ctrl: DiscreteController, r: np.ndarray, u_li
     xa = 0.0
     xq, xr, xb = np.zeros(Aq.shape[0]), np.zeros(Ar.shape[0]), np.zeros(Ab.shape[0])
     for k in range(steps):
-        y0 = float(Cm[0] @ xp)
-        eps = r[k] - y0
+        y = Cm @ xp + noise[k]
+        eps = r[k] - float(y[0])
         md = ring[k % N]  # m[k - N0]
         yd = (1.0 - a * a) * xa + a * md
         xa = -a * xa + md
@@ -141,10 +161,9 @@ def _run_loop(plant_d: StateSpace, ctrl: DiscreteController, r: np.ndarray, u_li
         u = float(Cb @ xb) + Db * v
         ua = min(max(u, -u_lim), u_lim)
         xb = Ab @ xb + Bb * v
-        xs[k] = cx @ xp
-        us[k] = ua
+        xs[k], ys[k], us[k] = cx @ xp, y, ua
         xp = Phi @ xp + Gam * ua
-    return xs, us
+    return xs, ys, us
 
 
 def simulate_tracking(plant_d: StateSpace, ctrl: DiscreteController, ref, f_p_hz: float, amplitude_m: float,
@@ -180,7 +199,7 @@ def simulate_tracking(plant_d: StateSpace, ctrl: DiscreteController, ref, f_p_hz
     steps = int(np.ceil(periods * spp))
     t = np.arange(steps) * Ts
     r = amplitude_m * ref(f_p_hz * t)
-    x, u = _run_loop(plant_d, ctrl, r, np.inf if V_s is None else float(V_s))
+    x, _, u = run_loop(plant_d, ctrl, r, np.inf if V_s is None else float(V_s))
     e = r - x
     meas = scipy.signal.lfilter(*measured_filter, e) if measured_filter is not None else None
     per = np.floor(f_p_hz * t + 1e-9).astype(int)
@@ -203,4 +222,4 @@ def simulate_tracking(plant_d: StateSpace, ctrl: DiscreteController, ref, f_p_hz
     return TrackingRun(t, r, x, u, e, meas, spp, fig)
 
 
-__all__ = ["TrackingRun", "reference_fn", "simulate_tracking"]
+__all__ = ["TrackingRun", "reference_fn", "run_loop", "simulate_tracking"]
