@@ -228,23 +228,6 @@ def plant_variant(system: System, spec) -> PlantVariant:
     return PlantVariant(sp, sp.response(system.f_hz), sp.discrete())
 
 
-#: harmonics of a repetitive controller's period put on the grid (its notches), up to this multiple of Q's cut-off
-HARMONICS_Q_FACTOR = 2.0
-MAX_HARMONICS = 200
-
-
-def repetitive_harmonics(cfg: Config, f_min: float, f_max: float) -> list[float]:
-    """The harmonics ``k / Tp`` of every repetitive plug-in up to twice its ``Q`` cut-off (at most 200 each)."""
-    out = []
-    for c in cfg.controllers.values():
-        rc = getattr(c, "repetitive", None)
-        if rc is not None:
-            fp = 1.0 / rc.period
-            k = np.arange(1, min(int(HARMONICS_Q_FACTOR * rc.q.cutoff_hz / fp), MAX_HARMONICS) + 1)
-            out += [float(x) for x in k * fp if f_min <= x <= f_max]
-    return out
-
-
 def build_system(cfg: Config, points: int | None = None) -> System:
     """Build the controller-independent part of the analysis.
 
@@ -270,8 +253,7 @@ def build_system(cfg: Config, points: int | None = None) -> System:
     sources = noise_sources(cfg)
     lines = [fl for s in sources for fl, _ in s.lines]  # spectral lines: exact grid points
     f = make_grid(g.f_min_hz, fmax, points or g.points,
-                  (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax), *lines,
-                   *repetitive_harmonics(cfg, g.f_min_hz, fmax)))
+                  (f1, f2, S_FREQ_HZ, *resonance_points(plant, g.f_min_hz, fmax), *lines))
     periodic = cfg.analysis.domain == "hybrid"
     psd = {s.name: source_psd(s, f, cfg.sampling.Ts, periodic) for s in sources}
     return System(cfg, plant, sp, f, sp.response(f), sources, psd, f1, f2, sp.discrete())

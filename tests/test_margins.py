@@ -85,10 +85,11 @@ def test_margins_match_brute_force_where_python_control_misreports_the_xy_loop()
     control = pytest.importorskip("control")
     cfg = load_config(ANTONIAK, ["analysis.domain=discrete"]).config
     s = build_system(cfg)
-    a = analyse_config(s)[0]
+    a = analyse_config(s, ["original"])[0]
     d = s.sampled.discrete()
     c = build_controller(cfg.controllers["original"], s.plant, s.Ts)
-    Ld = -control.ss(c.A, c.By, c.C, c.Dy, s.Ts) * control.ss(d.A, d.B, d.C[1:], d.D[1:], s.Ts)
+    # the position measurement only (the config's lqr also has the plant's states measured)
+    Ld = -control.ss(c.A, c.By, c.C, c.Dy, s.Ts) * control.ss(d.A, d.B, d.C[1:2], d.D[1:2], s.Ts)
     f = np.logspace(-1, np.log10(0.49999 / s.Ts), 400_000)
     r = control.frequency_response(Ld, 2 * np.pi * f)
     H = (r.frdata if hasattr(r, "frdata") else r.fresp).ravel()  # python-control 0.10.1 has no frdata

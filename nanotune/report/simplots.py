@@ -66,11 +66,14 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
         a1.set_ylabel(f"{name}\nposition error [nm]")
         a1.grid(True, alpha=0.3)
         mu, sd = e.mean(), e.std()
+        a2.set_xlabel("EPDF [1/nm]")
+        if not sd > 0:  # no noise reaches the position (a state feedback sees none of the sources)
+            a2.text(0.5, 0.5, "no error", ha="center", va="center", transform=a2.transAxes)
+            continue
         a2.hist(e, bins=80, density=True, orientation="horizontal", color="0.7")
         y = np.linspace(e.min(), e.max(), 200)
         a2.plot(np.exp(-0.5 * ((y - mu) / sd) ** 2) / (sd * np.sqrt(2 * np.pi)), y, "r",
                 label=f"Gaussian, σ = {sd:.3g} nm")
-        a2.set_xlabel("EPDF [1/nm]")
         a2.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time [ms]")
     return fig
@@ -95,14 +98,17 @@ def plot_sim_vs_budget(runs: dict, system) -> Figure:
     fig, axes = subplots(1, n, figsize=(4.8 * n, 4), squeeze=False, sharey=True)
     for ax, (name, r) in zip(axes[0], runs.items(), strict=True):
         b = r.analysis.budget
+        positive = False
         for k, (src, c) in enumerate(b.cumulative.items()):
+            positive |= bool(np.any(np.asarray(c) > 0))
             col = f"C{k}"
             ax.semilogx(b.f_hz, c, color=col, label=f"budget {src}")
             f, P = r.psd[src]
             fc, cc = cumulative(f, P, system.f1_hz, system.f2_hz)
             sel = np.unique(np.round(np.logspace(0, np.log10(fc.size - 1), 40)).astype(int))
             ax.semilogx(fc[sel], cc[sel], "o", mfc="none", color=col, ms=4)
-        ax.set_yscale("log")
+        if positive:  # a loop that sees none of the sources (a state feedback) has nothing to log-scale
+            ax.set_yscale("log")
         ax.set_title(f"{name} (circles: simulation)")
         ax.set_xlabel("frequency [Hz]")
         ax.grid(True, which="both", alpha=0.3)

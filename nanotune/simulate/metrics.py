@@ -96,4 +96,6 @@ def rms_uncertainty(e: np.ndarray, blocks: int = 20) -> float:
     if n < 2:
         return float("nan")
     ms = np.array([np.mean((b - b.mean()) ** 2) for b in np.split(e[: n * blocks], blocks)])
+    if ms.mean() == 0:  # a source the loop does not see at all (a state feedback's position sensor)
+        return 0.0
     return float(0.5 * ms.std(ddof=1) / ms.mean() / np.sqrt(blocks))

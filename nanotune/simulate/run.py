@@ -101,8 +101,10 @@ def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: floa
         P = np.mean(Ps, axis=0)
         sim_rms[nm] = band_rms(f, P, f1, f2)
         # independent realisations: relative standard uncertainty of the rms
-        unc[nm] = (float(0.5 * np.std(ms, ddof=1) / np.mean(ms) / np.sqrt(realizations))
-                   if realizations > 1 else rms_uncertainty(e[:, j]))
+        if realizations > 1:
+            unc[nm] = float(0.5 * np.std(ms, ddof=1) / np.mean(ms) / np.sqrt(realizations)) if np.mean(ms) else 0.0
+        else:
+            unc[nm] = rms_uncertainty(e[:, j])
         psd[nm] = (f, P)
     return sim_rms, unc, psd
 
