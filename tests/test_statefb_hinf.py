@@ -354,3 +354,20 @@ def test_docs_table_i_matches_a_fresh_run():
             digits = len(cell.split("/")[1].split()[0].split(".")[1])
             assert round(value, digits) == pytest.approx(ours(cell), abs=1.01 * 10 ** -digits), (name, cell)
         assert a.spectral_radius == pytest.approx(float(cells[4]), abs=2e-6), name
+
+
+def test_mixsyn_on_an_integrator_is_a_one_line_error(tmp_path):
+    """H-infinity synthesis has no solution with a plant pole on the imaginary axis: exit 2, one line, the cause."""
+    pytest.importorskip("slycot")
+    p = tmp_path / "int.yaml"
+    p.write_text(yaml.safe_dump({
+        "plant": {"kind": "transfer_function", "num": [1.0e3], "den": [1.0, 20.0, 0.0]}, "sampling": {"Ts": 1.0e-4},
+        "controllers": {"h": {"kind": "mixsyn", "W1": {"dc_gain_db": 60, "hf_gain_db": -6, "crossover_rad_s": 100},
+                              "W2": 0.01}}}))
+    r = runner.invoke(app, ["budget", str(p), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.output.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1
+    assert "controllers.h: mixsyn failed" in lines[0]
+    assert "imaginary axis" in lines[0]
+    assert not (tmp_path / "o").exists()

@@ -100,12 +100,10 @@ def w_plane(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, D: np.ndarray,
 
 
 def _slicot_message(exc: Exception) -> str:
-    """One line from a SLICOT failure, with the usual cause of each."""
-    text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-    if "imaginary axis" in str(exc) or "jw-axis" in str(exc).lower():
-        return text
-    return (f"{text} (H-infinity synthesis needs a plant without poles or zeros on the imaginary axis, "
-            "e.g. no pure integrator, and W2 > 0 at high frequency)")
+    """One line from a SLICOT failure (its multi-line matrix pictures squeezed), with the usual cause."""
+    text = " ".join(w for w in str(exc).replace("::", " ").split() if w) or type(exc).__name__
+    return (f"{text.rstrip(';')} (H-infinity synthesis needs a plant without poles or zeros on the imaginary "
+            "axis, e.g. no pure integrator, and W2 > 0 at high frequency)")
 
 
 def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
