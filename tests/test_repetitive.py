@@ -266,3 +266,14 @@ def test_export_of_the_repetitive_controller(tmp_path):
     H = np.array([sys_c(zk) for zk in z])[:, 0, :]  # inputs [r, x_meas]
     _, G_ur = ctrl.freqresp(f)
     np.testing.assert_allclose(H[:, 0], G_ur, rtol=1e-7)
+
+
+def test_optimising_a_controller_with_an_rc_rejects_an_unstable_repetitive_loop():
+    """The base loop's poles do not see the RC: a cost evaluation counts the RC's roots as well."""
+    cfg = load_config(EIELSEN, ["controllers.optimal_rc.k_i={value: 7.05e+9, min: 1.0e+8, max: 1.0e+10}",
+                                "controllers.optimal_rc.repetitive.w_t.k_t=2.0"]).config
+    system = build_system(cfg)
+    cf = CostFunction(system, cfg.controllers["optimal_rc"], name="optimal_rc")
+    v = cf.evaluate(cf.space.x0)
+    assert not v.ok
+    assert "repetitive loop unstable" in v.reason

@@ -22,6 +22,7 @@ import numpy as np
 
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
+from nanotune.analysis.repetitive import unstable_roots
 from nanotune.budget.deb import band_mask, line_steps
 from nanotune.config.schema import LqgISpec, TargetsSpec
 from nanotune.design.build import build_controller
@@ -210,6 +211,11 @@ class CostFunction:
                 # finite, and sloped towards stability so that the solver can walk back out
                 pen = PENALTY * (1.0 + min(UNSTABLE_SLOPE * (rho - 1.0), 9.0))
                 return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen)
+            if ctrl.plugin is not None and self.targets.cost != "rc_filter":
+                # the poles above are the base loop's: the repetitive loop adds its own roots
+                bad, _ = unstable_roots(s.sampled, ctrl)
+                if bad:
+                    return self._failed(f"repetitive loop unstable ({bad} roots)", PENALTY * (1.0 + min(bad, 9)))
             if self._lam is None:
                 self._lam = ctrl.points(s.f_hz)
             G_uy, G_ur = ctrl.freqresp(s.f_hz, self._lam)
