@@ -371,3 +371,21 @@ def test_mixsyn_on_an_integrator_is_a_one_line_error(tmp_path):
     assert "controllers.h: mixsyn failed" in lines[0]
     assert "imaginary axis" in lines[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_without_slycot_a_shipped_config_runs_and_leaves_mixsyn_out(tmp_path, monkeypatch):
+    """`pip install .` has no slycot: budget of every controller leaves mixsyn out with a note; named, exit 2."""
+    import nanotune.design.build as build
+
+    monkeypatch.setattr(build, "hinf_available", lambda: False)
+    monkeypatch.setitem(sys.modules, "slycot", None)
+    small = ["--set", "analysis.grid.points=300"]
+    r = runner.invoke(app, ["budget", str(ANTONIAK), "--out", str(tmp_path / "b"), *small])
+    assert r.exit_code == 0, r.output
+    assert 'controllers.hinf left out: mixsyn needs slycot: pip install "nanotune[hinf]"' in r.output
+    doc = json.loads((tmp_path / "b" / "budget.json").read_text())
+    assert set(doc["controllers"]) == {"original", "classical", "lqr", "lqg"}
+    r = runner.invoke(app, ["budget", str(ANTONIAK), "--controller", "hinf", "--out", str(tmp_path / "h"), *small])
+    assert r.exit_code == 2
+    assert 'pip install "nanotune[hinf]"' in r.output
+    assert not (tmp_path / "h").exists()

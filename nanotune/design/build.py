@@ -19,7 +19,7 @@ from nanotune.config.schema import (
 )
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
-from nanotune.design.hinf import design_mixsyn
+from nanotune.design.hinf import HINF_EXTRA, design_mixsyn, hinf_available
 from nanotune.design.lqgi import design_kalman, design_lqg_i
 from nanotune.design.siso import build_siso
 from nanotune.design.statefb import design_lqg, design_lqr
@@ -35,6 +35,13 @@ def lqg_weights(spec: LqgISpec) -> dict:
         "qn": np.array([param_value(w) for w in spec.qn]),
         "rn": np.array([param_value(w) for w in spec.rn]),
     }
+
+
+def missing_dependency(spec) -> str | None:
+    """Why a controller cannot be designed on this installation (an optional extra is missing), else ``None``."""
+    if isinstance(spec, MixsynSpec) and not hinf_available():
+        return HINF_EXTRA
+    return None
 
 
 def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = False) -> DiscreteController:

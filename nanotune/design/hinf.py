@@ -22,6 +22,7 @@ at the optimum itself a pole of ``K`` escapes towards infinity.
 
 from __future__ import annotations
 
+import importlib.util
 import warnings
 
 import numpy as np
@@ -36,6 +37,11 @@ from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import StateSpace
 
 HINF_EXTRA = 'mixsyn needs slycot: pip install "nanotune[hinf]"'
+
+
+def hinf_available() -> bool:
+    """Whether the synthesis backend (slycot) is installed."""
+    return importlib.util.find_spec("slycot") is not None
 
 
 def shape_weight(dc_gain_db: float, hf_gain_db: float, crossover_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -217,4 +223,4 @@ def design_mixsyn(spec: MixsynSpec, plant: StateSpace, ny: int, Ts: float | None
     return siso_controller(ss, ny, "mixsyn", Ts, info)
 
 
-__all__ = ["HINF_EXTRA", "design_mixsyn", "shape_weight", "synthesize", "w_plane", "weight_tf"]
+__all__ = ["HINF_EXTRA", "design_mixsyn", "hinf_available", "shape_weight", "synthesize", "w_plane", "weight_tf"]

@@ -181,7 +181,8 @@ def plot_error_psd(analyses) -> Figure:
         ax.set_title(f"{a.name}: position-error PSD ({a.error_kind})")
         ax.set_xlabel("frequency [Hz]")
         _grid(ax)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:  # a loop no source reaches (a state feedback) draws nothing
+            ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("PSD of the position error [m²/Hz]")
     return fig
 

@@ -91,7 +91,8 @@ def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progr
     Outcome
         ``doc`` is ``budget.json``; ``result`` is ``(analyses, system)``.
     """
-    names = select_controllers(loaded.config, options.controller, loaded.file)
+    notes: list[str] = []
+    names = select_controllers(loaded.config, options.controller, loaded.file, notes)
     if progress:
         progress("budget", 0, len(names))
     analyses, system = analyse_named(loaded, names)
@@ -99,7 +100,7 @@ def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progr
     write_provenance(folder, loaded, "budget")
     if progress:
         progress("budget", len(names), len(names))
-    return Outcome("budget", doc, "ok", tuple(budget_warnings(analyses)), (analyses, system))
+    return Outcome("budget", doc, "ok", tuple(notes + budget_warnings(analyses)), (analyses, system))
 
 
 #: below these a controller gets a warning line: modulus margin (1), phase margin (deg), gain margin (dB)

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from nanotune.design.build import missing_dependency
 from nanotune.errors import ConfigError
 from nanotune.io.results import provenance, write_json, write_yaml
 from nanotune.system import portable_data
@@ -17,8 +18,8 @@ Progress = Callable[..., None]
 SCHEMA_VERSION = 1
 
 
-def select_controllers(cfg, names, file: str) -> list[str]:
-    """The controllers to run: the given names (validated, in order, once each), else all.
+def select_controllers(cfg, names, file: str, notes: list | None = None) -> list[str]:
+    """The controllers to run: the given names (validated, in order, once each), else all that can be designed.
 
     Parameters
     ----------
@@ -28,6 +29,10 @@ def select_controllers(cfg, names, file: str) -> list[str]:
         ``--controller`` names.
     file : str
         The config's name for messages.
+    notes : list, optional
+        Without names, a controller whose kind needs a missing optional extra (``mixsyn``: slycot) is
+        left out (a line saying so is appended here); a named one still fails when it is designed, and
+        so do all when none is left.
 
     Returns
     -------
@@ -40,7 +45,14 @@ def select_controllers(cfg, names, file: str) -> list[str]:
         An unknown name (the config's controllers are listed).
     """
     if not names:
-        return list(cfg.controllers)
+        missing = {n: missing_dependency(spec) for n, spec in cfg.controllers.items()}
+        out = [n for n, why in missing.items() if why is None]
+        if not out:  # nothing left: the design error names the missing extra
+            return list(cfg.controllers)
+        if notes is not None:
+            notes += [f"note: controllers.{n} left out: {why} (--controller {n} makes this an error)"
+                      for n, why in missing.items() if why is not None]
+        return out
     for n in names:
         if n not in cfg.controllers:
             raise ConfigError(f"unknown controller {n!r} (have: {', '.join(cfg.controllers)})", file, "controllers")

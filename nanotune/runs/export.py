@@ -39,13 +39,14 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
         by more than 1e-3.
     """
     cfg = loaded.config
-    names = select_controllers(cfg, options.controller, loaded.file)
+    msgs: list[str] = []
+    names = select_controllers(cfg, options.controller, loaded.file, msgs)
     if options.check:
         compiler()
     system = build_system(cfg.model_copy(update={"analysis": cfg.analysis.model_copy(
         update={"domain": "hybrid" if cfg.analysis.domain == "continuous" else cfg.analysis.domain})}))
     u_limit = getattr(cfg.plant, "V_s", None)
-    docs, msgs, failed = {}, [], False
+    docs, failed = {}, False
     for k, name in enumerate(names):
         try:
             ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)

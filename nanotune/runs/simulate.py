@@ -79,7 +79,8 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     if options.reference is not None:  # a periodic reference instead of the step and noise runs
         return tracking_into(loaded, options, folder, progress=progress)
     cfg = loaded.config
-    names = select_controllers(cfg, options.controller, loaded.file)
+    notes: list[str] = []
+    names = select_controllers(cfg, options.controller, loaded.file, notes)
     system = build_system(cfg)
     _check(loaded, system, options)
     sp = sim_plant(system.sampled)
@@ -111,5 +112,5 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     save_figure(simplots.plot_steps(runs, system.Ts, u_label), folder / "step_response.png")
     save_figure(simplots.plot_histograms(runs, system.Ts), folder / "position_histogram.png")
     save_figure(simplots.plot_sim_vs_budget(runs, system), folder / "cumulative_sim_vs_budget.png")
-    msgs = tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())
+    msgs = tuple(notes) + tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())
     return Outcome("simulate", doc, "interrupted" if interrupted else "ok", msgs, (runs, hybrid))

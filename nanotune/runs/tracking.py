@@ -77,7 +77,8 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
         ``result`` is ``(runs, system)``.
     """
     cfg = _sampled(loaded.config)
-    names = select_controllers(cfg, options.controller, loaded.file)
+    notes: list[str] = []
+    names = select_controllers(cfg, options.controller, loaded.file, notes)
     system = build_system(cfg)
     if system.plant.Ts is not None:
         raise ConfigError("the tracking simulation needs a continuous plant model", loaded.file, "plant.Ts")
@@ -93,7 +94,7 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     if f_p is None:
         raise ConfigError("--f-p is needed: no selected controller has a repetitive period", "--f-p")
     V_s = cfg.plant.V_s
-    runs, notes = {}, []
+    runs = {}
     t0 = time.perf_counter()
     for i, name in enumerate(names):
         spec = cfg.controllers[name]
