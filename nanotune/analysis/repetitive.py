@@ -56,6 +56,17 @@ def composite(ctrl: DiscreteController) -> DiscreteController:
     return DiscreteController(A, -B @ e1, B, C, -D @ e1, D, np.zeros((nb + nr, 1)), ctrl.Ts, ctrl.kind, ctrl.info)
 
 
+def delay_state_radius(sp: SampledPlant, ctrl: DiscreteController, plant_d) -> float | None:
+    """Spectral radius of the sampled closed loop with the RC's delay states (1).
+
+    ``None`` beyond :data:`MAX_DENSE_STATES` states: :func:`unstable_roots` decides then.
+    """
+    full = composite(ctrl)
+    if full.n + plant_d.n > MAX_DENSE_STATES:
+        return None
+    return float(np.max(np.abs(closed_loop_poles(sp, full, plant_d))))
+
+
 def _loop_without_rc(sp: SampledPlant, ctrl: DiscreteController, f_hz: np.ndarray, response=None):
     base = ctrl.base
     G_uy, G_ur = base.freqresp(f_hz)
@@ -161,15 +172,14 @@ def repetitive_figures(sp: SampledPlant, ctrl: DiscreteController, f_hz: np.ndar
         out.update({"criterion_robust": float(crit["robust"][j]), "criterion_robust_f_hz": float(f_hz[j])})
     bad, dist = unstable_roots(sp, ctrl)
     out.update({"unstable_roots": bad, "stability_distance": dist, "stability_method": "argument principle"})
-    if not sp.continuous:
-        full = composite(ctrl)
-        if full.n + plant_d.n <= MAX_DENSE_STATES:
-            poles = closed_loop_poles(sp, full, plant_d)
-            out["spectral_radius"] = float(np.max(np.abs(poles)))
-            out["stability_method"] = "closed-loop poles with the delay states"
+    rho = None if sp.continuous else delay_state_radius(sp, ctrl, plant_d)
+    if rho is not None:
+        out["spectral_radius"] = rho
+        out["stability_method"] = "closed-loop poles with the delay states"
     out["stable"] = bool(out.get("spectral_radius", 0.0) < 1.0 and bad == 0)
     out["curves"] = {"f_hz": f_hz, **crit}
     return out
 
 
-__all__ = ["MAX_DENSE_STATES", "composite", "repetitive_figures", "uncertainty_weight", "unstable_roots"]
+__all__ = ["MAX_DENSE_STATES", "composite", "delay_state_radius", "repetitive_figures", "uncertainty_weight",
+           "unstable_roots"]

@@ -129,22 +129,7 @@ def with_repetitive(ctrl: DiscreteController, spec, Ts: float | None) -> Discret
 
 
 def _build_siso(spec, ny: int, Ts: float | None) -> DiscreteController:
-    """Design a single-loop controller from its spec.
-
-    Parameters
-    ----------
-    spec : PidSpec or LeadLagSpec or DampingPiSpec or TransferFunctionControllerSpec
-        The spec.
-    ny : int
-        Plant outputs.
-    Ts : float or None
-        Sample time in s; ``None`` in the continuous domain.
-
-    Returns
-    -------
-    DiscreteController
-        The controller.
-    """
+    """:func:`build_siso` without the repetitive plug-in."""
     if spec.kind == "transfer_function" and spec.Ts is not None:
         if Ts is None:
             raise DesignError("a given C(z) cannot be analysed in the continuous domain")

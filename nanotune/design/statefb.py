@@ -238,7 +238,7 @@ def design_lqg(spec: LqgSpec, plant: StateSpace, Ts: float) -> DiscreteControlle
     else:
         parts = with_estimator(A=np.ones((1, 1)), By=-Ts * e1, Bh=np.zeros((1, n)), Br=np.array([[Ts]]),
                                C=np.array([[g["K_I"]]]), Dy=np.zeros((1, ny)), Dh=-K,
-                               Dr=np.array([[g["U"] + float(K[0] @ g["X"])]]), est=est)
+                               Dr=np.array([[g["N"]]]), est=est)  # N = U + K X, the steady-state feed-forward
     info = _info(spec, model, g) | {"L": kf.L, "M": kf.M, "kf_residual": kf.residual, "kf_rho": kf.rho,
                                     "estimator": spec.estimator}
     return DiscreteController(*parts, Ts=Ts, kind="lqg", info=info)

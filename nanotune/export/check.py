@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from nanotune.analysis.loop import closed_loop_poles, stability_radius
-from nanotune.analysis.repetitive import MAX_DENSE_STATES, composite, unstable_roots
+from nanotune.analysis.repetitive import delay_state_radius, unstable_roots
 from nanotune.errors import ConfigError
 from nanotune.export.ccode import c_identifier, c_sources
 from nanotune.export.controller import ExportedController, as_discrete_controller
@@ -117,9 +117,9 @@ def _radius(system, ctrl) -> float:
     by the argument principle instead: the radius is then the base loop's, or 1 + (unstable roots).
     """
     if ctrl.plugin is not None:
-        full = composite(ctrl)
-        if full.n + system.plant_d.n <= MAX_DENSE_STATES:
-            return stability_radius(closed_loop_poles(system.sampled, full, system.plant_d), system.Ts, False)
+        rho = delay_state_radius(system.sampled, ctrl, system.plant_d)
+        if rho is not None:
+            return rho
         bad, _ = unstable_roots(system.sampled, ctrl)
         if bad:
             return 1.0 + bad

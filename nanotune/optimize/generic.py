@@ -9,7 +9,7 @@ log10; one with ``min: 0`` is varied linearly, scaled by its ``max``.
 
 from __future__ import annotations
 
-from nanotune.config.schema import Param, Spec
+from nanotune.config.schema import Param, Spec, param_value
 from nanotune.errors import ConfigError
 from nanotune.params import ParameterSet, make_parameter
 
@@ -92,7 +92,7 @@ def rc_filter_space(spec, where: str = "controller") -> ParameterSet:
     else:
         params = []
         for key in ("k_t", "cutoff_hz"):
-            v = float(getattr(rc.w_t, key).value if isinstance(getattr(rc.w_t, key), Param) else getattr(rc.w_t, key))
+            v = param_value(getattr(rc.w_t, key))
             params.append(make_parameter(prefix + key, v, True, v / RC_FILTER_RANGE, v * RC_FILTER_RANGE,
                                          "parameter", f"{where}.{prefix}{key}"))
     return ParameterSet(tuple(params))

@@ -10,7 +10,7 @@ import scipy.signal
 
 from nanotune.config.schema import DampingPiSpec, param_value
 from nanotune.design.build import build_controller
-from nanotune.design.repetitive import optimal_delta, rc_filters
+from nanotune.design.repetitive import butterworth, optimal_delta, rc_filters
 from nanotune.errors import ConfigError
 from nanotune.io.tables import read_columns
 from nanotune.report import trackplots
@@ -36,7 +36,7 @@ def _table_reference(path: str, file) -> np.ndarray:
     p = Path(path)
     if not p.is_file():
         raise ConfigError("expected triangle, sine or a CSV file of one period", "--reference")
-    names, cols, _ = read_columns(p, 4, "a reference period")
+    _, cols, _ = read_columns(p, 4, "a reference period")
     if len(cols) < 2:
         raise ConfigError(f"expected two columns (time or phase, value), got {len(cols)}", str(p))
     t, v = np.asarray(cols[0], dtype=float), np.asarray(cols[1], dtype=float)
@@ -53,8 +53,7 @@ def _measured_filter(spec, Ts: float):
     """``W_a`` of a damping PI (Eielsen eq. 17) at ``Ts`` by Tustin, as ``(b, a)``; else ``None``."""
     if not isinstance(spec, DampingPiSpec):
         return None
-    wc = 2 * np.pi * param_value(spec.cutoff_hz)
-    return scipy.signal.bilinear([wc * wc], [1.0, np.sqrt(2) * wc, wc * wc], 1.0 / Ts)
+    return scipy.signal.bilinear(*butterworth(2, param_value(spec.cutoff_hz)), 1.0 / Ts)
 
 
 def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
