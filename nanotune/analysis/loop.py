@@ -312,6 +312,10 @@ class PlantResponse:
     Pm: np.ndarray
     n_meas: int | None = None
 
+    @functools.cached_property
+    def entries(self) -> dict:
+        """:func:`source_entries` of this response (computed once)."""
+        return source_entries(self)
 
 
 @dataclass(frozen=True)
@@ -345,6 +349,27 @@ class ClosedLoop:
     sens_control: dict = None
 
 
+def source_entries(pr: PlantResponse) -> dict:
+    """How each noise location enters the loop: ``{location: (a, b)}``.
+
+    A source enters the measurements as ``a`` (shape ``(nf, ny)``) and the position as ``b``:
+    ``u = G_uy . a / (1 - G_uy . P_m)``, ``x = P_x u + b``, ``y_meas = P_m0 u + a_0``. The
+    reference is not among them (it enters through ``G_ur``).
+    """
+    Fx = pr.F[:, 0]
+    ny = pr.G.shape[1]
+    on_x = np.stack([Fx] + [np.zeros_like(Fx)] * (ny - 1), 1)
+    zero = np.zeros_like(Fx)
+    entries = {
+        "output_disturbance": (on_x, 1.0),
+        "position_sensor": (on_x, zero),
+        "input_voltage": (pr.F * pr.G, pr.G[:, 0]),
+    }
+    if (pr.n_meas or ny) > 1:
+        entries["current_sensor"] = (np.stack([zero, pr.F[:, 1]] + [zero] * (ny - 2), 1), zero)
+    return entries
+
+
 def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations: tuple | None = None,
                control: bool = True) -> ClosedLoop:
     """Close the loop of Fig. 4 for every frequency at once.
@@ -374,22 +399,9 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations:
     T = pr.Px * G_ur / delta
     gx = pr.Px / delta
     gm = pr.Pm[:, 0] / delta
-    Fx = pr.F[:, 0]
-    ny = pr.G.shape[1]
-    # a source entering the measurements as `a` and the position as `b`:
-    #   u = G_uy.a / delta,  x = Px u + b,  y_meas = Pm0 u + a0
-    on_x = np.stack([Fx] + [np.zeros_like(Fx)] * (ny - 1), 1)
-    zero = np.zeros_like(Fx)
-    entries = {
-        "output_disturbance": (on_x, 1.0),
-        "position_sensor": (on_x, zero),
-        "input_voltage": (pr.F * pr.G, pr.G[:, 0]),
-    }
-    if (pr.n_meas or ny) > 1:
-        entries["current_sensor"] = (np.stack([zero, pr.F[:, 1]] + [zero] * (ny - 2), 1), zero)
     sens, ctrl_err = {}, {}
     want = set(locations) | {"output_disturbance"} if locations is not None else set(LOCATIONS)
-    for loc, (a, b) in entries.items():
+    for loc, (a, b) in pr.entries.items():
         if loc not in want:
             continue
         ua = np.einsum("fi,fi->f", G_uy, a)
@@ -421,6 +433,15 @@ def closed_loop_poles(sp: SampledPlant, ctrl: DiscreteController, plant_d: State
         Closed-loop eigenvalues: in the z-plane (stable iff all ``|z| < 1``), or
         in the s-plane for the continuous domain (stable iff all ``Re s < 0``).
     """
+    return np.linalg.eigvals(closed_loop_matrix(sp, ctrl, plant_d))
+
+
+def closed_loop_matrix(sp: SampledPlant, ctrl: DiscreteController, plant_d: StateSpace | None = None) -> np.ndarray:
+    """State matrix of the sampled closed loop, states ``[plant (with filters and delays), controller]``.
+
+    ``[[A_p + B_p D_y C_m, B_p C], [B_y C_m, A + B_y D_m C]]`` with the plant's measured outputs
+    ``C_m, D_m``; arguments as :func:`closed_loop_poles`.
+    """
     d = plant_d if plant_d is not None else sp.discrete()
     if (ctrl.Ts is None) != (d.Ts is None):
         raise ModelError("a continuous controller needs the continuous domain, a sampled one a sampled domain")
@@ -428,11 +449,10 @@ def closed_loop_poles(sp: SampledPlant, ctrl: DiscreteController, plant_d: State
     Cm, Dm = d.C[1:1 + nu], d.D[1:1 + nu]
     if np.any(Dm) and np.any(ctrl.Dy):
         raise ModelError("algebraic loop: plant and controller both have feedthrough")
-    Acl = np.block([
+    return np.block([
         [d.A + d.B @ ctrl.Dy @ Cm, d.B @ ctrl.C],
         [ctrl.By @ Cm, ctrl.A + ctrl.By @ Dm @ ctrl.C],
     ])
-    return np.linalg.eigvals(Acl)
 
 
 def stability_radius(poles: np.ndarray, Ts: float, continuous: bool) -> float:

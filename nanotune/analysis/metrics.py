@@ -79,16 +79,62 @@ def first_crossing(f: np.ndarray, y_db: np.ndarray, level_db: float, falling: bo
         Crossing frequency in Hz (interpolated), ``nan`` if there is none.
     """
     d = (y_db - level_db) if falling else (level_db - y_db)
-    idx = np.nonzero((d[:-1] >= 0) & (d[1:] < 0))[0]
-    if idx.size == 0:
+    i = _first_fall(d)
+    if i < 0:
         return float("nan")
-    i = int(idx[0])
     if fn is not None:
         sign = 1.0 if falling else -1.0
         lr = _refine_root(lambda x: sign * (fn(x) - level_db), f, i)
         if np.isfinite(lr):
             return float(np.exp(lr))
     return _interp_root(f, d, i)
+
+
+def _first_fall(d: np.ndarray) -> int:
+    """Index ``i`` of the first fall of ``d`` through zero (``d[i] >= 0 > d[i+1]``), ``-1`` if none."""
+    idx = np.nonzero((d[:-1] >= 0) & (d[1:] < 0))[0]
+    return int(idx[0]) if idx.size else -1
+
+
+def first_crossing_weights(f: np.ndarray, y_db: np.ndarray, level_db: float,
+                           falling: bool) -> tuple[float, int, np.ndarray]:
+    """The interpolated crossing of :func:`first_crossing` and its derivative with respect to ``y_db``.
+
+    The crossing ``f_c = exp(log f_i + t (log f_{i+1} - log f_i))`` with ``t = d_i / (d_i - d_{i+1})``
+    moves with the two grid values either side of it (the implicit-function theorem on the
+    interpolant): ``d f_c = w_0 dy_i + w_1 dy_{i+1}``.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    y_db : numpy.ndarray
+        Magnitude in dB on ``f``.
+    level_db : float
+        Level in dB.
+    falling : bool
+        As :func:`first_crossing`.
+
+    Returns
+    -------
+    f_c : float
+        The crossing in Hz (``nan`` if none).
+    i : int
+        Its grid interval (``-1`` if none).
+    w : numpy.ndarray
+        ``(w_0, w_1)`` in Hz per dB.
+    """
+    sign = 1.0 if falling else -1.0
+    d = sign * (y_db - level_db)
+    i = _first_fall(d)
+    if i < 0:
+        return float("nan"), -1, np.zeros(2)
+    fc = _interp_root(f, d, i)
+    d0, d1 = d[i], d[i + 1]
+    span = np.log(f[i + 1]) - np.log(f[i])
+    den = (d0 - d1) ** 2
+    w = sign * fc * span * np.array([-d1, d0]) / den if den > 0 else np.zeros(2)
+    return fc, i, w
 
 
 def peak_db(f: np.ndarray, y_db: np.ndarray, fn: Callable[[float], float] | None = None) -> tuple[float, float]:
@@ -110,6 +156,42 @@ def peak_db(f: np.ndarray, y_db: np.ndarray, fn: Callable[[float], float] | None
     f_peak_hz : float
         Its frequency in Hz.
     """
+    pk, fp, i, w = peak_weights(f, y_db)
+    if fn is not None and w.size == 3:
+        x = np.log(f[i - 1:i + 2])
+        r = scipy.optimize.minimize_scalar(lambda lf: -fn(np.exp(lf)), bounds=(x[0], x[2]),
+                                           method="bounded", options={"xatol": 1e-9})
+        if r.success and -r.fun >= pk - 1e-9:
+            return float(-r.fun), float(np.exp(r.x))
+    return pk, fp
+
+
+def peak_weights(f: np.ndarray, y_db: np.ndarray) -> tuple[float, float, int, np.ndarray]:
+    """The interpolated peak of :func:`peak_db` and its derivative with respect to ``y_db``.
+
+    The peak is the vertex of the parabola (in ``log f``) through the grid maximum and its two
+    neighbours. By the envelope theorem its value moves with the three grid values as the
+    parabola's Lagrange basis at the vertex: ``d peak = sum_k l_k(x_v) dy_{i-1+k}``. A peak at
+    the grid's end (or without a concave parabola) is the grid value itself.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    y_db : numpy.ndarray
+        Magnitude in dB.
+
+    Returns
+    -------
+    peak_db : float
+        Peak value in dB.
+    f_peak_hz : float
+        Its frequency in Hz.
+    i : int
+        The grid maximum.
+    w : numpy.ndarray
+        ``d peak / d y_db[i-1:i+2]`` (three entries), or ``[1.0]`` for ``y_db[i]`` alone.
+    """
     i = int(np.argmax(y_db))
     x = np.log(f[max(i - 1, 0):i + 2])
     if 0 < i < f.size - 1 and np.all(np.diff(x) > 0) and np.all(np.isfinite(y_db[i - 1:i + 2])):
@@ -123,13 +205,13 @@ def peak_db(f: np.ndarray, y_db: np.ndarray, fn: Callable[[float], float] | None
             xv = -b / (2 * a)
             if x[0] <= xv <= x[2]:
                 yv = y[1] + a * (xv - x[1]) ** 2 + (b + 2 * a * x[1]) * (xv - x[1])
-                if fn is not None:
-                    r = scipy.optimize.minimize_scalar(lambda lf: -fn(np.exp(lf)), bounds=(x[0], x[2]),
-                                                       method="bounded", options={"xatol": 1e-9})
-                    if r.success and -r.fun >= yv - 1e-9:
-                        return float(-r.fun), float(np.exp(r.x))
-                return float(max(yv, y[1])), float(np.exp(xv))
-    return float(y_db[i]), float(f[i])
+                if yv >= y[1]:
+                    w = np.array([(xv - x[1]) * (xv - x[2]) / ((x[0] - x[1]) * (x[0] - x[2])),
+                                  (xv - x[0]) * (xv - x[2]) / ((x[1] - x[0]) * (x[1] - x[2])),
+                                  (xv - x[0]) * (xv - x[1]) / ((x[2] - x[0]) * (x[2] - x[1]))])
+                    return float(yv), float(np.exp(xv)), i, w
+                return float(y[1]), float(np.exp(xv)), i, np.array([0.0, 1.0, 0.0])
+    return float(y_db[i]), float(f[i]), i, np.ones(1)
 
 
 def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]:

@@ -124,9 +124,16 @@ def line_steps(f_hz: np.ndarray, sens_mag: np.ndarray, lines: tuple) -> np.ndarr
         From each line's frequency on, its power ``|S(f_h)|^2 A_h^2 / 2`` added (lines outside the band: none).
     """
     out = np.zeros(f_hz.size)
+    for j, amp in line_indices(f_hz, lines):
+        out[j:] += 0.5 * amp**2 * sens_mag[j] ** 2
+    return out
+
+
+def line_indices(f_hz: np.ndarray, lines: tuple) -> list[tuple[int, float]]:
+    """The grid index and amplitude of each spectral line inside the band ``f_hz`` (Hz)."""
+    out = []
     for fl, amp in lines:
         if f_hz.size == 0 or not f_hz[0] * (1 - 1e-12) <= fl <= f_hz[-1] * (1 + 1e-12):
             continue
-        j = int(np.argmin(np.abs(f_hz - fl)))
-        out[j:] += 0.5 * amp**2 * sens_mag[j] ** 2
+        out.append((int(np.argmin(np.abs(f_hz - fl))), float(amp)))
     return out

@@ -18,6 +18,7 @@ the Kalman filter ``x_hat`` so that LQG+I and CC+KF share one assembly.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,11 +121,17 @@ class DiscreteController:
         z = lam if lam is not None else self.points(f_hz)
         B = np.hstack([self.By, self.Br])
         D = np.hstack([self.Dy, self.Dr])
-        H = freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]
+        H = freqresp_eig(self.A, B, self.C, D, z, self.modal)[:, 0, :] if self.n else \
+            freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]
         if self.plugin is not None:  # u = C (1 + Gamma) eps
             H = H * (1.0 + self.plugin.gamma(z))[:, None]
         ny = self.By.shape[1]
         return H[:, :ny], H[:, ny]
+
+    @functools.cached_property
+    def modal(self) -> Modal | None:
+        """:func:`modal_form` of ``A`` (computed once; ``None`` when badly conditioned)."""
+        return modal_form(self.A)
 
     @property
     def base(self) -> DiscreteController:
@@ -136,7 +143,7 @@ class DiscreteController:
 
 
 def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                 lam: np.ndarray) -> np.ndarray:
+                 lam: np.ndarray, modal: Modal | None = None) -> np.ndarray:
     """``C (lam I - A)^{-1} B + D`` through one eigendecomposition of ``A``.
 
     ``A`` is balanced by a diagonal similarity first; the evaluation falls
@@ -149,6 +156,8 @@ def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         System matrices.
     lam : numpy.ndarray
         Complex evaluation points, shape ``(nf,)``.
+    modal : Modal, optional
+        :func:`modal_form` of ``A``, when already computed.
 
     Returns
     -------
@@ -157,24 +166,110 @@ def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     """
     if A.shape[0] == 0:
         return freqresp_matrices(A, B, C, D, lam)
-    # a diagonal similarity (exact powers of two) first: state units span many decades
-    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    B = B / sc[:, None]
-    C = C * sc[None, :]
-    ev, V = np.linalg.eig(A)
-    try:
-        Vinv = np.linalg.inv(V)
-    except np.linalg.LinAlgError:
+    m = modal if modal is not None else modal_form(A)
+    if m is None:
         return freqresp_matrices(A, B, C, D, lam)
-    cond = np.abs(V).sum(axis=0).max() * np.abs(Vinv).sum(axis=0).max()
-    if not np.isfinite(cond) or cond > 1e8:
-        return freqresp_matrices(A, B, C, D, lam)
-    CV = C @ V
-    VB = Vinv @ B
-    inv = 1.0 / (lam[:, None] - ev[None, :])
+    CV = (C * m.scale[None, :]) @ m.V
+    VB = m.Vinv @ (B / m.scale[:, None])
+    inv = 1.0 / (lam[:, None] - m.ev[None, :])
     # partial fractions: H[f, i, j] = sum_n inv[f, n] (CV[i, n] VB[n, j])
     H = np.stack([inv @ (CV[i][:, None] * VB) for i in range(C.shape[0])], axis=1)
     return H + D[None]
+
+
+@dataclass(frozen=True)
+class Modal:
+    """The eigendecomposition of a balanced state matrix, shared by a response and its derivative.
+
+    ``A = D V diag(ev) V^-1 D^-1`` with the diagonal balancing ``D = diag(scale)``.
+
+    Attributes
+    ----------
+    ev : numpy.ndarray
+        Eigenvalues (in the units of ``A``).
+    V, Vinv : numpy.ndarray
+        Eigenvectors of the balanced matrix and their inverse.
+    scale : numpy.ndarray
+        The balancing (exact powers of two).
+    """
+
+    ev: np.ndarray
+    V: np.ndarray
+    Vinv: np.ndarray
+    scale: np.ndarray
+
+
+#: eigenvector condition (1-norm product) above which a response is evaluated by linear solves instead
+MODAL_COND_MAX = 1e8
+
+
+def modal_form(A: np.ndarray) -> Modal | None:
+    """:class:`Modal` of ``A``, or ``None`` when its eigenvectors are too badly conditioned.
+
+    ``A`` is balanced by a diagonal similarity first (state units span many decades).
+    """
+    Ab, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    ev, V = np.linalg.eig(Ab)
+    try:
+        Vinv = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        return None
+    cond = np.abs(V).sum(axis=0).max() * np.abs(Vinv).sum(axis=0).max()
+    if not np.isfinite(cond) or cond > MODAL_COND_MAX:
+        return None
+    return Modal(ev, V, Vinv, sc)
+
+
+def freqresp_vjp(A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: np.ndarray, W: np.ndarray,
+                 modal: Modal | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Gradients of ``Re sum_{f,j} W[f, j] H_j(lam_f)`` with respect to real ``A``, ``B``, ``C``, ``D``.
+
+    ``H(lam) = C (lam I - A)^-1 B + D`` of a one-output system. With ``R = (lam I - A)^-1``,
+    ``dH = dC R B + C R dA R B + C R dB + dD``; through the eigendecomposition ``R = V diag(1/(lam - ev)) V^-1``
+    the sums over the grid collapse into two ``(n, nf) @ (nf, n)`` products, so the gradient of a
+    real figure of the response costs about as much as the response itself (reverse mode).
+    Without a usable eigendecomposition the resolvents are formed by batched solves.
+
+    Parameters
+    ----------
+    A, B, C : numpy.ndarray
+        System matrices, shapes ``(n, n)``, ``(n, m)``, ``(1, n)``.
+    lam : numpy.ndarray
+        Evaluation points, shape ``(nf,)``.
+    W : numpy.ndarray
+        Complex weights, shape ``(nf, m)``: the figure changes by ``Re sum W dH``.
+    modal : Modal, optional
+        :func:`modal_form` of ``A`` (computed here if absent).
+
+    Returns
+    -------
+    G_A, G_B, G_C, G_D : numpy.ndarray
+        Real gradients, shaped like ``A``, ``B``, ``C`` and ``D`` (``(1, m)``).
+    """
+    n = A.shape[0]
+    G_D = W.sum(axis=0).real[None, :]
+    if n == 0:
+        return np.zeros((0, 0)), np.zeros((0, W.shape[1])), np.zeros((1, 0)), G_D
+    m = modal if modal is not None else modal_form(A)
+    if m is None:
+        R = np.linalg.inv(lam[:, None, None] * np.eye(n) - A[None])  # (nf, n, n)
+        X = R @ B  # (nf, n, m)
+        Y = C[0] @ R  # (nf, n)
+        G_C = np.einsum("fj,fkj->k", W, X).real[None, :]
+        G_B = np.einsum("fj,fk->kj", W, Y).real
+        G_A = np.einsum("fj,fk,flj->kl", W, Y, X).real
+        return G_A, G_B, G_C, G_D
+    Vf = m.V * m.scale[:, None]
+    Vinvf = m.Vinv / m.scale[None, :]
+    CV = (C @ Vf)[0]  # (n,)
+    VB = Vinvf @ B  # (n, m)
+    inv = 1.0 / (lam[:, None] - m.ev[None, :])  # (nf, n)
+    O1 = inv.T @ W  # (n, m): sum_f inv[f, n] W[f, j]
+    Z = inv.T @ (inv * (W @ VB.T))  # (n, n): sum_f inv[f, n] inv[f, k] sum_j W[f, j] VB[k, j]
+    G_C = (Vf @ (VB * O1).sum(axis=1)).real[None, :]
+    G_B = (Vinvf.T @ (CV[:, None] * O1)).real
+    G_A = (Vinvf.T @ (CV[:, None] * Z) @ Vf.T).real
+    return G_A, G_B, G_C, G_D
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from nanotune.design.controller import DiscreteController, estimator_matrices, w
 from nanotune.design.riccati import (
     KalmanDesign,
     LqrDesign,
+    dare_gain_vjp,
     dlqr_cross,
     kalman_discrete,
     kalmd,
@@ -167,8 +168,71 @@ class LqgIDesigner:
             "Phi": self.Phi, "Gamma": self.Gam, "C": self.C, "K_z": K_z[0], "K_I": K_I, "L": kf.L, "M": kf.M,
             "X": self.X, "U": self.U, "estimator": estimator,
             "lqr_residual": lq.residual, "lqr_rho": lq.rho, "kf_residual": kf.residual, "kf_rho": kf.rho,
+            "designs": (lq, kf),
         }
         return DiscreteController(*parts, Ts=Ts, kind="lqg_i", info=info)
+
+
+def lqg_i_weight_gradient(designer: LqgIDesigner, ctrl: DiscreteController, G_A: np.ndarray, G_B: np.ndarray,
+                          G_C: np.ndarray, G_D: np.ndarray) -> dict:
+    """Gradient of a figure in the continuous LQG+I weights, from its gradient in the controller matrices.
+
+    Reverse mode through the assembly of eq. (15)-(16) (predictor or current form, states
+    ``[z_I, x_hat]``) to ``K_z``, ``K_I`` and the Kalman gain, then through both Riccati
+    equations by implicit differentiation (:func:`~nanotune.design.riccati.dare_gain_vjp`: one
+    adjoint Stein equation each), then through the precomputed ``lqrd``/``kalmd`` bases (the
+    discrete weights are linear in the continuous ones).
+
+    Parameters
+    ----------
+    designer : LqgIDesigner
+        The designer that made ``ctrl``.
+    ctrl : DiscreteController
+        The ``lqg_i`` controller.
+    G_A, G_B, G_C, G_D : numpy.ndarray
+        Gradients of the figure in ``A``, ``[B_y, B_r]``, ``C`` and ``[D_y, D_r]``
+        (:func:`~nanotune.design.controller.freqresp_vjp`).
+
+    Returns
+    -------
+    dict
+        ``{"q", "R", "qn", "rn"}``: derivative of the figure per unit of each weight.
+    """
+    d, info = designer, ctrl.info
+    lq, kf = info["designs"]
+    n, ny, Ts = d.n, d.C.shape[0], d.Ts
+    Phi, Gam, Cm = d.Phi, d.Gam, d.C
+    g = Gam[:, 0]
+    Kz = info["K_z"][None, :]
+    GA10, GA11 = G_A[1:, 0], G_A[1:, 1:]
+    GBy1, GBr1 = G_B[1:, :ny], G_B[1:, ny]
+    GC1, G_Dy = G_C[:, 1:], G_D[:, :ny]
+    G_KI = float(g @ GA10 + G_C[0, 0])
+    G_Dr = float(G_D[0, ny] + g @ GBr1)  # D_r = U - K_z X, and B_r = [Ts; Gamma D_r]
+    G_Kz = -G_Dr * np.asarray(d.X, dtype=float).reshape(1, n)
+    if info["estimator"] == "current":
+        M = kf.M
+        IMC = np.eye(n) - M @ Cm
+        PG = Phi + Gam @ Kz
+        # A_11 = (Phi + Gamma K_z)(I - M C), B_y1 = (Phi + Gamma K_z) M, C_1 = K_z (I - M C), D_y = K_z M
+        G_Kz += g[None, :] @ GA11 @ IMC.T + g[None, :] @ GBy1 @ M.T + GC1 @ IMC.T + G_Dy @ M.T
+        G_M = -PG.T @ GA11 @ Cm.T + PG.T @ GBy1 - Kz.T @ GC1 @ Cm.T + Kz.T @ G_Dy
+        G_L = np.linalg.solve(Phi.T, G_M)  # M = Phi^-1 L
+    else:
+        # A_11 = Phi - L C + Gamma K_z, B_y1 = L, C_1 = K_z
+        G_Kz += g[None, :] @ GA11 + GC1
+        G_L = GBy1 - GA11 @ Cm.T
+    # LQR: K_lqr = -[K_z, K_I]
+    G_K = -np.hstack([G_Kz, [[G_KI]]])
+    G_Q, G_R, G_N = dare_gain_vjp(lq.Phi, lq.Gamma, lq.Rd, lq.P, lq.K, G_K)
+    na = n + 1
+    GW = np.zeros((na + 1, na + 1))
+    GW[:na, :na], GW[:na, na:], GW[na:, na:] = G_Q, G_N, G_R
+    g_lqr = np.tensordot(d._lqr_basis, GW, axes=([1, 2], [0, 1]))
+    # Kalman: the DARE of (Phi', C'), gain L'
+    G_Qd, G_Rd, _ = dare_gain_vjp(Phi.T, Cm.T, kf.Rd, kf.P, kf.L.T, G_L.T)
+    g_qn = np.tensordot(d._kf_basis, G_Qd, axes=([1, 2], [0, 1]))
+    return {"q": g_lqr[:na], "R": float(g_lqr[na]), "qn": g_qn, "rn": np.diag(G_Rd) / Ts}
 
 
 def design_lqg_i(plant: StateSpace, q: np.ndarray, R: float, qn: np.ndarray, rn: np.ndarray,

@@ -271,6 +271,68 @@ def _dare_gain_residual(A, B, Q, R, N, X) -> tuple[np.ndarray, float]:
     return K, _rel_residual(res, X)
 
 
+#: below this order a Stein equation is solved through its Kronecker form, above by Bartels-Stewart
+STEIN_KRONECKER_MAX = 16
+
+
+def stein(A: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """Solve the Stein (discrete Lyapunov) equation ``X = A X A' + E`` for a stable ``A``.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Square matrix with spectral radius below 1.
+    E : numpy.ndarray
+        Right-hand side, shape of ``A``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``X = sum_k A^k E A'^k``.
+    """
+    n = A.shape[0]
+    if n <= STEIN_KRONECKER_MAX:
+        # vec(A X A') = (A kron A) vec(X) in row-major order
+        x = np.linalg.solve(np.eye(n * n) - np.kron(A, A), E.reshape(-1))
+        return x.reshape(n, n)
+    return scipy.linalg.solve_discrete_lyapunov(A, E, method="bilinear")
+
+
+def dare_gain_vjp(A: np.ndarray, B: np.ndarray, R: np.ndarray, X: np.ndarray, K: np.ndarray,
+                  G_K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reverse-mode derivative of a DARE gain with respect to the weights (implicit differentiation).
+
+    For ``X = A'XA - (A'XB + N) K + Q`` and ``K = S^-1 (B'XA + N')``, ``S = R + B'XB``, a weight
+    change moves ``X`` by the Stein equation ``dX = A_cl' dX A_cl + M' dW M`` with
+    ``A_cl = A - B K``, ``M = [I; -K]`` and ``dW = [[dQ, dN], [dN', dR]]``, and the gain by
+    ``dK = S^-1 (B' dX A_cl + dN' - dR K)``. For a figure with gradient ``G_K`` in ``K``, one
+    adjoint Stein equation ``Lam = A_cl Lam A_cl' + sym(B Y A_cl')`` with ``Y = S^-1 G_K``
+    gives the gradient in every weight at once.
+
+    Parameters
+    ----------
+    A, B, R : numpy.ndarray
+        The DARE's system and input weight.
+    X, K : numpy.ndarray
+        Its stabilising solution and gain.
+    G_K : numpy.ndarray
+        Gradient of the figure in ``K``, shape of ``K``.
+
+    Returns
+    -------
+    G_Q, G_R, G_N : numpy.ndarray
+        Gradients in ``Q`` (symmetric), ``R`` and ``N`` (each entry of ``N`` counted once).
+    """
+    S = R + B.T @ X @ B
+    Acl = A - B @ K
+    Y = np.linalg.solve(S, G_K)
+    E = B @ Y @ Acl.T
+    Lam = stein(Acl, 0.5 * (E + E.T))
+    Lam = 0.5 * (Lam + Lam.T)
+    LK = Lam @ K.T
+    return Lam, K @ LK - Y @ K.T, Y.T - 2.0 * LK
+
+
 def dlqr_cross(Phi: np.ndarray, Gam: np.ndarray, Qd: np.ndarray, Rd: np.ndarray,
                Nd: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Solve the discrete LQR problem with cross term and check it.
@@ -380,5 +442,5 @@ def kalmd(A: np.ndarray, C: np.ndarray, Qn: np.ndarray, Rn: np.ndarray, Ts: floa
     return kalman_discrete(Phi, C, Qd, Rn / Ts)
 
 
-__all__ = ["KalmanDesign", "LqrDesign", "dlqr_cross", "kalmd", "kalman_discrete", "lqrd",
-           "process_noise_integral", "van_loan_cost", "zoh_matrices"]
+__all__ = ["KalmanDesign", "LqrDesign", "dare_gain_vjp", "dlqr_cross", "kalmd", "kalman_discrete", "lqrd",
+           "process_noise_integral", "stein", "van_loan_cost", "zoh_matrices"]

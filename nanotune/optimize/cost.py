@@ -23,12 +23,13 @@ import numpy as np
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.analysis.repetitive import unstable_roots
-from nanotune.budget.deb import band_mask, line_steps
+from nanotune.budget.deb import band_mask, line_indices, line_steps
 from nanotune.config.schema import LqgISpec, TargetsSpec
 from nanotune.design.build import build_controller
-from nanotune.design.lqgi import LqgIDesigner
+from nanotune.design.lqgi import LqgIDesigner, lqg_i_weight_gradient
 from nanotune.design.repetitive import w_t_inverse
 from nanotune.errors import DesignError
+from nanotune.optimize import gradient
 from nanotune.optimize.constraints import ConstraintSet
 from nanotune.optimize.generic import generic_space, rc_filter_space, with_values
 from nanotune.optimize.params import param_space, weights_spec
@@ -37,6 +38,8 @@ from nanotune.system import S_FREQ_HZ, System
 PENALTY = 1.0e6
 UNSTABLE_SLOPE = 1.0e3  # penalty growth per unit of spectral radius above 1
 TERMS = ("e1", "e2", "e3", "e4", "e5")
+#: relative step of the central differences of a controller's response (decision units)
+FD_STEP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,10 @@ class CostValue:
         ``modulus_margin``, ``disk_margin``, ``phase_margin_deg``, ``gain_margin_db`` (and ``stability``).
     g : numpy.ndarray
         Constraint residuals (``>= 0`` when feasible; empty without constraints).
+    grad : numpy.ndarray or None
+        ``dJ/dx`` (:mod:`nanotune.optimize.gradient`) when asked for.
+    jac : numpy.ndarray or None
+        ``dg/dx``, shape ``(len(g), x.size)``, when asked for and every constraint is smooth.
     """
 
     cost: float
@@ -76,6 +83,8 @@ class CostValue:
     margins: dict = field(default_factory=dict)
     g: np.ndarray = field(default_factory=lambda: np.zeros(0))
     loop: np.ndarray | None = field(default=None, repr=False)
+    grad: np.ndarray | None = field(default=None, repr=False)
+    jac: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def violation(self) -> float:
@@ -169,6 +178,9 @@ class CostFunction:
         self._locations = tuple({src.location for src in system.sources})
         self.constraints = ConstraintSet(system, self.targets)
         self._t_bar = None
+        self._tw_band = gradient.trapezoid_weights(self._fb)
+        self._tw_flat = gradient.trapezoid_weights(f[self._flat])
+        self._fd: tuple = (None, None, None)
         self.nfev = 0
         self.nfail = 0
 
@@ -186,13 +198,28 @@ class CostFunction:
         s = self.system
         return build_controller(self.tuned_spec(x), s.plant, s.Ts, s.sampled.continuous)
 
-    def evaluate(self, x: np.ndarray) -> CostValue:
+    @property
+    def has_gradient(self) -> bool:
+        """Whether :meth:`evaluate` can give ``dJ/dx`` (see :mod:`nanotune.optimize.gradient` for when not)."""
+        if self.targets.cost == "rc_filter":
+            return False
+        return self.lqg or not any(n.startswith("repetitive.") for n in self.space.names)
+
+    @property
+    def has_constraint_jacobian(self) -> bool:
+        """Whether every constraint is smooth, so that :meth:`evaluate` can give ``dg/dx``."""
+        return self.has_gradient and all(n in gradient.SMOOTH_FIGURES for n in self.constraints.names)
+
+    def evaluate(self, x: np.ndarray, grad: bool = False) -> CostValue:
         """Evaluate design, loop, budget and terms.
 
         Parameters
         ----------
         x : numpy.ndarray
             log10 of the varied weights.
+        grad : bool
+            Also ``dJ/dx`` (and ``dg/dx`` when :attr:`has_constraint_jacobian`); requires
+            :attr:`has_gradient`.
 
         Returns
         -------
@@ -201,6 +228,7 @@ class CostFunction:
         """
         self.nfev += 1
         s = self.system
+        grad = grad and self.has_gradient
         try:
             if not np.all(np.isfinite(x)):
                 raise DesignError("non-finite weights")
@@ -209,13 +237,20 @@ class CostFunction:
             rho = stability_radius(poles, s.Ts, s.sampled.continuous)
             if not rho < 1.0:
                 # finite, and sloped towards stability so that the solver can walk back out
-                pen = PENALTY * (1.0 + min(UNSTABLE_SLOPE * (rho - 1.0), 9.0))
-                return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen)
+                slope = UNSTABLE_SLOPE * (rho - 1.0)
+                pen = PENALTY * (1.0 + min(slope, 9.0))
+                g = None
+                if grad:
+                    g = np.zeros(x.size)
+                    if slope < 9.0 and not s.sampled.continuous:
+                        g = PENALTY * UNSTABLE_SLOPE * self._radius_rows(x, ctrl, [(s.sampled, s.plant_d)])[0]
+                return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen, g)
             if ctrl.plugin is not None and self.targets.cost != "rc_filter":
                 # the poles above are the base loop's: the repetitive loop adds its own roots
                 bad, _ = unstable_roots(s.sampled, ctrl)
                 if bad:
-                    return self._failed(f"repetitive loop unstable ({bad} roots)", PENALTY * (1.0 + min(bad, 9)))
+                    return self._failed(f"repetitive loop unstable ({bad} roots)", PENALTY * (1.0 + min(bad, 9)),
+                                        np.zeros(x.size) if grad else None)
             if self._lam is None:
                 self._lam = ctrl.points(s.f_hz)
             G_uy, G_ur = ctrl.freqresp(s.f_hz, self._lam)
@@ -247,13 +282,140 @@ class CostFunction:
                 J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
             if not np.isfinite(J):
                 raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
+            dJ = self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms) if grad else None
             if self.constraints.active:
                 mg = self.constraints.figures(ctrl, G_uy, G_ur, cl.loop)
-                return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", mg, self.constraints.residuals(mg), cl.loop)
+                gv = self.constraints.residuals(mg)
+                jac = None
+                if grad and self.has_constraint_jacobian:
+                    jac = self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, mg)
+                return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", mg, gv, cl.loop, dJ, jac)
             # without constraints the margins are computed only for the iterates reported (margins_of)
-            return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop)
+            return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop, dJ)
         except (DesignError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
-            return self._failed(str(exc))
+            return self._failed(str(exc), grad=np.zeros(np.size(x)) if grad else None)
+
+    # ------------------------------------------------------------ gradients
+
+    def _cost_gradient(self, x, ctrl, cl, G_uy, G_ur, terms: dict, rms: float) -> np.ndarray:
+        """``dJ/dx`` of the DEB or flatness cost (:mod:`nanotune.optimize.gradient`)."""
+        s, t = self.system, self.targets
+        f = s.f_hz
+        adj = gradient.LoopAdjoint(s.response, G_uy, G_ur, cl.T, cl.loop)
+        if t.cost == "flatness":
+            fl = terms["flatness"]
+            T = cl.T[self._flat]
+            aT = np.abs(T)
+            if fl > 0:
+                adj.add("T", self._flat, -self._tw_flat * (1 - aT) * np.conj(T) / np.maximum(aT, 1e-300) / fl)
+        else:
+            c = {k: 2.0 * terms[k] / wk**2 for k, wk in zip(TERMS, (t.w1, t.w2, t.w3, t.w4, t.w5), strict=True)}
+            # e1: the interpolated -3 dB crossing of |T| (or |S|)
+            X, what, falling = (cl.S, "output_disturbance", False) if s.config.analysis.bandwidth == "s" \
+                else (cl.T, "T", True)
+            _, i, w = metrics.first_crossing_weights(f, metrics._db(X), -3.0, falling)
+            adj.add_db(what, X, slice(i, i + 2), c["e1"] * w)
+            adj.add_peak("T", f, cl.T, c["e3"])
+            adj.add_peak("output_disturbance", f, cl.S, c["e4"])
+            S1 = cl.S[self._i1]
+            adj.add("output_disturbance", self._i1, c["e5"] * np.conj(S1) / abs(S1))
+            if terms["e2"] > 0:  # e2 = rms - limit above the limit: d rms = d(rms^2) / (2 rms)
+                k2 = c["e2"] / rms
+                band = np.nonzero(self._band)[0]
+                for src in s.sources:
+                    sv = cl.sens[src.location][self._band]
+                    adj.add(src.location, band, k2 * self._tw_band * self._psd[src.name] * np.conj(sv))
+                    for j, amp in line_indices(self._fb, src.lines):
+                        adj.add(src.location, band[j], k2 * 0.5 * amp**2 * np.conj(sv[j]))
+        return self._response_rows(x, ctrl, [adj.weights(ctrl.By.shape[1])])[0]
+
+    def _constraint_jacobian(self, x, ctrl, G_uy, G_ur, cl, mg: dict) -> np.ndarray:
+        """``dg/dx`` of the smooth constraints: each row that of the worst loop (nominal or drawn)."""
+        s, cs = self.system, self.constraints
+        nu = ctrl.By.shape[1]
+        loops = [(s.response, cl.T, cl.loop)]
+        for v in cs.variants:
+            c2 = close_loop(v.response, G_uy, G_ur, (), control=False)
+            loops.append((v.response, c2.T, c2.loop))
+        rows, radius = [], None
+        for name, lim in cs.limits.items():
+            best = None
+            for pr, T, L in loops:
+                adj = gradient.LoopAdjoint(pr, G_uy, G_ur, T, L)
+                val = gradient.margin_adjoint(name, s.f_hz, adj, L, 1.0 / lim)
+                if best is None or val < best[0]:
+                    best = (val, adj)
+            rows.append(best[1].weights(nu))
+        out = self._response_rows(x, ctrl, rows) if rows else np.zeros((0, x.size))
+        if cs.variants:
+            rhos = [stability_radius(closed_loop_poles(v.sampled, ctrl, v.plant_d), s.Ts, v.sampled.continuous)
+                    for v in cs.variants]
+            v = cs.variants[int(np.argmax(rhos))]
+            radius = -100.0 * self._radius_rows(x, ctrl, [(v.sampled, v.plant_d)])
+            out = np.vstack([out, radius])
+        return out
+
+    def _response_rows(self, x, ctrl, weights: list) -> np.ndarray:
+        """``Re sum W dH / dx`` for each ``(W_y, W_r)`` of ``weights``: one row each."""
+        if self.lqg:
+            rows = []
+            for Wy, Wr in weights:
+                G = gradient.controller_gradient(ctrl, self._lam, Wy, Wr)
+                rows.append(self._weights_to_x(x, lqg_i_weight_gradient(self.designer, ctrl, *G)))
+            return np.array(rows)
+        # any other kind: central differences of its response (no loop, no budget), contracted with W
+        dG = self._response_derivatives(x)
+        out = np.zeros((len(weights), x.size))
+        for r, (Wy, Wr) in enumerate(weights):
+            for i, (dy, dr) in enumerate(dG):
+                out[r, i] = float(np.sum(Wy * dy[:, :Wy.shape[1]]).real + np.sum(Wr * dr).real)
+        return out
+
+    def _radius_rows(self, x, ctrl, plants: list) -> np.ndarray:
+        """``d rho / dx`` of the closed loop with each ``(sampled, plant_d)`` of ``plants``."""
+        if self.lqg:
+            rows = []
+            for sampled, plant_d in plants:
+                _, G = gradient.radius_gradient(sampled, ctrl, plant_d)
+                rows.append(self._weights_to_x(x, lqg_i_weight_gradient(self.designer, ctrl, *G)))
+            return np.array(rows)
+        pairs = self._perturbed(x)
+        out = np.zeros((len(plants), x.size))
+        for r, (sampled, plant_d) in enumerate(plants):
+            for i, (cp, cm, h) in enumerate(pairs):
+                rp, rm = (stability_radius(closed_loop_poles(sampled, c, plant_d), self.system.Ts,
+                                           sampled.continuous) for c in (cp, cm))
+                out[r, i] = (rp - rm) / (2 * h)
+        return out
+
+    def _weights_to_x(self, x, g: dict) -> np.ndarray:
+        full = np.concatenate([g["q"], [g["R"]], g["qn"], g["rn"]])
+        return full[self.space.vary] * self.space.dvalue_dx(x)
+
+    def _perturbed(self, x) -> list:
+        """The controllers at ``x +- h e_i`` (built once per ``x``)."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if self._fd[0] != key:
+            pairs = []
+            for i in range(x.size):
+                h = FD_STEP * max(1.0, abs(float(x[i])))
+                e = np.zeros(x.size)
+                e[i] = h
+                pairs.append((self.controller(x + e), self.controller(x - e), h))
+            self._fd = (key, pairs, None)
+        return self._fd[1]
+
+    def _response_derivatives(self, x) -> list:
+        """``(dG_uy/dx_i, dG_ur/dx_i)`` by central differences of the controller's response."""
+        self._perturbed(x)
+        if self._fd[2] is None:
+            f = self.system.f_hz
+            out = []
+            for cp, cm, h in self._fd[1]:
+                (yp, rp), (ym, rm) = cp.freqresp(f, self._lam), cm.freqresp(f, self._lam)
+                out.append(((yp - ym) / (2 * h), (rp - rm) / (2 * h)))
+            self._fd = (self._fd[0], self._fd[1], out)
+        return self._fd[2]
 
     def _rc_filter_cost(self, ctrl, x: np.ndarray) -> float:
         """Eielsen eq. (24): ``||1 - W_T^-1 T_bar||_inf`` with ``T_bar`` of the loop without the RC."""
@@ -265,11 +427,12 @@ class CostFunction:
         rc = self.tuned_spec(x).repetitive
         return float(np.max(np.abs(1.0 - w_t_inverse(rc, s.f_hz) * self._t_bar)))
 
-    def _failed(self, reason: str, cost: float = PENALTY) -> CostValue:
+    def _failed(self, reason: str, cost: float = PENALTY, grad: np.ndarray | None = None) -> CostValue:
         self.nfail += 1
         nan = float("nan")
         g = self.constraints.residuals(None) if self.constraints.active else np.zeros(0)
-        return CostValue(cost, {}, nan, nan, nan, nan, nan, False, reason, {}, g)
+        jac = np.zeros((g.size, grad.size)) if grad is not None and g.size else None
+        return CostValue(cost, {}, nan, nan, nan, nan, nan, False, reason, {}, g, None, grad, jac)
 
     def __call__(self, x: np.ndarray) -> float:
         """``J(x)``."""

@@ -1,0 +1,202 @@
+"""Exact gradients of the optimiser's cost and constraints (reverse mode).
+
+The chain, from the end:
+
+1. each figure is a function of the loop's responses on the grid; its change is written as
+   ``Re sum_f kappa_f dX_f`` for the responses ``X`` it reads (:class:`LoopAdjoint`):
+   ``f3dB`` by the implicit-function theorem on the interpolated crossing
+   (:func:`~nanotune.analysis.metrics.first_crossing_weights`), ``||T||``, ``||S||`` and the
+   margin peaks by the envelope theorem on the interpolated peak
+   (:func:`~nanotune.analysis.metrics.peak_weights`), the rms by differentiating the budget's
+   integrand (trapezoid weights and spectral lines), ``|S(1 Hz)|`` directly;
+2. the loop's responses are rational in the controller's ``G_uy``, ``G_ur``: their
+   derivatives give complex weights ``W`` on the controller's frequency response;
+3. :func:`~nanotune.design.controller.freqresp_vjp` turns ``W`` into the gradient in the
+   controller matrices, through the eigendecomposition the response itself used;
+4. for ``lqg_i`` the controller matrices are differentiated through the assembly and both
+   Riccati equations (:func:`~nanotune.design.lqgi.lqg_i_weight_gradient`, one adjoint Stein
+   equation each); for every other kind through its realisation: central differences of the
+   state-space matrices in each parameter (no frequency response, no loop), contracted with
+   the gradient of step 3.
+
+Not differentiable, and left to finite differences of the whole cost (the documented
+fallback, chosen per run in :func:`~nanotune.optimize.run.run_start`):
+
+- the ``rc_filter`` cost (a minimax: the solver is Nelder-Mead, no gradient at all);
+- a controller whose varied parameters include its repetitive plug-in's;
+- a realisation whose state dimension changes with a parameter (that component only).
+
+Piecewise: the figures are smooth between the grid events where the crossing of ``f3dB`` or a
+margin moves to another grid interval, the grid maximum of a peak moves to another point, or
+the rms passes its limit (``e2 = max(0, rms - limit)``); a gain or phase crossover that appears
+or vanishes makes the smallest margin jump. There the gradient is that of the piece on
+which the point lies. A penalised design (a failed Riccati check) has gradient zero; an
+unstable loop the slope of its penalty (the gradient of the closed-loop spectral radius).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from nanotune.analysis import metrics
+from nanotune.analysis.loop import PlantResponse, closed_loop_matrix
+from nanotune.design.controller import DiscreteController, freqresp_vjp
+
+#: ``d(20 log10 |X|) = LN10_DB Re(dX / X)``
+LN10_DB = 20.0 / np.log(10.0)
+
+
+class LoopAdjoint:
+    """Accumulate a figure's sensitivity to one closed loop's responses, and map it to the controller's.
+
+    A figure ``phi`` changes by ``Re sum_f kappa_f dX_f``; :meth:`add` records ``kappa`` for
+    ``X`` one of ``T``, ``L`` (the loop broken at the plant input) or a noise location's
+    sensitivity. :meth:`weights` gives the equivalent weights on ``G_uy`` and ``G_ur``.
+
+    Parameters
+    ----------
+    pr : PlantResponse
+        The plant paths of the loop.
+    G_uy, G_ur : numpy.ndarray
+        The controller's responses on the grid.
+    T, loop : numpy.ndarray
+        The loop's ``T`` and ``L`` (from :func:`~nanotune.analysis.loop.close_loop`).
+    """
+
+    def __init__(self, pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, T: np.ndarray,
+                 loop: np.ndarray) -> None:
+        nm = pr.Pm.shape[1]
+        if G_uy.shape[1] < nm:
+            G_uy = np.hstack([G_uy, np.zeros((G_uy.shape[0], nm - G_uy.shape[1]), dtype=G_uy.dtype)])
+        self.pr, self.G_uy, self.T = pr, G_uy, T
+        self.delta = 1.0 + loop
+        nf = pr.f_hz.size
+        self.kT = np.zeros(nf, dtype=complex)
+        self.kL = np.zeros(nf, dtype=complex)
+        self.ks: dict = {}
+
+    def add(self, what: str, idx, kappa) -> None:
+        """Record ``Re sum kappa dX[idx]``; ``what`` is ``T``, ``L`` or a location (``reference`` is ``1 - T``)."""
+        if what == "T":
+            self.kT[idx] += kappa
+        elif what == "L":
+            self.kL[idx] += kappa
+        elif what == "reference":
+            self.kT[idx] -= kappa
+        else:
+            if what not in self.ks:
+                self.ks[what] = np.zeros(self.kT.size, dtype=complex)
+            self.ks[what][idx] += kappa
+
+    def weights(self, n_inputs: int) -> tuple[np.ndarray, np.ndarray]:
+        """Weights ``(W_y, W_r)`` on ``G_uy`` (shape ``(nf, n_inputs)``) and ``G_ur`` (``(nf,)``).
+
+        With ``Delta = 1 - G_uy . P_m``: ``dT = P_x dG_ur / Delta + T (dG_uy . P_m) / Delta``,
+        ``dL = -dG_uy . P_m``, and a sensitivity ``s = P_x (G_uy . a) / Delta + b`` moves by
+        ``P_x / Delta dG_uy . (a + (G_uy . a) P_m / Delta)``.
+        """
+        pr, d = self.pr, self.delta
+        Wy = (self.kT * self.T / d - self.kL)[:, None] * pr.Pm
+        gx = pr.Px / d
+        for loc, k in self.ks.items():
+            a, _ = pr.entries[loc]
+            ua = np.einsum("fi,fi->f", self.G_uy, a)
+            Wy += (k * gx)[:, None] * (a + (ua / d)[:, None] * pr.Pm)
+        return Wy[:, :n_inputs], self.kT * pr.Px / d
+
+    def add_db(self, what: str, X: np.ndarray, idx, w) -> None:
+        """Record a figure that moves by ``w`` per dB of ``|X[idx]|``."""
+        self.add(what, idx, LN10_DB * np.asarray(w) / X[idx])
+
+    def add_peak(self, what: str, f: np.ndarray, X: np.ndarray, c: float = 1.0) -> float:
+        """Record ``c`` times the interpolated peak of ``20 log10 |X|`` (dB); returns the peak."""
+        pk, _, i, w = metrics.peak_weights(f, metrics._db(X))
+        idx = slice(i - 1, i + 2) if w.size == 3 else slice(i, i + 1)
+        self.add_db(what, X, idx, c * w)
+        return pk
+
+
+def controller_gradient(ctrl: DiscreteController, lam: np.ndarray, Wy: np.ndarray,
+                        Wr: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Gradient in the controller matrices ``A``, ``[B_y, B_r]``, ``C``, ``[D_y, D_r]`` from response weights.
+
+    A repetitive plug-in multiplies the base law's response by ``1 + Gamma(z)``, which does not
+    depend on the base law's matrices: the weights are multiplied by it.
+    """
+    W = np.hstack([Wy, Wr[:, None]])
+    if ctrl.plugin is not None:
+        W = W * (1.0 + ctrl.plugin.gamma(lam))[:, None]
+    B = np.hstack([ctrl.By, ctrl.Br])
+    modal = ctrl.modal if ctrl.n else None
+    return freqresp_vjp(ctrl.A, B, ctrl.C, lam, W, modal)
+
+
+def radius_gradient(sampled, ctrl: DiscreteController, plant_d) -> tuple[float, tuple]:
+    """The closed-loop spectral radius and its gradient in the controller matrices.
+
+    ``d|lam| = Re(conj(lam) w^H dA_cl v / (|lam| w^H v))`` for the dominant eigenvalue with right
+    and left eigenvectors ``v``, ``w`` (a complex pair shares one modulus: either serves), mapped
+    through the blocks of :func:`~nanotune.analysis.loop.closed_loop_matrix`.
+
+    Returns
+    -------
+    rho : float
+        The spectral radius (1).
+    gradients : tuple
+        ``(G_A, G_B, G_C, G_D)`` as :func:`controller_gradient`.
+    """
+    Acl = closed_loop_matrix(sampled, ctrl, plant_d)
+    ev, wl, vr = scipy.linalg.eig(Acl, left=True, right=True)
+    k = int(np.argmax(np.abs(ev)))
+    lam, v, w = ev[k], vr[:, k], wl[:, k]
+    rho = float(abs(lam))
+    c = np.conj(lam) / (rho * (np.conj(w) @ v))
+    G = (c * np.conj(w)[:, None] * v[None, :]).real
+    d = plant_d
+    npl = d.A.shape[0]
+    nu = ctrl.By.shape[1]
+    Cm, Dm = d.C[1:1 + nu], d.D[1:1 + nu]
+    G00, G01, G10, G11 = G[:npl, :npl], G[:npl, npl:], G[npl:, :npl], G[npl:, npl:]
+    G_Dy = d.B.T @ G00 @ Cm.T
+    G_C = d.B.T @ G01 + Dm.T @ ctrl.By.T @ G11
+    G_By = G10 @ Cm.T + G11 @ ctrl.C.T @ Dm.T
+    G_B = np.hstack([G_By, np.zeros_like(ctrl.Br)])
+    G_D = np.hstack([G_Dy, np.zeros_like(ctrl.Dr)])
+    return rho, (G11, G_B, G_C, G_D)
+
+
+def trapezoid_weights(f: np.ndarray) -> np.ndarray:
+    """Weights ``w`` with ``sum(w y) = trapezoid(y, f)`` (Hz)."""
+    w = np.zeros(f.size)
+    if f.size > 1:
+        df = np.diff(f)
+        w[:-1] += 0.5 * df
+        w[1:] += 0.5 * df
+    return w
+
+
+def margin_adjoint(name: str, f: np.ndarray, adj: LoopAdjoint, loop: np.ndarray, c: float = 1.0) -> float:
+    """Record ``c`` times a smooth margin figure of a loop; returns the figure.
+
+    ``modulus_margin = 10^(-p/20)`` with ``p`` the peak of ``|1/(1 + L)|`` in dB, and the disk margin
+    ``alpha = 2 10^(-p/20)`` with ``p`` that of ``|(1 - L)/(1 + L)|`` (as
+    :func:`~nanotune.analysis.metrics.margin_figures`); ``d(10^(-p/20)) = -10^(-p/20) dp / LN10_DB``.
+    """
+    with np.errstate(all="ignore"):
+        if name == "modulus_margin":
+            X = 1.0 / (1.0 + loop)
+            scale, dXdL = 1.0, -X * X
+        else:
+            X = (1.0 - loop) / (1.0 + loop)
+            scale, dXdL = 2.0, -2.0 / (1.0 + loop) ** 2
+    pk, _, i, w = metrics.peak_weights(f, metrics._db(X))
+    val = scale * 10 ** (-pk / 20)
+    idx = slice(i - 1, i + 2) if w.size == 3 else slice(i, i + 1)
+    # d val = -val/LN10_DB * sum w_k d dB|X_k| = -val * sum w_k Re(dX_k / X_k)
+    adj.add("L", idx, -c * val * np.asarray(w) * dXdL[idx] / X[idx])
+    return val
+
+
+#: the constraint figures with an exact gradient (the smallest phase and gain margins jump between crossings)
+SMOOTH_FIGURES = ("modulus_margin", "disk_margin", "stability")
