@@ -9,9 +9,9 @@
 
 A design that fails (Riccati check, non-finite figure) gets the finite
 penalty :data:`PENALTY` and is counted; an unstable loop gets that penalty
-times ``1 + UNSTABLE_SLOPE (rho - 1)`` (capped at ten times), with ``rho``
-the closed-loop spectral radius, so that a start in the unstable region
-still has a gradient pointing back to stability.
+times ``1 + log(1 + UNSTABLE_SLOPE (rho - 1))``, with ``rho`` the closed-loop
+spectral radius, so that a start in the unstable region, however deep, still
+has a gradient pointing back to stability.
 """
 
 from __future__ import annotations
@@ -208,7 +208,10 @@ class CostFunction:
     @property
     def has_constraint_jacobian(self) -> bool:
         """Whether every constraint is smooth, so that :meth:`evaluate` can give ``dg/dx``."""
-        return self.has_gradient and all(n in gradient.SMOOTH_FIGURES for n in self.constraints.names)
+        names = self.constraints.names
+        if "stability" in names and self.system.sampled.continuous:
+            return False  # the radius of a continuous loop is exp(max Re s Ts): not differentiated
+        return self.has_gradient and all(n in gradient.SMOOTH_FIGURES for n in names)
 
     def evaluate(self, x: np.ndarray, grad: bool = False) -> CostValue:
         """Evaluate design, loop, budget and terms.
@@ -238,12 +241,13 @@ class CostFunction:
             if not rho < 1.0:
                 # finite, and sloped towards stability so that the solver can walk back out
                 slope = UNSTABLE_SLOPE * (rho - 1.0)
-                pen = PENALTY * (1.0 + min(slope, 9.0))
+                pen = PENALTY * (1.0 + float(np.log1p(slope)))
                 g = None
                 if grad:
                     g = np.zeros(x.size)
-                    if slope < 9.0 and not s.sampled.continuous:
-                        g = PENALTY * UNSTABLE_SLOPE * self._radius_rows(x, ctrl, [(s.sampled, s.plant_d)])[0]
+                    if not s.sampled.continuous:
+                        dr = self._radius_rows(x, ctrl, [(s.sampled, s.plant_d)])[0]
+                        g = PENALTY * UNSTABLE_SLOPE / (1.0 + slope) * dr
                 return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen, g)
             if ctrl.plugin is not None and self.targets.cost != "rc_filter":
                 # the poles above are the base loop's: the repetitive loop adds its own roots

@@ -1,8 +1,9 @@
 """Running the optimisation: trust-constr per start, multi-start on a process pool, interruption.
 
 Solver: :func:`scipy.optimize.minimize` with ``method="trust-constr"`` and
-bounds (its interior-point path for bound constraints), finite-difference
-gradients and a BFGS Hessian approximation, in the decision variables of a
+bounds (its interior-point path for bound constraints), the cost's exact gradient
+(:mod:`nanotune.optimize.gradient`; finite differences where there is none) and a BFGS
+Hessian approximation, in the decision variables of a
 :class:`~nanotune.params.ParameterSet` (log10 for positive parameters). Besides
 ``--max-iter``, a start stops when its best cost has improved by less than
 :data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` iterations: the DEB
@@ -33,6 +34,8 @@ from nanotune.system import System, build_system
 
 STALL_ITERS = 20
 STALL_RTOL = 1e-3
+#: trust-constr options with the exact gradient (see the module docstring)
+EXACT_OPTIONS: dict = {}
 
 
 @dataclass
@@ -76,18 +79,19 @@ class StartResult:
 
 
 class _Cached:
-    """Memoise the last evaluations so that the iteration callback costs nothing extra."""
+    """Memoise the last evaluations so that the iteration callback and the gradient cost nothing extra."""
 
-    def __init__(self, cf: CostFunction, size: int = 64) -> None:
+    def __init__(self, cf: CostFunction, size: int = 64, grad: bool = False) -> None:
         self.cf = cf
         self.size = size
+        self.grad = grad
         self.cache: OrderedDict = OrderedDict()
 
     def value(self, x: np.ndarray) -> CostValue:
         key = np.asarray(x, dtype=float).tobytes()
         v = self.cache.get(key)
         if v is None:
-            v = self.cf.evaluate(x)
+            v = self.cf.evaluate(np.asarray(x, dtype=float), grad=self.grad)
             self.cache[key] = v
             if len(self.cache) > self.size:
                 self.cache.popitem(last=False)
@@ -96,9 +100,17 @@ class _Cached:
     def __call__(self, x: np.ndarray) -> float:
         return self.value(x).cost
 
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        """``dJ/dx`` (exact: :mod:`nanotune.optimize.gradient`)."""
+        return self.value(x).grad
+
+    def cons_jac(self, x: np.ndarray) -> np.ndarray:
+        """``dg/dx`` of the constraints."""
+        return self.value(x).jac
+
 
 def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 500,
-              report=None, should_stop=None) -> StartResult:
+              report=None, should_stop=None, gradient_mode: str = "exact") -> StartResult:
     """Minimise the cost from one start.
 
     Parameters
@@ -115,6 +127,10 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
         ``report(index, nit, CostValue, margins)`` after every iteration (the best point so far).
     should_stop : callable, optional
         Returns ``True`` to stop at the next iteration (interruption).
+    gradient_mode : {"exact", "fd"}
+        ``exact``: the cost's exact gradient (and the constraints' where every one is smooth)
+        when :attr:`CostFunction.has_gradient`; ``fd``: finite differences throughout (the
+        fallback, and the way to compare).
 
     Returns
     -------
@@ -123,13 +139,14 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     """
     lo, hi = cf.space.lower, cf.space.upper
     x0 = np.clip(np.asarray(x0, dtype=float), lo, hi)
-    f = _Cached(cf)
+    exact = cf.has_gradient and gradient_mode != "fd"
+    f = _Cached(cf, grad=exact)
     t0 = time.perf_counter()
     nfev0, nfail0 = cf.nfev, cf.nfail
     best = {"x": x0.copy(), "v": f.value(x0)}
     res = StartResult(index, x0, x0.copy(), best["v"])
     bests: list[tuple] = []
-    state = {"stalled": False, "stop": False}
+    state = {"stalled": False, "stop": False, "x_last": None}
 
     def callback(intermediate_result):
         xk = np.array(intermediate_result.x, dtype=float)
@@ -140,7 +157,9 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
         nit = len(res.history) + 1
         res.history.append({"nit": nit, "cost": v.cost, **v.terms, "f3db_hz": v.f3db_hz, "rms_m": v.rms_m,
                             **cf.margins_of(v), "violation": v.violation})
-        bests.append(best["v"].rank())
+        if not bests or not np.array_equal(xk, state["x_last"]):  # a rejected step (x unchanged) is no iteration
+            bests.append(best["v"].rank())
+        state["x_last"] = xk
         if report is not None:
             report(index, nit, best["v"], cf.margins_of(best["v"]))
         if should_stop is not None and should_stop():
@@ -156,16 +175,20 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     smooth = cf.targets.cost != "rc_filter" or cf.constraints.active
     constraints = ()
     if cf.constraints.active:
-        constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf),)
+        cj = f.cons_jac if exact and cf.has_constraint_jacobian else "2-point"
+        constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf, jac=cj),)
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             if smooth:
                 r = scipy.optimize.minimize(
-                    f, x0, method="trust-constr", bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
-                    hess=scipy.optimize.BFGS(), callback=callback,
-                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0})
+                    f, x0, method="trust-constr", jac=f.jac if exact else "2-point",
+                    bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
+                    hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
+                    callback=callback,
+                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
+                             **(EXACT_OPTIONS if exact else {})})
             else:  # a minimax cost (rc_filter): its gradient jumps between peaks; a simplex needs none
                 r = scipy.optimize.minimize(
                     f, x0, method="Nelder-Mead", bounds=scipy.optimize.Bounds(lo, hi), callback=callback,
