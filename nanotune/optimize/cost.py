@@ -239,16 +239,7 @@ class CostFunction:
             poles = closed_loop_poles(s.sampled, ctrl, s.plant_d)
             rho = stability_radius(poles, s.Ts, s.sampled.continuous)
             if not rho < 1.0:
-                # finite, and sloped towards stability so that the solver can walk back out
-                slope = UNSTABLE_SLOPE * (rho - 1.0)
-                pen = PENALTY * (1.0 + float(np.log1p(slope)))
-                g = None
-                if grad:
-                    g = np.zeros(x.size)
-                    if not s.sampled.continuous:
-                        dr = self._radius_rows(x, ctrl, [(s.sampled, s.plant_d)])[0]
-                        g = PENALTY * UNSTABLE_SLOPE / (1.0 + slope) * dr
-                return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen, g)
+                return self._unstable(x, ctrl, rho, grad)
             if ctrl.plugin is not None and self.targets.cost != "rc_filter":
                 # the poles above are the base loop's: the repetitive loop adds its own roots
                 bad, _ = unstable_roots(s.sampled, ctrl)
@@ -298,6 +289,19 @@ class CostFunction:
             return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop, dJ)
         except (DesignError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
             return self._failed(str(exc), grad=np.zeros(np.size(x)) if grad else None)
+
+    def _unstable(self, x, ctrl, rho: float, grad: bool) -> CostValue:
+        """The penalty of an unstable loop: finite, and sloped towards stability so that the solver can walk out."""
+        s = self.system
+        slope = UNSTABLE_SLOPE * (rho - 1.0)
+        pen = PENALTY * (1.0 + float(np.log1p(slope)))
+        g = None
+        if grad:
+            g = np.zeros(x.size)
+            if not s.sampled.continuous:
+                dr = self._radius_rows(x, ctrl, [(s.sampled, s.plant_d)])[0]
+                g = PENALTY * UNSTABLE_SLOPE / (1.0 + slope) * dr
+        return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen, g)
 
     # ------------------------------------------------------------ gradients
 
