@@ -90,6 +90,11 @@ def first_crossing(f: np.ndarray, y_db: np.ndarray, level_db: float, falling: bo
     return _interp_root(f, d, i)
 
 
+def _peak_index(y: np.ndarray) -> int:
+    """The grid maximum of a curve (the piece of the interpolated peak)."""
+    return int(np.argmax(y))
+
+
 def _first_fall(d: np.ndarray) -> int:
     """Index ``i`` of the first fall of ``d`` through zero (``d[i] >= 0 > d[i+1]``), ``-1`` if none."""
     idx = np.nonzero((d[:-1] >= 0) & (d[1:] < 0))[0]
@@ -192,7 +197,7 @@ def peak_weights(f: np.ndarray, y_db: np.ndarray) -> tuple[float, float, int, np
     w : numpy.ndarray
         ``d peak / d y_db[i-1:i+2]`` (three entries), or ``[1.0]`` for ``y_db[i]`` alone.
     """
-    i = int(np.argmax(y_db))
+    i = _peak_index(y_db)
     x = np.log(f[max(i - 1, 0):i + 2])
     if 0 < i < f.size - 1 and np.all(np.diff(x) > 0) and np.all(np.isfinite(y_db[i - 1:i + 2])):
         y = y_db[i - 1:i + 2]

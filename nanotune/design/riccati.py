@@ -291,11 +291,16 @@ def stein(A: np.ndarray, E: np.ndarray) -> np.ndarray:
         ``X = sum_k A^k E A'^k``.
     """
     n = A.shape[0]
+    # in balanced coordinates (A = D Ab D^-1, X = D Xb D): state units span many decades, and the
+    # entries of a small scale would otherwise be lost to the rounding of the large ones
+    Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Eb = E / d[:, None] / d[None, :]
     if n <= STEIN_KRONECKER_MAX:
         # vec(A X A') = (A kron A) vec(X) in row-major order
-        x = np.linalg.solve(np.eye(n * n) - np.kron(A, A), E.reshape(-1))
-        return x.reshape(n, n)
-    return scipy.linalg.solve_discrete_lyapunov(A, E, method="bilinear")
+        Xb = np.linalg.solve(np.eye(n * n) - np.kron(Ab, Ab), Eb.reshape(-1)).reshape(n, n)
+    else:
+        Xb = scipy.linalg.solve_discrete_lyapunov(Ab, Eb, method="bilinear")
+    return Xb * d[:, None] * d[None, :]
 
 
 def dare_gain_vjp(A: np.ndarray, B: np.ndarray, R: np.ndarray, X: np.ndarray, K: np.ndarray,
