@@ -209,9 +209,11 @@ def test_constraint_jacobian_modulus_disk_and_robust_stability(monkeypatch):
 def test_phase_margin_constraint_falls_back_to_finite_differences():
     cfg = load_config(PAPER, ["targets.phase_margin_min_deg=30", "analysis.grid.points=300"]).config
     cf = CostFunction(build_system(cfg), cfg.controllers["lqg_i"])
-    assert cf.has_gradient and not cf.has_constraint_jacobian
+    assert cf.has_gradient
+    assert not cf.has_constraint_jacobian
     v = cf.evaluate(cf.space.x0, grad=True)
-    assert v.grad is not None and v.jac is None
+    assert v.grad is not None
+    assert v.jac is None
 
 
 def test_unstable_start_has_the_penalty_slope(monkeypatch):
@@ -238,10 +240,12 @@ def test_flatness_gradient_of_a_damping_pi_through_its_response(monkeypatch):
                        "controllers.optimal.k_p={value: 1.2e+6, vary: true}", "targets.cost=flatness",
                        "analysis.grid.points=800"]).config
     cf = CostFunction(build_system(cfg), cfg.controllers["optimal"], name="optimal")
-    assert cf.has_gradient and not cf.lqg
+    assert cf.has_gradient
+    assert not cf.lqg
     x = cf.space.x0
     v = cf.evaluate(x, grad=True)
-    assert v.ok and "flatness" in v.terms
+    assert v.ok
+    assert "flatness" in v.terms
     _check(fz, cf, x, v.grad)
 
 
@@ -252,6 +256,7 @@ def test_the_solver_takes_the_exact_gradient():
     j0 = cf(cf.space.x0)
     exact = run_start(cf, cf.space.x0, max_iter=25)
     fd = run_start(cf, cf.space.x0, max_iter=25, gradient_mode="fd")
-    assert exact.value.cost < j0 and fd.value.cost < j0
+    assert exact.value.cost < j0
+    assert fd.value.cost < j0
     assert exact.nfev <= exact.nit + 2
     assert fd.nfev >= 10 * fd.nit
