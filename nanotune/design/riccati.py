@@ -295,12 +295,35 @@ def stein(A: np.ndarray, E: np.ndarray) -> np.ndarray:
     # entries of a small scale would otherwise be lost to the rounding of the large ones
     Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     Eb = E / d[:, None] / d[None, :]
+    Xb = _stein_modal(Ab, Eb)
+    if Xb is not None:
+        return Xb * d[:, None] * d[None, :]
     if n <= STEIN_KRONECKER_MAX:
         # vec(A X A') = (A kron A) vec(X) in row-major order
         Xb = np.linalg.solve(np.eye(n * n) - np.kron(Ab, Ab), Eb.reshape(-1)).reshape(n, n)
     else:
         Xb = scipy.linalg.solve_discrete_lyapunov(Ab, Eb, method="bilinear")
     return Xb * d[:, None] * d[None, :]
+
+
+#: eigenvector condition (1-norm product) up to which a Stein equation is solved in the modal basis
+STEIN_MODAL_COND_MAX = 1e6
+
+
+def _stein_modal(A: np.ndarray, E: np.ndarray) -> np.ndarray | None:
+    """``X = A X A' + E`` through ``A = V diag(lam) V^-1``: ``Y_ij = (V^-1 E V^-T)_ij / (1 - lam_i lam_j)``, ``X = V Y V'``.
+
+    ``None`` when the eigenvectors are too badly conditioned for that to be accurate.
+    """
+    lam, V = np.linalg.eig(A)
+    try:
+        Vi = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.abs(V).sum(axis=0).max() * np.abs(Vi).sum(axis=0).max() <= STEIN_MODAL_COND_MAX:
+        return None
+    Y = (Vi @ E @ Vi.T) / (1.0 - lam[:, None] * lam[None, :])
+    return (V @ Y @ V.T).real
 
 
 def dare_gain_vjp(A: np.ndarray, B: np.ndarray, R: np.ndarray, X: np.ndarray, K: np.ndarray,
