@@ -42,6 +42,8 @@ ConfigArg = Annotated[Path, typer.Argument(help="YAML config file.", show_defaul
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override key.path=VALUE (YAML value); repeatable.")]
 CtrlOpt = Annotated[Optional[list[str]], typer.Option("--controller", help="Controller name; repeatable (default all).")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed (>= 0).")]
+SchedulerOpt = Annotated[Optional[str], typer.Option(
+    "--scheduler", help="Dask scheduler address (default: $DASK_SCHEDULER_ADDRESS; local pool if unset).")]
 
 
 def _out(default: str):
@@ -205,6 +207,7 @@ def optimize(
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the starts.")] = 1,
     max_iter: Annotated[int, typer.Option("--max-iter", help="Iteration limit per start.")] = 500,
     strict: Annotated[bool, typer.Option("--strict", help="Exit 1 when a target is not met.")] = False,
+    scheduler: SchedulerOpt = None,
     set_: SetOpt = None,
     out: _out("results/<config stem>_optimize/") = None,
 ) -> None:
@@ -212,7 +215,7 @@ def optimize(
     from nanotune.report.tables import optimize_table
 
     opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
-                        max_iter=max_iter, strict=strict)
+                        max_iter=max_iter, strict=strict, scheduler=scheduler)
     outcome, dest = _run("optimize", config, set_, out, opts, OptimizeLive(opts.starts))
     tuned, before, start_cost, nfev, elapsed = outcome.result
     console.print(optimize_table(outcome.doc, tuned, before, start_cost))
@@ -299,6 +302,7 @@ def robust(
         "--parameter", help="Plant parameter to vary; repeatable (default: all physical ones).")] = None,
     seed: SeedOpt = 0,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 1,
+    scheduler: SchedulerOpt = None,
     min_stable: Annotated[float, typer.Option("--min-stable", help="Exit 1 below this stable fraction.")] = 0.95,
     set_: SetOpt = None,
     out: _out("results/<config stem>_robust/") = None,
@@ -307,7 +311,7 @@ def robust(
     from nanotune.report.tables import robust_table
 
     opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
-                        seed=seed, workers=workers, min_stable=min_stable)
+                        seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler)
     outcome, dest = _run("robust", config, set_, out, opts)
     r = outcome.result
     console.print(robust_table(r))
@@ -510,8 +514,7 @@ def encoder_fit(
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep YAML file.", show_default=False)],
     workers: Annotated[Optional[int], typer.Option("--workers", help="Local processes (default: cores).")] = None,
-    scheduler: Annotated[Optional[str], typer.Option(
-        "--scheduler", help="Dask scheduler address (default: $DASK_SCHEDULER_ADDRESS; local pool if unset).")] = None,
+    scheduler: SchedulerOpt = None,
     resume: Annotated[bool, typer.Option("--resume", help="Skip jobs already complete with the same hash.")] = False,
     max_jobs: Annotated[int, typer.Option("--max-jobs", help="Refuse a sweep with more jobs than this.")] = 10_000,
     out: _out("results/<sweep stem>/") = None,

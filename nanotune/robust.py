@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
+from nanotune.cluster import run_tasks
 from nanotune.config.schema import Config
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
@@ -152,7 +153,7 @@ def percentiles(values: list[float]) -> dict:
 
 
 def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int = 0,
-                names: list[str] | None = None, workers: int = 1, progress=None) -> RobustResult:
+                names: list[str] | None = None, workers: int = 1, progress=None, scheduler=None) -> RobustResult:
     """Run the Monte-Carlo check.
 
     Parameters
@@ -173,6 +174,9 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
         Processes.
     progress : callable, optional
         ``progress(done)`` after each chunk.
+    scheduler : str or distributed.Client, optional
+        Evaluate the chunks of draws as tasks on this Dask cluster (:mod:`nanotune.cluster`); the
+        same draws, so the same results, as the local pool.
 
     Returns
     -------
@@ -185,7 +189,19 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
     draws = draw(cfg, names, spread, samples, seed)
     chunks = [draws[i:i + 10] for i in range(0, len(draws), 10)]
     results: list[dict] = []
-    if workers <= 1:
+    if scheduler is not None:
+        state = {"n": 0}
+
+        def done(i, res):
+            state["n"] += len(res)
+            if progress:
+                progress(state["n"])
+
+        got, interrupted = run_tasks(scheduler, _chunk, [((cfg, ctrl, ch),) for ch in chunks], "nanotune-robust", done)
+        if interrupted:
+            raise KeyboardInterrupt
+        results = [r for i in range(len(chunks)) for r in got[i]]
+    elif workers <= 1:
         for ch in chunks:
             results += _chunk((cfg, ctrl, ch))
             if progress:

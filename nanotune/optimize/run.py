@@ -15,9 +15,11 @@ returns its best point so far, marked ``interrupted``.
 
 from __future__ import annotations
 
+import hashlib
 import multiprocessing as mp
 import os
 import signal
+import threading
 import time
 import warnings
 from collections import OrderedDict
@@ -28,6 +30,7 @@ import numpy as np
 import scipy.optimize
 from scipy.stats import qmc
 
+from nanotune.cluster import run_tasks
 from nanotune.config.schema import Config
 from nanotune.optimize.cost import CostFunction, CostValue
 from nanotune.system import System, build_system
@@ -270,9 +273,23 @@ def _run_in_worker(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter:
     return run_start(cf, x0, index, max_iter, report, stop.is_set)
 
 
+_LOCAL = threading.local()
+
+
+def _run_on_cluster(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter: int,
+                    points: int | None) -> StartResult:
+    """One start as a Dask task (the system is built once per worker thread and config)."""
+    key = (hashlib.sha256(cfg.model_dump_json().encode()).hexdigest(), name, points)
+    if getattr(_LOCAL, "key", None) != key:
+        system = build_system(cfg, points)
+        _LOCAL.cf, _LOCAL.key = CostFunction(system, cfg.controllers[name], name=name), key
+    return run_start(_LOCAL.cf, x0, index, max_iter)
+
+
 def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, workers: int = 1,
-                   max_iter: int = 500, report=None, points: int | None = None) -> tuple[list[StartResult], bool]:
-    """Run every start, in parallel on ``workers`` processes, and keep them all.
+                   max_iter: int = 500, report=None, points: int | None = None,
+                   scheduler=None) -> tuple[list[StartResult], bool]:
+    """Run every start, in parallel on ``workers`` processes (or on a Dask cluster), and keep them all.
 
     Parameters
     ----------
@@ -292,6 +309,10 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
         ``report(index, nit, cost, f3db_hz, rms_m, margins)`` on progress.
     points : int, optional
         Grid-point override the workers must use (as the system was built).
+    scheduler : str or distributed.Client, optional
+        Run the starts as tasks on this Dask cluster (:mod:`nanotune.cluster`); the same starts,
+        so the same results, as the local pool. A start reports when it has finished, and an
+        interruption keeps the finished starts.
 
     Returns
     -------
@@ -302,7 +323,6 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
     """
     cf = CostFunction(system, system.config.controllers[name], name=name)
     x0s = start_points(cf, starts, seed)
-    interrupted = False
     old_term = signal.getsignal(signal.SIGTERM)
 
     def _term(signum, frame):
@@ -313,48 +333,62 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
     except ValueError:  # not the main thread
         old_term = None
     try:
+        args = [(system.config, name, x0, i, max_iter, points) for i, x0 in enumerate(x0s)]
+        if scheduler is not None:
+            def done(i, r):
+                if report:
+                    report(i, r.nit, r.value.cost, r.value.f3db_hz, r.value.rms_m, cf.margins_of(r.value))
+
+            got, interrupted = run_tasks(scheduler, _run_on_cluster, args, "nanotune-optimize", done)
+            return [got[i] for i in sorted(got)], interrupted
         if workers <= 1 or len(x0s) == 1:
-            out = []
-            stop = {"flag": False}
-            for i, x0 in enumerate(x0s):
-                if stop["flag"]:
-                    break
-                r = run_start(cf, x0, i, max_iter,
-                              (lambda i_, n_, v, m: report(i_, n_, v.cost, v.f3db_hz, v.rms_m, m))
-                              if report else None)
-                out.append(r)
-                if r.interrupted:
-                    interrupted = stop["flag"] = True
-            return out, interrupted
-        ctx = mp.get_context("spawn")
-        manager = ctx.Manager()
-        stop_event, queue = manager.Event(), manager.Queue()
-        results: dict[int, StartResult] = {}
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(stop_event, queue)) as pool:
-            futs = {pool.submit(_run_in_worker, system.config, name, x0, i, max_iter, points): i
-                    for i, x0 in enumerate(x0s)}
-            pending = set(futs)
-            while pending:
-                try:
-                    done, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
-                    for fu in done:
-                        if not fu.cancelled():
-                            results[futs[fu]] = fu.result()
-                    while not queue.empty():
-                        msg = queue.get_nowait()
-                        if report:
-                            report(*msg)
-                except KeyboardInterrupt:
-                    interrupted = True
-                    stop_event.set()
-                    for fu in pending:
-                        fu.cancel()
-        manager.shutdown()
-        return [results[i] for i in sorted(results)], interrupted or any(r.interrupted for r in results.values())
+            return _serial(cf, x0s, max_iter, report)
+        return _pool(args, workers, report)
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+
+
+def _serial(cf: CostFunction, x0s: list, max_iter: int, report) -> tuple[list[StartResult], bool]:
+    """The starts one after the other in this process (an interruption ends the run after its start)."""
+    out = []
+    for i, x0 in enumerate(x0s):
+        r = run_start(cf, x0, i, max_iter,
+                      (lambda i_, n_, v, m: report(i_, n_, v.cost, v.f3db_hz, v.rms_m, m)) if report else None)
+        out.append(r)
+        if r.interrupted:
+            return out, True
+    return out, False
+
+
+def _pool(args: list[tuple], workers: int, report) -> tuple[list[StartResult], bool]:
+    """The starts on a local process pool, progress through a queue, Ctrl-C through a shared event."""
+    interrupted = False
+    ctx = mp.get_context("spawn")
+    manager = ctx.Manager()
+    stop_event, queue = manager.Event(), manager.Queue()
+    results: dict[int, StartResult] = {}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                             initargs=(stop_event, queue)) as pool:
+        futs = {pool.submit(_run_in_worker, *a): a[3] for a in args}
+        pending = set(futs)
+        while pending:
+            try:
+                done, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                for fu in done:
+                    if not fu.cancelled():
+                        results[futs[fu]] = fu.result()
+                while not queue.empty():
+                    msg = queue.get_nowait()
+                    if report:
+                        report(*msg)
+            except KeyboardInterrupt:
+                interrupted = True
+                stop_event.set()
+                for fu in pending:
+                    fu.cancel()
+    manager.shutdown()
+    return [results[i] for i in sorted(results)], interrupted or any(r.interrupted for r in results.values())
 
 
 def best_of(results: list[StartResult]) -> StartResult:

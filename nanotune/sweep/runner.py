@@ -43,6 +43,7 @@ from typing import Any
 
 import yaml
 
+from nanotune.cluster import client_for
 from nanotune.config.loader import load_data
 from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
@@ -409,17 +410,13 @@ def run_dask(todo: dict[str, dict], address: str | Any, retries: int, on_done) -
     on_done : callable
         ``on_done(row)`` per finished job.
     """
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise ConfigError('a Dask scheduler was given but Dask is not installed: pip install "nanotune[dask]"',
-                          "--scheduler") from None
-    own = not hasattr(address, "submit")
-    try:
-        client = Client(address, timeout="10s") if own else address
-    except (OSError, ValueError, TypeError) as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler {address!r} ({exc.__class__.__name__}: {exc})",
-                          "--scheduler") from None
+    with client_for(address) as client:
+        _run_dask_jobs(client, todo, retries, on_done)
+
+
+def _run_dask_jobs(client, todo: dict[str, dict], retries: int, on_done) -> None:
+    from distributed import as_completed
+
     try:
         keys = {}
         futs = []
@@ -439,9 +436,6 @@ def run_dask(todo: dict[str, dict], address: str | Any, retries: int, on_done) -
     except KeyboardInterrupt:
         client.cancel(futs)
         raise
-    finally:
-        if own:
-            client.close()
 
 
 def clean_stale(jobs_dir: Path) -> None:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from nanotune.cluster import scheduler_address
 from nanotune.config.loader import load_config, load_data
 from nanotune.config.messages import validation_error
 from nanotune.config.overrides import set_path
@@ -224,7 +225,7 @@ def run_sweep(sweep: Path, workers: int | None, scheduler: str | None, resume: b
             if row is not None:
                 rows[jid] = row
                 del todo[jid]
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    address = scheduler_address(scheduler)
     task = f"sweep {sweep.name} ({spec.command})"
     state = {"done": 0}
 

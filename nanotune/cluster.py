@@ -1,0 +1,95 @@
+"""Independent tasks on a Dask distributed cluster: sweep jobs, optimiser starts, robust draws.
+
+One address rule for every command: ``--scheduler ADDRESS``, else the environment variable
+``DASK_SCHEDULER_ADDRESS``, else the local process pool. Dask is the optional ``[dask]``
+extra; a scheduler without it, or one that cannot be reached, is a one-line error naming
+``--scheduler`` (exit 2).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import uuid
+from collections.abc import Callable, Iterator
+from typing import Any
+
+from nanotune.errors import ConfigError
+
+#: the environment variable naming the scheduler when ``--scheduler`` is not given
+ENV = "DASK_SCHEDULER_ADDRESS"
+
+
+def scheduler_address(option: str | None) -> str | None:
+    """The scheduler of a run: the option, else ``$DASK_SCHEDULER_ADDRESS``, else ``None`` (local)."""
+    return option or os.environ.get(ENV) or None
+
+
+@contextlib.contextmanager
+def client_for(address: str | Any) -> Iterator[Any]:
+    """A ``distributed.Client`` for an address (closed afterwards), or an existing client as it is.
+
+    Raises
+    ------
+    ConfigError
+        Dask is not installed, or the scheduler cannot be reached.
+    """
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ConfigError('a Dask scheduler was given but Dask is not installed: pip install "nanotune[dask]"',
+                          "--scheduler") from None
+    own = not hasattr(address, "submit")
+    try:
+        client = Client(address, timeout="10s") if own else address
+    except (OSError, ValueError, TypeError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler {address!r} ({exc.__class__.__name__}: {exc})",
+                          "--scheduler") from None
+    try:
+        yield client
+    finally:
+        if own:
+            client.close()
+
+
+def run_tasks(address: str | Any, fn: Callable, args: list[tuple], name: str,
+              on_done: Callable | None = None) -> tuple[dict[int, Any], bool]:
+    """Run ``fn(*args[i])`` for every ``i`` on a cluster, as they finish.
+
+    Parameters
+    ----------
+    address : str or distributed.Client
+        Scheduler address or a client.
+    fn : callable
+        A picklable (module-level) function.
+    args : list of tuple
+        One argument tuple per task.
+    name : str
+        Prefix of the task keys (shown on the dashboard).
+    on_done : callable, optional
+        ``on_done(i, result)`` per finished task.
+
+    Returns
+    -------
+    results : dict
+        Task index -> result, for every task that finished.
+    interrupted : bool
+        Ctrl-C (or SIGTERM) cancelled the remaining tasks.
+    """
+    from distributed import as_completed
+
+    run = uuid.uuid4().hex[:8]
+    out: dict[int, Any] = {}
+    with client_for(address) as client:
+        futs = [client.submit(fn, *a, key=f"{name}-{run}-{i}", pure=False) for i, a in enumerate(args)]
+        index = {fu.key: i for i, fu in enumerate(futs)}
+        try:
+            for fu in as_completed(futs):
+                i = index[fu.key]
+                out[i] = fu.result()
+                if on_done is not None:
+                    on_done(i, out[i])
+        except KeyboardInterrupt:
+            client.cancel(futs)
+            return out, True
+    return out, False

@@ -1,0 +1,66 @@
+"""`optimize --scheduler` and `robust --scheduler`: on a Dask LocalCluster, the same results as the local pool."""
+
+import csv
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from nanotune.cli import app
+from nanotune.cluster import scheduler_address
+
+from .conftest import PAPER
+
+runner = CliRunner()
+OPT = ["optimize", str(PAPER), "--set", "analysis.grid.points=300", "--starts", "3", "--seed", "7",
+       "--max-iter", "6"]
+ROB = ["robust", str(PAPER), "--samples", "24", "--seed", "3", "--min-stable", "0",
+       "--set", "analysis.grid.points=300"]
+
+
+def _run(args, out):
+    r = runner.invoke(app, [*args, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def test_scheduler_address_rule(monkeypatch):
+    monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
+    assert scheduler_address(None) is None
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://10.0.0.1:8786")
+    assert scheduler_address(None) == "tcp://10.0.0.1:8786"
+    assert scheduler_address("tcp://h:1") == "tcp://h:1"  # the option wins
+
+
+@pytest.mark.slow
+def test_optimize_and_robust_on_a_cluster_match_the_local_pool(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
+    local_o = json.loads((_run([*OPT, "--workers", "2"], tmp_path / "lo") / "optimize.json").read_text())
+    local_r = _run([*ROB, "--workers", "2"], tmp_path / "lr")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc:
+        addr = lc.scheduler_address
+        dask_o = json.loads((_run([*OPT, "--scheduler", addr], tmp_path / "do") / "optimize.json").read_text())
+        monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", addr)  # the environment variable, no option
+        dask_r = _run(ROB, tmp_path / "dr")
+    assert dask_o["weights"] == local_o["weights"]
+    assert [s["cost"] for s in dask_o["starts"]] == [s["cost"] for s in local_o["starts"]]
+    assert len(dask_o["starts"]) == 3
+    a = json.loads((local_r / "robust.json").read_text())
+    b = json.loads((dask_r / "robust.json").read_text())
+    assert a["stable_fraction"] == b["stable_fraction"]
+    rows_a = list(csv.reader((local_r / "robust_samples.csv").open()))
+    rows_b = list(csv.reader((dask_r / "robust_samples.csv").open()))
+    assert rows_a == rows_b
+    assert len(rows_a) == 25  # a header and one row per draw
+
+
+@pytest.mark.slow
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
+    r = runner.invoke(app, [*OPT, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "--scheduler" in r.output
+    assert "Traceback" not in r.output
+    assert not (tmp_path / "o").exists()
