@@ -209,8 +209,6 @@ class CostFunction:
     def has_constraint_jacobian(self) -> bool:
         """Whether every constraint is smooth, so that :meth:`evaluate` can give ``dg/dx``."""
         names = self.constraints.names
-        if "stability" in names and self.system.sampled.continuous:
-            return False  # the radius of a continuous loop is exp(max Re s Ts): not differentiated
         return self.has_gradient and all(n in gradient.SMOOTH_FIGURES for n in names)
 
     def evaluate(self, x: np.ndarray, grad: bool = False) -> CostValue:
@@ -297,10 +295,8 @@ class CostFunction:
         pen = PENALTY * (1.0 + float(np.log1p(slope)))
         g = None
         if grad:
-            g = np.zeros(x.size)
-            if not s.sampled.continuous:
-                dr = self._radius_rows(x, ctrl, [(s.sampled, s.plant_d)])[0]
-                g = PENALTY * UNSTABLE_SLOPE / (1.0 + slope) * dr
+            dr = self._radius_rows(x, ctrl, [(s.sampled, s.plant_d)])[0]
+            g = PENALTY * UNSTABLE_SLOPE / (1.0 + slope) * dr
         return self._failed(f"closed loop unstable (spectral radius {rho:.6f})", pen, g)
 
     # ------------------------------------------------------------ gradients
