@@ -260,3 +260,19 @@ def test_the_solver_takes_the_exact_gradient():
     assert fd.value.cost < j0
     assert exact.nfev <= exact.nit + 2
     assert fd.nfev >= 10 * fd.nit
+
+
+def test_unstable_continuous_loop_of_a_generic_kind_has_the_penalty_slope(monkeypatch):
+    """The damping PI analysed in continuous time, started unstable: the slope comes from its poles' differences."""
+    fz = Frozen(monkeypatch)
+    cfg = load_config(ROOT / "configs" / "eielsen2011.yaml",
+                      ["controllers.optimal.k_i={value: 1.0e+9, min: 0.0, max: 5.9e+11}",
+                       "controllers.optimal.cutoff_hz={value: 1000.0, min: 100.0, max: 20000.0}",
+                       "targets.cost=flatness", "analysis.grid.points=400"]).config
+    cf = CostFunction(build_system(cfg), cfg.controllers["optimal"], name="optimal")
+    assert cf.system.sampled.continuous
+    x = cf.space.x0
+    v = cf.evaluate(x, grad=True)
+    assert "unstable" in v.reason
+    assert np.all(np.abs(v.grad) > 0)
+    _check(fz, cf, x, v.grad, h=1e-5)  # k_i is varied linearly, as k_i / max: x = 1.7e-3
