@@ -4,7 +4,8 @@ The figures are piecewise smooth: a crossing interpolated in one grid interval, 
 around one grid maximum. A difference stencil that straddles the point where the crossing moves to
 the next interval (or the maximum to the next grid point) measures two pieces at once. The
 reference therefore differentiates the piece the point lies on: the grid interval of every
-crossing and the grid maximum of every peak are recorded at the point and held for the stencil
+crossing (of the bandwidth and of the margins) and the grid maximum of every peak are recorded at
+the point and held for the stencil
 (:class:`Frozen`); "where the figures are smooth" of the issue. The reference is a fourth-order
 central difference (Richardson, steps 2h and h, h = 3e-3 in log10 of the weights) of the cost with
 the controller's response formed by linear solves (the eigendecomposition the optimiser uses is
@@ -39,7 +40,7 @@ class Frozen:
     def __init__(self, monkeypatch):
         self.seq, self.k, self.replay = [], 0, False
         self.mp = monkeypatch
-        for name in ("_first_fall", "_peak_index"):
+        for name in ("_first_fall", "_peak_index", "_crossings"):
             orig = getattr(metrics, name)
             monkeypatch.setattr(metrics, name, self._wrap(orig))
 
@@ -206,14 +207,18 @@ def test_constraint_jacobian_modulus_disk_and_robust_stability(monkeypatch):
             _check(fz, lambda z, k=k: cf.evaluate(z).g[k], x, v.jac[k], h=1e-2 if k == 2 else H)
 
 
-def test_phase_margin_constraint_falls_back_to_finite_differences():
-    cfg = load_config(PAPER, ["targets.phase_margin_min_deg=30", "analysis.grid.points=300"]).config
+def test_constraint_jacobian_phase_and_gain_margins(monkeypatch):
+    """The smallest phase and gain margins at their interpolated crossings (implicit-function theorem)."""
+    fz = Frozen(monkeypatch)
+    cfg = load_config(PAPER, ["targets.phase_margin_min_deg=30", "targets.gain_margin_min_db=6",
+                              "analysis.grid.points=600"]).config
     cf = CostFunction(build_system(cfg), cfg.controllers["lqg_i"])
-    assert cf.has_gradient
-    assert not cf.has_constraint_jacobian
-    v = cf.evaluate(cf.space.x0, grad=True)
-    assert v.grad is not None
-    assert v.jac is None
+    assert cf.constraints.names == ("phase_margin_deg", "gain_margin_db")
+    assert cf.has_constraint_jacobian
+    for x in _points(cf, 3, seed=4)[:3]:
+        v = cf.evaluate(x, grad=True)
+        for k in range(2):
+            _check(fz, lambda z, k=k: cf.evaluate(z).g[k], x, v.jac[k])
 
 
 def test_unstable_start_has_the_penalty_slope(monkeypatch):

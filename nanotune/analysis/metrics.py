@@ -239,9 +239,9 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
         "margin_db"}`` at every phase crossover, sorted by frequency.
     """
     out = []
-    mag = np.log(np.maximum(np.abs(loop), 1e-300))
+    mag, pm_at, gm_at = crossing_intervals(loop)
     single = (lambda x: fn(np.array([x]))[0]) if fn is not None else None
-    for i in _sign_changes(mag):
+    for i in pm_at:
         fc = float("nan")
         if single is not None:
             lr = _refine_root(lambda x: float(np.log(abs(single(x)))), f, int(i))
@@ -255,10 +255,7 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
             pm = 180.0
         out.append({"type": "phase_margin", "frequency_hz": fc, "margin_deg": pm})
     im = loop.imag
-    for i in _sign_changes(im):
-        i = int(i)
-        if not (loop.real[i] < 0 and loop.real[i + 1] < 0):
-            continue
+    for i in gm_at:
         fc = float("nan")
         if single is not None:
             lr = _refine_root(lambda x: float(single(x).imag), f, i)
@@ -271,6 +268,25 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
         out.append({"type": "gain_margin", "frequency_hz": fc, "margin_db": float(-_db(np.array([Lc]))[0])})
     out.sort(key=lambda d: d["frequency_hz"])
     return out
+
+
+def crossing_intervals(loop: np.ndarray) -> tuple[np.ndarray, list[int], list[int]]:
+    """``log |L|`` and the grid intervals of the gain crossovers and of the phase crossovers on the negative real axis.
+
+    The gain crossovers are the sign changes of ``log |L|``; the phase crossovers those of
+    ``Im L`` with ``Re L < 0`` at both ends (:func:`margins`).
+    """
+    mag = np.log(np.maximum(np.abs(loop), 1e-300))
+    pm_at, gm_at = _crossings(loop)
+    return mag, pm_at, gm_at
+
+
+def _crossings(loop: np.ndarray) -> tuple[list[int], list[int]]:
+    """The intervals of :func:`crossing_intervals` (the pieces of the interpolated margins)."""
+    mag = np.log(np.maximum(np.abs(loop), 1e-300))
+    pm_at = [int(i) for i in _sign_changes(mag)]
+    gm_at = [int(i) for i in _sign_changes(loop.imag) if loop.real[i] < 0 and loop.real[i + 1] < 0]
+    return pm_at, gm_at
 
 
 def _interp_complex(f: np.ndarray, y: np.ndarray, i: int, fc: float) -> complex:

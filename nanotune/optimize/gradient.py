@@ -30,7 +30,7 @@ Piecewise: the figures are smooth between the grid events where the crossing of 
 margin moves to another grid interval, the grid maximum of a peak moves to another point, or
 the rms passes its limit (``e2 = max(0, rms - limit)``); a gain or phase crossover that appears
 or vanishes makes the smallest margin jump. There the gradient is that of the piece on
-which the point lies. A penalised design (a failed Riccati check) has gradient zero; an
+which the point lies. Every constraint figure has its gradient (:data:`SMOOTH_FIGURES`). A penalised design (a failed Riccati check) has gradient zero; an
 unstable loop the slope of its penalty (the gradient of the closed-loop spectral radius).
 """
 
@@ -177,12 +177,15 @@ def trapezoid_weights(f: np.ndarray) -> np.ndarray:
 
 
 def margin_adjoint(name: str, f: np.ndarray, adj: LoopAdjoint, loop: np.ndarray, c: float = 1.0) -> float:
-    """Record ``c`` times a smooth margin figure of a loop; returns the figure.
+    """Record ``c`` times a margin figure of a loop; returns the figure.
 
     ``modulus_margin = 10^(-p/20)`` with ``p`` the peak of ``|1/(1 + L)|`` in dB, and the disk margin
     ``alpha = 2 10^(-p/20)`` with ``p`` that of ``|(1 - L)/(1 + L)|`` (as
     :func:`~nanotune.analysis.metrics.margin_figures`); ``d(10^(-p/20)) = -10^(-p/20) dp / LN10_DB``.
+    ``phase_margin_deg`` and ``gain_margin_db``: see :func:`_crossing_margin`.
     """
+    if name in ("phase_margin_deg", "gain_margin_db"):
+        return _crossing_margin(name, adj, loop, c)
     with np.errstate(all="ignore"):
         if name == "modulus_margin":
             X = 1.0 / (1.0 + loop)
@@ -198,5 +201,52 @@ def margin_adjoint(name: str, f: np.ndarray, adj: LoopAdjoint, loop: np.ndarray,
     return val
 
 
-#: the constraint figures with an exact gradient (the smallest phase and gain margins jump between crossings)
-SMOOTH_FIGURES = ("modulus_margin", "disk_margin", "stability")
+def _crossing_margin(name: str, adj: LoopAdjoint, loop: np.ndarray, c: float) -> float:
+    """The smallest phase margin (deg) or gain margin (dB) over the crossings, and its gradient.
+
+    At the crossing that sets it, interpolated in grid interval ``i`` with
+    ``t = y_i / (y_i - y_{i+1})`` (``y = log |L|`` for a gain crossover, ``Im L`` for a phase
+    crossover), ``L_c = L_i + t (L_{i+1} - L_i)``; ``pm = |180 deg + arg L_c|`` moves by
+    ``sign * (180/pi) Im(dL_c / L_c)``, ``gm = |20 log10 |L_c|||`` by ``sign * LN10_DB Re(dL_c / L_c)``, with
+    ``dL_c = (1 - t) dL_i + t dL_{i+1} + (L_{i+1} - L_i) dt`` (the implicit-function theorem on the
+    interpolated crossing). A crossing that appears or vanishes makes the smallest margin jump; a
+    loop without a crossing has the constant of :func:`~nanotune.analysis.metrics.smallest_margins`.
+    """
+    mag, pm_at, gm_at = metrics.crossing_intervals(loop)
+    phase = name == "phase_margin_deg"
+    y = mag if phase else loop.imag
+    best = None
+    for i in pm_at if phase else gm_at:
+        y0, y1 = y[i], y[i + 1]
+        t = y0 / (y0 - y1) if y0 != y1 else 0.5
+        Lc = loop[i] + t * (loop[i + 1] - loop[i])
+        if phase:
+            m = float(np.degrees(np.angle(Lc))) + 180.0
+            m = (m + 180.0) % 360.0 - 180.0
+            m = 180.0 if m == -180.0 else m
+        else:
+            if abs(Lc) < metrics.NEGLIGIBLE_LOOP:
+                continue
+            m = float(-metrics._db(np.array([Lc]))[0])
+        if best is None or abs(m) < best[0]:
+            best = (abs(m), i, t, Lc, m, y0, y1)
+    if best is None:
+        return metrics.NO_CROSSING_PM_DEG if phase else metrics.NO_CROSSING_GM_DB
+    val, i, t, Lc, m, y0, y1 = best
+    L0, L1 = loop[i], loop[i + 1]
+    sgn = 1.0 if m >= 0 else -1.0
+    # d val = Re(k dL_c) with k = sgn (180/pi) (-1j) / L_c (phase) or -sgn LN10_DB / L_c (gain)
+    k = sgn * np.degrees(1.0) * -1j / Lc if phase else -sgn * LN10_DB / Lc
+    kd = float((k * (L1 - L0)).real)  # the part through dt (real)
+    den = (y0 - y1) ** 2
+    dt0, dt1 = (-y1 / den, y0 / den) if den > 0 else (0.0, 0.0)
+    # dy_j = Re(dL_j / L_j) for log |L|, Re(-1j dL_j) for Im L
+    g0 = 1.0 / L0 if phase else -1j
+    g1 = 1.0 / L1 if phase else -1j
+    adj.add("L", i, c * (k * (1 - t) + kd * dt0 * g0))
+    adj.add("L", i + 1, c * (k * t + kd * dt1 * g1))
+    return val
+
+
+#: the constraint figures with an exact gradient (every one: see :func:`margin_adjoint`)
+SMOOTH_FIGURES = ("modulus_margin", "disk_margin", "phase_margin_deg", "gain_margin_db", "stability")
