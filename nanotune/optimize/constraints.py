@@ -8,7 +8,9 @@ from the loop broken at the plant input (:mod:`nanotune.analysis.metrics`):
 - ``disk_margin_min``: the symmetric disk margin ``alpha``, interpolated the same way;
 - ``phase_margin_min_deg`` and ``gain_margin_min_db``: the smallest margin over every
   crossing, the crossings interpolated linearly in log f. These jump where a crossing
-  appears or vanishes: the solver's finite-difference gradients see a steep slope there.
+  appears or vanishes.
+
+Every one has an exact Jacobian (:mod:`nanotune.optimize.gradient`), that of the worst loop.
 
 With ``targets.robust`` the same figures, and closed-loop stability (``1 - rho >= 0`` with
 ``rho`` the spectral radius), must hold on ``samples`` plants drawn as ``nanotune robust`` draws
