@@ -1,4 +1,5 @@
-"""Wall time of the optimiser, 2,000 grid points: one start from Table II (``table2_start``), the
+"""Wall time of the optimiser, 2,000 grid points: one start from Table II (``table2_start``; with
+finite-difference gradients instead of the exact one: ``table2_start_fd``), the
 detuned start (issue acceptance case), 16 starts on 2 worker processes with seed 0 (``starts16_*``,
 as ``--starts 16 --workers 2 --seed 0``: the pool's start-up included), and the constrained run of
 tests/data/stage500.yaml (modulus margin >= 0.5 on the nominal and 8 drawn plants at +-10 %) against
@@ -34,6 +35,9 @@ def main():
     table2_start = {"wall_s": round(time.perf_counter() - t1, 3), "cost": r0.value.cost, "nfev": r0.nfev,
                     "nit": r0.nit}
     t1 = time.perf_counter()
+    rf = run_start(cf, cf.space.x0, gradient_mode="fd")  # the same start with finite differences, for comparison
+    table2_fd = {"wall_s": round(time.perf_counter() - t1, 3), "cost": rf.value.cost, "nfev": rf.nfev, "nit": rf.nit}
+    t1 = time.perf_counter()
     r = run_start(cf, det)
     t2 = time.perf_counter()
     many, _ = run_multistart(system, "lqg_i", starts=16, seed=0, workers=2)
@@ -53,7 +57,7 @@ def main():
     print(json.dumps({"wall_s": round(t2 - t1, 2), "setup_s": round(t1 - t0, 2), "nfev": r.nfev, "nit": r.nit,
                       "ms_per_eval": round(1e3 * (t2 - t1) / r.nfev, 3), "cost": r.value.cost,
                       "table2_cost": table2, "f3db_hz": a.f3db_hz, "rms_m": a.budget.rms_m["total"],
-                      "t_peak_db": a.t_peak_db, "message": r.message, "table2_start": table2_start,
+                      "t_peak_db": a.t_peak_db, "message": r.message, "table2_start": table2_start, "table2_start_fd": table2_fd,
                       "starts16_wall_s": round(t3 - t2, 2), "starts16_cost": best.value.cost,
                       "starts16_nfev": sum(x.nfev for x in many), "starts16_best_start": best.index,
                       "stage500": stage}))
