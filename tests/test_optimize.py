@@ -58,6 +58,7 @@ def test_detuned_start_reaches_the_targets(detuned_run):
     # the start really was detuned
     assert d["start_cost"] > 100 * d["cost"]
     assert d["weights"]["R"] == 1.0
+    assert d["gradient"] == "exact"
     assert d["nfev"] > 0
     assert len(d["starts"]) == 1
 

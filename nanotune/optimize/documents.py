@@ -75,6 +75,7 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         "varied": _varied_names(space),
         "cost": v.cost,
         "start_cost": start_cost,
+        "gradient": best.gradient,
         "terms": v.terms,
         "f3db_hz": analysis.f3db_hz,
         "rms_m": dict(analysis.budget.rms_m),

@@ -30,8 +30,9 @@ Piecewise: the figures are smooth between the grid events where the crossing of 
 margin moves to another grid interval, the grid maximum of a peak moves to another point, or
 the rms passes its limit (``e2 = max(0, rms - limit)``); a gain or phase crossover that appears
 or vanishes makes the smallest margin jump. There the gradient is that of the piece on
-which the point lies. Every constraint figure has its gradient (:data:`SMOOTH_FIGURES`). A penalised design (a failed Riccati check) has gradient zero; an
-unstable loop the slope of its penalty (the gradient of the closed-loop spectral radius).
+which the point lies. Every constraint figure has its gradient (:data:`SMOOTH_FIGURES`). A
+penalised design (a failed Riccati check) has gradient zero; an unstable loop the slope of its
+penalty (the gradient of the closed-loop spectral radius).
 """
 
 from __future__ import annotations

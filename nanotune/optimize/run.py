@@ -63,6 +63,8 @@ class StartResult:
         Stopped by Ctrl-C / SIGTERM.
     elapsed_s : float
         Wall time in s.
+    gradient : str
+        ``exact`` (:mod:`nanotune.optimize.gradient`), ``finite-difference`` or ``none`` (Nelder-Mead).
     history : list of dict
         Per iteration: ``nit``, ``cost``, ``e1`` ... ``e5``, ``f3db_hz``, ``rms_m``.
     """
@@ -78,6 +80,7 @@ class StartResult:
     message: str = ""
     interrupted: bool = False
     elapsed_s: float = 0.0
+    gradient: str = ""
     history: list = field(default_factory=list)
 
 
@@ -212,6 +215,7 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
         res.message = "interrupted"
         res.nit = len(res.history)
     res.x, res.value = best["x"], best["v"]
+    res.gradient = ("exact" if exact else "finite-difference") if smooth else "none"
     res.nfev = cf.nfev - nfev0
     res.nfail = cf.nfail - nfail0
     res.elapsed_s = time.perf_counter() - t0
