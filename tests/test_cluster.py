@@ -55,11 +55,12 @@ def test_optimize_and_robust_on_a_cluster_match_the_local_pool(tmp_path, monkeyp
     assert len(rows_a) == 25  # a header and one row per draw
 
 
-@pytest.mark.slow
-def test_unreachable_scheduler_is_a_one_line_error(tmp_path, monkeypatch):
+def test_a_bad_scheduler_is_a_one_line_error(tmp_path, monkeypatch):
+    """An address Dask cannot use: the one-line error naming --scheduler, exit 2, no folder (an unreachable
+    scheduler is the same error after the 10 s connection timeout)."""
     pytest.importorskip("distributed")
     monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
-    r = runner.invoke(app, [*OPT, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")])
+    r = runner.invoke(app, [*OPT, "--scheduler", "nosuch://127.0.0.1:9", "--out", str(tmp_path / "o")])
     assert r.exit_code == 2
     assert "--scheduler" in r.output
     assert "Traceback" not in r.output
