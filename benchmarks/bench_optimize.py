@@ -3,7 +3,8 @@ finite-difference gradients instead of the exact one: ``table2_start_fd``), the
 detuned start (issue acceptance case), 16 starts on 2 worker processes with seed 0 (``starts16_*``,
 as ``--starts 16 --workers 2 --seed 0``: the pool's start-up included), and the constrained run of
 tests/data/stage500.yaml (modulus margin >= 0.5 on the nominal and 8 drawn plants at +-10 %) against
-the same stage unconstrained.
+the same stage unconstrained, and the stage with a phase margin >= 40 deg with the exact Jacobian
+and with finite differences (``pm40_exact``, ``pm40_fd``).
 
 Start: Table II weights detuned by a decade, alternating x10 and /10 entry by entry over (q, qn, rn);
 R fixed; targets f3dB_d = 700 Hz, x_rms_max = 1 nm. Prints one JSON line.
@@ -54,6 +55,14 @@ def main():
         stage[label] = {"wall_s": round(time.perf_counter() - t4, 2), "nfev": rs.nfev, "cost": rs.value.cost,
                         "f3db_hz": rs.value.f3db_hz, "modulus_margin": rs.value.margins.get("modulus_margin")}
     stage["time_ratio"] = round(stage["constrained"]["wall_s"] / stage["unconstrained"]["wall_s"], 2)
+    # a phase-margin constraint (exact Jacobian at the interpolated crossing) against finite differences
+    c = load_config(ROOT / "tests" / "data" / "stage500.yaml", ["targets.phase_margin_min_deg=40"]).config
+    sc = CostFunction(build_system(c), c.controllers["lqg"])
+    for mode in ("exact", "fd"):
+        t4 = time.perf_counter()
+        rs = run_start(sc, sc.space.x0, gradient_mode=mode)
+        stage[f"pm40_{mode}"] = {"wall_s": round(time.perf_counter() - t4, 2), "nfev": rs.nfev, "cost": rs.value.cost,
+                                 "phase_margin_deg": rs.value.margins.get("phase_margin_deg")}
     print(json.dumps({"wall_s": round(t2 - t1, 2), "setup_s": round(t1 - t0, 2), "nfev": r.nfev, "nit": r.nit,
                       "ms_per_eval": round(1e3 * (t2 - t1) / r.nfev, 3), "cost": r.value.cost,
                       "table2_cost": table2, "f3db_hz": a.f3db_hz, "rms_m": a.budget.rms_m["total"],
