@@ -28,6 +28,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from nanotune import __version__
+from nanotune.cluster import scheduler_address
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.report.html import write_report
 
@@ -215,7 +216,7 @@ def optimize(
     from nanotune.report.tables import optimize_table
 
     opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
-                        max_iter=max_iter, strict=strict, scheduler=scheduler)
+                        max_iter=max_iter, strict=strict, scheduler=scheduler_address(scheduler))
     outcome, dest = _run("optimize", config, set_, out, opts, OptimizeLive(opts.starts))
     tuned, before, start_cost, nfev, elapsed = outcome.result
     console.print(optimize_table(outcome.doc, tuned, before, start_cost))
@@ -311,7 +312,7 @@ def robust(
     from nanotune.report.tables import robust_table
 
     opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
-                        seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler)
+                        seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler_address(scheduler))
     outcome, dest = _run("robust", config, set_, out, opts)
     r = outcome.result
     console.print(robust_table(r))

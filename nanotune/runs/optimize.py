@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from nanotune.cluster import scheduler_address
 from nanotune.config.schema import LqgISpec
 from nanotune.errors import ConfigError
 from nanotune.io.results import write_yaml
@@ -90,7 +89,7 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
             progress("optimize", nit, None, start=i, cost=cost, f3db_hz=f3, rms_m=rms, margins=margins)
     t0 = time.perf_counter()
     results, interrupted = run_multistart(system, name, options.starts, options.seed, options.workers,
-                                          options.max_iter, report, scheduler=scheduler_address(options.scheduler))
+                                          options.max_iter, report, scheduler=options.scheduler)
     elapsed = time.perf_counter() - t0
     if not results:
         raise KeyboardInterrupt

@@ -42,8 +42,8 @@ class OptimizeOptions(Options):
     workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
     max_iter: Annotated[int, Field(ge=1, le=100_000)] = Field(500, description="iteration limit per start")
     strict: bool = Field(False, description="an unmet target fails the run (exit 1)")
-    scheduler: str | None = Field(None, description="Dask scheduler address for the starts (default: "
-                                                    "$DASK_SCHEDULER_ADDRESS; the local pool if unset)")
+    scheduler: str | None = Field(None, description="Dask scheduler address for the starts (the command line's "
+                                                    "default: $DASK_SCHEDULER_ADDRESS; the local pool if unset)")
 
 
 class FitOptions(Options):
@@ -100,8 +100,8 @@ class RobustOptions(Options):
     parameters: Names = Field(None, description="plant parameters to vary (default: all physical ones)")
     seed: Seed = 0
     workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
-    scheduler: str | None = Field(None, description="Dask scheduler address for the draws (default: "
-                                                    "$DASK_SCHEDULER_ADDRESS; the local pool if unset)")
+    scheduler: str | None = Field(None, description="Dask scheduler address for the draws (the command line's "
+                                                    "default: $DASK_SCHEDULER_ADDRESS; the local pool if unset)")
     min_stable: Annotated[float, Field(ge=0, le=1)] = Field(
         0.95, description="below this stable fraction the run fails (exit 1)")
 

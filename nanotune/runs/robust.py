@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from nanotune.cluster import scheduler_address
 from nanotune.config.schema import RobustSpec
 from nanotune.errors import ConfigError, ModelError
 from nanotune.plant import perturb
@@ -64,7 +63,7 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     samples = options.samples or rs.samples
     report = (lambda n: progress("robust", n, samples)) if progress else None
     r = monte_carlo(cfg, name, samples, options.spread if options.spread is not None else rs.spread, options.seed,
-                    params, options.workers, report, scheduler=scheduler_address(options.scheduler))
+                    params, options.workers, report, scheduler=options.scheduler)
     doc = write_document(folder, "robust.json", r.summary())
     write_samples_csv(folder / "robust_samples.csv", r)
     write_provenance(folder, loaded, "robust", resolved=False)
