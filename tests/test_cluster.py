@@ -65,3 +65,17 @@ def test_a_bad_scheduler_is_a_one_line_error(tmp_path, monkeypatch):
     assert "--scheduler" in r.output
     assert "Traceback" not in r.output
     assert not (tmp_path / "o").exists()
+
+
+def test_a_job_inside_a_sweep_does_not_read_the_environment(tmp_path, monkeypatch):
+    """Only the command line reads DASK_SCHEDULER_ADDRESS: optimize_into (what a sweep job runs) stays local."""
+    from nanotune.config import load_config
+    from nanotune.runs.optimize import optimize_into
+    from nanotune.runs.options import OptimizeOptions
+
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "nosuch://127.0.0.1:9")  # would be an error if it were used
+    loaded = load_config(PAPER, ["analysis.grid.points=300"])
+    folder = tmp_path / "o"
+    folder.mkdir()
+    out = optimize_into(loaded, OptimizeOptions(max_iter=2), folder)
+    assert out.doc["nit"] >= 1
