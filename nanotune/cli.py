@@ -208,6 +208,8 @@ def optimize(
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the starts.")] = 1,
     max_iter: Annotated[int, typer.Option("--max-iter", help="Iteration limit per start.")] = 500,
     strict: Annotated[bool, typer.Option("--strict", help="Exit 1 when a target is not met.")] = False,
+    gradient: Annotated[str, typer.Option("--gradient", help="exact (the cost's exact gradient) | fd (finite "
+                                                             "differences throughout).")] = "exact",
     scheduler: SchedulerOpt = None,
     set_: SetOpt = None,
     out: _out("results/<config stem>_optimize/") = None,
@@ -216,7 +218,7 @@ def optimize(
     from nanotune.report.tables import optimize_table
 
     opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
-                        max_iter=max_iter, strict=strict, scheduler=scheduler_address(scheduler))
+                        max_iter=max_iter, strict=strict, gradient=gradient, scheduler=scheduler_address(scheduler))
     outcome, dest = _run("optimize", config, set_, out, opts, OptimizeLive(opts.starts))
     tuned, before, start_cost, nfev, elapsed = outcome.result
     console.print(optimize_table(outcome.doc, tuned, before, start_cost))

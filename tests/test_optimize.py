@@ -156,3 +156,20 @@ def test_sigint_keeps_best_point(tmp_path):
     assert d["interrupted"] is True
     assert d["cost"] < d["start_cost"]
     assert 1 <= len(d["starts"]) < 40
+
+
+def test_gradient_option_selects_finite_differences(tmp_path):
+    """--gradient fd: the documented fallback through the CLI, recorded in optimize.json; 17 probes per iteration."""
+    docs = {}
+    for mode in ("exact", "fd"):
+        out = tmp_path / mode
+        r = runner.invoke(app, ["optimize", str(PAPER), "--set", "analysis.grid.points=300", "--max-iter", "2",
+                                "--gradient", mode, "--out", str(out)])
+        assert r.exit_code == 0, r.output
+        docs[mode] = json.loads((out / "optimize.json").read_text())
+    assert docs["exact"]["gradient"] == "exact"
+    assert docs["fd"]["gradient"] == "finite-difference"
+    assert docs["fd"]["nfev"] >= 10 * docs["exact"]["nfev"] / 2
+    r = runner.invoke(app, ["optimize", str(PAPER), "--gradient", "adjoint", "--out", str(tmp_path / "bad")])
+    assert r.exit_code == 2
+    assert "--gradient" in r.output

@@ -263,7 +263,7 @@ def _init_worker(stop_event, queue) -> None:
 
 
 def _run_in_worker(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter: int,
-                   points: int | None) -> StartResult:
+                   points: int | None, gradient_mode: str = "exact") -> StartResult:
     cf = _WORKER.get("cf")
     if cf is None or _WORKER.get("key") != (id(cfg), name):
         system = build_system(cfg, points)
@@ -274,25 +274,25 @@ def _run_in_worker(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter:
     def report(i, nit, v, margins):
         q.put((i, nit, v.cost, v.f3db_hz, v.rms_m, margins))
 
-    return run_start(cf, x0, index, max_iter, report, stop.is_set)
+    return run_start(cf, x0, index, max_iter, report, stop.is_set, gradient_mode)
 
 
 _LOCAL = threading.local()
 
 
 def _run_on_cluster(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter: int,
-                    points: int | None) -> StartResult:
+                    points: int | None, gradient_mode: str = "exact") -> StartResult:
     """One start as a Dask task (the system is built once per worker thread and config)."""
     key = (hashlib.sha256(cfg.model_dump_json().encode()).hexdigest(), name, points)
     if getattr(_LOCAL, "key", None) != key:
         system = build_system(cfg, points)
         _LOCAL.cf, _LOCAL.key = CostFunction(system, cfg.controllers[name], name=name), key
-    return run_start(_LOCAL.cf, x0, index, max_iter)
+    return run_start(_LOCAL.cf, x0, index, max_iter, gradient_mode=gradient_mode)
 
 
 def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, workers: int = 1,
                    max_iter: int = 500, report=None, points: int | None = None,
-                   scheduler=None) -> tuple[list[StartResult], bool]:
+                   scheduler=None, gradient_mode: str = "exact") -> tuple[list[StartResult], bool]:
     """Run every start, in parallel on ``workers`` processes (or on a Dask cluster), and keep them all.
 
     Parameters
@@ -317,6 +317,8 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
         Run the starts as tasks on this Dask cluster (:mod:`nanotune.cluster`); the same starts,
         so the same results, as the local pool. A start reports when it has finished, and an
         interruption keeps the finished starts.
+    gradient_mode : {"exact", "fd"}
+        As :func:`run_start`.
 
     Returns
     -------
@@ -337,7 +339,7 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
     except ValueError:  # not the main thread
         old_term = None
     try:
-        args = [(system.config, name, x0, i, max_iter, points) for i, x0 in enumerate(x0s)]
+        args = [(system.config, name, x0, i, max_iter, points, gradient_mode) for i, x0 in enumerate(x0s)]
         if scheduler is not None:
             def done(i, r):
                 if report:
@@ -346,19 +348,20 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
             got, interrupted = run_tasks(scheduler, _run_on_cluster, args, "nanotune-optimize", done)
             return [got[i] for i in sorted(got)], interrupted
         if workers <= 1 or len(x0s) == 1:
-            return _serial(cf, x0s, max_iter, report)
+            return _serial(cf, x0s, max_iter, report, gradient_mode)
         return _pool(args, workers, report)
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
 
 
-def _serial(cf: CostFunction, x0s: list, max_iter: int, report) -> tuple[list[StartResult], bool]:
+def _serial(cf: CostFunction, x0s: list, max_iter: int, report, gradient_mode: str) -> tuple[list[StartResult], bool]:
     """The starts one after the other in this process (an interruption ends the run after its start)."""
     out = []
     for i, x0 in enumerate(x0s):
         r = run_start(cf, x0, i, max_iter,
-                      (lambda i_, n_, v, m: report(i_, n_, v.cost, v.f3db_hz, v.rms_m, m)) if report else None)
+                      (lambda i_, n_, v, m: report(i_, n_, v.cost, v.f3db_hz, v.rms_m, m)) if report else None,
+                      gradient_mode=gradient_mode)
         out.append(r)
         if r.interrupted:
             return out, True

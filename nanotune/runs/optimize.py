@@ -89,7 +89,8 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
             progress("optimize", nit, None, start=i, cost=cost, f3db_hz=f3, rms_m=rms, margins=margins)
     t0 = time.perf_counter()
     results, interrupted = run_multistart(system, name, options.starts, options.seed, options.workers,
-                                          options.max_iter, report, scheduler=options.scheduler)
+                                          options.max_iter, report, scheduler=options.scheduler,
+                                          gradient_mode=options.gradient)
     elapsed = time.perf_counter() - t0
     if not results:
         raise KeyboardInterrupt

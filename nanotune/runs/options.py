@@ -42,6 +42,8 @@ class OptimizeOptions(Options):
     workers: Annotated[int, Field(ge=1, le=256)] = Field(1, description="parallel processes")
     max_iter: Annotated[int, Field(ge=1, le=100_000)] = Field(500, description="iteration limit per start")
     strict: bool = Field(False, description="an unmet target fails the run (exit 1)")
+    gradient: Literal["exact", "fd"] = Field("exact", description="exact: the cost's exact gradient where it has one; "
+                                                                  "fd: finite differences throughout")
     scheduler: str | None = Field(None, description="Dask scheduler address for the starts (the command line's "
                                                     "default: $DASK_SCHEDULER_ADDRESS; the local pool if unset)")
 
