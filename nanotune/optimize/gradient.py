@@ -124,6 +124,20 @@ def controller_gradient(ctrl: DiscreteController, lam: np.ndarray, Wy: np.ndarra
 
     A repetitive plug-in multiplies the base law's response by ``1 + Gamma(z)``, which does not
     depend on the base law's matrices: the weights are multiplied by it.
+
+    Parameters
+    ----------
+    ctrl : DiscreteController
+        The controller.
+    lam : numpy.ndarray
+        Its evaluation points ``z`` (or ``s``) on the grid.
+    Wy, Wr : numpy.ndarray
+        Weights on ``G_uy`` (per V/m, V/A) and ``G_ur`` (per V/m), from :meth:`LoopAdjoint.weights`.
+
+    Returns
+    -------
+    G_A, G_B, G_C, G_D : numpy.ndarray
+        The figure's gradient in each matrix (figure unit per matrix-entry unit).
     """
     W = np.hstack([Wy, Wr[:, None]])
     if ctrl.plugin is not None:
@@ -139,6 +153,15 @@ def radius_gradient(sampled, ctrl: DiscreteController, plant_d) -> tuple[float, 
     ``d|lam| = Re(conj(lam) w^H dA_cl v / (|lam| w^H v))`` for the dominant eigenvalue with right
     and left eigenvectors ``v``, ``w`` (a complex pair shares one modulus: either serves), mapped
     through the blocks of :func:`~nanotune.analysis.loop.closed_loop_matrix`.
+
+    Parameters
+    ----------
+    sampled : SampledPlant
+        The plant with hold, filters and delays.
+    ctrl : DiscreteController
+        The sampled controller.
+    plant_d : StateSpace
+        ``sampled.discrete()``.
 
     Returns
     -------
@@ -168,7 +191,18 @@ def radius_gradient(sampled, ctrl: DiscreteController, plant_d) -> tuple[float, 
 
 
 def trapezoid_weights(f: np.ndarray) -> np.ndarray:
-    """Weights ``w`` with ``sum(w y) = trapezoid(y, f)`` (Hz)."""
+    """Weights ``w`` (Hz) with ``sum(w y) = trapezoid(y, f)``.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+
+    Returns
+    -------
+    numpy.ndarray
+        One weight per frequency, in Hz.
+    """
     w = np.zeros(f.size)
     if f.size > 1:
         df = np.diff(f)
@@ -184,6 +218,24 @@ def margin_adjoint(name: str, f: np.ndarray, adj: LoopAdjoint, loop: np.ndarray,
     ``alpha = 2 10^(-p/20)`` with ``p`` that of ``|(1 - L)/(1 + L)|`` (as
     :func:`~nanotune.analysis.metrics.margin_figures`); ``d(10^(-p/20)) = -10^(-p/20) dp / LN10_DB``.
     ``phase_margin_deg`` and ``gain_margin_db``: see :func:`_crossing_margin`.
+
+    Parameters
+    ----------
+    name : str
+        ``modulus_margin`` (1), ``disk_margin`` (1), ``phase_margin_deg`` (deg) or ``gain_margin_db`` (dB).
+    f : numpy.ndarray
+        Frequencies in Hz.
+    adj : LoopAdjoint
+        Where the sensitivity is recorded.
+    loop : numpy.ndarray
+        The loop gain ``L`` on ``f``.
+    c : float
+        Factor of the recorded figure (the constraint's ``1/limit``).
+
+    Returns
+    -------
+    float
+        The figure, in its unit.
     """
     if name in ("phase_margin_deg", "gain_margin_db"):
         return _crossing_margin(name, adj, loop, c)
