@@ -131,6 +131,11 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
     return J, e
 
 
+def _finite(a: np.ndarray) -> np.ndarray:
+    """A gradient with its non-finite entries (a figure at a degenerate point, e.g. |S| = 0) set to zero."""
+    return np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
+
+
 class CostFunction:
     """``J(x)`` for the decision variables ``x`` of one controller on a system.
 
@@ -275,13 +280,13 @@ class CostFunction:
                 J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
             if not np.isfinite(J):
                 raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
-            dJ = self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms) if grad else None
+            dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms)) if grad else None
             if self.constraints.active:
                 mg = self.constraints.figures(ctrl, G_uy, G_ur, cl.loop)
                 gv = self.constraints.residuals(mg)
                 jac = None
                 if grad and self.has_constraint_jacobian:
-                    jac = self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, mg)
+                    jac = _finite(self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, mg))
                 return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", mg, gv, cl.loop, dJ, jac)
             # without constraints the margins are computed only for the iterates reported (margins_of)
             return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop, dJ)
