@@ -3,7 +3,8 @@
 Solver: :func:`scipy.optimize.minimize` with ``method="trust-constr"`` and
 bounds (its interior-point path for bound constraints), the cost's exact gradient
 (:mod:`nanotune.optimize.gradient`; finite differences where there is none) and a BFGS
-Hessian approximation, in the decision variables of a
+Hessian approximation (damped updates with the exact gradient: skipped updates across a
+crossing's kink left the trust radius collapsing on a zero step), in the decision variables of a
 :class:`~nanotune.params.ParameterSet` (log10 for positive parameters). Besides
 ``--max-iter``, a start stops when its best cost has improved by less than
 :data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` iterations: the DEB
@@ -37,8 +38,6 @@ from nanotune.system import System, build_system
 
 STALL_ITERS = 20
 STALL_RTOL = 1e-3
-#: trust-constr options with the exact gradient (see the module docstring)
-EXACT_OPTIONS: dict = {}
 
 
 @dataclass
@@ -193,8 +192,7 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
                     bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
                     hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
                     callback=callback,
-                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
-                             **(EXACT_OPTIONS if exact else {})})
+                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0})
             else:  # a minimax cost (rc_filter): its gradient jumps between peaks; a simplex needs none
                 r = scipy.optimize.minimize(
                     f, x0, method="Nelder-Mead", bounds=scipy.optimize.Bounds(lo, hi), callback=callback,
