@@ -1,4 +1,4 @@
-"""Running the optimisation: trust-constr per start, multi-start on a process pool, interruption.
+"""Running the optimisation: trust-constr per start, multi-start on a process pool or a Dask cluster, interruption.
 
 Solver: :func:`scipy.optimize.minimize` with ``method="trust-constr"`` and
 bounds (its interior-point path for bound constraints), the cost's exact gradient
@@ -7,8 +7,9 @@ Hessian approximation (damped updates with the exact gradient: skipped updates a
 crossing's kink left the trust radius collapsing on a zero step), in the decision variables of a
 :class:`~nanotune.params.ParameterSet` (log10 for positive parameters). Besides
 ``--max-iter``, a start stops when its best cost has improved by less than
-:data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` iterations: the DEB
-cost has a long flat tail where the solver creeps at no visible benefit.
+:data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` accepted iterations (a rejected
+step, which leaves the point where it was, does not count): the DEB cost has a long flat
+tail where the solver creeps at no visible benefit.
 
 Ctrl-C (SIGINT) and SIGTERM stop every start at its next iteration; each
 returns its best point so far, marked ``interrupted``.
