@@ -193,7 +193,9 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
                     bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
                     hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
                     callback=callback,
-                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0})
+                    # dense Jacobians: at these sizes scipy's sparse projections cost a fifth of a start
+                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
+                             "sparse_jacobian": False})
             else:  # a minimax cost (rc_filter): its gradient jumps between peaks; a simplex needs none
                 r = scipy.optimize.minimize(
                     f, x0, method="Nelder-Mead", bounds=scipy.optimize.Bounds(lo, hi), callback=callback,
