@@ -133,6 +133,8 @@ class OptimizeLive:
 
     def __exit__(self, *exc) -> None:
         self.live.__exit__(*exc)
+        if not console.is_terminal:  # rich leaves the last frame without its newline where it cannot redraw
+            console.line()
 
     def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
         """Record iteration ``done`` of start ``info["start"]`` (cost, f3dB in Hz, rms in m)."""

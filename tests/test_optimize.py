@@ -166,6 +166,8 @@ def test_gradient_option_selects_finite_differences(tmp_path):
         r = runner.invoke(app, ["optimize", str(PAPER), "--set", "analysis.grid.points=300", "--max-iter", "2",
                                 "--gradient", mode, "--out", str(out)])
         assert r.exit_code == 0, r.output
+        # the live table's last frame ends its line: nothing follows a table's bottom border
+        assert all(line.rstrip().endswith("┘") for line in r.output.splitlines() if "┘" in line)
         docs[mode] = json.loads((out / "optimize.json").read_text())
     assert docs["exact"]["gradient"] == "exact"
     assert docs["fd"]["gradient"] == "finite-difference"
