@@ -45,9 +45,9 @@ class Frozen:
             monkeypatch.setattr(metrics, name, self._wrap(orig))
 
     def _wrap(self, orig):
-        def f(y):
+        def f(*args):
             if not self.replay:
-                i = orig(y)
+                i = orig(*args)
                 self.seq.append(i)
                 return i
             i = self.seq[self.k % len(self.seq)]

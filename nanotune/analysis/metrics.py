@@ -249,11 +249,7 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
         if not np.isfinite(fc):
             fc = _interp_root(f, mag, int(i))
         Lc = single(fc) if single is not None else _interp_complex(f, loop, int(i), fc)
-        pm = float(np.degrees(np.angle(Lc))) + 180.0
-        pm = (pm + 180.0) % 360.0 - 180.0
-        if pm == -180.0:
-            pm = 180.0
-        out.append({"type": "phase_margin", "frequency_hz": fc, "margin_deg": pm})
+        out.append({"type": "phase_margin", "frequency_hz": fc, "margin_deg": signed_phase_margin_deg(Lc)})
     im = loop.imag
     for i in gm_at:
         fc = float("nan")
@@ -265,7 +261,7 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
         Lc = single(fc) if single is not None else _interp_complex(f, loop, i, fc)
         if abs(Lc) < NEGLIGIBLE_LOOP:
             continue  # the loop passes through ~0 (e.g. a Tustin zero at Nyquist): no crossing of -1's ray
-        out.append({"type": "gain_margin", "frequency_hz": fc, "margin_db": float(-_db(np.array([Lc]))[0])})
+        out.append({"type": "gain_margin", "frequency_hz": fc, "margin_db": signed_gain_margin_db(Lc)})
     out.sort(key=lambda d: d["frequency_hz"])
     return out
 
@@ -277,16 +273,37 @@ def crossing_intervals(loop: np.ndarray) -> tuple[np.ndarray, list[int], list[in
     ``Im L`` with ``Re L < 0`` at both ends (:func:`margins`).
     """
     mag = np.log(np.maximum(np.abs(loop), 1e-300))
-    pm_at, gm_at = _crossings(loop)
+    pm_at, gm_at = _crossings(mag, loop)
     return mag, pm_at, gm_at
 
 
-def _crossings(loop: np.ndarray) -> tuple[list[int], list[int]]:
+def _crossings(mag: np.ndarray, loop: np.ndarray) -> tuple[list[int], list[int]]:
     """The intervals of :func:`crossing_intervals` (the pieces of the interpolated margins)."""
-    mag = np.log(np.maximum(np.abs(loop), 1e-300))
     pm_at = [int(i) for i in _sign_changes(mag)]
     gm_at = [int(i) for i in _sign_changes(loop.imag) if loop.real[i] < 0 and loop.real[i + 1] < 0]
     return pm_at, gm_at
+
+
+def signed_phase_margin_deg(Lc: complex) -> float:
+    """The phase margin of a gain crossover ``L_c`` (``|L_c| = 1``): ``180 deg + arg L_c`` wrapped to (-180, 180]."""
+    pm = float(np.degrees(np.angle(Lc))) + 180.0
+    pm = (pm + 180.0) % 360.0 - 180.0
+    return 180.0 if pm == -180.0 else pm
+
+
+def signed_gain_margin_db(Lc: complex) -> float:
+    """The gain margin of a phase crossover ``L_c`` (on the negative real axis): ``-20 log10 |L_c|`` in dB."""
+    return float(-_db(np.array([Lc]))[0])
+
+
+def modulus_curve(loop: np.ndarray) -> np.ndarray:
+    """``1/(1 + L)``, whose peak is the inverse of the modulus margin."""
+    return 1.0 / (1.0 + loop)
+
+
+def disk_curve(loop: np.ndarray) -> np.ndarray:
+    """``(1 - L)/(1 + L)``, whose peak ``p`` gives the balanced disk margin ``alpha = 2 / p``."""
+    return (1.0 - loop) / (1.0 + loop)
 
 
 def _interp_complex(f: np.ndarray, y: np.ndarray, i: int, fc: float) -> complex:
@@ -326,8 +343,8 @@ def disk_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dict:
         ``alpha`` (1), ``gain_margin_db`` ``[low, high]``, ``phase_margin_deg``, ``frequency_hz``.
     """
     with np.errstate(all="ignore"):
-        y = _db((1 - loop) / (1 + loop))
-        g = (lambda x: float(_db((1 - fn(np.array([x]))) / (1 + fn(np.array([x]))))[0])) if fn else None
+        y = _db(disk_curve(loop))
+        g = (lambda x: float(_db(disk_curve(fn(np.array([x]))))[0])) if fn else None
     pk, fp = peak_db(f, y, g)
     alpha = 2.0 / 10 ** (pk / 20)
     if alpha < 2:
@@ -340,8 +357,8 @@ def disk_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dict:
 
 def modulus_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> float:
     """Modulus margin ``1/||1/(1 + L)||_inf``: the shortest distance of ``L`` to -1 (1)."""
-    y = _db(1.0 / (1.0 + loop))
-    g = (lambda x: float(_db(1.0 / (1.0 + fn(np.array([x]))))[0])) if fn else None
+    y = _db(modulus_curve(loop))
+    g = (lambda x: float(_db(modulus_curve(fn(np.array([x]))))[0])) if fn else None
     pk, _ = peak_db(f, y, g)
     return float(10 ** (-pk / 20))
 

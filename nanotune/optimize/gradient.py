@@ -241,10 +241,10 @@ def margin_adjoint(name: str, f: np.ndarray, adj: LoopAdjoint, loop: np.ndarray,
         return _crossing_margin(name, adj, loop, c)
     with np.errstate(all="ignore"):
         if name == "modulus_margin":
-            X = 1.0 / (1.0 + loop)
+            X = metrics.modulus_curve(loop)
             scale, dXdL = 1.0, -X * X
         else:
-            X = (1.0 - loop) / (1.0 + loop)
+            X = metrics.disk_curve(loop)
             scale, dXdL = 2.0, -2.0 / (1.0 + loop) ** 2
     pk, _, i, w = metrics.peak_weights(f, metrics._db(X))
     val = scale * 10 ** (-pk / 20)
@@ -274,13 +274,11 @@ def _crossing_margin(name: str, adj: LoopAdjoint, loop: np.ndarray, c: float) ->
         t = y0 / (y0 - y1) if y0 != y1 else 0.5
         Lc = loop[i] + t * (loop[i + 1] - loop[i])
         if phase:
-            m = float(np.degrees(np.angle(Lc))) + 180.0
-            m = (m + 180.0) % 360.0 - 180.0
-            m = 180.0 if m == -180.0 else m
+            m = metrics.signed_phase_margin_deg(Lc)
         else:
             if abs(Lc) < metrics.NEGLIGIBLE_LOOP:
                 continue
-            m = float(-metrics._db(np.array([Lc]))[0])
+            m = metrics.signed_gain_margin_db(Lc)
         if best is None or abs(m) < best[0]:
             best = (abs(m), i, t, Lc, m, y0, y1)
     if best is None:
