@@ -67,8 +67,8 @@ class ConstraintSet:
         """Whether there is any constraint."""
         return bool(self.names)
 
-    def figures(self, ctrl, G_uy: np.ndarray, G_ur: np.ndarray, loop: np.ndarray) -> dict:
-        """Margin figures, worst over the nominal loop and every drawn plant; ``stability`` is ``1 - rho``.
+    def drawn_loops(self, ctrl, G_uy: np.ndarray, G_ur: np.ndarray) -> list[tuple]:
+        """The controller on each drawn plant: ``(variant, closed loop, spectral radius)``.
 
         Parameters
         ----------
@@ -76,8 +76,28 @@ class ConstraintSet:
             The controller (designed on the nominal plant).
         G_uy, G_ur : numpy.ndarray
             Its frequency responses on the grid.
+
+        Returns
+        -------
+        list of tuple
+            One per drawn plant (empty without ``targets.robust``); the loop is
+            :class:`~nanotune.analysis.loop.ClosedLoop`, the radius in 1.
+        """
+        out = []
+        for v in self.variants:
+            rho = stability_radius(closed_loop_poles(v.sampled, ctrl, v.plant_d), self.system.Ts, v.sampled.continuous)
+            out.append((v, close_loop(v.response, G_uy, G_ur, (), control=False), rho))
+        return out
+
+    def figures(self, loop: np.ndarray, drawn: list[tuple]) -> dict:
+        """Margin figures, worst over the nominal loop and every drawn plant; ``stability`` is ``1 - rho``.
+
+        Parameters
+        ----------
         loop : numpy.ndarray
             The nominal loop broken at the plant input.
+        drawn : list of tuple
+            :meth:`drawn_loops` of the controller.
 
         Returns
         -------
@@ -89,14 +109,10 @@ class ConstraintSet:
         worst = metrics.margin_figures(f, loop)
         if not self.variants:
             return worst
-        rho = 0.0
-        for v in self.variants:
-            poles = closed_loop_poles(v.sampled, ctrl, v.plant_d)
-            rho = max(rho, stability_radius(poles, self.system.Ts, v.sampled.continuous))
-            lv = close_loop(v.response, G_uy, G_ur, (), control=False).loop
-            for k, val in metrics.margin_figures(f, lv).items():
+        for _, cl, _ in drawn:
+            for k, val in metrics.margin_figures(f, cl.loop).items():
                 worst[k] = min(worst[k], val)
-        worst["stability"] = 1.0 - rho
+        worst["stability"] = 1.0 - max(rho for _, _, rho in drawn)
         return worst
 
     def residuals(self, figures: dict | None) -> np.ndarray:

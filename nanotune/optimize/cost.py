@@ -282,11 +282,12 @@ class CostFunction:
                 raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
             dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms)) if grad else None
             if self.constraints.active:
-                mg = self.constraints.figures(ctrl, G_uy, G_ur, cl.loop)
+                drawn = self.constraints.drawn_loops(ctrl, G_uy, G_ur)
+                mg = self.constraints.figures(cl.loop, drawn)
                 gv = self.constraints.residuals(mg)
                 jac = None
                 if grad and self.has_constraint_jacobian:
-                    jac = _finite(self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, mg))
+                    jac = _finite(self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, drawn))
                 return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", mg, gv, cl.loop, dJ, jac)
             # without constraints the margins are computed only for the iterates reported (margins_of)
             return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop, dJ)
@@ -338,15 +339,12 @@ class CostFunction:
                         adj.add(src.location, band[j], k2 * 0.5 * amp**2 * np.conj(sv[j]))
         return self._response_rows(x, ctrl, [adj.weights(ctrl.By.shape[1])])[0]
 
-    def _constraint_jacobian(self, x, ctrl, G_uy, G_ur, cl, mg: dict) -> np.ndarray:
-        """``dg/dx`` of the smooth constraints: each row that of the worst loop (nominal or drawn)."""
+    def _constraint_jacobian(self, x, ctrl, G_uy, G_ur, cl, drawn: list) -> np.ndarray:
+        """``dg/dx`` of the constraints: each row that of the worst loop (nominal or drawn, :meth:`drawn_loops`)."""
         s, cs = self.system, self.constraints
         nu = ctrl.By.shape[1]
-        loops = [(s.response, cl.T, cl.loop)]
-        for v in cs.variants:
-            c2 = close_loop(v.response, G_uy, G_ur, (), control=False)
-            loops.append((v.response, c2.T, c2.loop))
-        rows, radius = [], None
+        loops = [(s.response, cl.T, cl.loop)] + [(v.response, c.T, c.loop) for v, c, _ in drawn]
+        rows = []
         for name, lim in cs.limits.items():
             best = None
             for pr, T, L in loops:
@@ -356,12 +354,9 @@ class CostFunction:
                     best = (val, adj)
             rows.append(best[1].weights(nu))
         out = self._response_rows(x, ctrl, rows) if rows else np.zeros((0, x.size))
-        if cs.variants:
-            rhos = [stability_radius(closed_loop_poles(v.sampled, ctrl, v.plant_d), s.Ts, v.sampled.continuous)
-                    for v in cs.variants]
-            v = cs.variants[int(np.argmax(rhos))]
-            radius = -100.0 * self._radius_rows(x, ctrl, [(v.sampled, v.plant_d)])
-            out = np.vstack([out, radius])
+        if drawn:
+            v = max(drawn, key=lambda d: d[2])[0]
+            out = np.vstack([out, -100.0 * self._radius_rows(x, ctrl, [(v.sampled, v.plant_d)])])
         return out
 
     def _response_rows(self, x, ctrl, weights: list) -> np.ndarray:
