@@ -117,7 +117,7 @@ def test_freqresp_vjp_matches_the_resolvent_derivative(monkeypatch, modal):
     if not modal:
         monkeypatch.setattr(dc, "MODAL_COND_MAX", 0.0)  # forces the batched-solve path
     assert (dc.modal_form(A) is None) == (not modal)
-    GA, GB, GC, GD = dc.freqresp_vjp(A, B, C, lam, W)
+    GA, GB, GC, GD = dc.freqresp_vjp(A, B, C, lam, W, dc.modal_form(A))
     dA, dB, dC, dD = rng.normal(size=A.shape), rng.normal(size=B.shape), rng.normal(size=C.shape), rng.normal(size=(1, m))
     R = np.linalg.inv(lam[:, None, None] * np.eye(n) - A)
     dH = (dC @ R @ B + C @ R @ dA @ R @ B + C @ R @ dB)[:, 0, :] + dD

@@ -121,8 +121,9 @@ class DiscreteController:
         z = lam if lam is not None else self.points(f_hz)
         B = np.hstack([self.By, self.Br])
         D = np.hstack([self.Dy, self.Dr])
-        H = freqresp_eig(self.A, B, self.C, D, z, self.modal)[:, 0, :] if self.n else \
-            freqresp_eig(self.A, B, self.C, D, z)[:, 0, :]
+        m = self.modal
+        H = (freqresp_eig(self.A, B, self.C, D, z, m) if m is not None else
+             freqresp_matrices(self.A, B, self.C, D, z))[:, 0, :]
         if self.plugin is not None:  # u = C (1 + Gamma) eps
             H = H * (1.0 + self.plugin.gamma(z))[:, None]
         ny = self.By.shape[1]
@@ -130,7 +131,7 @@ class DiscreteController:
 
     @functools.cached_property
     def modal(self) -> Modal | None:
-        """:func:`modal_form` of ``A`` (computed once; ``None`` when badly conditioned)."""
+        """:func:`modal_form` of ``A`` (computed once; ``None`` without states or when badly conditioned)."""
         return modal_form(self.A)
 
     @property
@@ -204,10 +205,12 @@ MODAL_COND_MAX = 1e8
 
 
 def modal_form(A: np.ndarray) -> Modal | None:
-    """:class:`Modal` of ``A``, or ``None`` when its eigenvectors are too badly conditioned.
+    """:class:`Modal` of ``A``, or ``None`` when it has no states or its eigenvectors are too badly conditioned.
 
     ``A`` is balanced by a diagonal similarity first (state units span many decades).
     """
+    if A.shape[0] == 0:
+        return None
     Ab, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     ev, V = np.linalg.eig(Ab)
     try:
@@ -221,7 +224,7 @@ def modal_form(A: np.ndarray) -> Modal | None:
 
 
 def freqresp_vjp(A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: np.ndarray, W: np.ndarray,
-                 modal: Modal | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 modal: Modal | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Gradients of ``Re sum_{f,j} W[f, j] H_j(lam_f)`` with respect to real ``A``, ``B``, ``C``, ``D``.
 
     ``H(lam) = C (lam I - A)^-1 B + D`` of a one-output system. With ``R = (lam I - A)^-1``,
@@ -238,8 +241,8 @@ def freqresp_vjp(A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: np.ndarray, W
         Evaluation points, shape ``(nf,)``.
     W : numpy.ndarray
         Complex weights, shape ``(nf, m)``: the figure changes by ``Re sum W dH``.
-    modal : Modal, optional
-        :func:`modal_form` of ``A`` (computed here if absent).
+    modal : Modal or None
+        :func:`modal_form` of ``A`` (the one the response used); ``None``: the resolvents by solves.
 
     Returns
     -------
@@ -250,8 +253,8 @@ def freqresp_vjp(A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: np.ndarray, W
     G_D = W.sum(axis=0).real[None, :]
     if n == 0:
         return np.zeros((0, 0)), np.zeros((0, W.shape[1])), np.zeros((1, 0)), G_D
-    m = modal if modal is not None else modal_form(A)
-    if m is None:
+    m = modal
+    if m is None:  # the response was formed by solves: so are the resolvents
         R = np.linalg.inv(lam[:, None, None] * np.eye(n) - A[None])  # (nf, n, n)
         X = R @ B  # (nf, n, m)
         Y = C[0] @ R  # (nf, n)

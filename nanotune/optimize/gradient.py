@@ -143,8 +143,7 @@ def controller_gradient(ctrl: DiscreteController, lam: np.ndarray, Wy: np.ndarra
     if ctrl.plugin is not None:
         W = W * (1.0 + ctrl.plugin.gamma(lam))[:, None]
     B = np.hstack([ctrl.By, ctrl.Br])
-    modal = ctrl.modal if ctrl.n else None
-    return freqresp_vjp(ctrl.A, B, ctrl.C, lam, W, modal)
+    return freqresp_vjp(ctrl.A, B, ctrl.C, lam, W, ctrl.modal)
 
 
 def radius_gradient(sampled, ctrl: DiscreteController, plant_d) -> tuple[float, tuple]:
