@@ -53,7 +53,8 @@ def client_for(address: str | Any) -> Iterator[Any]:
 
 
 def run_tasks(address: str | Any, fn: Callable, args: list[tuple], name: str,
-              on_done: Callable | None = None) -> tuple[dict[int, Any], bool]:
+              on_done: Callable | None = None, retries: int = 0, on_error: Callable | None = None,
+              keys: list[str] | None = None) -> tuple[dict[int, Any], bool]:
     """Run ``fn(*args[i])`` for every ``i`` on a cluster, as they finish.
 
     Parameters
@@ -68,6 +69,13 @@ def run_tasks(address: str | Any, fn: Callable, args: list[tuple], name: str,
         Prefix of the task keys (shown on the dashboard).
     on_done : callable, optional
         ``on_done(i, result)`` per finished task.
+    retries : int
+        Dask retries per task.
+    on_error : callable, optional
+        ``on_error(i, exception)`` for a task that failed after its retries; without it the
+        exception propagates.
+    keys : list of str, optional
+        The task keys (default: ``name``, a run id and the index).
 
     Returns
     -------
@@ -79,14 +87,21 @@ def run_tasks(address: str | Any, fn: Callable, args: list[tuple], name: str,
     from distributed import as_completed
 
     run = uuid.uuid4().hex[:8]
+    keys = keys or [f"{name}-{run}-{i}" for i in range(len(args))]
     out: dict[int, Any] = {}
     with client_for(address) as client:
-        futs = [client.submit(fn, *a, key=f"{name}-{run}-{i}", pure=False) for i, a in enumerate(args)]
+        futs = [client.submit(fn, *a, key=k, pure=False, retries=retries) for a, k in zip(args, keys, strict=True)]
         index = {fu.key: i for i, fu in enumerate(futs)}
         try:
             for fu in as_completed(futs):
                 i = index[fu.key]
-                out[i] = fu.result()
+                try:
+                    out[i] = fu.result()
+                except Exception as exc:  # noqa: BLE001 - the task failed after its retries
+                    if on_error is None:
+                        raise
+                    on_error(i, exc)
+                    continue
                 if on_done is not None:
                     on_done(i, out[i])
         except KeyboardInterrupt:

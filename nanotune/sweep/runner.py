@@ -43,7 +43,7 @@ from typing import Any
 
 import yaml
 
-from nanotune.cluster import client_for
+from nanotune.cluster import run_tasks
 from nanotune.config.loader import load_data
 from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
@@ -410,32 +410,18 @@ def run_dask(todo: dict[str, dict], address: str | Any, retries: int, on_done) -
     on_done : callable
         ``on_done(row)`` per finished job.
     """
-    with client_for(address) as client:
-        _run_dask_jobs(client, todo, retries, on_done)
+    jobs = list(todo.items())
 
+    def failed(i, exc):
+        jid, p = jobs[i]
+        on_done({"job": jid, "sha256": p.get("sha256", ""), "overrides": p.get("overrides", {}),
+                 "status": "error", "requirements": {}, "metrics": {}, "elapsed_s": 0.0,
+                 "message": f"{exc.__class__.__name__}: {exc}"})
 
-def _run_dask_jobs(client, todo: dict[str, dict], retries: int, on_done) -> None:
-    from distributed import as_completed
-
-    try:
-        keys = {}
-        futs = []
-        for jid, p in todo.items():
-            fu = client.submit(run_job, p, key=f"nanotune-{p['sha256'][:16]}-{jid}", pure=False, retries=retries)
-            keys[fu.key] = jid
-            futs.append(fu)
-        for fu in as_completed(futs):
-            try:
-                on_done(fu.result())
-            except Exception as exc:  # noqa: BLE001 - the task failed after its retries
-                jid = keys[fu.key]
-                p = todo[jid]
-                on_done({"job": jid, "sha256": p.get("sha256", ""), "overrides": p.get("overrides", {}),
-                         "status": "error", "requirements": {}, "metrics": {}, "elapsed_s": 0.0,
-                         "message": f"{exc.__class__.__name__}: {exc}"})
-    except KeyboardInterrupt:
-        client.cancel(futs)
-        raise
+    _, interrupted = run_tasks(address, run_job, [(p,) for _, p in jobs], "nanotune", lambda i, row: on_done(row),
+                               retries, failed, [f"nanotune-{p['sha256'][:16]}-{jid}" for jid, p in jobs])
+    if interrupted:
+        raise KeyboardInterrupt
 
 
 def clean_stale(jobs_dir: Path) -> None:
