@@ -7,12 +7,11 @@ Run: ``python benchmarks/bench_cost.py`` (prints one JSON line).
 """
 
 import json
-import statistics
-import time
 from pathlib import Path
 
 import control
 import numpy as np
+from timing import median_ms
 
 from nanotune.analysis import metrics
 from nanotune.config import load_config
@@ -24,15 +23,6 @@ N_EVAL = 300
 N_CONTROL = 30
 
 
-def _median_ms(fn, n):
-    ts = []
-    for _ in range(n):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return 1e3 * statistics.median(ts)
-
-
 def main():
     cfg = load_config(ROOT / "configs" / "pechgraber2024.yaml").config
     system = build_system(cfg)
@@ -42,8 +32,7 @@ def main():
     xs = [x + rng.normal(0, 0.05, x.size) for _ in range(N_EVAL)]
     for xi in xs[:20]:
         cf(xi)
-    it = iter(xs)
-    eval_ms = _median_ms(lambda: cf(next(it)), N_EVAL)
+    eval_ms = median_ms(cf, xs)
 
     # the same evaluation with python-control building blocks (discrete domain: ZOH plant with filters)
     d = system.sampled.discrete()
@@ -74,7 +63,7 @@ def main():
         return cost_from_figures(f3, rms, tp, sp, float(abs(S[np.argmin(abs(f - 1))])), cfg.targets)
 
     with_control()
-    control_ms = _median_ms(with_control, N_CONTROL)
+    control_ms = median_ms(lambda _: with_control(), range(N_CONTROL))
     print(json.dumps({"eval_ms": round(eval_ms, 3), "points": cfg.analysis.grid.points, "grid_size": int(f.size),
                       "evaluations": N_EVAL,
                       "python_control_ms": round(control_ms, 2), "ratio": round(control_ms / eval_ms, 1),

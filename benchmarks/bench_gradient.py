@@ -14,11 +14,10 @@ Run: ``python benchmarks/bench_gradient.py`` (prints one JSON line).
 """
 
 import json
-import statistics
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import median_ms
 
 from nanotune.config import load_config
 from nanotune.design import controller as dc
@@ -27,15 +26,6 @@ from nanotune.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 300
-
-
-def _median_ms(fn, xs):
-    ts = []
-    for x in xs:
-        t = time.perf_counter()
-        fn(x)
-        ts.append(time.perf_counter() - t)
-    return 1e3 * statistics.median(ts)
 
 
 def _richardson(cf, x, i, h):
@@ -52,8 +42,8 @@ def main():
     xs = [x0 + rng.normal(0, 0.05, x0.size) for _ in range(N)]
     for x in xs[:20]:
         cf.evaluate(x, grad=True)
-    eval_ms = _median_ms(cf.evaluate, xs)
-    grad_ms = _median_ms(lambda x: cf.evaluate(x, grad=True), xs)
+    eval_ms = median_ms(cf.evaluate, xs)
+    grad_ms = median_ms(lambda x: cf.evaluate(x, grad=True), xs)
     g = cf.evaluate(x0, grad=True).grad
     dc.MODAL_COND_MAX = 0.0  # the reference: responses by linear solves
     fd = np.array([_richardson(cf, x0, i, 3e-3) for i in range(x0.size)])

@@ -16,12 +16,11 @@ Run: ``python benchmarks/bench_scaling.py``.
 """
 
 import json
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import median_ms
 
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
@@ -64,15 +63,6 @@ def _cases():
     yield "ss30", load_data(_ss30(), "ss30").config, "lqg"
 
 
-def _median_ms(fn, xs):
-    ts = []
-    for x in xs:
-        t = time.perf_counter()
-        fn(x)
-        ts.append(time.perf_counter() - t)
-    return 1e3 * statistics.median(ts)
-
-
 def main():
     rng = np.random.default_rng(0)
     rows = []
@@ -84,8 +74,8 @@ def main():
             v = cf.evaluate(x0, grad=True)
             if not v.ok:
                 raise SystemExit(f"{label}: the start fails ({v.reason})")
-            ev = _median_ms(cf.evaluate, xs)
-            gr = _median_ms(lambda x, cf=cf: cf.evaluate(x, grad=True), xs)
+            ev = median_ms(cf.evaluate, xs)
+            gr = median_ms(lambda x, cf=cf: cf.evaluate(x, grad=True), xs)
             rows.append({"plant": label, "order": cf.system.plant.n, "points": int(cf.system.f_hz.size),
                          "eval_ms": round(ev, 3), "grad_ms": round(gr, 3), "parameters": int(x0.size)})
             print(f"{label:7s} n={rows[-1]['order']:3d} points={rows[-1]['points']:6d}  eval {ev:8.3f} ms  "
