@@ -78,16 +78,13 @@ def first_crossing(f: np.ndarray, y_db: np.ndarray, level_db: float, falling: bo
     float
         Crossing frequency in Hz (interpolated), ``nan`` if there is none.
     """
-    d = (y_db - level_db) if falling else (level_db - y_db)
-    i = _first_fall(d)
-    if i < 0:
-        return float("nan")
-    if fn is not None:
+    fc, i, _ = first_crossing_weights(f, y_db, level_db, falling)
+    if fn is not None and i >= 0:
         sign = 1.0 if falling else -1.0
         lr = _refine_root(lambda x: sign * (fn(x) - level_db), f, i)
         if np.isfinite(lr):
             return float(np.exp(lr))
-    return _interp_root(f, d, i)
+    return fc
 
 
 def _peak_index(y: np.ndarray) -> int:

@@ -280,7 +280,7 @@ class CostFunction:
                 J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
             if not np.isfinite(J):
                 raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
-            dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms)) if grad else None
+            dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms, t_db, s_db)) if grad else None
             if self.constraints.active:
                 drawn = self.constraints.drawn_loops(ctrl, G_uy, G_ur)
                 mg = self.constraints.figures(cl.loop, drawn)
@@ -307,8 +307,9 @@ class CostFunction:
 
     # ------------------------------------------------------------ gradients
 
-    def _cost_gradient(self, x, ctrl, cl, G_uy, G_ur, terms: dict, rms: float) -> np.ndarray:
-        """``dJ/dx`` of the DEB or flatness cost (:mod:`nanotune.optimize.gradient`)."""
+    def _cost_gradient(self, x, ctrl, cl, G_uy, G_ur, terms: dict, rms: float, t_db: np.ndarray,
+                       s_db: np.ndarray) -> np.ndarray:
+        """``dJ/dx`` of the DEB or flatness cost (:mod:`nanotune.optimize.gradient`); ``t_db``, ``s_db``: |T|, |S| in dB."""
         s, t = self.system, self.targets
         f = s.f_hz
         adj = gradient.LoopAdjoint(s.response, G_uy, G_ur, cl.T, cl.loop)
@@ -321,12 +322,12 @@ class CostFunction:
         else:
             c = {k: 2.0 * terms[k] / wk**2 for k, wk in zip(TERMS, (t.w1, t.w2, t.w3, t.w4, t.w5), strict=True)}
             # e1: the interpolated -3 dB crossing of |T| (or |S|)
-            X, what, falling = (cl.S, "output_disturbance", False) if s.config.analysis.bandwidth == "s" \
-                else (cl.T, "T", True)
-            _, i, w = metrics.first_crossing_weights(f, metrics._db(X), -3.0, falling)
+            X, x_db, what, falling = (cl.S, s_db, "output_disturbance", False) \
+                if s.config.analysis.bandwidth == "s" else (cl.T, t_db, "T", True)
+            _, i, w = metrics.first_crossing_weights(f, x_db, -3.0, falling)
             adj.add_db(what, X, slice(i, i + 2), c["e1"] * w)
-            adj.add_peak("T", f, cl.T, c["e3"])
-            adj.add_peak("output_disturbance", f, cl.S, c["e4"])
+            adj.add_peak("T", f, cl.T, t_db, c["e3"])
+            adj.add_peak("output_disturbance", f, cl.S, s_db, c["e4"])
             S1 = cl.S[self._i1]
             adj.add("output_disturbance", self._i1, c["e5"] * np.conj(S1) / abs(S1))
             if terms["e2"] > 0:  # e2 = rms - limit above the limit: d rms = d(rms^2) / (2 rms)

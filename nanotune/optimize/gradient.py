@@ -110,9 +110,9 @@ class LoopAdjoint:
         """Record a figure that moves by ``w`` per dB of ``|X[idx]|``."""
         self.add(what, idx, LN10_DB * np.asarray(w) / X[idx])
 
-    def add_peak(self, what: str, f: np.ndarray, X: np.ndarray, c: float = 1.0) -> float:
-        """Record ``c`` times the interpolated peak of ``20 log10 |X|`` (dB); returns the peak."""
-        pk, _, i, w = metrics.peak_weights(f, metrics._db(X))
+    def add_peak(self, what: str, f: np.ndarray, X: np.ndarray, x_db: np.ndarray, c: float = 1.0) -> float:
+        """Record ``c`` times the interpolated peak of ``x_db = 20 log10 |X|`` (dB); returns the peak."""
+        pk, _, i, w = metrics.peak_weights(f, x_db)
         idx = slice(i - 1, i + 2) if w.size == 3 else slice(i, i + 1)
         self.add_db(what, X, idx, c * w)
         return pk
