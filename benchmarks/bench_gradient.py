@@ -20,8 +20,8 @@ import numpy as np
 from timing import median_ms
 
 from nanotune.config import load_config
-from nanotune.design import controller as dc
 from nanotune.optimize.cost import CostFunction
+from nanotune.plant import statespace
 from nanotune.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,7 +45,7 @@ def main():
     eval_ms = median_ms(cf.evaluate, xs)
     grad_ms = median_ms(lambda x: cf.evaluate(x, grad=True), xs)
     g = cf.evaluate(x0, grad=True).grad
-    dc.MODAL_COND_MAX = 0.0  # the reference: responses by linear solves
+    statespace.MODAL_COND_MAX = 0.0  # the reference: responses by linear solves
     fd = np.array([_richardson(cf, x0, i, 3e-3) for i in range(x0.size)])
     fd2 = np.array([_richardson(cf, x0, i, 1.5e-3) for i in range(x0.size)])
     scale = np.maximum(np.abs(fd), 1e-4 * np.abs(fd).max())

@@ -24,11 +24,12 @@ from nanotune.design import controller as dc
 from nanotune.design.riccati import dare_gain_vjp, solve_dare, stein
 from nanotune.optimize.cost import PENALTY, CostFunction
 from nanotune.optimize.run import run_start, start_points
+from nanotune.plant import statespace
 from nanotune.system import build_system
 
 from .conftest import PAPER, ROOT
 
-MODAL_COND_MAX = dc.MODAL_COND_MAX
+MODAL_COND_MAX = statespace.MODAL_COND_MAX
 REL_TOL = 1e-5  # the issue's acceptance, per component (on the point's piece)
 FLOOR = 1e-4  # relative to the largest component (rounding noise, see the module docstring)
 H = 3e-3
@@ -57,7 +58,7 @@ class Frozen:
 
     def at(self, fun, x):
         """``fun`` on the piece of ``x``, its responses formed by linear solves (no eigendecomposition)."""
-        self.mp.setattr(dc, "MODAL_COND_MAX", 0.0)
+        self.mp.setattr(statespace, "MODAL_COND_MAX", 0.0)
         self.seq, self.replay = [], False
         fun(x)
         self.replay = True
@@ -69,7 +70,7 @@ class Frozen:
 
     def release(self):
         self.replay = False
-        self.mp.setattr(dc, "MODAL_COND_MAX", MODAL_COND_MAX)
+        self.mp.setattr(statespace, "MODAL_COND_MAX", MODAL_COND_MAX)
 
 
 def _richardson(fun, x, i, h):
@@ -115,9 +116,9 @@ def test_freqresp_vjp_matches_the_resolvent_derivative(monkeypatch, modal):
     lam = np.exp(1j * np.linspace(0.01, 3.1, nf))
     W = rng.normal(size=(nf, m)) + 1j * rng.normal(size=(nf, m))
     if not modal:
-        monkeypatch.setattr(dc, "MODAL_COND_MAX", 0.0)  # forces the batched-solve path
-    assert (dc.modal_form(A) is None) == (not modal)
-    GA, GB, GC, GD = dc.freqresp_vjp(A, B, C, lam, W, dc.modal_form(A))
+        monkeypatch.setattr(statespace, "MODAL_COND_MAX", 0.0)  # forces the batched-solve path
+    assert (statespace.modal_form(A) is None) == (not modal)
+    GA, GB, GC, GD = dc.freqresp_vjp(A, B, C, lam, W, statespace.modal_form(A))
     dA, dB, dC, dD = rng.normal(size=A.shape), rng.normal(size=B.shape), rng.normal(size=C.shape), rng.normal(size=(1, m))
     R = np.linalg.inv(lam[:, None, None] * np.eye(n) - A)
     dH = (dC @ R @ B + C @ R @ dA @ R @ B + C @ R @ dB)[:, 0, :] + dD

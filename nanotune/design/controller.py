@@ -22,10 +22,9 @@ import functools
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from nanotune.design.riccati import KalmanDesign
-from nanotune.plant.statespace import freqresp_matrices
+from nanotune.plant.statespace import Modal, freqresp_matrices, modal_form
 
 
 @dataclass(frozen=True)
@@ -176,51 +175,6 @@ def freqresp_eig(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     # partial fractions: H[f, i, j] = sum_n inv[f, n] (CV[i, n] VB[n, j])
     H = np.stack([inv @ (CV[i][:, None] * VB) for i in range(C.shape[0])], axis=1)
     return H + D[None]
-
-
-@dataclass(frozen=True)
-class Modal:
-    """The eigendecomposition of a balanced state matrix, shared by a response and its derivative.
-
-    ``A = D V diag(ev) V^-1 D^-1`` with the diagonal balancing ``D = diag(scale)``.
-
-    Attributes
-    ----------
-    ev : numpy.ndarray
-        Eigenvalues (in the units of ``A``).
-    V, Vinv : numpy.ndarray
-        Eigenvectors of the balanced matrix and their inverse.
-    scale : numpy.ndarray
-        The balancing (exact powers of two).
-    """
-
-    ev: np.ndarray
-    V: np.ndarray
-    Vinv: np.ndarray
-    scale: np.ndarray
-
-
-#: eigenvector condition (1-norm product) above which a response is evaluated by linear solves instead
-MODAL_COND_MAX = 1e8
-
-
-def modal_form(A: np.ndarray) -> Modal | None:
-    """:class:`Modal` of ``A``, or ``None`` when it has no states or its eigenvectors are too badly conditioned.
-
-    ``A`` is balanced by a diagonal similarity first (state units span many decades).
-    """
-    if A.shape[0] == 0:
-        return None
-    Ab, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    ev, V = np.linalg.eig(Ab)
-    try:
-        Vinv = np.linalg.inv(V)
-    except np.linalg.LinAlgError:
-        return None
-    cond = np.abs(V).sum(axis=0).max() * np.abs(Vinv).sum(axis=0).max()
-    if not np.isfinite(cond) or cond > MODAL_COND_MAX:
-        return None
-    return Modal(ev, V, Vinv, sc)
 
 
 def freqresp_vjp(A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: np.ndarray, W: np.ndarray,

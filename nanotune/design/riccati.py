@@ -21,7 +21,7 @@ import scipy.linalg
 import scipy.linalg.lapack
 
 from nanotune.errors import DesignError
-from nanotune.plant.statespace import zoh_matrices
+from nanotune.plant.statespace import modal_form, zoh_matrices
 
 _dgesv = scipy.linalg.lapack.get_lapack_funcs("gesv", (np.zeros(1),))
 
@@ -273,6 +273,8 @@ def _dare_gain_residual(A, B, Q, R, N, X) -> tuple[np.ndarray, float]:
 
 #: below this order a Stein equation is solved through its Kronecker form, above by Bartels-Stewart
 STEIN_KRONECKER_MAX = 16
+#: eigenvector condition (1-norm product) up to which a Stein equation is solved in the modal basis
+STEIN_MODAL_COND_MAX = 1e6
 
 
 def stein(A: np.ndarray, E: np.ndarray) -> np.ndarray:
@@ -292,38 +294,21 @@ def stein(A: np.ndarray, E: np.ndarray) -> np.ndarray:
     """
     n = A.shape[0]
     # in balanced coordinates (A = D Ab D^-1, X = D Xb D): state units span many decades, and the
-    # entries of a small scale would otherwise be lost to the rounding of the large ones
+    # entries of a small scale would otherwise be lost to the rounding of the large ones.
+    # Modal: Ab = V diag(lam) V^-1, Y_ij = (V^-1 Eb V^-T)_ij / (1 - lam_i lam_j), Xb = V Y V'.
+    m = modal_form(A, STEIN_MODAL_COND_MAX)
+    if m is not None:
+        d = m.scale
+        Y = (m.Vinv @ (E / d[:, None] / d[None, :]) @ m.Vinv.T) / (1.0 - m.ev[:, None] * m.ev[None, :])
+        return (m.V @ Y @ m.V.T).real * d[:, None] * d[None, :]
     Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     Eb = E / d[:, None] / d[None, :]
-    Xb = _stein_modal(Ab, Eb)
-    if Xb is not None:
-        return Xb * d[:, None] * d[None, :]
     if n <= STEIN_KRONECKER_MAX:
         # vec(A X A') = (A kron A) vec(X) in row-major order
         Xb = np.linalg.solve(np.eye(n * n) - np.kron(Ab, Ab), Eb.reshape(-1)).reshape(n, n)
     else:
         Xb = scipy.linalg.solve_discrete_lyapunov(Ab, Eb, method="bilinear")
     return Xb * d[:, None] * d[None, :]
-
-
-#: eigenvector condition (1-norm product) up to which a Stein equation is solved in the modal basis
-STEIN_MODAL_COND_MAX = 1e6
-
-
-def _stein_modal(A: np.ndarray, E: np.ndarray) -> np.ndarray | None:
-    """``X = A X A' + E`` through ``A = V diag(lam) V^-1``: ``Y_ij = (V^-1 E V^-T)_ij / (1 - lam_i lam_j)``, ``X = V Y V'``.
-
-    ``None`` when the eigenvectors are too badly conditioned for that to be accurate.
-    """
-    lam, V = np.linalg.eig(A)
-    try:
-        Vi = np.linalg.inv(V)
-    except np.linalg.LinAlgError:
-        return None
-    if not np.abs(V).sum(axis=0).max() * np.abs(Vi).sum(axis=0).max() <= STEIN_MODAL_COND_MAX:
-        return None
-    Y = (Vi @ E @ Vi.T) / (1.0 - lam[:, None] * lam[None, :])
-    return (V @ Y @ V.T).real
 
 
 def dare_gain_vjp(A: np.ndarray, B: np.ndarray, R: np.ndarray, X: np.ndarray, K: np.ndarray,

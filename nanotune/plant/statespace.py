@@ -169,3 +169,60 @@ def steady_state(A: np.ndarray, B: np.ndarray, C1: np.ndarray) -> tuple[np.ndarr
     except np.linalg.LinAlgError as exc:
         raise ModelError("the plant has no unique steady state for a constant set-point") from exc
     return sol[:n], float(sol[n])
+
+
+@dataclass(frozen=True)
+class Modal:
+    """The eigendecomposition of a balanced state matrix, shared by a response and its derivative.
+
+    ``A = D V diag(ev) V^-1 D^-1`` with the diagonal balancing ``D = diag(scale)``.
+
+    Attributes
+    ----------
+    ev : numpy.ndarray
+        Eigenvalues (in the units of ``A``).
+    V, Vinv : numpy.ndarray
+        Eigenvectors of the balanced matrix and their inverse.
+    scale : numpy.ndarray
+        The balancing (exact powers of two).
+    """
+
+    ev: np.ndarray
+    V: np.ndarray
+    Vinv: np.ndarray
+    scale: np.ndarray
+
+
+#: eigenvector condition (1-norm product) above which a response is evaluated by linear solves instead
+MODAL_COND_MAX = 1e8
+
+
+def modal_form(A: np.ndarray, cond_max: float | None = None) -> Modal | None:
+    """:class:`Modal` of ``A``, or ``None`` when it has no states or its eigenvectors are too badly conditioned.
+
+    ``A`` is balanced by a diagonal similarity first (state units span many decades).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Square state matrix.
+    cond_max : float, optional
+        Largest eigenvector condition (1-norm product) accepted (default :data:`MODAL_COND_MAX`).
+
+    Returns
+    -------
+    Modal or None
+        The decomposition.
+    """
+    if A.shape[0] == 0:
+        return None
+    Ab, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    ev, V = np.linalg.eig(Ab)
+    try:
+        Vinv = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        return None
+    cond = np.abs(V).sum(axis=0).max() * np.abs(Vinv).sum(axis=0).max()
+    if not np.isfinite(cond) or cond > (MODAL_COND_MAX if cond_max is None else cond_max):
+        return None
+    return Modal(ev, V, Vinv, sc)
