@@ -263,32 +263,35 @@ def _init_worker(stop_event, queue) -> None:
     _WORKER["queue"] = queue
 
 
+_LOCAL = threading.local()
+
+
+def _cost_function(cfg: Config, name: str, points: int | None) -> CostFunction:
+    """The cost of a start in a worker (a pool process or a Dask thread), built once per config.
+
+    The config arrives unpickled for every task, so it is recognised by its content.
+    """
+    key = (hashlib.sha256(cfg.model_dump_json().encode()).hexdigest(), name, points)
+    if getattr(_LOCAL, "key", None) != key:
+        _LOCAL.cf, _LOCAL.key = CostFunction(build_system(cfg, points), cfg.controllers[name], name=name), key
+    return _LOCAL.cf
+
+
 def _run_in_worker(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter: int,
                    points: int | None, gradient_mode: str = "exact") -> StartResult:
-    cf = _WORKER.get("cf")
-    if cf is None or _WORKER.get("key") != (id(cfg), name):
-        system = build_system(cfg, points)
-        cf = CostFunction(system, cfg.controllers[name], name=name)
-        _WORKER["cf"], _WORKER["key"] = cf, (id(cfg), name)
+    """One start in a pool process: progress through the queue, the stop event of Ctrl-C."""
     q, stop = _WORKER["queue"], _WORKER["stop"]
 
     def report(i, nit, v, margins):
         q.put((i, nit, v.cost, v.f3db_hz, v.rms_m, margins))
 
-    return run_start(cf, x0, index, max_iter, report, stop.is_set, gradient_mode)
-
-
-_LOCAL = threading.local()
+    return run_start(_cost_function(cfg, name, points), x0, index, max_iter, report, stop.is_set, gradient_mode)
 
 
 def _run_on_cluster(cfg: Config, name: str, x0: np.ndarray, index: int, max_iter: int,
                     points: int | None, gradient_mode: str = "exact") -> StartResult:
-    """One start as a Dask task (the system is built once per worker thread and config)."""
-    key = (hashlib.sha256(cfg.model_dump_json().encode()).hexdigest(), name, points)
-    if getattr(_LOCAL, "key", None) != key:
-        system = build_system(cfg, points)
-        _LOCAL.cf, _LOCAL.key = CostFunction(system, cfg.controllers[name], name=name), key
-    return run_start(_LOCAL.cf, x0, index, max_iter, gradient_mode=gradient_mode)
+    """One start as a Dask task."""
+    return run_start(_cost_function(cfg, name, points), x0, index, max_iter, gradient_mode=gradient_mode)
 
 
 def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, workers: int = 1,
