@@ -370,6 +370,14 @@ def source_entries(pr: PlantResponse) -> dict:
     return entries
 
 
+def padded_inputs(G_uy: np.ndarray, pr: PlantResponse) -> np.ndarray:
+    """``G_uy`` with a zero column for every measured signal the controller does not use (it uses the first ones)."""
+    extra = pr.Pm.shape[1] - G_uy.shape[1]
+    if extra <= 0:
+        return G_uy
+    return np.hstack([G_uy, np.zeros((G_uy.shape[0], extra), dtype=G_uy.dtype)])
+
+
 def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations: tuple | None = None,
                control: bool = True) -> ClosedLoop:
     """Close the loop of Fig. 4 for every frequency at once.
@@ -392,8 +400,7 @@ def close_loop(pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, locations:
     ClosedLoop
         T, S, loop gain and the error sensitivities of the locations.
     """
-    if G_uy.shape[1] < pr.Pm.shape[1]:  # a controller using only the first signals
-        G_uy = np.hstack([G_uy, np.zeros((G_uy.shape[0], pr.Pm.shape[1] - G_uy.shape[1]), dtype=G_uy.dtype)])
+    G_uy = padded_inputs(G_uy, pr)
     Lp = np.einsum("fi,fi->f", G_uy, pr.Pm)
     delta = 1.0 - Lp
     T = pr.Px * G_ur / delta

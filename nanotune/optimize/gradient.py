@@ -41,7 +41,7 @@ import numpy as np
 import scipy.linalg
 
 from nanotune.analysis import metrics
-from nanotune.analysis.loop import PlantResponse, closed_loop_matrix
+from nanotune.analysis.loop import PlantResponse, closed_loop_matrix, padded_inputs
 from nanotune.design.controller import DiscreteController, freqresp_vjp
 
 #: ``d(20 log10 |X|) = LN10_DB Re(dX / X)``
@@ -67,10 +67,7 @@ class LoopAdjoint:
 
     def __init__(self, pr: PlantResponse, G_uy: np.ndarray, G_ur: np.ndarray, T: np.ndarray,
                  loop: np.ndarray) -> None:
-        nm = pr.Pm.shape[1]
-        if G_uy.shape[1] < nm:
-            G_uy = np.hstack([G_uy, np.zeros((G_uy.shape[0], nm - G_uy.shape[1]), dtype=G_uy.dtype)])
-        self.pr, self.G_uy, self.T = pr, G_uy, T
+        self.pr, self.G_uy, self.T = pr, padded_inputs(G_uy, pr), T
         self.delta = 1.0 + loop
         nf = pr.f_hz.size
         self.kT = np.zeros(nf, dtype=complex)
