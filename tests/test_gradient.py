@@ -198,7 +198,7 @@ def test_constraint_jacobian_modulus_disk_and_robust_stability(monkeypatch):
                               "targets.robust={samples: 3, spread: 0.1}", "analysis.grid.points=600"]).config
     cf = CostFunction(build_system(cfg), cfg.controllers["lqg_i"])
     assert cf.constraints.names == ("modulus_margin", "disk_margin", "stability")
-    assert cf.has_constraint_jacobian
+    assert cf.has_gradient
     for x in _points(cf, 2, seed=2)[:2]:
         v = cf.evaluate(x, grad=True)
         assert v.jac.shape == (3, x.size)
@@ -215,9 +215,10 @@ def test_constraint_jacobian_phase_and_gain_margins(monkeypatch):
                               "analysis.grid.points=600"]).config
     cf = CostFunction(build_system(cfg), cfg.controllers["lqg_i"])
     assert cf.constraints.names == ("phase_margin_deg", "gain_margin_db")
-    assert cf.has_constraint_jacobian
+    assert cf.has_gradient
     for x in _points(cf, 3, seed=4)[:3]:
         v = cf.evaluate(x, grad=True)
+        assert v.jac.shape == (2, x.size)
         for k in range(2):
             _check(fz, lambda z, k=k: cf.evaluate(z).g[k], x, v.jac[k])
 

@@ -210,12 +210,6 @@ class CostFunction:
             return False
         return self.lqg or not any(n.startswith("repetitive.") for n in self.space.names)
 
-    @property
-    def has_constraint_jacobian(self) -> bool:
-        """Whether every constraint is smooth, so that :meth:`evaluate` can give ``dg/dx``."""
-        names = self.constraints.names
-        return self.has_gradient and all(n in gradient.SMOOTH_FIGURES for n in names)
-
     def evaluate(self, x: np.ndarray, grad: bool = False) -> CostValue:
         """Evaluate design, loop, budget and terms.
 
@@ -224,8 +218,7 @@ class CostFunction:
         x : numpy.ndarray
             log10 of the varied weights.
         grad : bool
-            Also ``dJ/dx`` (and ``dg/dx`` when :attr:`has_constraint_jacobian`); requires
-            :attr:`has_gradient`.
+            Also ``dJ/dx`` and, with constraints, ``dg/dx``; requires :attr:`has_gradient`.
 
         Returns
         -------
@@ -286,7 +279,7 @@ class CostFunction:
                 mg = self.constraints.figures(cl.loop, drawn)
                 gv = self.constraints.residuals(mg)
                 jac = None
-                if grad and self.has_constraint_jacobian:
+                if grad:
                     jac = _finite(self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, drawn))
                 return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", mg, gv, cl.loop, dJ, jac)
             # without constraints the margins are computed only for the iterates reported (margins_of)

@@ -30,9 +30,9 @@ Piecewise: the figures are smooth between the grid events where the crossing of 
 margin moves to another grid interval, the grid maximum of a peak moves to another point, or
 the rms passes its limit (``e2 = max(0, rms - limit)``); a gain or phase crossover that appears
 or vanishes makes the smallest margin jump. There the gradient is that of the piece on
-which the point lies. Every constraint figure has its gradient (:data:`SMOOTH_FIGURES`). A
-penalised design (a failed Riccati check) has gradient zero; an unstable loop the slope of its
-penalty (the gradient of the closed-loop spectral radius).
+which the point lies. Every constraint figure has its gradient (:func:`margin_adjoint`, and the
+spectral radius). A penalised design (a failed Riccati check) has gradient zero; an unstable
+loop the slope of its penalty (the gradient of the closed-loop spectral radius).
 """
 
 from __future__ import annotations
@@ -293,7 +293,3 @@ def _crossing_margin(name: str, adj: LoopAdjoint, loop: np.ndarray, c: float) ->
     adj.add("L", i, c * (k * (1 - t) + kd * dt0 * g0))
     adj.add("L", i + 1, c * (k * t + kd * dt1 * g1))
     return val
-
-
-#: the constraint figures with an exact gradient (every one: see :func:`margin_adjoint`)
-SMOOTH_FIGURES = ("modulus_margin", "disk_margin", "phase_margin_deg", "gain_margin_db", "stability")

@@ -181,7 +181,7 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     smooth = cf.targets.cost != "rc_filter" or cf.constraints.active
     constraints = ()
     if cf.constraints.active:
-        cj = f.cons_jac if exact and cf.has_constraint_jacobian else "2-point"
+        cj = f.cons_jac if exact else "2-point"
         constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf, jac=cj),)
 
     try:
