@@ -15,6 +15,7 @@ import functools
 import json
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Annotated, Optional
@@ -28,8 +29,9 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from nanotune import __version__
-from nanotune.cluster import scheduler_address
 from nanotune.errors import ConfigError, NanotuneError
+from nanotune.parallel.cluster import scheduler_address
+from nanotune.parallel.pool import pin_blas
 from nanotune.report.html import write_report
 
 EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
@@ -97,23 +99,66 @@ def make_options(command: str, **values):
         raise ConfigError(e["msg"].removeprefix("Value error, "), flag) from None
 
 
-class RichProgress:
-    """A rich progress display fed by a run's ``progress(task, done, total, **info)`` reports."""
+class Heartbeat:
+    """Where output is not a terminal (CI, a pipe, a log file): a progress line at least every 10 s.
 
-    def __init__(self) -> None:
-        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                            console=console, transient=True)
-        self.tasks: dict = {}
+    A live display cannot redraw there, so it is left out; instead the latest state of every task is
+    printed every :attr:`EVERY_S` seconds from a daemon thread (a run shorter than that prints none).
+    """
 
-    def __enter__(self) -> RichProgress:
-        self.bar.__enter__()
+    EVERY_S = 10.0
+
+    def __init__(self, line) -> None:
+        self.line = line  # () -> list of str: the current state, one line per task
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, name="nanotune-heartbeat", daemon=True)
+
+    def _run(self) -> None:
+        while not self.stop.wait(self.EVERY_S):
+            for text in self.line():
+                err_console.print(text, markup=False)
+
+    def __enter__(self) -> Heartbeat:
+        self.thread.start()
         return self
 
     def __exit__(self, *exc) -> None:
-        self.bar.__exit__(*exc)
+        self.stop.set()
+        self.thread.join()
+
+
+class RichProgress:
+    """A rich progress display fed by a run's ``progress(task, done, total, **info)`` reports.
+
+    On a terminal a live bar; elsewhere plain lines (:class:`Heartbeat`).
+    """
+
+    def __init__(self) -> None:
+        self.piped = not console.is_terminal
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                            console=console, transient=True)
+        self.tasks: dict = {}
+        self.state: dict = {}
+        self.t0 = time.perf_counter()
+        self.heartbeat = Heartbeat(self._lines)
+
+    def _lines(self) -> list[str]:
+        el = time.perf_counter() - self.t0
+        return [f"[{el:.0f} s] {task}: {done:g}" + (f" of {total:g}" if total else "")
+                for task, (done, total) in list(self.state.items())]
+
+    def __enter__(self) -> RichProgress:
+        (self.heartbeat if self.piped else self.bar).__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        (self.heartbeat if self.piped else self.bar).__exit__(*exc)
 
     def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
         """Show ``done`` of ``total`` for ``task``."""
+        self.state[task] = (done, total)
+        if self.piped:
+            return
         if task not in self.tasks:
             self.tasks[task] = self.bar.add_task(task, total=total)
         self.bar.update(self.tasks[task], completed=done, total=total)
@@ -126,12 +171,22 @@ class OptimizeLive:
         self.rows: dict = {i: None for i in range(starts)}
         self.t0 = time.perf_counter()
         self.live = Live(self, console=console, refresh_per_second=4, transient=False)
+        self.heartbeat = Heartbeat(self._lines) if not console.is_terminal else None
+
+    def _lines(self) -> list[str]:
+        el = time.perf_counter() - self.t0
+        return [f"[{el:.0f} s] start {i}: iteration {r[0]}, cost {r[1]:.5g}" for i, r in list(self.rows.items())
+                if r is not None]
 
     def __enter__(self) -> OptimizeLive:
         self.live.__enter__()
+        if self.heartbeat:
+            self.heartbeat.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
+        if self.heartbeat:
+            self.heartbeat.__exit__(*exc)
         self.live.__exit__(*exc)
         if not console.is_terminal:  # rich leaves the last frame without its newline where it cannot redraw
             console.line()
@@ -561,6 +616,7 @@ def main() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
+    pin_blas()  # small matrices: a second BLAS thread gains nothing and, under load, costs up to 1000x
     # numerical warnings are the library's business (tests treat nanotune's own as errors); a user sees results
     # or a one-line error, not warnings printed before it
     warnings.filterwarnings("ignore", category=RuntimeWarning)

@@ -9,18 +9,17 @@ the total rms of the budget. Percentiles are over the stable samples.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.stats
 
-from nanotune.cluster import run_tasks
 from nanotune.config.schema import Config
 from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
+from nanotune.parallel.cluster import run_tasks
+from nanotune.parallel.pool import kill, process_pool
 from nanotune.plant import perturb
 from nanotune.system import analyse, build_system
 
@@ -58,6 +57,8 @@ class RobustResult:
         Per sample: ``stable``, ``spectral_radius`` and the figures.
     nominal : dict
         The same figures on the nominal plant.
+    interrupted : bool
+        Ctrl-C (or SIGTERM) stopped the run: ``samples`` counts the draws evaluated before it.
     """
 
     controller: str
@@ -71,6 +72,7 @@ class RobustResult:
     draws: tuple
     results: tuple
     nominal: dict = None
+    interrupted: bool = False
 
     def drivers(self) -> list[dict]:
         """The parameters ranked by how strongly they drive instability.
@@ -93,7 +95,8 @@ class RobustResult:
         """The ``robust.json`` document (without the per-sample lists)."""
         return {"controller": self.controller, "samples": self.samples, "spread": self.spread, "seed": self.seed,
                 "parameters": list(self.parameters), "stable_fraction": self.stable_fraction,
-                **self.percentiles, "worst": self.worst, "drivers": self.drivers(), "nominal": self.nominal}
+                **self.percentiles, "worst": self.worst, "drivers": self.drivers(), "nominal": self.nominal,
+                "interrupted": self.interrupted}
 
 
 def default_parameters(cfg: Config) -> list[str]:
@@ -137,11 +140,6 @@ def _chunk(args) -> list[dict]:
     return [evaluate(cfg, ctrl, d) for d in draws]
 
 
-def _init() -> None:
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-
-
 def percentiles(values: list[float]) -> dict:
     """``{"p5", "p50", "p95", "min", "max", "mean"}`` of finite values (``None`` when there are none)."""
     v = np.array([x for x in values if x is not None and np.isfinite(x)])
@@ -175,7 +173,7 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
     progress : callable, optional
         ``progress(done)`` after each chunk.
     scheduler : str or distributed.Client, optional
-        Evaluate the chunks of draws as tasks on this Dask cluster (:mod:`nanotune.cluster`); the
+        Evaluate the chunks of draws as tasks on this Dask cluster (:mod:`nanotune.parallel.cluster`); the
         same draws, so the same results, as the local pool.
 
     Returns
@@ -189,6 +187,7 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
     draws = draw(cfg, names, spread, samples, seed)
     chunks = [draws[i:i + 10] for i in range(0, len(draws), 10)]
     results: list[dict] = []
+    interrupted = False
     if scheduler is not None:
         state = {"n": 0}
 
@@ -198,20 +197,34 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
                 progress(state["n"])
 
         got, interrupted = run_tasks(scheduler, _chunk, [((cfg, ctrl, ch),) for ch in chunks], "nanotune-robust", done)
-        if interrupted:
-            raise KeyboardInterrupt
-        results = [r for i in range(len(chunks)) for r in got[i]]
+        for i in range(len(chunks)):  # the draws in order, up to the first chunk that did not finish
+            if i not in got:
+                break
+            results += got[i]
     elif workers <= 1:
-        for ch in chunks:
-            results += _chunk((cfg, ctrl, ch))
-            if progress:
-                progress(len(results))
+        try:
+            for ch in chunks:
+                results += _chunk((cfg, ctrl, ch))
+                if progress:
+                    progress(len(results))
+        except KeyboardInterrupt:
+            interrupted = True
     else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init) as pool:
+        pool = process_pool(workers)
+        try:
             for res in pool.map(_chunk, [(cfg, ctrl, ch) for ch in chunks]):
                 results += res
                 if progress:
                     progress(len(results))
+        except KeyboardInterrupt:  # the workers ignore it: stop them, keep the draws in order so far
+            interrupted = True
+            kill(pool)
+        finally:
+            pool.shutdown(wait=not interrupted, cancel_futures=True)
+    if interrupted and not results:
+        raise KeyboardInterrupt
+    samples = len(results)
+    draws = draws[:samples]
     stable = [r for r in results if r["stable"]]
     worst = int(np.argmax([r["spectral_radius"] for r in results]))
     nominal = perturb.nominal(cfg.plant)
@@ -220,4 +233,4 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
         {k: percentiles([r[k] for r in stable]) for k in FIGURES},
         {"index": worst, "spectral_radius": results[worst]["spectral_radius"], "parameters": draws[worst],
          "relative": {n: draws[worst][n] / nominal[n] - 1 if nominal[n] else 0.0 for n in names}},
-        tuple(draws), tuple(results), evaluate(cfg, ctrl, {}))
+        tuple(draws), tuple(results), evaluate(cfg, ctrl, {}), interrupted)

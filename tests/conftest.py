@@ -17,3 +17,39 @@ def paper_cfg():
 @pytest.fixture(scope="session")
 def paper_params(paper_cfg):
     return equivalent_parameters(paper_cfg.plant.values())
+
+
+def assert_close_nested(a, b, rtol=1e-9, path=""):
+    """Nested dicts/lists of numbers equal to ``rtol`` (the same seed in another process agrees to rounding,
+    not bit for bit: docs/commands.md, "Reproducible"); everything else equal."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for k in a:
+            assert_close_nested(a[k], b[k], rtol, f"{path}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_close_nested(x, y, rtol, f"{path}[{i}]")
+    elif isinstance(a, float) and not isinstance(b, bool):
+        assert b == pytest.approx(a, rel=rtol, abs=1e-300), path
+    else:
+        assert a == b, path
+
+
+def assert_same_csv(path_a, path_b, rtol=2e-7):
+    """Two CSV files equal cell by cell, numbers to ``rtol`` (the default: the 8 significant digits they are
+    written with, so that a rounding difference in the last one does not count)."""
+    import csv
+
+    ra, rb = list(csv.reader(open(path_a))), list(csv.reader(open(path_b)))
+    assert len(ra) == len(rb)
+    for x, y in zip(ra, rb, strict=True):
+        assert len(x) == len(y)
+        for u, v in zip(x, y, strict=True):
+            try:
+                fu, fv = float(u), float(v)
+            except ValueError:
+                assert u == v
+                continue
+            assert fv == pytest.approx(fu, rel=rtol, abs=1e-300)
+    return ra

@@ -1,15 +1,14 @@
 """`optimize --scheduler` and `robust --scheduler`: on a Dask LocalCluster, the same results as the local pool."""
 
-import csv
 import json
 
 import pytest
 from typer.testing import CliRunner
 
 from nanotune.cli import app
-from nanotune.cluster import scheduler_address
+from nanotune.parallel.cluster import scheduler_address
 
-from .conftest import PAPER
+from .conftest import PAPER, assert_close_nested, assert_same_csv
 
 runner = CliRunner()
 OPT = ["optimize", str(PAPER), "--set", "analysis.grid.points=300", "--starts", "3", "--seed", "7",
@@ -43,16 +42,15 @@ def test_optimize_and_robust_on_a_cluster_match_the_local_pool(tmp_path, monkeyp
         dask_o = json.loads((_run([*OPT, "--scheduler", addr], tmp_path / "do") / "optimize.json").read_text())
         monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", addr)  # the environment variable, no option
         dask_r = _run(ROB, tmp_path / "dr")
-    assert dask_o["weights"] == local_o["weights"]
-    assert [s["cost"] for s in dask_o["starts"]] == [s["cost"] for s in local_o["starts"]]
+    # the same starts run the same code: equal to rounding (docs/commands.md, "Reproducible"), not bit for bit
+    assert_close_nested(local_o["weights"], dask_o["weights"])
+    assert_close_nested([s["cost"] for s in local_o["starts"]], [s["cost"] for s in dask_o["starts"]])
     assert len(dask_o["starts"]) == 3
     a = json.loads((local_r / "robust.json").read_text())
     b = json.loads((dask_r / "robust.json").read_text())
     assert a["stable_fraction"] == b["stable_fraction"]
-    rows_a = list(csv.reader((local_r / "robust_samples.csv").open()))
-    rows_b = list(csv.reader((dask_r / "robust_samples.csv").open()))
-    assert rows_a == rows_b
-    assert len(rows_a) == 25  # a header and one row per draw
+    rows = assert_same_csv(local_r / "robust_samples.csv", dask_r / "robust_samples.csv")
+    assert len(rows) == 25  # a header and one row per draw
 
 
 def test_a_bad_scheduler_is_a_one_line_error(tmp_path, monkeypatch):

@@ -18,6 +18,9 @@ GOLDEN = ROOT / "tests" / "references" / "golden"
 sys.path.insert(0, str(GOLDEN))
 from make_golden import figures  # noqa: E402
 
+from nanotune.config import load_config  # noqa: E402
+from nanotune.design.build import missing_dependency  # noqa: E402
+
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 
 
@@ -39,7 +42,12 @@ def _close(a, b, path=""):
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.stem)
 def test_budget_figures_unchanged(config):
     golden = json.loads((GOLDEN / f"{config.stem}.json").read_text())
-    _close(golden, json.loads(json.dumps(figures(config))))
+    cfg = load_config(config).config
+    missing = {n: why for n, spec in cfg.controllers.items() if (why := missing_dependency(spec))}
+    if len(missing) == len(cfg.controllers):
+        pytest.skip(f"every controller needs a missing extra: {missing}")
+    names = [n for n in cfg.controllers if n not in missing]  # the rest is still compared without the extra
+    _close({n: golden[n] for n in names}, json.loads(json.dumps(figures(config, names))))
 
 
 def test_readme_reproduction_table_matches_the_golden_figures():

@@ -10,7 +10,7 @@ PKG = Path(__file__).resolve().parents[1] / "nanotune"
 # lower rank = lower layer; a module may import its own package and lower ranks only
 RANK = {
     "errors": 0, "__init__": 0,
-    "io": 1, "cluster": 1,
+    "io": 1, "parallel": 1,
     "config": 2,
     "plant": 3, "noise": 3, "params": 3,
     "design": 4,

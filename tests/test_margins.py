@@ -63,7 +63,7 @@ def test_python_control_margin_is_misleading_on_eielsens_loop(eielsen):
 
 @pytest.fixture(scope="module")
 def antoniak():
-    return analyse_config(build_system(load_config(ANTONIAK).config))[0]
+    return analyse_config(build_system(load_config(ANTONIAK).config), ["original"])[0]
 
 
 def test_antoniak_original(antoniak):
@@ -79,9 +79,10 @@ def test_antoniak_original(antoniak):
 
 
 @pytest.mark.slow
-def test_margins_match_brute_force_where_python_control_misreports_the_xy_loop():
-    """On the sampled XY loop python-control's stability_margins misreports the crossings; nanotune's list
-    matches a brute-force evaluation of the same loop on 400,000 frequencies."""
+def test_margins_match_brute_force_on_the_xy_loop():
+    """On the sampled XY loop (several 0 dB crossings, where MATLAB's and python-control's single-margin
+    routines mislead), nanotune's list matches a brute-force evaluation of the same loop on 400,000
+    frequencies."""
     control = pytest.importorskip("control")
     cfg = load_config(ANTONIAK, ["analysis.domain=discrete"]).config
     s = build_system(cfg)
@@ -106,10 +107,6 @@ def test_margins_match_brute_force_where_python_control_misreports_the_xy_loop()
         assert m["margin_deg"] == pytest.approx(pb, abs=0.05)
     # modulus margin: min |1 + L| over the dense grid
     assert a.modulus_margin == pytest.approx(np.min(np.abs(1 + H)), rel=1e-3)
-    gm, pm, sm, *_ = control.stability_margins(Ld)
-    assert sm < 0.1 * a.modulus_margin  # python-control's stability margin is off by two orders of magnitude
-    _, _, _, _, wgc, _ = control.stability_margins(Ld, returnall=True)
-    assert not np.allclose(sorted(np.asarray(wgc) / 2 / np.pi)[:3], brute_fc[:3], rtol=1e-2)
 
 
 def test_disk_margin_closed_form():

@@ -17,7 +17,7 @@ from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.params import param_space
 from nanotune.system import build_system
 
-from .conftest import PAPER
+from .conftest import PAPER, assert_close_nested
 
 runner = CliRunner()
 POINTS = "analysis.grid.points=700"  # coarser than the default 2000 for test time
@@ -98,9 +98,9 @@ def test_same_seed_same_result_serial_and_parallel(tmp_path):
         r = runner.invoke(app, [*base, "--workers", w, "--out", str(out)])
         assert r.exit_code == 0, r.output
         outs.append(json.loads((out / "optimize.json").read_text()))
-    for d in outs[1:]:
-        assert d["weights"] == outs[0]["weights"]
-        assert [s["cost"] for s in d["starts"]] == [s["cost"] for s in outs[0]["starts"]]
+    for d in outs[1:]:  # equal to rounding (docs/commands.md, "Reproducible"), not bit for bit
+        assert_close_nested(outs[0]["weights"], d["weights"])
+        assert_close_nested([s["cost"] for s in outs[0]["starts"]], [s["cost"] for s in d["starts"]])
     assert len(outs[0]["starts"]) == 3
 
 

@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
+from nanotune.design.build import missing_dependency
 from nanotune.optimize.generic import find_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,7 +33,8 @@ def test_budget(config, tmp_path):
     doc = json.loads((out / "budget.json").read_text())
     assert doc["schema_version"] == 1
     cfg = load_config(config).config
-    assert set(doc["controllers"]) == set(cfg.controllers)
+    # without an optional extra (slycot for mixsyn) its controllers are left out with a note
+    assert set(doc["controllers"]) == {n for n, c in cfg.controllers.items() if missing_dependency(c) is None}
     assert (out / ".nanotune-results").is_file()
 
 

@@ -15,7 +15,7 @@ from nanotune.analysis.loop import closed_loop_poles
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.schema import LqgSpec, LqrSpec, MixsynSpec
-from nanotune.design.hinf import shape_weight, synthesize, w_plane
+from nanotune.design.hinf import hinf_available, shape_weight, synthesize, w_plane
 from nanotune.design.riccati import solve_dare
 from nanotune.design.statefb import design_lqg, design_lqr
 from nanotune.errors import DesignError
@@ -343,8 +343,10 @@ def test_docs_table_i_matches_a_fresh_run():
     rows = {m.group(1): [x.strip() for x in m.group(2).split("|")]
             for m in re.finditer(r"^\| [^|]*\(`(\w+)`\) \|(.*)\|$", text, flags=re.M)}
     assert set(rows) == {"original", "classical", "lqr", "lqg", "hinf"}
-    res = {a.name: a for a in analyse_config(build_system(load_config(ANTONIAK).config))}
-    for name, cells in rows.items():
+    names = [n for n in rows if n != "hinf" or hinf_available()]  # the mixsyn row needs slycot
+    res = {a.name: a for a in analyse_config(build_system(load_config(ANTONIAK).config), names)}
+    for name in names:
+        cells = rows[name]
         a = res[name]
         mf = a.margin_figures
         ours = lambda cell: float(cell.split("/")[1].split()[0])  # noqa: E731

@@ -110,21 +110,25 @@ def test_a_dying_worker_does_not_end_the_sweep(tmp_path):
                          "  plant.m: [0.045, 0.047, 0.049, 0.051]\n")
     jobs = tmp_path / "o" / "jobs"
     killed = []
+    finished = threading.Event()
 
-    def killer():
-        for _ in range(600):
+    def killer():  # waits for a state (a job running in a worker), not for a time
+        while not finished.is_set():
             if jobs.is_dir() and any(jobs.glob(".*.tmp-*")):
                 kids = multiprocessing.active_children()
                 if kids:
                     os.kill(kids[0].pid, signal.SIGKILL)
                     killed.append(kids[0].pid)
                     return
-            threading.Event().wait(0.01)
+            finished.wait(0.005)
 
     t = threading.Thread(target=killer)
     t.start()
-    r = runner.invoke(app, ["sweep", str(p), "--workers", "2", "--out", str(tmp_path / "o")])
-    t.join()
+    try:
+        r = runner.invoke(app, ["sweep", str(p), "--workers", "2", "--out", str(tmp_path / "o")])
+    finally:
+        finished.set()
+        t.join()
     assert killed, "no worker was killed"
     assert r.exit_code == 0, r.output
     rows = list(csv.DictReader((tmp_path / "o" / "summary.csv").open()))

@@ -18,23 +18,23 @@ returns its best point so far, marked ``interrupted``.
 from __future__ import annotations
 
 import hashlib
-import multiprocessing as mp
-import os
 import signal
 import threading
 import time
 import warnings
 from collections import OrderedDict
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
+from queue import Empty
 
 import numpy as np
 import scipy.optimize
 from scipy.stats import qmc
 
-from nanotune.cluster import run_tasks
 from nanotune.config.schema import Config
 from nanotune.optimize.cost import CostFunction, CostValue
+from nanotune.parallel.cluster import run_tasks
+from nanotune.parallel.pool import process_pool, queue_and_event
 from nanotune.system import System, build_system
 
 STALL_ITERS = 20
@@ -256,9 +256,6 @@ _WORKER: dict = {}
 
 
 def _init_worker(stop_event, queue) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
     _WORKER["stop"] = stop_event
     _WORKER["queue"] = queue
 
@@ -318,7 +315,7 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
     points : int, optional
         Grid-point override the workers must use (as the system was built).
     scheduler : str or distributed.Client, optional
-        Run the starts as tasks on this Dask cluster (:mod:`nanotune.cluster`); the same starts,
+        Run the starts as tasks on this Dask cluster (:mod:`nanotune.parallel.cluster`); the same starts,
         so the same results, as the local pool. A start reports when it has finished, and an
         interruption keeps the finished starts.
     gradient_mode : {"exact", "fd"}
@@ -375,12 +372,19 @@ def _serial(cf: CostFunction, x0s: list, max_iter: int, report, gradient_mode: s
 def _pool(args: list[tuple], workers: int, report) -> tuple[list[StartResult], bool]:
     """The starts on a local process pool, progress through a queue, Ctrl-C through a shared event."""
     interrupted = False
-    ctx = mp.get_context("spawn")
-    manager = ctx.Manager()
-    stop_event, queue = manager.Event(), manager.Queue()
+    queue, stop_event = queue_and_event()
     results: dict[int, StartResult] = {}
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(stop_event, queue)) as pool:
+
+    def drain():
+        while True:
+            try:
+                msg = queue.get_nowait()
+            except Empty:
+                return
+            if report:
+                report(*msg)
+
+    with process_pool(workers, _init_worker, (stop_event, queue)) as pool:
         futs = {pool.submit(_run_in_worker, *a): a[3] for a in args}
         pending = set(futs)
         while pending:
@@ -389,16 +393,13 @@ def _pool(args: list[tuple], workers: int, report) -> tuple[list[StartResult], b
                 for fu in done:
                     if not fu.cancelled():
                         results[futs[fu]] = fu.result()
-                while not queue.empty():
-                    msg = queue.get_nowait()
-                    if report:
-                        report(*msg)
-            except KeyboardInterrupt:
+                drain()
+            except KeyboardInterrupt:  # the workers ignore it: they stop at their next iteration
                 interrupted = True
                 stop_event.set()
                 for fu in pending:
                     fu.cancel()
-    manager.shutdown()
+    drain()
     return [results[i] for i in sorted(results)], interrupted or any(r.interrupted for r in results.values())
 
 

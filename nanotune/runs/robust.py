@@ -64,10 +64,12 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     report = (lambda n: progress("robust", n, samples)) if progress else None
     r = monte_carlo(cfg, name, samples, options.spread if options.spread is not None else rs.spread, options.seed,
                     params, options.workers, report, scheduler=options.scheduler)
-    doc = write_document(folder, "robust.json", r.summary())
+    doc = write_document(folder, "robust.json", r.summary() | {"samples_requested": samples})
     write_samples_csv(folder / "robust_samples.csv", r)
     write_provenance(folder, loaded, "robust", resolved=False)
     save_figure(plot_histograms(r), folder / "robust_histograms.png")
+    if r.interrupted:
+        return Outcome("robust", doc, "interrupted", (f"interrupted after {r.samples} of {samples} draws",), r)
     if r.stable_fraction < options.min_stable:
         top = ", ".join(f"{d['parameter']} ({d['rank_correlation']:+.2f})" for d in r.drivers()[:3])
         return Outcome("robust", doc, "failed", (f"UNMET stable fraction {r.stable_fraction * 100:.1f} % < "

@@ -12,9 +12,9 @@ again and every requirement of the *current* sweep file is re-evaluated on
 it; a job whose folder, manifest or result document is missing or unreadable
 is run again.
 
-Local runs use a process pool (spawned workers, BLAS threads set to 1 in
-each; on Linux each worker asks the kernel to kill it when the parent dies,
-so that neither SIGTERM nor SIGKILL of the parent leaves workers running). A
+Local runs use the common process pool (:mod:`nanotune.parallel.pool`: spawned
+workers that ignore the terminal's Ctrl-C, run their BLAS on one thread and die
+with the parent, so that neither SIGTERM nor SIGKILL of it leaves workers running). A
 worker that dies (``BrokenProcessPool``) does not end the sweep: the pool is
 rebuilt and the unfinished jobs are resubmitted, each at most ``retries``
 more times. With a scheduler address the same job function runs on a Dask
@@ -24,18 +24,13 @@ distributed cluster, with Dask's own ``retries``.
 from __future__ import annotations
 
 import copy
-import ctypes
 import hashlib
 import json
-import multiprocessing as mp
-import os
 import shutil
-import signal
-import sys
 import tempfile
 import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,10 +38,11 @@ from typing import Any
 
 import yaml
 
-from nanotune.cluster import run_tasks
 from nanotune.config.loader import load_data
 from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
+from nanotune.parallel.cluster import run_tasks
+from nanotune.parallel.pool import kill, process_pool
 from nanotune.report.html import write_report
 from nanotune.runs.budget import budget_into
 from nanotune.runs.export import export_into
@@ -57,9 +53,6 @@ from nanotune.runs.robust import robust_into
 from nanotune.runs.simulate import simulate_into
 from nanotune.sweep.spec import SweepSpec, get_path
 from nanotune.system import portable_data
-
-PR_SET_PDEATHSIG = 1
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
 @dataclass
@@ -305,37 +298,6 @@ def payloads(jobs: list[Job], spec: SweepSpec, jobs_dir: Path, base_dir: Path) -
             for j in jobs if j.data is not None}
 
 
-def _die_with_parent() -> None:
-    """Worker initializer: on Linux, be killed (SIGKILL) when the parent process dies, and ignore Ctrl-C."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL("libc.so.6", use_errno=True)
-            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        except OSError:  # pragma: no cover - no glibc
-            pass
-    if os.getppid() == 1:  # the parent died before the request took effect
-        os._exit(1)
-
-
-def _pool(workers: int) -> ProcessPoolExecutor:
-    saved = {v: os.environ.get(v) for v in THREAD_VARS}
-    for v in THREAD_VARS:
-        os.environ[v] = "1"  # inherited by the spawned workers before they import numpy
-    try:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_die_with_parent)
-        # start the workers now, while the environment says one thread
-        list(pool.map(int, range(workers)))
-    finally:
-        for v, old in saved.items():
-            if old is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = old
-    return pool
-
-
 def run_local(todo: dict[str, dict], workers: int, retries: int, on_done) -> None:
     """Run payloads on a local process pool, surviving dead workers.
 
@@ -354,7 +316,7 @@ def run_local(todo: dict[str, dict], workers: int, retries: int, on_done) -> Non
     pending = dict(todo)
     pool = None
     while pending or pool is None:
-        pool = _pool(max(min(workers, len(pending)), 1))
+        pool = process_pool(max(min(workers, len(pending)), 1))
         broken = False
         try:
             futs = {pool.submit(run_job, p): jid for jid, p in pending.items()}
@@ -373,12 +335,12 @@ def run_local(todo: dict[str, dict], workers: int, retries: int, on_done) -> Non
                 if broken:
                     break
         except KeyboardInterrupt:
-            _kill(pool)
+            kill(pool)
             raise
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)
         if broken:
-            _kill(pool)
+            kill(pool)
             for jid in list(pending):
                 attempts[jid] += 1
                 if attempts[jid] > retries:
@@ -386,14 +348,6 @@ def run_local(todo: dict[str, dict], workers: int, retries: int, on_done) -> Non
                     on_done({"job": jid, "sha256": p["sha256"], "overrides": p["overrides"], "status": "error",
                              "requirements": {}, "metrics": {}, "elapsed_s": 0.0,
                              "message": f"worker died {attempts[jid]} times"})
-
-
-def _kill(pool: ProcessPoolExecutor) -> None:
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        try:
-            proc.kill()
-        except Exception:  # noqa: BLE001
-            pass
 
 
 def run_dask(todo: dict[str, dict], address: str | Any, retries: int, on_done) -> None:

@@ -16,13 +16,13 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from nanotune.cluster import scheduler_address
 from nanotune.config.loader import load_config, load_data
 from nanotune.config.messages import validation_error
 from nanotune.config.overrides import set_path
 from nanotune.config.yamlio import read_yaml_mapping
 from nanotune.errors import ConfigError
 from nanotune.io.results import check_replaceable, is_results_folder, to_jsonable, write_marker
+from nanotune.parallel.cluster import scheduler_address
 from nanotune.report.figures import save_figure
 from nanotune.report.html import write_report
 from nanotune.report.sweepplots import plot_scatter

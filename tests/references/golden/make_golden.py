@@ -18,10 +18,10 @@ ROOT = HERE.parents[2]
 KEYS = ("stable", "f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "modulus_margin", "rms_m")
 
 
-def figures(config: Path) -> dict:
-    """The headline figures of every controller of a config (SI units)."""
+def figures(config: Path, names: list[str] | None = None) -> dict:
+    """The headline figures of the named controllers of a config (default all; SI units)."""
     system = build_system(load_config(config).config)
-    doc = budget_json(analyse_config(system), system)
+    doc = budget_json(analyse_config(system, names), system)
     return {name: {k: c[k] for k in KEYS} for name, c in doc["controllers"].items()}
 
 

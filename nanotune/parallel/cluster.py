@@ -52,6 +52,14 @@ def client_for(address: str | Any) -> Iterator[Any]:
             client.close()
 
 
+def _one_blas_thread(fn: Callable, *args):
+    """Run a task with the worker's BLAS on one thread (as in the local pool; see :mod:`.pool`)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return fn(*args)
+
+
 def run_tasks(address: str | Any, fn: Callable, args: list[tuple], name: str,
               on_done: Callable | None = None, retries: int = 0, on_error: Callable | None = None,
               keys: list[str] | None = None) -> tuple[dict[int, Any], bool]:
@@ -62,7 +70,7 @@ def run_tasks(address: str | Any, fn: Callable, args: list[tuple], name: str,
     address : str or distributed.Client
         Scheduler address or a client.
     fn : callable
-        A picklable (module-level) function.
+        A picklable (module-level) function; it runs with the worker's BLAS on one thread.
     args : list of tuple
         One argument tuple per task.
     name : str
@@ -90,7 +98,8 @@ def run_tasks(address: str | Any, fn: Callable, args: list[tuple], name: str,
     keys = keys or [f"{name}-{run}-{i}" for i in range(len(args))]
     out: dict[int, Any] = {}
     with client_for(address) as client:
-        futs = [client.submit(fn, *a, key=k, pure=False, retries=retries) for a, k in zip(args, keys, strict=True)]
+        futs = [client.submit(_one_blas_thread, fn, *a, key=k, pure=False, retries=retries)
+                for a, k in zip(args, keys, strict=True)]
         index = {fu.key: i for i, fu in enumerate(futs)}
         try:
             for fu in as_completed(futs):

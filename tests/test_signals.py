@@ -1,0 +1,124 @@
+"""Every process pool against the terminal's Ctrl-C and a kill -9 (nanotune.parallel.pool).
+
+The terminal sends SIGINT to the whole process group: the command keeps what has finished, writes it
+marked ``"interrupted": true`` and exits 130, and no process prints a traceback, also when the workers
+are still importing. A ``kill -9`` of the command leaves no worker behind. Each test waits for a state
+(workers started, a progress line), never for a time.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from .conftest import PAPER
+
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux signals")]
+
+SMALL = ["--set", "analysis.grid.points=300"]
+COMMANDS = {
+    "optimize": ["optimize", str(PAPER), *SMALL, "--starts", "6", "--workers", "2", "--gradient", "fd"],
+    "robust": ["robust", str(PAPER), *SMALL, "--samples", "4000", "--workers", "2", "--min-stable", "0"],
+}
+DOC = {"optimize": "optimize.json", "robust": "robust.json"}
+
+
+def _spawned_workers(pid: int) -> list[int]:
+    """The pool workers among the children of ``pid`` (not the resource tracker), from /proc."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{d}/cmdline", "rb") as fh:
+                cmd = fh.read()
+        except (FileNotFoundError, ProcessLookupError, IndexError, ValueError):
+            continue
+        if ppid == pid and b"spawn_main" in cmd:
+            out.append(int(d))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _wait_for(cond, what: str, proc, limit_s: float = 240.0):
+    """Poll a condition (a state, not a duration); the limit only stops a broken run from hanging the suite."""
+    t0 = time.monotonic()
+    while not cond():
+        assert proc.poll() is None, f"the command ended before {what}"
+        assert time.monotonic() - t0 < limit_s, f"never saw {what}"
+        time.sleep(0.02)
+
+
+def _start(args, out, tmp_path):
+    err = open(tmp_path / "stderr.txt", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "nanotune", *args, "--out", str(out)], stdout=err,
+                            stderr=subprocess.STDOUT, start_new_session=True, text=True)
+    return proc, tmp_path / "stderr.txt"
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+@pytest.mark.parametrize("when", ["importing", "running"])
+def test_ctrl_c_to_the_group_keeps_the_result(tmp_path, command, when):
+    out = tmp_path / "o"
+    proc, log = _start(COMMANDS[command], out, tmp_path)
+    try:
+        if when == "importing":  # as soon as both workers exist: they are still importing numpy
+            _wait_for(lambda: len(_spawned_workers(proc.pid)) >= 2, "two workers", proc)
+        else:  # once the workers report progress
+            marker = "start 1:" if command == "optimize" else "] robust: "  # piped: a line every 10 s
+            _wait_for(lambda: marker in log.read_text() and len(_spawned_workers(proc.pid)) >= 2, "progress", proc)
+        workers = _spawned_workers(proc.pid)
+        os.killpg(proc.pid, signal.SIGINT)  # what the terminal's Ctrl-C does
+        rc = proc.wait(timeout=240)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    text = log.read_text()
+    assert "Traceback" not in text, text
+    assert "KeyboardInterrupt" not in text, text
+    assert rc == 130, text
+    if when == "importing" and not out.exists():  # nothing had finished: nothing is written
+        assert "interrupted" in text
+        return
+    doc = json.loads((out / DOC[command]).read_text())
+    assert doc["interrupted"] is True
+    if command == "robust":
+        assert 1 <= doc["samples"] < doc["samples_requested"] == 4000
+    else:
+        assert len(doc["starts"]) >= 1
+    _wait_for(lambda: not any(_alive(p) for p in workers), "the workers gone", proc=_Done(), limit_s=30)
+
+
+class _Done:
+    """A finished process for :func:`_wait_for`."""
+
+    def poll(self):
+        return None
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_kill_9_leaves_no_worker(tmp_path, command):
+    proc, log = _start(COMMANDS[command], tmp_path / "o", tmp_path)
+    try:
+        _wait_for(lambda: len(_spawned_workers(proc.pid)) >= 2, "two workers", proc)
+        workers = _spawned_workers(proc.pid)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        _wait_for(lambda: not any(_alive(p) for p in workers), "the workers gone", proc=_Done(), limit_s=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert not (tmp_path / "o").exists()
