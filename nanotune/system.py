@@ -199,8 +199,7 @@ def sampled_plant(cfg: Config, spec, plant: StateSpace | None = None) -> Sampled
     fl = cfg.filters
     filt = (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None)
     states = any(c.kind == "lqr" for c in cfg.controllers.values())  # a state feedback measures the states
-    return SampledPlant(plant, cfg.sampling.Ts, filt[:plant.C.shape[0]], cfg.analysis.domain,
-                        getattr(spec, "delay_s", 0.0), states)
+    return SampledPlant(plant, cfg.sampling.Ts, filt[:plant.C.shape[0]], cfg.analysis.domain, plant.delay_s, states)
 
 
 @dataclass(frozen=True)
@@ -308,6 +307,9 @@ class Analysis:
     repetitive : dict or None
         A repetitive plug-in's criteria (10) and (15), stability with the delay and design values
         (:func:`nanotune.analysis.repetitive.repetitive_figures`).
+    notes : dict
+        Why a figure is undefined (``nan``, reported as ``null``): figure name -> reason
+        (:func:`nanotune.analysis.metrics.figure_notes`).
     """
 
     name: str
@@ -330,6 +332,7 @@ class Analysis:
     above_nyquist: Budget | None = None
     above_nyquist_tail_m: float | None = None
     repetitive: dict | None = None
+    notes: dict = field(default_factory=dict)
 
     @property
     def error_kind(self) -> str:
@@ -338,8 +341,12 @@ class Analysis:
 
     @property
     def margin_figures(self) -> dict:
-        """``modulus_margin``, ``disk_margin`` (alpha), ``phase_margin_deg``, ``gain_margin_db`` (smallest)."""
-        pm, gm = metrics.smallest_margins(self.margins)
+        """``modulus_margin``, ``disk_margin`` (alpha), ``phase_margin_deg``, ``gain_margin_db`` (smallest).
+
+        A loop without a gain (phase) crossover has no phase (gain) margin: ``nan``, with the reason in
+        :attr:`notes`.
+        """
+        pm, gm = metrics.smallest_margins(self.margins, missing=float("nan"))
         return {"modulus_margin": self.modulus_margin, "disk_margin": self.disk_margin["alpha"],
                 "phase_margin_deg": pm, "gain_margin_db": gm}
 
@@ -356,6 +363,93 @@ def _point_fn(system: System, ctrl: DiscreteController):
         G_uy, G_ur = ctrl.freqresp(f_hz)
         return close_loop(system.sampled.response(f_hz), G_uy, G_ur)
     return at
+
+
+#: decades below the grid's first frequency where the loop is probed for crossings, and points per decade
+LOW_DECADES, PROBES_PER_DECADE = 6, 8
+#: decades above the grid's last frequency probed in the continuous domain (sampled domains: up to Nyquist)
+HIGH_DECADES = 3
+
+
+@dataclass(frozen=True)
+class FigureCurves:
+    """``T``, ``S`` and the loop gain on the figures' frequencies: the grid and the probes beyond it.
+
+    Margins, bandwidths and peaks are found wherever they are: the loop is evaluated below the
+    grid (:data:`LOW_DECADES` decades, :data:`PROBES_PER_DECADE` points each) and above it up to the
+    Nyquist frequency (a sampled loop's responses repeat beyond it) or :data:`HIGH_DECADES` decades
+    (continuous domain), and every crossing and peak there is bracketed and refined like one on the
+    grid. The budget integrates on the grid alone.
+
+    Attributes
+    ----------
+    f_hz : numpy.ndarray
+        Frequencies in Hz (the probes below, the grid, the probes above).
+    T, S, loop : numpy.ndarray
+        Closed-loop responses there (1).
+    grid : slice
+        Where the grid lies in the arrays.
+    """
+
+    f_hz: np.ndarray
+    T: np.ndarray
+    S: np.ndarray
+    loop: np.ndarray
+    grid: slice
+
+
+def probe_frequencies(system: System) -> tuple[np.ndarray, np.ndarray]:
+    """The frequencies (Hz) below and above the grid where the figures look for crossings and peaks.
+
+    Below: :data:`LOW_DECADES` decades at :data:`PROBES_PER_DECADE` points each. Above: up to the
+    Nyquist frequency in a sampled domain (the responses repeat beyond it), :data:`HIGH_DECADES`
+    decades in the continuous one; none when the grid reaches that far.
+
+    Parameters
+    ----------
+    system : System
+        The system (its grid and domain).
+
+    Returns
+    -------
+    low, high : numpy.ndarray
+        Ascending frequencies in Hz.
+    """
+    f = system.f_hz
+    lo = np.logspace(np.log10(f[0]) - LOW_DECADES, np.log10(f[0]), LOW_DECADES * PROBES_PER_DECADE + 1)[:-1]
+    top = f[-1] * 10.0 ** HIGH_DECADES if system.sampled.continuous else system.config.f_nyquist_hz * (1 - 1e-6)
+    n_hi = int(np.ceil(np.log10(top / f[-1]) * PROBES_PER_DECADE)) if top > f[-1] * (1 + 1e-9) else 0
+    hi = np.logspace(np.log10(f[-1]), np.log10(top), n_hi + 1)[1:] if n_hi else np.zeros(0)
+    return lo, hi
+
+
+def figure_curves(system: System, ctrl: DiscreteController, cl: ClosedLoop) -> FigureCurves:
+    """The closed loop on the grid extended by probes below and above it (see :class:`FigureCurves`).
+
+    Parameters
+    ----------
+    system : System
+        Controller-independent part.
+    ctrl : DiscreteController
+        The controller.
+    cl : ClosedLoop
+        The closed loop on the grid.
+
+    Returns
+    -------
+    FigureCurves
+        The curves.
+    """
+    f = system.f_hz
+    lo, hi = probe_frequencies(system)
+    ext = _point_fn(system, ctrl)(np.concatenate([lo, hi]))
+    k = lo.size
+
+    def cat(a, b):
+        return np.concatenate([b[:k], a, b[k:]])
+
+    return FigureCurves(np.concatenate([lo, f, hi]), cat(cl.T, ext.T), cat(cl.S, ext.S), cat(cl.loop, ext.loop),
+                        slice(k, k + f.size))
 
 
 def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bool = True,
@@ -388,18 +482,23 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     poles = closed_loop_poles(system.sampled, ctrl, system.plant_d)
     rho = stability_radius(poles, system.Ts, system.sampled.continuous)
     at = _point_fn(system, ctrl) if refine else None
+    fc = figure_curves(system, ctrl, cl)
+    fx = fc.f_hz
     db = metrics._db
-    t_db, s_db = db(cl.T), db(cl.S)
+    t_db, s_db = db(fc.T), db(fc.S)
     fT = (lambda x: float(db(at(x).T)[0])) if at else None
     fS = (lambda x: float(db(at(x).S)[0])) if at else None
-    f3 = metrics.first_crossing(f, t_db, -3.0, falling=True, fn=fT)
-    bs = metrics.first_crossing(f, s_db, -3.0, falling=False, fn=fS)
-    tp, _ = metrics.peak_db(f, t_db, fT)
-    spk, _ = metrics.peak_db(f, s_db, fS)
+    f3 = metrics.first_crossing(fx, t_db, -3.0, falling=True, fn=fT)
+    bs = metrics.first_crossing(fx, s_db, -3.0, falling=False, fn=fS)
+    tp, _ = metrics.peak_db(fx, t_db, fT)
+    spk, _ = metrics.peak_db(fx, s_db, fS)
     s1 = abs(metrics.value_at(f, cl.S, S_FREQ_HZ))
-    mg = metrics.margins(f, cl.loop, (lambda x: at(x).loop) if at else None)
-    dm = metrics.disk_margin(f, cl.loop, (lambda x: at(x).loop) if at else None)
-    mm = metrics.modulus_margin(f, cl.loop, (lambda x: at(x).loop) if at else None)
+    fL = (lambda x: at(x).loop) if at else None
+    mg = metrics.margins(fx, fc.loop, fL)
+    mg += metrics.asymptotic_crossings(fx, fc.loop)
+    dm = metrics.disk_margin(fx, fc.loop, fL)
+    mm = metrics.modulus_margin(fx, fc.loop, fL)
+    notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg)
     bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
     bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
@@ -411,7 +510,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
         stable = stable and rc["stable"]
         rho = max(rho, rc.get("spectral_radius", rho))
     return Analysis(name, ctrl, stable, rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
-                    system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc)
+                    system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc, notes)
 
 
 #: the continuous error above the Nyquist frequency is integrated up to this multiple of it

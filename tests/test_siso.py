@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.signal
 from typer.testing import CliRunner
 
@@ -50,11 +51,15 @@ def test_plant_forms_agree():
 
 
 def test_xy_plant_is_realised_without_the_polynomial():
-    """The 11th-order XY plant: balanced section realisation, accurate to machine precision."""
+    """The 11th-order XY plant: a section realisation (the states the weights use, named), well conditioned once
+    balanced as every solver balances it, and accurate to machine precision."""
     cfg = load_config(ANTONIAK).config
     P = build_plant(cfg.plant)
     assert P.n == 11
-    assert np.linalg.cond(P.A) < 1e4
+    assert len(P.states) == 11
+    assert P.states[0].startswith("s1.x [section 1: pole pair 17.17 Hz")
+    Ab, _ = scipy.linalg.matrix_balance(P.A, permute=False, separate=True)
+    assert np.linalg.cond(Ab) < 1e4
     f = np.logspace(0, 3.6, 40)
     s = 2j * np.pi * f
     H = cfg.plant.gain * np.prod([np.polyval(sec.num, s) / np.polyval(sec.den, s) for sec in cfg.plant.sections], axis=0)

@@ -42,55 +42,16 @@ import numpy as np
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
 from nanotune.noise.locations import LOCATIONS
-from nanotune.plant.statespace import StateSpace, freqresp, freqresp_matrices, zoh_matrices
+from nanotune.plant.statespace import (
+    StateSpace,
+    delay_states,
+    freqresp,
+    freqresp_matrices,
+    zoh_matrices,
+    zoh_with_delay,
+)
 
 DOMAINS = ("hybrid", "discrete", "continuous")
-
-
-def zoh_with_delay(A: np.ndarray, B: np.ndarray, Ts: float, delay: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """ZOH discretisation of ``x' = A x + B u(t - delay)``, augmented with the delayed inputs.
-
-    With ``delay = l Ts - m Ts`` (``l >= 1`` integer, ``0 <= m < 1``),
-    ``x[k+1] = Phi x[k] + G1 u[k-l] + G2 u[k-l+1]``; the past inputs become
-    states (Franklin, Powell and Workman, Sec. 4.3.4).
-
-    Parameters
-    ----------
-    A, B : numpy.ndarray
-        Continuous system (one input).
-    Ts : float
-        Sample time in s.
-    delay : float
-        Input delay in s (> 0).
-
-    Returns
-    -------
-    Phi, Gamma : numpy.ndarray
-        Augmented discrete system, states ``[x, u[k-l], ..., u[k-1]]``.
-    l : int
-        Number of delay states.
-    """
-    n = A.shape[0]
-    ell = int(np.ceil(delay / Ts - 1e-12))
-    m = ell - delay / Ts
-    Phi, _ = zoh_matrices(A, B, Ts)
-    _, G2 = zoh_matrices(A, B, m * Ts) if m > 0 else (None, np.zeros_like(B))
-    Pm, Gm = zoh_matrices(A, B, (1 - m) * Ts)
-    G1 = (zoh_matrices(A, np.zeros_like(B), m * Ts)[0] if m > 0 else np.eye(n)) @ Gm
-    N = n + ell
-    Pa = np.zeros((N, N))
-    Ga = np.zeros((N, 1))
-    Pa[:n, :n] = Phi
-    Pa[:n, n:n + 1] = G1  # u[k-l]
-    if ell >= 2:
-        Pa[:n, n + 1:n + 2] += G2
-        for j in range(ell - 1):
-            Pa[n + j, n + j + 1] = 1.0
-        Ga[N - 1, 0] = 1.0
-    else:
-        Ga[:n] = G2
-        Ga[n, 0] = 1.0
-    return Pa, Ga, ell
 
 
 @dataclass(frozen=True)
@@ -210,7 +171,7 @@ class SampledPlant:
                 ell = int(round(self.delay_s / self.Ts))
                 if abs(ell * self.Ts - self.delay_s) > 1e-9 * self.Ts:
                     raise ModelError("the delay of a discrete plant must be a whole number of samples")
-                return _delay_states(StateSpace(P.A, P.B, C, D, self.Ts), ell)
+                return delay_states(StateSpace(P.A, P.B, C, D, self.Ts), ell)
             return StateSpace(P.A, P.B, C, D, self.Ts)
         aug = self.augmented()
         if self.continuous:
@@ -268,21 +229,6 @@ class SampledPlant:
             H = freqresp_matrices(d.A, d.B, d.C, d.D, z)[:, :, 0]
             Px, Pm = H[:, 0], H[:, 1:]
         return PlantResponse(f_hz, G, F, Px, Pm, self.ny)
-
-
-def _delay_states(P: StateSpace, ell: int) -> StateSpace:
-    """A discrete plant with ``ell`` samples of input delay as extra states."""
-    n = P.n
-    N = n + ell
-    A = np.zeros((N, N))
-    A[:n, :n] = P.A
-    A[:n, n:n + 1] = P.B
-    for j in range(ell - 1):
-        A[n + j, n + j + 1] = 1.0
-    B = np.zeros((N, 1))
-    B[N - 1, 0] = 1.0
-    C = np.hstack([P.C, np.zeros((P.C.shape[0], ell))])
-    return StateSpace(A, B, C, np.zeros_like(P.D), P.Ts)
 
 
 @dataclass(frozen=True)

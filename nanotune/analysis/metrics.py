@@ -365,7 +365,7 @@ NO_CROSSING_PM_DEG = 180.0
 NO_CROSSING_GM_DB = 100.0
 
 
-def smallest_margins(crossings: list[dict]) -> tuple[float, float]:
+def smallest_margins(crossings: list[dict], missing: float | None = None) -> tuple[float, float]:
     """The smallest phase margin (deg) and gain margin (dB) over every crossing of :func:`margins`.
 
     The phase margin of a crossing is its angular distance from -1, ``|180 deg + arg L|``
@@ -374,11 +374,113 @@ def smallest_margins(crossings: list[dict]) -> tuple[float, float]:
     in dB: a crossover where ``|L| > 1`` (a conditionally stable loop at low frequency) tolerates a
     gain *reduction* of that much. Each crossing's signed margin is in :func:`margins`. A loop without a gain
     crossover has :data:`NO_CROSSING_PM_DEG`, one without a phase crossover
-    :data:`NO_CROSSING_GM_DB` (finite, so that a constraint on it stays finite).
+    :data:`NO_CROSSING_GM_DB` (finite, so that a constraint on it stays finite), unless ``missing`` is given
+    (a report's ``nan``: the figure does not exist).
     """
     pm = [abs(m["margin_deg"]) for m in crossings if m["type"] == "phase_margin"]
     gm = [abs(m["margin_db"]) for m in crossings if m["type"] == "gain_margin"]
-    return (min(pm) if pm else NO_CROSSING_PM_DEG), (min(gm) if gm else NO_CROSSING_GM_DB)
+    no_pm = NO_CROSSING_PM_DEG if missing is None else missing
+    no_gm = NO_CROSSING_GM_DB if missing is None else missing
+    return (min(pm) if pm else no_pm), (min(gm) if gm else no_gm)
+
+
+#: a loop whose log-magnitude slope stays within this of constant over the last probed decade is asymptotic there
+ASYMPTOTE_SLOPE_TOL = 0.05
+#: ... and whose phase moves less than this (deg)
+ASYMPTOTE_PHASE_TOL_DEG = 2.0
+
+
+def _asymptote(f: np.ndarray, loop: np.ndarray, end: int) -> tuple[float, float] | None:
+    """``(slope, |L|)`` of ``log |L|`` in ``log f`` over the last decade at one end (``0`` low, ``-1`` high).
+
+    ``None`` unless the loop is asymptotic there (a constant slope and phase over two half-decades).
+    """
+    lf = np.log10(f)
+    sel = lf <= lf[0] + 1.0 if end == 0 else lf >= lf[-1] - 1.0
+    idx = np.nonzero(sel)[0]
+    if idx.size < 4:
+        return None
+    mag = np.log10(np.maximum(np.abs(loop[idx]), 1e-300))
+    ph = np.unwrap(np.angle(loop[idx]))
+    half = idx.size // 2
+    s1 = (mag[half] - mag[0]) / (lf[idx[half]] - lf[idx[0]])
+    s2 = (mag[-1] - mag[half]) / (lf[idx[-1]] - lf[idx[half]])
+    if abs(s1 - s2) > ASYMPTOTE_SLOPE_TOL or np.degrees(np.ptp(ph)) > ASYMPTOTE_PHASE_TOL_DEG:
+        return None
+    k = 0 if end == 0 else -1
+    return float(s1 if end == 0 else s2), float(abs(loop[idx[k]]))
+
+
+def asymptotic_crossings(f: np.ndarray, loop: np.ndarray) -> list[dict]:
+    """Gain crossovers beyond the probed frequencies, from the loop's asymptote (``extrapolated: true``).
+
+    Below the lowest frequency a loop with ``|L| < 1`` whose magnitude still rises towards DC along a
+    settled asymptote ``|L| = |L_0| (f/f_0)^s`` (``s < 0``, constant phase) crosses 0 dB at
+    ``f_c = f_0 |L_0|^(-1/s)`` with the phase of ``L_0``; likewise above the highest frequency for a loop
+    with ``|L| > 1`` falling along its asymptote.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz (the figures' frequencies, probes included).
+    loop : numpy.ndarray
+        Loop gain there (negative-feedback form).
+
+    Returns
+    -------
+    list of dict
+        Zero, one or two ``phase_margin`` entries as :func:`margins`, with ``extrapolated: true``.
+    """
+    out = []
+    for end, below in ((0, True), (-1, False)):
+        a = _asymptote(f, loop, end)
+        if a is None:
+            continue
+        slope, m0 = a
+        if below and m0 < 1 and slope < -ASYMPTOTE_SLOPE_TOL or not below and m0 > 1 and slope < -ASYMPTOTE_SLOPE_TOL:
+            fc = float(f[end] * m0 ** (-1.0 / slope))
+            out.append({"type": "phase_margin", "frequency_hz": fc, "margin_deg": signed_phase_margin_deg(
+                loop[end] / abs(loop[end])), "extrapolated": True})
+    return out
+
+
+def figure_notes(f: np.ndarray, t_db: np.ndarray, s_db: np.ndarray, loop: np.ndarray, f3db_hz: float,
+                 bandwidth_s_hz: float, crossings: list[dict]) -> dict:
+    """Why a bandwidth or a margin does not exist: figure name -> one line, for each one that is ``nan``.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz searched (the grid with the probes beyond it).
+    t_db, s_db : numpy.ndarray
+        ``|T|``, ``|S|`` in dB there.
+    loop : numpy.ndarray
+        The loop gain there.
+    f3db_hz, bandwidth_s_hz : float
+        The bandwidths found (``nan`` if none).
+    crossings : list of dict
+        :func:`margins` (and :func:`asymptotic_crossings`).
+
+    Returns
+    -------
+    dict
+        Keys among ``f3db_hz``, ``bandwidth_s_hz``, ``phase_margin_deg``, ``gain_margin_db``.
+    """
+    span = f"{f[0]:.3g} to {f[-1]:.4g} Hz"
+    out = {}
+    if not np.isfinite(f3db_hz):
+        out["f3db_hz"] = (f"|T| is below -3 dB at every frequency from {span} (its DC gain is {t_db[0]:.3g} dB)"
+                          if t_db[0] < -3.0 else f"|T| does not fall through -3 dB from {span}")
+    if not np.isfinite(bandwidth_s_hz):
+        out["bandwidth_s_hz"] = (f"|S| is above -3 dB at every frequency from {span}" if s_db[0] > -3.0
+                                 else f"|S| does not rise through -3 dB from {span}")
+    mag = np.abs(loop)
+    if not any(c["type"] == "phase_margin" for c in crossings):
+        side = "below" if np.all(mag < 1) else "above" if np.all(mag > 1) else "on both sides of"
+        out["phase_margin_deg"] = f"no gain crossover: |L| stays {side} 1 from {span}"
+    if not any(c["type"] == "gain_margin" for c in crossings):
+        out["gain_margin_db"] = f"no phase crossover: arg L does not reach -180 deg where |L| > -160 dB, from {span}"
+    return out
 
 
 def margin_figures(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dict:

@@ -259,10 +259,12 @@ class TransferFunctionPlantSpec(TransferFunctionForm):
 
 
 class StateSpacePlantSpec(Spec):
-    """``plant.kind: state_space`` -- ``A, B, C, D`` (SI units).
+    """``plant.kind: state_space`` -- ``A, B, C, D`` (SI units), used exactly as written.
 
     Output 0 is the position, an optional output 1 the actuator current.
     ``Ts`` (s) for a discrete plant, ``delay_s``, ``V_s`` as for ``transfer_function``.
+    The states are the user's: weights (``Q``, ``W``, ``q``, ``qn``) and state-feedback gains act on
+    them in their order and units; balancing is internal and never changes them.
     """
 
     kind: Literal["state_space"]
@@ -273,12 +275,17 @@ class StateSpacePlantSpec(Spec):
     Ts: PositiveFloat | None = Field(None, description="sample time in s for a discrete plant")
     delay_s: NonNegativeFloat = Field(0.0, description="input delay, s")
     V_s: PositiveFloat | None = Field(None, description="actuator limit, in the plant's input unit (V)")
+    states: tuple[Annotated[str, Field(min_length=1, max_length=80)], ...] | None = Field(
+        None, description="names of the states with units, e.g. [\"x [m]\", \"v [m/s]\"] (default x1 ... xn): the "
+                          "weights and a state feedback's gains act on these states, as written")
 
     @model_validator(mode="after")
     def _shapes(self) -> StateSpacePlantSpec:
         n = len(self.A)
         if n == 0 or any(len(r) != n for r in self.A):
             raise ValueError("A must be square and non-empty")
+        if self.states is not None and len(self.states) != n:
+            raise PathError("states", f"expected {n} names, one per state (got {len(self.states)})")
         if len(self.B) != n or any(len(r) != 1 for r in self.B):
             raise ValueError(f"B must be {n} x 1 (one input)")
         if not 1 <= len(self.C) <= 2 or any(len(r) != n for r in self.C):
@@ -732,15 +739,28 @@ class ModelReductionSpec(Spec):
 class StateFeedbackSpec(Spec):
     """Weights common to ``lqr`` and ``lqg``: a discrete LQR on the ZOH-discretised design model.
 
-    The states are those of the design model: the plant's realisation in
-    the order ``nanotune describe`` lists, or with ``model.order`` the
-    balanced states ordered by Hankel singular value (largest first).
+    The states are those of the design model: the plant's own states as written (a ``state_space``
+    plant's ``x``, the section states of a ``transfer_function``, each mode's displacement and
+    velocity of a ``modal`` plant), in the order ``nanotune describe`` lists, or with
+    ``model.order`` the balanced states ordered by Hankel singular value (largest first). An input
+    delay adds the past inputs ``u[k-l] ... u[k-1]`` as further states of the design model (MATLAB's
+    ``absorbDelay``); ``Q``, ``N`` and ``W`` are given on the plant's states and carry no weight on
+    them (a full ``n + l`` matrix weighs them too).
+    ``weights: continuous`` reads ``Q``, ``R``, ``N`` as the weights of ``int x'Qx + 2x'Nu + u'Ru dt``
+    (MATLAB ``lqrd``) and ``W``, ``V`` as continuous intensities (MATLAB ``kalmd``: ``Wd = int e^{At} G W
+    G' e^{A't} dt``, ``Vd = V/Ts``); ``discrete`` (default) as MATLAB ``dlqr``/``dlqe``.
     """
 
+    weights: Literal["discrete", "continuous"] = Field(
+        "discrete", description="discrete (dlqr/dlqe) or continuous (lqrd/kalmd) weights; continuous needs a "
+                                "continuous plant")
     Q: Union[tuple[DiagEntry, ...], Matrix] = Field(
-        description="state weight of sum x'Qx + u'Ru: its diagonal (one entry per design-model state, "
+        description="state weight of sum x'Qx + 2x'Nu + u'Ru: its diagonal (one entry per design-model state, "
                     "each a number >= 0 or {value, vary, min, max}) or the full symmetric matrix")
     R: WeightValue = Field(description="input weight, 1/V^2 (a number or {value, vary, min, max})")
+    N: tuple[Real, ...] | None = Field(
+        None, description="cross weight of 2 x'Nu (MATLAB dlqr's N), one entry per design-model state, V^-1 per "
+                          "state unit; [Q, N; N', R] must be positive semidefinite")
     integrator: WeightValue | None = Field(
         None, description="weight on an integrator state z[k+1] = z[k] + Ts (x_d - x_meas), 1/(m s)^2; "
                           "the reference then enters through the steady state (as lqg_i), not through N")
@@ -773,9 +793,16 @@ class LqgSpec(StateFeedbackSpec):
 
     kind: Literal["lqg"]
     W: Union[tuple[DiagEntry, ...], Matrix] = Field(
-        description="process-noise covariance: its diagonal (one entry per design-model state) or the full matrix")
+        description="process-noise covariance: its diagonal (one entry per design-model state, or per column of G) "
+                    "or the full matrix")
     V: Union[WeightValue, tuple[WeightValue, ...]] = Field(
         description="measurement-noise covariance per measured output (m^2, A^2)")
+    G: Matrix | None = Field(
+        None, description="process-noise input matrix of x[k+1] = Phi x + Gamma u + G w (MATLAB dlqe's G), design-model "
+                          "states x noise inputs; default the identity (noise on every state)")
+    noise_cross: Matrix | None = Field(
+        None, description="cross covariance E[w v'] of process and measurement noise (MATLAB kalman's N), noise "
+                          "inputs x measured outputs; discrete weights only")
     estimator: Literal["predictor", "current"] = Field("predictor", description="predictor or current form")
 
 

@@ -20,11 +20,11 @@ from nanotune.config.schema import (
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
 from nanotune.design.hinf import HINF_EXTRA, design_mixsyn, hinf_available
-from nanotune.design.lqgi import design_kalman, design_lqg_i
+from nanotune.design.lqgi import LqgIDesigner, design_lqg_i
 from nanotune.design.siso import build_siso
 from nanotune.design.statefb import design_lqg, design_lqr
 from nanotune.errors import DesignError
-from nanotune.plant.statespace import StateSpace, zoh_matrices
+from nanotune.plant.statespace import StateSpace
 
 
 def lqg_weights(spec: LqgISpec) -> dict:
@@ -99,11 +99,11 @@ def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = Fals
                 "discretization": ds.method}
         if isinstance(spec, CascadeSpec):
             return design_cascade(cur_d, pos_d, Tsd, plant.C.shape[0], kind="cascade", info=info)
-        kf = design_kalman(plant, np.array(spec.kalman.qn), np.array(spec.kalman.rn), Ts)
-        Phi, Gam = zoh_matrices(plant.A, plant.B, Ts)
-        est = estimator_matrices(Phi, Gam, plant.C, kf, spec.kalman.estimator)
+        model = LqgIDesigner(plant, Ts)  # its Kalman model (with an input delay, the delayed inputs as states)
+        kf = model.kalman(np.array(spec.kalman.qn), np.array(spec.kalman.rn))
+        est = estimator_matrices(model.Phi, model.Gam, model.C, kf, spec.kalman.estimator)
         info.update({"L": kf.L, "M": kf.M, "kf_residual": kf.residual, "kf_rho": kf.rho,
                      "estimator": spec.kalman.estimator})
         return design_cascade(cur_d, pos_d, Ts, plant.C.shape[0], estimator=est,
-                              C_current=plant.C[1:2], kind="cascade_kf", info=info)
+                              C_current=model.C[1:2], kind="cascade_kf", info=info)
     raise DesignError(f"unsupported controller spec {type(spec).__name__}")

@@ -272,8 +272,9 @@ def estimator_matrices(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, kf: Ka
     if form == "predictor":
         return EstimatorMatrices(Phi - kf.L @ C, kf.L, Gamma, np.eye(n), np.zeros((n, C.shape[0])), form)
     if form == "current":
-        IMC = np.eye(n) - kf.M @ C
-        return EstimatorMatrices(Phi @ IMC, Phi @ kf.M, Gamma, IMC, kf.M, form)
+        # the prediction x[k+1|k] runs as in the predictor form (L = Phi M without a noise cross
+        # covariance); the law uses x[k|k] = (I - M C) x[k|k-1] + M y[k]
+        return EstimatorMatrices(Phi - kf.L @ C, kf.L, Gamma, np.eye(n) - kf.M @ C, kf.M, form)
     raise ValueError(f"unknown estimator form {form!r}")
 
 

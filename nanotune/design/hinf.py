@@ -26,6 +26,7 @@ import importlib.util
 import warnings
 
 import numpy as np
+import scipy.linalg
 
 from nanotune.config.schema import MixsynSpec, WeightShapeSpec, WeightTfSpec
 from nanotune.design.cascade import discretize_ss
@@ -137,17 +138,23 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
         import slycot.exceptions
     except ImportError:
         raise DesignError(HINF_EXTRA) from None
-    pos = StateSpace(plant.A, plant.B, plant.C[:1], plant.D[:1], plant.Ts)
-    if Ts is not None:
+    pos = StateSpace(plant.A, plant.B, plant.C[:1], plant.D[:1], plant.Ts, delay_s=plant.delay_s)
+    if Ts is not None:  # the sampled model carries the input delay as states
         m = design_model(pos, Ts, spec.model.order)
         A, B, C, D = w_plane(m.Phi, m.Gamma, m.C, pos.D, Ts)
     else:
         if plant.Ts is not None:
             raise DesignError("synthesis: continuous needs a continuous plant model")
+        if plant.delay_s > 0:
+            raise DesignError("synthesis: continuous cannot include the plant's input delay (a pure delay has no "
+                              "finite-order model): use synthesis: sampled, which carries it exactly")
         A, B, C, D = pos.A, pos.B, pos.C, pos.D
         if spec.model.order is not None and spec.model.order < plant.n:
             red = balanced_truncation(A, B, C, D, spec.model.order)
             A, B, C, D = red.A, red.B, red.C, red.D
+    # SLICOT's synthesis is sensitive to the scaling of the states: balance them (a similarity, exact)
+    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    B, C = B / sc[:, None], C * sc[None, :]
     G = control.ss(A, B, C, D)
     w1 = weight_tf(spec.W1)
     ws = [control.tf(*w1)]

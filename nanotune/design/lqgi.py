@@ -19,38 +19,11 @@ from nanotune.design.riccati import (
     dare_gain_vjp,
     dlqr_cross,
     kalman_discrete,
-    kalmd,
     process_noise_integral,
     van_loan_cost,
 )
 from nanotune.errors import DesignError
-from nanotune.plant.statespace import StateSpace, steady_state, zoh_matrices
-
-
-def design_kalman(plant: StateSpace, qn: np.ndarray, rn: np.ndarray, Ts: float):
-    """Kalman filter of the plant with diagonal continuous weights (``kalmd``).
-
-    Parameters
-    ----------
-    plant : StateSpace
-        Continuous plant with outputs ``[x, i]``.
-    qn : numpy.ndarray
-        Diagonal of ``Qn`` (one entry per plant state, state units squared per s).
-    rn : numpy.ndarray
-        Diagonal of ``Rn`` (m^2 s, A^2 s); ``Rd = Rn/Ts``.
-    Ts : float
-        Sample time in s.
-
-    Returns
-    -------
-    KalmanDesign
-        The checked filter.
-    """
-    qn = np.asarray(qn, dtype=float)
-    rn = np.asarray(rn, dtype=float)
-    if qn.shape != (plant.n,) or rn.shape != (plant.C.shape[0],):
-        raise DesignError(f"Kalman weights need qn of length {plant.n} and rn of length {plant.C.shape[0]}")
-    return kalmd(plant.A, plant.C, np.diag(qn), np.diag(rn), Ts)
+from nanotune.plant.statespace import StateSpace, delay_samples, steady_state, zoh_matrices, zoh_with_delay
 
 
 class LqgIDesigner:
@@ -82,14 +55,33 @@ class LqgIDesigner:
         for i in range(na + 1):
             W = np.zeros((na + 1, na + 1))
             W[i, i] = 1.0
-            Phi_a, Gam_a, Qd, Rd, Nd = van_loan_cost(Aa, Ba, W[:na, :na], W[na:, na:], Ts)
+            _, _, Qd, Rd, Nd = van_loan_cost(Aa, Ba, W[:na, :na], W[na:, na:], Ts)
             basis.append(np.block([[Qd, Nd], [Nd.T, Rd]]))
-        self._lqr_basis = np.array(basis)  # (na+1, na+1, na+1): state weights then R
-        self.Phi_a, self.Gam_a = Phi_a, Gam_a
-        self._kf_basis = np.array([process_noise_integral(A, np.diag(np.eye(n)[i]), Ts) for i in range(n)])
-        self.Phi, self.Gam = zoh_matrices(A, b, Ts)
-        self.C = C
+        kf_basis = [process_noise_integral(A, np.diag(np.eye(n)[i]), Ts) for i in range(n)]
         self.X, self.U = steady_state(A, b, C[0])
+        # an input delay: the delayed inputs u[k-l] ... u[k-1] are states of both design models
+        # (after the plant's, before the integrator); the continuous weights carry none on them
+        ell = delay_samples(plant.delay_s, Ts)[0] if plant.delay_s > 0 else 0
+        self.ell, self.nd = ell, n + ell
+        if ell:
+            Pw, Gw, _ = zoh_with_delay(Aa, Ba, Ts, plant.delay_s)  # states [x, z_I, u history]
+            self.Phi, self.Gam, _ = zoh_with_delay(A, b, Ts, plant.delay_s)
+            self.X = np.concatenate([self.X, np.full(ell, self.U)])
+        else:
+            Pw, Gw = zoh_matrices(Aa, Ba, Ts)
+            self.Phi, self.Gam = zoh_matrices(A, b, Ts)
+        nd = self.nd
+        perm = [*range(n), *range(n + 1, n + 1 + ell), n]  # -> [x, u history, z_I]
+        self.Phi_a, self.Gam_a = Pw[np.ix_(perm, perm)], Gw[perm]
+        where = [*range(n), nd, nd + 1]  # x, z_I and u of a basis block in the padded layout
+        big = np.zeros((na + 1, nd + 2, nd + 2))
+        for i, Bi in enumerate(basis):
+            big[i][np.ix_(where, where)] = Bi
+        self._lqr_basis = big  # (na+1, nd+2, nd+2): state weights then R
+        kb = np.zeros((n, nd, nd))
+        kb[:, :n, :n] = np.array(kf_basis)
+        self._kf_basis = kb
+        self.C = np.hstack([C, np.zeros((C.shape[0], ell))])
         self._last_lqr: tuple = (None, None)
         self._last_kf: tuple = (None, None)
 
@@ -108,7 +100,7 @@ class LqgIDesigner:
         LqrDesign
             The checked design.
         """
-        na = self.n + 1
+        na = self.nd + 1
         W = np.tensordot(np.append(q, R), self._lqr_basis, axes=1)
         W = 0.5 * (W + W.T)
         Qd, Nd, Rd = W[:na, :na], W[:na, na:], W[na:, na:]
@@ -130,6 +122,9 @@ class LqgIDesigner:
         KalmanDesign
             The checked filter.
         """
+        qn, rn = np.asarray(qn, dtype=float), np.asarray(rn, dtype=float)
+        if qn.shape != (self.n,) or rn.shape != (self.C.shape[0],):
+            raise DesignError(f"Kalman weights need qn of length {self.n} and rn of length {self.C.shape[0]}")
         Qd = np.tensordot(qn, self._kf_basis, axes=1)
         return kalman_discrete(self.Phi, self.C, 0.5 * (Qd + Qd.T), np.diag(rn) / self.Ts)
 
@@ -151,7 +146,8 @@ class LqgIDesigner:
             self._last_lqr = (key_l, self.lqr(q, float(R)))
         lq = self._last_lqr[1]
         K = -lq.K
-        K_z, K_I = K[:, :n], float(K[0, n])
+        nd = self.nd
+        K_z, K_I = K[:, :nd], float(K[0, nd])
         key_k = (qn.tobytes(), rn.tobytes())
         if self._last_kf[0] != key_k:
             self._last_kf = (key_k, self.kalman(qn, rn))
@@ -161,14 +157,14 @@ class LqgIDesigner:
         e1 = np.zeros((1, ny))
         e1[0, 0] = 1.0
         parts = with_estimator(
-            A=np.ones((1, 1)), By=-Ts * e1, Bh=np.zeros((1, n)), Br=np.array([[Ts]]),
+            A=np.ones((1, 1)), By=-Ts * e1, Bh=np.zeros((1, nd)), Br=np.array([[Ts]]),
             C=np.array([[K_I]]), Dy=np.zeros((1, ny)), Dh=K_z,
             Dr=np.array([[self.U - float((K_z @ self.X)[0])]]), est=est)
         info = {
             "Phi": self.Phi, "Gamma": self.Gam, "C": self.C, "K_z": K_z[0], "K_I": K_I, "L": kf.L, "M": kf.M,
             "X": self.X, "U": self.U, "estimator": estimator,
             "lqr_residual": lq.residual, "lqr_rho": lq.rho, "kf_residual": kf.residual, "kf_rho": kf.rho,
-            "designs": (lq, kf),
+            "designs": (lq, kf), "delay_states": self.ell,
         }
         return DiscreteController(*parts, Ts=Ts, kind="lqg_i", info=info)
 
@@ -200,7 +196,7 @@ def lqg_i_weight_gradient(designer: LqgIDesigner, ctrl: DiscreteController, G_A:
     """
     d, info = designer, ctrl.info
     lq, kf = info["designs"]
-    n, ny, Ts = d.n, d.C.shape[0], d.Ts
+    n, ny, Ts = d.nd, d.C.shape[0], d.Ts  # the estimator's states (with an input delay, its delayed inputs too)
     Phi, Gam, Cm = d.Phi, d.Gam, d.C
     g = Gam[:, 0]
     Kz = info["K_z"][None, :]
@@ -217,7 +213,7 @@ def lqg_i_weight_gradient(designer: LqgIDesigner, ctrl: DiscreteController, G_A:
         # A_11 = (Phi + Gamma K_z)(I - M C), B_y1 = (Phi + Gamma K_z) M, C_1 = K_z (I - M C), D_y = K_z M
         G_Kz += g[None, :] @ GA11 @ IMC.T + g[None, :] @ GBy1 @ M.T + GC1 @ IMC.T + G_Dy @ M.T
         G_M = -PG.T @ GA11 @ Cm.T + PG.T @ GBy1 - Kz.T @ GC1 @ Cm.T + Kz.T @ G_Dy
-        G_L = np.linalg.solve(Phi.T, G_M)  # M = Phi^-1 L
+        G_L = np.linalg.solve(Phi.T, G_M)  # M = Phi^-1 L (Phi is regular without delay states)
     else:
         # A_11 = Phi - L C + Gamma K_z, B_y1 = L, C_1 = K_z
         G_Kz += g[None, :] @ GA11 + GC1
@@ -232,7 +228,8 @@ def lqg_i_weight_gradient(designer: LqgIDesigner, ctrl: DiscreteController, G_A:
     # Kalman: the DARE of (Phi', C'), gain L'
     G_Qd, G_Rd, _ = dare_gain_vjp(Phi.T, Cm.T, kf.Rd, kf.P, kf.L.T, G_L.T)
     g_qn = np.tensordot(d._kf_basis, G_Qd, axes=([1, 2], [0, 1]))
-    return {"q": g_lqr[:na], "R": float(g_lqr[na]), "qn": g_qn, "rn": np.diag(G_Rd) / Ts}
+    nq = d.n + 1  # the weights: one per plant state and the integrator
+    return {"q": g_lqr[:nq], "R": float(g_lqr[nq]), "qn": g_qn, "rn": np.diag(G_Rd) / Ts}
 
 
 def design_lqg_i(plant: StateSpace, q: np.ndarray, R: float, qn: np.ndarray, rn: np.ndarray,

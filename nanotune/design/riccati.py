@@ -21,7 +21,7 @@ import scipy.linalg
 import scipy.linalg.lapack
 
 from nanotune.errors import DesignError
-from nanotune.plant.statespace import modal_form, zoh_matrices
+from nanotune.plant.statespace import expm_balanced, modal_form, zoh_matrices
 
 _dgesv = scipy.linalg.lapack.get_lapack_funcs("gesv", (np.zeros(1),))
 
@@ -89,7 +89,8 @@ class KalmanDesign:
 
 
 def van_loan_cost(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                  Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                  Ts: float, N: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                                  np.ndarray]:
     """Discretise a continuous quadratic cost under zero-order hold (``lqrd``).
 
     Parameters
@@ -100,12 +101,14 @@ def van_loan_cost(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
         Continuous state and input weights.
     Ts : float
         Sample time in s.
+    N : numpy.ndarray, optional
+        Continuous cross weight of ``2 x'Nu``, shape ``(n, m)``.
 
     Returns
     -------
     Phi, Gamma, Qd, Rd, Nd : numpy.ndarray
         ``Phi = e^{A Ts}``, ``Gamma``, and the blocks of
-        ``int_0^Ts e^{Abar' t} blkdiag(Q, R) e^{Abar t} dt`` with
+        ``int_0^Ts e^{Abar' t} [[Q, N], [N', R]] e^{Abar t} dt`` with
         ``Abar = [[A, B], [0, 0]]``.
     """
     n, m = B.shape
@@ -114,11 +117,14 @@ def van_loan_cost(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
     Ab[:n, :n] = A
     Ab[:n, n:] = B
     Wc = scipy.linalg.block_diag(Q, R)
+    if N is not None:
+        Wc[:n, n:] = N
+        Wc[n:, :n] = N.T
     M = np.zeros((2 * nb, 2 * nb))
     M[:nb, :nb] = -Ab.T
     M[:nb, nb:] = Wc
     M[nb:, nb:] = Ab
-    E = scipy.linalg.expm(M * Ts)
+    E = expm_balanced(M * Ts)
     F = E[nb:, nb:]
     W = F.T @ E[:nb, nb:]
     W = 0.5 * (W + W.T)
@@ -147,7 +153,7 @@ def process_noise_integral(A: np.ndarray, Qn: np.ndarray, Ts: float) -> np.ndarr
     M[:n, :n] = -A
     M[:n, n:] = Qn
     M[n:, n:] = A.T
-    E = scipy.linalg.expm(M * Ts)
+    E = expm_balanced(M * Ts)
     Qd = E[n:, n:].T @ E[:n, n:]
     return 0.5 * (Qd + Qd.T)
 
@@ -221,6 +227,12 @@ def solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np
                what: str = "Riccati") -> tuple[np.ndarray, np.ndarray, float]:
     """Stabilising DARE solution and its gain, checked: doubling first, the Schur method when that fails.
 
+    The equation is solved in balanced coordinates: ``A = D Ab D^-1`` with the power-of-two diagonal
+    ``D`` of :func:`scipy.linalg.matrix_balance` (exact, no rounding), ``Bb = D^-1 B``, ``Qb = D Q D``,
+    ``Nb = D N``; then ``X = D^-1 Xb D^-1`` and ``K = Kb D^-1``. A model written in the user's units
+    (states from nm to kV) is thus solved as accurately as a balanced one, and the weights and gains
+    stay in the user's coordinates.
+
     Parameters
     ----------
     A, B, Q, R : numpy.ndarray
@@ -237,13 +249,21 @@ def solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np
     K : numpy.ndarray
         ``(R + B'XB)^{-1}(B'XA + N')``.
     residual : float
-        Relative residual ``||A'XA - X - (A'XB + N) K + Q|| / ||X||``.
+        Relative residual ``||A'XA - X - (A'XB + N) K + Q|| / ||X||`` (in the balanced coordinates).
 
     Raises
     ------
     DesignError
         If no method gives a solution that passes the residual and symmetry checks.
     """
+    Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Bb, Qb = B / d[:, None], Q * d[:, None] * d[None, :]
+    Nb = None if N is None else N * d[:, None]
+    Xb, Kb, res = _solve_dare_balanced(Ab, Bb, Qb, R, Nb, what)
+    return Xb / d[:, None] / d[None, :], Kb / d[None, :], res
+
+
+def _solve_dare_balanced(A, B, Q, R, N, what: str) -> tuple[np.ndarray, np.ndarray, float]:
     with np.errstate(all="ignore"):
         X = dare_sda(A, B, Q, R, N)
         if X is not None:
@@ -398,8 +418,12 @@ def lqrd(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, Ts: float) 
     return LqrDesign(K, P, Phi, Gam, Qd, Rd, Nd, residual, rho)
 
 
-def kalman_discrete(Phi: np.ndarray, C: np.ndarray, Qd: np.ndarray, Rd: np.ndarray) -> KalmanDesign:
-    """Steady-state discrete Kalman filter for given discrete covariances.
+def kalman_discrete(Phi: np.ndarray, C: np.ndarray, Qd: np.ndarray, Rd: np.ndarray,
+                    S: np.ndarray | None = None) -> KalmanDesign:
+    """Steady-state discrete Kalman filter for given discrete covariances (MATLAB ``dlqe``, ``kalman``).
+
+    The predictor gain is ``L = (Phi P C' + S)(C P C' + Rd)^-1``, the innovation gain of the current
+    estimate ``M = P C' (C P C' + Rd)^-1`` (MATLAB ``kalman``'s ``L`` and ``M``).
 
     Parameters
     ----------
@@ -408,7 +432,9 @@ def kalman_discrete(Phi: np.ndarray, C: np.ndarray, Qd: np.ndarray, Rd: np.ndarr
     C : numpy.ndarray
         Measurement matrix.
     Qd, Rd : numpy.ndarray
-        Discrete process and measurement noise covariances.
+        Discrete process and measurement noise covariances (``Qd`` of the noise on the states).
+    S : numpy.ndarray, optional
+        Cross covariance ``E[w v']`` of the noise on the states and the measurement noise, ``(n, ny)``.
 
     Returns
     -------
@@ -420,7 +446,7 @@ def kalman_discrete(Phi: np.ndarray, C: np.ndarray, Qd: np.ndarray, Rd: np.ndarr
     DesignError
         If the Riccati equation has no stabilising solution or a check fails.
     """
-    P, Lt, residual = solve_dare(Phi.T, C.T, Qd, Rd, None, "Kalman Riccati")
+    P, Lt, residual = solve_dare(Phi.T, C.T, Qd, Rd, S, "Kalman Riccati")
     L = Lt.T
     M = np.linalg.solve(C @ P @ C.T + Rd, C @ P).T
     rho = float(np.max(np.abs(np.linalg.eigvals(Phi - L @ C))))
@@ -450,7 +476,7 @@ def kalmd(A: np.ndarray, C: np.ndarray, Qn: np.ndarray, Rn: np.ndarray, Ts: floa
     KalmanDesign
         The checked design.
     """
-    Phi = scipy.linalg.expm(A * Ts)
+    Phi = expm_balanced(A * Ts)
     Qd = process_noise_integral(A, Qn, Ts)
     return kalman_discrete(Phi, C, Qd, Rn / Ts)
 

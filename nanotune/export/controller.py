@@ -151,9 +151,19 @@ def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None
               **{k: well_conditioned(m[0], m[1], m[2], m[3], none if m[0].shape[0] == 0 else
                                      np.zeros((m[0].shape[0], 1))) for k, m in (("q", p.q_ss), ("r", p.r_ss))}}
     n_meas = int(ctrl.info.get("n_measured", ny))  # a state feedback's further inputs are the plant's states
-    meas = MEASUREMENTS[:n_meas] + tuple((f"state{k}", "state unit") for k in range(ny - n_meas))
+    names = tuple(ctrl.info.get("state_names") or ())
+    meas = MEASUREMENTS[:n_meas] + tuple(_name_and_unit(names[k] if k < len(names) else f"x{k + 1}")
+                                         for k in range(ny - n_meas))
     return ExportedController(name, ctrl.kind, float(ctrl.Ts), ("r", *(m[0] for m in meas)),
                               ("m", *(m[1] for m in meas)), u_limit, real, sos, rc)
+
+
+def _name_and_unit(state: str) -> tuple[str, str]:
+    """``("x", "m")`` of a state named ``"x [m]"`` (the plant's own names, as ``describe`` lists them)."""
+    if "[" in state and state.rstrip().endswith("]"):
+        name, unit = state.split("[", 1)
+        return name.strip() or state, unit.rstrip()[:-1].strip() or "state unit"
+    return state.strip(), "state unit"
 
 
 def as_discrete_controller(exp: ExportedController, dtype=np.float64) -> DiscreteController:

@@ -10,7 +10,12 @@ from the loop broken at the plant input (:mod:`nanotune.analysis.metrics`):
   crossing, the crossings interpolated linearly in log f. These jump where a crossing
   appears or vanishes.
 
-Every one has an exact Jacobian (:mod:`nanotune.optimize.gradient`), that of the worst loop.
+The margins are taken on the grid and on the probes beyond it that the reported figures use
+(:func:`nanotune.system.probe_frequencies`): a crossover below ``analysis.grid.f_min_hz`` is
+constrained too. Every one has an exact Jacobian (:mod:`nanotune.optimize.gradient`), that of the
+worst loop on the grid; when the worst figure lies among the probes, the slope is still the grid's
+(zero without a crossing there): its value decides feasibility, and the solver is steered only by
+the grid's part.
 
 With ``targets.robust`` the same figures, and closed-loop stability (``1 - rho >= 0`` with
 ``rho`` the spectral radius), must hold on ``samples`` plants drawn as ``nanotune robust`` draws
@@ -26,7 +31,7 @@ from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.config.schema import TargetsSpec
 from nanotune.plant import perturb
-from nanotune.system import System, analyse, build_system, plant_variant
+from nanotune.system import System, analyse, build_system, plant_variant, probe_frequencies
 
 #: config key of each constraint -> the margin figure it bounds
 LIMITS = {"modulus_margin_min": "modulus_margin", "disk_margin_min": "disk_margin",
@@ -61,6 +66,27 @@ class ConstraintSet:
                           for d in perturb.draw(cfg.plant, names, rt.spread, rt.samples, rt.seed)]
             self.variants = [plant_variant(system, spec) for spec in self.specs]
         self.names = tuple(self.limits) + (("stability",) if self.variants else ())
+        lo, hi = probe_frequencies(system)
+        self.probe_f = np.concatenate([lo, hi])
+        self._k = lo.size
+        self._probe_responses = ([system.sampled.response(self.probe_f)] + [v.sampled.response(self.probe_f)
+                                                                            for v in self.variants]) \
+            if self.limits else []
+
+    def probe_loops(self, ctrl) -> list[np.ndarray]:
+        """The loop gain at the probes beyond the grid: nominal first, then each drawn plant (empty without limits)."""
+        if not self._probe_responses:
+            return []
+        G_uy, G_ur = ctrl.freqresp(self.probe_f)
+        return [close_loop(pr, G_uy, G_ur, (), control=False).loop for pr in self._probe_responses]
+
+    def _extended(self, loop: np.ndarray, probe: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        f = self.system.f_hz
+        if probe is None:
+            return f, loop
+        k = self._k
+        return (np.concatenate([self.probe_f[:k], f, self.probe_f[k:]]),
+                np.concatenate([probe[:k], loop, probe[k:]]))
 
     @property
     def active(self) -> bool:
@@ -89,7 +115,7 @@ class ConstraintSet:
             out.append((v, close_loop(v.response, G_uy, G_ur, (), control=False), rho))
         return out
 
-    def figures(self, loop: np.ndarray, drawn: list[tuple]) -> dict:
+    def figures(self, loop: np.ndarray, drawn: list[tuple], probes: list[np.ndarray] | None = None) -> dict:
         """Margin figures, worst over the nominal loop and every drawn plant; ``stability`` is ``1 - rho``.
 
         Parameters
@@ -98,6 +124,8 @@ class ConstraintSet:
             The nominal loop broken at the plant input.
         drawn : list of tuple
             :meth:`drawn_loops` of the controller.
+        probes : list of numpy.ndarray, optional
+            :meth:`probe_loops` of the controller: the loops beyond the grid.
 
         Returns
         -------
@@ -105,12 +133,12 @@ class ConstraintSet:
             ``modulus_margin``, ``disk_margin``, ``phase_margin_deg``, ``gain_margin_db`` and, with drawn
             plants, ``stability`` (``1 - max rho``).
         """
-        f = self.system.f_hz
-        worst = metrics.margin_figures(f, loop)
+        probes = probes or []
+        worst = metrics.margin_figures(*self._extended(loop, probes[0] if probes else None))
         if not self.variants:
             return worst
-        for _, cl, _ in drawn:
-            for k, val in metrics.margin_figures(f, cl.loop).items():
+        for j, (_, cl, _) in enumerate(drawn):
+            for k, val in metrics.margin_figures(*self._extended(cl.loop, probes[j + 1] if probes else None)).items():
                 worst[k] = min(worst[k], val)
         worst["stability"] = 1.0 - max(rho for _, _, rho in drawn)
         return worst
@@ -128,6 +156,16 @@ class ConstraintSet:
     def violation(g: np.ndarray) -> float:
         """The largest violation of a limit itself (0 when every limit holds; the aim :data:`AIM` is slack)."""
         return float(max(0.0, -float(np.min(g)) - AIM)) if g.size else 0.0
+
+
+def _limit_figures(a) -> dict:
+    """The margin figures a limit is checked on.
+
+    A loop without a gain (phase) crossover meets any phase (gain) margin limit (the finite constants of
+    :func:`~nanotune.analysis.metrics.smallest_margins`), where a report says null.
+    """
+    pm, gm = metrics.smallest_margins(a.margins)
+    return {**a.margin_figures, "phase_margin_deg": pm, "gain_margin_db": gm}
 
 
 def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: ConstraintSet) -> list[dict]:
@@ -165,13 +203,13 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
         rms = tuned.budget.rms_m["total"]
         out.append({"name": "x_rms_max_m", "value": rms, "limit": targets.x_rms_max_m,
                     "met": bool(tuned.stable and rms <= targets.x_rms_max_m)})
-    worst = dict(tuned.margin_figures) if tuned.stable else {k: float("nan") for k in LIMITS.values()}
+    worst = _limit_figures(tuned) if tuned.stable else {k: float("nan") for k in LIMITS.values()}
     rho = tuned.spectral_radius
     cfg = system.config
     for spec in cs.specs:
         a = analyse(build_system(cfg.model_copy(update={"plant": spec})), ctrl)
         rho = max(rho, a.spectral_radius)
-        for k, v in (a.margin_figures.items() if a.stable else ((k, float("nan")) for k in worst)):
+        for k, v in (_limit_figures(a).items() if a.stable else ((k, float("nan")) for k in worst)):
             worst[k] = min(worst[k], v) if np.isfinite(v) else float("nan")
     for key, fig in LIMITS.items():
         lim = getattr(targets, key)

@@ -208,7 +208,9 @@ class CostFunction:
         """Whether :meth:`evaluate` can give ``dJ/dx`` (see :mod:`nanotune.optimize.gradient` for when not)."""
         if self.targets.cost == "rc_filter":
             return False
-        return self.lqg or not any(n.startswith("repetitive.") for n in self.space.names)
+        if self.lqg:  # the current form's gradient goes through M = Phi^-1 L: not with delay states (Phi singular)
+            return not (self.designer.ell and self.spec.estimator == "current")
+        return not any(n.startswith("repetitive.") for n in self.space.names)
 
     def evaluate(self, x: np.ndarray, grad: bool = False) -> CostValue:
         """Evaluate design, loop, budget and terms.
@@ -276,7 +278,7 @@ class CostFunction:
             dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms, t_db, s_db)) if grad else None
             if self.constraints.active:
                 drawn = self.constraints.drawn_loops(ctrl, G_uy, G_ur)
-                mg = self.constraints.figures(cl.loop, drawn)
+                mg = self.constraints.figures(cl.loop, drawn, self.constraints.probe_loops(ctrl))
                 gv = self.constraints.residuals(mg)
                 jac = None
                 if grad:

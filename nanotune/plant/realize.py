@@ -80,7 +80,8 @@ def series(first: tuple, second: tuple) -> tuple[np.ndarray, ...]:
     return A, B, C, D2 @ D1
 
 
-def sections_to_ss(sections: list[tuple[np.ndarray, np.ndarray]], gain: float) -> tuple[np.ndarray, ...]:
+def sections_to_ss(sections: list[tuple[np.ndarray, np.ndarray]], gain: float,
+                   balance: bool = True) -> tuple[np.ndarray, ...]:
     """Realise ``gain * prod(num_i/den_i)`` section by section, then balance.
 
     Parameters
@@ -90,24 +91,21 @@ def sections_to_ss(sections: list[tuple[np.ndarray, np.ndarray]], gain: float) -
         ``deg den`` in {0, 1, 2}, ``deg num <= deg den``.
     gain : float
         Overall gain.
+    balance : bool
+        Balance the result by a diagonal similarity (a controller's internal realisation); a plant
+        keeps the section states of :func:`section_state_names` (the coordinates its weights use).
 
     Returns
     -------
     tuple of numpy.ndarray
-        Balanced ``(A, B, C, D)``.
+        ``(A, B, C, D)``, balanced unless ``balance`` is false.
     """
     blocks = []
     const = float(gain)
-    for num, den in sections:
-        num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-        den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
-        if den.size == 0:
-            raise ModelError("a section has a zero denominator")
+    for num, den in _proper_sections(sections):
         if num.size == 0:
             const = 0.0
             continue
-        if num.size > den.size:
-            raise ModelError(f"improper section: numerator degree {num.size - 1} > denominator degree {den.size - 1}")
         if den.size == 1:
             const *= num[0] / den[0] if num.size == 1 else 0.0
             continue
@@ -121,8 +119,61 @@ def sections_to_ss(sections: list[tuple[np.ndarray, np.ndarray]], gain: float) -
         blk = (A, B, C * s, D * s)
         sys = blk if sys is None else series(sys, blk)
     A, B, C, D = sys
+    if not balance:
+        return A, B, C, D
     A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     return A, B / sc[:, None], C * sc[None, :], D
+
+
+def _proper_sections(sections) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Sections with leading zeros trimmed, checked (a zero denominator, an improper section)."""
+    out = []
+    for num, den in sections:
+        num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+        den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+        if den.size == 0:
+            raise ModelError("a section has a zero denominator")
+        if num.size > den.size:
+            raise ModelError(f"improper section: numerator degree {num.size - 1} > denominator degree {den.size - 1}")
+        out.append((num, den))
+    return out
+
+
+def section_state_names(sections) -> tuple[str, ...]:
+    """Names of the states of a section realisation (:func:`sections_to_ss` with ``balance=False``), in order.
+
+    A complex pole pair ``w^2/(s^2 + a1 s + w^2)`` has the states ``x`` (the section's input through its
+    poles at unit DC gain) and ``x'/w`` (its rate over the pair's frequency, the same unit); a real pole
+    ``p`` one state (its input through ``|p|/(s - p)``, or ``1/(s - p)`` for ``|p| < 1``); two real poles
+    in one section two such states. Section ``k`` is driven by the output of section ``k - 1`` (the first
+    by the plant's input; the overall gain is spread evenly over the sections).
+
+    Parameters
+    ----------
+    sections : list of (num, den)
+        As :func:`sections_to_ss`.
+
+    Returns
+    -------
+    tuple of str
+        One name per state, with the section's pole frequency.
+    """
+    names = []
+    k = 0
+    for num, den in _proper_sections(sections):
+        if num.size == 0 or den.size == 1:
+            continue
+        k += 1
+        roots = np.roots(den)
+        f = float(np.max(np.abs(roots))) / (2 * np.pi)
+        if den.size == 3 and den[1] ** 2 < 4 * den[0] * den[2]:
+            names += [f"s{k}.x [section {k}: pole pair {f:.4g} Hz, its filtered input]",
+                      f"s{k}.v [section {k}: pole pair {f:.4g} Hz, rate / omega_n]"]
+        else:
+            for j, r in enumerate(sorted(np.real(roots))):
+                names.append(f"s{k}.{'ab'[j] if den.size == 3 else 'x'} [section {k}: real pole "
+                             f"{abs(r) / (2 * np.pi):.4g} Hz, its filtered input]")
+    return tuple(names)
 
 
 def zpk_sections(zeros, poles, gain: float) -> tuple[list, float]:
@@ -221,16 +272,24 @@ def tf_plant(spec) -> StateSpace:
             raise ModelError("improper plant: numerator degree above denominator degree")
         z, p = np.roots(num), np.roots(den)
         secs, gain = zpk_sections(z, p, num[0] / den[0])
-    A, B, C, D = sections_to_ss(secs, gain)
-    return StateSpace(A, B, C, D, spec.Ts, outputs=("x [m]",))
+    A, B, C, D = sections_to_ss(secs, gain, balance=False)
+    return StateSpace(A, B, C, D, spec.Ts, states=section_state_names(secs), inputs=("u [V]",), outputs=("x [m]",),
+                      delay_s=spec.delay_s)
 
 
 def ss_plant(spec) -> StateSpace:
-    """State space of a ``kind: state_space`` plant (balanced; output 0 the position)."""
+    """State space of a ``kind: state_space`` plant, exactly as written (output 0 the position).
+
+    The states are the user's own (``spec.states`` names them, default ``x1 ... xn``): weights and
+    state-feedback gains act on them. Every numerical step that needs a balanced model (frequency
+    responses, Riccati equations, eigenvectors) balances internally and transforms back.
+    """
     A = np.array(spec.A, dtype=float)
     B = np.array(spec.B, dtype=float).reshape(A.shape[0], -1)
     C = np.array(spec.C, dtype=float).reshape(-1, A.shape[0])
     D = np.array(spec.D, dtype=float).reshape(C.shape[0], B.shape[1]) if spec.D is not None \
         else np.zeros((C.shape[0], B.shape[1]))
-    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    return StateSpace(A, B / sc[:, None], C * sc[None, :], D, spec.Ts)
+    states = tuple(spec.states) if spec.states else tuple(f"x{i + 1} [state {i + 1} of A as written]"
+                                                          for i in range(A.shape[0]))
+    outputs = ("x [m]", "i [A]")[:C.shape[0]]
+    return StateSpace(A, B, C, D, spec.Ts, states=states, inputs=("u [V]",), outputs=outputs, delay_s=spec.delay_s)

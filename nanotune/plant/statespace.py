@@ -27,6 +27,9 @@ class StateSpace:
         Sample time in s for a discrete system; ``None`` for continuous time.
     states, inputs, outputs : tuple of str
         Names (with units) of the states, inputs and outputs.
+    delay_s : float
+        Input delay in s (``u`` acts at ``t + delay_s``); it is not in the matrices. The sampled loop
+        and every model-based design add it (:func:`zoh_with_delay`, :func:`delay_states`).
     """
 
     A: np.ndarray
@@ -37,6 +40,7 @@ class StateSpace:
     states: tuple[str, ...] = field(default=())
     inputs: tuple[str, ...] = field(default=())
     outputs: tuple[str, ...] = field(default=())
+    delay_s: float = 0.0
 
     @property
     def n(self) -> int:
@@ -59,7 +63,7 @@ class StateSpace:
         if self.Ts is not None:
             raise ModelError("system is already discrete")
         Phi, Gam = zoh_matrices(self.A, self.B, Ts)
-        return StateSpace(Phi, Gam, self.C, self.D, Ts, self.states, self.inputs, self.outputs)
+        return StateSpace(Phi, Gam, self.C, self.D, Ts, self.states, self.inputs, self.outputs, self.delay_s)
 
 
 def zoh_matrices(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -81,8 +85,122 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, n
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
-    E = scipy.linalg.expm(M * Ts)
+    E = expm_balanced(M * Ts)
     return E[:n, :n], E[:n, n:]
+
+
+def expm_balanced(M: np.ndarray) -> np.ndarray:
+    """``e^M`` computed on the balanced matrix: ``M = D Mb D^-1`` (power-of-two diagonal, exact), ``e^M = D e^Mb D^-1``.
+
+    A model in the user's units (states from nm to kV) has entries over many decades; the
+    exponential of the balanced matrix keeps the small entries' relative accuracy.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        Square matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        The matrix exponential.
+    """
+    if M.shape[0] == 0:
+        return np.zeros_like(M)
+    Mb, (d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    return scipy.linalg.expm(Mb) * d[:, None] / d[None, :]
+
+
+def zoh_with_delay(A: np.ndarray, B: np.ndarray, Ts: float, delay: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """ZOH discretisation of ``x' = A x + B u(t - delay)``, augmented with the delayed inputs.
+
+    With ``delay = l Ts - m Ts`` (``l >= 1`` integer, ``0 <= m < 1``),
+    ``x[k+1] = Phi x[k] + G1 u[k-l] + G2 u[k-l+1]``; the past inputs become
+    states (Franklin, Powell and Workman, Sec. 4.3.4).
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        Continuous system (one input).
+    Ts : float
+        Sample time in s.
+    delay : float
+        Input delay in s (> 0).
+
+    Returns
+    -------
+    Phi, Gamma : numpy.ndarray
+        Augmented discrete system, states ``[x, u[k-l], ..., u[k-1]]``.
+    l : int
+        Number of delay states.
+    """
+    n = A.shape[0]
+    ell, m = delay_samples(delay, Ts)
+    Phi, _ = zoh_matrices(A, B, Ts)
+    _, G2 = zoh_matrices(A, B, m * Ts) if m > 0 else (None, np.zeros_like(B))
+    Pm, Gm = zoh_matrices(A, B, (1 - m) * Ts)
+    G1 = (zoh_matrices(A, np.zeros_like(B), m * Ts)[0] if m > 0 else np.eye(n)) @ Gm
+    N = n + ell
+    Pa = np.zeros((N, N))
+    Ga = np.zeros((N, 1))
+    Pa[:n, :n] = Phi
+    Pa[:n, n:n + 1] = G1  # u[k-l]
+    if ell >= 2:
+        Pa[:n, n + 1:n + 2] += G2
+        for j in range(ell - 1):
+            Pa[n + j, n + j + 1] = 1.0
+        Ga[N - 1, 0] = 1.0
+    else:
+        Ga[:n] = G2
+        Ga[n, 0] = 1.0
+    return Pa, Ga, ell
+
+
+def delay_states(P: StateSpace, ell: int) -> StateSpace:
+    """A discrete system with ``ell`` samples of input delay as extra states ``[x, u[k-l], ..., u[k-1]]``.
+
+    Parameters
+    ----------
+    P : StateSpace
+        Discrete system (one input).
+    ell : int
+        Delay in samples (>= 1).
+
+    Returns
+    -------
+    StateSpace
+        The augmented system (no feedthrough).
+    """
+    n = P.n
+    N = n + ell
+    A = np.zeros((N, N))
+    A[:n, :n] = P.A
+    A[:n, n:n + 1] = P.B
+    for j in range(ell - 1):
+        A[n + j, n + j + 1] = 1.0
+    B = np.zeros((N, 1))
+    B[N - 1, 0] = 1.0
+    C = np.hstack([P.C, np.zeros((P.C.shape[0], ell))])
+    return StateSpace(A, B, C, np.zeros_like(P.D), P.Ts)
+
+
+def delay_samples(delay_s: float, Ts: float) -> tuple[int, float]:
+    """An input delay in samples: ``(l, m)`` with ``delay = (l - m) Ts``, ``l >= 1`` whole, ``0 <= m < 1``.
+
+    Parameters
+    ----------
+    delay_s : float
+        Delay in s (> 0).
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    tuple
+        ``l`` (the delay states of the sampled model) and the fraction ``m``.
+    """
+    ell = int(np.ceil(delay_s / Ts - 1e-12))
+    return ell, ell - delay_s / Ts
 
 
 def freqresp(sys: StateSpace, f_hz: np.ndarray) -> np.ndarray:

@@ -23,7 +23,8 @@ def analysis_json(a) -> dict:
         source and ``total``, m), ``rms_control_error_m`` (control error),
         ``margins``, ``disk_margin``, ``modulus_margin``, ``phase_margin_deg`` and
         ``gain_margin_db`` (smallest over the crossings), ``s_input_peak_db``
-        (``||1/(1 + L)||_inf`` at the plant input), ``spectral_radius``, ``kind``.
+        (``||1/(1 + L)||_inf`` at the plant input), ``spectral_radius``, ``kind``; ``notes``: why a
+        figure that is ``null`` does not exist (figure name -> reason).
     """
     doc = {
         "kind": a.controller.kind,
@@ -53,6 +54,7 @@ def analysis_json(a) -> dict:
         "above_nyquist_band_hz": ([float(a.above_nyquist.f_hz[0]), float(a.above_nyquist.f_hz[-1])]
                                   if a.above_nyquist is not None else None),
     }
+    doc["notes"] = dict(a.notes)
     if a.repetitive is not None:  # the plug-in's criteria (10)/(15), stability with the delay, design values
         doc["repetitive"] = {k: v for k, v in a.repetitive.items() if k != "curves"}
     if not a.stable:

@@ -7,6 +7,7 @@ import numpy as np
 from nanotune.errors import ConfigError
 from nanotune.plant.describe import PlantDescription, describe
 from nanotune.plant.reduce import balanced_truncation
+from nanotune.plant.statespace import delay_samples
 from nanotune.system import build_plant
 
 
@@ -86,17 +87,27 @@ def design_models(loaded) -> list[dict]:
     cfg = loaded.config
     plant = build_plant(cfg.plant)
     d = describe(plant)
+    ell = delay_state_count(plant, cfg.sampling.Ts)
+    delayed = [f"u[k-{ell - j}] [V: the input {ell - j} sample(s) ago, for the input delay; no weight unless Q "
+               f"is given on every state]" for j in range(ell)]
     out = []
     for name, c in cfg.controllers.items():
         if c.kind not in ("lqr", "lqg"):
             continue
         r = c.model.order
         if r is None or r >= plant.n:
-            out.append({"name": name, "kind": c.kind, "order": plant.n, "states": list(d.states), "hsv": None,
-                        "error_bound": None})
+            out.append({"name": name, "kind": c.kind, "order": plant.n + ell, "states": list(d.states) + delayed,
+                        "hsv": None, "error_bound": None})
             continue
         red = balanced_truncation(plant.A, plant.B, plant.C, plant.D, r, discrete=plant.Ts is not None)
-        out.append({"name": name, "kind": c.kind, "order": r,
-                    "states": [f"b{k} [balanced state, Hankel singular value {red.hsv[k]:.4g}]" for k in range(r)],
-                    "hsv": red.hsv.tolist(), "error_bound": red.error_bound})
+        out.append({"name": name, "kind": c.kind, "order": r + ell,
+                    "states": [f"b{k} [balanced state, Hankel singular value {red.hsv[k]:.4g}]" for k in range(r)]
+                    + delayed, "hsv": red.hsv.tolist(), "error_bound": red.error_bound})
     return out
+
+
+def delay_state_count(plant, Ts: float) -> int:
+    """The delay states ``u[k-l] ... u[k-1]`` a model-based design adds for the plant's input delay."""
+    if plant.delay_s <= 0:
+        return 0
+    return int(round(plant.delay_s / Ts)) if plant.Ts is not None else delay_samples(plant.delay_s, Ts)[0]
