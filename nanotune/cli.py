@@ -11,6 +11,7 @@ exit status 2, never a traceback.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import signal
@@ -224,10 +225,11 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
     loaded = load_config(config, set_ or [])
     dest = out_dir(config, out, command)
     display = display or RichProgress()
-    with results_folder(dest, command, protected=(config,)) as tmp, display as progress:
+    notes: list[str] = []
+    with results_folder(dest, command, protected=(config,), notes=notes) as tmp, display as progress:
         outcome = runs[command](loaded, options, tmp, progress=progress)
         write_report(tmp, command, outcome.doc)
-    return outcome, dest
+    return dataclasses.replace(outcome, messages=outcome.messages + tuple(notes)), dest
 
 
 def _finish(outcome, dest: Path) -> None:
@@ -391,7 +393,8 @@ def robust(
 def export(
     config: ConfigArg,
     controller: CtrlOpt = None,
-    precision: Annotated[str, typer.Option("--precision", help="double | float: nanotune_real of the C code.")] = "double",
+    precision: Annotated[str, typer.Option(
+        "--precision", help="double | float: the C code's scalar type nanotune_NAME_real.")] = "double",
     check: Annotated[bool, typer.Option("--check", help="Compile the C (cc), replay a recorded run and compare.")] = False,
     set_: SetOpt = None,
     out: _out("results/<config stem>_export/") = None,
@@ -511,9 +514,11 @@ def compare(
     from nanotune.runs.compare import compare_into
 
     dest = out if out is not None else Path("results") / "compare"
-    with results_folder(dest, "compare", protected=tuple(results)) as tmp:
+    notes: list[str] = []
+    with results_folder(dest, "compare", protected=tuple(results), notes=notes) as tmp:
         outcome = compare_into(list(results), tmp)
         write_report(tmp, "compare", outcome.doc)
+    outcome = dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
     t = Table(title="budget results side by side (differences against the first result)")
     for c in ("result", "controller", "f3dB [Hz]", "Δ f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "modulus",
               "rms [nm]", "Δ rms [%]"):
@@ -549,9 +554,11 @@ def encoder_fit(
     from nanotune.runs.encoder import encoder_into
 
     dest = out_dir(signals, out, "encoder")
-    with results_folder(dest, "encoder", protected=(signals,)) as tmp:
+    notes: list[str] = []
+    with results_folder(dest, "encoder", protected=(signals,), notes=notes) as tmp:
         outcome = encoder_into(signals, period_m, tmp)
         write_report(tmp, "encoder", outcome.doc)
+    outcome = dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
     d = outcome.doc
     t = Table(title=f"Heydemann fit of {escape(str(signals))}: {d['samples']} samples, residual {d['residual_rms']:.3g}")
     for c in ("parameter", "value", "± stderr"):
@@ -559,13 +566,15 @@ def encoder_fit(
     for k in ("a", "b", "phase_rad", "offset_a", "offset_b"):
         t.add_row(k, f"{d[k]['value']:.6g}", f"{d[k]['stderr']:.3g}")
     console.print(t)
-    h = Table(title=f"periodic error against {d['reference']} [nm]")
-    for c in ("harmonic", "uncorrected", "corrected"):
-        h.add_column(c, justify="right")
-    for i, n in enumerate(d["harmonics"]):
-        after = d["harmonics_after_m"]
-        h.add_row(str(n), f"{d['harmonics_before_m'][i] * 1e9:.4g}", "—" if after is None else f"{after[i] * 1e9:.4g}")
-    console.print(h)
+    if d["harmonics_before_m"] is not None:
+        h = Table(title=f"periodic error against {d['reference']} [nm]")
+        for c in ("harmonic", "uncorrected", "corrected"):
+            h.add_column(c, justify="right")
+        for i, n in enumerate(d["harmonics"]):
+            after = d["harmonics_after_m"]
+            h.add_row(str(n), f"{d['harmonics_before_m'][i] * 1e9:.4g}",
+                      "—" if after is None else f"{after[i] * 1e9:.4g}")
+        console.print(h)
     _finish(outcome, dest)
 
 
@@ -579,9 +588,13 @@ def sweep(
     max_jobs: Annotated[int, typer.Option("--max-jobs", help="Refuse a sweep with more jobs than this.")] = 10_000,
     out: _out("results/<sweep stem>/") = None,
 ) -> None:
-    """Run a family of budget / optimize / fit / simulate / robust jobs locally or on a Dask cluster."""
+    """Run a family of budget / optimize / fit / simulate / robust / export jobs locally or on a Dask cluster."""
     from nanotune.sweep.session import run_sweep
 
+    if workers is not None and not 1 <= workers <= 256:
+        raise ConfigError(f"expected 1 to 256 processes (got {workers})", "--workers")
+    if max_jobs < 1:
+        raise ConfigError(f"expected at least 1 (got {max_jobs})", "--max-jobs")
     rows, dest, interrupted = run_sweep(sweep_file, workers, scheduler, resume, out, RichProgress(), max_jobs)
     n_ok = sum(r["status"] == "ok" for r in rows)
     resumed = sum(bool(r.get("resumed")) for r in rows)

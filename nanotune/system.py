@@ -500,6 +500,11 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     mm = metrics.modulus_margin(fx, fc.loop, fL)
     notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg)
     bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
+    if not system.sources:
+        notes["rms_m"] = "the config has no noise source (noise: [...]): there is no error budget"
+    elif not bud.rms_m["total"] > 0:
+        notes["rms_m"] = ("none of the noise sources reaches this loop's error (a state feedback measures the plant's "
+                          "states without noise): an rms of 0 would not be a result")
     bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
     above, tail = _above_nyquist(system, ctrl) if hybrid else (None, None)

@@ -53,3 +53,15 @@ def assert_same_csv(path_a, path_b, rtol=2e-7):
                 continue
             assert fv == pytest.approx(fu, rel=rtol, abs=1e-300)
     return ra
+
+
+def sigint_default() -> None:
+    """``preexec_fn`` of a command that a test interrupts with SIGINT: the default disposition.
+
+    A shell without job control starts background commands with SIGINT ignored, and an ignored
+    SIGINT is inherited (and Python then installs no KeyboardInterrupt handler): the suite run in
+    the background would otherwise send its Ctrl-C into the void.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -91,6 +91,18 @@ CASES = [
     ("set-bad-yaml", P, [], "budget", ["--set", "plant.m=[1, 2"], "--set plant.m=[1, 2"),
     ("set-bad-value", P, [], "budget", ["--set", "plant.m=abc"], "--set plant.m=abc"),
     ("unknown-controller", P, [], "budget", ["--controller", "nope"], "unknown controller"),
+    # names are data: never a path, a NUL or a control character
+    ("name-traversal", E, [("  nominal:", "  ../../x:")], "export", [], "path separator"),
+    ("name-absolute", E, [("  nominal:", "  /tmp/x:")], "export", [], "path separator"),
+    ("name-nul", E, [("  nominal:", '  "a\\0b":')], "export", [], "NUL"),
+    ("name-dots", E, [("  nominal:", '  "..":')], "budget", [], "is not a name"),
+    ("noise-name-slash", P, [("name: current_sensor", "name: a/b")], "budget", [], "path separator"),
+    # finite and bounded: values that would overflow a later step
+    ("notch-1e308", P, [("notch: {omega_n: 33.6e+3, D: 0.398", "notch: {omega_n: 33.6e+3, D: 1.0e+308")], "budget",
+     [], "failed numerically"),
+    ("integer-5000-digits", P, [("m: 47.0e-3", "m: " + "4" * 5000)], "budget", [], "5,000 digits"),
+    ("white-1e300", P, [("white: 6.0e-12", "white: 1.0e+300")], "budget", [], "beyond any noise (at most 1e+100"),
+    ("sweep-workers-zero", P, [], "sweep", ["--workers", "0"], "--workers"),
 ]
 
 
@@ -101,6 +113,10 @@ def _run(tmp_path, text, repl, command, extra, config_name="c.yaml"):
     cfg = tmp_path / config_name
     cfg.write_text(text)
     out = tmp_path / "out"
+    if command == "sweep":  # a sweep file over the config
+        sw = tmp_path / "s.yaml"
+        sw.write_text(f"base: {cfg}\ncommand: budget\n")
+        return runner.invoke(app, ["sweep", str(sw), "--out", str(out), *extra]), out
     r = runner.invoke(app, [command, str(cfg), "--out", str(out), *SMALL, *extra])
     return r, out
 
@@ -280,20 +296,192 @@ def test_a_full_disk_or_a_read_only_parent_is_one_line_and_leaves_nothing(tmp_pa
 
 
 @pytest.mark.slow
-def test_a_results_folder_of_an_earlier_nanotune_is_replaced(tmp_path):
-    """Folders written before the marker existed carry nanotune's provenance.json: they are nanotune's."""
-    old = tmp_path / "old"
-    old.mkdir()
-    (old / "provenance.json").write_text(json.dumps({"nanotune": "0.1.0", "command": "budget"}))
-    (old / "budget.json").write_text("{}")
+def test_only_the_marker_makes_a_folder_nanotunes(tmp_path):
+    """A user's folder holding a provenance.json that names nanotune (copied from a run) is the user's: refused,
+    nothing in it touched."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "provenance.json").write_text(json.dumps({"nanotune": "0.1.0", "command": "budget"}))
+    (mine / "thesis.tex").write_text("\\chapter{x}")
     cfg = tmp_path / "c.yaml"
     cfg.write_text(P)
-    r = runner.invoke(app, ["budget", str(cfg), "--out", str(old), *SMALL])
-    assert r.exit_code == 0, r.output
-    assert (old / ".nanotune-results").is_file()
-    # a provenance.json that is not nanotune's does not count
-    other = tmp_path / "other"
-    other.mkdir()
-    (other / "provenance.json").write_text(json.dumps({"tool": "x"}))
-    r = runner.invoke(app, ["budget", str(cfg), "--out", str(other), *SMALL])
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(mine), *SMALL])
     assert r.exit_code == 2
+    assert ".nanotune-results" in r.output
+    assert (mine / "thesis.tex").read_text() == "\\chapter{x}"
+    assert sorted(p.name for p in mine.iterdir()) == ["provenance.json", "thesis.tex"]
+
+
+def test_a_file_the_user_added_to_a_results_folder_is_kept(tmp_path):
+    """Rerunning replaces only the files the marker lists as nanotune's; a notebook the user added stays, with a note."""
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(P)
+    out = tmp_path / "res"
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *SMALL])
+    assert r.exit_code == 0, r.output
+    listed = json.loads((out / ".nanotune-results").read_text())["files"]
+    assert "budget.json" in listed
+    assert "report.html" in listed
+    (out / "my_analysis.ipynb").write_text("{}")
+    (out / "budget.json").write_text("{}")  # an edited output of nanotune's is nanotune's: replaced
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *SMALL])
+    assert r.exit_code == 0, r.output
+    assert (out / "my_analysis.ipynb").read_text() == "{}"
+    assert json.loads((out / "budget.json").read_text())["controllers"]
+    assert "kept 1 file(s)" in r.output
+    assert "my_analysis.ipynb" in r.output
+    assert "my_analysis.ipynb" not in json.loads((out / ".nanotune-results").read_text())["files"]
+    # a marker of an earlier nanotune lists no files: everything the new run does not write is kept
+    (out / ".nanotune-results").write_text(json.dumps({"command": "budget", "nanotune": "0.0.9"}))
+    (out / "old_plot.png").write_text("x")
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *SMALL])
+    assert r.exit_code == 0, r.output
+    assert (out / "old_plot.png").is_file()
+    assert (out / "my_analysis.ipynb").is_file()
+    assert not list(tmp_path.glob(".res.*"))  # no temporary or old folder left beside it
+
+
+def _psd_table(path, values):
+    f = [0.1 * 1.2 ** k for k in range(len(values))]
+    path.write_text("frequency_hz,psd\n" + "".join(f"{a:.10g},{b:.6g}\n" for a, b in zip(f, values, strict=True)))
+
+
+def test_a_psd_cell_beyond_any_noise_and_a_huge_table_are_one_line(tmp_path):
+    """A 1e300 cell names its line; a table over 100,000 rows is refused before any row is parsed."""
+    from nanotune.io.tables import MAX_PSD_ROWS
+
+    _psd_table(tmp_path / "t.csv", [1e-20] * 9 + [1e300] + [1e-20] * 10)
+    text = P.replace(f"file: {ROOT / 'configs' / 'data' / 'dext_synthetic.csv'}", f"file: {tmp_path / 't.csv'}")
+    r, out = _run(tmp_path, text, [], "budget", [])
+    assert r.exit_code == 2
+    assert _one_line_error(r) == [f"error: {tmp_path / 't.csv'}:11: a PSD of 1e+300 unit^2/Hz is beyond any noise "
+                                  "(at most 1e+100; check the unit)"]
+    big = tmp_path / "big.csv"
+    big.write_text("frequency_hz,psd\n" + "".join(f"{1 + k},1e-20\n" for k in range(MAX_PSD_ROWS + 1)))
+    r, out = _run(tmp_path, P.replace(f"file: {ROOT / 'configs' / 'data' / 'dext_synthetic.csv'}", f"file: {big}"),
+                  [], "budget", [])
+    assert r.exit_code == 2
+    assert "more than 100,000: decimate it" in _one_line_error(r)[0]
+    assert not out.exists()
+
+
+def test_a_budget_without_sources_or_that_sees_none_says_so(tmp_path):
+    """noise: [] gives no rms (null and a note), not 0 nm; an implausibly loud source warns."""
+    i, j = P.index("noise:"), P.index("controllers:")
+    r, out = _run(tmp_path, P[:i] + "noise: []\n" + P[j:], [], "budget", [])
+    assert r.exit_code == 0, r.output
+    c = json.loads((out / "budget.json").read_text())["controllers"]["lqg_i"]
+    assert c["rms_m"]["total"] is None
+    assert "no noise source" in c["notes"]["rms_m"]
+    assert "note: lqg_i: no rms" in r.output
+    r, out = _run(tmp_path, P, [("white: 6.0e-12", "white: 1.0e+30")], "budget", [])
+    assert r.exit_code == 0, r.output
+    assert "implausible for a nanopositioning stage" in r.output
+
+
+def test_a_state_feedback_that_sees_no_noise_has_no_rms(tmp_path):
+    text = SS.replace("B: [[0], [0]]", "B: [[0], [100]]").replace(
+        "controllers: {p: {kind: pid, k_p: 1.0, k_i: 10.0}}",
+        "controllers: {k: {kind: lqr, Q: [1.0e+6, 1.0], R: 1.0}}\n"
+        "noise: [{name: sensor, location: position_sensor, white: 1.0e-20}]")
+    r, out = _run(tmp_path, text, [], "budget", [])
+    assert r.exit_code == 0, r.output
+    c = json.loads((out / "budget.json").read_text())["controllers"]["k"]
+    assert c["rms_m"]["total"] is None
+    assert "none of the noise sources reaches" in c["notes"]["rms_m"]
+
+
+def test_periodic_lines_above_nyquist_fold_as_a_sampled_sensor_sees_them(tmp_path):
+    """A harmonic at f_s - 150 Hz reaches the loop at 150 Hz: the same rms as a harmonic at 150 Hz."""
+    docs = {}
+    for label, f in (("alias", 50_000.0 - 150.0), ("direct", 150.0)):
+        text = P.replace("  - name: current_sensor", "  - name: encoder\n    location: position_sensor\n"
+                         f"    periodic: {{feedrate_m_s: {f * 4e-6}, period_m: 4.0e-6, harmonics_m: [1.0e-9]}}\n"
+                         "  - name: current_sensor", 1)
+        r, out = _run(tmp_path / label if (tmp_path / label).mkdir() is None else tmp_path, text, [], "budget", [])
+        assert r.exit_code == 0, r.output
+        docs[label] = json.loads((out / "budget.json").read_text())["controllers"]["lqg_i"]["rms_m"]["encoder"]
+    assert docs["direct"] > 1e-12
+    assert docs["alias"] == pytest.approx(docs["direct"], rel=1e-9)
+
+
+def test_encoder_fit_refuses_a_record_that_does_not_move(tmp_path):
+    p = tmp_path / "s.csv"
+    p.write_text("a,b\n" + "0.5,0.25\n" * 100)
+    r = runner.invoke(app, ["encoder", "fit", str(p), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "do not move" in _one_line_error(r)[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_encoder_fit_on_a_partial_noisy_arc_and_its_sign_rule():
+    """A 120 deg arc with noise 1e-2: every one of 20 seeds within 3 standard errors of the truth (the conic
+    start alone gave a = 34.5 for 1.07 in 18 of 20); the normalised parameters keep the ellipse."""
+    import numpy as np
+
+    from nanotune.encoder.heydemann import fit, normalised
+
+    truth = {"a": 1.07, "b": 0.93, "phase_rad": 0.1, "offset_a": 0.05, "offset_b": -0.03}
+    phi = np.linspace(0.0, 2 * np.pi / 3, 400)
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        A = truth["a"] * np.cos(phi) + truth["offset_a"] + rng.normal(0, 1e-2, phi.size)
+        B = truth["b"] * np.sin(phi + truth["phase_rad"]) + truth["offset_b"] + rng.normal(0, 1e-2, phi.size)
+        f = fit(A, B)
+        for k, v in truth.items():
+            assert abs(f.values[k] - v) < 3 * f.stderr[k] + 1e-3, (seed, k, f.values[k])
+    # (a, b, T) and its equivalents are one ellipse: each normalises to the same representative
+    t = np.linspace(0, 2 * np.pi, 7)
+    for a, b, T in ((-1.07, -0.93, 0.1), (1.07, -0.93, 0.1 + np.pi), (-1.07, 0.93, -0.1)):
+        a2, b2, T2 = normalised(a, b, T)
+        assert (a2, b2) == pytest.approx((1.07, 0.93))
+        assert abs(T2) <= np.pi / 2
+        # the same set of points: each point of one lies on the other (up to the phase's shift or reversal)
+        pts = {(round(a * np.cos(x), 9), round(b * np.sin(x + T), 9)) for x in t}
+        alt = [(a2 * np.cos(x), b2 * np.sin(x + T2)) for x in np.linspace(0, 2 * np.pi, 100_001)]
+        for pa, pb in pts:
+            assert min(abs(pa - u) + abs(pb - v) for u, v in alt[::97]) < 1e-2
+
+
+def test_encoder_fit_of_less_than_a_period_warns_and_gives_no_harmonics(tmp_path):
+    import numpy as np
+
+    phi = np.linspace(0.0, 1.5 * np.pi, 300)
+    p = tmp_path / "s.csv"
+    p.write_text("a,b\n" + "".join(f"{np.cos(x):.9f},{np.sin(x + 0.05):.9f}\n" for x in phi))
+    out = tmp_path / "o"
+    r = runner.invoke(app, ["encoder", "fit", str(p), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    d = json.loads((out / "encoder.json").read_text())
+    assert d["covers_period"] is False
+    assert d["harmonics_before_m"] is None
+    assert d["phase_span_deg"] == pytest.approx(270.0, abs=0.5)
+    assert "less than one period" in r.output
+
+
+def test_export_escapes_names_in_c_comments_and_keeps_csv_cells_data(tmp_path):
+    """A state name with '*/' cannot end the generated comment; a controller named like a formula is text in budget.csv."""
+    import shutil
+    import subprocess
+
+    text = SS.replace("B: [[0], [0]]", "B: [[0], [100]]").replace(
+        "controllers: {p: {kind: pid, k_p: 1.0, k_i: 10.0}}",
+        'controllers: {"@SUM(1)": {kind: lqr, Q: [1.0e+6, 1.0], R: 1.0}}\n'
+        'noise: [{name: "=1+1", location: position_sensor, white: 1.0e-20}]')
+    text = text.replace("C: [[1, 0]]}", 'C: [[1, 0]], states: ["x */ int injected = 1; /* [m]", "v [m/s]"]}')
+    r, out = _run(tmp_path, text, [], "export", [])
+    assert r.exit_code == 0, r.output
+    folder = out / "@SUM(1)"
+    h = (folder / "_SUM_1_.h").read_text()
+    assert "*/ int injected" not in h
+    assert "x * / int injected = 1; / * [m]" in h
+    if shutil.which("cc"):
+        c = folder / "t.c"
+        c.write_text('#include "_SUM_1_.h"\nint main(void) { return injected; }\n')
+        res = subprocess.run(["cc", "-std=c99", "-c", str(c), "-o", str(tmp_path / "t.o")], capture_output=True)
+        assert res.returncode != 0  # no symbol 'injected' came out of the comment
+    r, out = _run(tmp_path, text, [], "budget", [])
+    header = (out / "budget.csv").read_text().splitlines()[0]
+    assert header.startswith("frequency_hz,")
+    assert "'@SUM(1).'=1+1" not in header  # one cell, one prefix
+    assert ",'@SUM(1).=1+1" in header

@@ -84,7 +84,7 @@ def test_single_loop_controllers_export_with_sos(tmp_path, config, name):
         # relative to |H|: the zeros/poles of the sections carry ~1e-6 relative error next to the integrator
         # pole at z = 1 (the conversion through zeros, poles and gain), where |H| is largest
         assert np.max(np.abs(h - H[:, col]) / np.abs(H[:, col])) < 1e-5
-    assert "typedef float nanotune_real;" in (out / name / f"{name}.h").read_text()
+    assert f"typedef float nanotune_{name}_real;" in (out / name / f"{name}.h").read_text()
     assert json.loads((out / name / "export_check.json").read_text())["stable_float"] is True
 
 

@@ -17,7 +17,7 @@ from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.params import param_space
 from nanotune.system import build_system
 
-from .conftest import PAPER, assert_close_nested
+from .conftest import PAPER, assert_close_nested, sigint_default
 
 runner = CliRunner()
 POINTS = "analysis.grid.points=700"  # coarser than the default 2000 for test time
@@ -141,7 +141,8 @@ def test_sigint_keeps_best_point(tmp_path):
            "--starts", "40", "--out", str(out)]
     for o in detuned_overrides():
         cmd += ["--set", o]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ})
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ},
+                         preexec_fn=sigint_default)
     # wait for the first progress line of the second start (40 serial starts take about 80 s), then interrupt
     seen = []
     for line in p.stderr:

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from .conftest import PAPER
+from .conftest import PAPER, sigint_default
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux signals")]
 
@@ -65,7 +65,7 @@ def _wait_for(cond, what: str, proc, limit_s: float = 240.0):
 def _start(args, out, tmp_path):
     err = open(tmp_path / "stderr.txt", "w")
     proc = subprocess.Popen([sys.executable, "-m", "nanotune", *args, "--out", str(out)], stdout=err,
-                            stderr=subprocess.STDOUT, start_new_session=True, text=True)
+                            stderr=subprocess.STDOUT, start_new_session=True, text=True, preexec_fn=sigint_default)
     return proc, tmp_path / "stderr.txt"
 
 

@@ -241,6 +241,16 @@ def test_resume_re_evaluates_tightened_requirements_and_reruns_broken_jobs(tmp_p
     assert r.exit_code == 0, r.output
     assert "1 resumed" in r.output
     assert json.loads((out / "jobs" / jobs[0]["sha256"] / "budget.json").read_text())["schema_version"] == 1
+    # a stored result edited into valid JSON (an unstable design marked stable, a negative rms) fails its digest
+    f = out / "jobs" / jobs[1]["sha256"] / "budget.json"
+    doc = json.loads(f.read_text())
+    doc["controllers"]["lqg_i"]["rms_m"]["total"] = -5e-9
+    doc["controllers"]["lqg_i"]["stable"] = True
+    f.write_text(json.dumps(doc, indent=2) + "\n")
+    r = runner.invoke(app, ["sweep", str(p), "--resume", "--workers", "1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "1 resumed" in r.output  # the other one: its digest matches
+    assert json.loads(f.read_text())["controllers"]["lqg_i"]["rms_m"]["total"] > 0
 
 
 @pytest.mark.parametrize(("body", "words"), [

@@ -67,7 +67,8 @@ def _periodic(per: dict, base: Path) -> None:
     key = "harmonics_after_m" if per.get("corrected", True) else "harmonics_before_m"
     amps = doc.get(key) if isinstance(doc, dict) else None
     if not isinstance(amps, list) or not amps:
-        raise ConfigError(f"no {key} in it (an encoder fit without position_m has no corrected amplitudes)", str(p))
+        raise ConfigError(f"no {key} in it (an encoder fit without position_m has no corrected amplitudes, one of "
+                          "less than a signal period none at all)", str(p))
     per["harmonics_m"] = amps
 
 

@@ -10,6 +10,7 @@ the whole pipeline without a YAML file.
 from __future__ import annotations
 
 import difflib
+import math
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
@@ -36,6 +37,20 @@ Real = Annotated[float, BeforeValidator(_number)]
 PositiveFloat = Annotated[float, BeforeValidator(_number), Field(gt=0)]
 NonNegativeFloat = Annotated[float, BeforeValidator(_number), Field(ge=0)]
 PositiveInt = Annotated[int, BeforeValidator(_integer), Field(gt=0)]
+#: the largest PSD level accepted (unit^2/Hz): no physical noise comes near it, and beyond about 1e150 the
+#: squares and integrals of the budget overflow
+MAX_PSD = 1e100
+
+
+def _psd_level(v):
+    """A PSD level: a positive number up to :data:`MAX_PSD`."""
+    v = _number(v)
+    if isinstance(v, (int, float)) and math.isfinite(v) and v > MAX_PSD:
+        raise ValueError(f"a PSD of {v:g} unit^2/Hz is beyond any noise (at most {MAX_PSD:g}; check the unit)")
+    return v
+
+
+PsdLevel = Annotated[float, BeforeValidator(_psd_level), Field(gt=0)]
 
 
 class Spec(BaseModel):
@@ -286,6 +301,9 @@ class StateSpacePlantSpec(Spec):
             raise ValueError("A must be square and non-empty")
         if self.states is not None and len(self.states) != n:
             raise PathError("states", f"expected {n} names, one per state (got {len(self.states)})")
+        for i, st in enumerate(self.states or ()):
+            if any(ord(ch) < 32 or ord(ch) == 127 for ch in st):
+                raise PathError(f"states.{i}", f"a name must not hold a NUL or another control character (got {st!r})")
         if len(self.B) != n or any(len(r) != 1 for r in self.B):
             raise ValueError(f"B must be {n} x 1 (one input)")
         if not 1 <= len(self.C) <= 2 or any(len(r) != n for r in self.C):
@@ -345,14 +363,15 @@ class TableFileSpec(Spec):
     """A PSD table in a CSV file with two columns, frequency (Hz) and PSD (unit^2/Hz)."""
 
     file: str = Field(description="CSV file, relative to the config")
-    points: tuple[tuple[PositiveFloat, PositiveFloat], ...] | None = Field(
+    points: tuple[tuple[PositiveFloat, PsdLevel], ...] | None = Field(
         None, description="filled in by the loader from the file: [[f_hz, psd], ...]")
 
 
 class QuantizationSpec(Spec):
     """Uniform quantisation: white ``lsb^2/12`` over ``0 ... f_N``."""
 
-    lsb: PositiveFloat = Field(description="quantisation step, in the unit of the location (V for input_voltage)")
+    lsb: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e50)] = Field(
+        description="quantisation step, in the unit of the location (V for input_voltage)")
 
 
 class TimeSeriesSpec(Spec):
@@ -391,8 +410,8 @@ class PeriodicSpec(Spec):
 
     feedrate_m_s: PositiveFloat = Field(description="scan speed, m/s")
     period_m: PositiveFloat = Field(description="signal period of the scale, m")
-    harmonics_m: tuple[NonNegativeFloat, ...] | None = Field(
-        None, min_length=1, description="amplitude of harmonic 1, 2, ... of the signal period, m")
+    harmonics_m: tuple[Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e50)], ...] | None = Field(
+        None, min_length=1, max_length=10_000, description="amplitude of harmonic 1, 2, ... of the signal period, m")
     from_file: str | None = Field(None, alias="from", description="an encoder.json to take the amplitudes from "
                                                                   "(relative to the config)")
     corrected: bool = Field(True, description="with from: the amplitudes after (true) or before correction")
@@ -422,8 +441,8 @@ class NoiseSpec(Spec):
 
     name: str = Field(min_length=1, description="name in reports")
     location: Literal[LOCATION_NAMES] = Field(description="where it enters the loop")
-    white: PositiveFloat | None = Field(None, description="white PSD level, unit^2/Hz")
-    table: Union[Annotated[tuple[tuple[PositiveFloat, PositiveFloat], ...], Field(min_length=2)],
+    white: PsdLevel | None = Field(None, description=f"white PSD level, unit^2/Hz (at most {MAX_PSD:g})")
+    table: Union[Annotated[tuple[tuple[PositiveFloat, PsdLevel], ...], Field(min_length=2, max_length=100_000)],
                  TableFileSpec] | None = Field(None, description="[[f_hz, psd], ...] (log-log interpolated, end "
                                                                  "values held) or {file: CSV}")
     quantization: QuantizationSpec | None = Field(None, description="quantisation noise {lsb}")
@@ -1093,11 +1112,41 @@ def _check_vector_lengths(cfg: Config) -> None:
                 raise RootError(f"controllers.{name}.{key}", f"expected {want} values {why} (got {len(vec)})")
 
 
+#: at most this many characters in a controller or noise-source name
+MAX_NAME = 80
+
+
+def name_problem(name: str) -> str | None:
+    """Why a controller or noise-source name is refused (``None`` when it is fine).
+
+    Names are data: they become folder names, C identifiers, comments and CSV headers (each of
+    them sanitised or escaped there), but a NUL, a control character or a path separator in a name
+    is a mistake, and ``.``/``..`` would be a path of its own.
+    """
+    if not name.strip():
+        return "a name must not be empty"
+    if len(name) > MAX_NAME:
+        return f"a name has at most {MAX_NAME} characters (got {len(name)})"
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in name):
+        return f"a name must not hold a NUL or another control character (got {name!r})"
+    if "/" in name or "\\" in name:
+        return f"a name must not hold a path separator (got {name!r})"
+    if name.strip() in (".", ".."):
+        return f"{name!r} is not a name"
+    return None
+
+
 def _check_noise_names(cfg: Config) -> None:
     names = [s.name for s in cfg.noise]
     dup = {x for x in names if names.count(x) > 1}
     if dup:
         raise RootError("noise", f"noise source names must be unique (repeated: {', '.join(sorted(dup))})")
+    for i, n in enumerate(names):
+        if (why := name_problem(n)) is not None:
+            raise RootError(f"noise.{i}.name", why)
+    for n in cfg.controllers:
+        if (why := name_problem(n)) is not None:
+            raise RootError("controllers", why)
 
 
 def _check_delay(cfg: Config) -> None:

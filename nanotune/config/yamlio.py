@@ -43,8 +43,16 @@ for _tag, _regexp, _first in (
     CoreLoader.add_implicit_resolver(_tag, re.compile(_regexp), list(_first))
 
 
+#: an integer literal with more digits than this is no number of any config (floats end near 1e308)
+MAX_INT_DIGITS = 309
+
+
 def _core_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
     v = loader.construct_scalar(node)
+    if len(v.lstrip("+-")) > MAX_INT_DIGITS:
+        raise yaml.constructor.ConstructorError(
+            None, None, f"an integer of {len(v.lstrip('+-')):,} digits: too large for any number "
+                        f"(at most {MAX_INT_DIGITS} digits)", node.start_mark)
     if v.startswith("0o"):
         return int(v[2:], 8)
     return int(v, 16) if v.startswith("0x") else int(v, 10)
@@ -180,7 +188,8 @@ def parse_yaml(text: str, file: str) -> tuple[Any, Marks]:
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         what = (exc.problem or exc.context or "malformed YAML").replace("\n", " ")
-        raise ConfigError(f"malformed YAML: {what}", file, None,
+        ours = isinstance(exc, yaml.constructor.ConstructorError) and what.startswith("an integer of")
+        raise ConfigError(what if ours else f"malformed YAML: {what}", file, None,
                           mark.line + 1 if mark else None, mark.column + 1 if mark else None) from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"malformed YAML: {' '.join(str(exc).split())}", file) from None

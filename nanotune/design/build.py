@@ -23,7 +23,7 @@ from nanotune.design.hinf import HINF_EXTRA, design_mixsyn, hinf_available
 from nanotune.design.lqgi import LqgIDesigner, design_lqg_i
 from nanotune.design.siso import build_siso
 from nanotune.design.statefb import design_lqg, design_lqr
-from nanotune.errors import DesignError
+from nanotune.errors import DesignError, NanotuneError
 from nanotune.plant.statespace import StateSpace
 
 
@@ -45,7 +45,10 @@ def missing_dependency(spec) -> str | None:
 
 
 def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = False) -> DiscreteController:
-    """Design the controller a spec describes, for a plant.
+    """Design the controller a spec describes, for a plant, and check that it is finite.
+
+    A numerical failure inside a design (an overflow of a huge parameter, a singular matrix, a
+    non-finite result) is a :class:`~nanotune.errors.DesignError` naming it, never a traceback.
 
     Parameters
     ----------
@@ -69,6 +72,23 @@ def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = Fals
     DesignError
         If a design check fails.
     """
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            ctrl = _design(spec, plant, Ts, continuous)
+    except NanotuneError:
+        raise
+    except (ValueError, OverflowError, FloatingPointError, np.linalg.LinAlgError, ZeroDivisionError) as exc:
+        raise DesignError(f"{spec.kind}: the design failed numerically ({' '.join(str(exc).split())}): a parameter "
+                          "is out of any usable range") from None
+    mats = (ctrl.A, ctrl.By, ctrl.Br, ctrl.C, ctrl.Dy, ctrl.Dr, ctrl.Bu)
+    if not all(np.all(np.isfinite(m)) for m in mats):
+        raise DesignError(f"{spec.kind}: the designed controller is not finite (a parameter overflows; check the "
+                          "magnitudes of its gains and filter coefficients)")
+    return ctrl
+
+
+def _design(spec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
+    """The kind's design (:func:`build_controller` checks it)."""
     ny = plant.C.shape[0]
     if isinstance(spec, (PidSpec, LeadLagSpec, DampingPiSpec, TransferFunctionControllerSpec)):
         return build_siso(spec, ny, None if continuous else Ts)

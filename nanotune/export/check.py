@@ -22,7 +22,7 @@ import numpy as np
 from nanotune.analysis.loop import closed_loop_poles, stability_radius
 from nanotune.analysis.repetitive import delay_state_radius, unstable_roots
 from nanotune.errors import ConfigError
-from nanotune.export.ccode import c_identifier, c_sources
+from nanotune.export.ccode import c_sources
 from nanotune.export.controller import ExportedController, as_discrete_controller
 from nanotune.simulate.tracking import run_loop
 
@@ -76,15 +76,15 @@ int main(void)
 {{
     nanotune_{name}_state s;
     double r, v;
-    nanotune_real y[{max(ny, 1)}];
+    nanotune_{name}_real y[{max(ny, 1)}];
     int j;
     nanotune_{name}_init(&s);
     while (scanf("%lf", &r) == 1) {{
         for (j = 0; j < {ny}; ++j) {{
             if (scanf("%lf", &v) != 1) return 1;
-            y[j] = (nanotune_real)v;
+            y[j] = (nanotune_{name}_real)v;
         }}
-        printf("%.17g\\n", (double)nanotune_{name}_step(&s, (nanotune_real)r, y));
+        printf("%.17g\\n", (double)nanotune_{name}_step(&s, (nanotune_{name}_real)r, y));
     }}
     return 0;
 }}
@@ -93,7 +93,7 @@ int main(void)
 
 def run_c(exp: ExportedController, precision: str, r: np.ndarray, y: np.ndarray, workdir: Path) -> np.ndarray:
     """Compile the controller's C in ``precision`` with a replay harness and return its ``u`` for ``r``, ``y``."""
-    name = c_identifier(exp.name)
+    name = exp.ident
     d = workdir / precision
     d.mkdir(parents=True, exist_ok=True)
     h, c = c_sources(exp, precision)

@@ -12,6 +12,7 @@ runs on unsaturated (their integrators wind up at the limit: add a limit of your
 
 from __future__ import annotations
 
+import re
 import warnings
 from dataclasses import dataclass
 
@@ -26,6 +27,12 @@ from nanotune.errors import DesignError
 from nanotune.export.realize import Realization, well_conditioned
 
 MEASUREMENTS = (("x_meas", "m"), ("i_meas", "A"))
+
+
+def c_identifier(name: str) -> str:
+    """A C identifier from a controller key (other characters become ``_``; a leading digit gets ``c_``)."""
+    ident = re.sub(r"\W", "_", name, flags=re.ASCII)
+    return f"c_{ident}" if not ident or ident[0].isdigit() else ident
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,8 @@ class ExportedController:
         A repetitive plug-in in front of the law above: ``n_delay`` (samples), ``allpass`` (the
         Thiran coefficient), ``q`` and ``r`` (:class:`Realization` of ``Q`` and ``R``), ``period_s``,
         ``delta_s``; the realisation and ``sos`` are then those of the base law.
+    c_name : str
+        The C identifier, when the export chose one (unique among the exported controllers).
     """
 
     name: str
@@ -64,6 +73,12 @@ class ExportedController:
     realization: Realization
     sos: dict | None
     repetitive: dict | None = None
+    c_name: str = ""
+
+    @property
+    def ident(self) -> str:
+        """The C identifier of its functions and types (``c_name``, else from the name: other characters ``_``)."""
+        return self.c_name or c_identifier(self.name)
 
     @property
     def nx(self) -> int:

@@ -9,6 +9,7 @@ existing path is replaced only when it carries it (or is an empty folder).
 from __future__ import annotations
 
 import contextlib
+import csv
 import datetime as _dt
 import importlib.metadata
 import json
@@ -46,6 +47,44 @@ def to_jsonable(obj):
     if isinstance(obj, complex):
         return {"re": obj.real, "im": obj.imag}
     return obj
+
+
+#: a spreadsheet reads a text cell that starts with one of these as a formula (OWASP, CSV injection)
+FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def csv_cell(value):
+    """A CSV cell that no spreadsheet runs: a text starting like a formula gets a leading ``'`` (OWASP).
+
+    Numbers, and texts that are numbers (``-1.5e-9``), are left as they are, so that scripts
+    reading the CSV still see them; every other cell is text data.
+    """
+    if not isinstance(value, str) or not value.startswith(FORMULA_START):
+        return value
+    try:
+        float(value)
+        return value
+    except ValueError:
+        return "'" + value
+
+
+def write_csv(path: Path, header: list, rows) -> None:
+    """Write a CSV file (header, then rows), every cell through :func:`csv_cell`."""
+    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow([csv_cell(str(h)) for h in header])
+        for row in rows:
+            w.writerow([csv_cell(v) for v in row])
+
+
+def path_component(name: str) -> str:
+    """A folder or file name from a controller or source name.
+
+    Config names are checked (no separator, NUL or control character); a leading dot becomes ``_``
+    so that the result is never hidden, ``.`` or ``..``.
+    """
+    out = name.strip()
+    return "_" + out[1:] if out.startswith(".") else out
 
 
 def write_json(path: Path, obj) -> None:
@@ -86,22 +125,36 @@ def out_dir(config: Path, out: Path | None, command: str) -> Path:
 
 
 def is_results_folder(path: Path) -> bool:
-    """Whether ``path`` is a folder nanotune created.
+    """Whether ``path`` is a folder nanotune created: it holds the marker file :data:`MARKER`.
 
-    It holds the marker file or, written before the marker existed, a ``provenance.json`` naming
-    nanotune and its command, or a sweep's ``summary.json``.
+    Only the marker counts: a user's folder that happens to hold a ``provenance.json`` naming
+    nanotune (copied from a run, say) is the user's.
     """
-    path = Path(path)
-    if (path / MARKER).is_file():
-        return True
-    for name, keys in (("provenance.json", ("nanotune", "command")), ("summary.json", ("command", "jobs"))):
-        try:
-            doc = json.loads((path / name).read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            continue
-        if isinstance(doc, dict) and all(k in doc for k in keys):
-            return True
-    return False
+    return (Path(path) / MARKER).is_file()
+
+
+def marker_files(path: Path) -> set[str] | None:
+    """The files (relative POSIX paths) the marker of a results folder lists as nanotune's.
+
+    ``None`` for a marker of an earlier nanotune that lists none (or an unreadable one).
+    """
+    try:
+        doc = json.loads((Path(path) / MARKER).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    files = doc.get("files") if isinstance(doc, dict) else None
+    return {str(f) for f in files} if isinstance(files, list) else None
+
+
+def _files(folder: Path) -> list[str]:
+    """Every file below ``folder`` (relative POSIX paths), the marker excepted, sorted."""
+    out = []
+    for p in sorted(Path(folder).rglob("*")):
+        if p.is_file() or p.is_symlink():
+            rel = p.relative_to(folder).as_posix()
+            if rel != MARKER:
+                out.append(rel)
+    return out
 
 
 def _is_within(child: Path, parent: Path) -> bool:
@@ -146,8 +199,8 @@ def check_replaceable(out: Path, protected: tuple = ()) -> None:
         raise ConfigError(f"{out} exists and is not a folder: nanotune replaces only results folders it created",
                           "--out")
     if res.is_dir() and not is_results_folder(res) and any(res.iterdir()):
-        raise ConfigError(f"{out} is a folder nanotune did not create (no {MARKER} in it): give a new or "
-                          "empty folder", "--out")
+        raise ConfigError(f"{out} is a folder nanotune did not create (no {MARKER} in it; a results folder of "
+                          "a nanotune before 0.1 has none either): give a new or empty folder", "--out")
 
 
 def _umask() -> int:
@@ -167,21 +220,24 @@ def sweep_stale(parent: Path, older_than_s: float = STALE_S) -> None:
             continue
 
 
-def write_marker(folder: Path, command: str) -> None:
-    """The marker file that makes ``folder`` a nanotune results folder."""
-    (Path(folder) / MARKER).write_text(json.dumps({"command": command, "nanotune": __version__}) + "\n",
-                                       encoding="utf-8")
+def write_marker(folder: Path, command: str, files: list[str] | None = None) -> None:
+    """The marker file that makes ``folder`` a nanotune results folder, listing the files nanotune wrote."""
+    doc = {"command": command, "nanotune": __version__, "files": list(files or [])}
+    (Path(folder) / MARKER).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
 
 @contextlib.contextmanager
-def results_folder(out: Path, command: str, protected: tuple = ()) -> Iterator[Path]:
+def results_folder(out: Path, command: str, protected: tuple = (), notes: list | None = None) -> Iterator[Path]:
     """Yield a temporary folder that replaces ``out`` when the block succeeds.
 
     ``out`` is checked first (:func:`check_replaceable`). The temporary folder
     is a sibling of ``out`` holding the marker, with the permissions of the
     umask; on any exception (Ctrl-C, SIGTERM turned into ``KeyboardInterrupt``
     or ``SystemExit`` by the CLI, a full disk) it is removed and ``out`` is left
-    as it was.
+    as it was. On success the marker lists every file the run wrote, and only the
+    files the previous run's marker listed are replaced: a file the user added to
+    the folder is moved into the new one (as ``NAME.yours`` if the run wrote one of
+    the same name), with a line in ``notes``.
 
     Parameters
     ----------
@@ -191,6 +247,8 @@ def results_folder(out: Path, command: str, protected: tuple = ()) -> Iterator[P
         The nanotune command (written into the marker).
     protected : tuple of pathlib.Path
         Inputs the folder must not contain.
+    notes : list, optional
+        Receives one line about the user's files that were kept.
 
     Yields
     ------
@@ -215,13 +273,18 @@ def results_folder(out: Path, command: str, protected: tuple = ()) -> Iterator[P
         raise ConfigError(f"cannot create {out} ({exc.strerror or exc})", "--out") from None
     try:
         yield tmp
+        write_marker(tmp, command, _files(tmp))
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    _replace(out, tmp)
+    kept = _replace(out, tmp)
+    if kept and notes is not None:
+        notes.append(f"note: kept {len(kept)} file(s) in {out} that nanotune did not write: "
+                     + ", ".join(kept[:5]) + (" ..." if len(kept) > 5 else ""))
 
 
-def _replace(out: Path, tmp: Path) -> None:
+def _replace(out: Path, tmp: Path) -> list[str]:
+    """Move ``tmp`` into place of ``out``; carry the user's files of ``out`` over. Returns their new names."""
     old = None
     try:
         if out.exists():
@@ -234,8 +297,25 @@ def _replace(out: Path, tmp: Path) -> None:
         if old is not None and old.exists() and not out.exists():
             old.rename(out)
         raise ConfigError(f"cannot move the results into {out} ({exc.strerror or exc})", "--out") from None
-    if old is not None:
+    if old is None:
+        return []
+    ours = marker_files(old)
+    kept, lost = [], False
+    for rel in _files(old):
+        if ours is not None and rel in ours:
+            continue  # nanotune's own output of the previous run: replaced
+        dst = out / rel
+        if dst.exists() or dst.is_symlink():
+            dst = dst.with_name(dst.name + ".yours")
+        try:
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(old / rel, dst)
+            kept.append(dst.relative_to(out).as_posix())
+        except OSError:
+            lost = True
+    if not lost:
         shutil.rmtree(old, ignore_errors=True)
+    return kept
 
 
 

@@ -65,8 +65,16 @@ def parse_number(cell: str, decimal_comma: bool = False) -> float:
     return v
 
 
+#: the most rows a PSD table may have (a measured PSD decimated to this is far finer than any grid)
+MAX_PSD_ROWS = 100_000
+#: the largest PSD value accepted (unit^2/Hz; the schema's ``MAX_PSD``)
+MAX_PSD_VALUE = 1e100
+
+
 def read_psd_table(path: Path) -> list[tuple[float, float]]:
     """Read a two-column PSD table: frequency in Hz, PSD in unit^2/Hz.
+
+    At most :data:`MAX_PSD_ROWS` rows and PSD values up to :data:`MAX_PSD_VALUE`.
 
     Parameters
     ----------
@@ -84,21 +92,24 @@ def read_psd_table(path: Path) -> list[tuple[float, float]]:
         With ``FILE:LINE`` for a bad cell, ragged row, or bad frequencies.
     """
     file = str(path)
-    names, cols, lines = read_columns(path, min_rows=2, what="a PSD table")
+    names, cols, lines = read_columns(path, min_rows=2, what="a PSD table", max_rows=MAX_PSD_ROWS)
     if len(cols) != 2:
         raise ConfigError(f"expected 2 columns (frequency_hz, psd), got {len(cols)}", file, None, lines[0])
     out: list[tuple[float, float]] = []
     for ln, f, p in zip(lines, *cols, strict=True):
         if f <= 0 or p <= 0:
             raise ConfigError(f"frequency and PSD must be positive (got {f}, {p})", file, None, ln)
+        if p > MAX_PSD_VALUE:
+            raise ConfigError(f"a PSD of {p:g} unit^2/Hz is beyond any noise (at most {MAX_PSD_VALUE:g}; check the "
+                              "unit)", file, None, ln)
         if out and f <= out[-1][0]:
             raise ConfigError(f"frequencies must be strictly increasing ({f} after {out[-1][0]})", file, None, ln)
         out.append((f, p))
     return out
 
 
-def read_columns(path: Path, min_rows: int = 16,
-                 what: str = "a time series") -> tuple[list[str], list[list[float]], list[int]]:
+def read_columns(path: Path, min_rows: int = 16, what: str = "a time series",
+                 max_rows: int | None = None) -> tuple[list[str], list[list[float]], list[int]]:
     """Read a numeric table with an optional header row.
 
     Parameters
@@ -109,6 +120,8 @@ def read_columns(path: Path, min_rows: int = 16,
         Fewest data rows accepted.
     what : str
         What the table is, for messages.
+    max_rows : int, optional
+        Most data rows accepted (checked before any is parsed).
 
     Returns
     -------
@@ -133,6 +146,9 @@ def read_columns(path: Path, min_rows: int = 16,
     first = split_row(rows[0][1], delim)
     header = any(re.search(r"[A-Za-z_]", c) and not re.fullmatch(r"[-+0-9.,eE]+", c) for c in first)
     names = [c.strip() for c in first] if header else [str(i) for i in range(len(first))]
+    n_data = len(rows) - (1 if header else 0)
+    if max_rows is not None and n_data > max_rows:
+        raise ConfigError(f"{what} has {n_data:,} rows, more than {max_rows:,}: decimate it", file)
     data, lines = [], []
     for ln, line in rows[1 if header else 0:]:
         cells = split_row(line, delim)

@@ -134,5 +134,34 @@ def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
     tuple of NoiseSource
         In config order.
     """
+    sampled = cfg.analysis.domain != "continuous"
     return tuple(NoiseSource(n.name, n.location, psd_model(n, cfg.sampling.Ts),
-                             n.periodic.lines() if n.periodic is not None else ()) for n in cfg.noise)
+                             sampled_lines(n.periodic.lines(), cfg.sampling.Ts) if n.periodic is not None and sampled
+                             else n.periodic.lines() if n.periodic is not None else ()) for n in cfg.noise)
+
+
+def sampled_lines(lines: tuple, Ts: float) -> tuple:
+    """Spectral lines of a sampled sensor error as the controller sees them: folded into ``[0, f_N]``.
+
+    A position-sensor error is measured at the sampling instants: a harmonic above the Nyquist
+    frequency reaches the loop at its alias ``|((f + f_N) mod f_s) - f_N|`` with its amplitude (a
+    real sampled sensor does not drop it); lines that fold onto one frequency add in power
+    (independent phases). A line folding to DC lies outside every rms band.
+
+    Parameters
+    ----------
+    lines : tuple
+        ``((f_hz, amplitude), ...)``.
+    Ts : float
+        Sample time in s.
+
+    Returns
+    -------
+    tuple
+        The folded lines.
+    """
+    out = []
+    for f, a in lines:
+        fa = float(folded(np.array([f]), Ts)[0])
+        out.append((fa if fa > 0 else 0.0, a))
+    return tuple(out)

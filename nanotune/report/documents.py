@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
+
+from nanotune.io.results import write_csv
 
 
 def analysis_json(a) -> dict:
@@ -55,6 +56,9 @@ def analysis_json(a) -> dict:
                                   if a.above_nyquist is not None else None),
     }
     doc["notes"] = dict(a.notes)
+    if "rms_m" in a.notes:  # no source, or none that reaches the error: no rms, not 0 nm
+        doc["rms_m"] = {k: None for k in doc["rms_m"]} | {"total": None}
+        doc["rms_control_error_m"] = {k: None for k in (doc["rms_control_error_m"] or {})} | {"total": None}
     if a.repetitive is not None:  # the plug-in's criteria (10)/(15), stability with the delay, design values
         doc["repetitive"] = {k: v for k, v in a.repetitive.items() if k != "curves"}
     if not a.stable:
@@ -111,8 +115,4 @@ def write_budget_csv(path: Path, analyses) -> None:
         for name, c in a.budget.cumulative.items():
             cols.append(f"{a.name}.{name}")
             data.append(c)
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for row in zip(*data, strict=True):
-            w.writerow([f"{v:.8e}" for v in row])
+    write_csv(path, cols, ([f"{v:.8e}" for v in row] for row in zip(*data, strict=True)))

@@ -187,8 +187,17 @@ def plot_error_psd(analyses) -> Figure:
     return fig
 
 
+#: the cumulative-PSD plot shows this many decades below the total (the decades that matter)
+CUMULATIVE_DECADES = 6
+_STYLES = ("-", "--", "-.", ":")
+
+
 def plot_cumulative(analyses) -> Figure:
     """Cumulative PSD of the position error split by source, per controller (Fig. 8, bottom).
+
+    The y axis spans :data:`CUMULATIVE_DECADES` decades below the total's final value; a source
+    smaller than that is drawn along the floor (labelled so), so that every source stays visible,
+    each in its own line style. A loop that no source reaches says so.
 
     Parameters
     ----------
@@ -201,15 +210,28 @@ def plot_cumulative(analyses) -> Figure:
         The figure.
     """
     n = len(analyses)
-    fig, axes = subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=True)
+    fig, axes = subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=False)
     for ax, a in zip(axes[0], analyses, strict=True):
         b = a.budget
-        for name, c in b.cumulative.items():
-            style = dict(color="k", lw=2) if name == "total" else {}
-            ax.semilogx(b.f_hz, c, label=f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms", **style)
-        ax.set_yscale("log")
+        top = float(b.cumulative["total"][-1]) if "total" in b.cumulative and b.cumulative["total"].size else 0.0
         ax.set_title(a.name)
         ax.set_xlabel("frequency [Hz]")
+        if not top > 0:
+            ax.set_xscale("log")
+            ax.text(0.5, 0.5, "no noise source reaches this loop", ha="center", va="center", transform=ax.transAxes)
+            _grid(ax)
+            continue
+        floor = top * 10.0 ** -CUMULATIVE_DECADES
+        k = 0
+        for name, c in b.cumulative.items():
+            total = name == "total"
+            style = dict(color="k", lw=2) if total else dict(ls=_STYLES[k % len(_STYLES)], lw=1.3)
+            k += 0 if total else 1
+            small = c[-1] < floor
+            label = f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms" + (" (below the floor)" if small else "")
+            ax.semilogx(b.f_hz, np.maximum(c, floor), label=label, **style)
+        ax.set_yscale("log")
+        ax.set_ylim(floor, 2 * top)
         _grid(ax)
         ax.legend(fontsize=8)
     axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")

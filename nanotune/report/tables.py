@@ -33,8 +33,10 @@ def budget_table(analyses, source_names: list[str]) -> Table:
         if not a.stable:  # the figures of an unstable loop are not results
             t.add_row(escape(a.name), "[red]NO[/red]", *["—"] * (4 + len(source_names) + 1))
             continue
+        none = "rms_m" in a.notes  # no source reaches this loop: no rms, not 0 nm
         t.add_row(escape(a.name), "yes", _fmt(a.f3db_hz, ".1f"), _fmt(a.t_peak_db, ".2f"), _fmt(a.s_peak_db, ".2f"),
-                  _fmt(a.s_1hz, ".2e"), *[_fmt(r[n], ".3f", 1e9) for n in source_names], _fmt(r["total"], ".3f", 1e9))
+                  _fmt(a.s_1hz, ".2e"), *["—" if none else _fmt(r[n], ".3f", 1e9) for n in source_names],
+                  "—" if none else _fmt(r["total"], ".3f", 1e9))
     return t
 
 

@@ -164,8 +164,28 @@ def repetitive_notes(analyses) -> list[str]:
     return out
 
 
+#: an rms error above this (m) is no nanopositioning result: the noise amplitudes or their units are off
+IMPLAUSIBLE_RMS_M = 1e-3
+
+
+def noise_warnings(analyses) -> list[str]:
+    """A line per controller without an rms (no source reaches it) and per implausibly large rms."""
+    out = []
+    for a in analyses:
+        if not a.stable:
+            continue
+        if "rms_m" in a.notes:
+            out.append(f"note: {a.name}: no rms: {a.notes['rms_m']}")
+        elif a.budget.rms_m["total"] > IMPLAUSIBLE_RMS_M:
+            big = max((k for k in a.budget.rms_m if k != "total"), key=lambda k: a.budget.rms_m[k])
+            out.append(f"warning: {a.name}: an rms error of {a.budget.rms_m['total']:.3g} m is implausible for a "
+                       f"nanopositioning stage (most from {big!r}): check the noise amplitudes and their units "
+                       "(PSDs in unit^2/Hz)")
+    return out
+
+
 def budget_warnings(analyses) -> list[str]:
     """Lines for unstable controllers (their figures are not results), small margins and content above Nyquist."""
     return ([f"{a.name}: closed loop UNSTABLE (spectral radius {a.spectral_radius:.6f}): its figures are null"
              for a in analyses if not a.stable] + margin_warnings(analyses) + above_nyquist_warnings(analyses)
-            + repetitive_notes(analyses))
+            + repetitive_notes(analyses) + noise_warnings(analyses))

@@ -66,16 +66,24 @@ def encoder_into(signals: Path, period_m: float, folder: Path) -> Outcome:
     before = x_raw - ref
     after = x_corr - truth if truth is not None else None
     ph_ref = 2 * np.pi * ref / period_m
-    hb = harmonics(ph_ref, before - before.mean())
-    ha = harmonics(ph_ref, after - after.mean()) if after is not None else None
+    span = float(np.ptp(phi))
+    whole = span >= 2 * np.pi * (1 - 1e-9)
+    msgs = []
+    if whole:
+        hb = harmonics(ph_ref, before - before.mean()).tolist()
+        ha = harmonics(ph_ref, after - after.mean()).tolist() if after is not None else None
+    else:  # harmonics of the signal period need at least one period of it
+        hb = ha = None
+        msgs.append(f"warning: the record covers {np.degrees(span):.0f} deg of the signal period, less than one "
+                    "period: the ellipse is fitted, the periodic error has no harmonics (null)")
     doc = {"model": MODEL, "period_m": period_m, "samples": f.samples,
            **{k: {"value": f.values[k], "stderr": f.stderr[k]} for k in f.values},
            "residual_rms": f.residual_rms, "reference": "position_m" if truth is not None else "corrected phase",
-           "harmonics": list(range(1, HARMONICS + 1)), "harmonics_before_m": hb.tolist(),
-           "harmonics_after_m": ha.tolist() if ha is not None else None}
+           "phase_span_deg": float(np.degrees(span)), "covers_period": whole,
+           "harmonics": list(range(1, HARMONICS + 1)), "harmonics_before_m": hb, "harmonics_after_m": ha}
     doc = write_document(folder, "encoder.json", doc)
     rows = "\n".join(f"{p:.12e},{x:.12e}" for p, x in zip(phi, x_corr, strict=True))
     (folder / "corrected.csv").write_text("phase_rad,position_m\n" + rows + "\n", encoding="utf-8")
     save_figure(plot_lissajous(A, B, f), folder / "lissajous.png")
     save_figure(plot_periodic_error(ref - ref[0], before, after), folder / "periodic_error.png")
-    return Outcome("encoder", doc, "ok", (), f)
+    return Outcome("encoder", doc, "ok", tuple(msgs), f)

@@ -6,13 +6,15 @@ A controller of a continuous-domain config is exported as the sampled controller
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from nanotune.design.build import build_controller
 from nanotune.errors import ConfigError, NanotuneError
-from nanotune.export.ccode import c_identifier, c_sources
+from nanotune.export.ccode import c_sources
 from nanotune.export.check import FLOAT_TOL, check, compiler
-from nanotune.export.controller import export_controller
+from nanotune.export.controller import c_identifier, export_controller
+from nanotune.io.results import path_component
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import ExportOptions
 from nanotune.system import build_system
@@ -47,21 +49,26 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
         update={"domain": "hybrid" if cfg.analysis.domain == "continuous" else cfg.analysis.domain})}))
     u_limit = getattr(cfg.plant, "V_s", None)
     docs, failed = {}, False
+    used: dict[str, str] = {}
     for k, name in enumerate(names):
         try:
             ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
             exp = export_controller(name, ctrl, u_limit)
         except NanotuneError as exc:
             raise type(exc)(f"{loaded.file}: controllers.{name}: {exc}") from None
-        d = folder / name
-        d.mkdir()
         cname = c_identifier(name)
+        if cname in used:  # two names with one C identifier ("a-b", "a_b"): both in one program must link
+            cname = next(f"{cname}_{j}" for j in range(2, 10_000) if f"{cname}_{j}" not in used)
+        used[cname] = name
+        exp = dataclasses.replace(exp, name=name, c_name=cname)
+        d = folder / path_component(name)
+        d.mkdir()
         write_document(d, "controller.json", exp.to_json())
         h, c = c_sources(exp, options.precision)
         (d / f"{cname}.h").write_text(h, encoding="utf-8")
         (d / f"{cname}.c").write_text(c, encoding="utf-8")
         exp.write_mat(d / "controller.mat")
-        entry = {"folder": name, "c_name": cname, "nx": exp.nx, "ny": exp.ny, "realization": exp.realization.kind,
+        entry = {"folder": d.name, "c_name": cname, "nx": exp.nx, "ny": exp.ny, "realization": exp.realization.kind,
                  "condition_number": exp.realization.condition_number, "precision": options.precision}
         if exp.repetitive is not None:  # ring buffer, all-pass, Q and R states of the plug-in
             rc = exp.repetitive

@@ -112,7 +112,7 @@ class ExportOptions(Options):
     """``nanotune export``."""
 
     controller: Names = Field(None, description="controller names (default: all)")
-    precision: Literal["double", "float"] = Field("double", description="nanotune_real of the C code")
+    precision: Literal["double", "float"] = Field("double", description="the C code's scalar type, nanotune_NAME_real")
     check: bool = Field(False, description="compile the C and compare it with nanotune's controller")
 
 

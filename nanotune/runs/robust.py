@@ -6,6 +6,7 @@ from pathlib import Path
 
 from nanotune.config.schema import RobustSpec
 from nanotune.errors import ConfigError, ModelError
+from nanotune.io.results import write_csv
 from nanotune.plant import perturb
 from nanotune.report.figures import save_figure
 from nanotune.report.robustplots import plot_histograms
@@ -29,12 +30,13 @@ def _parameters(cfg, options: RobustOptions, rs: RobustSpec, file: str) -> list[
 
 def write_samples_csv(path: Path, r) -> None:
     """``robust_samples.csv``: one row per drawn plant (figures, then the drawn values)."""
-    rows = ["index,stable,spectral_radius," + ",".join(FIGURES) + "," + ",".join(r.parameters)]
+    header = ["index", "stable", "spectral_radius", *FIGURES, *r.parameters]
+    rows = []
     for i, (d, x) in enumerate(zip(r.draws, r.results, strict=True)):
         vals = [x.get(k) for k in ("spectral_radius", *FIGURES)]
-        rows.append(",".join([str(i), str(x["stable"]).lower()] + ["" if v is None else f"{v:.8g}" for v in vals]
-                             + [f"{d[p]:.8g}" for p in r.parameters]))
-    path.write_text("\n".join(rows) + "\n", encoding="utf-8")
+        rows.append([str(i), str(x["stable"]).lower()] + ["" if v is None else f"{v:.8g}" for v in vals]
+                    + [f"{d[p]:.8g}" for p in r.parameters])
+    write_csv(path, header, rows)
 
 
 def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:

@@ -147,13 +147,17 @@ def resumed_row(folder: Path, payload: dict) -> dict | None:
     -------
     dict or None
         The row, or ``None`` when the job must run again (no manifest, another
-        hash, a missing or unreadable result document).
+        hash, a missing or unreadable result document, or one whose SHA-256 is not
+        the one the manifest recorded when the job wrote it).
     """
     man = is_complete(folder, payload["sha256"])
     if man is None or man.get("status") == "error":
         return None
     try:
-        doc = json.loads((folder / RESULT_FILE[payload["command"]]).read_text(encoding="utf-8"))
+        raw = (folder / RESULT_FILE[payload["command"]]).read_bytes()
+        if hashlib.sha256(raw).hexdigest() != man.get("result_sha256"):
+            return None  # edited, truncated or written by a nanotune without the digest: run it again
+        doc = json.loads(raw.decode("utf-8"))
     except (OSError, ValueError):
         return None
     if not isinstance(doc, dict):
@@ -271,7 +275,8 @@ def run_job(payload: dict) -> dict:
     if row["status"] == "error":
         shutil.rmtree(tmp, ignore_errors=True)
         return row
-    manifest = {**row, "complete": True, "command": payload["command"], "options": payload["options"]}
+    manifest = {**row, "complete": True, "command": payload["command"], "options": payload["options"],
+                "result_sha256": hashlib.sha256((tmp / RESULT_FILE[payload["command"]]).read_bytes()).hexdigest()}
     (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, default=str) + "\n")
     if final.exists():
         shutil.rmtree(final, ignore_errors=True)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import csv
 import json
 import os
 from pathlib import Path
@@ -21,7 +20,7 @@ from nanotune.config.messages import validation_error
 from nanotune.config.overrides import set_path
 from nanotune.config.yamlio import read_yaml_mapping
 from nanotune.errors import ConfigError
-from nanotune.io.results import check_replaceable, is_results_folder, to_jsonable, write_marker
+from nanotune.io.results import check_replaceable, is_results_folder, to_jsonable, write_csv, write_marker
 from nanotune.parallel.cluster import scheduler_address
 from nanotune.report.figures import save_figure
 from nanotune.report.html import write_report
@@ -138,10 +137,7 @@ def write_summary(out: Path, rows: list[dict], spec: SweepSpec) -> None:
         row += [f"{r.get('elapsed_s', 0.0):.3f}", r.get("message", "")]
         lines.append(["" if v is None else v for v in row])
     tmp = out / ".summary.csv.tmp"
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(lines)
+    write_csv(tmp, header, lines)
     os.replace(tmp, out / "summary.csv")
 
 
