@@ -1,0 +1,185 @@
+"""The whole configuration: :class:`Config` and the checks across its parts."""
+
+from __future__ import annotations
+
+import difflib
+
+from pydantic import Field, model_validator
+
+from nanotune.config.base import RootError, Spec
+from nanotune.config.controllers import CONTROLLER_SPECS, CascadeKfSpec, CascadeSpec, ControllerSpec, LqgISpec, controller_union
+from nanotune.config.fitting import FitSpec, RobustSpec
+from nanotune.config.noise import FiltersSpec, NoiseSpec, SamplingSpec
+from nanotune.config.plant import PLANT_SPECS, PlantSpec, plant_union
+from nanotune.config.targets import AnalysisSpec, TargetsSpec
+
+MAX_CONTROLLERS = 64
+#: the most input-delay samples a plant may have (each is a state of the sampled loop)
+MAX_DELAY_SAMPLES = 400
+
+
+class Config(Spec):
+    """A whole nanotune configuration."""
+
+    plant: PlantSpec = Field(description="the plant (kind: vca_stage, transfer_function or state_space)")
+    sampling: SamplingSpec = Field(description="the controller's sampling")
+    filters: FiltersSpec = Field(FiltersSpec(), description="anti-aliasing filters")
+    noise: tuple[NoiseSpec, ...] = Field((), description="uncorrelated noise sources")
+    controllers: dict[str, ControllerSpec] = Field(min_length=1, max_length=MAX_CONTROLLERS,
+                                                   description=f"controllers by name (at most {MAX_CONTROLLERS})")
+    analysis: AnalysisSpec = Field(AnalysisSpec(), description="frequency-domain analysis")
+    targets: TargetsSpec = Field(TargetsSpec(), description="the optimisation targets and cost")
+    fit: FitSpec | None = Field(None, description="the FRF fit of `nanotune fit`")
+    robust: RobustSpec | None = Field(None, description="defaults of `nanotune robust`")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Config:
+        _check_parameter_names(self)
+        _check_outputs(self)
+        _check_vector_lengths(self)
+        _check_noise_names(self)
+        _check_bands(self)
+        _check_delay(self)
+        return self
+
+    @property
+    def f_nyquist_hz(self) -> float:
+        """Nyquist frequency ``1/(2 Ts)`` in Hz."""
+        return 0.5 / self.sampling.Ts
+
+
+def register_controller_spec(spec: type) -> None:
+    """Add a controller kind's spec to the ``controllers`` union (a kind defined outside nanotune, a test's toy kind).
+
+    Parameters
+    ----------
+    spec : type
+        A :class:`~nanotune.config.base.Spec` subclass with a ``kind: Literal["..."]`` field.
+    """
+    if spec not in CONTROLLER_SPECS:
+        CONTROLLER_SPECS.append(spec)
+        Config.model_fields["controllers"].annotation = dict[str, controller_union()]
+        Config.model_rebuild(force=True)
+
+
+def register_plant_spec(spec: type) -> None:
+    """Add a plant kind's spec to the ``plant`` union (see :func:`register_controller_spec`)."""
+    if spec not in PLANT_SPECS:
+        PLANT_SPECS.append(spec)
+        Config.model_fields["plant"].annotation = plant_union()
+        Config.model_rebuild(force=True)
+
+
+def _close_names(name: str, have: list[str]) -> str:
+    hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
+    return f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
+
+
+def _check_parameter_names(cfg: Config) -> None:
+    have = list(cfg.plant.values())
+    rt = cfg.targets.robust
+    for i, name in enumerate((rt.parameters or ()) if rt is not None and have else ()):
+        if name not in have:
+            raise RootError(f"targets.robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
+                            + _close_names(name, have))
+    if cfg.robust is not None:
+        for i, name in enumerate(cfg.robust.parameters or ()):
+            if name not in have:
+                raise RootError(f"robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
+                                + _close_names(name, have))
+    if cfg.fit is not None:
+        for name in cfg.fit.parameters:
+            if name not in have:
+                raise RootError(f"fit.parameters.{name}", "not a parameter of the plant" + _close_names(name, have))
+
+
+def _check_outputs(cfg: Config) -> None:
+    if cfg.plant.n_outputs < 2:
+        for i, src in enumerate(cfg.noise):
+            if src.location == "current_sensor":
+                raise RootError(f"noise.{i}.location", "the plant has no current output for a current_sensor source")
+        if cfg.filters.current is not None:
+            raise RootError("filters.current", "the plant has no current output to filter")
+        for name, c in cfg.controllers.items():
+            if isinstance(c, (CascadeSpec, CascadeKfSpec)):
+                raise RootError(f"controllers.{name}.kind", f"{c.kind} needs a plant with a current output")
+    if getattr(cfg.plant, "Ts", None) is not None and (cfg.filters.current or cfg.filters.position):
+        raise RootError("filters", "a discrete plant (plant.Ts) already contains its filters: give none")
+
+
+def _check_vector_lengths(cfg: Config) -> None:
+    n, ny = cfg.plant.n_states, cfg.plant.n_outputs
+    states = f"for a {n}-state plant"
+    outputs = f"(one per measured output of the plant, {ny})"
+    for name, c in cfg.controllers.items():
+        if isinstance(c, LqgISpec):
+            checks = (("q", c.q, n + 1, states + " plus the integrator"), ("qn", c.qn, n, states),
+                      ("rn", c.rn, ny, outputs))
+        elif isinstance(c, CascadeKfSpec):
+            checks = (("kalman.qn", c.kalman.qn, n, states), ("kalman.rn", c.kalman.rn, ny, outputs))
+        else:
+            checks = ()
+        for key, vec, want, why in checks:
+            if len(vec) != want:
+                raise RootError(f"controllers.{name}.{key}", f"expected {want} values {why} (got {len(vec)})")
+
+
+#: at most this many characters in a controller or noise-source name
+MAX_NAME = 80
+
+
+def name_problem(name: str) -> str | None:
+    """Why a controller or noise-source name is refused (``None`` when it is fine).
+
+    Names are data: they become folder names, C identifiers, comments and CSV headers (each of
+    them sanitised or escaped there), but a NUL, a control character or a path separator in a name
+    is a mistake, and ``.``/``..`` would be a path of its own.
+    """
+    if not name.strip():
+        return "a name must not be empty"
+    if len(name) > MAX_NAME:
+        return f"a name has at most {MAX_NAME} characters (got {len(name)})"
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in name):
+        return f"a name must not hold a NUL or another control character (got {name!r})"
+    if "/" in name or "\\" in name:
+        return f"a name must not hold a path separator (got {name!r})"
+    if name.strip() in (".", ".."):
+        return f"{name!r} is not a name"
+    return None
+
+
+def _check_noise_names(cfg: Config) -> None:
+    names = [s.name for s in cfg.noise]
+    dup = {x for x in names if names.count(x) > 1}
+    if dup:
+        raise RootError("noise", f"noise source names must be unique (repeated: {', '.join(sorted(dup))})")
+    for i, n in enumerate(names):
+        if (why := name_problem(n)) is not None:
+            raise RootError(f"noise.{i}.name", why)
+    for n in cfg.controllers:
+        if (why := name_problem(n)) is not None:
+            raise RootError("controllers", why)
+
+
+def _check_delay(cfg: Config) -> None:
+    delay = getattr(cfg.plant, "delay_s", 0.0)
+    n = delay / cfg.sampling.Ts
+    if n > MAX_DELAY_SAMPLES:
+        raise RootError("plant.delay_s", f"a delay of {delay:g} s is {n:,.0f} samples; at most {MAX_DELAY_SAMPLES} "
+                                         "are supported (each is a state of the sampled loop)")
+
+
+def _check_bands(cfg: Config) -> None:
+    fN = cfg.f_nyquist_hz
+    g = cfg.analysis.grid
+    fmax = g.f_max_hz or fN
+    if not g.f_min_hz < fmax:
+        raise RootError("analysis.grid", f"f_min_hz must be below f_max_hz ({fmax} Hz)")
+    f2 = cfg.analysis.f2_hz or fN
+    if cfg.analysis.domain == "discrete" and f2 > fN * (1 + 1e-12):
+        raise RootError("analysis.f2_hz", f"the discrete domain ends at the Nyquist frequency ({fN:g} Hz)")
+    if not cfg.analysis.f1_hz < f2:
+        raise RootError("analysis", f"f1_hz must be below f2_hz ({f2} Hz)")
+    if not (g.f_min_hz <= cfg.analysis.f1_hz and f2 <= fmax * (1 + 1e-12)):
+        raise RootError("analysis", f"the rms band [{cfg.analysis.f1_hz:g}, {f2:g}] Hz must lie inside the "
+                                    f"grid [{g.f_min_hz:g}, {fmax:g}] Hz")

@@ -1,0 +1,94 @@
+"""The analysis, its grid and the optimisation's targets."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BeforeValidator, Field, model_validator
+
+from nanotune.config.base import NonNegativeFloat, PathError, PositiveFloat, PositiveInt, Spec, _integer, _number
+
+
+class GridSpec(Spec):
+    """Frequency grid of the analysis (log-spaced, refined at resonances)."""
+
+    f_min_hz: PositiveFloat = Field(0.1, description="lowest frequency, Hz")
+    f_max_hz: PositiveFloat | None = Field(None, description="highest frequency, Hz (default: Nyquist)")
+    points: Annotated[int, BeforeValidator(_integer), Field(ge=50, le=200000)] = Field(
+        2000, description="log-spaced points (50 ... 200000)")
+
+
+class AnalysisSpec(Spec):
+    """``analysis``: grid, rms band, domain and bandwidth definition."""
+
+    grid: GridSpec = Field(GridSpec(), description="frequency grid")
+    f1_hz: PositiveFloat = Field(1.0, description="lower limit of the rms band, Hz")
+    f2_hz: PositiveFloat | None = Field(None, description="upper limit of the rms band, Hz (default: Nyquist)")
+    domain: Literal["hybrid", "discrete", "continuous"] = Field(
+        "hybrid", description="hybrid (plant at s with the hold, controller at z), discrete (ZOH plant at z) or "
+                              "continuous (C(s), no hold)")
+    bandwidth: Literal["t", "s"] = Field(
+        "t", description="t: first -3 dB fall of |T| (main paper); s: first -3 dB rise of |S| (XY-stage and "
+                         "damping-PI papers); the one the cost's e1 uses")
+
+
+class RobustTargetSpec(Spec):
+    """``targets.robust``: the constraints must also hold on plants drawn as ``nanotune robust`` draws them."""
+
+    samples: PositiveInt = Field(8, description="drawn plants, fixed for the whole run")
+    spread: Annotated[float, BeforeValidator(_number), Field(gt=0, lt=1)] = Field(
+        0.1, description="relative half-width of the uniform draw, 1")
+    parameters: tuple[str, ...] | None = Field(None, description="plant parameters to vary (default: all physical "
+                                                                 "ones; for transfer-function plants the gain and "
+                                                                 "each pole/zero frequency and damping)")
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="seed of the draw")
+
+
+class TargetsSpec(Spec):
+    """``targets``: the cost ``optimize`` minimises, the targets it must meet and its constraints.
+
+    ``cost: deb`` (default) is Table I, ``J = sum_k (e_k/w_k)^2``; ``cost:
+    flatness`` is Eielsen eq. (22), ``||1 - |T|||_2`` over ``flatness_band_hz``;
+    ``cost: rc_filter`` is Eielsen eq. (24), ``J_T = ||1 - W_T^-1 T||_inf`` of a
+    repetitive controller's ``w_t`` (``k_t`` and ``cutoff_hz`` vary; the loop
+    without the RC is fixed).
+    The constraints (all optional) are hard constraints of the interior-point
+    solver, evaluated with the loop broken at the plant input; with ``robust``
+    they hold on the nominal plant and on every drawn plant.
+    """
+
+    cost: Literal["deb", "flatness", "rc_filter"] = Field(
+        "deb", description="deb (Table I), flatness (Eielsen eq. 22) or rc_filter (Eielsen eq. 24: "
+                           "||1 - W_T^-1 T||_inf over repetitive.w_t, the loop without the RC fixed)")
+    flatness_band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
+        None, description="[f_lo, f_hi] of the flatness cost, Hz (default: the whole grid)")
+    f3db_hz: PositiveFloat = Field(700.0, description="bandwidth target f3dB_d, Hz")
+    x_rms_max_m: PositiveFloat = Field(1e-9, description="rms error limit, m")
+    w1: PositiveFloat = Field(10.0, description="normalisation of e1 = f3dB - f3dB_d, Hz")
+    w2: PositiveFloat = Field(1e-9, description="normalisation of e2 = max(0, x_rms - x_rms_max), m")
+    w3: PositiveFloat = Field(1.0, description="normalisation of e3 = ||T||inf, dB")
+    w4: PositiveFloat = Field(2.0, description="normalisation of e4 = ||S||inf, dB")
+    w5: PositiveFloat = Field(5e-3, description="normalisation of e5 = |S(j 2 pi 1 Hz)|, 1")
+    f3db_tol_hz: PositiveFloat | None = Field(None, description="the f3dB target is met within this, Hz "
+                                                                "(default: 1 % of f3db_hz)")
+    modulus_margin_min: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1)] | None = Field(
+        None, description="constraint: min over frequency of |1 + L| (budget.json modulus_margin), 1")
+    disk_margin_min: Annotated[float, BeforeValidator(_number), Field(gt=0, lt=2)] | None = Field(
+        None, description="constraint: symmetric disk margin alpha (budget.json disk_margin.alpha), 1")
+    phase_margin_min_deg: Annotated[float, BeforeValidator(_number), Field(gt=0, lt=180)] | None = Field(
+        None, description="constraint: the smallest phase margin over all gain crossings, deg")
+    gain_margin_min_db: PositiveFloat | None = Field(
+        None, description="constraint: the smallest gain margin over all phase crossings, dB")
+    robust: RobustTargetSpec | None = Field(None, description="the constraints also on drawn plants")
+
+    @property
+    def constrained(self) -> bool:
+        """Whether any constraint is set."""
+        return any(v is not None for v in (self.modulus_margin_min, self.disk_margin_min,
+                                           self.phase_margin_min_deg, self.gain_margin_min_db, self.robust))
+
+    @model_validator(mode="after")
+    def _band(self) -> TargetsSpec:
+        if self.flatness_band_hz is not None and not self.flatness_band_hz[0] < self.flatness_band_hz[1]:
+            raise PathError("flatness_band_hz", "expected [f_lo, f_hi] with f_lo < f_hi")
+        return self
