@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from nanotune.config import load_config
-from nanotune.design.build import build_controller
+from nanotune.kinds import build_controller
 from nanotune.simulate.engine import sim_plant, simulate
 from nanotune.system import build_system
 

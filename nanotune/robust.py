@@ -15,12 +15,11 @@ import numpy as np
 import scipy.stats
 
 from nanotune.config.schema import Config
-from nanotune.design.build import build_controller
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
+from nanotune.kinds import build_controller, draw_plants, plant_parameters, plant_with_values
 from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import kill, process_pool
-from nanotune.plant import perturb
 from nanotune.system import analyse, build_system
 
 PERCENTILES = (5, 50, 95)
@@ -100,13 +99,13 @@ class RobustResult:
 
 
 def default_parameters(cfg: Config) -> list[str]:
-    """The plant parameters varied by default (:func:`nanotune.plant.perturb.nominal`)."""
-    return list(perturb.nominal(cfg.plant))
+    """The plant parameters varied by default (:func:`nanotune.kinds.plant_parameters`)."""
+    return list(plant_parameters(cfg.plant))
 
 
 def draw(cfg: Config, names: list[str], spread: float, samples: int, seed: int) -> list[dict]:
-    """Draw plant parameter sets uniformly within ``+-spread`` of nominal (:func:`nanotune.plant.perturb.draw`)."""
-    return perturb.draw(cfg.plant, names, spread, samples, seed)
+    """Draw plant parameter sets uniformly within ``+-spread`` of nominal (:func:`nanotune.kinds.draw_plants`)."""
+    return draw_plants(cfg.plant, names, spread, samples, seed)
 
 
 def evaluate(cfg: Config, ctrl: DiscreteController, drawn: dict) -> dict:
@@ -127,7 +126,7 @@ def evaluate(cfg: Config, ctrl: DiscreteController, drawn: dict) -> dict:
         ``stable``, ``spectral_radius``, ``f3db_hz``, ``s_peak_db``, ``t_peak_db``, ``rms_m_total``.
     """
     try:
-        c = cfg.model_copy(update={"plant": perturb.with_values(cfg.plant, drawn)})
+        c = cfg.model_copy(update={"plant": plant_with_values(cfg.plant, drawn)})
         a = analyse(build_system(c), ctrl, refine=False, above_nyquist=False)  # robust reports no such figure
     except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
         return {"stable": False, "spectral_radius": float("inf"), "error": str(exc)}
@@ -227,7 +226,7 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
     draws = draws[:samples]
     stable = [r for r in results if r["stable"]]
     worst = int(np.argmax([r["spectral_radius"] for r in results]))
-    nominal = perturb.nominal(cfg.plant)
+    nominal = plant_parameters(cfg.plant)
     return RobustResult(
         name, samples, spread, seed, tuple(names), len(stable) / samples,
         {k: percentiles([r[k] for r in stable]) for k in FIGURES},

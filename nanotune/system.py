@@ -27,14 +27,12 @@ from nanotune.analysis.loop import (
 )
 from nanotune.analysis.repetitive import repetitive_figures
 from nanotune.budget.deb import Budget, error_budget
-from nanotune.config.schema import Config, StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
-from nanotune.design.build import build_controller
+from nanotune.config.schema import Config
 from nanotune.design.controller import DiscreteController
-from nanotune.errors import ModelError, NanotuneError
-from nanotune.noise.sources import SAMPLED_LOCATIONS, noise_sources, psd_points, source_psd
-from nanotune.plant.realize import ss_plant, tf_plant
+from nanotune.errors import NanotuneError
+from nanotune.kinds import build_controller, build_plant, controller_kind, noise_sources, psd_points
+from nanotune.noise.sources import SAMPLED_LOCATIONS, source_psd
 from nanotune.plant.statespace import StateSpace
-from nanotune.plant.vca import vca_plant
 
 S_FREQ_HZ = 1.0  # |S(j 2 pi 1 Hz)| of Table I
 
@@ -76,29 +74,6 @@ def portable_data(loaded) -> dict:
         src["table"] = pts.tolist()
         src["description"] = f"{src['description']} ({note})" if src.get("description") else note
     return data
-
-
-def build_plant(spec) -> StateSpace:
-    """Plant model from a plant spec.
-
-    Parameters
-    ----------
-    spec : VcaStageSpec or TransferFunctionPlantSpec or StateSpacePlantSpec
-        Plant spec.
-
-    Returns
-    -------
-    StateSpace
-        Input ``u`` (V), outputs ``[x (m), i (A)]`` or ``[x (m)]``; discrete
-        when the spec gives ``Ts``.
-    """
-    if isinstance(spec, VcaStageSpec):
-        return vca_plant(spec)
-    if isinstance(spec, TransferFunctionPlantSpec):
-        return tf_plant(spec)
-    if isinstance(spec, StateSpacePlantSpec):
-        return ss_plant(spec)
-    raise ModelError(f"unsupported plant kind {getattr(spec, 'kind', spec)!r}")
 
 
 def resonance_points(plant: StateSpace, f_min: float, f_max: float, zeta_max: float = 0.05,
@@ -198,7 +173,7 @@ def sampled_plant(cfg: Config, spec, plant: StateSpace | None = None) -> Sampled
     plant = plant if plant is not None else build_plant(spec)
     fl = cfg.filters
     filt = (fl.position.cutoff_hz if fl.position else None, fl.current.cutoff_hz if fl.current else None)
-    states = any(c.kind == "lqr" for c in cfg.controllers.values())  # a state feedback measures the states
+    states = any(controller_kind(c).measures_states for c in cfg.controllers.values())  # a state feedback
     return SampledPlant(plant, cfg.sampling.Ts, filt[:plant.C.shape[0]], cfg.analysis.domain, plant.delay_s, states)
 
 

@@ -9,8 +9,7 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
-from nanotune.plant import perturb
-from nanotune.plant.realize import tf_plant
+from nanotune.kinds import build_plant, draw_plants, plant_parameters, plant_with_values
 from nanotune.plant.statespace import freqresp
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,16 +116,16 @@ def test_constraints_tune_other_controller_kinds(tmp_path):
 
 def test_transfer_function_perturbation_roundtrip_and_draw():
     spec = load_config(ROOT / "configs" / "antoniak_xy.yaml").config.plant
-    nom = perturb.nominal(spec)
+    nom = plant_parameters(spec)
     assert "gain" in nom
     assert sum(k.endswith(".zeta") for k in nom) >= 5  # the five lightly damped pairs of eq. (1)
     f = np.logspace(0, 3.5, 200)
-    same = perturb.with_values(spec, nom)
-    np.testing.assert_allclose(freqresp(tf_plant(same), f), freqresp(tf_plant(spec), f), rtol=1e-8)
+    same = plant_with_values(spec, nom)
+    np.testing.assert_allclose(freqresp(build_plant(same), f), freqresp(build_plant(spec), f), rtol=1e-8)
     # a +10 % gain draw scales the response by exactly 1.1
-    up = perturb.with_values(spec, {"gain": nom["gain"] * 1.1})
-    np.testing.assert_allclose(freqresp(tf_plant(up), f), 1.1 * freqresp(tf_plant(spec), f), rtol=1e-8)
-    draws = perturb.draw(spec, list(nom), 0.1, 5, 3)
+    up = plant_with_values(spec, {"gain": nom["gain"] * 1.1})
+    np.testing.assert_allclose(freqresp(build_plant(up), f), 1.1 * freqresp(build_plant(spec), f), rtol=1e-8)
+    draws = draw_plants(spec, list(nom), 0.1, 5, 3)
     for dr in draws:
         for k, v in dr.items():
             assert abs(v / nom[k] - 1) <= 0.1 + 1e-12

@@ -152,7 +152,7 @@ def test_doubling_dare_matches_schur(plant3):
 
 def test_estimator_forms(paper_cfg):
     """Predictor (eq. 15): u[k] depends on y up to k-1 only (no feedthrough); current form: on y[k] (M gain)."""
-    from nanotune.design.build import build_controller
+    from nanotune.kinds import build_controller
     from nanotune.system import analyse, build_plant, build_system
 
     plant = build_plant(paper_cfg.plant)

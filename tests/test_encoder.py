@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from nanotune.analysis.loop import close_loop
 from nanotune.cli import app
 from nanotune.config import load_config
-from nanotune.design.build import build_controller
+from nanotune.kinds import build_controller
 from nanotune.system import analyse, build_system
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,9 +13,9 @@ from typer.testing import CliRunner
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
-from nanotune.design.build import build_controller
 from nanotune.export.controller import control_statespace, export_controller
 from nanotune.export.interop import plant_config, plant_statespace
+from nanotune.kinds import build_controller
 from nanotune.system import analyse, build_system
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -19,7 +19,7 @@ sys.path.insert(0, str(GOLDEN))
 from make_golden import figures  # noqa: E402
 
 from nanotune.config import load_config  # noqa: E402
-from nanotune.design.build import missing_dependency  # noqa: E402
+from nanotune.kinds import missing_dependency  # noqa: E402
 
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 

@@ -16,16 +16,19 @@ RANK = {
     "design": 4,
     "analysis": 5,
     "budget": 6,
-    "system": 7,
-    "optimize": 8, "fit": 8, "simulate": 8, "robust": 8, "encoder": 8,
-    "report": 9, "export": 9,
-    "runs": 10,
-    "sweep": 11,
-    "cli": 12,
-    "__main__": 13,
+    "kinds": 7,
+    "system": 8,
+    "optimize": 9, "fit": 9, "simulate": 9, "robust": 9, "encoder": 9,
+    "report": 10, "export": 10,
+    "runs": 11,
+    "sweep": 12,
+    "cli": 13,
+    "__main__": 14,
 }
 PURE = ("plant", "noise", "design", "analysis", "budget", "system")
 FORBIDDEN_FOR_PURE = ("io", "report", "runs", "cli", "sweep")
+#: the numerical core takes arrays and core dataclasses, never config specs: the kind registry translates
+CORE = ("plant", "noise", "design", "analysis", "budget")
 CONFIG_MAY_IMPORT = ("config", "errors", "io")
 
 
@@ -83,6 +86,9 @@ def violations(g: dict[str, set[str]]) -> list[str]:
                 out.append(f"{mod} -> {d}: the numerical core never imports {b}")
             if a == "config" and b not in CONFIG_MAY_IMPORT:
                 out.append(f"{mod} -> {d}: config imports only errors and io")
+            if a in CORE and b == "config":
+                out.append(f"{mod} -> {d}: the numerical core takes arrays, not config specs (the kind registry "
+                           "translates)")
     out += [f"import cycle: {' -> '.join(c)}" for c in cycles(g)]
     return out
 
@@ -121,6 +127,7 @@ def test_no_upward_import_and_no_cycle():
     ({"plant/bad.py": "from nanotune.io import results\n"}, "the numerical core never imports io"),
     ({"design/bad.py": "def f():\n    from nanotune.runs import budget\n"}, "runs is not below design"),
     ({"config/bad.py": "import nanotune.plant.vca\n"}, "config imports only errors and io"),
+    ({"design/bad.py": "from nanotune.config import schema\n"}, "the numerical core takes arrays"),
     ({"fit/a.py": "from nanotune.fit import b\n", "fit/b.py": "from nanotune.fit import a\n"}, "import cycle"),
 ])
 def test_an_injected_violation_is_named(tmp_path, files, needle):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nanotune.config import load_config
-from nanotune.design.build import build_controller
+from nanotune.kinds import build_controller
 from nanotune.system import analyse_config, build_system
 
 from .conftest import ROOT

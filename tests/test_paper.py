@@ -49,7 +49,7 @@ def test_without_hold_bandwidth_is_low(paper_cfg):
 
     from nanotune.analysis import metrics
     from nanotune.analysis.loop import PlantResponse, close_loop
-    from nanotune.design.build import build_controller
+    from nanotune.kinds import build_controller
 
     s = build_system(paper_cfg)
     ctrl = build_controller(paper_cfg.controllers["lqg_i"], s.plant, s.Ts)

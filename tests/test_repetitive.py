@@ -14,8 +14,8 @@ from nanotune.analysis.repetitive import composite, unstable_roots
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.schema import RepetitiveSpec
-from nanotune.design.build import build_controller
 from nanotune.design.repetitive import build_plugin, butterworth, group_delay_dc, optimal_delta, triangle, triangle_at
+from nanotune.kinds import build_controller, repetitive_design
 from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.run import run_start
 from nanotune.runs.tracking import _measured_filter, _sampled
@@ -82,7 +82,7 @@ def test_modified_triangle_shape():
 
 def test_sampled_delay_is_thiran_exact_at_dc():
     spec = RepetitiveSpec.model_validate({**RC, "delta_s": 3.1e-4})
-    p = build_plugin(spec, 1e-5)
+    p = build_plugin(repetitive_design(spec), 1e-5)
     D = (1 / 200 - 3.1e-4) / 1e-5
     assert p.n_delay + p.info["fractional_delay_samples"] == pytest.approx(D, rel=1e-12)
     assert 0.5 <= p.info["fractional_delay_samples"] < 1.5

@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
-from nanotune.design.build import missing_dependency
+from nanotune.kinds import missing_dependency
 from nanotune.optimize.generic import find_params
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
-from nanotune.design.build import build_controller
 from nanotune.design.riccati import process_noise_integral
+from nanotune.kinds import build_controller
 from nanotune.simulate.engine import shaped_noise, sim_plant, simulate
 from nanotune.simulate.metrics import step_figures
 from nanotune.system import build_system

@@ -12,8 +12,7 @@ from nanotune.analysis.loop import zoh_with_delay
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
-from nanotune.design.build import build_controller
-from nanotune.noise.sources import psd_points
+from nanotune.kinds import build_controller, psd_points
 from nanotune.plant.statespace import freqresp
 from nanotune.system import analyse_config, build_plant, build_system
 

@@ -17,8 +17,9 @@ from nanotune.config import load_config
 from nanotune.config.schema import LqgSpec, LqrSpec, MixsynSpec
 from nanotune.design.hinf import hinf_available, shape_weight, synthesize, w_plane
 from nanotune.design.riccati import solve_dare
-from nanotune.design.statefb import design_lqg, design_lqr
 from nanotune.errors import DesignError
+from nanotune.kinds import build_controller
+from nanotune.kinds.controllers import mixsyn_design
 from nanotune.optimize.generic import find_params, with_values
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import StateSpace, freqresp_matrices
@@ -46,7 +47,7 @@ def _double_integrator():
 
 def test_lqr_double_integrator_closed_form():
     assert B_ ** 4 - B_ ** 3 - 3 * B_ ** 2 - B_ + 1 == pytest.approx(0.0, abs=1e-12)
-    ctrl = design_lqr(LqrSpec(kind="lqr", Q=[1.0, 1.0], R=1.0), _double_integrator(), 1.0)
+    ctrl = build_controller(LqrSpec(kind="lqr", Q=[1.0, 1.0], R=1.0), _double_integrator(), 1.0)
     np.testing.assert_allclose(ctrl.info["K"], K_EXACT, rtol=1e-12)
     # u = -K x + N x_d: inputs [x_meas, x1, x2], the position measurement unused without integrator
     np.testing.assert_allclose(ctrl.Dy[0], [0.0, -K_EXACT[0], -K_EXACT[1]], rtol=1e-12)
@@ -56,7 +57,7 @@ def test_lqr_double_integrator_closed_form():
 
 def test_lqg_kalman_is_the_dual_double_integrator():
     """Kalman filter of the same system with W = I, V = 1: the dual Riccati equation, P_kf = swap(P)."""
-    ctrl = design_lqg(LqgSpec(kind="lqg", Q=[1.0, 1.0], R=1.0, W=[1.0, 1.0], V=1.0), _double_integrator(), 1.0)
+    ctrl = build_controller(LqgSpec(kind="lqg", Q=[1.0, 1.0], R=1.0, W=[1.0, 1.0], V=1.0), _double_integrator(), 1.0)
     # L = Phi P C' (C P C' + V)^-1 with P = [[c, b], [b, a]]
     np.testing.assert_allclose(ctrl.info["L"][:, 0], [(C_ + B_) / (1 + C_), B_ / (1 + C_)], rtol=1e-10)
     np.testing.assert_allclose(ctrl.info["K"], K_EXACT, rtol=1e-12)
@@ -71,11 +72,11 @@ def test_lqg_kalman_is_the_dual_double_integrator():
 def test_lqg_weight_checks():
     P = _double_integrator()
     with pytest.raises(DesignError, match="2 diagonal entries"):
-        design_lqg(LqgSpec(kind="lqg", Q=[1.0], R=1.0, W=[1.0, 1.0], V=1.0), P, 1.0)
+        build_controller(LqgSpec(kind="lqg", Q=[1.0], R=1.0, W=[1.0, 1.0], V=1.0), P, 1.0)
     with pytest.raises(DesignError, match="symmetric"):
-        design_lqr(LqrSpec(kind="lqr", Q=[[1.0, 0.5], [0.0, 1.0]], R=1.0), P, 1.0)
+        build_controller(LqrSpec(kind="lqr", Q=[[1.0, 0.5], [0.0, 1.0]], R=1.0), P, 1.0)
     with pytest.raises(DesignError, match="positive semidefinite"):
-        design_lqr(LqrSpec(kind="lqr", Q=[[1.0, 2.0], [2.0, 1.0]], R=1.0), P, 1.0)
+        build_controller(LqrSpec(kind="lqr", Q=[[1.0, 2.0], [2.0, 1.0]], R=1.0), P, 1.0)
 
 
 def _stage_config(tmp_path, controllers: dict) -> Path:
@@ -162,7 +163,7 @@ def test_mixsyn_gamma_against_hinfsyn_and_the_achieved_norm():
                        np.zeros((1, 1)))
     spec = MixsynSpec(kind="mixsyn", W1={"dc_gain_db": 60, "hf_gain_db": -6, "crossover_rad_s": 5.0},
                       W2=0.1, W3={"dc_gain_db": -40, "hf_gain_db": 6, "crossover_rad_s": 200.0})
-    K, info = synthesize(spec, plant)
+    K, info = synthesize(mixsyn_design(spec), plant)
     G = control.ss(plant.A, plant.B, plant.C, plant.D)
     w1, w3 = control.tf(*shape_weight(60, -6, 5.0)), control.tf(*shape_weight(-40, 6, 200.0))
     Paug = control.augw(G, w1, control.tf([0.1], [1.0]), w3)
@@ -190,7 +191,7 @@ def test_mixsyn_without_slycot_is_a_one_line_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "slycot", None)  # import slycot -> ImportError
     spec = MixsynSpec(kind="mixsyn", W1=1.0)
     with pytest.raises(DesignError, match=r'pip install "nanotune\[hinf\]"'):
-        synthesize(spec, StateSpace(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.zeros((1, 1))))
+        synthesize(mixsyn_design(spec), StateSpace(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.zeros((1, 1))))
 
 
 def test_weights_of_lqg_are_tunable_parameters():
@@ -377,9 +378,9 @@ def test_mixsyn_on_an_integrator_is_a_one_line_error(tmp_path):
 
 def test_without_slycot_a_shipped_config_runs_and_leaves_mixsyn_out(tmp_path, monkeypatch):
     """`pip install .` has no slycot: budget of every controller leaves mixsyn out with a note; named, exit 2."""
-    import nanotune.design.build as build
+    import nanotune.kinds.controllers as kinds
 
-    monkeypatch.setattr(build, "hinf_available", lambda: False)
+    monkeypatch.setattr(kinds, "hinf_available", lambda: False)
     monkeypatch.setitem(sys.modules, "slycot", None)
     small = ["--set", "analysis.grid.points=300"]
     r = runner.invoke(app, ["budget", str(ANTONIAK), "--out", str(tmp_path / "b"), *small])

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
-from nanotune.design.build import build_controller
+from nanotune.kinds import build_controller
 from nanotune.plant.statespace import zoh_matrices
 from nanotune.system import analyse, build_plant, build_system
 
@@ -170,7 +170,7 @@ def test_lqg_with_noise_input_matrix_and_cross_covariance(tmp_path):
 def test_random_plants_with_delays_match_augmented_dlqr():
     """Order 2-8, delays 0-3 Ts (fractional too): the design's gains are dlqr's on the delay-augmented ZOH model."""
     from nanotune.config.schema import LqrSpec
-    from nanotune.design.statefb import design_lqr
+    from nanotune.kinds import build_controller as design_lqr
     from nanotune.plant.statespace import StateSpace, zoh_with_delay
 
     rng = np.random.default_rng(11)

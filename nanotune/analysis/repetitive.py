@@ -122,7 +122,7 @@ def unstable_roots(sp: SampledPlant, ctrl: DiscreteController) -> tuple[int, flo
 
 
 def uncertainty_weight(spec, f_hz: np.ndarray) -> np.ndarray | None:
-    """``|w_G|`` on a grid from a ``repetitive.uncertainty`` spec (``None`` without one)."""
+    """``|w_G|`` on a grid from an :class:`~nanotune.design.repetitive.UncertaintyWeight` (``None`` without one)."""
     if spec is None:
         return None
     if spec.table is not None:
@@ -133,7 +133,7 @@ def uncertainty_weight(spec, f_hz: np.ndarray) -> np.ndarray | None:
             lw = np.interp(lf, np.log(fs), np.log(np.where(ws > 0, ws, 1e-300)))
         return np.exp(lw)
     s = 2j * np.pi * f_hz
-    return np.abs(np.polyval(spec.tf.num, s) / np.polyval(spec.tf.den, s))
+    return np.abs(np.polyval(spec.tf[0], s) / np.polyval(spec.tf[1], s))
 
 
 def repetitive_figures(sp: SampledPlant, ctrl: DiscreteController, f_hz: np.ndarray, response,

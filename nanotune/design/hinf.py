@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import importlib.util
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-from nanotune.config.schema import MixsynSpec, WeightShapeSpec, WeightTfSpec
 from nanotune.design.cascade import discretize_ss
 from nanotune.design.controller import DiscreteController
 from nanotune.design.siso import siso_controller
@@ -38,6 +38,41 @@ from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import StateSpace
 
 HINF_EXTRA = 'mixsyn needs slycot: pip install "nanotune[hinf]"'
+
+
+@dataclass(frozen=True)
+class MixsynDesign:
+    """A mixed-sensitivity synthesis (see the module docstring).
+
+    Attributes
+    ----------
+    W1 : tuple
+        ``(num, den)`` in s of the weight on S.
+    W2, W3 : tuple or None
+        Those on K S and on T (``None``: none).
+    synthesis : {"sampled", "continuous"} or None
+        Where it is synthesised (``None``: sampled in a sampled domain).
+    gamma_tolerance : float
+        The central controller at ``(1 + tolerance) gamma_opt``.
+    order : int or None
+        Reduce the controller to this order.
+    model_order : int or None
+        Balanced truncation of the plant first.
+    discretization : {"tustin", "zoh"}
+        Discretisation of ``K(s)`` (continuous synthesis).
+    prewarp_hz : float or None
+        Tustin prewarp frequency, Hz.
+    """
+
+    W1: tuple
+    W2: tuple | None = None
+    W3: tuple | None = None
+    synthesis: str | None = None
+    gamma_tolerance: float = 0.01
+    order: int | None = None
+    model_order: int | None = None
+    discretization: str = "tustin"
+    prewarp_hz: float | None = None
 
 
 def hinf_available() -> bool:
@@ -66,15 +101,6 @@ def shape_weight(dc_gain_db: float, hf_gain_db: float, crossover_rad_s: float) -
     # |W(jw)|^2 = (h^2 w^2 + d^2 w0^2)/(w^2 + w0^2) = 1 at w = crossover
     w0 = crossover_rad_s * np.sqrt((1 - h * h) / (d * d - 1))
     return np.array([h, d * w0]), np.array([1.0, w0])
-
-
-def weight_tf(w) -> tuple[np.ndarray, np.ndarray]:
-    """A weight spec (shape, transfer function or constant) as ``(num, den)`` in s."""
-    if isinstance(w, WeightShapeSpec):
-        return shape_weight(w.dc_gain_db, w.hf_gain_db, w.crossover_rad_s)
-    if isinstance(w, WeightTfSpec):
-        return np.array(w.num, dtype=float), np.array(w.den, dtype=float)
-    return np.array([float(w)]), np.array([1.0])
 
 
 def w_plane(Phi: np.ndarray, Gamma: np.ndarray, C: np.ndarray, D: np.ndarray,
@@ -113,13 +139,13 @@ def _slicot_message(exc: Exception) -> str:
             "axis, e.g. no pure integrator, and W2 > 0 at high frequency)")
 
 
-def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
+def synthesize(spec: MixsynDesign, plant: StateSpace, Ts: float | None = None):
     """Run the synthesis on the design model.
 
     Parameters
     ----------
-    spec : MixsynSpec
-        The spec.
+    spec : MixsynDesign
+        The synthesis.
     plant : StateSpace
         Plant (position output first), input V.
     Ts : float or None
@@ -140,7 +166,7 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
         raise DesignError(HINF_EXTRA) from None
     pos = StateSpace(plant.A, plant.B, plant.C[:1], plant.D[:1], plant.Ts, delay_s=plant.delay_s)
     if Ts is not None:  # the sampled model carries the input delay as states
-        m = design_model(pos, Ts, spec.model.order)
+        m = design_model(pos, Ts, spec.model_order)
         A, B, C, D = w_plane(m.Phi, m.Gamma, m.C, pos.D, Ts)
     else:
         if plant.Ts is not None:
@@ -149,22 +175,15 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
             raise DesignError("synthesis: continuous cannot include the plant's input delay (a pure delay has no "
                               "finite-order model): use synthesis: sampled, which carries it exactly")
         A, B, C, D = pos.A, pos.B, pos.C, pos.D
-        if spec.model.order is not None and spec.model.order < plant.n:
-            red = balanced_truncation(A, B, C, D, spec.model.order)
+        if spec.model_order is not None and spec.model_order < plant.n:
+            red = balanced_truncation(A, B, C, D, spec.model_order)
             A, B, C, D = red.A, red.B, red.C, red.D
     # SLICOT's synthesis is sensitive to the scaling of the states: balance them (a similarity, exact)
     A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     B, C = B / sc[:, None], C * sc[None, :]
     G = control.ss(A, B, C, D)
-    w1 = weight_tf(spec.W1)
-    ws = [control.tf(*w1)]
-    w2 = weight_tf(spec.W2) if spec.W2 is not None else None
-    ws.append(control.tf(*w2) if w2 is not None else None)
-    if spec.W3 == "inverse_W1":
-        w3 = (w1[1], w1[0])
-    else:
-        w3 = weight_tf(spec.W3) if spec.W3 is not None else None
-    ws.append(control.tf(*w3) if w3 is not None else None)
+    w1, w2, w3 = spec.W1, spec.W2, spec.W3
+    ws = [control.tf(*w1), control.tf(*w2) if w2 is not None else None, control.tf(*w3) if w3 is not None else None]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)  # python-control's own use of connect()
         P = control.augw(G, *ws)
@@ -196,13 +215,13 @@ def synthesize(spec: MixsynSpec, plant: StateSpace, Ts: float | None = None):
     return Kss, info
 
 
-def design_mixsyn(spec: MixsynSpec, plant: StateSpace, ny: int, Ts: float | None) -> DiscreteController:
+def design_mixsyn(spec: MixsynDesign, plant: StateSpace, ny: int, Ts: float | None) -> DiscreteController:
     """The synthesised controller on the position error, discretised (or continuous).
 
     Parameters
     ----------
-    spec : MixsynSpec
-        The spec.
+    spec : MixsynDesign
+        The synthesis.
     plant : StateSpace
         Continuous plant.
     ny : int
@@ -219,15 +238,14 @@ def design_mixsyn(spec: MixsynSpec, plant: StateSpace, ny: int, Ts: float | None
     if mode == "sampled" and Ts is None:
         raise DesignError("synthesis: sampled needs a sampled domain (hybrid or discrete)")
     K, info = synthesize(spec, plant, Ts if mode == "sampled" else None)
-    d = spec.discretization
     if mode == "sampled":
         ss = discretize_ss(K, Ts, "tustin", None)  # the exact inverse of the w-plane map
         info["discretization"] = "tustin (w-plane)"
     else:
-        ss = discretize_ss(K, Ts, d.method, d.prewarp_hz)
-        info["discretization"] = d.method if Ts else "continuous"
+        ss = discretize_ss(K, Ts, spec.discretization, spec.prewarp_hz)
+        info["discretization"] = spec.discretization if Ts else "continuous"
     info["synthesis"] = mode
     return siso_controller(ss, ny, "mixsyn", Ts, info)
 
 
-__all__ = ["HINF_EXTRA", "design_mixsyn", "hinf_available", "shape_weight", "synthesize", "w_plane", "weight_tf"]
+__all__ = ["HINF_EXTRA", "MixsynDesign", "design_mixsyn", "hinf_available", "shape_weight", "synthesize", "w_plane"]

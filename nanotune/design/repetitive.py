@@ -31,7 +31,6 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
-from nanotune.config.schema import RepetitiveSpec, param_value
 from nanotune.design.cascade import discretize_ss
 from nanotune.design.controller import freqresp_eig
 from nanotune.errors import DesignError
@@ -46,24 +45,80 @@ def butterworth(order: int, cutoff_hz: float) -> tuple[np.ndarray, np.ndarray]:
     return scipy.signal.butter(int(order), 2 * np.pi * float(cutoff_hz), analog=True)
 
 
-def rc_filters(spec: RepetitiveSpec) -> tuple[tuple, tuple]:
+@dataclass(frozen=True)
+class UncertaintyWeight:
+    """A multiplicative plant-uncertainty weight ``w_G`` (Eielsen eq. 13-15): a table of ``|w_G|`` or ``w_G(s)``.
+
+    Attributes
+    ----------
+    table : tuple or None
+        ``((f_hz, |w_G|), ...)`` (log-log interpolated, end values held).
+    tf : tuple or None
+        ``(num, den)`` of ``w_G(s)``.
+    """
+
+    table: tuple | None = None
+    tf: tuple | None = None
+
+
+@dataclass(frozen=True)
+class RepetitiveDesign:
+    """A plug-in repetitive controller (see the module docstring).
+
+    Attributes
+    ----------
+    period_s : float
+        ``Tp``, s.
+    q_order : int
+        Order of the Butterworth ``Q``.
+    q_cutoff_hz : float
+        Its cut-off, Hz.
+    wt_order : int
+        Order of ``W_T`` (at most ``q_order``).
+    wt_cutoff_hz : float
+        Cut-off of ``W_T``, Hz.
+    k_t : float
+        DC gain of ``W_T^-1`` (1).
+    delta_s : float or None
+        ``delta`` of ``Tp~ = Tp - delta``, s; ``None``: minimise eq. (27) for the reference.
+    shape : {"triangle", "sine"}
+        The reference ``delta`` is tuned for.
+    smooth : float
+        Its smoothing (triangle).
+    uncertainty : UncertaintyWeight or None
+        ``w_G`` of the robust criterion (15).
+    """
+
+    period_s: float
+    q_order: int
+    q_cutoff_hz: float
+    wt_order: int
+    wt_cutoff_hz: float
+    k_t: float
+    delta_s: float | None = None
+    shape: str = "triangle"
+    smooth: float = 0.1
+    uncertainty: UncertaintyWeight | None = None
+
+
+def rc_filters(spec: RepetitiveDesign) -> tuple[tuple, tuple]:
     """``Q(s)`` and ``R(s) = W_T^-1 Q`` as ``(num, den)`` in s.
 
     Parameters
     ----------
-    spec : RepetitiveSpec
-        The repetitive block.
+    spec : RepetitiveDesign
+        The repetitive controller.
 
     Returns
     -------
     Q, R : tuple of numpy.ndarray
         Numerators and denominators (highest power first).
     """
-    qn, qd = butterworth(spec.q.order, spec.q.cutoff_hz)
-    k_t, f_t = param_value(spec.w_t.k_t), param_value(spec.w_t.cutoff_hz)
+    qn, qd = butterworth(spec.q_order, spec.q_cutoff_hz)
+    k_t, f_t = spec.k_t, spec.wt_cutoff_hz
     if not (k_t > 0 and f_t > 0):
         raise DesignError("repetitive.w_t needs k_t > 0 and cutoff_hz > 0")
-    tn, td = butterworth(spec.w_t.order, f_t)  # B_T = tn/td, tn = w_T^n
+    tn, td = butterworth(spec.wt_order, f_t)  # B_T = tn/td, tn = w_T^n
     return (qn, qd), (k_t * np.polymul(td, qn) / tn[-1], qd)
 
 
@@ -92,10 +147,10 @@ def triangle(n: int, smooth: float = 0.1) -> np.ndarray:
     return triangle_at(np.arange(n) / n, smooth)
 
 
-def w_t_inverse(spec: RepetitiveSpec, f_hz: np.ndarray) -> np.ndarray:
+def w_t_inverse(spec: RepetitiveDesign, f_hz: np.ndarray) -> np.ndarray:
     """``W_T^-1(j 2 pi f) = k_t / B_T`` on a grid (1; a polynomial: it grows as ``f^order``)."""
-    tn, td = butterworth(spec.w_t.order, param_value(spec.w_t.cutoff_hz))
-    return param_value(spec.w_t.k_t) * np.polyval(td, 2j * np.pi * np.asarray(f_hz)) / tn[-1]
+    tn, td = butterworth(spec.wt_order, spec.wt_cutoff_hz)
+    return spec.k_t * np.polyval(td, 2j * np.pi * np.asarray(f_hz)) / tn[-1]
 
 
 def reference_period(shape: str, n: int, smooth: float = 0.1) -> np.ndarray:
@@ -173,7 +228,7 @@ class RepetitivePlugin:
         Thiran coefficient ``a`` of the fractional part (sampled only).
     info : dict
         For reports.
-    uncertainty : UncertaintySpec or None
+    uncertainty : UncertaintyWeight or None
         ``w_G`` of the robust criterion (15).
     """
 
@@ -249,17 +304,17 @@ def _auto_delta(order: int, cutoff_hz: float, period_s: float, shape: str, smoot
     return optimal_delta(butterworth(order, cutoff_hz), period_s, reference_period(shape, 8192, smooth))
 
 
-def build_plugin(spec: RepetitiveSpec, Ts: float | None, samples: np.ndarray | None = None) -> RepetitivePlugin:
-    """The repetitive controller of a spec, for a sampled (``Ts``) or continuous (``None``) loop.
+def build_plugin(spec: RepetitiveDesign, Ts: float | None, samples: np.ndarray | None = None) -> RepetitivePlugin:
+    """The repetitive controller, for a sampled (``Ts``) or continuous (``None``) loop.
 
     Parameters
     ----------
-    spec : RepetitiveSpec
-        The repetitive block.
+    spec : RepetitiveDesign
+        The repetitive controller.
     Ts : float or None
         Sample time in s.
     samples : numpy.ndarray, optional
-        One period of the reference ``delta_s: auto`` is tuned for (default: ``spec.reference``).
+        One period of the reference ``delta_s = None`` is tuned for (default: ``spec.shape``).
 
     Returns
     -------
@@ -267,17 +322,17 @@ def build_plugin(spec: RepetitiveSpec, Ts: float | None, samples: np.ndarray | N
         The plug-in.
     """
     q, r = rc_filters(spec)
-    Tp = spec.period
-    if spec.delta_s == "auto":
+    Tp = spec.period_s
+    if spec.delta_s is None:
         if samples is None:
-            delta = _auto_delta(spec.q.order, spec.q.cutoff_hz, Tp, spec.reference.shape, spec.reference.smooth)
+            delta = _auto_delta(spec.q_order, spec.q_cutoff_hz, Tp, spec.shape, spec.smooth)
         else:
             delta = optimal_delta(q, Tp, samples)
     else:
         delta = float(spec.delta_s)
-    info = {"period_s": Tp, "f_p_hz": 1.0 / Tp, "delta_s": delta, "delta_auto": spec.delta_s == "auto",
-            "q_group_delay_s": group_delay_dc(q), "k_t": param_value(spec.w_t.k_t),
-            "w_t_cutoff_hz": param_value(spec.w_t.cutoff_hz), "q_cutoff_hz": spec.q.cutoff_hz}
+    info = {"period_s": Tp, "f_p_hz": 1.0 / Tp, "delta_s": delta, "delta_auto": spec.delta_s is None,
+            "q_group_delay_s": group_delay_dc(q), "k_t": spec.k_t,
+            "w_t_cutoff_hz": spec.wt_cutoff_hz, "q_cutoff_hz": spec.q_cutoff_hz}
     if Ts is None:
         return RepetitivePlugin(Tp, delta, q, r, None, info=info, uncertainty=spec.uncertainty)
     D = (Tp - delta) / Ts
@@ -320,5 +375,5 @@ def criteria(plugin: RepetitivePlugin, lam: np.ndarray, T_bar: np.ndarray, S_bar
     return out
 
 
-__all__ = ["RepetitivePlugin", "build_plugin", "butterworth", "criteria", "group_delay_dc", "optimal_delta",
-           "rc_filters", "reference_period", "triangle", "triangle_at", "w_t_inverse"]
+__all__ = ["RepetitiveDesign", "RepetitivePlugin", "UncertaintyWeight", "build_plugin", "butterworth", "criteria",
+           "group_delay_dc", "optimal_delta", "rc_filters", "reference_period", "triangle", "triangle_at", "w_t_inverse"]

@@ -13,12 +13,10 @@ import dataclasses
 
 import numpy as np
 
-from nanotune.config.schema import param_value
-from nanotune.design.cascade import discretize_ss, pid_tf
+from nanotune.design.cascade import discretize_ss
 from nanotune.design.controller import DiscreteController
-from nanotune.design.repetitive import build_plugin
 from nanotune.errors import DesignError
-from nanotune.plant.realize import roots_array, tf_realization
+from nanotune.plant.realize import tf_realization
 
 
 def lead_lag_tf(K_p: float, lead: tuple | None, lag: tuple | None) -> tuple[np.ndarray, np.ndarray]:
@@ -70,76 +68,44 @@ def siso_controller(ss: tuple, ny: int, kind: str, Ts: float | None, info: dict 
                               D.reshape(1, 1), np.zeros((n, 1)), Ts, kind, info or {})
 
 
-def continuous_tf(spec) -> tuple[np.ndarray, np.ndarray]:
-    """``C(s)`` of a pid, lead_lag, damping_pi or continuous transfer_function spec (numerator, denominator)."""
-    v = param_value
-    k = spec.kind
-    if k == "pid":
-        if v(spec.T_f) <= 0:
-            raise DesignError("pid needs T_f > 0")
-        return pid_tf(v(spec.k_p), v(spec.k_i), v(spec.k_d), v(spec.T_f))
-    if k == "lead_lag":
-        lead = (v(spec.lead.T), v(spec.lead.D)) if spec.lead else None
-        lag = (v(spec.lag.T), v(spec.lag.D)) if spec.lag else None
-        if lead and not 0 < lead[1] < 1:
-            raise DesignError(f"a lead section needs 0 < D < 1 (got {lead[1]})")
-        if lag and not lag[1] > 1:
-            raise DesignError(f"a lag section needs D > 1 (got {lag[1]})")
-        if any(s and s[0] <= 0 for s in (lead, lag)):
-            raise DesignError("lead/lag time constants must be positive")
-        return lead_lag_tf(v(spec.K_p), lead, lag)
-    if k == "damping_pi":
-        if v(spec.cutoff_hz) <= 0:
-            raise DesignError("damping_pi needs cutoff_hz > 0")
-        return damping_pi_tf(v(spec.k_p), v(spec.k_i), v(spec.cutoff_hz))
-    if spec.num is not None:
-        return np.array(spec.num, dtype=float), np.array(spec.den, dtype=float)
-    z, p = roots_array(spec.zeros), roots_array(spec.poles)
-    g = spec.gain if spec.gain is not None else 1.0
-    return g * np.real(np.poly(z)) if z.size else np.array([g]), np.real(np.poly(p))
-
-
-def build_siso(spec, ny: int, Ts: float | None) -> DiscreteController:
-    """Design a single-loop controller from its spec, with its repetitive plug-in if configured.
+def siso_design(num, den, ny: int, Ts: float | None, kind: str, discretization: str = "tustin",
+                prewarp_hz: float | None = None, z_domain: bool = False) -> DiscreteController:
+    """A single-loop controller ``u = C (x_d - y_0)`` from ``C`` as a transfer function.
 
     Parameters
     ----------
-    spec : PidSpec or LeadLagSpec or DampingPiSpec or TransferFunctionControllerSpec
-        The spec.
+    num, den : array_like
+        ``C`` in ``s`` (or in ``z`` with ``z_domain``), highest power first.
     ny : int
-        Plant outputs.
+        Plant outputs (the controller uses the first).
     Ts : float or None
-        Sample time in s; ``None`` in the continuous domain.
+        Sample time in s; ``None`` in the continuous domain (``C(s)`` kept continuous).
+    kind : str
+        Controller kind, for reports.
+    discretization : {"tustin", "zoh"}
+        How ``C(s)`` is discretised.
+    prewarp_hz : float, optional
+        Tustin prewarp frequency in Hz.
+    z_domain : bool
+        ``C`` is already in ``z`` at ``Ts``.
 
     Returns
     -------
     DiscreteController
         The controller.
     """
-    return with_repetitive(_build_siso(spec, ny, Ts), spec, Ts)
-
-
-def with_repetitive(ctrl: DiscreteController, spec, Ts: float | None) -> DiscreteController:
-    """Attach the spec's ``repetitive`` block (if any) to a single-loop controller."""
-    rc = getattr(spec, "repetitive", None)
-    if rc is None:
-        return ctrl
-    plugin = build_plugin(rc, Ts)
-    return dataclasses.replace(ctrl, plugin=plugin, info={**ctrl.info, "repetitive": plugin.info})
-
-
-def _build_siso(spec, ny: int, Ts: float | None) -> DiscreteController:
-    """:func:`build_siso` without the repetitive plug-in."""
-    if spec.kind == "transfer_function" and spec.Ts is not None:
+    num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    if z_domain:
         if Ts is None:
             raise DesignError("a given C(z) cannot be analysed in the continuous domain")
-        if abs(spec.Ts - Ts) > 1e-12 * Ts:
-            raise DesignError(f"the controller's Ts ({spec.Ts} s) differs from sampling.Ts ({Ts} s)")
-        num, den = (np.array(spec.num, dtype=float), np.array(spec.den, dtype=float)) if spec.num is not None \
-            else continuous_tf(spec)
-        return siso_controller(tf_realization(num, den), ny, spec.kind, Ts, {"num_z": num, "den_z": den})
-    num, den = continuous_tf(spec)
-    d = spec.discretization
-    ss = discretize_ss(tf_realization(num, den), Ts, d.method, d.prewarp_hz)
-    return siso_controller(ss, ny, spec.kind, Ts, {"num_s": num, "den_s": den,
-                                                   "discretization": d.method if Ts else "continuous"})
+        return siso_controller(tf_realization(num, den), ny, kind, Ts, {"num_z": num, "den_z": den})
+    ss = discretize_ss(tf_realization(num, den), Ts, discretization, prewarp_hz)
+    return siso_controller(ss, ny, kind, Ts, {"num_s": num, "den_s": den,
+                                              "discretization": discretization if Ts else "continuous"})
+
+
+def with_plugin(ctrl: DiscreteController, plugin) -> DiscreteController:
+    """A single-loop controller with a repetitive plug-in (:func:`~nanotune.design.repetitive.build_plugin`)."""
+    if plugin is None:
+        return ctrl
+    return dataclasses.replace(ctrl, plugin=plugin, info={**ctrl.info, "repetitive": plugin.info})

@@ -22,12 +22,68 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from nanotune.config.schema import LqgSpec, LqrSpec, param_value
 from nanotune.design.controller import DiscreteController, estimator_matrices, with_estimator
 from nanotune.design.riccati import dlqr_cross, kalman_discrete, process_noise_integral, van_loan_cost
 from nanotune.errors import DesignError
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import StateSpace, delay_states, zoh_matrices, zoh_with_delay
+
+
+@dataclass(frozen=True)
+class LqrWeights:
+    """The LQR of ``lqr`` and ``lqg`` (MATLAB ``dlqr``, or ``lqrd`` with ``weights="continuous"``).
+
+    Attributes
+    ----------
+    Q : numpy.ndarray
+        State weight: a diagonal (1-D) or the full symmetric matrix, on the design model's plant
+        states (or on every state, delay states included).
+    R : float
+        Input weight, 1/V^2.
+    N : numpy.ndarray or None
+        Cross weight of ``2 x'Nu``, one entry per state of ``Q``.
+    integrator : float or None
+        Weight on the integrator state ``z[k+1] = z[k] + Ts (x_d - y_0)``, 1/(m s)^2.
+    precompensator : "dc" or float
+        Reference gain ``N`` of ``u = -K x + N x_d``: unit DC gain, or a number (ignored with the integrator).
+    order : int or None
+        Balanced truncation of the plant to this order first.
+    weights : {"discrete", "continuous"}
+        How ``Q``, ``R``, ``N`` (and the Kalman weights) are read.
+    """
+
+    Q: np.ndarray
+    R: float
+    N: np.ndarray | None = None
+    integrator: float | None = None
+    precompensator: str | float = "dc"
+    order: int | None = None
+    weights: str = "discrete"
+
+
+@dataclass(frozen=True)
+class KalmanWeights:
+    """The Kalman filter of ``lqg`` (MATLAB ``dlqe``/``kalman``, or ``kalmd`` with continuous weights).
+
+    Attributes
+    ----------
+    W : numpy.ndarray
+        Process-noise covariance: a diagonal (1-D) or the full matrix, per column of ``G``.
+    V : numpy.ndarray
+        Measurement-noise covariance per measured output (1-D: m^2, A^2).
+    G : numpy.ndarray or None
+        Noise input matrix (design-model states x noise inputs); default the identity.
+    noise_cross : numpy.ndarray or None
+        ``E[w v']`` (noise inputs x measured outputs).
+    estimator : {"predictor", "current"}
+        The estimator's form.
+    """
+
+    W: np.ndarray
+    V: np.ndarray
+    G: np.ndarray | None = None
+    noise_cross: np.ndarray | None = None
+    estimator: str = "predictor"
 
 
 @dataclass(frozen=True)
@@ -147,8 +203,8 @@ def weight_matrix(w, n: int, what: str, sizes: tuple[int, ...] | None = None) ->
 
     Parameters
     ----------
-    w : tuple
-        The diagonal (numbers or ``{value, ...}``) or the rows of the matrix.
+    w : array_like
+        The diagonal (1-D) or the matrix (2-D).
     n : int
         Size (states of the design model).
     what : str
@@ -163,17 +219,18 @@ def weight_matrix(w, n: int, what: str, sizes: tuple[int, ...] | None = None) ->
     """
     ok = tuple(dict.fromkeys((*(sizes or ()), n)))
     said = " or ".join(str(k) for k in ok)
-    if w and isinstance(w[0], tuple):
-        M = np.array(w, dtype=float)
-        if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] not in ok:
+    w = np.asarray(w, dtype=float)
+    if w.ndim == 2:
+        M = w
+        if M.shape[0] != M.shape[1] or M.shape[0] not in ok:
             raise DesignError(f"{what} must be {said} square (the design model's states), got {M.shape[0]} x "
                               f"{M.shape[1] if M.ndim == 2 else 0}")
         if not np.allclose(M, M.T, rtol=1e-12, atol=0.0):
             raise DesignError(f"{what} must be symmetric")
     else:
-        if len(w) not in ok:
-            raise DesignError(f"{what} needs {said} diagonal entries (the design model's states), got {len(w)}")
-        M = np.diag([param_value(v) for v in w])
+        if w.size not in ok:
+            raise DesignError(f"{what} needs {said} diagonal entries (the design model's states), got {w.size}")
+        M = np.diag(w.ravel())
     ev = np.linalg.eigvalsh(M)
     if ev.min() < -1e-12 * max(ev.max(), 1e-300):
         raise DesignError(f"{what} must be positive semidefinite (smallest eigenvalue {ev.min():.3g})")
@@ -203,8 +260,8 @@ class LqrProblem:
     integrator: bool
 
 
-def lqr_problem(spec, model: DesignModel, Ts: float) -> LqrProblem:
-    """The discrete weights and model of an ``lqr``/``lqg`` spec on its design model.
+def lqr_problem(spec: LqrWeights, model: DesignModel, Ts: float) -> LqrProblem:
+    """The discrete weights and model of an ``lqr``/``lqg`` LQR on its design model.
 
     Discrete weights (``dlqr``): ``Q``, ``N`` on the design states (given on the plant's states they
     carry no weight on the delay states), the integrator ``z[k+1] = z[k] + Ts (x_d - y_0)`` with weight
@@ -214,7 +271,7 @@ def lqr_problem(spec, model: DesignModel, Ts: float) -> LqrProblem:
 
     Parameters
     ----------
-    spec : LqrSpec or LqgSpec
+    spec : LqrWeights
         The weights.
     model : DesignModel
         The design model.
@@ -227,7 +284,7 @@ def lqr_problem(spec, model: DesignModel, Ts: float) -> LqrProblem:
         The discrete problem.
     """
     nx, n, ell = model.n_x, model.n, model.n_delay
-    R = param_value(spec.R)
+    R = float(spec.R)
     continuous = spec.weights == "continuous"
     Q = weight_matrix(spec.Q, nx if continuous else n, "Q", (nx,))
     N = np.zeros((Q.shape[0], 1)) if spec.N is None else np.array(spec.N, dtype=float).reshape(-1, 1)
@@ -235,7 +292,7 @@ def lqr_problem(spec, model: DesignModel, Ts: float) -> LqrProblem:
         raise DesignError(f"N needs {Q.shape[0]} entries (one per state of Q), got {N.shape[0]}")
     _psd_joint(Q, N, R)
     integ = spec.integrator is not None
-    qi = param_value(spec.integrator) if integ else 0.0
+    qi = float(spec.integrator) if integ else 0.0
     if not continuous:
         Phi, Gam, Qd, Nd = model.Phi, model.Gamma, model.pad(Q), model.pad_rows(N)
         if not integ:
@@ -305,13 +362,13 @@ def _info(spec, model: DesignModel, g: dict) -> dict:
     return info
 
 
-def design_lqr(spec: LqrSpec, plant: StateSpace, Ts: float) -> DiscreteController:
+def design_lqr(spec: LqrWeights, plant: StateSpace, Ts: float) -> DiscreteController:
     """State feedback with every plant state measured.
 
     Parameters
     ----------
-    spec : LqrSpec
-        The spec.
+    spec : LqrWeights
+        The weights.
     plant : StateSpace
         The plant (``ny`` measured outputs, ``n`` states).
     Ts : float
@@ -326,7 +383,7 @@ def design_lqr(spec: LqrSpec, plant: StateSpace, Ts: float) -> DiscreteControlle
         outputs ``u[k-l] ... u[k-1]`` (the delay states of the design model; they store the saturated
         value, ``Bu``).
     """
-    model = design_model(plant, Ts, spec.model.order)
+    model = design_model(plant, Ts, spec.order)
     g = _lqr(spec, model, Ts)
     ny, n, nx, ell = plant.C.shape[0], plant.n, model.n_x, model.n_delay
     K = g["K"]
@@ -358,8 +415,8 @@ def design_lqr(spec: LqrSpec, plant: StateSpace, Ts: float) -> DiscreteControlle
     return DiscreteController(A, By, Br, Cc, Dy, Dr, Bu, Ts, "lqr", info)
 
 
-def process_noise(spec: LqgSpec, model: DesignModel) -> tuple[np.ndarray, np.ndarray | None]:
-    """The discrete process-noise covariance of an ``lqg`` spec on its design model, and the cross covariance.
+def process_noise(spec: KalmanWeights, weights: str, model: DesignModel) -> tuple[np.ndarray, np.ndarray | None]:
+    """The discrete process-noise covariance of an ``lqg`` filter on its design model, and the cross covariance.
 
     ``W`` per column of ``G`` (default the identity on the plant's states, as ``dlqe``); discrete:
     ``Wd = G W G'`` (the delay states carry none), ``S = G N_wv``; continuous (``kalmd``):
@@ -367,8 +424,10 @@ def process_noise(spec: LqgSpec, model: DesignModel) -> tuple[np.ndarray, np.nda
 
     Parameters
     ----------
-    spec : LqgSpec
-        The spec.
+    spec : KalmanWeights
+        The filter's weights.
+    weights : {"discrete", "continuous"}
+        How they are read.
     model : DesignModel
         The design model.
 
@@ -387,19 +446,19 @@ def process_noise(spec: LqgSpec, model: DesignModel) -> tuple[np.ndarray, np.nda
     else:
         G = np.eye(nx)
     W = weight_matrix(spec.W, G.shape[1], "W") if spec.G is not None else weight_matrix(
-        spec.W, nx if spec.weights == "continuous" else n, "W", (nx,))
+        spec.W, nx if weights == "continuous" else n, "W", (nx,))
     if spec.G is None and W.shape[0] == n:
         G = np.eye(n)
     S = None
     if spec.noise_cross is not None:
-        if spec.weights == "continuous":
+        if weights == "continuous":
             raise DesignError("noise_cross needs weights: discrete (kalmd has no cross covariance)")
         Nwv = np.array(spec.noise_cross, dtype=float)
         if Nwv.shape != (G.shape[1], ny):
             raise DesignError(f"noise_cross must be {G.shape[1]} x {ny} (noise inputs x measured outputs), "
                               f"got {Nwv.shape[0]} x {Nwv.shape[1] if Nwv.ndim == 2 else 0}")
         S = model.pad_rows(G @ Nwv)
-    if spec.weights == "continuous":
+    if weights == "continuous":
         if model.A_c is None:
             raise DesignError("weights: continuous needs a continuous plant model (this one is given in z)")
         if G.shape[0] != nx:
@@ -408,13 +467,15 @@ def process_noise(spec: LqgSpec, model: DesignModel) -> tuple[np.ndarray, np.nda
     return model.pad(G @ W @ G.T), S
 
 
-def design_lqg(spec: LqgSpec, plant: StateSpace, Ts: float) -> DiscreteController:
+def design_lqg(spec: LqrWeights, kalman: KalmanWeights, plant: StateSpace, Ts: float) -> DiscreteController:
     """LQR on the Kalman filter's estimate of the design model's states.
 
     Parameters
     ----------
-    spec : LqgSpec
-        The spec.
+    spec : LqrWeights
+        The LQR.
+    kalman : KalmanWeights
+        The filter.
     plant : StateSpace
         The plant (its measured outputs feed the filter).
     Ts : float
@@ -426,16 +487,16 @@ def design_lqg(spec: LqgSpec, plant: StateSpace, Ts: float) -> DiscreteControlle
         States ``[z_I (with integrator), x_hat]`` (``x_hat`` of the design model: with an input delay
         the estimated delayed inputs too); inputs the measured outputs.
     """
-    model = design_model(plant, Ts, spec.model.order)
+    model = design_model(plant, Ts, spec.order)
     g = _lqr(spec, model, Ts)
     n, ny = model.n, model.C.shape[0]
-    Wd, S = process_noise(spec, model)
-    V = spec.V if isinstance(spec.V, tuple) else (spec.V,)
-    if len(V) != ny:
-        raise DesignError(f"V needs {ny} entries (one per measured output), got {len(V)}")
-    Vd = np.diag([param_value(v) for v in V]) / (Ts if spec.weights == "continuous" else 1.0)
+    Wd, S = process_noise(kalman, spec.weights, model)
+    V = np.atleast_1d(np.asarray(kalman.V, dtype=float))
+    if V.size != ny:
+        raise DesignError(f"V needs {ny} entries (one per measured output), got {V.size}")
+    Vd = np.diag(V) / (Ts if spec.weights == "continuous" else 1.0)
     kf = kalman_discrete(model.Phi, model.C, Wd, Vd, S)
-    est = estimator_matrices(model.Phi, model.Gamma, model.C, kf, spec.estimator)
+    est = estimator_matrices(model.Phi, model.Gamma, model.C, kf, kalman.estimator)
     e1 = np.zeros((1, ny))
     e1[0, 0] = 1.0
     K = g["K"]
@@ -447,9 +508,9 @@ def design_lqg(spec: LqgSpec, plant: StateSpace, Ts: float) -> DiscreteControlle
                                C=np.array([[g["K_I"]]]), Dy=np.zeros((1, ny)), Dh=-K,
                                Dr=np.array([[g["N"]]]), est=est)  # N = U + K X, the steady-state feed-forward
     info = _info(spec, model, g) | {"L": kf.L, "M": kf.M, "kf_residual": kf.residual, "kf_rho": kf.rho,
-                                    "estimator": spec.estimator}
+                                    "estimator": kalman.estimator}
     return DiscreteController(*parts, Ts=Ts, kind="lqg", info=info)
 
 
-__all__ = ["DesignModel", "LqrProblem", "design_lqg", "design_lqr", "design_model", "lqr_problem", "process_noise",
-           "weight_matrix"]
+__all__ = ["DesignModel", "KalmanWeights", "LqrProblem", "LqrWeights", "design_lqg", "design_lqr", "design_model",
+           "lqr_problem", "process_noise", "weight_matrix"]

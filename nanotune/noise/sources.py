@@ -1,8 +1,7 @@
-"""Noise sources of a config as PSD models: white, table, quantisation, Welch estimate of a record.
+"""Noise sources as PSD models at loop locations, their spectra on a grid and their spectral lines.
 
-A time series (``noise[*].timeseries``) reaches this layer as its samples and
-sample rate (the loader reads the file); its PSD is the one-sided Welch
-estimate of :func:`nanotune.noise.psd.welch`.
+The config's sources become :class:`NoiseSource` objects in :mod:`nanotune.kinds.noise` (the
+spec of each PSD form translated there); this module knows only models and arrays.
 """
 
 from __future__ import annotations
@@ -11,8 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nanotune.config.schema import Config, NoiseSpec
-from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd, welch
+from nanotune.noise.psd import PsdModel
 
 
 @dataclass(frozen=True)
@@ -35,54 +33,6 @@ class NoiseSource:
     location: str
     psd: PsdModel
     lines: tuple = ()
-
-
-def psd_points(spec: NoiseSpec) -> np.ndarray | None:
-    """The tabulated PSD of a source as an ``(n, 2)`` array ``[f_hz, psd]``, or ``None`` for a level.
-
-    Parameters
-    ----------
-    spec : NoiseSpec
-        The source; a time series needs its ``samples`` and ``rate_hz``.
-
-    Returns
-    -------
-    numpy.ndarray or None
-        Frequencies in Hz and one-sided PSD in unit^2/Hz (a time series: its Welch estimate).
-    """
-    ts = spec.timeseries
-    if ts is not None:
-        f, P = welch(np.asarray(ts.samples, dtype=float), ts.rate_hz, ts.nperseg, ts.detrend)
-        return np.column_stack([f, P])
-    pts = spec.table_points()
-    return None if pts is None else np.asarray(pts, dtype=float)
-
-
-def psd_model(spec: NoiseSpec, Ts: float) -> PsdModel:
-    """The PSD model of a source (aliasing factor and band applied).
-
-    Parameters
-    ----------
-    spec : NoiseSpec
-        The source.
-    Ts : float
-        Sample time in s (quantisation spreads over ``0 ... 1/(2 Ts)``; eq. 23 uses it).
-
-    Returns
-    -------
-    PsdModel
-        The one-sided PSD in unit^2/Hz.
-    """
-    factor = aliasing_factor(spec.aliasing.cutoff_hz, Ts) if spec.aliasing else 1.0
-    band = tuple(spec.band_hz) if spec.band_hz else None
-    if spec.quantization is not None:
-        return PsdModel(white=quantisation_psd(spec.quantization.lsb, 0.5 / Ts), factor=factor, band_hz=band)
-    if spec.white is not None:
-        return PsdModel(white=spec.white, factor=factor, band_hz=band)
-    if spec.periodic is not None:
-        return PsdModel(white=0.0)
-    arr = psd_points(spec)
-    return PsdModel(table_f_hz=arr[:, 0], table_psd=arr[:, 1], factor=factor, band_hz=band)
 
 
 #: locations whose source enters through the sampler (or is itself a sampled signal): above the Nyquist
@@ -119,25 +69,6 @@ def source_psd(src: NoiseSource, f_hz: np.ndarray, Ts: float, periodic: bool) ->
     if periodic and src.location in SAMPLED_LOCATIONS:
         return src.psd(folded(f_hz, Ts))
     return src.psd(f_hz)
-
-
-def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
-    """The config's noise sources as PSD models.
-
-    Parameters
-    ----------
-    cfg : Config
-        Validated config.
-
-    Returns
-    -------
-    tuple of NoiseSource
-        In config order.
-    """
-    sampled = cfg.analysis.domain != "continuous"
-    return tuple(NoiseSource(n.name, n.location, psd_model(n, cfg.sampling.Ts),
-                             sampled_lines(n.periodic.lines(), cfg.sampling.Ts) if n.periodic is not None and sampled
-                             else n.periodic.lines() if n.periodic is not None else ()) for n in cfg.noise)
 
 
 def sampled_lines(lines: tuple, Ts: float) -> tuple:

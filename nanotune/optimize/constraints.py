@@ -19,7 +19,7 @@ the grid's part.
 
 With ``targets.robust`` the same figures, and closed-loop stability (``1 - rho >= 0`` with
 ``rho`` the spectral radius), must hold on ``samples`` plants drawn as ``nanotune robust`` draws
-them (:func:`nanotune.plant.perturb.draw`), fixed for the whole run; each constraint value is the worst
+them (:func:`nanotune.kinds.draw_plants`), fixed for the whole run; each constraint value is the worst
 over the nominal and the drawn plants. The five-term cost is unchanged.
 """
 
@@ -30,7 +30,7 @@ import numpy as np
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.config.schema import TargetsSpec
-from nanotune.plant import perturb
+from nanotune.kinds import draw_plants, plant_parameters, plant_with_values
 from nanotune.system import System, analyse, build_system, plant_variant, probe_frequencies
 
 #: config key of each constraint -> the margin figure it bounds
@@ -61,9 +61,9 @@ class ConstraintSet:
         rt = targets.robust
         if rt is not None:
             cfg = system.config
-            names = list(rt.parameters or perturb.nominal(cfg.plant))
-            self.specs = [perturb.with_values(cfg.plant, d)
-                          for d in perturb.draw(cfg.plant, names, rt.spread, rt.samples, rt.seed)]
+            names = list(rt.parameters or plant_parameters(cfg.plant))
+            self.specs = [plant_with_values(cfg.plant, d)
+                          for d in draw_plants(cfg.plant, names, rt.spread, rt.samples, rt.seed)]
             self.variants = [plant_variant(system, spec) for spec in self.specs]
         self.names = tuple(self.limits) + (("stability",) if self.variants else ())
         lo, hi = probe_frequencies(system)

@@ -24,11 +24,11 @@ from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.analysis.repetitive import unstable_roots
 from nanotune.budget.deb import band_mask, line_indices, line_steps
-from nanotune.config.schema import LqgISpec, TargetsSpec
-from nanotune.design.build import build_controller
+from nanotune.config.schema import TargetsSpec
 from nanotune.design.lqgi import LqgIDesigner, lqg_i_weight_gradient
 from nanotune.design.repetitive import w_t_inverse
 from nanotune.errors import DesignError
+from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.optimize import gradient
 from nanotune.optimize.constraints import ConstraintSet
 from nanotune.optimize.generic import generic_space, rc_filter_space, with_values
@@ -162,7 +162,7 @@ class CostFunction:
         self.system = system
         self.spec = spec
         self.targets = targets or system.config.targets
-        self.lqg = isinstance(spec, LqgISpec)
+        self.lqg = controller_kind(spec).tuning == "lqg_weights"
         if self.lqg:
             if system.sampled.continuous:
                 raise DesignError("lqg_i is a sampled design: use domain hybrid or discrete")
@@ -425,7 +425,7 @@ class CostFunction:
             L = close_loop(s.response, G_uy, G_ur, (), control=False).loop
             self._t_bar = L / (1.0 + L)
         rc = self.tuned_spec(x).repetitive
-        return float(np.max(np.abs(1.0 - w_t_inverse(rc, s.f_hz) * self._t_bar)))
+        return float(np.max(np.abs(1.0 - w_t_inverse(repetitive_design(rc), s.f_hz) * self._t_bar)))
 
     def _failed(self, reason: str, cost: float = PENALTY, grad: np.ndarray | None = None) -> CostValue:
         self.nfail += 1

@@ -1,49 +1,16 @@
-"""The parameters of a plant that a robustness check varies, for every plant kind.
+"""Named plant parameters a robustness check varies, in array form (the kinds say which a plant has).
 
-- ``vca_stage``: the physical parameters (all given values but the supply ``V_s``), varied as given.
-- ``transfer_function`` and single-output ``state_space`` (continuous): the gain ``gain`` of
-  ``k prod(s - z)/prod(s - p)`` and, for each pole and zero, its frequency ``pole3.f_hz`` (Hz,
-  ``|r|/2 pi``) and, for a complex pair, its damping ``pole3.zeta`` (``-Re r/|r|``); a drawn plant
-  is rebuilt from the varied values as a ``transfer_function`` in zeros/poles/gain form (state
-  space is converted through its zeros, poles and gain).
-
-:func:`nominal` gives the names and nominal values, :func:`with_values` a plant spec with some
-of them changed.
+A plant given by zeros, poles and gain is varied through ``gain`` and, for each pole and zero,
+its frequency ``pole3.f_hz`` (Hz, ``|r|/2 pi``) and, for a complex pair, its damping ``pole3.zeta``
+(``-Re r/|r|``); :func:`zpk_parameters` names them, :func:`zpk_from_parameters` rebuilds the
+roots from (changed) values, and :func:`draw` draws values uniformly around nominal.
 """
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-import scipy.signal
 
-from nanotune.config.schema import StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
 from nanotune.errors import ModelError
-from nanotune.plant.realize import roots_array, zpk_sections
-
-
-def _zpk(spec) -> tuple[np.ndarray, np.ndarray, float]:
-    if isinstance(spec, StateSpacePlantSpec):
-        if len(spec.C) != 1:
-            raise ModelError("robust variation of a state-space plant needs a single (position) output")
-        D = spec.D if spec.D is not None else ((0.0,),)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            z, p, k = scipy.signal.ss2zpk(np.array(spec.A), np.array(spec.B), np.array(spec.C), np.array(D))
-        return np.asarray(z)[np.isfinite(z)], np.asarray(p), float(k)
-    if spec.sections is not None:
-        z, p, k = [], [], spec.gain if spec.gain is not None else 1.0
-        for sec in spec.sections:
-            num, den = np.trim_zeros(np.array(sec.num), "f"), np.trim_zeros(np.array(sec.den), "f")
-            z += list(np.roots(num))
-            p += list(np.roots(den))
-            k *= num[0] / den[0]
-        return np.array(z, dtype=complex), np.array(p, dtype=complex), float(k)
-    if spec.poles is not None:
-        return roots_array(spec.zeros), roots_array(spec.poles), float(spec.gain if spec.gain is not None else 1.0)
-    num, den = np.trim_zeros(np.array(spec.num), "f"), np.trim_zeros(np.array(spec.den), "f")
-    return np.roots(num), np.roots(den), float(num[0] / den[0])
 
 
 def _roots(prefix: str, roots: np.ndarray) -> dict:
@@ -61,29 +28,23 @@ def _roots(prefix: str, roots: np.ndarray) -> dict:
     return out
 
 
-def _all(spec) -> dict:
-    if isinstance(spec, VcaStageSpec):
-        return {k: v for k, v in spec.values().items() if k != "V_s"}
-    if getattr(spec, "Ts", None) is not None:
-        raise ModelError("robust variation needs a continuous plant model (plant.Ts is set)")
-    z, p, k = _zpk(spec)
-    return {"gain": k, **_roots("pole", p), **_roots("zero", z)}
-
-
-def nominal(spec) -> dict:
-    """The varied parameters of a plant and their nominal values.
+def zpk_parameters(zeros: np.ndarray, poles: np.ndarray, gain: float) -> dict:
+    """``gain`` and every pole's and zero's ``.f_hz`` and ``.zeta`` (a real root: ``.sign``, not varied).
 
     Parameters
     ----------
-    spec : VcaStageSpec or TransferFunctionPlantSpec or StateSpacePlantSpec
-        The plant.
+    zeros, poles : numpy.ndarray
+        Complex roots in rad/s (conjugate pairs complete).
+    gain : float
+        ``k`` of ``k prod(s - z)/prod(s - p)``.
 
     Returns
     -------
     dict
-        Name -> value (SI: Hz for frequencies, 1 for dampings and gains in the plant's unit).
+        Name -> value (Hz, 1).
     """
-    return {k: v for k, v in _all(spec).items() if not k.endswith(".sign")}
+    return {"gain": float(gain), **_roots("pole", np.asarray(poles, dtype=complex)),
+            **_roots("zero", np.asarray(zeros, dtype=complex))}
 
 
 def _rebuild(values: dict, prefix: str) -> list:
@@ -100,44 +61,20 @@ def _rebuild(values: dict, prefix: str) -> list:
     return out
 
 
-def with_values(spec, values: dict):
-    """The plant spec with some varied parameters changed (see the module docstring).
-
-    Parameters
-    ----------
-    spec : VcaStageSpec or TransferFunctionPlantSpec or StateSpacePlantSpec
-        The nominal plant.
-    values : dict
-        New values by name (the others stay nominal).
-
-    Returns
-    -------
-    VcaStageSpec or TransferFunctionPlantSpec
-        The drawn plant.
-    """
-    if isinstance(spec, VcaStageSpec):
-        return spec.model_copy(update=values)
-    full = {**_all(spec), **values}
-    poles, zeros = _rebuild(full, "pole"), _rebuild(full, "zero")
-    zpk_sections(roots_array(zeros), roots_array(poles), full["gain"])  # checks the pairing
-    return TransferFunctionPlantSpec(kind="transfer_function", zeros=tuple(map(_root, zeros)),
-                                     poles=tuple(map(_root, poles)), gain=full["gain"],
-                                     delay_s=getattr(spec, "delay_s", 0.0), V_s=getattr(spec, "V_s", None))
+def zpk_from_parameters(values: dict) -> tuple[list, list, float]:
+    """Zeros, poles (numbers or ``[re, im]``) and gain from :func:`zpk_parameters`' names."""
+    return _rebuild(values, "zero"), _rebuild(values, "pole"), float(values["gain"])
 
 
-def _root(r):
-    return tuple(r) if isinstance(r, list) else r
-
-
-def draw(spec, names: list[str], spread: float, samples: int, seed: int) -> list[dict]:
+def draw(nominal: dict, names: list[str], spread: float, samples: int, seed: int) -> list[dict]:
     """Draw parameter sets uniformly within ``+-spread`` of nominal (seeded).
 
     Parameters
     ----------
-    spec : PlantSpec
-        The nominal plant.
+    nominal : dict
+        Name -> nominal value (the plant kind's varied parameters).
     names : list of str
-        Parameters to vary (names of :func:`nominal`).
+        Parameters to vary.
     spread : float
         Relative half-width (1), e.g. 0.15.
     samples : int
@@ -150,10 +87,9 @@ def draw(spec, names: list[str], spread: float, samples: int, seed: int) -> list
     list of dict
         ``{name: value}`` per sample.
     """
-    nom = nominal(spec)
-    unknown = [n for n in names if n not in nom]
+    unknown = [n for n in names if n not in nominal]
     if unknown:
-        raise ModelError(f"{unknown[0]!r} is not a varied parameter of the plant (have: {', '.join(nom)})")
+        raise ModelError(f"{unknown[0]!r} is not a varied parameter of the plant (have: {', '.join(nominal)})")
     rng = np.random.default_rng(seed)
     u = rng.uniform(-spread, spread, size=(samples, len(names)))
-    return [{n: float(nom[n] * (1 + u[i, j])) for j, n in enumerate(names)} for i in range(samples)]
+    return [{n: float(nominal[n] * (1 + u[i, j])) for j, n in enumerate(names)} for i in range(samples)]

@@ -246,50 +246,70 @@ def roots_array(roots) -> np.ndarray:
                     dtype=complex)
 
 
-def tf_plant(spec) -> StateSpace:
-    """State space of a ``kind: transfer_function`` plant (one output: the position).
+def tf_plant(sections: list, gain: float, Ts: float | None = None, delay_s: float = 0.0) -> StateSpace:
+    """State space of a transfer-function plant (one output: the position) from its sections.
 
     Parameters
     ----------
-    spec : TransferFunctionPlantSpec
-        ``num``/``den``, ``zeros``/``poles``/``gain`` or ``sections`` with ``gain``.
+    sections : list of (num, den)
+        First- and second-order factors in ``s`` (or ``z``), highest power first (:func:`zpk_sections`
+        pairs zeros and poles into them).
+    gain : float
+        Overall gain.
+    Ts : float, optional
+        Sample time in s of a plant in ``z``.
+    delay_s : float
+        Input delay in s.
 
     Returns
     -------
     StateSpace
-        Balanced realisation (continuous, or discrete with ``spec.Ts``).
+        The section realisation (the states :func:`section_state_names` names; unbalanced: the
+        coordinates weights use), continuous or discrete with ``Ts``.
     """
-    if spec.sections is not None:
-        secs = [(np.array(s.num, dtype=float), np.array(s.den, dtype=float)) for s in spec.sections]
-        gain = spec.gain if spec.gain is not None else 1.0
-    elif spec.poles is not None:
-        secs, gain = zpk_sections(roots_array(spec.zeros), roots_array(spec.poles),
-                                  spec.gain if spec.gain is not None else 1.0)
-    else:
-        num = np.trim_zeros(np.array(spec.num, dtype=float), "f")
-        den = np.trim_zeros(np.array(spec.den, dtype=float), "f")
-        if num.size > den.size:
-            raise ModelError("improper plant: numerator degree above denominator degree")
-        z, p = np.roots(num), np.roots(den)
-        secs, gain = zpk_sections(z, p, num[0] / den[0])
-    A, B, C, D = sections_to_ss(secs, gain, balance=False)
-    return StateSpace(A, B, C, D, spec.Ts, states=section_state_names(secs), inputs=("u [V]",), outputs=("x [m]",),
-                      delay_s=spec.delay_s)
+    A, B, C, D = sections_to_ss(sections, gain, balance=False)
+    return StateSpace(A, B, C, D, Ts, states=section_state_names(sections), inputs=("u [V]",), outputs=("x [m]",),
+                      delay_s=delay_s)
 
 
-def ss_plant(spec) -> StateSpace:
-    """State space of a ``kind: state_space`` plant, exactly as written (output 0 the position).
+def polynomial_sections(num, den) -> tuple[list, float]:
+    """The sections and gain of ``num/den`` (coefficients, highest power first), through its zeros and poles."""
+    num = np.trim_zeros(np.array(num, dtype=float), "f")
+    den = np.trim_zeros(np.array(den, dtype=float), "f")
+    if num.size > den.size:
+        raise ModelError("improper plant: numerator degree above denominator degree")
+    return zpk_sections(np.roots(num), np.roots(den), num[0] / den[0])
 
-    The states are the user's own (``spec.states`` names them, default ``x1 ... xn``): weights and
+
+def ss_plant(A, B, C, D=None, Ts: float | None = None, delay_s: float = 0.0,
+             states: tuple | None = None) -> StateSpace:
+    """State space of a plant given as matrices, exactly as written (output 0 the position).
+
+    The states are the user's own (``states`` names them, default ``x1 ... xn``): weights and
     state-feedback gains act on them. Every numerical step that needs a balanced model (frequency
     responses, Riccati equations, eigenvectors) balances internally and transforms back.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        The matrices (SI units); ``D`` defaults to zero.
+    Ts : float, optional
+        Sample time in s of a discrete plant.
+    delay_s : float
+        Input delay in s.
+    states : tuple of str, optional
+        Names of the states with units.
+
+    Returns
+    -------
+    StateSpace
+        The plant.
     """
-    A = np.array(spec.A, dtype=float)
-    B = np.array(spec.B, dtype=float).reshape(A.shape[0], -1)
-    C = np.array(spec.C, dtype=float).reshape(-1, A.shape[0])
-    D = np.array(spec.D, dtype=float).reshape(C.shape[0], B.shape[1]) if spec.D is not None \
+    A = np.array(A, dtype=float)
+    B = np.array(B, dtype=float).reshape(A.shape[0], -1)
+    C = np.array(C, dtype=float).reshape(-1, A.shape[0])
+    D = np.array(D, dtype=float).reshape(C.shape[0], B.shape[1]) if D is not None \
         else np.zeros((C.shape[0], B.shape[1]))
-    states = tuple(spec.states) if spec.states else tuple(f"x{i + 1} [state {i + 1} of A as written]"
-                                                          for i in range(A.shape[0]))
+    names = tuple(states) if states else tuple(f"x{i + 1} [state {i + 1} of A as written]" for i in range(A.shape[0]))
     outputs = ("x [m]", "i [A]")[:C.shape[0]]
-    return StateSpace(A, B, C, D, spec.Ts, states=states, inputs=("u [V]",), outputs=outputs, delay_s=spec.delay_s)
+    return StateSpace(A, B, C, D, Ts, states=names, inputs=("u [V]",), outputs=outputs, delay_s=delay_s)

@@ -29,7 +29,6 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from nanotune.config.schema import PER_SIDE_EQUIVALENT
 from nanotune.errors import ModelError
 from nanotune.plant.statespace import StateSpace
 
@@ -96,6 +95,9 @@ class VcaParameters:
 #: R'_C = 2 R_C1, C'_s = C_s1/2, R'_s = R_s1 (the paper gives L', C', C'_s, R'_s; the parasitic
 #: resistances follow from the series connection of the two sides)
 SERIES_FACTOR = {"L1": 2.0, "R_L1": 2.0, "C1": 0.5, "R_C1": 2.0, "C_s1": 0.5, "R_s1": 1.0}
+#: per-side output-filter component -> the name of its one-sided equivalent
+PER_SIDE_EQUIVALENT = {"L1": "L_eq", "R_L1": "R_L_eq", "C1": "C_eq", "R_C1": "R_C_eq", "C_s1": "C_s_eq",
+                       "R_s1": "R_s_eq"}
 OTHER = ("R_vca", "G", "N", "R_p", "R_m", "k_m", "m", "k", "d", "V_s")
 #: the value of a parameter a model does not use (the output filter of a linear amplifier, G and R_p of the
 #: constant-inductance model): positive, so that the parameter set stays valid, and never read
@@ -108,8 +110,7 @@ def equivalent_parameters(values: dict) -> VcaParameters:
     Parameters
     ----------
     values : dict
-        ``L1`` or ``L_eq``, ... (one of each pair of
-        :data:`~nanotune.config.schema.PER_SIDE_EQUIVALENT`) and the VCA and
+        ``L1`` or ``L_eq``, ... (one of each pair of :data:`PER_SIDE_EQUIVALENT`) and the VCA and
         mechanical parameters, SI units.
 
     Returns
@@ -130,13 +131,28 @@ def equivalent_parameters(values: dict) -> VcaParameters:
     return VcaParameters(**eq, **rest)
 
 
-def vca_plant(spec) -> StateSpace:
-    """The plant of a ``kind: vca_stage`` spec (see :func:`vca_stage`; ``amplifier: linear`` drops the filter)."""
-    p = equivalent_parameters(spec.values())
-    if getattr(spec, "amplifier", "switched") == "linear":
+def vca_plant(values: dict, model: str = "eddy_current", amplifier: str = "switched") -> StateSpace:
+    """The VCA stage of given parameters (see :func:`vca_stage`; ``amplifier: linear`` drops the filter).
+
+    Parameters
+    ----------
+    values : dict
+        Per-side or equivalent parameters, SI units (:func:`equivalent_parameters`).
+    model : {"eddy_current", "constant_inductance", "vca_only"}
+        The magnetic model.
+    amplifier : {"switched", "linear"}
+        ``linear``: the coil driven directly by the amplifier voltage (no filter states).
+
+    Returns
+    -------
+    StateSpace
+        Input ``u_pwm`` (V); outputs ``[x (m), i_vca (A)]``.
+    """
+    p = equivalent_parameters(values)
+    if amplifier == "linear":
         _check(p)
-        return _vca_only(p) if spec.model in ("eddy_current", "vca_only") else _const_l_linear(p)
-    return vca_stage(p, spec.model)
+        return _vca_only(p) if model in ("eddy_current", "vca_only") else _const_l_linear(p)
+    return vca_stage(p, model)
 
 
 def _check(p: VcaParameters) -> None:

@@ -6,9 +6,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from nanotune.design.build import missing_dependency
 from nanotune.errors import ConfigError
 from nanotune.io.results import provenance, write_json, write_yaml
+from nanotune.kinds import missing_dependency
 from nanotune.system import portable_data
 
 #: ``progress(task, done, total=None, **info)``: a run reports its progress through this callable

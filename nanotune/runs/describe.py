@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from nanotune.errors import ConfigError
+from nanotune.kinds import build_plant, controller_kind
 from nanotune.plant.describe import PlantDescription, describe
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import delay_samples
-from nanotune.system import build_plant
 
 
 def describe_config(loaded) -> PlantDescription:
@@ -53,7 +53,7 @@ def bryson_weights(loaded, max_values: dict, controller: str | None = None) -> t
         No ``lqg_i``, or maximum values of the wrong length, sign or kind.
     """
     cfg = loaded.config
-    names = [n for n, c in cfg.controllers.items() if c.kind == "lqg_i"]
+    names = [n for n, c in cfg.controllers.items() if controller_kind(c).tuning == "lqg_weights"]
     name = controller or (names[0] if names else None)
     if name is None or name not in names:
         raise ConfigError("Bryson's rule writes lqg_i weights: the config has no such controller" if not names
@@ -92,7 +92,7 @@ def design_models(loaded) -> list[dict]:
                f"is given on every state]" for j in range(ell)]
     out = []
     for name, c in cfg.controllers.items():
-        if c.kind not in ("lqr", "lqg"):
+        if not controller_kind(c).state_weights:
             continue
         r = c.model.order
         if r is None or r >= plant.n:

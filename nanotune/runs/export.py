@@ -9,12 +9,12 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from nanotune.design.build import build_controller
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.export.ccode import c_sources
 from nanotune.export.check import FLOAT_TOL, check, compiler
 from nanotune.export.controller import c_identifier, export_controller
 from nanotune.io.results import path_component
+from nanotune.kinds import build_controller
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import ExportOptions
 from nanotune.system import build_system

@@ -5,9 +5,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from nanotune.config.schema import LqgISpec
 from nanotune.errors import ConfigError
 from nanotune.io.results import write_yaml
+from nanotune.kinds import controller_kind
 from nanotune.optimize.constraints import target_report
 from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.documents import controller_json, gains_json, optimize_json, tuned_data, weights_json
@@ -41,7 +41,7 @@ def pick_controller(cfg, name: str | None, file: str) -> str:
     if name is not None:
         return select_one(cfg, name, file)
     for n, c in cfg.controllers.items():
-        if isinstance(c, LqgISpec):
+        if controller_kind(c).tuning == "lqg_weights":
             return n
     for n, c in cfg.controllers.items():
         if any(p.vary for _, p in find_params(c)):

@@ -7,7 +7,7 @@ from pathlib import Path
 from nanotune.config.schema import RobustSpec
 from nanotune.errors import ConfigError, ModelError
 from nanotune.io.results import write_csv
-from nanotune.plant import perturb
+from nanotune.kinds import plant_parameters
 from nanotune.report.figures import save_figure
 from nanotune.report.robustplots import plot_histograms
 from nanotune.robust import FIGURES, monte_carlo
@@ -18,7 +18,7 @@ from nanotune.runs.options import RobustOptions
 def _parameters(cfg, options: RobustOptions, rs: RobustSpec, file: str) -> list[str] | None:
     params = list(options.parameters or rs.parameters or [])
     try:
-        have = list(perturb.nominal(cfg.plant))
+        have = list(plant_parameters(cfg.plant))
     except ModelError as exc:
         raise ConfigError(str(exc), file, "plant") from None
     for p in params:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from nanotune.design.build import build_controller
 from nanotune.errors import ConfigError
+from nanotune.kinds import build_controller
 from nanotune.report import simplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance

@@ -8,11 +8,10 @@ from pathlib import Path
 import numpy as np
 import scipy.signal
 
-from nanotune.config.schema import DampingPiSpec, param_value
-from nanotune.design.build import build_controller
 from nanotune.design.repetitive import butterworth, optimal_delta, rc_filters
 from nanotune.errors import ConfigError
 from nanotune.io.tables import read_columns
+from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.report import trackplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
@@ -50,10 +49,9 @@ def _table_reference(path: str, file) -> np.ndarray:
 
 
 def _measured_filter(spec, Ts: float):
-    """``W_a`` of a damping PI (Eielsen eq. 17) at ``Ts`` by Tustin, as ``(b, a)``; else ``None``."""
-    if not isinstance(spec, DampingPiSpec):
-        return None
-    return scipy.signal.bilinear(*butterworth(2, param_value(spec.cutoff_hz)), 1.0 / Ts)
+    """The controller's filter on the measurement (a damping PI's ``W_r``), discretised, or ``None``."""
+    fc = controller_kind(spec).measurement_filter_hz(spec)
+    return None if fc is None else scipy.signal.bilinear(*butterworth(2, fc), 1.0 / Ts)
 
 
 def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
@@ -106,7 +104,7 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
             if rc.delta_s == "auto":  # tune delta (eq. 27) for the reference actually tracked
                 if shape == "table":
                     ph = np.arange(TABLE_SAMPLES) / TABLE_SAMPLES
-                    upd["delta_s"] = optimal_delta(rc_filters(rc)[0], 1.0 / f_p, ref(ph))
+                    upd["delta_s"] = optimal_delta(rc_filters(repetitive_design(rc))[0], 1.0 / f_p, ref(ph))
                 else:
                     upd["reference"] = rc.reference.model_copy(update={"shape": shape, "smooth": options.smooth})
             spec = spec.model_copy(update={"repetitive": rc.model_copy(update=upd)})

@@ -1,0 +1,111 @@
+"""The plant kinds: each spec translated into its core model, and the parameters a robustness check varies.
+
+- ``vca_stage``: :func:`nanotune.plant.vca.vca_plant` of the physical parameters; varied: every
+  given physical value but the supply ``V_s``, as given.
+- ``transfer_function``: the section realisation (:func:`nanotune.plant.realize.tf_plant`) of the
+  polynomials, the zeros/poles/gain or the sections; ``state_space``: the matrices as written
+  (:func:`nanotune.plant.realize.ss_plant`). Both (continuous, single output) vary the gain ``gain`` of
+  ``k prod(s - z)/prod(s - p)`` and each pole's and zero's frequency and damping
+  (:mod:`nanotune.plant.perturb`); a drawn plant is rebuilt as a ``transfer_function`` in
+  zeros/poles/gain form (state space through its zeros, poles and gain).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.signal
+
+from nanotune.config.schema import StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
+from nanotune.errors import ModelError
+from nanotune.kinds.registry import PlantKind, register_plant_kind
+from nanotune.plant.perturb import zpk_from_parameters, zpk_parameters
+from nanotune.plant.realize import polynomial_sections, roots_array, ss_plant, tf_plant, zpk_sections
+from nanotune.plant.vca import vca_plant
+
+
+def _vca(spec: VcaStageSpec):
+    return vca_plant(spec.values(), spec.model, spec.amplifier)
+
+
+def _vca_parameters(spec: VcaStageSpec) -> dict:
+    return {k: v for k, v in spec.values().items() if k != "V_s"}
+
+
+def _tf_sections(spec: TransferFunctionPlantSpec) -> tuple[list, float]:
+    if spec.sections is not None:
+        return ([(np.array(s.num, dtype=float), np.array(s.den, dtype=float)) for s in spec.sections],
+                spec.gain if spec.gain is not None else 1.0)
+    if spec.poles is not None:
+        return zpk_sections(roots_array(spec.zeros), roots_array(spec.poles), spec.gain if spec.gain is not None else 1.0)
+    return polynomial_sections(spec.num, spec.den)
+
+
+def _tf(spec: TransferFunctionPlantSpec):
+    secs, gain = _tf_sections(spec)
+    return tf_plant(secs, gain, spec.Ts, spec.delay_s)
+
+
+def _ss(spec: StateSpacePlantSpec):
+    return ss_plant(spec.A, spec.B, spec.C, spec.D, spec.Ts, spec.delay_s, spec.states)
+
+
+def _continuous(spec) -> None:
+    if getattr(spec, "Ts", None) is not None:
+        raise ModelError("robust variation needs a continuous plant model (plant.Ts is set)")
+
+
+def _ss_zpk(spec: StateSpacePlantSpec) -> tuple[np.ndarray, np.ndarray, float]:
+    """Zeros, poles and gain of a single-output continuous state-space spec."""
+    _continuous(spec)
+    if len(spec.C) != 1:
+        raise ModelError("robust variation of a state-space plant needs a single (position) output")
+    D = spec.D if spec.D is not None else ((0.0,),)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        z, p, k = scipy.signal.ss2zpk(np.array(spec.A), np.array(spec.B), np.array(spec.C), np.array(D))
+    return np.asarray(z)[np.isfinite(z)], np.asarray(p), float(k)
+
+
+def _tf_zpk(spec: TransferFunctionPlantSpec) -> tuple[np.ndarray, np.ndarray, float]:
+    """Zeros, poles and gain of a continuous transfer-function spec."""
+    _continuous(spec)
+    if spec.sections is not None:
+        z, p, k = [], [], spec.gain if spec.gain is not None else 1.0
+        for sec in spec.sections:
+            num, den = np.trim_zeros(np.array(sec.num), "f"), np.trim_zeros(np.array(sec.den), "f")
+            z += list(np.roots(num))
+            p += list(np.roots(den))
+            k *= num[0] / den[0]
+        return np.array(z, dtype=complex), np.array(p, dtype=complex), float(k)
+    if spec.poles is not None:
+        return roots_array(spec.zeros), roots_array(spec.poles), float(spec.gain if spec.gain is not None else 1.0)
+    num, den = np.trim_zeros(np.array(spec.num), "f"), np.trim_zeros(np.array(spec.den), "f")
+    return np.roots(num), np.roots(den), float(num[0] / den[0])
+
+
+def _root(r):
+    return tuple(r) if isinstance(r, list) else r
+
+
+def _varied(zpk):
+    """``parameters`` and ``with_values`` of a plant varied through its zeros, poles and gain."""
+    def parameters(spec) -> dict:
+        return {k: v for k, v in zpk_parameters(*zpk(spec)).items() if not k.endswith(".sign")}
+
+    def with_values(spec, values: dict) -> TransferFunctionPlantSpec:
+        zeros, poles, gain = zpk_from_parameters({**zpk_parameters(*zpk(spec)), **values})
+        zpk_sections(roots_array(zeros), roots_array(poles), gain)  # checks the pairing
+        return TransferFunctionPlantSpec(kind="transfer_function", zeros=tuple(map(_root, zeros)),
+                                         poles=tuple(map(_root, poles)), gain=gain,
+                                         delay_s=getattr(spec, "delay_s", 0.0), V_s=getattr(spec, "V_s", None))
+    return parameters, with_values
+
+
+for _entry in (
+    PlantKind("vca_stage", VcaStageSpec, _vca, _vca_parameters, lambda spec, values: spec.model_copy(update=values)),
+    PlantKind("transfer_function", TransferFunctionPlantSpec, _tf, *_varied(_tf_zpk)),
+    PlantKind("state_space", StateSpacePlantSpec, _ss, *_varied(_ss_zpk)),
+):
+    register_plant_kind(_entry)

@@ -1,0 +1,138 @@
+"""The kind registry: per controller kind and per plant kind its spec, the core function that builds it, its traits.
+
+This is the one place that dispatches on a kind. Everything above the numerical core asks it
+(:func:`controller_kind`, :func:`plant_kind`) for a kind's builder and traits instead of testing
+kinds; everything below it (plant, noise, design, analysis, budget) takes arrays and small core
+dataclasses, never a config spec. A new kind is one :class:`ControllerKind` (or
+:class:`PlantKind`) entry -- :func:`register_controller_kind` also adds its spec to the config's
+union -- plus its core function.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from nanotune.config.model import register_controller_spec, register_plant_spec
+from nanotune.errors import ModelError
+
+
+@dataclass(frozen=True)
+class ControllerKind:
+    """A controller kind.
+
+    Attributes
+    ----------
+    kind : str
+        The ``kind:`` of the spec.
+    spec : type
+        Its spec class.
+    build : callable
+        ``build(spec, plant, Ts, continuous) -> DiscreteController``: translates the spec into the
+        core design function's arguments and designs (``continuous``: the continuous domain).
+    sampled_only : bool
+        It has no continuous form (a Kalman filter, a discrete Riccati design).
+    measures_states : bool
+        The loop measures the plant's states for it (a state feedback).
+    needs_model : bool
+        Its design needs a parametric plant model (not a measured FRF).
+    needs_continuous_model : bool
+        Its weights are continuous-time: a plant given in ``z`` will not do.
+    tuning : str
+        How ``optimize`` tunes it: ``"lqg_weights"`` (the 18 weights of Table I) or ``"params"``
+        (its ``{value, vary}`` parameters).
+    state_weights : bool
+        Its weights act on the design model's states (``describe`` lists them).
+    missing : callable
+        ``missing() -> str | None``: why it cannot be designed on this installation (an optional
+        extra), else ``None``.
+    exportable : bool
+        ``export`` can write it.
+    measurement_filter_hz : callable
+        ``measurement_filter_hz(spec) -> float | None``: the cut-off of a second-order Butterworth
+        the controller puts on the measurement (the damping PI's ``W_r``), for a tracking run.
+    """
+
+    kind: str
+    spec: type
+    build: Callable
+    sampled_only: bool = False
+    measures_states: bool = False
+    needs_model: bool = False
+    needs_continuous_model: bool = False
+    tuning: str = "params"
+    state_weights: bool = False
+    missing: Callable[[], str | None] = lambda: None
+    exportable: bool = True
+    measurement_filter_hz: Callable = lambda spec: None
+
+
+@dataclass(frozen=True)
+class PlantKind:
+    """A plant kind.
+
+    Attributes
+    ----------
+    kind : str
+        The ``kind:`` of the spec.
+    spec : type
+        Its spec class.
+    build : callable
+        ``build(spec) -> StateSpace``: the model (``None`` for a kind without one).
+    parameters : callable
+        ``parameters(spec) -> dict``: the parameters a robustness check varies, name -> nominal value.
+    with_values : callable
+        ``with_values(spec, values) -> spec``: the plant with some of them changed.
+    has_model : bool
+        It has a parametric model (a measured FRF has none).
+    """
+
+    kind: str
+    spec: type
+    build: Callable
+    parameters: Callable
+    with_values: Callable
+    has_model: bool = True
+
+
+_CONTROLLERS: dict[str, ControllerKind] = {}
+_PLANTS: dict[str, PlantKind] = {}
+
+
+def register_controller_kind(entry: ControllerKind) -> None:
+    """Register a controller kind (and add its spec to the config's ``controllers`` union)."""
+    _CONTROLLERS[entry.kind] = entry
+    register_controller_spec(entry.spec)
+
+
+def register_plant_kind(entry: PlantKind) -> None:
+    """Register a plant kind (and add its spec to the config's ``plant`` union)."""
+    _PLANTS[entry.kind] = entry
+    register_plant_spec(entry.spec)
+
+
+def controller_kind(spec) -> ControllerKind:
+    """The registered kind of a controller spec (or of a kind name)."""
+    key = spec if isinstance(spec, str) else getattr(spec, "kind", None)
+    try:
+        return _CONTROLLERS[key]
+    except KeyError:
+        raise ModelError(f"unsupported controller kind {key!r}") from None
+
+
+def plant_kind(spec) -> PlantKind:
+    """The registered kind of a plant spec (or of a kind name)."""
+    key = spec if isinstance(spec, str) else getattr(spec, "kind", None)
+    try:
+        return _PLANTS[key]
+    except KeyError:
+        raise ModelError(f"unsupported plant kind {key!r}") from None
+
+
+def controller_kinds() -> dict[str, ControllerKind]:
+    """Every registered controller kind, by name."""
+    return dict(_CONTROLLERS)
+
+
+__all__ = ["ControllerKind", "PlantKind", "controller_kind", "controller_kinds", "plant_kind",
+           "register_controller_kind", "register_plant_kind"]
