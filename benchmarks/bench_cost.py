@@ -16,7 +16,7 @@ from timing import median_ms
 from nanotune.analysis import metrics
 from nanotune.config import load_config
 from nanotune.optimize.cost import CostFunction, cost_from_figures
-from nanotune.system import build_system
+from nanotune.pipeline.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 N_EVAL = 300

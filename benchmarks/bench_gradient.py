@@ -21,8 +21,8 @@ from timing import median_ms
 
 from nanotune.config import load_config
 from nanotune.optimize.cost import CostFunction
+from nanotune.pipeline.system import build_system
 from nanotune.plant import statespace
-from nanotune.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 300

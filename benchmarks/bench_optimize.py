@@ -18,8 +18,8 @@ import numpy as np
 
 from nanotune.config import load_config
 from nanotune.optimize.cost import CostFunction
-from nanotune.optimize.run import best_of, run_multistart, run_start
-from nanotune.system import analyse, build_system
+from nanotune.optimize.solver import best_of, run_multistart, run_start
+from nanotune.pipeline.system import analyse, build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 

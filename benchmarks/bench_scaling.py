@@ -25,7 +25,7 @@ from timing import median_ms
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
 from nanotune.optimize.cost import CostFunction
-from nanotune.system import build_system
+from nanotune.pipeline.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 POINTS = (500, 2000, 8000, 32000)

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from nanotune.config import load_config
 from nanotune.kinds import build_controller
+from nanotune.pipeline.system import build_system
 from nanotune.simulate.engine import sim_plant, simulate
-from nanotune.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 

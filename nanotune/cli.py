@@ -247,7 +247,7 @@ def _finish(outcome, dest: Path) -> None:
 def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None,
            out: _out("results/<config stem>/") = None) -> None:
     """Dynamic error budget of one or several controllers, side by side."""
-    from nanotune.report.tables import budget_table, margins_table
+    from nanotune.report.terminal import budget_table, margins_table
 
     outcome, dest = _run("budget", config, set_, out, make_options("budget", controller=controller))
     analyses, system = outcome.result
@@ -274,7 +274,7 @@ def optimize(
     out: _out("results/<config stem>_optimize/") = None,
 ) -> None:
     """Tune LQG+I weights (or any controller's {value, vary} parameters) against the DEB or flatness cost."""
-    from nanotune.report.tables import optimize_table
+    from nanotune.report.terminal import optimize_table
 
     opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
                         max_iter=max_iter, strict=strict, gradient=gradient, scheduler=scheduler_address(scheduler))
@@ -300,7 +300,7 @@ def fit(
     out: _out("results/<config stem>_fit/") = None,
 ) -> None:
     """Identify amplifier and VCA parameters from measured FRF CSVs."""
-    from nanotune.report.tables import fit_table
+    from nanotune.report.terminal import fit_table
 
     opts = make_options("fit", current=str(current) if current else None, position=str(position) if position else None,
                         model=model, starts=starts, seed=seed, strict=strict)
@@ -336,7 +336,7 @@ def simulate(
     out: _out("results/<config stem>_simulate/") = None,
 ) -> None:
     """Time-domain step and noise runs of the sampled loop checked against the budget, or tracking (--reference)."""
-    from nanotune.report.tables import simulate_tables, tracking_table
+    from nanotune.report.terminal import simulate_tables, tracking_table
 
     opts = make_options("simulate", controller=controller, duration=duration, realizations=realizations,
                         step_m=step_m, seed=seed, oversample=oversample, step_window=step_window,
@@ -370,7 +370,7 @@ def robust(
     out: _out("results/<config stem>_robust/") = None,
 ) -> None:
     """Monte-Carlo robustness: the nominal controller on plants drawn within +-spread."""
-    from nanotune.report.tables import robust_table
+    from nanotune.report.terminal import robust_table
 
     opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
                         seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler_address(scheduler))
@@ -451,8 +451,8 @@ def describe(
     from nanotune.config import load_config
     from nanotune.config.yamlio import read_yaml_mapping
     from nanotune.io.results import write_yaml
+    from nanotune.pipeline.system import portable_data
     from nanotune.runs.describe import bryson_weights, describe_config, design_models
-    from nanotune.system import portable_data
 
     loaded = load_config(config, set_ or [])
     if bryson is not None:

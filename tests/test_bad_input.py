@@ -348,7 +348,7 @@ def _psd_table(path, values):
 
 def test_a_psd_cell_beyond_any_noise_and_a_huge_table_are_one_line(tmp_path):
     """A 1e300 cell names its line; a table over 100,000 rows is refused before any row is parsed."""
-    from nanotune.io.tables import MAX_PSD_ROWS
+    from nanotune.io.csv_tables import MAX_PSD_ROWS
 
     _psd_table(tmp_path / "t.csv", [1e-20] * 9 + [1e300] + [1e-20] * 10)
     text = P.replace(f"file: {ROOT / 'configs' / 'data' / 'dext_synthetic.csv'}", f"file: {tmp_path / 't.csv'}")

@@ -10,7 +10,7 @@ from nanotune.config.loader import load_config
 from nanotune.kinds import build_controller
 from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd
 from nanotune.noise.sources import NoiseSource
-from nanotune.system import build_plant
+from nanotune.pipeline.system import build_plant
 
 from .conftest import PAPER
 

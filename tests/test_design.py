@@ -120,7 +120,7 @@ def test_unstabilisable_design_raises():
 def test_fast_designer_matches_reference_design(paper_cfg):
     """The precomputed-basis LQG+I designer equals lqrd/kalmd computed from scratch."""
     from nanotune.design.lqgi import LqgIDesigner
-    from nanotune.system import build_plant
+    from nanotune.pipeline.system import build_plant
 
     plant = build_plant(paper_cfg.plant)
     Ts = paper_cfg.sampling.Ts
@@ -153,7 +153,7 @@ def test_doubling_dare_matches_schur(plant3):
 def test_estimator_forms(paper_cfg):
     """Predictor (eq. 15): u[k] depends on y up to k-1 only (no feedthrough); current form: on y[k] (M gain)."""
     from nanotune.kinds import build_controller
-    from nanotune.system import analyse, build_plant, build_system
+    from nanotune.pipeline.system import analyse, build_plant, build_system
 
     plant = build_plant(paper_cfg.plant)
     Ts = paper_cfg.sampling.Ts

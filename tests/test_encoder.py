@@ -12,7 +12,7 @@ from nanotune.analysis.loop import close_loop
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.kinds import build_controller
-from nanotune.system import analyse, build_system
+from nanotune.pipeline.system import analyse, build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 REF = ROOT / "tests" / "references"

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from nanotune.cli import app
 from nanotune.config.loader import load_data
 from nanotune.kinds import build_controller
-from nanotune.system import analyse, build_system
+from nanotune.pipeline.system import analyse, build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()

@@ -13,10 +13,10 @@ from typer.testing import CliRunner
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
-from nanotune.export.controller import control_statespace, export_controller
+from nanotune.export.exported import control_statespace, export_controller
 from nanotune.export.interop import plant_config, plant_statespace
 from nanotune.kinds import build_controller
-from nanotune.system import analyse, build_system
+from nanotune.pipeline.system import analyse, build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "pechgraber2024.yaml"

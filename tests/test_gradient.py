@@ -23,9 +23,9 @@ from nanotune.config import load_config
 from nanotune.design import controller as dc
 from nanotune.design.riccati import dare_gain_vjp, solve_dare, stein
 from nanotune.optimize.cost import PENALTY, CostFunction
-from nanotune.optimize.run import run_start, start_points
+from nanotune.optimize.solver import run_start, start_points
+from nanotune.pipeline.system import build_system
 from nanotune.plant import statespace
-from nanotune.system import build_system
 
 from .conftest import PAPER, ROOT
 

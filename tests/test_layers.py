@@ -17,7 +17,7 @@ RANK = {
     "analysis": 5,
     "budget": 6,
     "kinds": 7,
-    "system": 8,
+    "pipeline": 8,
     "optimize": 9, "fit": 9, "simulate": 9, "robust": 9, "encoder": 9,
     "report": 10, "export": 10,
     "runs": 11,
@@ -25,7 +25,7 @@ RANK = {
     "cli": 13,
     "__main__": 14,
 }
-PURE = ("plant", "noise", "design", "analysis", "budget", "system")
+PURE = ("plant", "noise", "design", "analysis", "budget", "pipeline")
 FORBIDDEN_FOR_PURE = ("io", "report", "runs", "cli", "sweep")
 #: the numerical core takes arrays and core dataclasses, never config specs: the kind registry translates
 CORE = ("plant", "noise", "design", "analysis", "budget")

@@ -5,7 +5,7 @@ import pytest
 
 from nanotune.config import load_config
 from nanotune.kinds import build_controller
-from nanotune.system import analyse_config, build_system
+from nanotune.pipeline.system import analyse_config, build_system
 
 from .conftest import ROOT
 

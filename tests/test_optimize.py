@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.optimize.cost import CostFunction
-from nanotune.optimize.params import param_space
-from nanotune.system import build_system
+from nanotune.optimize.weights import param_space
+from nanotune.pipeline.system import build_system
 
 from .conftest import PAPER, assert_close_nested, sigint_default
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from nanotune.system import analyse_config, build_system
+from nanotune.pipeline.system import analyse_config, build_system
 
 
 @pytest.fixture(scope="module")

@@ -10,17 +10,17 @@ import yaml
 from typer.testing import CliRunner
 
 from nanotune.analysis.loop import close_loop, closed_loop_poles
-from nanotune.analysis.repetitive import composite, unstable_roots
+from nanotune.analysis.rc_loop import composite, unstable_roots
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.schema import RepetitiveSpec
 from nanotune.design.repetitive import build_plugin, butterworth, group_delay_dc, optimal_delta, triangle, triangle_at
 from nanotune.kinds import build_controller, repetitive_design
 from nanotune.optimize.cost import CostFunction
-from nanotune.optimize.run import run_start
-from nanotune.runs.tracking import _measured_filter, _sampled
+from nanotune.optimize.solver import run_start
+from nanotune.pipeline.system import analyse, build_system
+from nanotune.runs.simulate_tracking import _measured_filter, _sampled
 from nanotune.simulate.tracking import reference_fn, simulate_tracking
-from nanotune.system import analyse, build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 EIELSEN = ROOT / "configs" / "eielsen2011.yaml"
@@ -245,7 +245,7 @@ def test_budget_reports_the_repetitive_criteria(tmp_path):
 def test_export_of_the_repetitive_controller(tmp_path):
     """C99 with a ring buffer: compiled (-Werror) and replayed against nanotune's loop; the .mat/json/python-control
     forms carry the plug-in, and the python-control object is the analysed controller (1 + Gamma) C."""
-    from nanotune.export.controller import control_statespace, export_controller
+    from nanotune.export.exported import control_statespace, export_controller
 
     out = tmp_path / "e"
     r = runner.invoke(app, ["export", str(EIELSEN), "--controller", "optimal_rc", "--check", "--out", str(out)])

@@ -11,9 +11,9 @@ from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.design.riccati import process_noise_integral
 from nanotune.kinds import build_controller
+from nanotune.pipeline.system import build_system
 from nanotune.simulate.engine import shaped_noise, sim_plant, simulate
-from nanotune.simulate.metrics import step_figures
-from nanotune.system import build_system
+from nanotune.simulate.signal_stats import step_figures
 
 from .conftest import PAPER
 
@@ -116,7 +116,7 @@ def test_saturation_is_applied_and_reported():
 @pytest.mark.slow
 def test_step_window_follows_the_bandwidth(tmp_path):
     """A slow loop (the XY stage, 44 Hz) needs a longer step run than 20 ms: the default is 20 / bandwidth."""
-    from nanotune.simulate.run import step_window
+    from nanotune.simulate.noise_runs import step_window
 
     assert step_window(44.0) == pytest.approx(20 / 44.0)
     assert step_window(5000.0) == pytest.approx(20e-3)  # never below 20 ms

@@ -13,8 +13,8 @@ from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
 from nanotune.kinds import build_controller, psd_points
+from nanotune.pipeline.system import analyse_config, build_plant, build_system
 from nanotune.plant.statespace import freqresp
-from nanotune.system import analyse_config, build_plant, build_system
 
 from .conftest import ROOT
 

@@ -19,11 +19,11 @@ from nanotune.design.hinf import hinf_available, shape_weight, synthesize, w_pla
 from nanotune.design.riccati import solve_dare
 from nanotune.errors import DesignError
 from nanotune.kinds import build_controller
-from nanotune.kinds.controllers import mixsyn_design
+from nanotune.kinds.controller_kinds import mixsyn_design
 from nanotune.optimize.generic import find_params, with_values
+from nanotune.pipeline.system import analyse_config, build_plant, build_system
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import StateSpace, freqresp_matrices
-from nanotune.system import analyse_config, build_plant, build_system
 
 ROOT = Path(__file__).resolve().parents[1]
 ANTONIAK = ROOT / "configs" / "antoniak_xy.yaml"
@@ -378,7 +378,7 @@ def test_mixsyn_on_an_integrator_is_a_one_line_error(tmp_path):
 
 def test_without_slycot_a_shipped_config_runs_and_leaves_mixsyn_out(tmp_path, monkeypatch):
     """`pip install .` has no slycot: budget of every controller leaves mixsyn out with a note; named, exit 2."""
-    import nanotune.kinds.controllers as kinds
+    import nanotune.kinds.controller_kinds as kinds
 
     monkeypatch.setattr(kinds, "hinf_available", lambda: False)
     monkeypatch.setitem(sys.modules, "slycot", None)

@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.kinds import build_controller
+from nanotune.pipeline.system import analyse, build_plant, build_system
 from nanotune.plant.statespace import zoh_matrices
-from nanotune.system import analyse, build_plant, build_system
 
 runner = CliRunner()
 TS = 1e-4

@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from nanotune.config import load_config
-from nanotune.system import analyse_config, build_system
+from nanotune.pipeline.system import analyse_config, build_system
 
 HERE = Path(__file__).parent
 TARGET_RMS_M = 0.6e-9

@@ -17,8 +17,8 @@ import numpy as np
 
 from nanotune.config.yamlio import Marks
 from nanotune.errors import ConfigError
+from nanotune.io.csv_tables import read_columns, read_psd_table
 from nanotune.io.files import read_text
-from nanotune.io.tables import read_columns, read_psd_table
 
 
 def _column(names: list[str], cols: list, key, file: str, what: str):

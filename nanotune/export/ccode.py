@@ -27,7 +27,7 @@ import dataclasses
 
 import numpy as np
 
-from nanotune.export.controller import ExportedController
+from nanotune.export.exported import ExportedController
 
 
 def c_comment(text: str) -> str:

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from nanotune.analysis.loop import closed_loop_poles, stability_radius
-from nanotune.analysis.repetitive import delay_state_radius, unstable_roots
+from nanotune.analysis.rc_loop import delay_state_radius, unstable_roots
 from nanotune.errors import ConfigError
 from nanotune.export.ccode import c_sources
-from nanotune.export.controller import ExportedController, as_discrete_controller
+from nanotune.export.exported import ExportedController, as_discrete_controller
 from nanotune.simulate.tracking import run_loop
 
 STEPS = 10_000
@@ -113,7 +113,7 @@ def run_c(exp: ExportedController, precision: str, r: np.ndarray, y: np.ndarray,
 def _radius(system, ctrl) -> float:
     """The sampled closed loop's spectral radius; with a repetitive plug-in, its delay states included.
 
-    Beyond :data:`~nanotune.analysis.repetitive.MAX_DENSE_STATES` states the RC's roots are counted
+    Beyond :data:`~nanotune.analysis.rc_loop.MAX_DENSE_STATES` states the RC's roots are counted
     by the argument principle instead: the radius is then the base loop's, or 1 + (unstable roots).
     """
     if ctrl.plugin is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from nanotune.system import System
+from nanotune.pipeline.system import System
 
 
 def plant_statespace(system: System):

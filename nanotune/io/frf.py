@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from nanotune.errors import FitError
+from nanotune.io.csv_tables import COMMENT, detect_delimiter, split_row
 from nanotune.io.files import read_text
-from nanotune.io.tables import COMMENT, detect_delimiter, split_row
 
 _UNITS = {"hz": 1.0, "khz": 1e3, "mhz": 1e6, "ghz": 1e9, "rad/s": 1 / (2 * np.pi), "rad_s": 1 / (2 * np.pi),
           "rads": 1 / (2 * np.pi), "rad": 1 / (2 * np.pi)}

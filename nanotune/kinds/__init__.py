@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from nanotune.errors import DesignError, NanotuneError
-from nanotune.kinds import controllers as _controllers  # noqa: F401 - registers the controller kinds
-from nanotune.kinds import plants as _plants  # noqa: F401 - registers the plant kinds
-from nanotune.kinds.controllers import lqg_weights, repetitive_design
-from nanotune.kinds.noise import noise_sources, psd_model, psd_points
+from nanotune.kinds import controller_kinds as _controllers  # noqa: F401 - registers the controller kinds
+from nanotune.kinds import plant_kinds as _plants  # noqa: F401 - registers the plant kinds
+from nanotune.kinds.controller_kinds import lqg_weights, repetitive_design
+from nanotune.kinds.noise_sources import noise_sources, psd_model, psd_points
 from nanotune.kinds.registry import (
     ControllerKind,
     PlantKind,

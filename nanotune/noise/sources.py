@@ -1,6 +1,6 @@
 """Noise sources as PSD models at loop locations, their spectra on a grid and their spectral lines.
 
-The config's sources become :class:`NoiseSource` objects in :mod:`nanotune.kinds.noise` (the
+The config's sources become :class:`NoiseSource` objects in :mod:`nanotune.kinds.noise_sources` (the
 spec of each PSD form translated there); this module knows only models and arrays.
 """
 

@@ -11,7 +11,7 @@ from the loop broken at the plant input (:mod:`nanotune.analysis.metrics`):
   appears or vanishes.
 
 The margins are taken on the grid and on the probes beyond it that the reported figures use
-(:func:`nanotune.system.probe_frequencies`): a crossover below ``analysis.grid.f_min_hz`` is
+(:func:`nanotune.pipeline.system.probe_frequencies`): a crossover below ``analysis.grid.f_min_hz`` is
 constrained too. Every one has an exact Jacobian (:mod:`nanotune.optimize.gradient`), that of the
 worst loop on the grid; when the worst figure lies among the probes, the slope is still the grid's
 (zero without a crossing there): its value decides feasibility, and the solver is steered only by
@@ -31,7 +31,7 @@ from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.config.schema import TargetsSpec
 from nanotune.kinds import draw_plants, plant_parameters, plant_with_values
-from nanotune.system import System, analyse, build_system, plant_variant, probe_frequencies
+from nanotune.pipeline.system import System, analyse, build_system, plant_variant, probe_frequencies
 
 #: config key of each constraint -> the margin figure it bounds
 LIMITS = {"modulus_margin_min": "modulus_margin", "disk_margin_min": "disk_margin",

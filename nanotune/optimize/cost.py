@@ -22,7 +22,7 @@ import numpy as np
 
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
-from nanotune.analysis.repetitive import unstable_roots
+from nanotune.analysis.rc_loop import unstable_roots
 from nanotune.budget.deb import band_mask, line_indices, line_steps
 from nanotune.config.schema import TargetsSpec
 from nanotune.design.lqgi import LqgIDesigner, lqg_i_weight_gradient
@@ -32,8 +32,8 @@ from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.optimize import gradient
 from nanotune.optimize.constraints import ConstraintSet
 from nanotune.optimize.generic import generic_space, rc_filter_space, with_values
-from nanotune.optimize.params import param_space, weights_spec
-from nanotune.system import S_FREQ_HZ, System
+from nanotune.optimize.weights import param_space, weights_spec
+from nanotune.pipeline.system import S_FREQ_HZ, System
 
 PENALTY = 1.0e6
 UNSTABLE_SLOPE = 1.0e3  # penalty growth per unit of spectral radius above 1
@@ -140,7 +140,7 @@ class CostFunction:
     """``J(x)`` for the decision variables ``x`` of one controller on a system.
 
     For ``lqg_i``, ``x`` is the log10 of the varied weights
-    (:mod:`nanotune.optimize.params`) and the fast designer is used; for every
+    (:mod:`nanotune.optimize.weights`) and the fast designer is used; for every
     other kind, the varied ``{value, vary, min, max}`` parameters
     (:mod:`nanotune.optimize.generic`).
 

@@ -20,7 +20,7 @@ The chain, from the end:
    the gradient of step 3.
 
 Not differentiable, and left to finite differences of the whole cost (the documented
-fallback, chosen per run in :func:`~nanotune.optimize.run.run_start`):
+fallback, chosen per run in :func:`~nanotune.optimize.solver.run_start`):
 
 - the ``rc_filter`` cost (a minimax: the solver is Nelder-Mead, no gradient at all);
 - a controller whose varied parameters include its repetitive plug-in's;

@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from nanotune.report.figures import subplots
-from nanotune.simulate.metrics import cumulative
+from nanotune.simulate.signal_stats import cumulative
 
 
 def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
@@ -15,7 +15,7 @@ def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
     Parameters
     ----------
     runs : dict
-        :class:`~nanotune.simulate.run.ControllerSimulation` per controller name.
+        :class:`~nanotune.simulate.noise_runs.ControllerSimulation` per controller name.
     Ts : float
         Sample time in s.
     u_label : str
@@ -48,7 +48,7 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
     Parameters
     ----------
     runs : dict
-        :class:`~nanotune.simulate.run.ControllerSimulation` per controller name.
+        :class:`~nanotune.simulate.noise_runs.ControllerSimulation` per controller name.
     Ts : float
         Sample time in s.
 

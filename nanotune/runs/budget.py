@@ -5,12 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from nanotune.errors import ConfigError, NanotuneError
+from nanotune.pipeline.system import analyse_config, build_system
 from nanotune.report import plots
-from nanotune.report.documents import budget_json, write_budget_csv
+from nanotune.report.budgetdocs import budget_json, write_budget_csv
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import BudgetOptions
-from nanotune.system import analyse_config, build_system
 
 
 def write_budget_files(folder: Path, analyses, system) -> dict:

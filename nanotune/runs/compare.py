@@ -14,10 +14,10 @@ from pathlib import Path
 from nanotune.config.loader import load_config
 from nanotune.errors import ConfigError
 from nanotune.io.files import read_text
+from nanotune.pipeline.system import analyse_config, build_system
 from nanotune.report import plots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, write_document
-from nanotune.system import analyse_config, build_system
 
 FIGURES = ("f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "modulus_margin")
 

@@ -6,9 +6,9 @@ import numpy as np
 
 from nanotune.errors import ConfigError
 from nanotune.kinds import build_plant, controller_kind
-from nanotune.plant.describe import PlantDescription, describe
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import delay_samples
+from nanotune.plant.structure import PlantDescription, describe
 
 
 def describe_config(loaded) -> PlantDescription:
@@ -22,7 +22,7 @@ def describe_config(loaded) -> PlantDescription:
     Returns
     -------
     PlantDescription
-        See :func:`nanotune.plant.describe.describe`.
+        See :func:`nanotune.plant.structure.describe`.
     """
     return describe(build_plant(loaded.config.plant))
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from nanotune.encoder.heydemann import HARMONICS, MIN_SAMPLES, fit, harmonics, naive_phase
 from nanotune.errors import ConfigError
-from nanotune.io.tables import read_columns
+from nanotune.io.csv_tables import read_columns
 from nanotune.report.encoderplots import plot_lissajous, plot_periodic_error
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, write_document

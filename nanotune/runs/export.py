@@ -12,12 +12,12 @@ from pathlib import Path
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.export.ccode import c_sources
 from nanotune.export.check import FLOAT_TOL, check, compiler
-from nanotune.export.controller import c_identifier, export_controller
+from nanotune.export.exported import c_identifier, export_controller
 from nanotune.io.results import path_component
 from nanotune.kinds import build_controller
+from nanotune.pipeline.system import build_system
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import ExportOptions
-from nanotune.system import build_system
 
 
 def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:

@@ -10,15 +10,15 @@ from nanotune.io.results import write_yaml
 from nanotune.kinds import controller_kind
 from nanotune.optimize.constraints import target_report
 from nanotune.optimize.cost import CostFunction
-from nanotune.optimize.documents import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.generic import find_params
-from nanotune.optimize.run import best_of, run_multistart
+from nanotune.optimize.outputs import controller_json, gains_json, optimize_json, tuned_data, weights_json
+from nanotune.optimize.solver import best_of, run_multistart
+from nanotune.pipeline.system import analyse, build_system, portable_data
 from nanotune.report import plots
 from nanotune.report.figures import save_figure
 from nanotune.runs.budget import margin_warnings, write_budget_files
 from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
 from nanotune.runs.options import OptimizeOptions
-from nanotune.system import analyse, build_system, portable_data
 
 
 def pick_controller(cfg, name: str | None, file: str) -> str:

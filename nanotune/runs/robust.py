@@ -10,7 +10,7 @@ from nanotune.io.results import write_csv
 from nanotune.kinds import plant_parameters
 from nanotune.report.figures import save_figure
 from nanotune.report.robustplots import plot_histograms
-from nanotune.robust import FIGURES, monte_carlo
+from nanotune.robust.montecarlo import FIGURES, monte_carlo
 from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
 from nanotune.runs.options import RobustOptions
 
@@ -56,7 +56,7 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     Returns
     -------
     Outcome
-        ``doc`` is ``robust.json``; ``result`` the :class:`~nanotune.robust.RobustResult`.
+        ``doc`` is ``robust.json``; ``result`` the :class:`~nanotune.robust.montecarlo.RobustResult`.
     """
     cfg = loaded.config
     rs = cfg.robust or RobustSpec()

@@ -7,14 +7,14 @@ from pathlib import Path
 
 from nanotune.errors import ConfigError
 from nanotune.kinds import build_controller
+from nanotune.pipeline.system import analyse, build_system
 from nanotune.report import simplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import SimulateOptions
-from nanotune.runs.tracking import tracking_into
+from nanotune.runs.simulate_tracking import tracking_into
 from nanotune.simulate.engine import sim_plant
-from nanotune.simulate.run import TRANSIENT_S, simulate_controller
-from nanotune.system import analyse, build_system
+from nanotune.simulate.noise_runs import TRANSIENT_S, simulate_controller
 
 #: the largest simulation state (steps x realisations x sources) held in memory, in samples
 MAX_SAMPLES = 400_000_000

@@ -43,6 +43,7 @@ from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import kill, process_pool
+from nanotune.pipeline.system import portable_data
 from nanotune.report.html import write_report
 from nanotune.runs.budget import budget_into
 from nanotune.runs.export import export_into
@@ -52,7 +53,6 @@ from nanotune.runs.options import OPTIONS, RESULT_FILE
 from nanotune.runs.robust import robust_into
 from nanotune.runs.simulate import simulate_into
 from nanotune.sweep.spec import SweepSpec, get_path
-from nanotune.system import portable_data
 
 
 @dataclass

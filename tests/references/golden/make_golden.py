@@ -10,8 +10,8 @@ import json
 from pathlib import Path
 
 from nanotune.config import load_config
-from nanotune.report.documents import budget_json
-from nanotune.system import analyse_config, build_system
+from nanotune.pipeline.system import analyse_config, build_system
+from nanotune.report.budgetdocs import budget_json
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]

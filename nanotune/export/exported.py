@@ -20,11 +20,11 @@ import numpy as np
 import scipy.io
 import scipy.signal
 
-from nanotune.analysis.repetitive import composite
+from nanotune.analysis.rc_loop import composite
 from nanotune.design.controller import DiscreteController
 from nanotune.design.repetitive import RepetitivePlugin
 from nanotune.errors import DesignError
-from nanotune.export.realize import Realization, well_conditioned
+from nanotune.export.realization import Realization, well_conditioned
 
 MEASUREMENTS = (("x_meas", "m"), ("i_meas", "A"))
 

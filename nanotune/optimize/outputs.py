@@ -6,7 +6,7 @@ import copy
 
 import numpy as np
 
-from nanotune.optimize.run import StartResult
+from nanotune.optimize.solver import StartResult
 
 
 def _varied_names(space) -> list[str]:

@@ -25,7 +25,7 @@ from nanotune.analysis.loop import (
     closed_loop_poles,
     stability_radius,
 )
-from nanotune.analysis.repetitive import repetitive_figures
+from nanotune.analysis.rc_loop import repetitive_figures
 from nanotune.budget.deb import Budget, error_budget
 from nanotune.config.schema import Config
 from nanotune.design.controller import DiscreteController
@@ -281,7 +281,7 @@ class Analysis:
         faster than ``1/f`` there (a white output disturbance has no finite bound).
     repetitive : dict or None
         A repetitive plug-in's criteria (10) and (15), stability with the delay and design values
-        (:func:`nanotune.analysis.repetitive.repetitive_figures`).
+        (:func:`nanotune.analysis.rc_loop.repetitive_figures`).
     notes : dict
         Why a figure is undefined (``nan``, reported as ``null``): figure name -> reason
         (:func:`nanotune.analysis.metrics.figure_notes`).

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nanotune.simulate.engine import SimPlant, SimRun, simulate
-from nanotune.simulate.metrics import band_rms, rms_uncertainty, step_figures, welch_psd
+from nanotune.simulate.signal_stats import band_rms, rms_uncertainty, step_figures, welch_psd
 
 TRANSIENT_S = 0.2
 STEP_AT_S = 1e-3

@@ -20,7 +20,7 @@ from nanotune.errors import ModelError
 from nanotune.kinds import build_controller, draw_plants, plant_parameters, plant_with_values
 from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import kill, process_pool
-from nanotune.system import analyse, build_system
+from nanotune.pipeline.system import analyse, build_system
 
 PERCENTILES = (5, 50, 95)
 FIGURES = ("f3db_hz", "s_peak_db", "t_peak_db", "rms_m_total")

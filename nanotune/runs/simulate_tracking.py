@@ -10,14 +10,14 @@ import scipy.signal
 
 from nanotune.design.repetitive import butterworth, optimal_delta, rc_filters
 from nanotune.errors import ConfigError
-from nanotune.io.tables import read_columns
+from nanotune.io.csv_tables import read_columns
 from nanotune.kinds import build_controller, controller_kind, repetitive_design
+from nanotune.pipeline.system import build_system
 from nanotune.report import trackplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import SimulateOptions
 from nanotune.simulate.tracking import reference_fn, simulate_tracking
-from nanotune.system import build_system
 
 #: samples of a table reference's period used to tune delta (eq. 27)
 TABLE_SAMPLES = 8192

@@ -35,7 +35,7 @@ from nanotune.config.schema import Config
 from nanotune.optimize.cost import CostFunction, CostValue
 from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import process_pool, queue_and_event
-from nanotune.system import System, build_system
+from nanotune.pipeline.system import System, build_system
 
 STALL_ITERS = 20
 STALL_RTOL = 1e-3

@@ -1,0 +1,1 @@
+"""Robustness: the nominal controller on drawn plants (:mod:`.montecarlo`)."""
