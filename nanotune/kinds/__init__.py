@@ -19,10 +19,10 @@ from nanotune.kinds.registry import (
     ControllerKind,
     PlantKind,
     controller_kind,
-    controller_kinds,
     plant_kind,
     register_controller_kind,
     register_plant_kind,
+    registered_controller_kinds,
 )
 from nanotune.plant import perturb
 from nanotune.plant.statespace import StateSpace
@@ -108,6 +108,6 @@ def draw_plants(spec, names: list[str], spread: float, samples: int, seed: int) 
 
 
 __all__ = ["ControllerKind", "PlantKind", "build_controller", "build_plant", "controller_kind",
-           "controller_kinds", "draw_plants", "lqg_weights", "missing_dependency", "noise_sources", "plant_kind",
+           "draw_plants", "lqg_weights", "missing_dependency", "noise_sources", "plant_kind",
            "plant_parameters", "plant_with_values", "psd_model", "psd_points", "register_controller_kind",
-           "register_plant_kind", "repetitive_design"]
+           "register_plant_kind", "registered_controller_kinds", "repetitive_design"]

@@ -129,10 +129,10 @@ def plant_kind(spec) -> PlantKind:
         raise ModelError(f"unsupported plant kind {key!r}") from None
 
 
-def controller_kinds() -> dict[str, ControllerKind]:
+def registered_controller_kinds() -> dict[str, ControllerKind]:
     """Every registered controller kind, by name."""
     return dict(_CONTROLLERS)
 
 
-__all__ = ["ControllerKind", "PlantKind", "controller_kind", "controller_kinds", "plant_kind",
+__all__ = ["ControllerKind", "PlantKind", "controller_kind", "plant_kind", "registered_controller_kinds",
            "register_controller_kind", "register_plant_kind"]
