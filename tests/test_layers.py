@@ -149,7 +149,7 @@ def test_no_nanotune_import_hidden_inside_a_function_outside_the_cli():
     """Hidden imports hide cycles: outside the CLI every nanotune import is at module level."""
     hidden = []
     for p in PKG.rglob("*.py"):
-        if p.name == "cli.py":
+        if "cli" in p.relative_to(PKG).parts:  # the command line imports lazily: --help must not load numpy
             continue
         for fn in ast.walk(ast.parse(p.read_text())):
             if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):

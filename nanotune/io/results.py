@@ -113,17 +113,6 @@ MARKER = ".nanotune-results"
 STALE_S = 3600.0
 
 
-def default_out(config: Path, command: str) -> Path:
-    """The default results folder: ``results/<stem>/`` for ``budget``, ``results/<stem>_<command>/`` otherwise."""
-    stem = Path(config).stem
-    return Path("results") / (stem if command == "budget" else f"{stem}_{command}")
-
-
-def out_dir(config: Path, out: Path | None, command: str) -> Path:
-    """``--out`` or the default results folder of a command (see :func:`default_out`)."""
-    return Path(out) if out is not None else default_out(config, command)
-
-
 def is_results_folder(path: Path) -> bool:
     """Whether ``path`` is a folder nanotune created: it holds the marker file :data:`MARKER`.
 

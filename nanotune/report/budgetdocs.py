@@ -7,6 +7,13 @@ from pathlib import Path
 
 from nanotune.io.results import write_csv
 
+#: the keys of a controller's entry in ``budget.json`` (``repetitive`` and ``reason`` where they apply)
+CONTROLLER_KEYS = ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db",
+                   "s_peak_db", "s_1hz", "rms_m", "rms_control_error_m", "margins", "disk_margin", "modulus_margin",
+                   "phase_margin_deg", "gain_margin_db", "s_input_peak_db", "bandwidth_hz", "bandwidth_definition",
+                   "error_kind", "rms_above_nyquist_m", "rms_above_nyquist_tail_m", "above_nyquist_band_hz", "notes",
+                   "repetitive", "reason")
+
 
 def analysis_json(a) -> dict:
     """The ``budget.json`` entry of one controller.

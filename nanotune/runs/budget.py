@@ -9,7 +9,7 @@ from nanotune.pipeline.system import analyse_config, build_system
 from nanotune.report import plots
 from nanotune.report.budgetdocs import budget_json, write_budget_csv
 from nanotune.report.figures import save_figure
-from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.runs.common import BudgetData, Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import BudgetOptions
 
 
@@ -100,7 +100,7 @@ def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progr
     write_provenance(folder, loaded, "budget")
     if progress:
         progress("budget", len(names), len(names))
-    return Outcome("budget", doc, "ok", tuple(notes + budget_warnings(analyses)), (analyses, system))
+    return Outcome("budget", doc, "ok", tuple(notes + budget_warnings(analyses)), BudgetData(tuple(analyses), system))
 
 
 #: below these a controller gets a warning line: modulus margin (1), phase margin (deg), gain margin (dB)

@@ -65,6 +65,37 @@ def select_one(cfg, name: str | None, file: str) -> str:
 
 
 @dataclass(frozen=True)
+class BudgetData:
+    """``budget``'s result objects: the analyses (one per controller) and the system they share."""
+
+    analyses: tuple
+    system: object
+
+
+@dataclass(frozen=True)
+class OptimizeData:
+    """``optimize``'s result objects.
+
+    The tuned analysis, the start's (``None`` if it failed), the start's cost, the cost evaluations and
+    the wall time (s).
+    """
+
+    tuned: object
+    before: object
+    start_cost: float
+    nfev: int
+    elapsed_s: float
+
+
+@dataclass(frozen=True)
+class SimulateData:
+    """``simulate``'s result objects: the runs per controller and the (hybrid) system they were checked on."""
+
+    runs: dict
+    system: object
+
+
+@dataclass(frozen=True)
 class Outcome:
     """What a run produced.
 
@@ -79,7 +110,8 @@ class Outcome:
     messages : tuple of str
         Warnings and unmet targets, one line each.
     result : object
-        The command's result objects (for the CLI's tables).
+        The command's typed result objects (:class:`BudgetData`, :class:`OptimizeData`,
+        :class:`SimulateData`, a fit's results by model, a robust result, the export entries ...).
     """
 
     command: str

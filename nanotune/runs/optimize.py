@@ -17,7 +17,7 @@ from nanotune.pipeline.system import analyse, build_system, portable_data
 from nanotune.report import plots
 from nanotune.report.figures import save_figure
 from nanotune.runs.budget import margin_warnings, write_budget_files
-from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
+from nanotune.runs.common import OptimizeData, Outcome, Progress, select_one, write_document, write_provenance
 from nanotune.runs.options import OptimizeOptions
 
 
@@ -115,4 +115,4 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
                   if not t["met"])
     status = "interrupted" if interrupted else "failed" if options.strict and unmet else "ok"
     return Outcome("optimize", doc, status, unmet + tuple(margin_warnings([tuned])),
-                   (tuned, before, start_value.cost, nfev, elapsed))
+                   OptimizeData(tuned, before, start_value.cost, nfev, elapsed))

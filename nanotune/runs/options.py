@@ -116,11 +116,5 @@ class ExportOptions(Options):
     check: bool = Field(False, description="compile the C and compare it with nanotune's controller")
 
 
-OPTIONS = {"budget": BudgetOptions, "optimize": OptimizeOptions, "fit": FitOptions, "simulate": SimulateOptions,
-           "robust": RobustOptions, "export": ExportOptions}
-#: the main result document of each command
-RESULT_FILE = {"budget": "budget.json", "optimize": "optimize.json", "fit": "fit.json",
-               "simulate": "simulate.json", "robust": "robust.json", "export": "export.json"}
-
-__all__ = ["OPTIONS", "RESULT_FILE", "BudgetOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
+__all__ = ["BudgetOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
            "PositiveFloat", "RobustOptions", "SimulateOptions"]

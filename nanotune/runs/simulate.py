@@ -10,7 +10,7 @@ from nanotune.kinds import build_controller
 from nanotune.pipeline.system import analyse, build_system
 from nanotune.report import simplots
 from nanotune.report.figures import save_figure
-from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
 from nanotune.runs.options import SimulateOptions
 from nanotune.runs.simulate_tracking import tracking_into
 from nanotune.simulate.engine import sim_plant
@@ -113,4 +113,4 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     save_figure(simplots.plot_histograms(runs, system.Ts), folder / "position_histogram.png")
     save_figure(simplots.plot_sim_vs_budget(runs, system), folder / "cumulative_sim_vs_budget.png")
     msgs = tuple(notes) + tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())
-    return Outcome("simulate", doc, "interrupted" if interrupted else "ok", msgs, (runs, hybrid))
+    return Outcome("simulate", doc, "interrupted" if interrupted else "ok", msgs, SimulateData(runs, hybrid))

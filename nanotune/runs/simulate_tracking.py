@@ -15,7 +15,7 @@ from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.pipeline.system import build_system
 from nanotune.report import trackplots
 from nanotune.report.figures import save_figure
-from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
 from nanotune.runs.options import SimulateOptions
 from nanotune.simulate.tracking import reference_fn, simulate_tracking
 
@@ -131,4 +131,4 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
                  for n, (_, f) in runs.items() if f["saturated"]]
     unconverged = [f"warning: {n}: not converged within {options.periods} periods (--periods)"
                    for n, (_, f) in runs.items() if f["periods_to_converge"] is None]
-    return Outcome("simulate", doc, "ok", tuple(notes + saturated + unconverged), (rr, system))
+    return Outcome("simulate", doc, "ok", tuple(notes + saturated + unconverged), SimulateData(rr, system))

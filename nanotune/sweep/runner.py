@@ -45,13 +45,7 @@ from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import kill, process_pool
 from nanotune.pipeline.system import portable_data
 from nanotune.report.html import write_report
-from nanotune.runs.budget import budget_into
-from nanotune.runs.export import export_into
-from nanotune.runs.fit import fit_into
-from nanotune.runs.optimize import optimize_into
-from nanotune.runs.options import OPTIONS, RESULT_FILE
-from nanotune.runs.robust import robust_into
-from nanotune.runs.simulate import simulate_into
+from nanotune.runs.commands import COMMANDS
 from nanotune.sweep.spec import SweepSpec, get_path
 
 
@@ -154,7 +148,7 @@ def resumed_row(folder: Path, payload: dict) -> dict | None:
     if man is None or man.get("status") == "error":
         return None
     try:
-        raw = (folder / RESULT_FILE[payload["command"]]).read_bytes()
+        raw = (folder / COMMANDS[payload["command"]].result_file).read_bytes()
         if hashlib.sha256(raw).hexdigest() != man.get("result_sha256"):
             return None  # edited, truncated or written by a nanotune without the digest: run it again
         doc = json.loads(raw.decode("utf-8"))
@@ -199,35 +193,9 @@ def evaluate_requirements(doc: dict, require: dict) -> tuple[bool, dict]:
     return ok, out
 
 
-def main_metrics(command: str, doc: dict) -> dict:
-    """The headline figures of a job for the summary and the scatter plot."""
-    if command == "budget":
-        out = {}
-        for name, c in doc.get("controllers", {}).items():
-            out[f"{name}.f3db_hz"] = c.get("f3db_hz")
-            out[f"{name}.rms_m_total"] = c.get("rms_m", {}).get("total")
-            out[f"{name}.stable"] = c.get("stable")
-        return out
-    if command == "optimize":
-        return {"cost": doc.get("cost"), "f3db_hz": doc.get("f3db_hz"),
-                "rms_m_total": doc.get("rms_m", {}).get("total"), "t_peak_db": doc.get("t_peak_db"),
-                "stable": doc.get("stable")}
-    if command == "robust":
-        return {"stable_fraction": doc.get("stable_fraction"),
-                "f3db_hz_p50": (doc.get("f3db_hz") or {}).get("p50"),
-                "rms_m_total_p50": (doc.get("rms_m_total") or {}).get("p50")}
-    if command == "fit":
-        return {"residual_rms_db": doc.get("residual_rms_db"), "residual_rms_deg": doc.get("residual_rms_deg"),
-                "success": doc.get("success")}
-    if doc.get("mode") == "tracking":
-        return {f"{n}.me_rel": c.get("me_rel") for n, c in (doc.get("controllers") or {}).items()}
-    return {f"{n}.rms_sim_m_total": (c.get("rms_sim_m") or {}).get("total")
-            for n, c in (doc.get("controllers") or {}).items()}
-
-
 def job_metrics(payload: dict, doc: dict) -> dict:
-    """:func:`main_metrics` and the value the sweep's ``best`` ranks by."""
-    out = main_metrics(payload["command"], doc)
+    """The command's headline figures (:attr:`~nanotune.runs.commands.Command.metrics`) and the value ``best`` ranks by."""
+    out = COMMANDS[payload["command"]].metrics(doc)
     key = payload.get("best")
     if key:
         try:
@@ -276,7 +244,7 @@ def run_job(payload: dict) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
         return row
     manifest = {**row, "complete": True, "command": payload["command"], "options": payload["options"],
-                "result_sha256": hashlib.sha256((tmp / RESULT_FILE[payload["command"]]).read_bytes()).hexdigest()}
+                "result_sha256": hashlib.sha256((tmp / COMMANDS[payload["command"]].result_file).read_bytes()).hexdigest()}
     (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, default=str) + "\n")
     if final.exists():
         shutil.rmtree(final, ignore_errors=True)
@@ -284,12 +252,9 @@ def run_job(payload: dict) -> dict:
     return row
 
 
-RUNS = {"budget": budget_into, "optimize": optimize_into, "fit": fit_into, "simulate": simulate_into,
-        "robust": robust_into, "export": export_into}
-
-
 def _run_command(command: str, options: dict, loaded, folder: Path, name: str) -> dict:
-    outcome = RUNS[command](loaded, OPTIONS[command].model_validate(options), folder)
+    cmd = COMMANDS[command]
+    outcome = cmd.run(loaded, cmd.options.model_validate(options), folder)
     return outcome.doc
 
 

@@ -25,9 +25,10 @@ from nanotune.parallel.cluster import scheduler_address
 from nanotune.report.figures import save_figure
 from nanotune.report.html import write_report
 from nanotune.report.sweepplots import plot_scatter
+from nanotune.runs.commands import COMMANDS
 from nanotune.runs.common import with_schema
 from nanotune.sweep.runner import clean_stale, make_jobs, payloads, resumed_row, run_dask, run_local
-from nanotune.sweep.spec import OPTIONS, SweepSpec, best_job, require_problem
+from nanotune.sweep.spec import SweepSpec, best_job, require_problem
 
 
 def load_sweep(path: Path, max_jobs: int = 10_000) -> tuple[SweepSpec, dict, Path]:
@@ -64,7 +65,7 @@ def load_sweep(path: Path, max_jobs: int = 10_000) -> tuple[SweepSpec, dict, Pat
         spec.parsed_options()
     except ValidationError as exc:
         err = validation_error(exc, data.get("options") or {}, marks.shifted("options"), file,
-                               OPTIONS[spec.command])
+                               COMMANDS[spec.command].options)
         raise ConfigError(err.message, file, f"options.{err.key_path}" if err.key_path else "options",
                           err.line, err.column) from None
     base = Path(spec.base)

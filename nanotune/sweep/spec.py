@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from nanotune.runs.options import OPTIONS, RESULT_FILE
+from nanotune.runs.commands import COMMANDS
 
 
 class _Spec(BaseModel):
@@ -58,7 +58,7 @@ class SweepSpec(_Spec):
     """A whole sweep file."""
 
     base: str = Field(min_length=1)
-    command: Literal["budget", "optimize", "fit", "simulate", "robust", "export"]
+    command: Literal[tuple(COMMANDS)]  # the command table's commands
     options: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     cases: list[dict[str, Any]] = Field(default_factory=list)
@@ -76,7 +76,12 @@ class SweepSpec(_Spec):
 
     def parsed_options(self) -> BaseModel:
         """The options validated for the command."""
-        return OPTIONS[self.command].model_validate(self.options)
+        return COMMANDS[self.command].options.model_validate(self.options)
+
+    @property
+    def result_file(self) -> str:
+        """The main result document of the command's jobs."""
+        return COMMANDS[self.command].result_file
 
     def job_count(self) -> int:
         """Number of jobs, computed without expanding the grid."""
@@ -90,35 +95,13 @@ class SweepSpec(_Spec):
         return [{**p, **c} for p in points for c in cases]
 
 
-#: the keys of each command's result document a requirement may name (per controller for budget and simulate)
-RESULT_KEYS = {
-    "budget": ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db",
-               "s_peak_db", "s_1hz", "rms_m", "rms_control_error_m", "margins", "disk_margin", "modulus_margin",
-               "bandwidth_hz", "bandwidth_definition", "reason", "phase_margin_deg", "gain_margin_db",
-               "s_input_peak_db", "repetitive"),
-    "simulate": ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", "saturated", "saturated_step",
-                 "saturated_noise", "rms_sim_m", "rms_deb_m", "rms_sim_rel_uncertainty", "duration_s",
-                 "realizations", "effective_duration_s", "step_m", "me_m", "me_rel", "rmse_m", "rmse_rel",
-                 "me_measured_m", "me_measured_rel", "rmse_measured_m", "rmse_measured_rel", "periods",
-                 "periods_to_converge", "periods_to_steady_state", "period_me_m", "u_limit_v", "repetitive"),
-    "optimize": ("controller", "kind", "weights", "parameters", "varied", "cost", "start_cost", "terms", "f3db_hz",
-                 "rms_m", "t_peak_db", "s_peak_db", "s_1hz", "stable", "margins", "nfev", "nfail", "nit",
-                 "elapsed_s", "success", "message", "interrupted", "best_start", "starts"),
-    "robust": ("controller", "samples", "spread", "seed", "parameters", "stable_fraction", "f3db_hz", "s_peak_db",
-               "t_peak_db", "rms_m_total", "worst", "drivers"),
-    "export": ("controllers", "Ts", "u_limit"),
-    "fit": ("model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success", "message",
-            "identifiability", "starts", "points", "models", "interrupted", "measurements"),
-}
-
-
 def require_problem(command: str, path: str, controllers: list[str]) -> str | None:
     """Why a requirement path cannot name a value of the command's result, or ``None`` if it can."""
     import difflib
 
     parts = path.split(".")
-    keys = RESULT_KEYS[command]
-    if command in ("budget", "simulate"):
+    keys = COMMANDS[command].result_keys
+    if COMMANDS[command].per_controller:
         if len(parts) < 3 or parts[0] != "controllers":
             return "expected controllers.NAME.KEY"
         if parts[1] not in controllers:
@@ -168,4 +151,4 @@ def get_path(doc: Any, path: str) -> Any:
     return node
 
 
-__all__ = ["OPTIONS", "RESULT_FILE", "Best", "SweepSpec", "Threshold", "best_job", "get_path"]
+__all__ = ["Best", "SweepSpec", "Threshold", "best_job", "get_path"]

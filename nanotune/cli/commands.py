@@ -1,245 +1,37 @@
-"""The ``nanotune`` command line (Typer): thin wrappers over :mod:`nanotune.runs`.
-
-This is the only module that prints, picks the matplotlib backend and exits.
-Each command loads the config, builds its typed options
-(:mod:`nanotune.runs.options`), runs into an atomic results folder and renders
-the outcome; the outcome's status maps to the exit code (``ok`` 0, ``failed``
-1, ``interrupted`` 130). Bad input gives one line
-``error: FILE:LINE:COL: key.path: what was expected (got X)`` on stderr and
-exit status 2, never a traceback.
-"""
+"""The commands of the ``nanotune`` command line: thin wrappers over :mod:`nanotune.runs` (the only code that prints)."""
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
-import signal
-import sys
-import threading
-import time
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from pydantic import ValidationError
-from rich.console import Console
-from rich.live import Live
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from nanotune import __version__
-from nanotune.errors import ConfigError, NanotuneError
+from nanotune.cli.app import (
+    ConfigArg,
+    CtrlOpt,
+    SchedulerOpt,
+    SeedOpt,
+    SetOpt,
+    _finish,
+    _out,
+    _run,
+    app,
+    default,
+    flag,
+    guarded,
+    make_options,
+)
+from nanotune.cli.console import console
+from nanotune.cli.display import OptimizeLive, RichProgress
+from nanotune.errors import ConfigError
 from nanotune.parallel.cluster import scheduler_address
-from nanotune.parallel.pool import pin_blas
 from nanotune.report.html import write_report
-
-EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
-
-app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None, pretty_exceptions_enable=False,
-                  help="Tune nanopositioning controllers and prove their rms error, source by source.")
-console = Console(width=None if sys.stdout.isatty() else 140, highlight=False)
-err_console = Console(stderr=True, highlight=False, soft_wrap=True)
-
-ConfigArg = Annotated[Path, typer.Argument(help="YAML config file.", show_default=False)]
-SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override key.path=VALUE (YAML value); repeatable.")]
-CtrlOpt = Annotated[Optional[list[str]], typer.Option("--controller", help="Controller name; repeatable (default all).")]
-SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed (>= 0).")]
-SchedulerOpt = Annotated[Optional[str], typer.Option(
-    "--scheduler", help="Dask scheduler address (default: $DASK_SCHEDULER_ADDRESS; local pool if unset).")]
-
-
-def _out(default: str):
-    return Annotated[Optional[Path], typer.Option("--out", help=f"Results folder (default {default}).")]
-
-
-def _version(value: bool) -> None:
-    if value:
-        console.print(f"nanotune {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _root(version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                                help="Print the version and exit.")] = False) -> None:
-    """nanotune: controller tuning and dynamic error budgets for nanopositioning stages."""
-
-
-def _error(msg: str) -> None:
-    err_console.print(f"error: {' '.join(str(msg).split())}", markup=False)
-
-
-def guarded(fn):
-    """Run a command: nanotune errors and OS errors become one line and exit 2, Ctrl-C exit 130."""
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except NanotuneError as exc:
-            _error(exc)
-            raise typer.Exit(2) from None
-        except OSError as exc:
-            _error(f"{exc.filename or ''}: {exc.strerror or exc}".lstrip(": "))
-            raise typer.Exit(2) from None
-        except KeyboardInterrupt:
-            err_console.print("interrupted", markup=False)
-            raise typer.Exit(130) from None
-    return wrapper
-
-
-def make_options(command: str, **values):
-    """The typed options of a command from its flags (a bad value names its ``--flag``)."""
-    from nanotune.runs.options import OPTIONS
-
-    try:
-        return OPTIONS[command](**{k: v for k, v in values.items() if v is not None})
-    except ValidationError as exc:
-        e = exc.errors(include_url=False)[0]
-        flag = f"--{str(e['loc'][0]).replace('_', '-')}" if e["loc"] else "options"
-        raise ConfigError(e["msg"].removeprefix("Value error, "), flag) from None
-
-
-class Heartbeat:
-    """Where output is not a terminal (CI, a pipe, a log file): a progress line at least every 10 s.
-
-    A live display cannot redraw there, so it is left out; instead the latest state of every task is
-    printed every :attr:`EVERY_S` seconds from a daemon thread (a run shorter than that prints none).
-    """
-
-    EVERY_S = 10.0
-
-    def __init__(self, line) -> None:
-        self.line = line  # () -> list of str: the current state, one line per task
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, name="nanotune-heartbeat", daemon=True)
-
-    def _run(self) -> None:
-        while not self.stop.wait(self.EVERY_S):
-            for text in self.line():
-                err_console.print(text, markup=False)
-
-    def __enter__(self) -> Heartbeat:
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.stop.set()
-        self.thread.join()
-
-
-class RichProgress:
-    """A rich progress display fed by a run's ``progress(task, done, total, **info)`` reports.
-
-    On a terminal a live bar; elsewhere plain lines (:class:`Heartbeat`).
-    """
-
-    def __init__(self) -> None:
-        self.piped = not console.is_terminal
-        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                            console=console, transient=True)
-        self.tasks: dict = {}
-        self.state: dict = {}
-        self.t0 = time.perf_counter()
-        self.heartbeat = Heartbeat(self._lines)
-
-    def _lines(self) -> list[str]:
-        el = time.perf_counter() - self.t0
-        return [f"[{el:.0f} s] {task}: {done:g}" + (f" of {total:g}" if total else "")
-                for task, (done, total) in list(self.state.items())]
-
-    def __enter__(self) -> RichProgress:
-        (self.heartbeat if self.piped else self.bar).__enter__()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        (self.heartbeat if self.piped else self.bar).__exit__(*exc)
-
-    def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
-        """Show ``done`` of ``total`` for ``task``."""
-        self.state[task] = (done, total)
-        if self.piped:
-            return
-        if task not in self.tasks:
-            self.tasks[task] = self.bar.add_task(task, total=total)
-        self.bar.update(self.tasks[task], completed=done, total=total)
-
-
-class OptimizeLive:
-    """Live table of the starts of ``optimize``: iteration, best cost, f3dB and rms."""
-
-    def __init__(self, starts: int) -> None:
-        self.rows: dict = {i: None for i in range(starts)}
-        self.t0 = time.perf_counter()
-        self.live = Live(self, console=console, refresh_per_second=4, transient=False)
-        self.heartbeat = Heartbeat(self._lines) if not console.is_terminal else None
-
-    def _lines(self) -> list[str]:
-        el = time.perf_counter() - self.t0
-        return [f"[{el:.0f} s] start {i}: iteration {r[0]}, cost {r[1]:.5g}" for i, r in list(self.rows.items())
-                if r is not None]
-
-    def __enter__(self) -> OptimizeLive:
-        self.live.__enter__()
-        if self.heartbeat:
-            self.heartbeat.__enter__()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        if self.heartbeat:
-            self.heartbeat.__exit__(*exc)
-        self.live.__exit__(*exc)
-        if not console.is_terminal:  # rich leaves the last frame without its newline where it cannot redraw
-            console.line()
-
-    def __call__(self, task: str, done: float, total: float | None = None, **info) -> None:
-        """Record iteration ``done`` of start ``info["start"]`` (cost, f3dB in Hz, rms in m)."""
-        first = self.rows.get(info["start"]) is None
-        m = info.get("margins") or {}
-        self.rows[info["start"]] = (done, info["cost"], info["f3db_hz"], info["rms_m"],
-                                    m.get("phase_margin_deg", float("nan")), m.get("modulus_margin", float("nan")))
-        if first and not console.is_terminal:  # a log line per start where no live table is drawn
-            err_console.print(f"start {info['start']}: iteration {done}, cost {info['cost']:.5g}", markup=False)
-
-    def __rich__(self) -> Table:
-        t = Table(title=f"nanotune optimize — {time.perf_counter() - self.t0:.1f} s (Ctrl-C keeps the best so far)")
-        for c in ("start", "iteration", "cost J", "f3dB [Hz]", "rms [nm]", "PM min [deg]", "modulus"):
-            t.add_column(escape(c), justify="right")
-        for i, r in self.rows.items():
-            if r is None:
-                t.add_row(str(i), "…", "", "", "", "", "")
-            else:
-                t.add_row(str(i), str(r[0]), f"{r[1]:.5g}", f"{r[2]:.2f}", f"{r[3] * 1e9:.4f}", f"{r[4]:.1f}",
-                          f"{r[5]:.3f}")
-        return t
-
-
-def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, options, display=None):
-    """Load, run into an atomic results folder, return the outcome and the folder."""
-    from nanotune.config import load_config
-    from nanotune.io.results import out_dir, results_folder
-    from nanotune.runs import budget, export, fit, optimize, robust, simulate
-
-    runs = {"budget": budget.budget_into, "optimize": optimize.optimize_into, "fit": fit.fit_into,
-            "simulate": simulate.simulate_into, "robust": robust.robust_into, "export": export.export_into}
-    loaded = load_config(config, set_ or [])
-    dest = out_dir(config, out, command)
-    display = display or RichProgress()
-    notes: list[str] = []
-    with results_folder(dest, command, protected=(config,), notes=notes) as tmp, display as progress:
-        outcome = runs[command](loaded, options, tmp, progress=progress)
-        write_report(tmp, command, outcome.doc)
-    return dataclasses.replace(outcome, messages=outcome.messages + tuple(notes)), dest
-
-
-def _finish(outcome, dest: Path) -> None:
-    for m in outcome.messages:
-        style = "red" if m.startswith(("UNMET", "DISAGREE")) or "UNSTABLE" in m else "yellow"
-        console.print(m, style=style, markup=False)
-    console.print(f"results written to {dest}/", markup=False)
-    if outcome.status == "interrupted":
-        console.print('interrupted: the best result so far is written, marked "interrupted": true', style="yellow")
-    raise typer.Exit(EXIT[outcome.status])
+from nanotune.runs.options import ExportOptions, FitOptions, OptimizeOptions, RobustOptions, SimulateOptions
 
 
 @app.command()
@@ -250,9 +42,9 @@ def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None,
     from nanotune.report.terminal import budget_table, margins_table
 
     outcome, dest = _run("budget", config, set_, out, make_options("budget", controller=controller))
-    analyses, system = outcome.result
-    console.print(budget_table(analyses, [s.name for s in system.sources]))
-    console.print(margins_table(analyses))
+    res = outcome.result
+    console.print(budget_table(res.analyses, [s.name for s in res.system.sources]))
+    console.print(margins_table(res.analyses))
     _finish(outcome, dest)
 
 
@@ -260,15 +52,13 @@ def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None,
 @guarded
 def optimize(
     config: ConfigArg,
-    controller: Annotated[Optional[str], typer.Option("--controller", help="Controller to tune (default: the "
-                                                                            "first lqg_i).")] = None,
-    starts: Annotated[int, typer.Option("--starts", help="Number of starts (config's + Sobol points).")] = 1,
+    controller: Annotated[Optional[str], flag(OptimizeOptions, "controller")] = None,
+    starts: Annotated[int, flag(OptimizeOptions, "starts")] = default(OptimizeOptions, "starts"),
     seed: SeedOpt = 0,
-    workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the starts.")] = 1,
-    max_iter: Annotated[int, typer.Option("--max-iter", help="Iteration limit per start.")] = 500,
-    strict: Annotated[bool, typer.Option("--strict", help="Exit 1 when a target is not met.")] = False,
-    gradient: Annotated[str, typer.Option("--gradient", help="exact (the cost's exact gradient) | fd (finite "
-                                                             "differences throughout).")] = "exact",
+    workers: Annotated[int, flag(OptimizeOptions, "workers")] = default(OptimizeOptions, "workers"),
+    max_iter: Annotated[int, flag(OptimizeOptions, "max_iter")] = default(OptimizeOptions, "max_iter"),
+    strict: Annotated[bool, flag(OptimizeOptions, "strict")] = default(OptimizeOptions, "strict"),
+    gradient: Annotated[str, flag(OptimizeOptions, "gradient")] = default(OptimizeOptions, "gradient"),
     scheduler: SchedulerOpt = None,
     set_: SetOpt = None,
     out: _out("results/<config stem>_optimize/") = None,
@@ -279,9 +69,9 @@ def optimize(
     opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
                         max_iter=max_iter, strict=strict, gradient=gradient, scheduler=scheduler_address(scheduler))
     outcome, dest = _run("optimize", config, set_, out, opts, OptimizeLive(opts.starts))
-    tuned, before, start_cost, nfev, elapsed = outcome.result
-    console.print(optimize_table(outcome.doc, tuned, before, start_cost))
-    console.print(f"{nfev} evaluations in {elapsed:.1f} s", markup=False)
+    res = outcome.result
+    console.print(optimize_table(outcome.doc, res.tuned, res.before, res.start_cost))
+    console.print(f"{res.nfev} evaluations in {res.elapsed_s:.1f} s", markup=False)
     _finish(outcome, dest)
 
 
@@ -291,11 +81,10 @@ def fit(
     config: ConfigArg,
     current: Annotated[Optional[Path], typer.Option("--current", help="FRF CSV of u_pwm -> i_vca (A/V).")] = None,
     position: Annotated[Optional[Path], typer.Option("--position", help="FRF CSV of u_pwm -> x (m/V).")] = None,
-    model: Annotated[Optional[str], typer.Option(
-        "--model", help="eddy_current | constant_inductance | vca_only | both (default: fit.model).")] = None,
-    starts: Annotated[int, typer.Option("--starts", help="Number of starts.")] = 1,
+    model: Annotated[Optional[str], flag(FitOptions, "model")] = None,
+    starts: Annotated[int, flag(FitOptions, "starts")] = default(FitOptions, "starts"),
     seed: SeedOpt = 0,
-    strict: Annotated[bool, typer.Option("--strict", help="Exit 1 on any identifiability warning.")] = False,
+    strict: Annotated[bool, flag(FitOptions, "strict")] = default(FitOptions, "strict"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_fit/") = None,
 ) -> None:
@@ -317,20 +106,16 @@ def fit(
 def simulate(
     config: ConfigArg,
     controller: CtrlOpt = None,
-    duration: Annotated[float, typer.Option("--duration", help="Noise record per realisation, s.")] = 5.0,
-    realizations: Annotated[int, typer.Option("--realizations", help="Independent noise realisations.")] = 12,
-    step_m: Annotated[float, typer.Option("--step-m", help="Reference step, m.")] = 10e-9,
-    oversample: Annotated[int, typer.Option("--oversample", help="Instants per sample period of the continuous "
-                                                                  "error (1: only the sampled error).")] = 8,
-    step_window: Annotated[Optional[float], typer.Option("--step-window", help="Step run after the step, s "
-                                                                                "(default: 20 / bandwidth).")] = None,
-    reference: Annotated[Optional[str], typer.Option(
-        "--reference", help="Track a periodic reference instead: triangle, sine or a CSV of one period.")] = None,
-    f_p: Annotated[Optional[float], typer.Option("--f-p", help="Its fundamental frequency, Hz (default: the "
-                                                                "repetitive controller's).")] = None,
-    amplitude: Annotated[float, typer.Option("--amplitude", help="Its amplitude, m.")] = 1e-6,
-    smooth: Annotated[float, typer.Option("--smooth", help="Triangle: fraction of each period smoothed.")] = 0.1,
-    periods: Annotated[int, typer.Option("--periods", help="Periods to simulate (the last: steady state).")] = 30,
+    duration: Annotated[float, flag(SimulateOptions, "duration")] = default(SimulateOptions, "duration"),
+    realizations: Annotated[int, flag(SimulateOptions, "realizations")] = default(SimulateOptions, "realizations"),
+    step_m: Annotated[float, flag(SimulateOptions, "step_m")] = default(SimulateOptions, "step_m"),
+    oversample: Annotated[int, flag(SimulateOptions, "oversample")] = default(SimulateOptions, "oversample"),
+    step_window: Annotated[Optional[float], flag(SimulateOptions, "step_window")] = None,
+    reference: Annotated[Optional[str], flag(SimulateOptions, "reference")] = None,
+    f_p: Annotated[Optional[float], flag(SimulateOptions, "f_p")] = None,
+    amplitude: Annotated[float, flag(SimulateOptions, "amplitude")] = default(SimulateOptions, "amplitude"),
+    smooth: Annotated[float, flag(SimulateOptions, "smooth")] = default(SimulateOptions, "smooth"),
+    periods: Annotated[int, flag(SimulateOptions, "periods")] = default(SimulateOptions, "periods"),
     seed: SeedOpt = 0,
     set_: SetOpt = None,
     out: _out("results/<config stem>_simulate/") = None,
@@ -346,7 +131,7 @@ def simulate(
         console.print(tracking_table(outcome.doc))
         _finish(outcome, dest)
         return
-    _, system = outcome.result
+    system = outcome.result.system
     for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz)):
         console.print(t)
     _finish(outcome, dest)
@@ -356,16 +141,15 @@ def simulate(
 @guarded
 def robust(
     config: ConfigArg,
-    controller: Annotated[Optional[str], typer.Option("--controller", help="Controller (default: the first).")] = None,
-    samples: Annotated[Optional[int], typer.Option("--samples", help="Drawn plants (default 100).")] = None,
-    spread: Annotated[Optional[float], typer.Option("--spread", help="Relative half-width of the draw (default "
-                                                                     "0.15).")] = None,
-    parameter: Annotated[Optional[list[str]], typer.Option(
-        "--parameter", help="Plant parameter to vary; repeatable (default: all physical ones).")] = None,
+    controller: Annotated[Optional[str], flag(RobustOptions, "controller")] = None,
+    samples: Annotated[Optional[int], flag(RobustOptions, "samples")] = None,
+    spread: Annotated[Optional[float], flag(RobustOptions, "spread")] = None,
+    parameter: Annotated[Optional[list[str]], flag(RobustOptions, "parameters", "--parameter",
+                                                   "Plant parameter to vary; repeatable (default: all).")] = None,
     seed: SeedOpt = 0,
-    workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 1,
+    workers: Annotated[int, flag(RobustOptions, "workers")] = default(RobustOptions, "workers"),
     scheduler: SchedulerOpt = None,
-    min_stable: Annotated[float, typer.Option("--min-stable", help="Exit 1 below this stable fraction.")] = 0.95,
+    min_stable: Annotated[float, flag(RobustOptions, "min_stable")] = default(RobustOptions, "min_stable"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_robust/") = None,
 ) -> None:
@@ -393,9 +177,8 @@ def robust(
 def export(
     config: ConfigArg,
     controller: CtrlOpt = None,
-    precision: Annotated[str, typer.Option(
-        "--precision", help="double | float: the C code's scalar type nanotune_NAME_real.")] = "double",
-    check: Annotated[bool, typer.Option("--check", help="Compile the C (cc), replay a recorded run and compare.")] = False,
+    precision: Annotated[str, flag(ExportOptions, "precision")] = default(ExportOptions, "precision"),
+    check: Annotated[bool, flag(ExportOptions, "check")] = default(ExportOptions, "check"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_export/") = None,
 ) -> None:
@@ -550,10 +333,10 @@ def encoder_fit(
     out: _out("results/<signals stem>_encoder/") = None,
 ) -> None:
     """Fit Heydemann's model to A/B samples: offsets, amplitudes, quadrature error; the periodic error."""
-    from nanotune.io.results import out_dir, results_folder
+    from nanotune.io.results import results_folder
     from nanotune.runs.encoder import encoder_into
 
-    dest = out_dir(signals, out, "encoder")
+    dest = Path(out) if out is not None else Path("results") / f"{signals.stem}_encoder"
     notes: list[str] = []
     with results_folder(dest, "encoder", protected=(signals,), notes=notes) as tmp:
         outcome = encoder_into(signals, period_m, tmp)
@@ -616,48 +399,3 @@ def sweep(
         console.print("best: no job meets every requirement", style="red", markup=False)
     failed = sum(r["status"] != "ok" and (gate or r["status"] != "failed-requirement") for r in rows)
     raise typer.Exit(130 if interrupted else 0 if failed == 0 else 1)
-
-
-def _terminate(signum, frame):
-    raise KeyboardInterrupt
-
-
-def main() -> None:
-    """Console-script entry point: one-line usage errors, SIGTERM handled like Ctrl-C (results folders cleaned)."""
-    import warnings
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    pin_blas()  # small matrices: a second BLAS thread gains nothing and, under load, costs up to 1000x
-    # numerical warnings are the library's business (tests treat nanotune's own as errors); a user sees results
-    # or a one-line error, not warnings printed before it
-    warnings.filterwarnings("ignore", category=RuntimeWarning)
-    signal.signal(signal.SIGTERM, _terminate)
-    try:
-        code = app(prog_name="nanotune", standalone_mode=False)
-    except KeyboardInterrupt:
-        err_console.print("interrupted", markup=False)
-        code = 130
-    except Exception as exc:  # noqa: BLE001 - click's exceptions (Typer may vendor its own click): by interface
-        code = _click_exit(exc)
-    sys.exit(code if isinstance(code, int) else 0)
-
-
-def _click_exit(exc: Exception) -> int:
-    """The exit status of a command-line parsing exception (re-raised when it is none)."""
-    name = type(exc).__name__
-    if name == "NoArgsIsHelpError":  # "nanotune" alone: the help
-        console.print(exc.format_message(), markup=False)
-        return 0
-    if name == "Abort":
-        err_console.print("interrupted", markup=False)
-        return 130
-    if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # a usage error: one line
-        _error(exc.format_message())
-        return 2
-    raise exc
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

@@ -1,0 +1,191 @@
+"""The ``nanotune`` command line (Typer): the app, its one-line errors, running a command into its folder.
+
+This is the only module that prints, picks the matplotlib backend and exits.
+Each command loads the config, builds its typed options
+(:mod:`nanotune.runs.options`), runs into an atomic results folder and renders
+the outcome; the outcome's status maps to the exit code (``ok`` 0, ``failed``
+1, ``interrupted`` 130). Bad input gives one line
+``error: FILE:LINE:COL: key.path: what was expected (got X)`` on stderr and
+exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import signal
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from pydantic import ValidationError
+
+from nanotune import __version__
+from nanotune.cli.console import console, err_console
+from nanotune.cli.display import RichProgress
+from nanotune.errors import ConfigError, NanotuneError
+from nanotune.parallel.pool import pin_blas
+from nanotune.report.html import write_report
+
+EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
+
+app = typer.Typer(add_completion=True, no_args_is_help=True, rich_markup_mode=None, pretty_exceptions_enable=False,
+                  help="Tune nanopositioning controllers and prove their rms error, source by source.")
+
+ConfigArg = Annotated[Path, typer.Argument(help="YAML config file.", show_default=False)]
+SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override key.path=VALUE (YAML value); repeatable.")]
+CtrlOpt = Annotated[Optional[list[str]], typer.Option("--controller", help="Controller name; repeatable (default all).")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed (>= 0).")]
+SchedulerOpt = Annotated[Optional[str], typer.Option(
+    "--scheduler", help="Dask scheduler address (default: $DASK_SCHEDULER_ADDRESS; local pool if unset).")]
+
+
+def _out(default: str):
+    return Annotated[Optional[Path], typer.Option("--out", help=f"Results folder (default {default}).")]
+
+
+def _version(value: bool) -> None:
+    if value:
+        console.print(f"nanotune {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                                help="Print the version and exit.")] = False) -> None:
+    """nanotune: controller tuning and dynamic error budgets for nanopositioning stages."""
+
+
+def _error(msg: str) -> None:
+    err_console.print(f"error: {' '.join(str(msg).split())}", markup=False)
+
+
+def guarded(fn):
+    """Run a command: nanotune errors and OS errors become one line and exit 2, Ctrl-C exit 130."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except NanotuneError as exc:
+            _error(exc)
+            raise typer.Exit(2) from None
+        except OSError as exc:
+            _error(f"{exc.filename or ''}: {exc.strerror or exc}".lstrip(": "))
+            raise typer.Exit(2) from None
+        except KeyboardInterrupt:
+            err_console.print("interrupted", markup=False)
+            raise typer.Exit(130) from None
+    return wrapper
+
+
+def make_options(command: str, **values):
+    """The typed options of a command from its flags (a bad value names its ``--flag``)."""
+    from nanotune.runs.commands import COMMANDS
+
+    try:
+        return COMMANDS[command].options(**{k: v for k, v in values.items() if v is not None})
+    except ValidationError as exc:
+        e = exc.errors(include_url=False)[0]
+        flag = f"--{str(e['loc'][0]).replace('_', '-')}" if e["loc"] else "options"
+        raise ConfigError(e["msg"].removeprefix("Value error, "), flag) from None
+
+
+def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, options, display=None):
+    """Load, run into an atomic results folder, return the outcome and the folder."""
+    from nanotune.config import load_config
+    from nanotune.io.results import results_folder
+    from nanotune.runs.commands import COMMANDS
+
+    cmd = COMMANDS[command]
+    loaded = load_config(config, set_ or [])
+    dest = Path(out) if out is not None else cmd.default_out(config)
+    display = display or RichProgress()
+    notes: list[str] = []
+    with results_folder(dest, command, protected=(config,), notes=notes) as tmp, display as progress:
+        outcome = cmd.run(loaded, options, tmp, progress=progress)
+        write_report(tmp, command, outcome.doc)
+    return dataclasses.replace(outcome, messages=outcome.messages + tuple(notes)), dest
+
+
+def _finish(outcome, dest: Path) -> None:
+    for m in outcome.messages:
+        style = "red" if m.startswith(("UNMET", "DISAGREE")) or "UNSTABLE" in m else "yellow"
+        console.print(m, style=style, markup=False)
+    console.print(f"results written to {dest}/", markup=False)
+    if outcome.status == "interrupted":
+        console.print('interrupted: the best result so far is written, marked "interrupted": true', style="yellow")
+    raise typer.Exit(EXIT[outcome.status])
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main() -> None:
+    """Console-script entry point: one-line usage errors, SIGTERM handled like Ctrl-C (results folders cleaned)."""
+    import warnings
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    pin_blas()  # small matrices: a second BLAS thread gains nothing and, under load, costs up to 1000x
+    # numerical warnings are the library's business (tests treat nanotune's own as errors); a user sees results
+    # or a one-line error, not warnings printed before it
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        code = app(prog_name="nanotune", standalone_mode=False)
+    except KeyboardInterrupt:
+        err_console.print("interrupted", markup=False)
+        code = 130
+    except Exception as exc:  # noqa: BLE001 - click's exceptions (Typer may vendor its own click): by interface
+        code = _click_exit(exc)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _click_exit(exc: Exception) -> int:
+    """The exit status of a command-line parsing exception (re-raised when it is none)."""
+    name = type(exc).__name__
+    if name == "NoArgsIsHelpError":  # "nanotune" alone: the help
+        console.print(exc.format_message(), markup=False)
+        return 0
+    if name == "Abort":
+        err_console.print("interrupted", markup=False)
+        return 130
+    if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # a usage error: one line
+        _error(exc.format_message())
+        return 2
+    raise exc
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
+
+
+def flag(model, name: str, option: str | None = None, help: str | None = None):
+    """A Typer option whose help is the options model's field description (the one place it is written).
+
+    Parameters
+    ----------
+    model : type
+        An options model of :mod:`nanotune.runs.options`.
+    name : str
+        Its field.
+    option : str, optional
+        The flag (default ``--name`` with dashes).
+    help : str, optional
+        A help text of the command line's own (default: the field's description).
+
+    Returns
+    -------
+    typer.models.OptionInfo
+        The option.
+    """
+    text = help or (model.model_fields[name].description or "").rstrip(".") + "."
+    return typer.Option(option or f"--{name.replace('_', '-')}", help=text[0].upper() + text[1:])
+
+
+def default(model, name: str):
+    """The options model's default of a field (the one place it is written)."""
+    return model.model_fields[name].default
