@@ -5,8 +5,8 @@ import pytest
 import scipy.linalg
 
 from nanotune.analysis.loop import ClosedLoop, SampledPlant, close_loop, closed_loop_poles
-from nanotune.budget.deb import error_budget
 from nanotune.config.loader import load_config
+from nanotune.deb.integrate import error_budget
 from nanotune.kinds import build_controller
 from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd
 from nanotune.noise.sources import NoiseSource

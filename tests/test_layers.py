@@ -15,20 +15,20 @@ RANK = {
     "plant": 3, "noise": 3, "params": 3,
     "design": 4,
     "analysis": 5,
-    "budget": 6,
+    "deb": 6,
     "kinds": 7,
     "pipeline": 8,
     "optimize": 9, "fit": 9, "simulate": 9, "robust": 9, "encoder": 9,
     "report": 10, "export": 10,
     "runs": 11,
-    "sweep": 12,
+    "sweep": 12, "api": 12,
     "cli": 13,
     "__main__": 14,
 }
-PURE = ("plant", "noise", "design", "analysis", "budget", "pipeline")
+PURE = ("plant", "noise", "design", "analysis", "deb", "pipeline")
 FORBIDDEN_FOR_PURE = ("io", "report", "runs", "cli", "sweep")
 #: the numerical core takes arrays and core dataclasses, never config specs: the kind registry translates
-CORE = ("plant", "noise", "design", "analysis", "budget")
+CORE = ("plant", "noise", "design", "analysis", "deb")
 CONFIG_MAY_IMPORT = ("config", "errors", "io")
 
 

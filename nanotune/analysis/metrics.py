@@ -505,3 +505,29 @@ def margin_figures(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dic
         pm, gm = smallest_margins(margins(f, loop, fn))
         return {"modulus_margin": modulus_margin(f, loop, fn), "disk_margin": disk_margin(f, loop, fn)["alpha"],
                 "phase_margin_deg": pm, "gain_margin_db": gm}
+
+
+def loop_figures(f: np.ndarray, T: np.ndarray, S: np.ndarray, fT: Callable[[float], float] | None = None,
+                 fS: Callable[[float], float] | None = None) -> dict:
+    """The closed-loop figures of Table I from ``T`` and ``S``: the one definition every path uses.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies in Hz.
+    T, S : numpy.ndarray
+        Complementary sensitivity and sensitivity there (1).
+    fT, fS : callable, optional
+        ``f(f_hz) -> dB`` of ``|T|`` and ``|S|`` at one frequency, for refinement between points.
+
+    Returns
+    -------
+    dict
+        ``f3db_hz`` (first fall of ``|T|`` through -3 dB), ``bandwidth_s_hz`` (first rise of ``|S|``
+        through -3 dB), ``t_peak_db``, ``s_peak_db`` (``||T||_inf``, ``||S||_inf``), and ``t_db``,
+        ``s_db`` (the curves in dB, for gradients).
+    """
+    t_db, s_db = _db(T), _db(S)
+    return {"f3db_hz": first_crossing(f, t_db, -3.0, falling=True, fn=fT),
+            "bandwidth_s_hz": first_crossing(f, s_db, -3.0, falling=False, fn=fS),
+            "t_peak_db": peak_db(f, t_db, fT)[0], "s_peak_db": peak_db(f, s_db, fS)[0], "t_db": t_db, "s_db": s_db}

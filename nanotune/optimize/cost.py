@@ -23,8 +23,8 @@ import numpy as np
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.analysis.rc_loop import unstable_roots
-from nanotune.budget.deb import band_mask, line_indices, line_steps
 from nanotune.config.schema import TargetsSpec
+from nanotune.deb.integrate import band_mask, line_indices, line_steps
 from nanotune.design.lqgi import LqgIDesigner, lqg_i_weight_gradient
 from nanotune.design.repetitive import w_t_inverse
 from nanotune.errors import DesignError
@@ -248,14 +248,9 @@ class CostFunction:
                 self._lam = ctrl.points(s.f_hz)
             G_uy, G_ur = ctrl.freqresp(s.f_hz, self._lam)
             cl = close_loop(s.response, G_uy, G_ur, self._locations, control=False)
-            t_db = metrics._db(cl.T)
-            s_db = metrics._db(cl.S)
-            if s.config.analysis.bandwidth == "s":
-                f3 = metrics.first_crossing(s.f_hz, s_db, -3.0, falling=False)
-            else:
-                f3 = metrics.first_crossing(s.f_hz, t_db, -3.0, falling=True)
-            tp, _ = metrics.peak_db(s.f_hz, t_db)
-            sp, _ = metrics.peak_db(s.f_hz, s_db)
+            lf = metrics.loop_figures(s.f_hz, cl.T, cl.S)  # the figures of analyse(..., refine=False, probes=False)
+            t_db, s_db, tp, sp = lf["t_db"], lf["s_db"], lf["t_peak_db"], lf["s_peak_db"]
+            f3 = lf["bandwidth_s_hz"] if s.config.analysis.bandwidth == "s" else lf["f3db_hz"]
             s1 = float(np.abs(cl.S[self._i1]))
             tot = np.zeros(self._fb.size)
             lines = 0.0

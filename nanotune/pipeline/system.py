@@ -26,8 +26,8 @@ from nanotune.analysis.loop import (
     stability_radius,
 )
 from nanotune.analysis.rc_loop import repetitive_figures
-from nanotune.budget.deb import Budget, error_budget
 from nanotune.config.schema import Config
+from nanotune.deb.integrate import Budget, error_budget
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import NanotuneError
 from nanotune.kinds import build_controller, build_plant, controller_kind, noise_sources, psd_points
@@ -428,7 +428,7 @@ def figure_curves(system: System, ctrl: DiscreteController, cl: ClosedLoop) -> F
 
 
 def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bool = True,
-            above_nyquist: bool = True) -> Analysis:
+            above_nyquist: bool = True, probes: bool = True) -> Analysis:
     """Evaluate one controller: stability, S, T, margins, figures and budgets.
 
     Parameters
@@ -445,6 +445,9 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     above_nyquist : bool
         In the hybrid domain, also the budget above the Nyquist frequency (a second frequency
         evaluation of the loop; callers that do not report it skip it).
+    probes : bool
+        Look for crossings and peaks beyond the grid too (:func:`figure_curves`); without, the
+        figures are those of the grid alone, as the cost's.
 
     Returns
     -------
@@ -457,16 +460,14 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     poles = closed_loop_poles(system.sampled, ctrl, system.plant_d)
     rho = stability_radius(poles, system.Ts, system.sampled.continuous)
     at = _point_fn(system, ctrl) if refine else None
-    fc = figure_curves(system, ctrl, cl)
+    fc = figure_curves(system, ctrl, cl) if probes else FigureCurves(f, cl.T, cl.S, cl.loop, slice(0, f.size))
     fx = fc.f_hz
     db = metrics._db
-    t_db, s_db = db(fc.T), db(fc.S)
     fT = (lambda x: float(db(at(x).T)[0])) if at else None
     fS = (lambda x: float(db(at(x).S)[0])) if at else None
-    f3 = metrics.first_crossing(fx, t_db, -3.0, falling=True, fn=fT)
-    bs = metrics.first_crossing(fx, s_db, -3.0, falling=False, fn=fS)
-    tp, _ = metrics.peak_db(fx, t_db, fT)
-    spk, _ = metrics.peak_db(fx, s_db, fS)
+    lf = metrics.loop_figures(fx, fc.T, fc.S, fT, fS)
+    f3, bs, tp, spk, t_db, s_db = (lf[k] for k in ("f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "t_db",
+                                                   "s_db"))
     s1 = abs(metrics.value_at(f, cl.S, S_FREQ_HZ))
     fL = (lambda x: at(x).loop) if at else None
     mg = metrics.margins(fx, fc.loop, fL)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from nanotune.budget.deb import band_mask, cumulative_trapezoid
+from nanotune.deb.integrate import band_mask, cumulative_trapezoid
 from nanotune.noise.psd import welch
 
 

@@ -1,0 +1,174 @@
+"""The Python API for notebooks and scripts: every command as a function returning a typed result.
+
+::
+
+    import nanotune as nt
+    r = nt.budget("configs/pechgraber2024.yaml")
+    r.to_dict()["controllers"]["lqg_i"]["rms_m"]["total"]   # the CLI's budget.json, as a dict
+    r.plot_cumulative()                                       # a matplotlib Figure
+
+Each function loads the config (``set`` holds ``--set`` overrides), runs the command through
+the command table (:mod:`nanotune.runs.commands`) with its options as keyword arguments, and
+returns a :class:`Result` whose :meth:`~Result.to_dict` is the JSON document the command line
+writes. Without ``out`` the files go to a temporary folder that is removed again; with it, they
+are written there as the command line writes them (atomically, replacing only a nanotune folder).
+Errors are the library's own (:class:`~nanotune.errors.ConfigError` is a ``ValueError``, ...).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from nanotune.config import load_config
+from nanotune.io.results import results_folder, to_jsonable
+from nanotune.report import plots
+from nanotune.runs.commands import COMMANDS
+
+
+@dataclass(frozen=True)
+class Result:
+    """What a command produced.
+
+    Attributes
+    ----------
+    command : str
+        The command.
+    doc : dict
+        Its result document (with ``schema_version``).
+    status : str
+        ``ok``, ``failed`` (a target or ``--strict`` check not met) or ``interrupted``.
+    messages : tuple of str
+        Warnings and unmet targets, one line each.
+    data : object
+        The command's typed result objects (:mod:`nanotune.runs.common`).
+    folder : pathlib.Path or None
+        Where the files were written (``None``: a temporary folder, gone).
+    """
+
+    command: str
+    doc: dict
+    status: str
+    messages: tuple
+    data: object = field(repr=False)
+    folder: Path | None = None
+
+    def to_dict(self) -> dict:
+        """The result document as the command line writes it (JSON types: non-finite numbers are ``None``)."""
+        return to_jsonable(self.doc)
+
+
+class BudgetResult(Result):
+    """:class:`Result` of :func:`budget`, with its figures (each a ``matplotlib.figure.Figure``)."""
+
+    @property
+    def analyses(self) -> tuple:
+        """One :class:`~nanotune.pipeline.system.Analysis` per controller."""
+        return self.data.analyses
+
+    def plot_sensitivities(self):
+        """Each source's error sensitivity (Fig. 8, top)."""
+        return plots.plot_sensitivities(self.data.analyses, self.data.system)
+
+    def plot_cumulative(self):
+        """Cumulative position-error PSD per source and controller."""
+        return plots.plot_cumulative(self.data.analyses)
+
+    def plot_st(self):
+        """|S| and |T| of every controller."""
+        return plots.plot_st(self.data.analyses)
+
+    def plot_bode(self):
+        """The loop broken at the plant input, with its margins."""
+        return plots.plot_loop_bode(self.data.analyses)
+
+    def plot_nyquist(self):
+        """The Nyquist plot of the same loop."""
+        return plots.plot_nyquist(self.data.analyses)
+
+
+class OptimizeResult(Result):
+    """:class:`Result` of :func:`optimize`."""
+
+    def plot_st(self):
+        """|S| and |T| of the start and the tuned design."""
+        d = self.data
+        return plots.plot_st([a for a in (d.before, d.tuned) if a is not None],
+                             [n for n, a in (("start", d.before), ("tuned", d.tuned)) if a is not None])
+
+    def plot_bode(self):
+        """The tuned design's loop broken at the plant input."""
+        return plots.plot_loop_bode([self.data.tuned])
+
+
+_TYPES = {"budget": BudgetResult, "optimize": OptimizeResult}
+
+
+def run(command: str, config, *, set: tuple | list = (), out=None, **options) -> Result:  # noqa: A002
+    """Run any command of the table on a config.
+
+    Parameters
+    ----------
+    command : str
+        ``budget``, ``optimize``, ``fit``, ``simulate``, ``robust`` or ``export``.
+    config : str or pathlib.Path
+        The YAML config.
+    set : sequence of str
+        ``key.path=VALUE`` overrides (as ``--set``).
+    out : str or pathlib.Path, optional
+        A results folder to keep the files in (default: none kept).
+    **options
+        The command's options (:mod:`nanotune.runs.options`), e.g. ``starts=4``.
+
+    Returns
+    -------
+    Result
+        The typed result.
+    """
+    cmd = COMMANDS[command]
+    loaded = load_config(config, list(set))
+    opts = cmd.options(**options)
+    if out is not None:
+        with results_folder(Path(out), command, protected=(Path(config),)) as tmp:
+            outcome = cmd.run(loaded, opts, tmp)
+        folder = Path(out)
+    else:
+        with tempfile.TemporaryDirectory(prefix="nanotune-api-") as tmp:
+            outcome = cmd.run(loaded, opts, Path(tmp))
+        folder = None
+    return _TYPES.get(command, Result)(command, outcome.doc, outcome.status, outcome.messages, outcome.result, folder)
+
+
+def budget(config, **kwargs) -> BudgetResult:
+    """``nanotune budget`` (:func:`run`; options: ``controller``)."""
+    return run("budget", config, **kwargs)
+
+
+def optimize(config, **kwargs) -> OptimizeResult:
+    """``nanotune optimize`` (:func:`run`; options: ``controller``, ``starts``, ``seed``, ``workers``, ``max_iter``, ...)."""
+    return run("optimize", config, **kwargs)
+
+
+def simulate(config, **kwargs) -> Result:
+    """``nanotune simulate`` (:func:`run`; options: ``controller``, ``duration``, ``realizations``, ``seed``, ...)."""
+    return run("simulate", config, **kwargs)
+
+
+def robust(config, **kwargs) -> Result:
+    """``nanotune robust`` (:func:`run`; options: ``controller``, ``samples``, ``spread``, ``seed``, ...)."""
+    return run("robust", config, **kwargs)
+
+
+def fit(config, **kwargs) -> Result:
+    """``nanotune fit`` (:func:`run`; options: ``current``, ``position``, ``model``, ...)."""
+    return run("fit", config, **kwargs)
+
+
+def export(config, **kwargs) -> Result:
+    """``nanotune export`` (:func:`run`; options: ``controller``, ``precision``, ``check``); give ``out`` to keep the code."""
+    return run("export", config, **kwargs)
+
+
+__all__ = ["BudgetResult", "OptimizeResult", "Result", "budget", "export", "fit", "load_config", "optimize", "robust",
+           "run", "simulate"]
