@@ -82,9 +82,11 @@ def guarded(fn):
 def make_options(command: str, **values):
     """The typed options of a command from its flags (a bad value names its ``--flag``)."""
     from nanotune.runs.commands import COMMANDS
+    from nanotune.runs.options import ExciteOptions, FrfOptions
 
+    model = {"excite": ExciteOptions, "frf": FrfOptions}.get(command) or COMMANDS[command].options
     try:
-        return COMMANDS[command].options(**{k: v for k, v in values.items() if v is not None})
+        return model(**{k: v for k, v in values.items() if v is not None})
     except ValidationError as exc:
         e = exc.errors(include_url=False)[0]
         flag = f"--{str(e['loc'][0]).replace('_', '-')}" if e["loc"] else "options"

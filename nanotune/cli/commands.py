@@ -31,7 +31,15 @@ from nanotune.cli.display import OptimizeLive, RichProgress
 from nanotune.errors import ConfigError
 from nanotune.parallel.cluster import scheduler_address
 from nanotune.report.html import write_report
-from nanotune.runs.options import ExportOptions, FitOptions, OptimizeOptions, RobustOptions, SimulateOptions
+from nanotune.runs.options import (
+    ExciteOptions,
+    ExportOptions,
+    FitOptions,
+    FrfOptions,
+    OptimizeOptions,
+    RobustOptions,
+    SimulateOptions,
+)
 
 
 @app.command()
@@ -234,7 +242,7 @@ def describe(
     from nanotune.config import load_config
     from nanotune.config.yamlio import read_yaml_mapping
     from nanotune.io.results import write_yaml
-    from nanotune.pipeline.system import portable_data
+    from nanotune.pipeline.portable import portable_data
     from nanotune.runs.describe import bryson_weights, describe_config, design_models
 
     loaded = load_config(config, set_ or [])
@@ -399,3 +407,99 @@ def sweep(
         console.print("best: no job meets every requirement", style="red", markup=False)
     failed = sum(r["status"] != "ok" and (gate or r["status"] != "failed-requirement") for r in rows)
     raise typer.Exit(130 if interrupted else 0 if failed == 0 else 1)
+
+
+@app.command()
+@guarded
+def excite(
+    kind: Annotated[str, typer.Argument(help="multisine | chirp | noise.", show_default=False)],
+    f_min_hz: Annotated[float, flag(ExciteOptions, "f_min_hz")],
+    f_max_hz: Annotated[float, flag(ExciteOptions, "f_max_hz")],
+    fs_hz: Annotated[float, flag(ExciteOptions, "fs_hz")],
+    period_s: Annotated[float, flag(ExciteOptions, "period_s")] = default(ExciteOptions, "period_s"),
+    periods: Annotated[int, flag(ExciteOptions, "periods")] = default(ExciteOptions, "periods"),
+    amplitude: Annotated[float, flag(ExciteOptions, "amplitude")] = default(ExciteOptions, "amplitude"),
+    phases: Annotated[str, flag(ExciteOptions, "phases")] = default(ExciteOptions, "phases"),
+    spacing: Annotated[str, flag(ExciteOptions, "spacing")] = default(ExciteOptions, "spacing"),
+    lines_per_decade: Annotated[int, flag(ExciteOptions, "lines_per_decade")] = default(ExciteOptions,
+                                                                                         "lines_per_decade"),
+    shape: Annotated[Optional[Path], flag(ExciteOptions, "shape")] = None,
+    seed: SeedOpt = 0,
+    out: Annotated[Optional[Path], typer.Option("--out", help="The CSV to write (default results/excite/excite.csv); "
+                                                              "excite.json goes beside it.")] = None,
+) -> None:
+    """An excitation signal for the target: a multisine on the period's lines, a periodic chirp or band noise."""
+    from nanotune.runs.measure import excite_into, read_excite
+
+    opts = make_options("excite", kind=kind, f_min_hz=f_min_hz, f_max_hz=f_max_hz, fs_hz=fs_hz, period_s=period_s,
+                        periods=periods, amplitude=amplitude, phases=phases, spacing=spacing,
+                        lines_per_decade=lines_per_decade, shape=str(shape) if shape else None, seed=seed)
+    dest = Path(out) if out is not None else Path("results") / "excite" / "excite.csv"
+    if dest.suffix.lower() != ".csv":
+        raise ConfigError(f"expected a .csv file (got {dest})", "--out")
+    if dest.is_dir() or ((dest.exists() or (dest.parent / "excite.json").exists()) and read_excite(dest) is None):
+        raise ConfigError(f"{dest} (or an excite.json beside it) exists and was not written by nanotune excite: "
+                          "give another --out", "--out")
+    outcome = _atomic_files(dest, lambda tmp: excite_into(opts, tmp, dest.name))
+    d = outcome.doc
+    console.print(f"{d['kind']}: {d['lines']} lines from {d['band_hz'][0]:g} to {d['band_hz'][1]:g} Hz, "
+                  f"{d['periods']} period(s) of {d['period_s']:g} s at {d['fs_hz']:g} Hz; peak {d['peak']:.4g}, "
+                  f"rms {d['rms']:.4g}, crest factor {d['crest_factor']:.3f}", markup=False)
+    console.print(f"wrote {dest} and {dest.parent / 'excite.json'}", markup=False)
+
+
+def _atomic_files(dest: Path, write):
+    """Write files into a temporary sibling folder, then move each into ``dest``'s folder (atomic per file)."""
+    import os
+    import shutil
+    import tempfile
+
+    parent = dest.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.stem}.tmp-", dir=parent))
+    try:
+        outcome = write(tmp)
+        for f in tmp.iterdir():
+            os.replace(f, parent / f.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return outcome
+
+
+@app.command()
+@guarded
+def frf(
+    signals: Annotated[Path, typer.Argument(help="CSV (a header; time_s optional with --fs-hz) or MATLAB .mat.",
+                                            show_default=False)],
+    input: Annotated[str, flag(FrfOptions, "input")],  # noqa: A002 - the flag's name
+    output: Annotated[list[str], flag(FrfOptions, "output", help="Output signal; repeatable (several share the input).")],
+    fs_hz: Annotated[Optional[float], flag(FrfOptions, "fs_hz")] = None,
+    time: Annotated[Optional[str], flag(FrfOptions, "time")] = None,
+    period_s: Annotated[Optional[float], flag(FrfOptions, "period_s")] = None,
+    skip_periods: Annotated[int, flag(FrfOptions, "skip_periods")] = default(FrfOptions, "skip_periods"),
+    nperseg: Annotated[Optional[int], flag(FrfOptions, "nperseg")] = None,
+    window: Annotated[str, flag(FrfOptions, "window")] = default(FrfOptions, "window"),
+    estimator: Annotated[str, flag(FrfOptions, "estimator")] = default(FrfOptions, "estimator"),
+    out: _out("results/<signals stem>_frf/") = None,
+) -> None:
+    """FRFs (and coherence) from recorded time series: periodic averaging, or Welch's H1/H2."""
+    from nanotune.io.results import results_folder
+    from nanotune.runs.measure import frf_into
+
+    opts = make_options("frf", input=input, output=tuple(output), fs_hz=fs_hz, time=time, period_s=period_s,
+                        skip_periods=skip_periods, nperseg=nperseg, window=window, estimator=estimator)
+    dest = Path(out) if out is not None else Path("results") / f"{signals.stem}_frf"
+    notes: list[str] = []
+    with results_folder(dest, "frf", protected=(signals,), notes=notes) as tmp:
+        outcome = frf_into(signals, opts, tmp)
+        write_report(tmp, "frf", outcome.doc)
+    outcome = dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
+    t = Table(title=f"FRFs per {escape(input)} from {escape(str(signals))}")
+    for c in ("output", "method", "averages", "points", "band [Hz]", "coherence median", "std/|H| median", "file"):
+        t.add_column(escape(c), justify="right")
+    for name, o in outcome.doc["outputs"].items():
+        t.add_row(escape(name), o["method"], str(o["averages"]), str(o["points"]),
+                  f"{o['band_hz'][0]:.4g} - {o['band_hz'][1]:.4g}", f"{o['coherence_median']:.3f}",
+                  "—" if o["std_rel_median"] is None else f"{o['std_rel_median']:.2e}", escape(o["file"]))
+    console.print(t)
+    _finish(outcome, dest)

@@ -245,9 +245,76 @@ class StateSpacePlantSpec(Spec):
         return len(self.A)
 
 
+class FrdDataSpec(Spec):
+    """One measured FRF, filled in by the loader from its file: frequencies (Hz) and the complex response."""
+
+    file: str = Field(description="the file it was read from")
+    f_hz: tuple[PositiveFloat, ...] = Field(description="frequencies, Hz")
+    real: tuple[Real, ...] = Field(description="real part, m per input unit")
+    imag: tuple[Real, ...] = Field(description="imaginary part")
+    coherence: tuple[Real, ...] | None = Field(None, description="coherence per point, if measured")
+
+
+class FrdPlantSpec(Spec):
+    """``plant.kind: frd`` -- a measured plant: its FRF (position per input, m/V), no model.
+
+    ``file`` (or ``files``: several measurements of one stage, e.g. positions or loads; the figures
+    are the worst over them) in the format ``nanotune frf`` writes and ``fit`` reads. The analysis
+    runs on the measured points in ``[analysis.grid.f_min_hz, f_max_hz]``: sensitivities, margins at
+    every crossing, modulus and disk margins, f3dB and each source's budget, for every controller
+    that needs no model. ``measured`` says what the FRF contains (``sampled``: from the target's
+    command to its sampled measurement, hold, delays and filters inside; ``continuous``: an
+    analyser's FRF of the analogue plant, to which the loop adds hold, ``delay_s`` and filters).
+    Stability is the Nyquist criterion with ``open_loop_unstable`` poles declared.
+    """
+
+    kind: Literal["frd"]
+    file: str | None = Field(None, description="the FRF file (relative to the config)")
+    files: tuple[str, ...] | None = Field(None, min_length=1, max_length=32,
+                                          description="several FRF files of one stage (the worst case over them)")
+    measured: Literal["sampled", "continuous"] = Field(
+        "sampled", description="sampled: from the command value to the sampled measurement (hold, delays and "
+                               "filters inside); continuous: the analogue plant (the loop adds them)")
+    open_loop_unstable: Annotated[int, Field(ge=0, le=20)] = Field(
+        0, description="poles of the plant outside the unit circle (right half plane), for the Nyquist criterion")
+    integrators: Union[Annotated[int, Field(ge=0, le=4)], Literal["auto"]] = Field(
+        "auto", description="poles of the plant at s = 0 (auto: from the slope of the lowest half decade)")
+    delay_s: NonNegativeFloat = Field(0.0, description="an input delay the measurement does not contain (continuous), s")
+    V_s: PositiveFloat | None = Field(None, description="actuator limit, in the plant's input unit (V)")
+    data: tuple[FrdDataSpec, ...] | None = Field(None, description="filled in by the loader from the files")
+
+    @model_validator(mode="after")
+    def _one(self) -> FrdPlantSpec:
+        if (self.file is None) == (self.files is None):
+            raise ValueError("give file or files")
+        if self.delay_s and self.measured == "sampled":
+            raise PathError("delay_s", "a sampled measurement already contains the loop's delays: delay_s is for "
+                                       "measured: continuous")
+        return self
+
+    @property
+    def paths(self) -> tuple[str, ...]:
+        """The FRF files."""
+        return (self.file,) if self.file is not None else tuple(self.files)
+
+    def values(self) -> dict:
+        """Physical parameters (none for a measured plant)."""
+        return {}
+
+    @property
+    def n_outputs(self) -> int:
+        """Measured outputs (the position)."""
+        return 1
+
+    @property
+    def n_states(self) -> int:
+        """A measured plant has no states."""
+        return 0
+
+
 #: the spec class of each plant kind; the ``plant`` union of :class:`~nanotune.config.model.Config` is built from
 #: it (:func:`nanotune.config.model.register_plant_spec` adds a kind and rebuilds the union)
-PLANT_SPECS: list[type] = [VcaStageSpec, TransferFunctionPlantSpec, StateSpacePlantSpec]
+PLANT_SPECS: list[type] = [VcaStageSpec, TransferFunctionPlantSpec, StateSpacePlantSpec, FrdPlantSpec]
 
 
 def plant_union():

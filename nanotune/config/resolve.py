@@ -16,9 +16,13 @@ from typing import Any
 import numpy as np
 
 from nanotune.config.yamlio import Marks
-from nanotune.errors import ConfigError
+from nanotune.errors import ConfigError, FitError
 from nanotune.io.csv_tables import read_columns, read_psd_table
 from nanotune.io.files import read_text
+from nanotune.io.frf import read_frf
+
+#: a measured plant needs at least this many points (in its file; the analysis band may hold fewer)
+MIN_FRD_POINTS = 10
 
 
 def _column(names: list[str], cols: list, key, file: str, what: str):
@@ -72,6 +76,25 @@ def _periodic(per: dict, base: Path) -> None:
     per["harmonics_m"] = amps
 
 
+def _frd(plant: dict, base: Path, marks: Marks, file: str) -> None:
+    """A measured plant's FRF files into ``plant.data``."""
+    names = [plant["file"]] if isinstance(plant.get("file"), str) else \
+        [f for f in plant.get("files") or [] if isinstance(f, str)]
+    out = []
+    for fname in names:
+        p = _path(base, fname)
+        try:
+            frf = read_frf(p)
+        except FitError as exc:
+            raise ConfigError(" ".join(str(exc).split()), None, None) from None
+        if frf.f_hz.size < MIN_FRD_POINTS:
+            raise ConfigError(f"{frf.f_hz.size} points: a measured plant needs at least {MIN_FRD_POINTS}", str(p))
+        out.append({"file": str(p), "f_hz": frf.f_hz.tolist(), "real": frf.H.real.tolist(),
+                    "imag": frf.H.imag.tolist(),
+                    "coherence": frf.coherence.tolist() if frf.coherence is not None else None})
+    plant["data"] = out
+
+
 def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     """Read the PSD tables and recorded signals a config names into its data, in place.
 
@@ -91,6 +114,9 @@ def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     ConfigError
         An unreadable or malformed data file, named with the config key that refers to it.
     """
+    plant = data.get("plant") if isinstance(data, dict) else None
+    if isinstance(plant, dict) and plant.get("kind") == "frd" and plant.get("data") is None:
+        _frd(plant, base, marks, file)
     noise = data.get("noise") if isinstance(data, dict) else None
     if not isinstance(noise, list):
         return

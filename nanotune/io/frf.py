@@ -12,7 +12,8 @@ Accepted layouts (detected automatically):
   ``magnitude`` (``mag``, ``abs``), with ``phase_deg`` (``phase``, degrees
   unless the header says ``rad``) or ``phase_rad``; or ``real``/``imag``
   (``re``/``im``);
-- optional ``coherence`` (``coh``), between 0 and 1.
+- optional ``coherence`` (``coh``), between 0 and 1, and ``std`` (``sigma``): the standard deviation
+  of the complex response at each point (a periodic measurement's, from the spread over periods).
 
 Every problem is a :class:`~nanotune.errors.FitError` naming ``FILE:LINE``.
 """
@@ -47,12 +48,15 @@ class Frf:
         Coherence (1), if measured.
     file : str
         Source file.
+    std : numpy.ndarray or None
+        Standard deviation of ``H`` per point (its unit), if known.
     """
 
     f_hz: np.ndarray
     H: np.ndarray
     coherence: np.ndarray | None
     file: str
+    std: np.ndarray | None = None
 
     def band(self, f_min: float | None, f_max: float | None) -> Frf:
         """The points inside ``[f_min, f_max]`` (Hz)."""
@@ -62,7 +66,7 @@ class Frf:
         if f_max is not None:
             m &= self.f_hz <= f_max
         coh = self.coherence[m] if self.coherence is not None else None
-        return Frf(self.f_hz[m], self.H[m], coh, self.file)
+        return Frf(self.f_hz[m], self.H[m], coh, self.file, self.std[m] if self.std is not None else None)
 
 
 def _norm(name: str) -> tuple[str, str]:
@@ -105,6 +109,8 @@ def _role(name: str, unit: str) -> str | None:
         return "imag"
     if name in _COH:
         return "coherence"
+    if name in ("std", "sigma", "stderr"):
+        return "std"
     return None
 
 
@@ -245,7 +251,13 @@ def read_frf(path: str | Path) -> Frf:
         if np.any((coh < 0) | (coh > 1)):
             k = int(np.argmax((coh < 0) | (coh > 1)))
             raise FitError(f"{file}:{lines[k]}: coherence must lie in [0, 1] (got {coh[k]:g})")
-    return Frf(f, H, coh, file)
+    std = None
+    if "std" in roles:
+        std = arr[:, roles["std"][0]]
+        if np.any(std < 0):
+            k = int(np.argmax(std < 0))
+            raise FitError(f"{file}:{lines[k]}: std must be >= 0 (got {std[k]:g})")
+    return Frf(f, H, coh, file, std)
 
 
 def _isnum(v: str, decimal_comma: bool) -> bool:
@@ -257,8 +269,8 @@ def _isnum(v: str, decimal_comma: bool) -> bool:
 
 
 def write_frf(path: Path, f_hz: np.ndarray, H: np.ndarray, header_comment: str = "",
-              coherence: np.ndarray | None = None) -> None:
-    """Write an FRF as ``frequency_hz,magnitude_db,phase_deg[,coherence]``.
+              coherence: np.ndarray | None = None, std: np.ndarray | None = None, polar: bool = True) -> None:
+    """Write an FRF as ``frequency_hz,magnitude_db,phase_deg`` (or ``real,imag``) ``[,coherence][,std]``.
 
     Parameters
     ----------
@@ -272,12 +284,22 @@ def write_frf(path: Path, f_hz: np.ndarray, H: np.ndarray, header_comment: str =
         Comment lines (without the ``#``).
     coherence : numpy.ndarray, optional
         Coherence per point.
+    std : numpy.ndarray, optional
+        Standard deviation of ``H`` per point.
+    polar : bool
+        Magnitude (dB) and phase (deg), else real and imaginary parts.
     """
-    cols = [f_hz, 20 * np.log10(np.abs(H)), np.degrees(np.angle(H))]
-    names = ["frequency_hz", "magnitude_db", "phase_deg"]
+    if polar:
+        cols, names = [f_hz, 20 * np.log10(np.abs(H)), np.degrees(np.angle(H))], ["frequency_hz", "magnitude_db",
+                                                                                   "phase_deg"]
+    else:
+        cols, names = [f_hz, H.real, H.imag], ["frequency_hz", "real", "imag"]
     if coherence is not None:
         cols.append(coherence)
         names.append("coherence")
+    if std is not None:
+        cols.append(std)
+        names.append("std")
     lines = [f"# {c}" for c in header_comment.splitlines() if c] + [",".join(names)]
     lines += [",".join(f"{v:.10e}" for v in row) for row in zip(*cols, strict=True)]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

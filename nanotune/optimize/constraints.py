@@ -31,7 +31,8 @@ from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.config.schema import TargetsSpec
 from nanotune.kinds import draw_plants, plant_parameters, plant_with_values
-from nanotune.pipeline.system import System, analyse, build_system, plant_variant, probe_frequencies
+from nanotune.pipeline.curves import probe_frequencies
+from nanotune.pipeline.system import System, analyse, build_system, plant_variant
 
 #: config key of each constraint -> the margin figure it bounds
 LIMITS = {"modulus_margin_min": "modulus_margin", "disk_margin_min": "disk_margin",

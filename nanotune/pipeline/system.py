@@ -8,7 +8,6 @@ This is the one place that chains plant -> design -> analysis -> budget.
 
 from __future__ import annotations
 
-import copy
 import warnings
 from dataclasses import dataclass, field
 
@@ -30,50 +29,13 @@ from nanotune.config.schema import Config
 from nanotune.deb.integrate import Budget, error_budget
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import NanotuneError
-from nanotune.kinds import build_controller, build_plant, controller_kind, noise_sources, psd_points
-from nanotune.noise.sources import SAMPLED_LOCATIONS, source_psd
+from nanotune.kinds import build_controller, build_plant, controller_kind, noise_sources
+from nanotune.noise.sources import source_psd
+from nanotune.pipeline.aliasing import above_nyquist_budget
+from nanotune.pipeline.curves import FigureCurves, figure_curves, point_fn
 from nanotune.plant.statespace import StateSpace
 
 S_FREQ_HZ = 1.0  # |S(j 2 pi 1 Hz)| of Table I
-
-
-def portable_data(loaded) -> dict:
-    """The resolved config mapping with its data files inlined, loadable from any folder.
-
-    Parameters
-    ----------
-    loaded : LoadedConfig
-        A validated config.
-
-    Returns
-    -------
-    dict
-        A copy of ``loaded.data`` whose ``noise[*].table`` files are inlined as
-        points, and whose ``timeseries`` sources are replaced by their Welch PSD
-        as a table (the description says so).
-    """
-    data = copy.deepcopy(loaded.data)
-    for i, src in enumerate(data.get("noise") or []):
-        spec = loaded.config.noise[i]
-        if spec.periodic is not None and isinstance(src.get("periodic"), dict) and "from" in src["periodic"]:
-            per = src["periodic"]
-            note = f"harmonics inlined from {per.pop('from')}"
-            per.pop("corrected", None)
-            per["harmonics_m"] = list(spec.periodic.harmonics_m)
-            src["description"] = f"{src['description']} ({note})" if src.get("description") else note
-            continue
-        if spec.timeseries is None and not isinstance(src.get("table"), dict):
-            continue
-        pts = psd_points(spec)
-        if spec.timeseries is not None:
-            pts = pts[pts[:, 1] > 0]
-            del src["timeseries"]
-            note = f"Welch PSD of {spec.timeseries.file} inlined"
-        else:
-            note = f"table inlined from {spec.table.file}"
-        src["table"] = pts.tolist()
-        src["description"] = f"{src['description']} ({note})" if src.get("description") else note
-    return data
 
 
 def resonance_points(plant: StateSpace, f_min: float, f_max: float, zeta_max: float = 0.05,
@@ -331,102 +293,6 @@ class Analysis:
         return self.bandwidth_s_hz if self.bandwidth_definition == "s" else self.f3db_hz
 
 
-def _point_fn(system: System, ctrl: DiscreteController):
-    """Closed loop at arbitrary frequencies (for refinements)."""
-    def at(f_hz: np.ndarray) -> ClosedLoop:
-        f_hz = np.atleast_1d(np.asarray(f_hz, dtype=float))
-        G_uy, G_ur = ctrl.freqresp(f_hz)
-        return close_loop(system.sampled.response(f_hz), G_uy, G_ur)
-    return at
-
-
-#: decades below the grid's first frequency where the loop is probed for crossings, and points per decade
-LOW_DECADES, PROBES_PER_DECADE = 6, 8
-#: decades above the grid's last frequency probed in the continuous domain (sampled domains: up to Nyquist)
-HIGH_DECADES = 3
-
-
-@dataclass(frozen=True)
-class FigureCurves:
-    """``T``, ``S`` and the loop gain on the figures' frequencies: the grid and the probes beyond it.
-
-    Margins, bandwidths and peaks are found wherever they are: the loop is evaluated below the
-    grid (:data:`LOW_DECADES` decades, :data:`PROBES_PER_DECADE` points each) and above it up to the
-    Nyquist frequency (a sampled loop's responses repeat beyond it) or :data:`HIGH_DECADES` decades
-    (continuous domain), and every crossing and peak there is bracketed and refined like one on the
-    grid. The budget integrates on the grid alone.
-
-    Attributes
-    ----------
-    f_hz : numpy.ndarray
-        Frequencies in Hz (the probes below, the grid, the probes above).
-    T, S, loop : numpy.ndarray
-        Closed-loop responses there (1).
-    grid : slice
-        Where the grid lies in the arrays.
-    """
-
-    f_hz: np.ndarray
-    T: np.ndarray
-    S: np.ndarray
-    loop: np.ndarray
-    grid: slice
-
-
-def probe_frequencies(system: System) -> tuple[np.ndarray, np.ndarray]:
-    """The frequencies (Hz) below and above the grid where the figures look for crossings and peaks.
-
-    Below: :data:`LOW_DECADES` decades at :data:`PROBES_PER_DECADE` points each. Above: up to the
-    Nyquist frequency in a sampled domain (the responses repeat beyond it), :data:`HIGH_DECADES`
-    decades in the continuous one; none when the grid reaches that far.
-
-    Parameters
-    ----------
-    system : System
-        The system (its grid and domain).
-
-    Returns
-    -------
-    low, high : numpy.ndarray
-        Ascending frequencies in Hz.
-    """
-    f = system.f_hz
-    lo = np.logspace(np.log10(f[0]) - LOW_DECADES, np.log10(f[0]), LOW_DECADES * PROBES_PER_DECADE + 1)[:-1]
-    top = f[-1] * 10.0 ** HIGH_DECADES if system.sampled.continuous else system.config.f_nyquist_hz * (1 - 1e-6)
-    n_hi = int(np.ceil(np.log10(top / f[-1]) * PROBES_PER_DECADE)) if top > f[-1] * (1 + 1e-9) else 0
-    hi = np.logspace(np.log10(f[-1]), np.log10(top), n_hi + 1)[1:] if n_hi else np.zeros(0)
-    return lo, hi
-
-
-def figure_curves(system: System, ctrl: DiscreteController, cl: ClosedLoop) -> FigureCurves:
-    """The closed loop on the grid extended by probes below and above it (see :class:`FigureCurves`).
-
-    Parameters
-    ----------
-    system : System
-        Controller-independent part.
-    ctrl : DiscreteController
-        The controller.
-    cl : ClosedLoop
-        The closed loop on the grid.
-
-    Returns
-    -------
-    FigureCurves
-        The curves.
-    """
-    f = system.f_hz
-    lo, hi = probe_frequencies(system)
-    ext = _point_fn(system, ctrl)(np.concatenate([lo, hi]))
-    k = lo.size
-
-    def cat(a, b):
-        return np.concatenate([b[:k], a, b[k:]])
-
-    return FigureCurves(np.concatenate([lo, f, hi]), cat(cl.T, ext.T), cat(cl.S, ext.S), cat(cl.loop, ext.loop),
-                        slice(k, k + f.size))
-
-
 def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bool = True,
             above_nyquist: bool = True, probes: bool = True) -> Analysis:
     """Evaluate one controller: stability, S, T, margins, figures and budgets.
@@ -459,7 +325,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     cl = close_loop(system.response, G_uy, G_ur)
     poles = closed_loop_poles(system.sampled, ctrl, system.plant_d)
     rho = stability_radius(poles, system.Ts, system.sampled.continuous)
-    at = _point_fn(system, ctrl) if refine else None
+    at = point_fn(system, ctrl) if refine else None
     fc = figure_curves(system, ctrl, cl) if probes else FigureCurves(f, cl.T, cl.S, cl.loop, slice(0, f.size))
     fx = fc.f_hz
     db = metrics._db
@@ -483,7 +349,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
                           "states without noise): an rms of 0 would not be a result")
     bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
-    above, tail = _above_nyquist(system, ctrl) if hybrid else (None, None)
+    above, tail = above_nyquist_budget(system, ctrl) if hybrid else (None, None)
     rc = None
     stable = bool(rho < 1.0)
     if ctrl.plugin is not None:  # the poles above are the base loop's; the RC adds its own roots
@@ -492,40 +358,6 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
         rho = max(rho, rc.get("spectral_radius", rho))
     return Analysis(name, ctrl, stable, rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
                     system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc, notes)
-
-
-#: the continuous error above the Nyquist frequency is integrated up to this multiple of it
-ABOVE_NYQUIST_FACTOR = 10
-#: points per sampling period of that integration (the spectrum repeats with f_s)
-POINTS_PER_PERIOD = 400
-
-
-def _above_nyquist(system: System, ctrl: DiscreteController) -> tuple[Budget, float | None]:
-    """The continuous error's budget from ``f_N`` to ``10 f_N`` and a bound on what lies beyond."""
-    fN, fs = system.config.f_nyquist_hz, 1.0 / system.Ts
-    periods = (ABOVE_NYQUIST_FACTOR - 1) * fN / fs
-    f = fN + np.linspace(0.0, periods * fs, int(round(periods * POINTS_PER_PERIOD)) + 1)
-    f[0] *= 1 + 1e-9  # just above Nyquist (the hold's response is exact there too)
-    G_uy, G_ur = ctrl.freqresp(f)
-    cl = close_loop(system.sampled.response(f), G_uy, G_ur, tuple({s.location for s in system.sources}),
-                    control=False)
-    # the set-point trajectory x_d(t) is smooth: above Nyquist only the images of the position, T x_d[k], remain
-    cl.sens["reference"] = -cl.T
-    # a continuous source's table is not extrapolated above its last frequency here (holding its end value
-    # would give a flat spectrum without end); sampled sources repeat their band [0, f_N]
-    psd = {s.name: source_psd(s, f, system.Ts, True) if s.location in SAMPLED_LOCATIONS else s.psd.beyond_table(f)
-           for s in system.sources}
-    bud = error_budget(cl, system.sources, f[0], f[-1], psd)
-    # the tail: average PSD over each of the last two periods, a power law through them, integrated to infinity
-    tot = bud.psd_x["total"]
-    n = POINTS_PER_PERIOD
-    p1, p2 = np.mean(tot[-2 * n:-n]), np.mean(tot[-n:])
-    f1m, f2m = np.mean(f[-2 * n:-n]), np.mean(f[-n:])
-    if p1 <= 0 or p2 <= 0:
-        return bud, 0.0
-    alpha = -np.log(p2 / p1) / np.log(f2m / f1m)
-    tail = float(np.sqrt(p2 * f[-1] / (alpha - 1))) if alpha > 1 else None
-    return bud, tail
 
 
 def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:

@@ -9,7 +9,7 @@ from pathlib import Path
 from nanotune.errors import ConfigError
 from nanotune.io.results import provenance, write_json, write_yaml
 from nanotune.kinds import missing_dependency
-from nanotune.pipeline.system import portable_data
+from nanotune.pipeline.portable import portable_data
 
 #: ``progress(task, done, total=None, **info)``: a run reports its progress through this callable
 Progress = Callable[..., None]

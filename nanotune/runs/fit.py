@@ -11,7 +11,7 @@ from nanotune.fit.problem import FitProblem, Measurement, build_problem
 from nanotune.fit.solve import FitResult, fit
 from nanotune.io.frf import read_frf
 from nanotune.io.results import write_yaml
-from nanotune.pipeline.system import portable_data
+from nanotune.pipeline.portable import portable_data
 from nanotune.report import fitplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, write_document, write_provenance

@@ -13,7 +13,8 @@ from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.generic import find_params
 from nanotune.optimize.outputs import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.solver import best_of, run_multistart
-from nanotune.pipeline.system import analyse, build_system, portable_data
+from nanotune.pipeline.portable import portable_data
+from nanotune.pipeline.system import analyse, build_system
 from nanotune.report import plots
 from nanotune.report.figures import save_figure
 from nanotune.runs.budget import margin_warnings, write_budget_files

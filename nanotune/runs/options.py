@@ -116,5 +116,44 @@ class ExportOptions(Options):
     check: bool = Field(False, description="compile the C and compare it with nanotune's controller")
 
 
-__all__ = ["BudgetOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
+class ExciteOptions(Options):
+    """``nanotune excite``."""
+
+    kind: Literal["multisine", "chirp", "noise"] = Field("multisine", description="multisine, chirp or noise")
+    f_min_hz: PositiveFloat = Field(description="lowest excited frequency, Hz")
+    f_max_hz: PositiveFloat = Field(description="highest excited frequency, Hz (below Nyquist)")
+    fs_hz: PositiveFloat = Field(description="sample rate of the target, Hz")
+    period_s: Annotated[float, Field(gt=0, le=3600)] = Field(
+        1.0, description="period, s (a whole number of samples; lines every 1/period_s Hz); noise: record = "
+                         "period_s x periods")
+    periods: Annotated[int, Field(ge=1, le=100_000)] = Field(
+        10, description="periods in the record (the first is the transient frf drops)")
+    amplitude: PositiveFloat = Field(1.0, description="peak of the signal, in the input's unit (V)")
+    phases: Literal["schroeder", "minimized", "random"] = Field(
+        "schroeder", description="multisine phases: schroeder, minimized (schroeder and clipping) or random")
+    spacing: Literal["linear", "log"] = Field("linear", description="multisine lines: every line of the band or "
+                                                                    "log-spaced")
+    lines_per_decade: Annotated[int, Field(ge=2, le=100_000)] = Field(
+        50, description="log spacing: lines per decade")
+    shape: str | None = Field(None, description="CSV of frequency_hz, gain: relative amplitude against frequency")
+    seed: Seed = 0
+
+
+class FrfOptions(Options):
+    """``nanotune frf``."""
+
+    input: str = Field(description="the input signal (CSV column, or .mat var / var:k)")
+    output: tuple[str, ...] = Field((), description="output signal(s); several share the input")
+    fs_hz: PositiveFloat | None = Field(None, description="sample rate, Hz (default: from the time_s column)")
+    time: str | None = Field(None, description="the time column or variable (default time_s)")
+    period_s: PositiveFloat | None = Field(
+        None, description="period of a periodic excitation, s: average whole periods (else Welch's H1/H2)")
+    skip_periods: Annotated[int, Field(ge=0, le=1000)] = Field(1, description="leading periods dropped (transient)")
+    nperseg: Annotated[int, Field(ge=16)] | None = Field(None, description="Welch segment length (default: the "
+                                                                            "record in 4 segments)")
+    window: str = Field("hann", description="Welch window (scipy.signal.get_window)")
+    estimator: Literal["h1", "h2"] = Field("h1", description="h1 (unbiased by output noise) or h2 (by input noise)")
+
+
+__all__ = ["BudgetOptions", "ExciteOptions", "FrfOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
            "PositiveFloat", "RobustOptions", "SimulateOptions"]

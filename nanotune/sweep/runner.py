@@ -43,7 +43,7 @@ from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import kill, process_pool
-from nanotune.pipeline.system import portable_data
+from nanotune.pipeline.portable import portable_data
 from nanotune.report.html import write_report
 from nanotune.runs.commands import COMMANDS
 from nanotune.sweep.spec import SweepSpec, get_path
