@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config import load_config
-from nanotune.kinds import missing_dependency
+from nanotune.kinds import missing_dependency, plant_kind
 from nanotune.optimize.generic import find_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,12 +42,19 @@ def test_budget(config, tmp_path):
 @pytest.mark.parametrize("config", CONFIGS, ids=_ids)
 def test_robust_simulate_optimize_where_allowed(config, tmp_path):
     cfg = load_config(config).config
+    model = plant_kind(cfg.plant).has_model
     if cfg.plant.values():
         r = runner.invoke(app, ["robust", str(config), "--samples", "3", "--min-stable", "0", "--out", str(tmp_path / "r"),
                                 *SMALL])
         assert r.exit_code == 0, r.output
         assert json.loads((tmp_path / "r" / "robust.json").read_text())["samples"] == 3
-    simulable = (cfg.analysis.domain != "continuous" and getattr(cfg.plant, "Ts", None) is None
+    if not model:  # a measured plant: its controllers on each of its files, side by side
+        files = [str(config.parent / f) for f in cfg.plant.paths]
+        r = runner.invoke(app, ["robust", str(config), *sum((["--frd", f] for f in files), []), "--out",
+                                str(tmp_path / "r")])
+        assert r.exit_code == 0, r.output
+        assert json.loads((tmp_path / "r" / "robust.json").read_text())["samples"] == len(files)
+    simulable = (model and cfg.analysis.domain != "continuous" and getattr(cfg.plant, "Ts", None) is None
                  and all(n.location != "reference" for n in cfg.noise))
     if simulable:
         first = next(iter(cfg.controllers))

@@ -158,16 +158,25 @@ def robust(
     workers: Annotated[int, flag(RobustOptions, "workers")] = default(RobustOptions, "workers"),
     scheduler: SchedulerOpt = None,
     min_stable: Annotated[float, flag(RobustOptions, "min_stable")] = default(RobustOptions, "min_stable"),
+    frd: Annotated[Optional[list[str]], flag(RobustOptions, "frd", "--frd",
+                                             "A measured FRF of the stage (CSV); repeatable: the nominal controller "
+                                             "on each, side by side, instead of drawn plants.")] = None,
+    frd_measured: Annotated[str, flag(RobustOptions, "frd_measured")] = default(RobustOptions, "frd_measured"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_robust/") = None,
 ) -> None:
-    """Monte-Carlo robustness: the nominal controller on plants drawn within +-spread."""
-    from nanotune.report.terminal import robust_table
+    """Robustness: the nominal controller on plants drawn within +-spread (Monte Carlo), or on measured FRFs (--frd)."""
+    from nanotune.report.terminal import measured_table, robust_table
 
     opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
-                        seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler_address(scheduler))
+                        seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler_address(scheduler),
+                        frd=frd or None, frd_measured=frd_measured)
     outcome, dest = _run("robust", config, set_, out, opts)
     r = outcome.result
+    if opts.frd:
+        console.print(measured_table(r))
+        _finish(outcome, dest)
+        return
     console.print(robust_table(r))
     d = Table(title="what drives instability: rank correlation of each drawn value with the spectral radius")
     for c in ("parameter", "rank correlation"):
@@ -201,7 +210,8 @@ def export(
         nx = str(e["nx"]) + (f" + RC {e['repetitive_states']}" if e.get("repetitive_states") else "")
         t.add_row(escape(name), nx, e["realization"], f"{e['condition_number']:.3g}",
                   f"{ck['max_rel_err_double']:.2e}" if ck else "—", f"{ck['max_rel_err_float']:.2e}" if ck else "—",
-                  f"{ck['spectral_radius_float']:.6f}" if ck else "—",
+                  (f"{ck['spectral_radius_float']:.6f}" if ck['spectral_radius_float'] is not None
+                   else "stable (Nyquist)" if ck["stable_float"] else "not stable (Nyquist)") if ck else "—",
                   ("yes" if ck["stable_float"] else "NO") if ck else "—")
     console.print(t)
     _finish(outcome, dest)
@@ -227,38 +237,23 @@ def init(
     console.print(f"wrote {out}; run: nanotune budget {out}", markup=False)
 
 
-@app.command()
-@guarded
-def describe(
-    config: ConfigArg,
-    bryson: Annotated[Optional[Path], typer.Option("--bryson", help="YAML of maximum values (states, integrator, "
-                                                                   "u_max): Bryson's-rule q and R.")] = None,
-    write: Annotated[Optional[Path], typer.Option("--write", help="With --bryson: write the config with the "
-                                                                  "weights to this file.")] = None,
-    controller: Annotated[Optional[str], typer.Option("--controller", help="The lqg_i for --bryson.")] = None,
-    set_: SetOpt = None,
-) -> None:
-    """The plant: states in the order the LQG weights use (with units), inputs, outputs, poles, zeros, DC gains."""
-    from nanotune.config import load_config
-    from nanotune.config.yamlio import read_yaml_mapping
-    from nanotune.io.results import write_yaml
-    from nanotune.pipeline.portable import portable_data
-    from nanotune.runs.describe import bryson_weights, describe_config, design_models
+def _print_measured(loaded, measured: list[dict]) -> None:
+    """``describe`` of a measured plant: its files as the analysis reads them."""
+    t = Table(title=f"measured plant ({loaded.config.plant.kind}): {len(measured)} file(s), no model, no states")
+    for c in ("file", "points", "band [Hz]", "contains", "integrators", "unstable", "|H| [m/V]", "coherence min"):
+        t.add_column(escape(c))
+    for m in measured:
+        t.add_row(escape(m["file"]), str(m["points"]), f"{m['band_hz'][0]:.4g} to {m['band_hz'][1]:.4g}",
+                  m["measured"], f"{m['integrators']} ({m['integrators_from']})", str(m["open_loop_unstable"]),
+                  f"{m['gain_range'][0]:.3g} to {m['gain_range'][1]:.3g}",
+                  "—" if m["coherence_min"] is None else f"{m['coherence_min']:.3f}")
+    console.print(t)
+    console.print("controllers that need no model run on it (budget, compare, export); fit a model for the "
+                  "others with `nanotune fit --model modal`", markup=False)
 
-    loaded = load_config(config, set_ or [])
-    if bryson is not None:
-        mx, _ = read_yaml_mapping(bryson)
-        name, w = bryson_weights(loaded, mx, controller)
-        console.print(f"Bryson's rule for {name}: q = {w['q']}, R = {w['R']:.6g}", markup=False)
-        if write is not None:
-            if write.exists():
-                raise ConfigError(f"{write} exists: --write does not overwrite files", "--write")
-            data = portable_data(loaded)
-            data["controllers"][name] = {**data["controllers"][name], "q": w["q"], "R": w["R"]}
-            write_yaml(write, data)
-            console.print(f"wrote {write}", markup=False)
-        return
-    d = describe_config(loaded)
+
+def _print_model(loaded, d, models: list[dict]) -> None:
+    """``describe`` of a plant model: states, weights, poles and zeros, DC gains and the design models."""
     t = Table(title=f"{escape(loaded.config.plant.kind)} plant: {len(d.states)} states"
               + (" (discrete, z)" if d.discrete else ""))
     for c in ("#", "state [unit]"):
@@ -282,7 +277,7 @@ def describe(
     console.print(p)
     console.print("DC gains: " + ", ".join(f"{o}: {g:.6g}" for o, g in zip(d.outputs, d.dc_gains, strict=True))
                   + " per input unit", markup=False)
-    for m in design_models(loaded):
+    for m in models:
         t = Table(title=f"{escape(m['name'])} ({m['kind']}): Q and W weigh these {m['order']} design-model states")
         for c in ("#", "state"):
             t.add_column(c)
@@ -292,6 +287,46 @@ def describe(
         if m["hsv"] is not None:
             console.print(f"balanced truncation of the plant: H-infinity error at most {m['error_bound']:.4g} "
                           "(output per input unit)", markup=False)
+
+
+@app.command()
+@guarded
+def describe(
+    config: ConfigArg,
+    bryson: Annotated[Optional[Path], typer.Option("--bryson", help="YAML of maximum values (states, integrator, "
+                                                                   "u_max): Bryson's-rule q and R.")] = None,
+    write: Annotated[Optional[Path], typer.Option("--write", help="With --bryson: write the config with the "
+                                                                  "weights to this file.")] = None,
+    controller: Annotated[Optional[str], typer.Option("--controller", help="The lqg_i for --bryson.")] = None,
+    set_: SetOpt = None,
+) -> None:
+    """The plant: states in the order the LQG weights use (with units), inputs, outputs, poles, zeros, DC gains."""
+    from nanotune.config import load_config
+    from nanotune.config.yamlio import read_yaml_mapping
+    from nanotune.io.results import write_yaml
+    from nanotune.pipeline.portable import portable_data
+    from nanotune.runs.describe import bryson_weights, describe_config, design_models, measured_description
+
+    loaded = load_config(config, set_ or [])
+    measured = measured_description(loaded)
+    if measured is not None:
+        if bryson is not None:
+            raise ConfigError("Bryson's rule weighs a model's states: a measured plant has none", "--bryson")
+        _print_measured(loaded, measured)
+        return
+    if bryson is not None:
+        mx, _ = read_yaml_mapping(bryson)
+        name, w = bryson_weights(loaded, mx, controller)
+        console.print(f"Bryson's rule for {name}: q = {w['q']}, R = {w['R']:.6g}", markup=False)
+        if write is not None:
+            if write.exists():
+                raise ConfigError(f"{write} exists: --write does not overwrite files", "--write")
+            data = portable_data(loaded)
+            data["controllers"][name] = {**data["controllers"][name], "q": w["q"], "R": w["R"]}
+            write_yaml(write, data)
+            console.print(f"wrote {write}", markup=False)
+        return
+    _print_model(loaded, describe_config(loaded), design_models(loaded))
 
 
 @app.command()

@@ -290,6 +290,66 @@ class TransferFunctionControllerSpec(TransferFunctionForm):
 
 
 
+#: at most this many states in a given state-space controller
+MAX_GIVEN_STATES = 400
+
+
+class StateSpaceControllerSpec(Spec):
+    """``kind: state_space`` -- a controller designed elsewhere: its matrices, or a ``controller.json`` of ``export``.
+
+    ``x' = A x + B w, u = C x + D w`` (with ``Ts``, s: ``x[k+1] = A x[k] + B w[k]``) with the inputs
+    ``w = [r, y_1, ...]`` -- the reference (m), then the measurements (m, A), as ``export`` writes
+    them -- or, with ``inputs: error``, the one input ``e = r - y_1`` (m). ``file`` reads ``A``,
+    ``B``, ``C``, ``D``, ``Bu`` and ``Ts`` from a ``controller.json`` (relative to the config). A
+    continuous one (no ``Ts``) is discretised by ``discretization``. It needs no plant model: it
+    also runs on a measured plant (``plant.kind: frd``).
+    """
+
+    kind: Literal["state_space"]
+    file: str | None = Field(None, description="a controller.json written by nanotune export (instead of A, B, C, D)")
+    A: Matrix | None = Field(None, description="state matrix, n x n (n = 0: a static gain, A: [])")
+    B: Matrix | None = Field(None, description="input matrix, n x m (m inputs: r and the measurements, or e)")
+    C: Matrix | None = Field(None, description="output row, 1 x n (V per state unit)")
+    D: Matrix | None = Field(None, description="feedthrough, 1 x m (V/m, V/A)")
+    Bu: tuple[Real, ...] | None = Field(None, description="how the applied (saturated) output enters the state, n "
+                                                          "(export's anti-windup; default 0)")
+    Ts: PositiveFloat | None = Field(None, description="sample time in s of a discrete controller (must equal "
+                                                       "sampling.Ts)")
+    inputs: Literal["reference_and_measurements", "error"] = Field(
+        "reference_and_measurements", description="reference_and_measurements: w = [r, y_1, ...] (export's form); "
+                                                  "error: w = e = r - y_1")
+    discretization: DiscretizationSpec = Field(DiscretizationSpec(), description="discretisation of a continuous one")
+
+    @model_validator(mode="after")
+    def _shapes(self) -> StateSpaceControllerSpec:
+        if any(getattr(self, k) is None for k in "BCD") or self.A is None:
+            raise ValueError("give A, B, C and D, or file: a controller.json of nanotune export")
+        n = len(self.A)
+        if n > MAX_GIVEN_STATES:
+            raise PathError("A", f"at most {MAX_GIVEN_STATES} states (got {n})")
+        if any(len(r) != n for r in self.A):
+            raise PathError("A", f"expected a square matrix ({n} rows of {n})")
+        m = len(self.D[0]) if self.D else 0
+        if len(self.D) != 1 or m == 0:
+            raise PathError("D", "expected one row (the one output u) of at least one input")
+        if self.inputs == "error" and m != 1:
+            raise PathError("D", f"inputs: error has one input (got {m} columns)")
+        if self.inputs != "error" and m < 2:
+            raise PathError("D", f"inputs {self.inputs} are the reference and at least one measurement: expected 2 "
+                                 f"or more columns (got {m}; inputs: error for a controller of e = r - y)")
+        if len(self.B) != n or any(len(r) != m for r in self.B):
+            raise PathError("B", f"expected {n} x {m} (states x inputs)")
+        if len(self.C) != 1 or len(self.C[0]) != n:
+            raise PathError("C", f"expected 1 x {n}")
+        if self.Bu is not None and len(self.Bu) != n:
+            raise PathError("Bu", f"expected {n} values, one per state")
+        return self
+
+    @property
+    def n_measurements(self) -> int:
+        """The measurements the controller takes."""
+        return 1 if self.inputs == "error" else len(self.D[0]) - 1
+
 
 class ModelReductionSpec(Spec):
     """The design model: the plant's realisation, or its balanced truncation to ``order`` states."""
@@ -421,7 +481,7 @@ class MixsynSpec(Spec):
 #: the spec class of each controller kind; the ``controllers`` union of :class:`~nanotune.config.model.Config`
 #: is built from it (:func:`nanotune.config.model.register_controller_spec` adds a kind and rebuilds the union)
 CONTROLLER_SPECS: list[type] = [LqgISpec, CascadeSpec, CascadeKfSpec, PidSpec, LeadLagSpec, DampingPiSpec,
-                                TransferFunctionControllerSpec, LqrSpec, LqgSpec, MixsynSpec]
+                                TransferFunctionControllerSpec, StateSpaceControllerSpec, LqrSpec, LqgSpec, MixsynSpec]
 
 
 def controller_union():

@@ -40,12 +40,26 @@ class Config(Spec):
         _check_noise_names(self)
         _check_bands(self)
         _check_delay(self)
+        _check_measured(self)
+        for check in CONFIG_CHECKS:
+            check(self)
         return self
 
     @property
     def f_nyquist_hz(self) -> float:
         """Nyquist frequency ``1/(2 Ts)`` in Hz."""
         return 0.5 / self.sampling.Ts
+
+
+#: checks across the config that need to know more than the schema: ``check(cfg)`` raises a
+#: :class:`~nanotune.config.base.RootError`; the kind registry adds its own (:func:`register_config_check`)
+CONFIG_CHECKS: list = []
+
+
+def register_config_check(check) -> None:
+    """Run ``check(cfg)`` on every config validated from now on (it raises a ``RootError`` on a problem)."""
+    if check not in CONFIG_CHECKS:
+        CONFIG_CHECKS.append(check)
 
 
 def register_controller_spec(spec: type) -> None:
@@ -109,6 +123,8 @@ def _check_outputs(cfg: Config) -> None:
 
 def _check_vector_lengths(cfg: Config) -> None:
     n, ny = cfg.plant.n_states, cfg.plant.n_outputs
+    if n == 0:  # a measured plant: no state vectors (a model-based kind on it is refused by the kind registry)
+        return
     states = f"for a {n}-state plant"
     outputs = f"(one per measured output of the plant, {ny})"
     for name, c in cfg.controllers.items():
@@ -167,6 +183,25 @@ def _check_delay(cfg: Config) -> None:
     if n > MAX_DELAY_SAMPLES:
         raise RootError("plant.delay_s", f"a delay of {delay:g} s is {n:,.0f} samples; at most {MAX_DELAY_SAMPLES} "
                                          "are supported (each is a state of the sampled loop)")
+
+
+def _check_measured(cfg: Config) -> None:
+    """A sampled measurement already holds the hold, the delays and the filters: none may be added twice."""
+    mf = cfg.targets.measured_frf
+    if mf is not None and mf.measured == "sampled" and cfg.analysis.domain == "continuous":
+        raise RootError("targets.measured_frf.measured", "a sampled measurement (hold and delays inside) cannot "
+                                                         "hold a continuous-domain design: analyse in the hybrid "
+                                                         "or discrete domain, or give measured: continuous")
+    if getattr(cfg.plant, "kind", None) != "frd" or cfg.plant.measured != "sampled":
+        return
+    for key in ("position", "current"):
+        if getattr(cfg.filters, key) is not None:
+            raise RootError(f"filters.{key}", "plant.measured is sampled: the measured FRF already contains the "
+                                              "anti-aliasing filters (give none, or measured: continuous for an "
+                                              "analyser's FRF of the analogue plant)")
+    if cfg.analysis.domain == "continuous":
+        raise RootError("analysis.domain", "plant.measured is sampled (hold and delays inside): analyse it in the "
+                                           "hybrid or discrete domain")
 
 
 def _check_bands(cfg: Config) -> None:

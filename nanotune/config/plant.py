@@ -253,22 +253,22 @@ class FrdDataSpec(Spec):
     real: tuple[Real, ...] = Field(description="real part, m per input unit")
     imag: tuple[Real, ...] = Field(description="imaginary part")
     coherence: tuple[Real, ...] | None = Field(None, description="coherence per point, if measured")
+    std: tuple[Real, ...] | None = Field(None, description="standard deviation of the response per point, if known")
 
 
-class FrdPlantSpec(Spec):
-    """``plant.kind: frd`` -- a measured plant: its FRF (position per input, m/V), no model.
+class MeasurementSpec(Spec):
+    """Measured FRFs of one stage (position per input, m/V) and what they contain.
+
+    A measured plant's, or the measurements ``optimize`` holds a model's design to (``targets.measured_frf``).
 
     ``file`` (or ``files``: several measurements of one stage, e.g. positions or loads; the figures
-    are the worst over them) in the format ``nanotune frf`` writes and ``fit`` reads. The analysis
-    runs on the measured points in ``[analysis.grid.f_min_hz, f_max_hz]``: sensitivities, margins at
-    every crossing, modulus and disk margins, f3dB and each source's budget, for every controller
-    that needs no model. ``measured`` says what the FRF contains (``sampled``: from the target's
-    command to its sampled measurement, hold, delays and filters inside; ``continuous``: an
-    analyser's FRF of the analogue plant, to which the loop adds hold, ``delay_s`` and filters).
-    Stability is the Nyquist criterion with ``open_loop_unstable`` poles declared.
+    are the worst over them) in the format ``nanotune frf`` writes and ``fit`` reads, relative to the
+    config. ``measured`` says what the FRF contains (``sampled``: from the target's command to its
+    sampled measurement, hold, delays and filters inside; ``continuous``: an analyser's FRF of the
+    analogue plant, to which the loop adds hold, ``delay_s`` and filters). Stability is the Nyquist
+    criterion with ``open_loop_unstable`` poles declared.
     """
 
-    kind: Literal["frd"]
     file: str | None = Field(None, description="the FRF file (relative to the config)")
     files: tuple[str, ...] | None = Field(None, min_length=1, max_length=32,
                                           description="several FRF files of one stage (the worst case over them)")
@@ -280,11 +280,10 @@ class FrdPlantSpec(Spec):
     integrators: Union[Annotated[int, Field(ge=0, le=4)], Literal["auto"]] = Field(
         "auto", description="poles of the plant at s = 0 (auto: from the slope of the lowest half decade)")
     delay_s: NonNegativeFloat = Field(0.0, description="an input delay the measurement does not contain (continuous), s")
-    V_s: PositiveFloat | None = Field(None, description="actuator limit, in the plant's input unit (V)")
     data: tuple[FrdDataSpec, ...] | None = Field(None, description="filled in by the loader from the files")
 
     @model_validator(mode="after")
-    def _one(self) -> FrdPlantSpec:
+    def _one(self) -> MeasurementSpec:
         if (self.file is None) == (self.files is None):
             raise ValueError("give file or files")
         if self.delay_s and self.measured == "sampled":
@@ -296,6 +295,19 @@ class FrdPlantSpec(Spec):
     def paths(self) -> tuple[str, ...]:
         """The FRF files."""
         return (self.file,) if self.file is not None else tuple(self.files)
+
+
+class FrdPlantSpec(MeasurementSpec):
+    """``plant.kind: frd`` -- a measured plant: its FRF (position per input, m/V), no model.
+
+    The analysis runs on the measured points in ``[analysis.grid.f_min_hz, f_max_hz]``:
+    sensitivities, margins at every crossing, modulus and disk margins, f3dB and each source's
+    budget, for every controller that needs no model; the fields are those of a measurement
+    (:class:`MeasurementSpec`).
+    """
+
+    kind: Literal["frd"]
+    V_s: PositiveFloat | None = Field(None, description="actuator limit, in the plant's input unit (V)")
 
     def values(self) -> dict:
         """Physical parameters (none for a measured plant)."""

@@ -3,7 +3,9 @@
 ``noise[*].table: {file}`` gains ``points`` (``[[f_hz, psd], ...]``);
 ``noise[*].timeseries: {file, column, ...}`` gains ``samples`` and
 ``rate_hz`` (the PSD estimate itself belongs to :mod:`nanotune.noise`);
-``noise[*].periodic: {from: encoder.json}`` gains ``harmonics_m``.
+``noise[*].periodic: {from: encoder.json}`` gains ``harmonics_m``;
+``plant: {kind: frd, file(s)}`` and ``targets.measured_frf`` gain ``data`` (the measured FRFs);
+``controllers.*: {kind: state_space, file: controller.json}`` gains the exported matrices.
 Relative paths are relative to the config's folder.
 """
 
@@ -76,23 +78,87 @@ def _periodic(per: dict, base: Path) -> None:
     per["harmonics_m"] = amps
 
 
-def _frd(plant: dict, base: Path, marks: Marks, file: str) -> None:
-    """A measured plant's FRF files into ``plant.data``."""
-    names = [plant["file"]] if isinstance(plant.get("file"), str) else \
-        [f for f in plant.get("files") or [] if isinstance(f, str)]
+def _frd(plant: dict, base: Path, marks: Marks, file: str, at: tuple = ("plant",)) -> None:
+    """A measurement's FRF files (a measured plant's, or ``targets.measured_frf``) into its ``data``."""
+    if isinstance(plant.get("file"), str):
+        names = [((*at, "file"), plant["file"])]
+    else:
+        names = [((*at, "files", i), f) for i, f in enumerate(plant.get("files") or []) if isinstance(f, str)]
     out = []
-    for fname in names:
+    for key, fname in names:
         p = _path(base, fname)
         try:
             frf = read_frf(p)
         except FitError as exc:
-            raise ConfigError(" ".join(str(exc).split()), None, None) from None
+            raise _located(ConfigError(" ".join(str(exc).split())), marks, file, key) from None
+        except ConfigError as exc:
+            raise _located(exc, marks, file, key) from None
         if frf.f_hz.size < MIN_FRD_POINTS:
             raise ConfigError(f"{frf.f_hz.size} points: a measured plant needs at least {MIN_FRD_POINTS}", str(p))
         out.append({"file": str(p), "f_hz": frf.f_hz.tolist(), "real": frf.H.real.tolist(),
                     "imag": frf.H.imag.tolist(),
-                    "coherence": frf.coherence.tolist() if frf.coherence is not None else None})
+                    "coherence": frf.coherence.tolist() if frf.coherence is not None else None,
+                    "std": frf.std.tolist() if frf.std is not None else None})
     plant["data"] = out
+
+
+#: what a ``controller.json`` of ``nanotune export`` gives a ``state_space`` controller
+_EXPORTED_KEYS = ("A", "B", "C", "D", "Bu", "Ts")
+
+
+def _exported_controller(ctrl: dict, base: Path, marks: Marks, file: str, key: tuple) -> None:
+    """A ``state_space`` controller's ``file`` (export's ``controller.json``) into its matrices."""
+    given = [k for k in ("A", "B", "C", "D") if k in ctrl]
+    if given:
+        _, line, col = marks.get(key)
+        raise ConfigError(f"give file or the matrices, not both (also given: {', '.join(given)})", file,
+                          ".".join(map(str, key)), line, col)
+    p = _path(base, ctrl["file"])
+    try:
+        doc = json.loads(read_text(p))
+    except ValueError:
+        doc = None
+    except ConfigError as exc:
+        raise _located(exc, marks, file, key) from None
+    if not isinstance(doc, dict) or not all(k in doc for k in ("A", "B", "C", "D", "Ts")):
+        raise ConfigError("not a controller.json of nanotune export (expected a JSON object with A, B, C, D and Ts)",
+                          str(p))
+    if doc.get("repetitive") is not None:
+        raise ConfigError("its repetitive plug-in is not read back: give the base controller here and the plug-in "
+                          "as a repetitive block of a pid, lead_lag or transfer_function", str(p))
+    n = len(doc["A"]) if isinstance(doc["A"], list) else 0
+    for k in _EXPORTED_KEYS:
+        v = doc.get(k)
+        if k in ("A", "B", "C", "D") and isinstance(v, list) and n == 0:
+            v = []
+        if v is not None:
+            ctrl[k] = v
+
+
+def read_measurements(paths: list[str], base: Path, where: str) -> list[dict]:
+    """FRF files named outside a config (``robust --frd``) as a measurement's ``data`` entries.
+
+    Parameters
+    ----------
+    paths : list of str
+        The files (relative to ``base``).
+    base : pathlib.Path
+        Their folder.
+    where : str
+        The option naming them, for messages.
+
+    Returns
+    -------
+    list of dict
+        ``{"file", "f_hz", "real", "imag", "coherence"}`` per file.
+    """
+    m = {"files": list(paths)}
+    marks = Marks()
+    try:
+        _frd(m, base, marks, where, ())
+    except ConfigError as exc:
+        raise ConfigError(exc.message, exc.file if exc.file not in (None, where) else where) from None
+    return m["data"]
 
 
 def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
@@ -117,6 +183,16 @@ def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     plant = data.get("plant") if isinstance(data, dict) else None
     if isinstance(plant, dict) and plant.get("kind") == "frd" and plant.get("data") is None:
         _frd(plant, base, marks, file)
+    targets = data.get("targets") if isinstance(data, dict) else None
+    mf = targets.get("measured_frf") if isinstance(targets, dict) else None
+    if isinstance(mf, (str, list)):
+        mf = targets["measured_frf"] = {"file": mf} if isinstance(mf, str) else {"files": mf}
+    if isinstance(mf, dict) and mf.get("data") is None:
+        _frd(mf, base, marks, file, ("targets", "measured_frf"))
+    ctrls = data.get("controllers") if isinstance(data, dict) else None
+    for name, c in (ctrls.items() if isinstance(ctrls, dict) else ()):
+        if isinstance(c, dict) and c.get("kind") == "state_space" and isinstance(c.get("file"), str):
+            _exported_controller(c, base, marks, file, ("controllers", name, "file"))
     noise = data.get("noise") if isinstance(data, dict) else None
     if not isinstance(noise, list):
         return

@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import BeforeValidator, Field, model_validator
 
 from nanotune.config.base import NonNegativeFloat, PathError, PositiveFloat, PositiveInt, Spec, _integer, _number
+from nanotune.config.plant import MeasurementSpec
 
 
 class GridSpec(Spec):
@@ -42,6 +43,15 @@ class RobustTargetSpec(Spec):
                                                                  "ones; for transfer-function plants the gain and "
                                                                  "each pole/zero frequency and damping)")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="seed of the draw")
+
+
+def _measurement_files(v):
+    """``measured_frf: [FILE, ...]`` is short for ``{files: [FILE, ...]}`` (a string for one file)."""
+    if isinstance(v, str):
+        return {"file": v}
+    if isinstance(v, (list, tuple)):
+        return {"files": list(v)}
+    return v
 
 
 class TargetsSpec(Spec):
@@ -80,12 +90,16 @@ class TargetsSpec(Spec):
     gain_margin_min_db: PositiveFloat | None = Field(
         None, description="constraint: the smallest gain margin over all phase crossings, dB")
     robust: RobustTargetSpec | None = Field(None, description="the constraints also on drawn plants")
+    measured_frf: Annotated[MeasurementSpec, BeforeValidator(_measurement_files)] | None = Field(
+        None, description="the constraints also on measured FRFs of the stage: [FILE, ...] (sampled measurements), "
+                          "or {files, measured, ...} as a frd plant; the design is stable on each (Nyquist)")
 
     @property
     def constrained(self) -> bool:
         """Whether any constraint is set."""
         return any(v is not None for v in (self.modulus_margin_min, self.disk_margin_min,
-                                           self.phase_margin_min_deg, self.gain_margin_min_db, self.robust))
+                                           self.phase_margin_min_deg, self.gain_margin_min_db, self.robust,
+                                           self.measured_frf))
 
     @model_validator(mode="after")
     def _band(self) -> TargetsSpec:

@@ -24,6 +24,7 @@ from nanotune.analysis.rc_loop import delay_state_radius, unstable_roots
 from nanotune.errors import ConfigError
 from nanotune.export.ccode import c_sources
 from nanotune.export.exported import ExportedController, as_discrete_controller
+from nanotune.pipeline.system import analyse
 from nanotune.simulate.tracking import run_loop
 
 STEPS = 10_000
@@ -65,8 +66,31 @@ def record(system, ctrl, u_limit: float | None, seed: int = 0) -> tuple[np.ndarr
     r = np.where(np.arange(STEPS) >= 100, STEP_M, 0.0)
     # measured states (a state feedback's inputs after the outputs) are noise-free
     noise = rng.standard_normal((STEPS, ny)) * np.array(NOISE[:ny] + (0.0,) * max(ny - len(NOISE), 0))
-    _, y, u = run_loop(system.plant_d, ctrl, r, np.inf if u_limit is None else u_limit, noise)
+    lim = np.inf if u_limit is None else u_limit
+    if system.plant_d is None:  # a measured plant: no loop to run; the controller replays a settling response
+        k = np.arange(STEPS)
+        y = noise + np.where(k >= 100, STEP_M * (1 - np.exp(-(k - 100) / 200.0)), 0.0)[:, None] * (np.arange(ny) == 0)
+        return r, y, controller_run(ctrl, r, y, lim)
+    _, y, u = run_loop(system.plant_d, ctrl, r, lim, noise)
     return r, y, u
+
+
+def controller_run(ctrl, r: np.ndarray, y: np.ndarray, u_limit: float) -> np.ndarray:
+    """The controller alone on given signals: its output ``u`` (V) for references ``r`` (m) and measurements ``y``.
+
+    The law of ``controller.json``, saturation and anti-windup included:
+    ``xi+ = (A - Bu C) xi + (By - Bu Dy) y + (Br - Bu Dr) r + Bu sat(u)``, ``u = C xi + Dy y + Dr r``.
+    """
+    n = ctrl.A.shape[0]
+    A0 = ctrl.A - ctrl.Bu @ ctrl.C
+    By0, Br0 = ctrl.By - ctrl.Bu @ ctrl.Dy, ctrl.Br - ctrl.Bu @ ctrl.Dr
+    xi = np.zeros(n)
+    u = np.empty(r.size)
+    for k in range(r.size):
+        uk = float(ctrl.C[0] @ xi + ctrl.Dy[0] @ y[k] + ctrl.Dr[0, 0] * r[k])
+        u[k] = uk
+        xi = A0 @ xi + By0 @ y[k] + Br0[:, 0] * r[k] + ctrl.Bu[:, 0] * min(max(uk, -u_limit), u_limit)
+    return u
 
 
 def _harness(name: str, ny: int) -> str:
@@ -150,6 +174,12 @@ def check(system, ctrl, exp: ExportedController) -> dict:
     with tempfile.TemporaryDirectory(prefix="nanotune-check-") as tmp:
         err = {p: float(np.max(np.abs(run_c(exp, p, r, y, Path(tmp)) - u)) / scale) for p in ("double", "float")}
     cf = as_discrete_controller(exp, np.float32)
+    if system.plant_d is None:  # a measured plant: the Nyquist verdict, no poles
+        from_nyquist = [analyse(system, c).stable for c in (ctrl, cf)]
+        return {"max_rel_err_double": err["double"], "max_rel_err_float": err["float"], "spectral_radius": None,
+                "spectral_radius_float": None, "stable": from_nyquist[0], "stable_float": from_nyquist[1],
+                "stability_method": "nyquist", "ok_float": bool(from_nyquist[1] and err["float"] <= FLOAT_TOL),
+                "steps": STEPS, "u_peak_v": scale}
     rho, rho_f = (_radius(system, c) for c in (ctrl, cf))
     return {"max_rel_err_double": err["double"], "max_rel_err_float": err["float"], "spectral_radius": rho,
             "spectral_radius_float": rho_f, "stable_float": bool(rho_f < 1.0),

@@ -56,6 +56,7 @@ def _read_mat(path: Path, names: list[str], time: str | None) -> tuple[dict, np.
     except (ValueError, NotImplementedError, OSError) as exc:
         raise ConfigError(f"not a MATLAB v5/v7 file ({' '.join(str(exc).split())}; save v7.3 files with -v7)",
                           file) from None
+    time = time or ("time_s" if "time_s" in data else None)  # as in a CSV: time_s when present
     return {n: _mat_signal(data, n, file) for n in names}, (_mat_signal(data, time, file) if time else None)
 
 
@@ -118,7 +119,7 @@ def read_signals(path: Path, names: list[str], fs_hz: float | None = None, time:
             raise ConfigError(f"signal {n!r} has {v.size} samples (at least 16)", file)
     if fs_hz is None:
         if t is None:
-            raise ConfigError("no sample rate: give --fs-hz or a time_s column", file)
+            raise ConfigError("no sample rate: give --fs-hz or a time_s column (variable)", file)
         dt = np.diff(t)
         if t.size != next(iter(lengths)) or not np.all(dt > 0) or np.ptp(dt) > 1e-6 * np.mean(dt):
             raise ConfigError("the time column must be strictly increasing and uniformly spaced (or give --fs-hz)",

@@ -7,6 +7,8 @@ Every builder has the signature ``build(spec, plant, Ts, continuous) -> Discrete
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from nanotune.config.schema import (
@@ -19,17 +21,18 @@ from nanotune.config.schema import (
     LqrSpec,
     MixsynSpec,
     PidSpec,
+    StateSpaceControllerSpec,
     TransferFunctionControllerSpec,
     WeightShapeSpec,
     WeightTfSpec,
     param_value,
 )
-from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_tf, pid_tf
+from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_ss, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
 from nanotune.design.hinf import HINF_EXTRA, MixsynDesign, design_mixsyn, hinf_available, shape_weight
 from nanotune.design.lqgi import LqgIDesigner, design_lqg_i
 from nanotune.design.repetitive import RepetitiveDesign, UncertaintyWeight, build_plugin
-from nanotune.design.siso import damping_pi_tf, lead_lag_tf, siso_design, with_plugin
+from nanotune.design.siso import damping_pi_tf, lead_lag_tf, siso_controller, siso_design, with_plugin
 from nanotune.design.statefb import KalmanWeights, LqrWeights, design_lqg, design_lqr
 from nanotune.errors import DesignError
 from nanotune.kinds.registry import ControllerKind, register_controller_kind
@@ -165,6 +168,37 @@ def _siso(tf):
     return build
 
 
+def _matrix(rows, shape: tuple) -> np.ndarray:
+    return np.array(rows, dtype=float).reshape(shape) if rows else np.zeros(shape)
+
+
+def _given_ss(spec: StateSpaceControllerSpec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
+    n, m = len(spec.A), len(spec.D[0])
+    A, B, C, D = _matrix(spec.A, (n, n)), _matrix(spec.B, (n, m)), _matrix(spec.C, (1, n)), _matrix(spec.D, (1, m))
+    Tsd = None if continuous else Ts
+    if spec.Ts is not None:
+        if Tsd is None:
+            raise DesignError("a given discrete controller (Ts) cannot be analysed in the continuous domain")
+        if abs(spec.Ts - Tsd) > 1e-12 * Tsd:
+            raise DesignError(f"the controller's Ts ({spec.Ts} s) differs from sampling.Ts ({Tsd} s)")
+    elif n and Tsd is not None:
+        A, B, C, D = discretize_ss((A, B, C, D), Tsd, spec.discretization.method, spec.discretization.prewarp_hz)
+    ny = plant.C.shape[0]
+    info = {"given": "state_space", "inputs": spec.inputs}
+    if spec.inputs == "error":
+        ctrl = siso_controller((A, B, C, D), ny, spec.kind, Tsd, info)
+    else:
+        k = m - 1
+        if k > ny:
+            raise DesignError(f"the controller takes {k} measurements, the plant has {ny} output(s)")
+        pad = np.zeros((n, ny - k)), np.zeros((1, ny - k))
+        ctrl = DiscreteController(A, np.hstack([B[:, 1:], pad[0]]), B[:, :1], C, np.hstack([D[:, 1:], pad[1]]),
+                                  D[:, :1], np.zeros((n, 1)), Tsd, spec.kind, info)
+    if spec.Bu is not None:
+        ctrl = dataclasses.replace(ctrl, Bu=np.array(spec.Bu, dtype=float).reshape(n, 1))
+    return ctrl
+
+
 # ---------------------------------------------------------------- state space, H-infinity
 
 def _array(w) -> np.ndarray:
@@ -231,6 +265,7 @@ for _entry in (
     ControllerKind("damping_pi", DampingPiSpec, _siso(_damping_pi_tf),
                    measurement_filter_hz=lambda spec: param_value(spec.cutoff_hz)),
     ControllerKind("transfer_function", TransferFunctionControllerSpec, _siso(_given_tf)),
+    ControllerKind("state_space", StateSpaceControllerSpec, _given_ss),
     ControllerKind("lqr", LqrSpec, _lqr, sampled_only=True, measures_states=True, needs_model=True,
                    state_weights=True),
     ControllerKind("lqg", LqgSpec, _lqg, sampled_only=True, needs_model=True, state_weights=True),

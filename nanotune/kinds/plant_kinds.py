@@ -8,6 +8,9 @@
   ``k prod(s - z)/prod(s - p)`` and each pole's and zero's frequency and damping
   (:mod:`nanotune.plant.perturb`); a drawn plant is rebuilt as a ``transfer_function`` in
   zeros/poles/gain form (state space through its zeros, poles and gain).
+- ``frd``: no model; its measurements (:func:`_frd_measurements`) are
+  :class:`~nanotune.analysis.measured.MeasuredPlant` objects, and nothing is varied (a
+  measurement's spread is what several ``files`` show).
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ import warnings
 import numpy as np
 import scipy.signal
 
-from nanotune.config.schema import StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
+from nanotune.analysis.measured import MeasuredPlant, estimated_integrators
+from nanotune.config.schema import FrdPlantSpec, StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
 from nanotune.errors import ModelError
 from nanotune.kinds.registry import PlantKind, register_plant_kind
 from nanotune.plant.perturb import zpk_from_parameters, zpk_parameters
@@ -103,9 +107,54 @@ def _varied(zpk):
     return parameters, with_values
 
 
+def _no_model(spec: FrdPlantSpec):
+    raise ModelError("a measured plant (kind: frd) has no model: fit one with `nanotune fit --model modal`")
+
+
+def _not_varied(spec: FrdPlantSpec, values: dict | None = None):
+    raise ModelError("a measured plant (kind: frd) has no parameters to vary: check the controller on several "
+                     "measurements (plant.files, or robust --frd FILE...)")
+
+
+def _frd_measurements(spec: FrdPlantSpec, Ts: float, domain: str, filter_hz: float | None) -> list[MeasuredPlant]:
+    """One :class:`MeasuredPlant` per file of a measured plant (``plant.data``, read by the loader).
+
+    Parameters
+    ----------
+    spec : FrdPlantSpec
+        The plant.
+    Ts : float
+        Sample time, s.
+    domain : str
+        The analysis domain.
+    filter_hz : float or None
+        The position measurement's anti-aliasing filter cut-off, Hz (a continuous measurement only).
+
+    Returns
+    -------
+    list of MeasuredPlant
+        In the order of the files.
+    """
+    if not spec.data:
+        raise ModelError("the measured plant's FRF was not read (plant.data is empty)")
+    out = []
+    for d in spec.data:
+        f = np.asarray(d.f_hz, dtype=float)
+        H = np.asarray(d.real, dtype=float) + 1j * np.asarray(d.imag, dtype=float)
+        order = np.argsort(f)
+        f, H = f[order], H[order]
+        std = np.asarray(d.std, dtype=float)[order] if d.std is not None else None
+        m = estimated_integrators(f, H) if spec.integrators == "auto" else int(spec.integrators)
+        out.append(MeasuredPlant(f, H, Ts, spec.measured, domain, spec.delay_s, (filter_hz,), d.file, m,
+                                 spec.open_loop_unstable, std))
+    return out
+
+
 for _entry in (
     PlantKind("vca_stage", VcaStageSpec, _vca, _vca_parameters, lambda spec, values: spec.model_copy(update=values)),
     PlantKind("transfer_function", TransferFunctionPlantSpec, _tf, *_varied(_tf_zpk)),
     PlantKind("state_space", StateSpacePlantSpec, _ss, *_varied(_ss_zpk)),
+    PlantKind("frd", FrdPlantSpec, _no_model, _not_varied, _not_varied, has_model=False,
+              measurements=_frd_measurements),
 ):
     register_plant_kind(_entry)

@@ -13,7 +13,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from nanotune.config.model import register_controller_spec, register_plant_spec
+from nanotune.config.base import RootError
+from nanotune.config.model import register_config_check, register_controller_spec, register_plant_spec
 from nanotune.errors import ModelError
 
 
@@ -85,6 +86,9 @@ class PlantKind:
         ``with_values(spec, values) -> spec``: the plant with some of them changed.
     has_model : bool
         It has a parametric model (a measured FRF has none).
+    measurements : callable or None
+        A kind without a model: ``measurements(spec, Ts, domain, filter_hz) -> list[MeasuredPlant]``,
+        its measured FRFs as the loop sees them.
     """
 
     kind: str
@@ -93,6 +97,7 @@ class PlantKind:
     parameters: Callable
     with_values: Callable
     has_model: bool = True
+    measurements: Callable | None = None
 
 
 _CONTROLLERS: dict[str, ControllerKind] = {}
@@ -133,6 +138,22 @@ def registered_controller_kinds() -> dict[str, ControllerKind]:
     """Every registered controller kind, by name."""
     return dict(_CONTROLLERS)
 
+
+def _model_for_every_controller(cfg) -> None:
+    """A controller designed on a model needs a plant that has one (config check, see :func:`register_config_check`)."""
+    pk = _PLANTS.get(getattr(cfg.plant, "kind", None))
+    if pk is None or pk.has_model:
+        return
+    for name, spec in cfg.controllers.items():
+        ck = _CONTROLLERS.get(spec.kind)
+        if ck is not None and ck.needs_model:
+            free = ", ".join(k for k, c in _CONTROLLERS.items() if not c.needs_model)
+            raise RootError(f"controllers.{name}.kind", f"{spec.kind} is designed on a plant model and plant.kind "
+                                                        f"{cfg.plant.kind} is a measurement: fit a model with `nanotune "
+                                                        f"fit --model modal` (or use {free})")
+
+
+register_config_check(_model_for_every_controller)
 
 __all__ = ["ControllerKind", "PlantKind", "controller_kind", "plant_kind", "registered_controller_kinds",
            "register_controller_kind", "register_plant_kind"]

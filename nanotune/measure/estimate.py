@@ -112,7 +112,7 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
     fs_hz : float
         Sample rate, Hz.
     nperseg : int, optional
-        Segment length (default: the record in 8 segments, half overlapping).
+        Segment length (default: a quarter of the record: 7 half-overlapping segments).
     window : str
         Window of :func:`scipy.signal.get_window`.
     estimator : {"h1", "h2"}

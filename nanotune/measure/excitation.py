@@ -165,15 +165,17 @@ def schroeder_phases(k: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
     return -2 * np.pi * (k * P - Q)
 
 
-#: clipping iterations of :func:`minimized_phases`
-CREST_ITERATIONS = 100
+#: clipping iterations of :func:`minimized_phases`, and the clipping levels (fractions of the peak) they step through
+CREST_ITERATIONS = 200
+CLIP_LEVELS = (0.8, 0.7, 0.6, 0.5)
 
 
 def minimized_phases(k: np.ndarray, amplitudes: np.ndarray, n: int, iterations: int = CREST_ITERATIONS) -> np.ndarray:
     """Phases of a low crest factor: Schroeder's, then iterative clipping (Van der Ouderaa et al. 1988).
 
-    Each iteration clips one period at 90 % of its peak, keeps the phases of the clipped signal at the
-    lines and restores their amplitudes; the best crest factor seen is kept. Useful on sparse (log-spaced)
+    Each iteration clips one period at a fraction of its peak (stepping through :data:`CLIP_LEVELS`,
+    deeper as it goes), keeps the phases of the clipped signal at the lines and restores their
+    amplitudes; the best crest factor seen is kept. Useful on sparse (log-spaced)
     lines, where Schroeder's formula alone leaves a crest factor near a random multisine's.
 
     Parameters
@@ -195,7 +197,7 @@ def minimized_phases(k: np.ndarray, amplitudes: np.ndarray, n: int, iterations: 
     phi = schroeder_phases(k, amplitudes)
     best, best_cf = phi, np.inf
     X = np.zeros(n // 2 + 1, dtype=complex)
-    for _ in range(iterations + 1):
+    for it in range(iterations + 1):
         X[:] = 0
         X[k] = 0.5 * n * amplitudes * np.exp(1j * phi)
         x = np.fft.irfft(X, n)
@@ -203,7 +205,8 @@ def minimized_phases(k: np.ndarray, amplitudes: np.ndarray, n: int, iterations: 
         cf = peak / np.sqrt(np.mean(x ** 2))
         if cf < best_cf:
             best, best_cf = phi, cf
-        phi = np.angle(np.fft.rfft(np.clip(x, -0.9 * peak, 0.9 * peak))[k])
+        c = CLIP_LEVELS[min(it * len(CLIP_LEVELS) // max(iterations, 1), len(CLIP_LEVELS) - 1)] * peak
+        phi = np.angle(np.fft.rfft(np.clip(x, -c, c))[k])
     return best
 
 

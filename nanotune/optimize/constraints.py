@@ -21,18 +21,29 @@ With ``targets.robust`` the same figures, and closed-loop stability (``1 - rho >
 ``rho`` the spectral radius), must hold on ``samples`` plants drawn as ``nanotune robust`` draws
 them (:func:`nanotune.kinds.draw_plants`), fixed for the whole run; each constraint value is the worst
 over the nominal and the drawn plants. The five-term cost is unchanged.
+
+With ``targets.measured_frf`` the margin constraints also hold on each measured FRF of the stage
+(the design is on the model; each value is the worst over model, drawn plants and measurements),
+and ``measured_stability`` (``+1`` when the Nyquist criterion finds the loop stable on every
+measurement, else ``-1``) must hold. The measured loops are known at their measured points only:
+their margins are read there, and a constraint's slope stays the model's (the solver is steered
+by the model, the measurements decide feasibility); a modulus-margin limit keeps the Nyquist
+count from changing along the way.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
+from nanotune.analysis.measured import nyquist_stability
 from nanotune.config.schema import TargetsSpec
 from nanotune.kinds import draw_plants, plant_parameters, plant_with_values
 from nanotune.pipeline.curves import probe_frequencies
-from nanotune.pipeline.system import System, analyse, build_system, plant_variant
+from nanotune.pipeline.system import System, analyse, build_system, measured_system, plant_variant
 
 #: config key of each constraint -> the margin figure it bounds
 LIMITS = {"modulus_margin_min": "modulus_margin", "disk_margin_min": "disk_margin",
@@ -66,7 +77,12 @@ class ConstraintSet:
             self.specs = [plant_with_values(cfg.plant, d)
                           for d in draw_plants(cfg.plant, names, rt.spread, rt.samples, rt.seed)]
             self.variants = [plant_variant(system, spec) for spec in self.specs]
-        self.names = tuple(self.limits) + (("stability",) if self.variants else ())
+        self.measured = []
+        if targets.measured_frf is not None:
+            m = measured_system(system.config, targets.measured_frf)
+            self.measured = [m, *m.others]
+        self.names = (tuple(self.limits) + (("stability",) if self.variants else ())
+                      + (("measured_stability",) if self.measured else ()))
         lo, hi = probe_frequencies(system)
         self.probe_f = np.concatenate([lo, hi])
         self._k = lo.size
@@ -116,7 +132,22 @@ class ConstraintSet:
             out.append((v, close_loop(v.response, G_uy, G_ur, (), control=False), rho))
         return out
 
-    def figures(self, loop: np.ndarray, drawn: list[tuple], probes: list[np.ndarray] | None = None) -> dict:
+    def measured_loops(self, ctrl) -> list[tuple]:
+        """The controller on each measured FRF: ``(system, loop, stable)`` (empty without ``targets.measured_frf``)."""
+        out = []
+        for m in self.measured:
+            G_uy, G_ur = ctrl.freqresp(m.f_hz)
+            loop = close_loop(m.response, G_uy, G_ur, (), control=False).loop
+            verdict = nyquist_stability(m.f_hz, loop, m.sampled, ctrl.A, ctrl.Ts, self._f_end)["verdict"]
+            out.append((m, loop, verdict == "stable"))
+        return out
+
+    @property
+    def _f_end(self) -> float:
+        return float("inf") if self.system.sampled.continuous else self.system.config.f_nyquist_hz
+
+    def figures(self, loop: np.ndarray, drawn: list[tuple], probes: list[np.ndarray] | None = None,
+                measured: list[tuple] | None = None) -> dict:
         """Margin figures, worst over the nominal loop and every drawn plant; ``stability`` is ``1 - rho``.
 
         Parameters
@@ -127,21 +158,27 @@ class ConstraintSet:
             :meth:`drawn_loops` of the controller.
         probes : list of numpy.ndarray, optional
             :meth:`probe_loops` of the controller: the loops beyond the grid.
+        measured : list of tuple, optional
+            :meth:`measured_loops` of the controller.
 
         Returns
         -------
         dict
-            ``modulus_margin``, ``disk_margin``, ``phase_margin_deg``, ``gain_margin_db`` and, with drawn
-            plants, ``stability`` (``1 - max rho``).
+            ``modulus_margin``, ``disk_margin``, ``phase_margin_deg``, ``gain_margin_db``; with drawn
+            plants ``stability`` (``1 - max rho``); with measurements ``measured_stability`` (``+-1``).
         """
         probes = probes or []
         worst = metrics.margin_figures(*self._extended(loop, probes[0] if probes else None))
-        if not self.variants:
-            return worst
         for j, (_, cl, _) in enumerate(drawn):
             for k, val in metrics.margin_figures(*self._extended(cl.loop, probes[j + 1] if probes else None)).items():
                 worst[k] = min(worst[k], val)
-        worst["stability"] = 1.0 - max(rho for _, _, rho in drawn)
+        if self.variants:
+            worst["stability"] = 1.0 - max(rho for _, _, rho in drawn)
+        if self.measured:
+            for m, mloop, _ in measured or ():
+                for k, val in metrics.margin_figures(m.f_hz, mloop).items():
+                    worst[k] = min(worst[k], val)
+            worst["measured_stability"] = 1.0 if measured and all(ok for _, _, ok in measured) else -1.0
         return worst
 
     def residuals(self, figures: dict | None) -> np.ndarray:
@@ -151,6 +188,8 @@ class ConstraintSet:
         out = [(figures[k] - lim) / lim - AIM for k, lim in self.limits.items()]
         if self.variants:
             out.append(figures["stability"] * 100.0 - AIM)
+        if self.measured:
+            out.append(figures["measured_stability"] - AIM)
         return np.nan_to_num(np.array(out, dtype=float), nan=FAILED, neginf=FAILED, posinf=1e6)
 
     @staticmethod
@@ -212,6 +251,13 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
         rho = max(rho, a.spectral_radius)
         for k, v in (_limit_figures(a).items() if a.stable else ((k, float("nan")) for k in worst)):
             worst[k] = min(worst[k], v) if np.isfinite(v) else float("nan")
+    per_file = {}
+    for m in cs.measured:
+        a = analyse(m, ctrl)
+        per_file[Path(m.sampled.file).name] = {"stable": a.stable, "verdict": a.stability["verdict"],
+                                               **{k: v for k, v in _limit_figures(a).items()}}
+        for k, v in (_limit_figures(a).items() if a.stable else ((k, float("nan")) for k in worst)):
+            worst[k] = min(worst[k], v) if np.isfinite(v) else float("nan")
     for key, fig in LIMITS.items():
         lim = getattr(targets, key)
         if lim is not None:
@@ -220,4 +266,7 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
     if cs.specs:
         out.append({"name": "robust_stability", "value": rho, "limit": 1.0, "met": bool(rho < 1.0),
                     "samples": len(cs.specs)})
+    if cs.measured:
+        ok = all(d["stable"] for d in per_file.values())
+        out.append({"name": "measured_stability", "value": ok, "limit": True, "met": ok, "files": per_file})
     return out

@@ -273,7 +273,8 @@ class CostFunction:
             dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms, t_db, s_db)) if grad else None
             if self.constraints.active:
                 drawn = self.constraints.drawn_loops(ctrl, G_uy, G_ur)
-                mg = self.constraints.figures(cl.loop, drawn, self.constraints.probe_loops(ctrl))
+                mg = self.constraints.figures(cl.loop, drawn, self.constraints.probe_loops(ctrl),
+                                              self.constraints.measured_loops(ctrl))
                 gv = self.constraints.residuals(mg)
                 jac = None
                 if grad:
@@ -348,6 +349,8 @@ class CostFunction:
         if drawn:
             v = max(drawn, key=lambda d: d[2])[0]
             out = np.vstack([out, -100.0 * self._radius_rows(x, ctrl, [(v.sampled, v.plant_d)])])
+        if cs.measured:  # a verdict, not a smooth figure: no slope (the modulus margin keeps it)
+            out = np.vstack([out, np.zeros((1, x.size))])
         return out
 
     def _response_rows(self, x, ctrl, weights: list) -> np.ndarray:

@@ -9,7 +9,8 @@ This is the one place that chains plant -> design -> analysis -> budget.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import scipy.signal
@@ -24,12 +25,13 @@ from nanotune.analysis.loop import (
     closed_loop_poles,
     stability_radius,
 )
+from nanotune.analysis.measured import MeasuredPlant, beyond_band_notes, coarse_peaks, nyquist_stability
 from nanotune.analysis.rc_loop import repetitive_figures
 from nanotune.config.schema import Config
 from nanotune.deb.integrate import Budget, error_budget
 from nanotune.design.controller import DiscreteController
-from nanotune.errors import NanotuneError
-from nanotune.kinds import build_controller, build_plant, controller_kind, noise_sources
+from nanotune.errors import ConfigError, ModelError, NanotuneError
+from nanotune.kinds import build_controller, build_plant, controller_kind, noise_sources, plant_kind
 from nanotune.noise.sources import source_psd
 from nanotune.pipeline.aliasing import above_nyquist_budget
 from nanotune.pipeline.curves import FigureCurves, figure_curves, point_fn
@@ -94,8 +96,18 @@ class System:
         Source PSDs on the grid by name (unit^2/Hz).
     f1_hz, f2_hz : float
         rms band in Hz.
-    plant_d : StateSpace
-        ZOH-discretised plant with filters (for closed-loop poles).
+    plant_d : StateSpace or None
+        ZOH-discretised plant with filters (for closed-loop poles); ``None`` for a measured plant.
+    others : tuple of System
+        A measured plant of several files: the systems of the second and later files (this one is
+        the first's).
+    notes : dict
+        What the system could not give as asked (a measured plant's rms band clipped to the
+        measurement): figure name -> one line, copied into every analysis's notes.
+
+    A measured plant (``plant.kind: frd``) has ``sampled`` a
+    :class:`~nanotune.analysis.measured.MeasuredPlant`, ``f_hz`` its measured frequencies in the
+    grid's limits, and ``plant`` an empty model with its one output (what a controller needs to know).
     """
 
     config: Config
@@ -107,12 +119,19 @@ class System:
     psd: dict
     f1_hz: float
     f2_hz: float
-    plant_d: StateSpace = field(repr=False)
+    plant_d: StateSpace | None = field(repr=False)
+    others: tuple = ()
+    notes: dict = field(default_factory=dict)
 
     @property
     def Ts(self) -> float:
         """Sample time in s."""
         return self.config.sampling.Ts
+
+    @property
+    def measured(self) -> bool:
+        """The plant is a measured FRF (no model)."""
+        return isinstance(self.sampled, MeasuredPlant)
 
 
 def sampled_plant(cfg: Config, spec, plant: StateSpace | None = None) -> SampledPlant:
@@ -179,6 +198,8 @@ def build_system(cfg: Config, points: int | None = None) -> System:
     System
         Plant, grid and noise, evaluated once.
     """
+    if not plant_kind(cfg.plant).has_model:
+        return measured_system(cfg)
     plant = build_plant(cfg.plant)
     sp = sampled_plant(cfg, cfg.plant, plant)
     fN = cfg.f_nyquist_hz
@@ -193,6 +214,91 @@ def build_system(cfg: Config, points: int | None = None) -> System:
     periodic = cfg.analysis.domain == "hybrid"
     psd = {s.name: source_psd(s, f, cfg.sampling.Ts, periodic) for s in sources}
     return System(cfg, plant, sp, f, sp.response(f), sources, psd, f1, f2, sp.discrete())
+
+
+def require_model(system: System, what: str) -> None:
+    """Refuse a measured plant where a plant model is needed (a simulation, a tuning, a time-domain check).
+
+    Parameters
+    ----------
+    system : System
+        The system.
+    what : str
+        What needs the model, for the message (``"simulate"``, ...).
+
+    Raises
+    ------
+    ModelError
+        The plant is a measured FRF.
+    """
+    if system.measured:
+        raise ModelError(f"{what} needs a plant model and plant.kind {system.config.plant.kind} is a measured FRF: "
+                         "fit a model with `nanotune fit --model modal` (budget, compare and robust --frd run on "
+                         "the measurement itself)")
+
+
+#: a measured plant needs at least this many measured points inside the analysis grid's limits
+MIN_BAND_POINTS = 10
+
+
+def measured_system(cfg: Config, measurement=None) -> System:
+    """The system of a measured plant: its measured points in the grid's limits, one system per file.
+
+    Parameters
+    ----------
+    cfg : Config
+        Validated config with ``plant.kind: frd`` (its ``data`` read by the loader).
+    measurement : MeasurementSpec, optional
+        Other measurements of the stage instead of the plant (``targets.measured_frf``).
+
+    Returns
+    -------
+    System
+        The first file's system, the others in :attr:`System.others`.
+
+    Raises
+    ------
+    ConfigError
+        A file with fewer than :data:`MIN_BAND_POINTS` points inside the grid's limits.
+    """
+    fl = cfg.filters
+    spec = cfg.plant if measurement is None else measurement
+    mps = plant_kind("frd" if measurement is not None else cfg.plant).measurements(
+        spec, cfg.sampling.Ts, cfg.analysis.domain, fl.position.cutoff_hz if fl.position else None)
+    fN = cfg.f_nyquist_hz
+    g = cfg.analysis.grid
+    f_lo, f_hi = g.f_min_hz, g.f_max_hz or fN
+    if cfg.analysis.domain != "continuous":
+        f_hi = min(f_hi, fN)  # a sampled loop's response above Nyquist is an alias of one below
+    sources = noise_sources(cfg)
+    periodic = cfg.analysis.domain == "hybrid"
+    placeholder = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)),
+                             outputs=("x [m]",))
+    systems = []
+    for mp in mps:
+        sel = (mp.f_hz >= f_lo * (1 - 1e-12)) & (mp.f_hz <= f_hi * (1 + 1e-12))
+        f = mp.f_hz[sel]
+        if f.size < MIN_BAND_POINTS:
+            raise ConfigError(f"{f.size} of its {mp.f_hz.size} points lie inside the analysis grid's limits "
+                              f"[{f_lo:g}, {f_hi:g}] Hz: a measured plant needs at least {MIN_BAND_POINTS} there "
+                              "(analysis.grid.f_min_hz, f_max_hz)", mp.file)
+        mp = replace(mp, f_hz=f, H=mp.H[sel], std=None if mp.std is None else mp.std[sel])
+        f1 = max(cfg.analysis.f1_hz, float(f[0]))
+        f2 = min(cfg.analysis.f2_hz or fN, float(f[-1]))
+        notes = {}
+        if f1 > cfg.analysis.f1_hz * (1 + 1e-9) or f2 < (cfg.analysis.f2_hz or fN) * (1 - 1e-9):
+            notes["rms_band_hz"] = (f"the rms integrates over [{f1:.4g}, {f2:.4g}] Hz, where {Path(mp.file).name} "
+                                    f"was measured, not over the band asked for [{cfg.analysis.f1_hz:g}, "
+                                    f"{cfg.analysis.f2_hz or fN:g}] Hz")
+        coarse = coarse_peaks(f, mp.H, mp.std)
+        if coarse:
+            notes["resolution"] = ("the lines do not resolve the peak(s) at "
+                                   + ", ".join(f"{c['frequency_hz']:.4g} Hz ({c['points']} point(s) above half "
+                                               f"power, lines {c['spacing'] * 100:.2g} % apart)" for c in coarse)
+                                   + ": margins and peaks near them are optimistic (measure with finer lines there)")
+        psd = {s.name: source_psd(s, f, cfg.sampling.Ts, periodic) for s in sources}
+        systems.append(System(cfg, placeholder, mp, f, mp.response(f), sources, psd, f1, f2, None, (), notes))
+    return replace(systems[0], others=tuple(systems[1:]))
 
 
 @dataclass(frozen=True)
@@ -247,6 +353,12 @@ class Analysis:
     notes : dict
         Why a figure is undefined (``nan``, reported as ``null``): figure name -> reason
         (:func:`nanotune.analysis.metrics.figure_notes`).
+    stability : dict or None
+        A measured plant: how stability was decided (:func:`nanotune.analysis.measured.nyquist_stability`;
+        ``spectral_radius`` is then ``nan``).
+    measurements : dict or None
+        A measured plant of several files: each file's analysis by file name (this analysis's figures
+        are the worst over them).
     """
 
     name: str
@@ -270,6 +382,8 @@ class Analysis:
     above_nyquist_tail_m: float | None = None
     repetitive: dict | None = None
     notes: dict = field(default_factory=dict)
+    stability: dict | None = None
+    measurements: dict | None = None
 
     @property
     def error_kind(self) -> str:
@@ -320,6 +434,8 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     Analysis
         The results.
     """
+    if system.measured:
+        return _analyse_measured(system, ctrl, name)
     f = system.f_hz
     G_uy, G_ur = ctrl.freqresp(f)
     cl = close_loop(system.response, G_uy, G_ur)
@@ -341,13 +457,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     dm = metrics.disk_margin(fx, fc.loop, fL)
     mm = metrics.modulus_margin(fx, fc.loop, fL)
     notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg)
-    bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
-    if not system.sources:
-        notes["rms_m"] = "the config has no noise source (noise: [...]): there is no error budget"
-    elif not bud.rms_m["total"] > 0:
-        notes["rms_m"] = ("none of the noise sources reaches this loop's error (a state feedback measures the plant's "
-                          "states without noise): an rms of 0 would not be a result")
-    bud_c = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
+    bud, bud_c = _budgets(system, cl, notes)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
     above, tail = above_nyquist_budget(system, ctrl) if hybrid else (None, None)
     rc = None
@@ -358,6 +468,93 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
         rho = max(rho, rc.get("spectral_radius", rho))
     return Analysis(name, ctrl, stable, rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
                     system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc, notes)
+
+
+def _budgets(system: System, cl: ClosedLoop, notes: dict) -> tuple[Budget, Budget]:
+    """The actual and control error budgets, and the notes when there is none to speak of."""
+    bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
+    if not system.sources:
+        notes["rms_m"] = "the config has no noise source (noise: [...]): there is no error budget"
+    elif not bud.rms_m["total"] > 0:
+        notes["rms_m"] = ("none of the noise sources reaches this loop's error (a state feedback measures the plant's "
+                          "states without noise): an rms of 0 would not be a result")
+    notes.update(system.notes)
+    return bud, error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
+
+
+def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> Analysis:
+    """:func:`analyse` on a measured plant: on the measured points only, stability by the Nyquist criterion.
+
+    Nothing is evaluated between or beyond the measured points (no refinement, no probes, no budget
+    above the Nyquist frequency); a crossing the band cannot show is noted as unknown.
+    """
+    if ctrl.plugin is not None:
+        raise ModelError("a repetitive plug-in's stability needs a plant model (its delay line's roots), not a "
+                         "measured FRF: fit a model with `nanotune fit --model modal`")
+    f = system.f_hz
+    G_uy, G_ur = ctrl.freqresp(f)
+    cl = close_loop(system.response, G_uy, G_ur)
+    sampled = system.sampled.domain != "continuous"
+    stab = nyquist_stability(f, cl.loop, system.sampled, ctrl.A, ctrl.Ts,
+                             system.config.f_nyquist_hz if sampled else float("inf"))
+    stab["file"] = system.sampled.file
+    lf = metrics.loop_figures(f, cl.T, cl.S)
+    mg = metrics.margins(f, cl.loop)
+    noisy = []
+    if system.sampled.std is not None:  # a phase crossing where |L| is within the measurement's noise is none
+        loop_std = np.abs(G_uy[:, 0]) * system.sampled.std
+        noisy = [m for m in mg if m["type"] == "gain_margin"
+                 and abs(metrics.value_at(f, cl.loop, m["frequency_hz"])) < 2.0 * np.interp(m["frequency_hz"], f, loop_std)]
+        mg = [m for m in mg if m not in noisy]
+    notes = metrics.figure_notes(f, lf["t_db"], lf["s_db"], cl.loop, lf["f3db_hz"], lf["bandwidth_s_hz"], mg)
+    if noisy:
+        notes["margins"] = (f"{len(noisy)} phase crossing(s) where |L| is within two standard deviations of the "
+                            f"measurement's noise (from {noisy[0]['frequency_hz']:.4g} Hz) left out")
+    notes.update(beyond_band_notes(f, cl.loop, mg))
+    s1 = abs(metrics.value_at(f, cl.S, S_FREQ_HZ)) if f[0] <= S_FREQ_HZ <= f[-1] else float("nan")
+    if not np.isfinite(s1):
+        notes["s_1hz"] = f"1 Hz lies outside the measured band [{f[0]:.4g}, {f[-1]:.4g}] Hz"
+    bud, bud_c = _budgets(system, cl, notes)
+    stable = stab["verdict"] == "stable"
+    if not stable:
+        notes["stable"] = stab["reason"]
+    return Analysis(name, ctrl, stable, float("nan"), lf["f3db_hz"], lf["bandwidth_s_hz"], lf["t_peak_db"],
+                    lf["s_peak_db"], s1, mg, cl, bud, bud_c, metrics.disk_margin(f, cl.loop),
+                    metrics.modulus_margin(f, cl.loop), system.config.analysis.bandwidth, system.sampled.domain,
+                    None, None, None, notes, stab)
+
+
+#: how the worst case over measurements takes each figure: the smallest or the largest
+_WORST = {"f3db_hz": min, "bandwidth_s_hz": min, "t_peak_db": max, "s_peak_db": max, "s_1hz": max,
+          "modulus_margin": min}
+
+
+def worst_case(analyses: list[Analysis]) -> Analysis:
+    """The worst case over one controller's analyses on several measurements of a plant.
+
+    Each figure is the worst over the measurements (the smallest bandwidth and margin, the largest
+    peak), the margins are every measurement's crossings (each with its ``file``), the stability is
+    the worst verdict, and the loop curves and the budget are those of the measurement with the
+    largest total rms. Each measurement's own analysis is in :attr:`Analysis.measurements`.
+    """
+    if len(analyses) == 1:
+        return analyses[0]
+    files = [Path(a_.stability["file"]).name for a_ in analyses]
+    totals = np.nan_to_num([a_.budget.rms_m.get("total", 0.0) for a_ in analyses], nan=-1.0)
+    base = analyses[int(np.argmax(totals))]
+    upd = {k: fn(getattr(a_, k) for a_ in analyses) for k, fn in _WORST.items()}
+    upd = {k: (v if all(np.isfinite(getattr(a_, k)) for a_ in analyses) else float("nan")) for k, v in upd.items()}
+    margins = sorted(({**c, "file": fl} for a_, fl in zip(analyses, files, strict=True) for c in a_.margins),
+                     key=lambda c: c["frequency_hz"])
+    disk = min((a_.disk_margin for a_ in analyses), key=lambda d: d["alpha"])
+    order = {"unstable": 0, "unknown": 1, "stable": 2}
+    stab = min((a_.stability for a_ in analyses), key=lambda st: order[st["verdict"]])
+    notes = {}
+    for a_, fl in zip(analyses, files, strict=True):
+        for k, v in a_.notes.items():
+            notes[k] = f"{notes[k]}; {fl}: {v}" if k in notes else f"{fl}: {v}"
+    return replace(base, stable=all(a_.stable for a_ in analyses), margins=margins, disk_margin=disk,
+                   stability=stab, notes=notes, measurements=dict(zip(files, analyses, strict=True)), **upd)
 
 
 def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:
@@ -381,7 +578,7 @@ def analyse_config(system: System, names: list[str] | None = None) -> list[Analy
     for n in names:
         try:
             ctrl = build_controller(cfg.controllers[n], system.plant, system.Ts, system.sampled.continuous)
-            out.append(analyse(system, ctrl, n))
+            out.append(worst_case([analyse(s, ctrl, n) for s in (system, *system.others)]))
         except NanotuneError as exc:
             raise type(exc)(f"controllers.{n}: {exc}") from None
     return out

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 from nanotune.io.results import write_csv
 
 #: the keys of a controller's entry in ``budget.json`` (``repetitive`` and ``reason`` where they apply)
@@ -12,7 +14,11 @@ CONTROLLER_KEYS = ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_
                    "s_peak_db", "s_1hz", "rms_m", "rms_control_error_m", "margins", "disk_margin", "modulus_margin",
                    "phase_margin_deg", "gain_margin_db", "s_input_peak_db", "bandwidth_hz", "bandwidth_definition",
                    "error_kind", "rms_above_nyquist_m", "rms_above_nyquist_tail_m", "above_nyquist_band_hz", "notes",
-                   "repetitive", "reason")
+                   "repetitive", "reason", "stability", "measurements")
+
+#: the figures of each measurement in a controller's ``measurements`` (a measured plant of several files)
+MEASUREMENT_KEYS = ("stable", "f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "rms_m", "margins",
+                    "disk_margin", "modulus_margin", "phase_margin_deg", "gain_margin_db", "stability", "notes")
 
 
 def analysis_json(a) -> dict:
@@ -68,6 +74,11 @@ def analysis_json(a) -> dict:
         doc["rms_control_error_m"] = {k: None for k in (doc["rms_control_error_m"] or {})} | {"total": None}
     if a.repetitive is not None:  # the plug-in's criteria (10)/(15), stability with the delay, design values
         doc["repetitive"] = {k: v for k, v in a.repetitive.items() if k != "curves"}
+    if a.stability is not None:  # a measured plant: the Nyquist criterion's verdict, what it assumed
+        doc["stability"] = dict(a.stability)
+    if a.measurements is not None:  # several measurements: each one's figures (the above are the worst)
+        doc["measurements"] = {f: {k: v for k, v in analysis_json(m).items() if k in MEASUREMENT_KEYS}
+                               for f, m in a.measurements.items()}
     if not a.stable:
         # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason
         for k in ("f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "disk_margin",
@@ -78,8 +89,16 @@ def analysis_json(a) -> dict:
         doc["rms_above_nyquist_m"] = None
         doc["rms_above_nyquist_tail_m"] = None
         doc["margins"] = []
-        doc["reason"] = f"closed loop unstable (spectral radius {a.spectral_radius:.6f})"
+        doc["reason"] = unstable_reason(a)
     return doc
+
+
+def unstable_reason(a) -> str:
+    """Why an analysis is not stable, in one line (its spectral radius, or the Nyquist verdict on a measurement)."""
+    if a.stability is not None:
+        v = a.stability["verdict"]
+        return f"closed loop {'stability UNKNOWN' if v == 'unknown' else 'UNSTABLE'} (Nyquist): {a.stability['reason']}"
+    return f"closed loop unstable (spectral radius {a.spectral_radius:.6f})"
 
 
 def budget_json(analyses, system) -> dict:
@@ -117,9 +136,13 @@ def write_budget_csv(path: Path, analyses) -> None:
         Results per controller (sharing one grid).
     """
     cols = ["frequency_hz"]
-    data = [analyses[0].budget.f_hz]
+    f = analyses[0].budget.f_hz
+    data = [f]
     for a in analyses:
+        fa = a.budget.f_hz
+        same = fa.shape == f.shape and np.allclose(fa, f, rtol=1e-12)
         for name, c in a.budget.cumulative.items():
             cols.append(f"{a.name}.{name}")
-            data.append(c)
+            # measured plants of several files: a controller's worst file may have other frequencies
+            data.append(c if same else np.interp(f, fa, c))
     write_csv(path, cols, ([f"{v:.8e}" for v in row] for row in zip(*data, strict=True)))

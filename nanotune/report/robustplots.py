@@ -1,4 +1,4 @@
-"""Histograms of a Monte-Carlo robustness run."""
+"""Histograms of a Monte-Carlo robustness run, and a controller on several measured FRFs."""
 
 from __future__ import annotations
 
@@ -38,4 +38,35 @@ def plot_histograms(r) -> Figure:
     axes[0].set_ylabel("samples")
     fig.suptitle(f"{r.controller}: ±{r.spread * 100:g} % on {len(r.parameters)} parameters, "
                  f"{r.samples} samples, stable {r.stable_fraction * 100:.1f} %")
+    return fig
+
+
+def plot_measured(r) -> Figure:
+    """The loop gain and the sensitivity of one controller on each measured FRF, overlaid.
+
+    Parameters
+    ----------
+    r : MeasuredComparison
+        ``robust --frd``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``|L|`` (dB) and ``|S|`` (dB) against frequency (Hz), one line per measurement.
+    """
+    fig, (a1, a2) = subplots(1, 2, figsize=(12, 4))
+    for f, a in r.analyses.items():
+        x = a.loop.f_hz
+        style = "-" if a.stable else ":"
+        a1.semilogx(x, 20 * np.log10(np.maximum(np.abs(a.loop.loop), 1e-300)), style, label=f)
+        a2.semilogx(x, 20 * np.log10(np.maximum(np.abs(a.loop.S), 1e-300)), style, label=f)
+    a1.axhline(0.0, color="0.5", lw=0.8)
+    a1.set_ylabel("|L| [dB] (loop broken at the plant input)")
+    a2.set_ylabel("|S| [dB]")
+    for ax in (a1, a2):
+        ax.set_xlabel("frequency [Hz]")
+        ax.grid(True, which="both", alpha=0.3)
+    a1.legend(fontsize=7)
+    fig.suptitle(f"{r.controller} on {len(r.analyses)} measured FRF(s): stable on {r.stable_fraction * 100:.0f} % "
+                 "(dotted: not stable or unknown)")
     return fig

@@ -31,7 +31,9 @@ def budget_table(analyses, source_names: list[str]) -> Table:
     for a in analyses:
         r = a.budget.rms_m
         if not a.stable:  # the figures of an unstable loop are not results
-            t.add_row(escape(a.name), "[red]NO[/red]", *["—"] * (4 + len(source_names) + 1))
+            unknown = a.stability is not None and a.stability["verdict"] == "unknown"
+            t.add_row(escape(a.name), "[yellow]unknown[/yellow]" if unknown else "[red]NO[/red]",
+                      *["—"] * (4 + len(source_names) + 1))
             continue
         none = "rms_m" in a.notes  # no source reaches this loop: no rms, not 0 nm
         t.add_row(escape(a.name), "yes", _fmt(a.f3db_hz, ".1f"), _fmt(a.t_peak_db, ".2f"), _fmt(a.s_peak_db, ".2f"),
@@ -54,12 +56,14 @@ def margins_table(analyses) -> Table:
         The table.
     """
     t = Table(title="Margins at every crossing (loop broken at the plant input)")
-    for col in ("controller", "type", "frequency [Hz]", "margin"):
+    files = any("file" in m for a in analyses for m in a.margins)  # several measurements of a measured plant
+    for col in ("controller", *(("measurement",) if files else ()), "type", "frequency [Hz]", "margin"):
         t.add_column(escape(col))
     for a in analyses:
         for m in a.margins:
             val = f"{m['margin_deg']:.1f} deg" if m["type"] == "phase_margin" else f"{m['margin_db']:.2f} dB"
-            t.add_row(escape(a.name), m["type"].replace("_", " "), f"{m['frequency_hz']:.1f}", val)
+            t.add_row(escape(a.name), *((escape(m.get("file", "")),) if files else ()), m["type"].replace("_", " "),
+                      f"{m['frequency_hz']:.1f}", val)
     return t
 
 
@@ -116,6 +120,34 @@ def robust_table(r) -> Table:
                        ("rms_m_total", "rms [nm]", 1e9)):
         q = r.percentiles[k]
         t.add_row(escape(lab), *[_fmt(q[p], ".4g", sc) for p in ("p5", "p50", "p95")])
+    return t
+
+
+def measured_table(r) -> Table:
+    """One controller on the model and on each measured FRF, side by side (``robust --frd``).
+
+    Parameters
+    ----------
+    r : MeasuredComparison
+        The comparison.
+
+    Returns
+    -------
+    rich.table.Table
+        A row per figure, a column per plant.
+    """
+    cols = ([("model", r.nominal)] if r.nominal is not None else []) + list(r.measured.items())
+    t = Table(title=f"{escape(r.controller)} on {len(r.measured)} measured FRF(s) — stable on "
+                    f"{r.stable_fraction * 100:.0f} %")
+    t.add_column("figure")
+    for name, _ in cols:
+        t.add_column(escape(name), justify="right")
+    t.add_row("stable", *[("yes" if x["stable"] else f"NO ({x['verdict']})") for _, x in cols])
+    for k, lab, fmt, sc in (("f3db_hz", "f3dB [Hz]", ".1f", 1), ("t_peak_db", "‖T‖∞ [dB]", ".2f", 1),
+                            ("s_peak_db", "‖S‖∞ [dB]", ".2f", 1), ("modulus_margin", "modulus margin", ".3f", 1),
+                            ("disk_margin", "disk margin α", ".3f", 1), ("phase_margin_deg", "PM min [deg]", ".1f", 1),
+                            ("gain_margin_db", "GM min [dB]", ".2f", 1), ("rms_m_total", "rms [nm]", ".3f", 1e9)):
+        t.add_row(escape(lab), *[_fmt(x.get(k), fmt, sc) for _, x in cols])
     return t
 
 

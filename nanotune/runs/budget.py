@@ -7,7 +7,7 @@ from pathlib import Path
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.pipeline.system import analyse_config, build_system
 from nanotune.report import plots
-from nanotune.report.budgetdocs import budget_json, write_budget_csv
+from nanotune.report.budgetdocs import budget_json, unstable_reason, write_budget_csv
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import BudgetData, Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import BudgetOptions
@@ -184,8 +184,24 @@ def noise_warnings(analyses) -> list[str]:
     return out
 
 
+def measured_notes(analyses) -> list[str]:
+    """A line per controller on a measured plant: how stability was decided, and what the band could not show."""
+    out = []
+    for a in analyses:
+        if a.stability is None or not a.stable:
+            continue
+        st = a.stability
+        out.append(f"note: {a.name}: stable by the Nyquist criterion on the measured FRF over "
+                   f"[{st['band_hz'][0]:.4g}, {st['band_hz'][1]:.4g}] Hz ({st['open_loop_unstable']} open-loop "
+                   f"unstable pole(s), {st['integrators']} integrator(s))")
+        out += [f"note: {a.name}: {k}: {a.notes[k]}" for k in ("phase_margin_deg", "rms_band_hz") if k in a.notes
+                and ("unknown" in a.notes[k] or k == "rms_band_hz")]
+    coarse = {a.notes["resolution"] for a in analyses if "resolution" in a.notes}
+    return out + [f"warning: {c}" for c in sorted(coarse)]
+
+
 def budget_warnings(analyses) -> list[str]:
     """Lines for unstable controllers (their figures are not results), small margins and content above Nyquist."""
-    return ([f"{a.name}: closed loop UNSTABLE (spectral radius {a.spectral_radius:.6f}): its figures are null"
-             for a in analyses if not a.stable] + margin_warnings(analyses) + above_nyquist_warnings(analyses)
+    return ([f"{a.name}: {unstable_reason(a)}: its figures are null" for a in analyses if not a.stable]
+            + measured_notes(analyses) + margin_warnings(analyses) + above_nyquist_warnings(analyses)
             + repetitive_notes(analyses) + noise_warnings(analyses))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from nanotune.errors import ConfigError
-from nanotune.kinds import build_plant, controller_kind
+from nanotune.kinds import build_plant, controller_kind, plant_kind
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import delay_samples
 from nanotune.plant.structure import PlantDescription, describe
@@ -25,6 +25,38 @@ def describe_config(loaded) -> PlantDescription:
         See :func:`nanotune.plant.structure.describe`.
     """
     return describe(build_plant(loaded.config.plant))
+
+
+def measured_description(loaded) -> list[dict] | None:
+    """A measured plant's files as the analysis reads them (``None`` for a plant with a model).
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+
+    Returns
+    -------
+    list of dict or None
+        Per file: ``file``, ``points``, ``band_hz``, ``measured``, ``integrators`` (declared, or
+        estimated from the lowest half decade with ``integrators: auto``), ``open_loop_unstable``,
+        ``gain_range`` (smallest and largest ``|H|``, m/V) and ``coherence_min`` (if measured).
+    """
+    cfg = loaded.config
+    kind = plant_kind(cfg.plant)
+    if kind.has_model:
+        return None
+    out = []
+    mps = kind.measurements(cfg.plant, cfg.sampling.Ts, cfg.analysis.domain, None)
+    for mp, d in zip(mps, cfg.plant.data, strict=True):
+        coh = [c for c in (d.coherence or ()) if np.isfinite(c)]
+        out.append({"file": mp.file, "points": int(mp.f_hz.size), "band_hz": [float(mp.f_hz[0]), float(mp.f_hz[-1])],
+                    "measured": mp.measured, "integrators": mp.integrators,
+                    "integrators_from": "declared" if cfg.plant.integrators != "auto" else "estimated",
+                    "open_loop_unstable": mp.unstable,
+                    "gain_range": [float(np.min(np.abs(mp.H))), float(np.max(np.abs(mp.H)))],
+                    "coherence_min": min(coh) if coh else None})
+    return out
 
 
 def bryson_weights(loaded, max_values: dict, controller: str | None = None) -> tuple[str, dict]:

@@ -20,6 +20,13 @@ from nanotune.runs.common import Outcome, Progress, select_controllers, write_do
 from nanotune.runs.options import ExportOptions
 
 
+def _radius_text(res: dict) -> str:
+    """The stability part of a check line: the float export's spectral radius, or the Nyquist verdict."""
+    if res["spectral_radius_float"] is None:
+        return f"Nyquist on the measured FRF: {'stable' if res['stable_float'] else 'not stable'}"
+    return f"spectral radius {res['spectral_radius_float']:.6f}"
+
+
 def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
     """Run ``export`` into a folder: per controller ``NAME/controller.json``, ``NAME.h``, ``NAME.c``, ``controller.mat``.
 
@@ -80,7 +87,7 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
             if not res["ok_float"]:
                 failed = True
                 msgs.append(f"UNMET {name}: the float export is {'unstable' if not res['stable_float'] else 'off'} "
-                            f"(spectral radius {res['spectral_radius_float']:.6f}, max rel. error "
+                            f"({_radius_text(res)}, max rel. error "
                             f"{res['max_rel_err_float']:.2e} > {FLOAT_TOL:g})")
         docs[name] = entry
         if progress:

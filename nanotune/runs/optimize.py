@@ -14,7 +14,7 @@ from nanotune.optimize.generic import find_params
 from nanotune.optimize.outputs import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.solver import best_of, run_multistart
 from nanotune.pipeline.portable import portable_data
-from nanotune.pipeline.system import analyse, build_system
+from nanotune.pipeline.system import analyse, build_system, require_model
 from nanotune.report import plots
 from nanotune.report.figures import save_figure
 from nanotune.runs.budget import margin_warnings, write_budget_files
@@ -79,6 +79,7 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     cfg = loaded.config
     name = pick_controller(cfg, options.controller, loaded.file)
     system = build_system(cfg)
+    require_model(system, "optimize")
     try:
         cf = CostFunction(system, cfg.controllers[name], name=name)
     except ConfigError as exc:

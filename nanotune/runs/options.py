@@ -106,6 +106,11 @@ class RobustOptions(Options):
                                                     "default: $DASK_SCHEDULER_ADDRESS; the local pool if unset)")
     min_stable: Annotated[float, Field(ge=0, le=1)] = Field(
         0.95, description="below this stable fraction the run fails (exit 1)")
+    frd: tuple[str, ...] | None = Field(None, description="measured FRF files of the stage: the nominal controller "
+                                                          "on each, side by side (instead of drawn plants)")
+    frd_measured: Literal["sampled", "continuous"] = Field(
+        "sampled", description="what the --frd files contain: sampled (hold, delays and filters inside) or "
+                               "continuous (an analyser's FRF of the analogue plant)")
 
 
 class ExportOptions(Options):

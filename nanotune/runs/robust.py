@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-from nanotune.config.schema import RobustSpec
-from nanotune.errors import ConfigError, ModelError
+from nanotune.config.resolve import read_measurements
+from nanotune.config.schema import MeasurementSpec, RobustSpec
+from nanotune.errors import ConfigError, ModelError, NanotuneError
 from nanotune.io.results import write_csv
-from nanotune.kinds import plant_parameters
+from nanotune.kinds import build_controller, plant_parameters
+from nanotune.pipeline.system import analyse, build_system, measured_system
 from nanotune.report.figures import save_figure
-from nanotune.report.robustplots import plot_histograms
+from nanotune.report.robustplots import plot_histograms, plot_measured
 from nanotune.robust.montecarlo import FIGURES, monte_carlo
 from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
 from nanotune.runs.options import RobustOptions
@@ -39,6 +42,87 @@ def write_samples_csv(path: Path, r) -> None:
     write_csv(path, header, rows)
 
 
+#: the figures of each measurement in ``robust --frd`` (``robust.json`` ``measured``, ``robust_measured.csv``)
+MEASURED_FIGURES = ("f3db_hz", "t_peak_db", "s_peak_db", "s_1hz", "rms_m_total", "modulus_margin", "disk_margin",
+                    "phase_margin_deg", "gain_margin_db")
+
+
+@dataclass(frozen=True)
+class MeasuredComparison:
+    """``robust --frd``: the nominal controller on the model (if any) and on each measured FRF.
+
+    Attributes
+    ----------
+    controller : str
+        The controller.
+    nominal : dict or None
+        Its figures on the config's plant (``None`` when that is itself a measurement).
+    measured : dict
+        File name -> its figures (:data:`MEASURED_FIGURES`, ``stable`` and ``verdict``).
+    analyses : dict
+        File name -> :class:`~nanotune.pipeline.system.Analysis` (for the figure).
+    """
+
+    controller: str
+    nominal: dict | None
+    measured: dict
+    analyses: dict
+
+    @property
+    def stable_fraction(self) -> float:
+        """Fraction of the measurements on which the loop is stable."""
+        return sum(m["stable"] for m in self.measured.values()) / len(self.measured)
+
+
+def figures_of(a) -> dict:
+    """``stable``, ``verdict`` (Nyquist on a measurement, else from the poles) and :data:`MEASURED_FIGURES` of an analysis."""
+    mf = a.margin_figures
+    out = {"stable": a.stable,
+           "verdict": a.stability["verdict"] if a.stability else ("stable" if a.stable else "unstable"),
+           "f3db_hz": a.f3db_hz, "t_peak_db": a.t_peak_db, "s_peak_db": a.s_peak_db, "s_1hz": a.s_1hz,
+           "rms_m_total": None if "rms_m" in a.notes else a.budget.rms_m["total"], **mf}
+    if not a.stable:  # an unstable (or unknown) loop's figures are not results
+        out.update({k: None for k in MEASURED_FIGURES})
+    return out
+
+
+def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
+    """``robust --frd``: the nominal controller on each measured FRF (and on the model), side by side."""
+    cfg = loaded.config
+    name = select_one(cfg, options.controller, loaded.file)
+    data = read_measurements(list(options.frd), Path.cwd(), "--frd")
+    spec = MeasurementSpec(files=tuple(d["file"] for d in data), measured=options.frd_measured, data=data)
+    try:
+        system = build_system(cfg)
+        ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts, system.sampled.continuous)
+        nominal = None if system.measured else figures_of(analyse(system, ctrl, name))
+        m = measured_system(cfg, spec)
+        analyses = {Path(s.sampled.file).name: analyse(s, ctrl, name) for s in (m, *m.others)}
+    except ConfigError:
+        raise
+    except NanotuneError as exc:
+        raise type(exc)(f"{loaded.file}: {exc}") from None
+    r = MeasuredComparison(name, nominal, {f: figures_of(a) for f, a in analyses.items()}, analyses)
+    doc = write_document(folder, "robust.json", {
+        "controller": name, "mode": "measured", "samples": len(analyses), "samples_requested": len(analyses),
+        "spread": None, "seed": None, "parameters": [], "stable_fraction": r.stable_fraction,
+        "nominal": nominal, "measured": r.measured, "measured_contains": options.frd_measured,
+        "stability": {f: a.stability for f, a in analyses.items()}, "interrupted": False})
+    header = ["file", "stable", "verdict", *MEASURED_FIGURES]
+    rows = [["model" if f is None else f, str(x["stable"]).lower(), x["verdict"]]
+            + ["" if x.get(k) is None else f"{x[k]:.8g}" for k in MEASURED_FIGURES]
+            for f, x in ([(None, nominal)] if nominal else []) + list(r.measured.items())]
+    write_csv(folder / "robust_measured.csv", header, rows)
+    write_provenance(folder, loaded, "robust", resolved=False)
+    save_figure(plot_measured(r), folder / "robust_measured.png")
+    if r.stable_fraction < options.min_stable:
+        bad = ", ".join(f for f, x in r.measured.items() if not x["stable"])
+        return Outcome("robust", doc, "failed", (f"UNMET stable on {r.stable_fraction * 100:.0f} % of the "
+                                                 f"measurements < {options.min_stable * 100:g} % (--min-stable): "
+                                                 f"not stable on {bad}",), r)
+    return Outcome("robust", doc, "ok", (), r)
+
+
 def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
     """Run ``robust`` into a folder: ``robust.json``, ``robust_samples.csv``, ``robust_histograms.png``.
 
@@ -56,8 +140,12 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     Returns
     -------
     Outcome
-        ``doc`` is ``robust.json``; ``result`` the :class:`~nanotune.robust.montecarlo.RobustResult`.
+        ``doc`` is ``robust.json``; ``result`` the :class:`~nanotune.robust.montecarlo.RobustResult`, or
+        with ``options.frd`` a :class:`MeasuredComparison` (``robust_measured.csv`` and
+        ``robust_measured.png`` instead of the samples and histograms).
     """
+    if options.frd:
+        return _measured_into(loaded, options, folder)
     cfg = loaded.config
     rs = cfg.robust or RobustSpec()
     name = select_one(cfg, options.controller, loaded.file)

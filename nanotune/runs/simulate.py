@@ -7,7 +7,7 @@ from pathlib import Path
 
 from nanotune.errors import ConfigError
 from nanotune.kinds import build_controller
-from nanotune.pipeline.system import analyse, build_system
+from nanotune.pipeline.system import analyse, build_system, require_model
 from nanotune.report import simplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
@@ -82,6 +82,7 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     notes: list[str] = []
     names = select_controllers(cfg, options.controller, loaded.file, notes)
     system = build_system(cfg)
+    require_model(system, "simulate")
     _check(loaded, system, options)
     sp = sim_plant(system.sampled)
     V_s = cfg.plant.V_s if cfg.plant.V_s is not None else float("inf")

@@ -12,7 +12,7 @@ from nanotune.design.repetitive import butterworth, optimal_delta, rc_filters
 from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
 from nanotune.kinds import build_controller, controller_kind, repetitive_design
-from nanotune.pipeline.system import build_system
+from nanotune.pipeline.system import build_system, require_model
 from nanotune.report import trackplots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
@@ -77,6 +77,7 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     notes: list[str] = []
     names = select_controllers(cfg, options.controller, loaded.file, notes)
     system = build_system(cfg)
+    require_model(system, "simulate --reference")
     if system.plant.Ts is not None:
         raise ConfigError("the tracking simulation needs a continuous plant model", loaded.file, "plant.Ts")
     table = None

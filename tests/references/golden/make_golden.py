@@ -1,12 +1,14 @@
 """Regenerate the golden budget figures of every shipped config (a CHANGE DETECTOR, not evidence of correctness).
 
-Run from the repository root: ``python tests/references/golden/make_golden.py``. It writes
+Run from the repository root: ``python tests/references/golden/make_golden.py [STEM ...]`` (only the
+named configs, e.g. ``measured_stage``; default all). It writes
 ``<config stem>.json`` beside this script with each controller's headline figures from
 ``nanotune budget`` at the config's own grid. Regenerate only on purpose, with the reason in the
 commit message; ``tests/test_golden.py`` compares a fresh run with these at 1e-6 relative.
 """
 
 import json
+import sys
 from pathlib import Path
 
 from nanotune.config import load_config
@@ -26,7 +28,10 @@ def figures(config: Path, names: list[str] | None = None) -> dict:
 
 
 def main() -> None:
+    only = set(sys.argv[1:])
     for config in sorted((ROOT / "configs").glob("*.yaml")):
+        if only and config.stem not in only:
+            continue
         out = HERE / f"{config.stem}.json"
         out.write_text(json.dumps(figures(config), indent=2, sort_keys=True) + "\n", encoding="utf-8")
         print(f"wrote {out.relative_to(ROOT)}")
