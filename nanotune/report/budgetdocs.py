@@ -93,12 +93,17 @@ def analysis_json(a) -> dict:
     return doc
 
 
-def unstable_reason(a) -> str:
-    """Why an analysis is not stable, in one line (its spectral radius, or the Nyquist verdict on a measurement)."""
+def unstable_reason(a, loud: bool = False) -> str:
+    """Why an analysis is not stable, in one line (its spectral radius, or the Nyquist verdict on a measurement).
+
+    ``loud`` writes the verdict in capitals, as the terminal's warnings do (``budget.json`` keeps it lower case).
+    """
+    unstable = "UNSTABLE" if loud else "unstable"
     if a.stability is not None:
         v = a.stability["verdict"]
-        return f"closed loop {'stability UNKNOWN' if v == 'unknown' else 'UNSTABLE'} (Nyquist): {a.stability['reason']}"
-    return f"closed loop unstable (spectral radius {a.spectral_radius:.6f})"
+        return (f"closed loop {'stability UNKNOWN' if v == 'unknown' else unstable} (Nyquist): "
+                f"{a.stability['reason']}")
+    return f"closed loop {unstable} (spectral radius {a.spectral_radius:.6f})"
 
 
 def budget_json(analyses, system) -> dict:

@@ -202,6 +202,6 @@ def measured_notes(analyses) -> list[str]:
 
 def budget_warnings(analyses) -> list[str]:
     """Lines for unstable controllers (their figures are not results), small margins and content above Nyquist."""
-    return ([f"{a.name}: {unstable_reason(a)}: its figures are null" for a in analyses if not a.stable]
+    return ([f"{a.name}: {unstable_reason(a, loud=True)}: its figures are null" for a in analyses if not a.stable]
             + measured_notes(analyses) + margin_warnings(analyses) + above_nyquist_warnings(analyses)
             + repetitive_notes(analyses) + noise_warnings(analyses))
