@@ -88,25 +88,49 @@ def optimize(
 def fit(
     config: ConfigArg,
     current: Annotated[Optional[Path], typer.Option("--current", help="FRF CSV of u_pwm -> i_vca (A/V).")] = None,
-    position: Annotated[Optional[Path], typer.Option("--position", help="FRF CSV of u_pwm -> x (m/V).")] = None,
+    position: Annotated[Optional[list[Path]], typer.Option(
+        "--position", help="FRF CSV of u -> x (m/V); repeatable for modal: several FRFs of one stage share the "
+                           "poles.")] = None,
     model: Annotated[Optional[str], flag(FitOptions, "model")] = None,
+    modes: Annotated[str, typer.Option("--modes", help="modal: the number of modes, or auto (1 to 8 by the lowest "
+                                                       "BIC).")] = "auto",
+    rigid_body: Annotated[Optional[bool], typer.Option("--rigid-body/--no-rigid-body", help="modal: a rigid-body "
+                                                       "term (default: from the FRF's low-frequency slope).")] = None,
+    lag: Annotated[Optional[bool], typer.Option("--lag/--no-lag", help="modal: an actuator lag, a fitted "
+                                                "first-order pole (default: with and without, the lower BIC kept)")
+                   ] = None,
+    poles: Annotated[Optional[int], flag(FitOptions, "poles")] = None,
+    zeros: Annotated[Optional[int], flag(FitOptions, "zeros")] = None,
+    measured: Annotated[Optional[str], flag(FitOptions, "measured")] = None,
     starts: Annotated[int, flag(FitOptions, "starts")] = default(FitOptions, "starts"),
     seed: SeedOpt = 0,
     strict: Annotated[bool, flag(FitOptions, "strict")] = default(FitOptions, "strict"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_fit/") = None,
 ) -> None:
-    """Identify amplifier and VCA parameters from measured FRF CSVs."""
-    from nanotune.report.terminal import fit_table
+    """Identify a model from measured FRF CSVs: the voice coil's parameters, or a modal or rational model of any stage."""
+    from nanotune.report.terminal import fit_table, modal_candidates_table
 
-    opts = make_options("fit", current=str(current) if current else None, position=str(position) if position else None,
-                        model=model, starts=starts, seed=seed, strict=strict)
+    opts = make_options("fit", current=str(current) if current else None,
+                        position=tuple(str(q) for q in position) if position else None, model=model,
+                        modes=modes if modes == "auto" else _int_option(modes, "--modes"), rigid_body=rigid_body,
+                        lag=lag, poles=poles, zeros=zeros, measured=measured, starts=starts, seed=seed, strict=strict)
     outcome, dest = _run("fit", config, set_, out, opts)
     for m, r in outcome.result.items():
         console.print(fit_table(r, m))
+    if outcome.doc.get("candidates"):
+        console.print(modal_candidates_table(outcome.doc["candidates"]))
     if outcome.status == "failed":
         console.print("--strict: identifiability warnings", style="red")
     _finish(outcome, dest)
+
+
+def _int_option(text: str, flag_name: str) -> int:
+    """A whole-number option given as text (``--modes 3``): one line and exit 2 otherwise."""
+    try:
+        return int(text)
+    except ValueError:
+        raise ConfigError(f"expected a whole number or auto (got {text!r})", flag_name) from None
 
 
 @app.command()

@@ -52,7 +52,9 @@ class FitSpec(Spec):
     parameters: dict[str, FitParamSpec] = Field(default_factory=dict, description="plant parameters to fit")
     residual: Literal["log", "relative", "absolute"] = Field(
         "log", description="log (log-magnitude and phase error), relative or absolute")
-    weighting: Literal["none", "coherence"] = Field("none", description="none, or coherence (needs that column)")
+    weighting: Literal["none", "coherence", "noise", "auto"] = Field(
+        "none", description="none, coherence (needs that column), noise (|H|/std: needs a std column) or auto "
+                            "(noise, else coherence, else none; the modal and rational fits' default)")
     emphasis: Literal["log", "none"] = Field(
         "log", description="log: weight points by sqrt(delta log f) so that dense linear grids do not dominate")
     delay: DelaySpec | None = Field(None, description="an optional fitted delay")

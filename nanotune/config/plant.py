@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-from nanotune.config.base import NonNegativeFloat, PathError, PositiveFloat, Real, Spec
+from nanotune.config.base import NonNegativeFloat, PathError, PositiveFloat, Real, Spec, _number
 
 #: per-side output-filter component -> its one-sided equivalent (Pechgraber et al., Sec. II;
 #: the conversion factors live in :mod:`nanotune.plant.vca`)
@@ -245,6 +245,81 @@ class StateSpacePlantSpec(Spec):
         return len(self.A)
 
 
+class ModeSpec(Spec):
+    """One mode of a ``modal`` plant."""
+
+    f_hz: PositiveFloat = Field(description="natural frequency, Hz")
+    zeta: Annotated[float, BeforeValidator(_number), Field(gt=0, le=5)] = Field(description="damping ratio, 1")
+    gain: Real = Field(description="static compliance g (m per input unit, signed): the mode adds g w^2/(s^2 + "
+                                   "2 zeta w s + w^2)")
+
+    @model_validator(mode="after")
+    def _nonzero(self) -> ModeSpec:
+        if self.gain == 0:
+            raise PathError("gain", "a mode of zero gain is not in the response: leave it out")
+        return self
+
+
+class RigidBodySpec(Spec):
+    """The rigid-body term ``g_r / s^2`` of a ``modal`` plant."""
+
+    gain: Real = Field(description="acceleration per input, m/(V s^2) (signed)")
+
+    @model_validator(mode="after")
+    def _nonzero(self) -> RigidBodySpec:
+        if self.gain == 0:
+            raise PathError("gain", "a zero rigid-body gain: give rigid_body: null instead")
+        return self
+
+
+#: at most this many modes in a modal plant
+MAX_MODES = 40
+
+
+class ModalPlantSpec(Spec):
+    """``plant.kind: modal`` -- a stage as engineers describe it: its modes, a rigid body, a delay.
+
+    ``P(s) = e^{-s delay_s} L(s) (rigid/s^2 + sum_i gain_i w_i^2/(s^2 + 2 zeta_i w_i s + w_i^2) +
+    feedthrough)`` with the optional actuator lag ``L(s) = w_a/(s + w_a)``, ``w_a = 2 pi lag_hz``.
+    Its states are each mode's displacement (m) and velocity (m/s) -- the rigid body's first, the
+    lagged input (V) last -- as ``nanotune describe`` lists them, so that weights name what they
+    weigh. ``nanotune fit --model modal`` writes one.
+    """
+
+    kind: Literal["modal"]
+    modes: tuple[ModeSpec, ...] = Field((), max_length=MAX_MODES, description="the modes (f_hz, zeta, gain)")
+    rigid_body: RigidBodySpec | None = Field(None, description="a rigid-body term rigid/s^2 (null: none)")
+    feedthrough: Real = Field(0.0, description="a direct term, m per input unit")
+    lag_hz: PositiveFloat | None = Field(None, description="an actuator lag w_a/(s + w_a), its cut-off in Hz")
+    delay_s: NonNegativeFloat = Field(0.0, description="input delay, s")
+    V_s: PositiveFloat | None = Field(None, description="actuator limit, in the plant's input unit (V)")
+
+    @model_validator(mode="after")
+    def _something(self) -> ModalPlantSpec:
+        if not self.modes and self.rigid_body is None:
+            raise PathError("modes", "a modal plant needs at least one mode or a rigid body")
+        return self
+
+    def values(self) -> dict:
+        """The physical parameters a robustness check varies: each mode's ``f_hz``, ``zeta``, ``gain`` and the rigid gain."""
+        out = {}
+        for i, m in enumerate(self.modes, 1):
+            out.update({f"mode{i}.f_hz": m.f_hz, f"mode{i}.zeta": m.zeta, f"mode{i}.gain": m.gain})
+        if self.rigid_body is not None:
+            out["rigid.gain"] = self.rigid_body.gain
+        return out
+
+    @property
+    def n_outputs(self) -> int:
+        """Measured outputs (the position)."""
+        return 1
+
+    @property
+    def n_states(self) -> int:
+        """Two per mode and for the rigid body, one for the lag."""
+        return 2 * len(self.modes) + (2 if self.rigid_body is not None else 0) + (1 if self.lag_hz else 0)
+
+
 class FrdDataSpec(Spec):
     """One measured FRF, filled in by the loader from its file: frequencies (Hz) and the complex response."""
 
@@ -326,7 +401,7 @@ class FrdPlantSpec(MeasurementSpec):
 
 #: the spec class of each plant kind; the ``plant`` union of :class:`~nanotune.config.model.Config` is built from
 #: it (:func:`nanotune.config.model.register_plant_spec` adds a kind and rebuilds the union)
-PLANT_SPECS: list[type] = [VcaStageSpec, TransferFunctionPlantSpec, StateSpacePlantSpec, FrdPlantSpec]
+PLANT_SPECS: list[type] = [VcaStageSpec, TransferFunctionPlantSpec, StateSpacePlantSpec, ModalPlantSpec, FrdPlantSpec]
 
 
 def plant_union():

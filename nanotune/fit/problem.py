@@ -13,7 +13,9 @@ Residuals (stacked real and imaginary parts, per point):
 - ``absolute``: ``H_model - H_meas`` (unit of the transfer).
 
 Point weights: the measurement's ``weight``; ``sqrt(gamma^2 / (1 - gamma^2))``
-for coherence weighting (the FRF's signal-to-noise amplitude); and for
+for coherence weighting (the FRF's signal-to-noise amplitude), ``|H| / std`` for noise weighting
+(a periodic measurement's per-line standard deviation; ``auto``: noise where there is a ``std``
+column, else coherence where there is one, else none); and for
 ``emphasis: log`` ``sqrt(delta ln f / mean delta ln f)`` so that a linear FFT
 grid does not let its top decade dominate. The measurement weight and the
 emphasis are *design* weights (they shape the objective); the coherence
@@ -69,8 +71,8 @@ def point_weights(frf: Frf, weight: float, weighting: str, emphasis: str) -> np.
         The data.
     weight : float
         Measurement weight.
-    weighting : {"none", "coherence"}
-        Coherence weighting.
+    weighting : {"none", "coherence", "noise", "auto"}
+        Noise weighting (see the module docstring).
     emphasis : {"log", "none"}
         Log-frequency emphasis.
 
@@ -80,8 +82,16 @@ def point_weights(frf: Frf, weight: float, weighting: str, emphasis: str) -> np.
         Weights, one per frequency point.
     """
     w = np.full(frf.f_hz.size, float(weight))
+    if weighting == "auto":  # the per-line noise where measured, else the coherence, else none
+        weighting = "noise" if frf.std is not None else "coherence" if frf.coherence is not None else "none"
     if weighting == "coherence" and frf.coherence is None:
         raise FitError(f"{frf.file}: weighting: coherence needs a coherence column in the FRF file")
+    if weighting == "noise" and frf.std is None:
+        raise FitError(f"{frf.file}: weighting: noise needs a std column in the FRF file (nanotune frf --period-s "
+                       "writes one)")
+    if weighting == "noise":  # the log residual's noise is std/|H| per line
+        snr = np.abs(frf.H) / np.maximum(frf.std, 1e-300 * np.abs(frf.H).max())
+        w *= snr / np.median(snr)
     if weighting == "coherence":
         g = np.clip(frf.coherence, 1e-6, 1 - 1e-9)
         snr = np.sqrt(g / (1 - g))
@@ -94,8 +104,82 @@ def point_weights(frf: Frf, weight: float, weighting: str, emphasis: str) -> np.
     return w
 
 
-class FitProblem:
-    """Model, parameters and data of one fit.
+class ResponseFit:
+    """Data, parameters and the weighted residual of a fit of a model's FRF to measured ones.
+
+    Subclasses give :meth:`model_response`; everything else -- the stacked data, the point weights,
+    the residual, the parameter vector -- is shared by the grey-box (:class:`FitProblem`) and the
+    modal and rational fits (:mod:`nanotune.fit.modal`), and :func:`nanotune.fit.solve.fit` solves
+    any of them.
+
+    Parameters
+    ----------
+    params : ParameterSet
+        The varied parameters.
+    measurements : list of Measurement
+        The data.
+    model : str
+        The model's name (reports).
+    residual : str
+        ``log``, ``relative`` or ``absolute``.
+    weighting, emphasis : str
+        See :func:`point_weights`.
+    """
+
+    #: the solver's ``ftol``, ``xtol`` and ``gtol``, and its evaluations per parameter (:func:`nanotune.fit.solve.fit`)
+    solver_tolerance, nfev_per_parameter = 1e-12, 2000
+
+    def __init__(self, params: ParameterSet, measurements: list[Measurement], model: str, residual: str = "log",
+                 weighting: str = "none", emphasis: str = "log") -> None:
+        self.space = params
+        self.model = model
+        self.residual_kind = residual
+        self.meas = measurements
+        if not measurements:
+            raise FitError("no FRF measurements to fit (give --current/--position or fit.measurements)")
+        self.f = np.concatenate([m.frf.f_hz for m in measurements])
+        self.s = 2j * np.pi * self.f
+        self.H = np.concatenate([m.frf.H for m in measurements])
+        # design weights (measurement weight, log emphasis) and noise weights (coherence) kept apart: the
+        # standard errors assume the residual divided by the design weights has one common variance
+        self.w_design = np.concatenate([point_weights(m.frf, m.weight, "none", emphasis) for m in measurements])
+        self.w = np.concatenate([point_weights(m.frf, m.weight, weighting, emphasis) for m in measurements])
+        self.x0, self.lo, self.hi = params.x0, params.lower, params.upper
+        n_par = self.x0.size
+        if 2 * self.f.size <= n_par:
+            raise FitError(f"{self.f.size} FRF points (x2 for real and imaginary parts) cannot determine "
+                           f"{n_par} parameters")
+
+    @property
+    def names(self) -> list[str]:
+        """Names of the entries of the parameter vector."""
+        return list(self.space.names)
+
+    def model_response(self, x: np.ndarray, f_hz: np.ndarray | None = None, out: np.ndarray | None = None,
+                       model: str | None = None) -> np.ndarray:
+        """The model's FRF at the data points (or at ``f_hz`` for rows ``out``); see the subclasses."""
+        raise NotImplementedError
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """Weighted residual vector (real and imaginary parts stacked)."""
+        try:
+            Hm = self.model_response(x)
+        except (ModelError, np.linalg.LinAlgError, ValueError):
+            return np.full(2 * self.f.size, 1e3)
+        if self.residual_kind == "log":
+            with np.errstate(all="ignore"):
+                r = np.log(Hm / self.H)
+        elif self.residual_kind == "relative":
+            r = (Hm - self.H) / np.abs(self.H)
+        else:
+            r = Hm - self.H
+        r = r * self.w
+        out = np.concatenate([r.real, r.imag])
+        return np.where(np.isfinite(out), out, 1e3)
+
+
+class FitProblem(ResponseFit):
+    """Model, parameters and data of one fit of the voice-coil stage.
 
     Parameters
     ----------
@@ -121,33 +205,11 @@ class FitProblem:
                  model: str = "eddy_current", residual: str = "log", weighting: str = "none", emphasis: str = "log",
                  delay_s: float = 0.0) -> None:
         self.values = dict(plant_values)
-        self.space = params
         self.varied = [n for n in params.names if n != DELAY]
-        self.model = model
-        self.residual_kind = residual
-        self.meas = measurements
         self.fixed_delay_s = float(delay_s)
         self.fit_delay = DELAY in params.names
-        if not measurements:
-            raise FitError("no FRF measurements to fit (give --current/--position or fit.measurements)")
-        self.f = np.concatenate([m.frf.f_hz for m in measurements])
-        self.s = 2j * np.pi * self.f
-        self.H = np.concatenate([m.frf.H for m in measurements])
+        super().__init__(params, measurements, model, residual, weighting, emphasis)
         self.out = np.concatenate([np.full(m.frf.f_hz.size, OUTPUT[m.transfer]) for m in measurements])
-        # design weights (measurement weight, log emphasis) and noise weights (coherence) kept apart: the
-        # standard errors assume the residual divided by the design weights has one common variance
-        self.w_design = np.concatenate([point_weights(m.frf, m.weight, "none", emphasis) for m in measurements])
-        self.w = np.concatenate([point_weights(m.frf, m.weight, weighting, emphasis) for m in measurements])
-        self.x0, self.lo, self.hi = params.x0, params.lower, params.upper
-        n_par = self.x0.size
-        if 2 * self.f.size <= n_par:
-            raise FitError(f"{self.f.size} FRF points (x2 for real and imaginary parts) cannot determine "
-                           f"{n_par} parameters")
-
-    @property
-    def names(self) -> list[str]:
-        """Names of the entries of the parameter vector (``T_d`` last when fitted)."""
-        return list(self.space.names)
 
     def params(self, x: np.ndarray) -> dict:
         """All plant values for a parameter vector."""
@@ -191,23 +253,6 @@ class FitProblem:
         if Td:
             H = H * np.exp(-s * Td)
         return H
-
-    def residual(self, x: np.ndarray) -> np.ndarray:
-        """Weighted residual vector (real and imaginary parts stacked)."""
-        try:
-            Hm = self.model_response(x)
-        except (ModelError, np.linalg.LinAlgError):
-            return np.full(2 * self.f.size, 1e3)
-        if self.residual_kind == "log":
-            with np.errstate(all="ignore"):
-                r = np.log(Hm / self.H)
-        elif self.residual_kind == "relative":
-            r = (Hm - self.H) / np.abs(self.H)
-        else:
-            r = Hm - self.H
-        r = r * self.w
-        out = np.concatenate([r.real, r.imag])
-        return np.where(np.isfinite(out), out, 1e3)
 
 
 def build_problem(cfg, meas: list[Measurement], model: str) -> FitProblem:

@@ -265,8 +265,9 @@ def fit(p: FitProblem, starts: int = 1, seed: int = 0, progress=None) -> FitResu
     best, nfev, runs, interrupted = None, 0, [], False
     for i, x0 in enumerate(_starts(p, starts, seed)):
         try:
+            tol, per = getattr(p, "solver_tolerance", 1e-12), getattr(p, "nfev_per_parameter", 2000)
             r = scipy.optimize.least_squares(p.residual, x0, bounds=(p.lo, p.hi), x_scale="jac", method="trf",
-                                             ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=2000 * (x0.size + 1))
+                                             ftol=tol, xtol=tol, gtol=tol, max_nfev=per * (x0.size + 1))
         except KeyboardInterrupt:
             if best is None:
                 raise

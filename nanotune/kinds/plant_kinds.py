@@ -8,6 +8,8 @@
   ``k prod(s - z)/prod(s - p)`` and each pole's and zero's frequency and damping
   (:mod:`nanotune.plant.perturb`); a drawn plant is rebuilt as a ``transfer_function`` in
   zeros/poles/gain form (state space through its zeros, poles and gain).
+- ``modal``: :func:`nanotune.plant.modal.modal_plant` of its modes; varied: each mode's ``f_hz``,
+  ``zeta``, ``gain`` and the rigid-body gain (``mode1.f_hz``, ..., ``rigid.gain``).
 - ``frd``: no model; its measurements (:func:`_frd_measurements`) are
   :class:`~nanotune.analysis.measured.MeasuredPlant` objects, and nothing is varied (a
   measurement's spread is what several ``files`` show).
@@ -21,9 +23,16 @@ import numpy as np
 import scipy.signal
 
 from nanotune.analysis.measured import MeasuredPlant, estimated_integrators
-from nanotune.config.schema import FrdPlantSpec, StateSpacePlantSpec, TransferFunctionPlantSpec, VcaStageSpec
+from nanotune.config.schema import (
+    FrdPlantSpec,
+    ModalPlantSpec,
+    StateSpacePlantSpec,
+    TransferFunctionPlantSpec,
+    VcaStageSpec,
+)
 from nanotune.errors import ModelError
 from nanotune.kinds.registry import PlantKind, register_plant_kind
+from nanotune.plant.modal import ModalModel, Mode, modal_plant
 from nanotune.plant.perturb import zpk_from_parameters, zpk_parameters
 from nanotune.plant.realize import polynomial_sections, roots_array, ss_plant, tf_plant, zpk_sections
 from nanotune.plant.vca import vca_plant
@@ -107,6 +116,22 @@ def _varied(zpk):
     return parameters, with_values
 
 
+def modal_model(spec: ModalPlantSpec) -> ModalModel:
+    """The core form of a ``modal`` spec."""
+    return ModalModel(tuple(Mode(m.f_hz, m.zeta, m.gain) for m in spec.modes),
+                      spec.rigid_body.gain if spec.rigid_body is not None else None, spec.feedthrough, spec.lag_hz,
+                      spec.delay_s)
+
+
+def _modal_with_values(spec: ModalPlantSpec, values: dict) -> ModalPlantSpec:
+    modes = [m.model_copy(update={k: values[f"mode{i}.{k}"] for k in ("f_hz", "zeta", "gain")
+                                  if f"mode{i}.{k}" in values}) for i, m in enumerate(spec.modes, 1)]
+    rb = spec.rigid_body
+    if rb is not None and "rigid.gain" in values:
+        rb = rb.model_copy(update={"gain": values["rigid.gain"]})
+    return spec.model_copy(update={"modes": tuple(modes), "rigid_body": rb})
+
+
 def _no_model(spec: FrdPlantSpec):
     raise ModelError("a measured plant (kind: frd) has no model: fit one with `nanotune fit --model modal`")
 
@@ -154,6 +179,8 @@ for _entry in (
     PlantKind("vca_stage", VcaStageSpec, _vca, _vca_parameters, lambda spec, values: spec.model_copy(update=values)),
     PlantKind("transfer_function", TransferFunctionPlantSpec, _tf, *_varied(_tf_zpk)),
     PlantKind("state_space", StateSpacePlantSpec, _ss, *_varied(_ss_zpk)),
+    PlantKind("modal", ModalPlantSpec, lambda spec: modal_plant(modal_model(spec)), lambda spec: spec.values(),
+              _modal_with_values),
     PlantKind("frd", FrdPlantSpec, _no_model, _not_varied, _not_varied, has_model=False,
               measurements=_frd_measurements),
 ):

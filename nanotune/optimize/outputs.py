@@ -109,7 +109,7 @@ def controller_json(ctrl, parameters: dict) -> dict:
             "transfer_function": {k: v for k, v in ctrl.info.items() if k.startswith(("num", "den"))}}
 
 
-def gains_json(ctrl, weights: dict, Ts: float) -> dict:
+def gains_json(ctrl, weights: dict, Ts: float, output_units: tuple = ("m", "A")) -> dict:
     """Everything needed to run eq. (15)-(16) on a real-time target.
 
     Parameters
@@ -120,6 +120,9 @@ def gains_json(ctrl, weights: dict, Ts: float) -> dict:
         Its continuous weights.
     Ts : float
         Sample time in s.
+    output_units : tuple of str
+        The units of the measured outputs ``y`` (the plant's outputs: position, and current for the
+        voice coil).
 
     Returns
     -------
@@ -140,7 +143,7 @@ def gains_json(ctrl, weights: dict, Ts: float) -> dict:
         "weights": weights,
         "checks": {k: i[k] for k in ("lqr_residual", "lqr_rho", "kf_residual", "kf_rho")},
         "state_space": {"A": ctrl.A, "B_y": ctrl.By, "B_r": ctrl.Br, "C": ctrl.C, "D_y": ctrl.Dy, "D_r": ctrl.Dr},
-        "units": {"y": ["m", "A"], "u": "V", "x_d": "m"},
+        "units": {"y": list(output_units), "u": "V", "x_d": "m"},
     }
 
 
@@ -159,5 +162,6 @@ def tuned_data(data: dict, controller: str, weights: dict) -> dict:
         for p in parts[:-1]:
             node = node[int(p)] if isinstance(node, list) else node[p]
         last = int(parts[-1]) if isinstance(node, list) else parts[-1]  # Q.3: an entry of a diagonal
-        node[last] = {**node[last], "value": val} if isinstance(node[last], dict) else val
+        had = node[last] if isinstance(node, list) or last in node else None  # R: its default when not written
+        node[last] = {**had, "value": val} if isinstance(had, dict) else val
     return out

@@ -13,8 +13,11 @@ from nanotune.plant.statespace import StateSpace
 ZERO_RANGE = 1e3
 
 
-def _unit(name: str) -> str:
-    return name[name.index("[") + 1:name.rindex("]")] if "[" in name else "state unit"
+def unit_of(name: str) -> str:
+    """The unit of a state or signal named ``"x [m]"`` (or ``"u[k-1] [V: a description]"``)."""
+    if "[" not in name or not name.rstrip().endswith("]"):
+        return "state unit"
+    return name[name.rindex("[", 0, name.rindex("]")) + 1:name.rindex("]")].split(":")[0].strip()
 
 
 @dataclass(frozen=True)
@@ -54,11 +57,11 @@ class PlantDescription:
 
     def weights(self, ny: int) -> list[tuple[str, str, str]]:
         """``(key, what it weighs, unit)`` for every entry of ``q``, ``qn`` and ``rn`` of an ``lqg_i``."""
-        out = [(f"q[{i}]", f"state {s}", f"1/({_unit(s)})^2 per 1/V^2 of R") for i, s in enumerate(self.states)]
+        out = [(f"q[{i}]", f"state {s}", f"1/({unit_of(s)})^2 per 1/V^2 of R") for i, s in enumerate(self.states)]
         out.append((f"q[{len(self.states)}]", "integrator z_I = int (x_d - x) dt [m s]", "1/(m s)^2 per 1/V^2 of R"))
-        out += [(f"qn[{i}]", f"process noise on {s}", f"({_unit(s)})^2/s") for i, s in enumerate(self.states)]
+        out += [(f"qn[{i}]", f"process noise on {s}", f"({unit_of(s)})^2/s") for i, s in enumerate(self.states)]
         meas = ("x_meas [m]", "i_meas [A]")[:ny]
-        out += [(f"rn[{i}]", f"measurement noise on {m}", f"{_unit(m)}^2 s") for i, m in enumerate(meas)]
+        out += [(f"rn[{i}]", f"measurement noise on {m}", f"{unit_of(m)}^2 s") for i, m in enumerate(meas)]
         return out
 
 

@@ -95,6 +95,32 @@ def fit_table(r, title: str) -> Table:
     return t
 
 
+def modal_candidates_table(candidates: list[dict]) -> Table:
+    """The orders ``fit --modes auto`` tried: BIC and residuals, the chosen one marked.
+
+    Parameters
+    ----------
+    candidates : list of dict
+        ``fit.json`` ``candidates``.
+
+    Returns
+    -------
+    rich.table.Table
+        The table.
+    """
+    t = Table(title="modal models tried (the lowest BIC is kept)")
+    for c in ("modes", "lag", "BIC", "residual [dB rms]", "residual [deg rms]", ""):
+        t.add_column(escape(c), justify="right")
+    for c in candidates:
+        lag = "yes" if c.get("lag") else "no"
+        if c.get("bic") is None:
+            t.add_row(str(c["modes"]), lag, "—", "—", "—", escape(c.get("error", "")[:60]))
+            continue
+        t.add_row(str(c["modes"]), lag, f"{c['bic']:.1f}", f"{c['residual_rms_db']:.3f}",
+                  f"{c['residual_rms_deg']:.2f}", "[bold]chosen[/bold]" if c.get("chosen") else "")
+    return t
+
+
 def _fmt(v, spec: str, scale: float = 1.0) -> str:
     return "—" if v is None or not np.isfinite(v) else format(v * scale, spec)
 

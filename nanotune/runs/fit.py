@@ -5,11 +5,14 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
+import numpy as np
+
 from nanotune.config.schema import FitSpec
 from nanotune.errors import ConfigError, FitError
+from nanotune.fit.modal import fit_modal, fit_rational
 from nanotune.fit.problem import FitProblem, Measurement, build_problem
 from nanotune.fit.solve import FitResult, fit
-from nanotune.io.frf import read_frf
+from nanotune.io.frf import Frf, read_frf
 from nanotune.io.results import write_yaml
 from nanotune.pipeline.portable import portable_data
 from nanotune.report import fitplots
@@ -33,10 +36,17 @@ def measurements(loaded, options: FitOptions) -> list[Measurement]:
     list of Measurement
         The data, band-limited as configured.
     """
-    if options.current is not None or options.position is not None:
-        return [Measurement(read_frf(Path(p)), tr) for p, tr in ((options.current, "u_pwm->i_vca"),
-                                                                 (options.position, "u_pwm->x")) if p is not None]
+    if options.current is not None or options.position:
+        files = ([(options.current, "u_pwm->i_vca")] if options.current is not None else []) + \
+            [(q, "u_pwm->x") for q in options.position or ()]
+        return [Measurement(read_frf(Path(q)), tr) for q, tr in files]
     fs = loaded.config.fit or FitSpec()
+    plant = loaded.config.plant
+    if not fs.measurements and getattr(plant, "data", None):  # a measured plant: fit its first (nominal) file
+        d = plant.data[0]
+        return [Measurement(Frf(np.asarray(d.f_hz), np.asarray(d.real) + 1j * np.asarray(d.imag),
+                                None if d.coherence is None else np.asarray(d.coherence), d.file,
+                                None if d.std is None else np.asarray(d.std)), "u_pwm->x")]
     base = loaded.path.parent if loaded.path is not None else Path.cwd()
     out = []
     for i, m in enumerate(fs.measurements):
@@ -114,6 +124,8 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     fs = cfg.fit or FitSpec()
     meas = measurements(loaded, options)
     which = options.model or fs.model
+    if which in ("modal", "rational"):
+        return _any_stage_into(loaded, options, meas, which, folder, progress)
     models = ["eddy_current", "constant_inductance"] if which == "both" else [which]
     problems, results = {}, {}
     for mdl in models:
@@ -139,3 +151,154 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     msgs = tuple(f"warning: {w}" for w in r.warnings)
     status = "interrupted" if interrupted else "failed" if options.strict and r.warnings else "ok"
     return Outcome("fit", doc, status, msgs, results)
+
+
+# ---------------------------------------------------------------- any stage: modal and rational fits
+
+def _measured_kind(loaded, options: FitOptions) -> str:
+    """What the FRFs contain: the option, else the config's measured plant's, else continuous."""
+    if options.measured is not None:
+        return options.measured
+    return getattr(loaded.config.plant, "measured", "continuous")
+
+
+def _value(r, name: str) -> dict:
+    return {"value": r.values[name], "stderr": r.stderr[name]}
+
+
+def modal_json(mr, measured: str) -> dict:
+    """The ``fit.json`` of a modal fit (its keys are an interface).
+
+    Parameters
+    ----------
+    mr : ModalFitResult
+        The fit.
+    measured : str
+        What the FRFs contain.
+
+    Returns
+    -------
+    dict
+        ``model``, ``modes`` (per mode ``f_hz``, ``zeta``, ``gain`` as ``{value, stderr}``; Hz, 1,
+        m/V), ``rigid_body`` (``{gain: {value, stderr}}``, m/(V s^2), or ``null``), ``delay_s``,
+        ``gains_by_measurement`` (every file's gains), ``residual_rms_db``, ``residual_rms_deg``,
+        ``bic``, ``candidates``, ``departures``, ``measured``, and the solver's ``parameters``,
+        ``identifiability``, ``cost``, ``nfev``, ``success``, ``message``, ``points``.
+    """
+    r, p = mr.fit, mr.problem
+    modes = [{k: _value(r, f"mode{i}.{k}") for k in ("f_hz", "zeta", "gain")} for i in range(1, p.n_modes + 1)]
+    per = []
+    for k, m in enumerate(p.meas):
+        tag = "" if k == 0 else f"@{k + 1}"
+        per.append({"file": m.frf.file, "gains": [_value(r, f"mode{i}.gain{tag}") for i in range(1, p.n_modes + 1)],
+                    "rigid_gain": _value(r, f"rigid.gain{tag}") if p.rigid else None})
+    return {"model": "modal", "modes": modes, "rigid_body": {"gain": _value(r, "rigid.gain")} if p.rigid else None,
+            "lag_hz": _value(r, "lag_hz") if "lag_hz" in r.values else None,
+            "delay_s": _value(r, "delay_s") if "delay_s" in r.values else {"value": p.fixed_delay, "stderr": None},
+            "gains_by_measurement": per, "measured": measured, **_solver_json(r, p), "bic": mr.bic,
+            "candidates": mr.candidates, "departures": mr.departures}
+
+
+def _solver_json(r, p) -> dict:
+    params = {n: {"value": r.values[n], "stderr": r.stderr[n], "vary": True, "at_bound": r.at_bound[n]}
+              for n in r.names}
+    for n in r.names:
+        if r.stderr[n] is None:
+            params[n]["stderr_reason"] = r.stderr_reason.get(n)
+    return {"parameters": params, "residual_rms_db": r.residual_rms_db, "residual_rms_deg": r.residual_rms_deg,
+            "cost": r.cost, "nfev": r.nfev, "success": r.success, "message": r.message,
+            "identifiability": r.identifiability, "starts": r.starts, "points": int(p.f.size)}
+
+
+def modal_plant_data(mr, V_s) -> dict:
+    """The ``plant`` mapping (``kind: modal``) of a modal fit (the first measurement's gains)."""
+    m = mr.models[0]
+    out = {"kind": "modal", "modes": [{"f_hz": x.f_hz, "zeta": x.zeta, "gain": x.gain} for x in m.modes],
+           "rigid_body": {"gain": m.rigid_gain} if m.rigid_gain is not None else None, "delay_s": m.delay_s}
+    if m.lag_hz is not None:
+        out["lag_hz"] = m.lag_hz
+    if V_s is not None:
+        out["V_s"] = V_s
+    return out
+
+
+def rational_plant_data(r, p, V_s) -> dict:
+    """The ``plant`` mapping (``kind: transfer_function``, zeros/poles/gain in rad/s) of a rational fit."""
+    z, q, k, tau = p.roots(r.x)
+    def root(a):
+        return float(a.real) if abs(a.imag) < 1e-12 * max(abs(a), 1e-300) else [float(a.real), float(a.imag)]
+    out = {"kind": "transfer_function", "zeros": [root(a) for a in z], "poles": [root(a) for a in q],
+           "gain": float(k), "delay_s": float(tau)}
+    if V_s is not None:
+        out["V_s"] = V_s
+    return out
+
+
+def _fitted_config(loaded, plant: dict) -> dict:
+    """The config with the fitted plant; a measured plant's files become ``targets.measured_frf`` (inlined)."""
+    data = portable_data(loaded)
+    was = data.get("plant") or {}
+    data["plant"] = plant
+    if was.get("kind") == "frd":
+        cfg_plant = loaded.config.plant
+        targets = data.setdefault("targets", {}) or {}
+        data["targets"] = targets
+        targets.setdefault("measured_frf", {
+            "files": [Path(d.file).name for d in cfg_plant.data], "measured": cfg_plant.measured,
+            "open_loop_unstable": cfg_plant.open_loop_unstable,
+            "data": [d.model_dump() for d in cfg_plant.data]})
+    return data
+
+
+def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which: str, folder: Path,
+                    progress: Progress | None) -> Outcome:
+    """``fit --model modal`` or ``--model rational``: no start values, for any stage."""
+    cfg = loaded.config
+    fs = cfg.fit or FitSpec()
+    measured = _measured_kind(loaded, options)
+    Ts = cfg.sampling.Ts if measured == "sampled" else None
+    weighting = fs.weighting if cfg.fit is not None and "weighting" in cfg.fit.model_fields_set else "auto"
+    files = ", ".join(sorted({m.frf.file for m in meas})) or loaded.file
+    if any(m.transfer != "u_pwm->x" for m in meas):
+        raise ConfigError(f"the {which} fit takes position FRFs (--position), not --current", "--current")
+    V_s = getattr(cfg.plant, "V_s", None)
+    report = (lambda done, total: progress(which, done, total)) if progress else None
+    try:
+        if which == "modal":
+            mr = fit_modal(meas, options.modes, options.rigid_body, Ts, weighting, fs.emphasis, options.starts,
+                           options.seed, lag=options.lag, progress=report)
+            r, p = mr.fit, mr.problem
+            doc = modal_json(mr, measured)
+            plant = modal_plant_data(mr, V_s)
+        else:
+            if options.poles is None:
+                raise ConfigError("--model rational needs --poles P (and --zeros Z, default P - 2)", "--poles")
+            nz = options.zeros if options.zeros is not None else max(options.poles - 2, 0)
+            r, p = fit_rational(meas, options.poles, nz, Ts, weighting, fs.emphasis, options.starts, options.seed)
+            doc = {"model": "rational", **_solver_json(r, p), "measured": measured,
+                   "delay_s": {"value": r.values["delay_s"], "stderr": r.stderr["delay_s"]}}
+            plant = rational_plant_data(r, p, V_s)
+            doc["plant"] = plant
+    except FitError as exc:
+        raise FitError(f"{files}: {exc}") from None
+    doc["interrupted"] = bool(r.interrupted)
+    doc["measurements"] = [{"file": m.frf.file, "transfer": m.transfer, "points": int(m.frf.f_hz.size),
+                            "f_min_hz": float(m.frf.f_hz[0]), "f_max_hz": float(m.frf.f_hz[-1])} for m in meas]
+    doc = write_document(folder, "fit.json", doc)
+    write_yaml(folder / "fitted.yaml", _fitted_config(loaded, plant))
+    write_provenance(folder, loaded, "fit", resolved=False)
+    problems, results = {which: p}, {which: r}
+    save_figure(fitplots.plot_frf_fits(problems, results), folder / "frf_fit.png", dpi=120)
+    save_figure(fitplots.plot_residuals(problems, results), folder / "residuals.png", dpi=120)
+    save_figure(fitplots.plot_correlation(r), folder / "correlation.png", dpi=120)
+    msgs = [f"warning: {w}" for w in r.warnings]
+    msgs += [f"note: the model leaves {Path(d['file']).name}'s uncertainty from {d['band_hz'][0]:.4g} to "
+             f"{d['band_hz'][1]:.4g} Hz ({d['points']} lines, up to {d['worst_sigma']:.1f} standard deviations)"
+             for d in doc.get("departures") or []]
+    others = getattr(cfg.plant, "data", None) or []
+    if not options.position and not fs.measurements and len(others) > 1:
+        msgs.append(f"note: fitted to the plant's first measurement, {Path(others[0].file).name}; the "
+                    f"{len(others)} measurements are in fitted.yaml's targets.measured_frf (for several positions of one stage "
+                    f"sharing the poles, give each with --position)")
+    status = "interrupted" if r.interrupted else "failed" if options.strict and r.warnings else "ok"
+    return Outcome("fit", doc, status, tuple(msgs), results)

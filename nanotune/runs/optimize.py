@@ -15,6 +15,7 @@ from nanotune.optimize.outputs import controller_json, gains_json, optimize_json
 from nanotune.optimize.solver import best_of, run_multistart
 from nanotune.pipeline.portable import portable_data
 from nanotune.pipeline.system import analyse, build_system, require_model
+from nanotune.plant.structure import unit_of
 from nanotune.report import plots
 from nanotune.report.figures import save_figure
 from nanotune.runs.budget import margin_warnings, write_budget_files
@@ -104,7 +105,8 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     targets = target_report(system, ctrl, tuned, cfg.targets, cf.constraints)
     doc = write_document(folder, "optimize.json", optimize_json(results, best, tuned, cf.space, elapsed, interrupted,
                                                                 start_value.cost, name, targets))
-    write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts) if cf.lqg else controller_json(ctrl, w))
+    units = tuple(unit_of(n) for n in system.plant.outputs)
+    write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts, units) if cf.lqg else controller_json(ctrl, w))
     write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
     write_provenance(folder, loaded, "optimize")
     write_budget_files(folder, [tuned], system)
@@ -118,3 +120,4 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     status = "interrupted" if interrupted else "failed" if options.strict and unmet else "ok"
     return Outcome("optimize", doc, status, unmet + tuple(margin_warnings([tuned])),
                    OptimizeData(tuned, before, start_value.cost, nfev, elapsed))
+

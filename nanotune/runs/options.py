@@ -7,7 +7,7 @@ more memory than the machine has).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -52,9 +52,21 @@ class FitOptions(Options):
     """``nanotune fit``."""
 
     current: str | None = Field(None, description="FRF CSV of u_pwm -> i_vca (replaces fit.measurements)")
-    position: str | None = Field(None, description="FRF CSV of u_pwm -> x (replaces fit.measurements)")
-    model: Literal["eddy_current", "constant_inductance", "vca_only", "both"] | None = Field(
-        None, description="model (default: fit.model)")
+    position: tuple[str, ...] | None = Field(
+        None, description="FRF CSV(s) of u -> x (replace fit.measurements; several: one stage, shared poles)")
+    model: Literal["eddy_current", "constant_inductance", "vca_only", "both", "modal", "rational"] | None = Field(
+        None, description="model (default: fit.model); modal or rational for any stage")
+    modes: Union[Annotated[int, Field(ge=1, le=40)], Literal["auto"]] = Field(
+        "auto", description="modal: the number of modes, or auto (1 to 8 by the lowest BIC)")
+    rigid_body: bool | None = Field(None, description="modal: a rigid-body term (default: when the FRF falls at "
+                                                       "40 dB/decade at its low end)")
+    lag: bool | None = Field(None, description="modal: an actuator lag (a first-order pole, fitted; default: with "
+                                               "and without, the lower BIC kept)")
+    poles: Annotated[int, Field(ge=1, le=40)] | None = Field(None, description="rational: the number of poles")
+    zeros: Annotated[int, Field(ge=0, le=40)] | None = Field(None, description="rational: the number of zeros")
+    measured: Literal["sampled", "continuous"] | None = Field(
+        None, description="what the FRFs contain (default: the config's frd plant's, else continuous): sampled "
+                          "ones are fitted through the exact hold and sampling at sampling.Ts")
     starts: Annotated[int, Field(ge=1, le=1024)] = Field(1, description="starts")
     seed: Seed = 0
     strict: bool = Field(False, description="an identifiability warning fails the run (exit 1)")
