@@ -485,3 +485,16 @@ def test_export_escapes_names_in_c_comments_and_keeps_csv_cells_data(tmp_path):
     assert header.startswith("frequency_hz,")
     assert "'@SUM(1).'=1+1" not in header  # one cell, one prefix
     assert ",'@SUM(1).=1+1" in header
+
+
+def test_budget_strict_fails_on_an_unstable_controller(tmp_path):
+    text = E.replace("k_i: 7.05e+9                    # V/(m s)", "k_i: 7.05e+12")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(text)
+    r = runner.invoke(app, ["budget", str(cfg), "--controller", "optimal", "--strict", "--out", str(tmp_path / "o"),
+                            *SMALL])
+    assert r.exit_code == 1, r.output  # the results are written, the run fails
+    assert (tmp_path / "o" / "budget.json").is_file()
+    r = runner.invoke(app, ["budget", str(cfg), "--controller", "nominal", "--strict", "--out", str(tmp_path / "n"),
+                            *SMALL])
+    assert r.exit_code == 0, r.output

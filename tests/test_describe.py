@@ -96,3 +96,29 @@ def test_bryson_rule_writes_starting_weights(tmp_path):
     r = runner.invoke(app, ["describe", str(PAPER), "--bryson", str(mx)])
     assert r.exit_code == 2
     assert "expected 7 maximum values" in r.output
+
+
+@pytest.mark.slow
+def test_compare_draws_the_tuned_design_of_an_optimize_folder(tmp_path):
+    # the optimize folder's table is the tuned design's; the overlays must be too (tuned.yaml, not the start)
+    small = ["--set", "analysis.grid.points=300"]
+    b, o, c = tmp_path / "b", tmp_path / "o", tmp_path / "c"
+    assert runner.invoke(app, ["budget", str(PAPER), "--controller", "lqg_i", "--out", str(b), *small]).exit_code == 0
+    detuned = ["--set", "controllers.lqg_i.q.0=2.6e+9"]  # Table II's q[0] x 10: the tuning moves away from it
+    r = runner.invoke(app, ["optimize", str(PAPER), "--max-iter", "8", "--out", str(o), *small, *detuned])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["compare", str(b), str(o), "--out", str(c)])
+    assert r.exit_code == 0, r.output
+    import json
+
+    rows = {r["result"]: r for r in json.loads((c / "compare.json").read_text())["rows"] if r["controller"] == "lqg_i"}
+    tuned = rows[str(o)]
+    assert tuned["reanalysed"]["from"] == "tuned.yaml"
+    assert rows[str(b)]["reanalysed"]["from"] == "config.resolved.yaml"
+    for k in ("f3db_hz", "rms_total_m"):  # the drawn design is the table's, within 0.5 % (the tolerance)
+        assert tuned["reanalysed"][k] == pytest.approx(tuned[k], rel=0.005)
+    s = tmp_path / "s"  # the start design, as compare used to draw it
+    assert runner.invoke(app, ["budget", str(o / "config.resolved.yaml"), "--controller", "lqg_i", "--out",
+                               str(s)]).exit_code == 0
+    start = json.loads((s / "budget.json").read_text())["controllers"]["lqg_i"]
+    assert abs(tuned["reanalysed"]["f3db_hz"] / start["f3db_hz"] - 1) > 0.005

@@ -121,3 +121,70 @@ def test_python_control_objects_and_a_plant_config_from_lti():
     s2 = build_system(loaded.config)
     ref = np.array([complex(G(2j * np.pi * fk)) for fk in s2.f_hz])
     np.testing.assert_allclose(s2.response.G[:, 0], ref, rtol=1e-9)
+
+
+MIXED_MAIN = r"""
+#include <stdio.h>
+#include "cc.h"
+#include "lqg_i.h"
+int main(void) {
+    nanotune_cc_state a; nanotune_lqg_i_state b; int k;
+    nanotune_cc_init(&a); nanotune_lqg_i_init(&b);
+    for (k = 0; k < 50; ++k) {
+        nanotune_cc_real ya[NANOTUNE_CC_NY] = {1e-9 * k, 1e-3};
+        nanotune_lqg_i_real yb[NANOTUNE_LQG_I_NY] = {(nanotune_lqg_i_real)(1e-9 * k), (nanotune_lqg_i_real)1e-3};
+        double ua = nanotune_cc_step(&a, 1e-8, ya);
+        double ub = nanotune_lqg_i_step(&b, (nanotune_lqg_i_real)1e-8, yb);
+        printf("%.17g %.9g\n", ua, ub);
+    }
+    return 0;
+}
+"""
+
+ALONE_MAIN = r"""
+#include <stdio.h>
+#include "NAME.h"
+int main(void) {
+    nanotune_NAME_state s; int k;
+    nanotune_NAME_init(&s);
+    for (k = 0; k < 50; ++k) {
+        nanotune_NAME_real y[NANOTUNE_UP_NY] = {(nanotune_NAME_real)(1e-9 * k), (nanotune_NAME_real)1e-3};
+        printf("%.17g\n", (double)nanotune_NAME_step(&s, (nanotune_NAME_real)1e-8, y));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.slow
+def test_a_double_and_a_float_export_in_one_program_give_each_ones_own_results(tmp_path):
+    # the issue's case: a double header and a float header share no type; each controller in the mixed
+    # program returns exactly what it returns built alone
+    import shutil
+    import subprocess
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    for name, precision in (("cc", "double"), ("lqg_i", "float")):
+        r = runner.invoke(app, ["export", str(PAPER), "--controller", name, "--precision", precision, "--out",
+                                str(tmp_path / precision)])
+        assert r.exit_code == 0, r.output
+    src = {"cc": tmp_path / "double" / "cc", "lqg_i": tmp_path / "float" / "lqg_i"}
+
+    def build(main: str, files: list[Path], exe: Path) -> list[str]:
+        (exe.parent / f"{exe.name}.c").write_text(main)
+        inc = sum((["-I", str(f.parent)] for f in files), [])
+        subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", *inc, str(exe.parent / f"{exe.name}.c"),
+                        *map(str, files), "-o", str(exe), "-lm"], check=True, capture_output=True, text=True)
+        return subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split("\n")
+
+    mixed = build(MIXED_MAIN, [src["cc"] / "cc.c", src["lqg_i"] / "lqg_i.c"], tmp_path / "mixed")
+    alone = {n: build(ALONE_MAIN.replace("NAME", n).replace("UP", n.upper()), [src[n] / f"{n}.c"], tmp_path / n)
+             for n in src}
+    got = [ln.split() for ln in mixed if ln]
+    assert len(got) == 50
+    assert [g[0] for g in got] == [a for a in alone["cc"] if a]
+    assert [float(g[1]) for g in got] == pytest.approx([float(a) for a in alone["lqg_i"] if a], rel=1e-6)
+    assert any(abs(float(g[1])) > 1e-6 for g in got)  # not the 1e-314 of a float read as a double
+    assert "typedef float nanotune_lqg_i_real;" in (src["lqg_i"] / "lqg_i.h").read_text()

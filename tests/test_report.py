@@ -2,6 +2,7 @@
 
 import base64
 import io
+import json
 import os
 import re
 import shutil
@@ -37,9 +38,19 @@ def test_budget_report_has_tables_and_every_figure_and_renders(tmp_path):
     page = (out / "report.html").read_text()
     assert "http://" not in page
     assert "https://" not in page
-    assert page.count("<table>") >= 3  # controllers, margins, summary
+    assert page.count("<table>") >= 3  # figures, budget per source, margins
     assert "lqg_i" in page
-    assert "phase_margin" in page
+    assert "phase margin" in page
+    # the summary comes first, with the rms in nm; no raw JSON outside <details>
+    summary = page[page.index("<section id='summary'>"):page.index("</section>")]
+    doc = json.loads((out / "budget.json").read_text())
+    rms_nm = doc["controllers"]["lqg_i"]["rms_m"]["total"] * 1e9
+    assert f"rms <b>{rms_nm:.4g} nm</b>" in summary
+    assert summary.count("<li>") == len(doc["controllers"])
+    assert page.index("<section id='summary'>") < page.index("<table>")
+    outside = re.sub(r"<details>.*?</details>", "", page, flags=re.S)
+    assert '"controllers"' not in outside
+    assert "schema_version" not in outside
     pngs = sorted(p.name for p in out.glob("*.png"))
     imgs = re.findall(r'<img alt="([^"]+)" src="data:image/png;base64,([^"]+)"', page)
     assert sorted(a for a, _ in imgs) == pngs
@@ -56,6 +67,15 @@ def test_budget_report_has_tables_and_every_figure_and_renders(tmp_path):
     img = imread(shot)
     assert img.shape[0] >= 2000
     assert np.std(img) > 0.05  # tables and figures drawn, not an empty page
+    # what a reader sees first: the summary's verdicts, "stable" in green (#196c2e), in the top 600 px
+    top = img[:600, :, :3]
+    green = (np.abs(top[..., 0] - 0x19 / 255) < 0.12) & (np.abs(top[..., 1] - 0x6c / 255) < 0.12) & \
+        (np.abs(top[..., 2] - 0x2e / 255) < 0.12)
+    assert green.sum() > 50, "no green verdict in the first screen"
+    dom = subprocess.run([_browser(), "--headless=new", "--no-sandbox", "--disable-gpu", "--dump-dom",
+                          (out / "report.html").as_uri()], capture_output=True, text=True, timeout=120, check=False)
+    assert 'id="summary"' in dom.stdout
+    assert "nm</b>" in dom.stdout
 
 
 @pytest.mark.slow
@@ -70,3 +90,27 @@ def test_every_command_writes_a_report(tmp_path, command):
     assert f"nanotune {command}" in page
     if command == "optimize":
         assert "targets" in page
+
+
+@pytest.mark.parametrize(("command", "doc"), [
+    ("budget", {"controllers": {"a": {"stable": False, "reason": "closed loop unstable (spectral radius 1.1)"}}}),
+    ("simulate", {"controllers": {"a": {"rms_m": {"total": 2e-9}}}}),
+    ("compare", {"rows": [{"result": "x", "controller": "a", "stable": True, "rms_total_m": 1e-9,
+                           "reanalysed": {"from": "tuned.yaml"}}]}),
+    ("sweep", {"command": "budget", "jobs": 3}),
+    ("fit", {"model": "modal", "parameters": {"mode1.f_hz": {"value": 120.0, "stderr": 0.1}}}),
+    ("robust", {"controller": "a", "samples": 3, "stable_fraction": 2 / 3, "rms_m_total": {"p50": 1e-9}}),
+    ("frf", {}),
+])
+def test_every_document_shape_gets_a_summary(tmp_path, command, doc):
+    from nanotune.report.html import write_report
+
+    page = write_report(tmp_path, command, doc).read_text()
+    summary = page[page.index("<section id='summary'>"):page.index("</section>")]
+    assert "<h2>Summary</h2>" in summary
+    if command == "budget":
+        assert "UNSTABLE" in summary
+    if command == "simulate":
+        assert "rms <b>2 nm</b>" in summary
+    if command == "robust":
+        assert "stable on 66.67 %" in summary

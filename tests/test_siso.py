@@ -250,3 +250,42 @@ def test_discrete_plant_with_a_given_c_of_z():
     assert an.stable
     # T(z) = k P/(1 + k P) at DC: k/(1 + k) for a unit-DC-gain plant
     assert abs(an.loop.T[0]) == pytest.approx(k / (1 + k), rel=1e-4)
+
+
+def test_anti_windup_moves_only_the_integrator_and_stops_the_windup():
+    # a discrete PI, x+ = x + Ts e, u = k_i x + k_p e: Bu moves the pole at 1 to exp(-Ts/T_t) while
+    # saturated and leaves the unsaturated law alone; at a saturated constant error the state settles
+    # where the law's output is the limit (back-calculation), where without Bu it grows without bound
+    from nanotune.design.controller import DiscreteController, with_anti_windup
+
+    Ts, kp, ki, lim = 1e-4, 2.0, 500.0, 1.0
+    A, By, Br = np.array([[1.0]]), np.array([[-Ts]]), np.array([[Ts]])
+    C, Dy, Dr = np.array([[ki]]), np.array([[-kp]]), np.array([[kp]])
+    base = DiscreteController(A, By, Br, C, Dy, Dr, np.zeros((1, 1)), Ts, "pid")
+    aw = with_anti_windup(base, kp / ki)
+    assert np.linalg.eigvals(aw.A - aw.Bu @ aw.C) == pytest.approx([np.exp(-Ts * ki / kp)], rel=1e-12)
+    assert aw.A == pytest.approx(base.A)
+    assert aw.C == pytest.approx(base.C)
+    assert aw.info["anti_windup"]["moved_poles"] == [1.0]
+
+    def run(c, steps=20000, e=0.01):
+        x = np.zeros((1, 1))
+        for _ in range(steps):
+            u = float((c.C @ x + c.Dr * e)[0, 0])  # r = e, y = 0
+            us = float(np.clip(u, -lim, lim))
+            x = c.A @ x + c.Br * e + c.Bu * (us - u)
+        return float(x[0, 0]), u
+
+    x_aw, u_aw = run(aw)
+    x_raw, u_raw = run(base)
+    assert u_raw > 5 * lim  # wound up (and growing)
+    assert u_aw == pytest.approx(lim, rel=0.05)  # tracks the limit: ready to come back at once
+    assert abs(x_aw) < abs(x_raw) / 5
+
+
+def test_a_stable_controller_gets_no_anti_windup():
+    from nanotune.design.controller import DiscreteController, with_anti_windup
+
+    c = DiscreteController(np.array([[0.5]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[1.0]]),
+                           np.array([[0.0]]), np.array([[0.0]]), np.zeros((1, 1)), 1e-4, "lead_lag")
+    assert with_anti_windup(c, 1e-3) is c

@@ -32,6 +32,7 @@ from nanotune.errors import ConfigError
 from nanotune.parallel.cluster import scheduler_address
 from nanotune.report.html import write_report
 from nanotune.runs.options import (
+    BudgetOptions,
     ExciteOptions,
     ExportOptions,
     FitOptions,
@@ -44,12 +45,13 @@ from nanotune.runs.options import (
 
 @app.command()
 @guarded
-def budget(config: ConfigArg, controller: CtrlOpt = None, set_: SetOpt = None,
-           out: _out("results/<config stem>/") = None) -> None:
+def budget(config: ConfigArg, controller: CtrlOpt = None,
+           strict: Annotated[bool, flag(BudgetOptions, "strict")] = default(BudgetOptions, "strict"),
+           set_: SetOpt = None, out: _out("results/<config stem>/") = None) -> None:
     """Dynamic error budget of one or several controllers, side by side."""
     from nanotune.report.terminal import budget_table, margins_table
 
-    outcome, dest = _run("budget", config, set_, out, make_options("budget", controller=controller))
+    outcome, dest = _run("budget", config, set_, out, make_options("budget", controller=controller, strict=strict))
     res = outcome.result
     console.print(budget_table(res.analyses, [s.name for s in res.system.sources]))
     console.print(margins_table(res.analyses))

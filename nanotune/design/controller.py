@@ -311,3 +311,60 @@ def with_estimator(A: np.ndarray, By: np.ndarray, Bh: np.ndarray, Br: np.ndarray
     Brcl = np.vstack([Br, est.Beu @ Dr])
     Bu = np.vstack([np.zeros((nx, est.Beu.shape[1])), est.Beu])
     return Acl, Bycl, Brcl, Cu, Dyu, Dr, Bu
+
+
+#: a controller pole counts as an integrator (or unstable) from this modulus on
+MARGINAL = 1.0 - 1e-9
+
+
+def with_anti_windup(ctrl: DiscreteController, T_t: float) -> DiscreteController:
+    """Observer-form anti-windup: while ``u`` saturates, each integrator's pole moves to ``e^{-Ts/T_t}``.
+
+    The saturated law is ``xi+ = (A - Bu C) xi + ... + Bu sat(u)`` (:class:`DiscreteController`);
+    with ``Bu = 0`` an integrator winds up. ``Bu`` is chosen so that ``A - Bu C`` has every real
+    pole of ``A`` with ``|z| >= 1`` moved to ``e^{-Ts/T_t}`` and the others unchanged -- a rank-one
+    shift per pole along its right eigenvector ``v`` (Brauer): ``Bu += gamma v``, ``gamma = (lambda -
+    mu) / (C v)``. This is back-calculation with tracking time ``T_t`` (Astrom and Hagglund) for any
+    realisation; below the limit nothing changes. A pole ``C`` does not see, a complex marginal pair
+    (a resonant internal model), a controller that already has ``Bu`` (an estimator's) or a
+    continuous one is left as it is.
+
+    Parameters
+    ----------
+    ctrl : DiscreteController
+        The controller.
+    T_t : float
+        Tracking time, s (``> 0``).
+
+    Returns
+    -------
+    DiscreteController
+        The controller with ``Bu`` set and ``info["anti_windup"]`` (``method``, ``T_t_s``,
+        ``moved_poles``); unchanged when there is nothing to do.
+    """
+    if ctrl.Ts is None or ctrl.plugin is not None or np.any(ctrl.Bu) or ctrl.A.shape[0] == 0:
+        return ctrl
+    mu = float(np.exp(-ctrl.Ts / T_t))
+    A = ctrl.A.astype(float).copy()
+    C = ctrl.C.astype(float)
+    K = np.zeros((A.shape[0], 1))
+    moved = []
+    for _ in range(A.shape[0]):
+        lam, V = np.linalg.eig(A - K @ C)
+        cand = [i for i in range(lam.size) if abs(lam[i].imag) < 1e-12 and lam[i].real >= MARGINAL]
+        if not cand:
+            break
+        i = cand[0]
+        v = V[:, i].real[:, None]
+        cv = float((C @ v)[0, 0])
+        if abs(cv) < 1e-12 * np.linalg.norm(C) * np.linalg.norm(v):
+            break  # the output does not see this pole: no anti-windup for it
+        K = K + (lam[i].real - mu) / cv * v
+        moved.append(float(lam[i].real))
+    if not moved:
+        return ctrl
+    info = {**ctrl.info, "anti_windup": {"method": "observer form (back-calculation): while saturated, "
+                                                   "A - Bu C has each integrator pole at exp(-Ts/T_t)",
+                                         "T_t_s": float(T_t), "moved_poles": moved, "to": mu}}
+    return DiscreteController(ctrl.A, ctrl.By, ctrl.Br, ctrl.C, ctrl.Dy, ctrl.Dr, K, ctrl.Ts, ctrl.kind, info,
+                              ctrl.plugin)

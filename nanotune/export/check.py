@@ -32,6 +32,9 @@ STEP_M = 10e-9
 NOISE = (1e-9, 1e-3)  # white measurement noise on x_meas (m) and i_meas (A)
 CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
 FLOAT_TOL = 1e-3
+#: a float export whose balanced realisation has a larger condition number than this is warned about
+#: without --check (1e12: float's 6e-8 rounding can then reach the fourth digit of the output)
+FLOAT_COND_WARN = 1e12
 
 
 def compiler() -> str:
@@ -78,18 +81,19 @@ def record(system, ctrl, u_limit: float | None, seed: int = 0) -> tuple[np.ndarr
 def controller_run(ctrl, r: np.ndarray, y: np.ndarray, u_limit: float) -> np.ndarray:
     """The controller alone on given signals: its output ``u`` (V) for references ``r`` (m) and measurements ``y``.
 
-    The law of ``controller.json``, saturation and anti-windup included:
-    ``xi+ = (A - Bu C) xi + (By - Bu Dy) y + (Br - Bu Dr) r + Bu sat(u)``, ``u = C xi + Dy y + Dr r``.
+    The law of ``controller.json``, saturation and anti-windup included, in its form (the C code's):
+    ``xi+ = A xi + By y + Br r + Bu (sat(u) - u)``, ``u = C xi + Dy y + Dr r`` -- algebraically the
+    ``(A - Bu C) xi + ... + Bu sat(u)`` of :class:`~nanotune.design.controller.DiscreteController`,
+    without forming ``A - Bu C`` (a back-calculation gain makes that a difference of large terms).
     """
     n = ctrl.A.shape[0]
-    A0 = ctrl.A - ctrl.Bu @ ctrl.C
-    By0, Br0 = ctrl.By - ctrl.Bu @ ctrl.Dy, ctrl.Br - ctrl.Bu @ ctrl.Dr
     xi = np.zeros(n)
     u = np.empty(r.size)
     for k in range(r.size):
         uk = float(ctrl.C[0] @ xi + ctrl.Dy[0] @ y[k] + ctrl.Dr[0, 0] * r[k])
         u[k] = uk
-        xi = A0 @ xi + By0 @ y[k] + Br0[:, 0] * r[k] + ctrl.Bu[:, 0] * min(max(uk, -u_limit), u_limit)
+        xi = (ctrl.A @ xi + ctrl.By @ y[k] + ctrl.Br[:, 0] * r[k]
+              + ctrl.Bu[:, 0] * (min(max(uk, -u_limit), u_limit) - uk))
     return u
 
 

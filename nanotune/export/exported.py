@@ -6,8 +6,9 @@ The controller is ``x[k+1] = A x[k] + B w[k]``, ``u[k] = C x[k] + D w[k]`` with 
 valid while ``|u| < u_limit``. At the limit the applied value ``sat(u)`` replaces ``u`` in the
 state update through ``Bu``: ``x[k+1] = A x + B w + Bu (sat(u) - u)`` -- exactly what
 ``nanotune simulate`` does. For ``lqg_i`` and ``cascade_kf`` ``Bu`` is the estimator's input
-matrix (anti-windup through the estimator); for the other kinds ``Bu`` is zero and the state
-runs on unsaturated (their integrators wind up at the limit: add a limit of your own on the target).
+matrix (anti-windup through the estimator); for a controller with integrators (PID, PI, cascade,
+an integrating transfer function) ``Bu`` is the observer-form back-calculation of
+:func:`nanotune.design.controller.with_anti_windup`; ``controller.json`` ``anti_windup`` says which.
 """
 
 from __future__ import annotations
@@ -62,6 +63,10 @@ class ExportedController:
         ``delta_s``; the realisation and ``sos`` are then those of the base law.
     c_name : str
         The C identifier, when the export chose one (unique among the exported controllers).
+    anti_windup : str or dict
+        How the state runs at the limit: ``"estimator"`` (``Bu`` is the estimator's input matrix),
+        the observer-form back-calculation of :func:`nanotune.design.controller.with_anti_windup`
+        (``method``, ``T_t_s``, ``moved_poles``, ``to``), or ``"none"`` (no integrator to wind up).
     """
 
     name: str
@@ -74,6 +79,7 @@ class ExportedController:
     sos: dict | None
     repetitive: dict | None = None
     c_name: str = ""
+    anti_windup: object = "none"
 
     @property
     def ident(self) -> str:
@@ -98,7 +104,7 @@ class ExportedController:
                "law": "x[k+1] = A x[k] + B w[k] + Bu (sat(u[k]) - u[k]); u[k] = C x[k] + D w[k]; "
                       "w = [r, y...]; sat clips at +-u_limit",
                "A": r.A, "B": r.B, "C": r.C, "D": r.D, "Bu": r.Bu[:, 0], "u_limit": self.u_limit,
-               "realization": r.kind, "condition_number": r.condition_number}
+               "realization": r.kind, "condition_number": r.condition_number, "anti_windup": self.anti_windup}
         if self.sos is not None:
             out["sos"] = self.sos
         if self.repetitive is not None:
@@ -169,8 +175,9 @@ def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None
     names = tuple(ctrl.info.get("state_names") or ())
     meas = MEASUREMENTS[:n_meas] + tuple(_name_and_unit(names[k] if k < len(names) else f"x{k + 1}")
                                          for k in range(ny - n_meas))
+    aw = ctrl.info.get("anti_windup") or ("estimator" if np.any(ctrl.Bu) else "none")
     return ExportedController(name, ctrl.kind, float(ctrl.Ts), ("r", *(m[0] for m in meas)),
-                              ("m", *(m[1] for m in meas)), u_limit, real, sos, rc)
+                              ("m", *(m[1] for m in meas)), u_limit, real, sos, rc, anti_windup=aw)
 
 
 def _name_and_unit(state: str) -> tuple[str, str]:

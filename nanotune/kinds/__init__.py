@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from nanotune.config.base import param_value
+from nanotune.design.controller import with_anti_windup
 from nanotune.errors import DesignError, NanotuneError
 from nanotune.kinds import controller_kinds as _controllers  # noqa: F401 - registers the controller kinds
 from nanotune.kinds import plant_kinds as _plants  # noqa: F401 - registers the plant kinds
@@ -84,7 +86,29 @@ def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = Fals
     if not all(np.all(np.isfinite(m)) for m in mats):
         raise DesignError(f"{spec.kind}: the designed controller is not finite (a parameter overflows; check the "
                           "magnitudes of its gains and filter coefficients)")
+    if not continuous:
+        ctrl = with_anti_windup(ctrl, tracking_time(spec, Ts))
     return ctrl
+
+
+def tracking_time(spec, Ts: float) -> float:
+    """The anti-windup tracking time ``T_t`` (s) of a controller (:func:`nanotune.design.controller.with_anti_windup`).
+
+    Astrom and Hagglund's rule for a PID, ``T_t = sqrt(T_i T_d)`` (``T_t = T_i`` without a
+    derivative), ``T_i = k_p/k_i``, ``T_d = k_d/k_p``; 20 samples where there is no such gain (a pure
+    integral controller, a transfer function); never below two samples.
+    """
+    def gain(k):
+        v = getattr(spec, k, None)
+        return float(param_value(v)) if v is not None else 0.0
+
+    kp, ki, kd = gain("k_p"), gain("k_i"), gain("k_d")
+    if kp > 0 and ki > 0:
+        Ti = kp / ki
+        T = np.sqrt(Ti * kd / kp) if kd > 0 else Ti
+    else:
+        T = 20 * Ts
+    return float(max(T, 2 * Ts))
 
 
 def missing_dependency(spec) -> str | None:

@@ -24,6 +24,34 @@ def _start_json(r: StartResult, space) -> dict:
     }
 
 
+def at_bound(space, x: np.ndarray, rel: float = 1e-6) -> list[str]:
+    """The varied parameters that end at (within ``rel`` of the span of) a bound of the search space.
+
+    Parameters
+    ----------
+    space : ParameterSet
+        The search space (``lower``/``upper`` in its internal, log or linear, coordinates).
+    x : numpy.ndarray
+        The solution in those coordinates.
+    rel : float
+        Tolerance as a fraction of each parameter's span.
+
+    Returns
+    -------
+    list of str
+        ``"NAME (lower)"`` or ``"NAME (upper)"`` per parameter at a bound.
+    """
+    lo, hi = np.asarray(space.lower, float), np.asarray(space.upper, float)
+    span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    out = []
+    for n, xi, a, b, d in zip(space.names, x, lo, hi, span, strict=True):
+        if np.isfinite(a) and xi - a <= rel * d:
+            out.append(f"{n} (lower)")
+        elif np.isfinite(b) and b - xi <= rel * d:
+            out.append(f"{n} (upper)")
+    return out
+
+
 def weights_json(space, x: np.ndarray) -> dict:
     """The tuned values for decision variables ``x``.
 
@@ -94,6 +122,9 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         "success": bool(best.success and v.ok and np.isfinite(v.cost) and all(t["met"] for t in targets or [])),
         "modulus_margin": analysis.modulus_margin,
         "disk_margin": analysis.disk_margin,
+        "phase_margin_deg": analysis.margin_figures["phase_margin_deg"],
+        "gain_margin_db": analysis.margin_figures["gain_margin_db"],
+        "at_bound": at_bound(space, best.x),
         "message": best.message,
         "interrupted": bool(interrupted),
         "best_start": best.index,

@@ -1,8 +1,11 @@
-"""``report.html``: one self-contained page per results folder, to hand to a colleague.
+"""``report.html``: one self-contained page per results folder, to hand on in a design review.
 
-Tables from the command's result document (the figures the terminal shows: per controller, the
-margins at every crossing, the targets of an optimisation), every PNG of the folder embedded as
-base64, the resolved config and the provenance; no network resource.
+What a reader sees first is ``<section id="summary">``: per controller one verdict line (stable or
+not, targets met or unmet with their limits, the smallest margins, the rms error in nm). Then the
+tables in engineering units with four significant figures (the margins at every crossing, the
+error budget per source, the tuned parameters, the targets), every PNG of the folder embedded with
+a caption, and the raw documents (the result JSON, the resolved config, the provenance) folded in
+``<details>``. No network resource; a print style sheet for PDF.
 """
 
 from __future__ import annotations
@@ -12,52 +15,295 @@ import html
 import json
 from pathlib import Path
 
-STYLE = """body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}
-table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}
-th{background:#eee}td:first-child,th:first-child{text-align:left}img{max-width:100%;border:1px solid #ddd}
-pre{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:12px}figure{margin:1.5em 0}"""
+STYLE = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1000px;padding:0 1em;color:#222;
+line-height:1.4}h1{font-size:1.6em;margin-bottom:.2em}.sub{color:#666;margin-top:0}
+table{border-collapse:collapse;margin:.6em 0 1.4em;font-size:14px}td,th{border:1px solid #ccc;padding:3px 8px;
+text-align:right;white-space:nowrap}th{background:#f0f0f0}td:first-child,th:first-child{text-align:left}
+.wrap{overflow-x:auto;max-width:100%}#summary{border:2px solid #888;border-radius:6px;padding:.4em 1.2em;
+margin:1em 0 2em}#summary li{margin:.3em 0}.ok{color:#196c2e;font-weight:600}.bad{color:#b00020;font-weight:700}
+.warn{color:#8a5a00;font-weight:600}img{max-width:100%;border:1px solid #ddd}figure{margin:1.5em 0;
+break-inside:avoid}figcaption{color:#444;font-size:14px}pre{background:#f6f6f6;padding:1em;overflow-x:auto;
+font-size:12px}details{margin:.5em 0}summary{cursor:pointer;color:#335}.note{color:#555;font-size:13px}
+@media print{body{max-width:none;margin:0}details{display:none}.wrap{overflow:visible}
+table{font-size:11px}h2{break-after:avoid}}"""
+
+#: what each figure shows (the file names are an interface)
+CAPTIONS = {
+    "sensitivities.png": "Sensitivity S and complementary sensitivity T of each loop.",
+    "sensitivity_complementary.png": "|S| and |T| against the targets' limits.",
+    "loop_bode.png": "Loop gain L broken at the plant input, with the margins at each crossing.",
+    "nyquist.png": "Nyquist plot of the loop gain around -1.",
+    "error_psd.png": "Position-error PSD per noise source.",
+    "cumulative_psd.png": "Cumulative error power per source, from high to low frequency: where the rms comes from.",
+    "convergence.png": "Cost and figures over the optimiser's iterations.",
+    "st_before_after.png": "|S| and |T| of the start and the tuned design.",
+    "robust_histograms.png": "Figures over the drawn plants.",
+    "robust_measured.png": "The controller on each measured FRF.",
+    "scatter.png": "Figures over the drawn plants against each other.",
+    "step_response.png": "Simulated reference step.",
+    "position_histogram.png": "Simulated position error.",
+    "cumulative_sim_vs_budget.png": "Simulated cumulative error against the budget's.",
+    "frf_fit.png": "Measured FRF against the fitted model, with the residuals.",
+    "residuals.png": "Fit residuals in magnitude and phase.",
+    "correlation.png": "Correlation of the fitted parameters.",
+    "frf.png": "Estimated FRF with its coherence.",
+    "compare_st.png": "|S| and |T| of each compared design.",
+    "compare_cumulative.png": "Cumulative error of each compared design.",
+    "repetitive_criteria.png": "The repetitive controller's stability criteria.",
+}
+
+#: (key, heading, unit, scale) of the per-controller figures, in table order
+FIGURES = (("f3db_hz", "f3dB", "Hz", 1.0), ("rms_total", "rms error", "nm", 1e9),
+           ("phase_margin_deg", "PM min", "deg", 1.0), ("gain_margin_db", "GM min", "dB", 1.0),
+           ("modulus_margin", "modulus margin", "", 1.0), ("t_peak_db", "‖T‖∞", "dB", 1.0),
+           ("s_peak_db", "‖S‖∞", "dB", 1.0), ("s_1hz", "|S(1 Hz)|", "", 1.0))
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.6g}"
+def sig(v, digits: int = 4) -> str:
+    """A number with ``digits`` significant figures (``—`` for none), as the report prints it."""
     if v is None:
         return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        if v == 0:
+            return "0"
+        s = f"{float(v):.{digits}g}"
+        return s.replace("e-0", "e-").replace("e+0", "e").replace("e+", "e")
     return html.escape(str(v))
 
 
-def _table(rows: list[dict], title: str) -> str:
+def _table(head: list[str], rows: list[list], title: str = "") -> str:
     if not rows:
         return ""
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols) + "</tr>" for r in rows)
-    return f"<h2>{html.escape(title)}</h2><table><tr>{head}</tr>{body}</table>"
+    h = "".join(f"<th>{html.escape(c)}</th>" for c in head)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
+    t = f"<h2>{html.escape(title)}</h2>" if title else ""
+    return f"{t}<div class='wrap'><table><tr>{h}</tr>{body}</table></div>"
 
 
-def _scalars(d: dict) -> dict:
-    return {k: v for k, v in d.items() if isinstance(v, (int, float, str, bool)) or v is None}
+def _figures_of(c: dict) -> dict:
+    """The per-controller figures a verdict and a table use, from a budget or optimize entry."""
+    rms = c.get("rms_m")
+    out = {**c, "rms_total": rms.get("total") if isinstance(rms, dict) else None}
+    ms = c.get("margins") or []
+    pm = [m["margin_deg"] for m in ms if isinstance(m.get("margin_deg"), (int, float))]
+    gm = [m["margin_db"] for m in ms if isinstance(m.get("margin_db"), (int, float)) and m["margin_db"] > 0]
+    if out.get("phase_margin_deg") is None and pm:
+        out["phase_margin_deg"] = min(pm)
+    if out.get("gain_margin_db") is None and gm:
+        out["gain_margin_db"] = min(gm)
+    return out
 
 
-def tables(command: str, doc: dict) -> str:
-    """The HTML tables of a result document."""
-    out = []
-    ctrls = doc.get("controllers")
-    if isinstance(ctrls, dict):
-        rows = [{"controller": n, **_scalars(c), **({"rms total [m]": c["rms_m"].get("total")}
-                                                    if isinstance(c.get("rms_m"), dict) else {})}
-                for n, c in ctrls.items() if isinstance(c, dict)]
-        out.append(_table(rows, "controllers"))
-        margins = [{"controller": n, **m} for n, c in ctrls.items() if isinstance(c, dict)
-                   for m in c.get("margins") or []]
-        out.append(_table(margins, "margins at every crossing (loop broken at the plant input)"))
-    if isinstance(doc.get("targets"), list):
-        out.append(_table(doc["targets"], "targets"))
-    if isinstance(doc.get("rows"), list):
-        out.append(_table([_scalars(r) for r in doc["rows"]], "results side by side"))
-    top = {k: v for k, v in _scalars(doc).items()}
-    out.append(_table([{"key": k, "value": v} for k, v in top.items()], f"{command}: summary"))
+def _target_text(t: dict) -> str:
+    name, v, lim = t.get("name", "?"), t.get("value"), t.get("limit")
+    scale, unit = (1e9, " nm") if name.endswith("_m") else (1.0, "")
+    vs = sig(v * scale if isinstance(v, (int, float)) else v) + unit
+    ls = sig(lim * scale if isinstance(lim, (int, float)) else lim) + unit
+    return f"{html.escape(name)} {vs} (limit {ls})"
+
+
+def verdict(name: str, c: dict, targets: list | None = None) -> str:
+    """One summary line: stable, the targets, the smallest margins, the rms in nm.
+
+    Parameters
+    ----------
+    name : str
+        The controller.
+    c : dict
+        Its entry of ``budget.json`` ``controllers`` (or ``optimize.json`` itself).
+    targets : list of dict, optional
+        ``optimize.json`` ``targets`` (``name``, ``value``, ``limit``, ``met``).
+
+    Returns
+    -------
+    str
+        An HTML ``<li>``.
+    """
+    f = _figures_of(c)
+    parts = []
+    if f.get("stable") is False:
+        return (f"<li><b>{html.escape(name)}</b>: <span class='bad'>UNSTABLE</span> — "
+                f"{html.escape(str(c.get('reason', 'closed loop unstable')))}</li>")
+    parts.append("<span class='ok'>stable</span>" if f.get("stable") else "<span class='warn'>stability unknown</span>")
+    if targets:
+        unmet = [t for t in targets if t.get("met") is False]
+        if unmet:
+            parts.append("<span class='bad'>UNMET</span> " + "; ".join(_target_text(t) for t in unmet))
+        else:
+            parts.append(f"<span class='ok'>all {len(targets)} targets met</span>")
+    if f.get("rms_total") is not None:
+        parts.append(f"rms <b>{sig(f['rms_total'] * 1e9)} nm</b>")
+    if f.get("f3db_hz") is not None:
+        parts.append(f"f3dB {sig(f['f3db_hz'])} Hz")
+    margins = []
+    if f.get("phase_margin_deg") is not None:
+        margins.append(f"PM {sig(f['phase_margin_deg'], 3)}°")
+    if f.get("gain_margin_db") is not None:
+        margins.append(f"GM {sig(f['gain_margin_db'], 3)} dB")
+    if f.get("modulus_margin") is not None:
+        margins.append(f"modulus {sig(f['modulus_margin'], 3)}")
+    if margins:
+        parts.append("smallest margins " + ", ".join(margins))
+    return f"<li><b>{html.escape(name)}</b>: " + " · ".join(parts) + "</li>"
+
+
+def _controllers_tables(ctrls: dict) -> str:
+    rows = []
+    for n, c in ctrls.items():
+        f = _figures_of(c)
+        rows.append([html.escape(n), sig(f.get("stable"))] + [sig(f.get(k) * s if isinstance(f.get(k), (int, float))
+                                                                  and not isinstance(f.get(k), bool) else f.get(k))
+                                                              for k, _, _, s in FIGURES])
+    head = ["controller", "stable"] + [f"{h} [{u}]" if u else h for _, h, u, _ in FIGURES]
+    out = [_table(head, rows, "Figures per controller")]
+    sources = list(dict.fromkeys(s for c in ctrls.values() if isinstance(c.get("rms_m"), dict)
+                                 for s in c["rms_m"] if s != "total"))
+    if sources:
+        rows = [[html.escape(n)] + [sig(c["rms_m"].get(s) * 1e9) if isinstance(c.get("rms_m"), dict)
+                                    and c["rms_m"].get(s) is not None else "—" for s in [*sources, "total"]]
+                for n, c in ctrls.items()]
+        out.append(_table(["controller"] + [f"{html.escape(s)} [nm]" for s in sources] + ["total [nm]"], rows,
+                          "Error budget: rms per noise source"))
+    out.append(_margins_table({n: c for n, c in ctrls.items()}))
     return "".join(out)
+
+
+def _margins_table(ctrls: dict) -> str:
+    rows = []
+    for n, c in ctrls.items():
+        for m in c.get("margins") or []:
+            kind = m.get("type", "")
+            val = (f"{sig(m.get('margin_deg'), 3)}°" if "margin_deg" in m else
+                   f"{sig(m.get('margin_db'), 3)} dB" if "margin_db" in m else "—")
+            rows.append([html.escape(n), html.escape(kind.replace("_", " ")), sig(m.get("frequency_hz")), val,
+                         html.escape(Path(m["file"]).name) if m.get("file") else ""])
+    if not rows:
+        return ""
+    note = ("<p class='note'>Loop broken at the plant input. A gain margin is how much the loop gain may grow "
+            "(positive) or must not shrink (negative, at a crossing below which the loop needs its gain) before "
+            "the loop is unstable; a phase margin below zero at one of several crossings is not by itself "
+            "instability: the stability column decides.</p>")
+    return _table(["controller", "type", "frequency [Hz]", "margin", "measurement"], rows,
+                  "Margins at every crossing") + note
+
+
+def _weights_table(doc: dict) -> str:
+    w = doc.get("weights")
+    if not isinstance(w, dict):
+        return ""
+    rows = []
+    for k, v in w.items():
+        vals = v if isinstance(v, list) else [v]
+        rows.append([html.escape(k), ", ".join(sig(x) for x in vals)])
+    varied = doc.get("at_bound") or []
+    note = (f"<p class='note'>At a bound: {html.escape(', '.join(map(str, varied)))}.</p>" if varied else "")
+    return _table(["parameter", "tuned value (units as in the config)"], rows, "Tuned parameters") + note
+
+
+def _targets_table(targets: list) -> str:
+    rows = [[html.escape(t.get("name", "")), sig(t.get("value")), sig(t.get("limit")),
+             "<span class='ok'>met</span>" if t.get("met") else "<span class='bad'>UNMET</span>"]
+            for t in targets if isinstance(t, dict)]
+    return _table(["target", "value (SI)", "limit (SI)", ""], rows, "Targets")
+
+
+def _fit_tables(doc: dict) -> tuple[list[str], str]:
+    params = doc.get("parameters") or {}
+    rows = []
+    for n, p in params.items():
+        if not isinstance(p, dict):
+            continue
+        v, se = p.get("value"), p.get("stderr")
+        rel = f"{abs(se / v) * 100:.3g} %" if isinstance(se, (int, float)) and v else "—"
+        rows.append([html.escape(n), sig(v), sig(se, 2), rel, "at bound" if p.get("at_bound") else ""])
+    line = (f"<li><b>{html.escape(str(doc.get('model', 'fit')))}</b>: residual {sig(doc.get('residual_rms_db'), 3)} "
+            f"dB rms, {sig(doc.get('residual_rms_deg'), 3)}° rms; {len(rows)} parameters"
+            + (f", {len(doc['modes'])} modes" if isinstance(doc.get("modes"), list) else "") + "</li>")
+    return [line], _table(["parameter", "value (SI)", "± stderr", "rel.", ""], rows, "Fitted parameters")
+
+
+PERCENTILE_FIGURES = (("f3db_hz", "f3dB [Hz]", 1.0), ("rms_m_total", "rms error [nm]", 1e9),
+                      ("t_peak_db", "‖T‖∞ [dB]", 1.0), ("s_peak_db", "‖S‖∞ [dB]", 1.0))
+
+
+def _robust_line(doc: dict) -> str:
+    frac = doc.get("stable_fraction")
+    cls = "ok" if frac == 1 else "bad"
+    rms = doc.get("rms_m_total") or {}
+    text = (f"<li><b>{html.escape(str(doc.get('controller', '')))}</b> on {doc.get('samples')} drawn plants "
+            f"(spread {sig(doc.get('spread'), 3)}): <span class='{cls}'>stable on {sig(frac * 100, 4)} %</span>")
+    if rms.get("p95") is not None:
+        text += f" · rms p50 {sig(rms['p50'] * 1e9)} nm, p95 <b>{sig(rms['p95'] * 1e9)} nm</b>"
+    return text + "</li>"
+
+
+def _percentiles_table(doc: dict) -> str:
+    rows = []
+    for k, lab, sc in PERCENTILE_FIGURES:
+        d = doc.get(k)
+        if isinstance(d, dict):
+            nom = (doc.get("nominal") or {}).get(k)
+            rows.append([lab, sig(nom * sc if isinstance(nom, (int, float)) else None)]
+                        + [sig(d.get(p) * sc if isinstance(d.get(p), (int, float)) else None)
+                           for p in ("p5", "p50", "p95", "min", "max")])
+    return _table(["figure", "nominal", "p5", "p50", "p95", "min", "max"], rows, "Figures over the drawn plants")
+
+
+def _rows_table(rows: list) -> str:
+    if not rows:
+        return ""
+    cols = list(dict.fromkeys(k for r in rows for k, v in r.items() if not isinstance(v, (dict, list))))
+    return _table(cols, [[sig(r.get(c)) for c in cols] for r in rows], "Side by side")
+
+
+def body(command: str, doc: dict) -> tuple[str, str]:
+    """The summary's lines and the tables of a result document.
+
+    Parameters
+    ----------
+    command : str
+        The command.
+    doc : dict
+        Its main result document.
+
+    Returns
+    -------
+    tuple of str
+        ``(summary <ul> items, tables)``.
+    """
+    lines, tables = [], []
+    ctrls = doc.get("controllers")
+    if command == "optimize" and "controller" in doc:
+        lines.append(verdict(doc["controller"], doc, doc.get("targets") or []))
+        if doc.get("interrupted"):
+            lines.append("<li><span class='warn'>interrupted</span>: the best result so far</li>")
+        if doc.get("converged") is False:
+            lines.append(f"<li><span class='warn'>not converged</span>: {html.escape(str(doc.get('message', '')))}"
+                         "</li>")
+        tables += [_targets_table(doc.get("targets") or []), _weights_table(doc),
+                   _controllers_tables({doc["controller"]: doc})]
+    elif isinstance(ctrls, dict) and all(isinstance(c, dict) for c in ctrls.values()) and ctrls:
+        lines += [verdict(n, c) for n, c in ctrls.items()]
+        tables.append(_controllers_tables(ctrls))
+    elif command == "robust" and "stable_fraction" in doc:
+        lines.append(_robust_line(doc))
+        tables.append(_percentiles_table(doc))
+    elif command == "fit" and isinstance(doc.get("parameters"), dict):
+        ls, t = _fit_tables(doc)
+        lines += ls
+        tables.append(t)
+    if isinstance(doc.get("rows"), list):
+        rows = [r for r in doc["rows"] if isinstance(r, dict)]
+        for r in rows:
+            name = r.get("controller") or r.get("folder") or r.get("name") or "row"
+            lines.append(verdict(str(name), r))
+        tables.append(_rows_table(rows))
+    if not lines:
+        scal = {k: v for k, v in doc.items() if isinstance(v, (int, float, str, bool)) and k != "schema_version"}
+        lines += [f"<li>{html.escape(k)}: {sig(v)}</li>" for k, v in list(scal.items())[:12]]
+    return "".join(lines), "".join(tables)
 
 
 def write_report(folder: Path, command: str, doc: dict) -> Path:
@@ -80,18 +326,29 @@ def write_report(folder: Path, command: str, doc: dict) -> Path:
     figs = []
     for png in sorted(folder.rglob("*.png")):
         data = base64.b64encode(png.read_bytes()).decode("ascii")
-        cap = html.escape(str(png.relative_to(folder)))
-        figs.append(f'<figure><img alt="{cap}" src="data:image/png;base64,{data}"><figcaption>{cap}</figcaption>'
-                    "</figure>")
-    extra = []
+        rel = str(png.relative_to(folder))
+        cap = html.escape(CAPTIONS.get(png.name, ""))
+        figs.append(f'<figure><img alt="{html.escape(rel)}" src="data:image/png;base64,{data}"><figcaption><b>'
+                    f"{html.escape(rel)}</b> {cap}</figcaption></figure>")
+    prov = {}
+    if (folder / "provenance.json").is_file():
+        try:
+            prov = json.loads((folder / "provenance.json").read_text(encoding="utf-8"))
+        except ValueError:
+            prov = {}
+    sub = " · ".join(html.escape(str(prov[k])) for k in ("config", "time_utc", "nanotune") if prov.get(k))
+    raw = [f"<details><summary>result document (JSON)</summary><pre>"
+           f"{html.escape(json.dumps(doc, indent=1, default=str)[:200_000])}</pre></details>"]
     for name in ("config.resolved.yaml", "provenance.json"):
         p = folder / name
         if p.is_file():
-            extra.append(f"<h2>{name}</h2><pre>{html.escape(p.read_text(encoding='utf-8'))}</pre>")
-    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>nanotune {html.escape(command)}</title>"
-            f"<style>{STYLE}</style></head><body><h1>nanotune {html.escape(command)}</h1>"
-            f"{tables(command, doc)}<h2>figures</h2>{''.join(figs) or '<p>none</p>'}{''.join(extra)}"
-            f"<h2>result document</h2><pre>{html.escape(json.dumps(doc, indent=1, default=str)[:200_000])}</pre>"
+            raw.append(f"<details><summary>{name}</summary><pre>{html.escape(p.read_text(encoding='utf-8'))}</pre>"
+                       "</details>")
+    lines, tables = body(command, doc)
+    page = (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>nanotune {html.escape(command)}"
+            f"</title><style>{STYLE}</style></head><body><h1>nanotune {html.escape(command)}</h1>"
+            f"<p class='sub'>{sub}</p><section id='summary'><h2>Summary</h2><ul>{lines}</ul></section>"
+            f"{tables}<h2>Figures</h2>{''.join(figs) or '<p>none</p>'}<h2>Raw documents</h2>{''.join(raw)}"
             "</body></html>")
     out = folder / "report.html"
     out.write_text(page, encoding="utf-8")

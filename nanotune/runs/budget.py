@@ -100,7 +100,8 @@ def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progr
     write_provenance(folder, loaded, "budget")
     if progress:
         progress("budget", len(names), len(names))
-    return Outcome("budget", doc, "ok", tuple(notes + budget_warnings(analyses)), BudgetData(tuple(analyses), system))
+    status = "failed" if options.strict and any(not a.stable for a in analyses) else "ok"
+    return Outcome("budget", doc, status, tuple(notes + budget_warnings(analyses)), BudgetData(tuple(analyses), system))
 
 
 #: below these a controller gets a warning line: modulus margin (1), phase margin (deg), gain margin (dB)

@@ -1,9 +1,11 @@
 """``nanotune compare``: the controllers of several budget results side by side, with differences and overlays.
 
 Each result is a results folder (or its ``budget.json``). The table and ``compare.json`` come from
-the ``budget.json`` files; the overlaid |S|, |T| and cumulative PSDs re-analyse each folder's
-``config.resolved.yaml`` (portable: its tables are inlined), so a result without one appears in
-the table only.
+the ``budget.json`` files; the overlaid |S|, |T| and cumulative PSDs re-analyse the design each
+folder reports: an optimize folder's ``tuned.yaml`` (the tuned design, not the start), else its
+``config.resolved.yaml`` (portable: tables inlined). Each row carries ``reanalysed`` (``f3db_hz``,
+``rms_total_m`` of the drawn design, and ``from``), and a re-analysis that leaves the table's
+figures by more than 0.5 % is a warning. A result without either file appears in the table only.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from nanotune.report import plots
 from nanotune.report.figures import save_figure
 from nanotune.runs.common import Outcome, write_document
 
+#: a drawn design's figures may leave its table's by this much (relative) before compare warns
+REANALYSED_TOLERANCE = 0.005
 FIGURES = ("f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "modulus_margin")
 
 
@@ -62,17 +66,27 @@ def compare_into(results: list[Path], folder: Path) -> Outcome:
     """
     if len(results) < 2:
         raise ConfigError("give at least two results folders (or budget.json files) to compare", "compare")
-    rows, analyses, labels = [], [], []
+    rows, analyses, labels, msgs = [], [], [], []
     for path in results:
         doc, base = _budget(path)
         label = str(path)
-        rows += _rows(label, doc)
-        cfg = base / "config.resolved.yaml"
-        if cfg.is_file():
-            system = build_system(load_config(cfg).config)
-            for a in analyse_config(system, [n for n in doc["controllers"] if n in system.config.controllers]):
-                analyses.append(a)
-                labels.append(f"{Path(label).name}: {a.name}")
+        mine = _rows(label, doc)
+        rows += mine
+        cfg = next((base / n for n in ("tuned.yaml", "config.resolved.yaml") if (base / n).is_file()), None)
+        if cfg is None:
+            continue
+        system = build_system(load_config(cfg).config)
+        for a in analyse_config(system, [n for n in doc["controllers"] if n in system.config.controllers]):
+            analyses.append(a)
+            labels.append(f"{Path(label).name}: {a.name}")
+            row = next(r for r in mine if r["controller"] == a.name)
+            total = a.budget.rms_m.get("total") if a.stable else None
+            row["reanalysed"] = {"from": cfg.name, "f3db_hz": a.f3db_hz if a.stable else None, "rms_total_m": total}
+            for k, got in (("f3db_hz", row["reanalysed"]["f3db_hz"]), ("rms_total_m", total)):
+                want = row.get(k)
+                if got is not None and want and abs(got / want - 1) > REANALYSED_TOLERANCE:
+                    msgs.append(f"warning: {label}: {a.name}: {k} re-analysed from {cfg.name} is {got:.4g}, the "
+                                f"table's {want:.4g}: the folder's files disagree (edited by hand?)")
     first = {r["controller"]: r for r in rows if r["result"] == rows[0]["result"]}
     for r in rows:
         ref = first.get(r["controller"])
@@ -88,4 +102,4 @@ def compare_into(results: list[Path], folder: Path) -> Outcome:
         save_figure(plots.plot_st(analyses, labels), folder / "compare_st.png")
         renamed = [a.__class__(**{**a.__dict__, "name": lab}) for a, lab in zip(analyses, labels, strict=True)]
         save_figure(plots.plot_cumulative(renamed), folder / "compare_cumulative.png")
-    return Outcome("compare", doc, "ok", (), rows)
+    return Outcome("compare", doc, "ok", tuple(msgs), rows)

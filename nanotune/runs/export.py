@@ -11,7 +11,7 @@ from pathlib import Path
 
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.export.ccode import c_sources
-from nanotune.export.check import FLOAT_TOL, check, compiler
+from nanotune.export.check import FLOAT_COND_WARN, FLOAT_TOL, check, compiler
 from nanotune.export.exported import c_identifier, export_controller
 from nanotune.io.results import path_component
 from nanotune.kinds import build_controller
@@ -81,6 +81,10 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
             rc = exp.repetitive
             entry["repetitive_states"] = rc["n_delay"] + 1 + rc["q"].A.shape[0] + rc["r"].A.shape[0]
             entry["repetitive_delay_samples"] = rc["n_delay"]
+        cond = exp.realization.condition_number
+        if options.precision == "float" and not options.check and cond is not None and cond > FLOAT_COND_WARN:
+            msgs.append(f"warning: {name}: the float realisation's condition number is {cond:.2g}: its float "
+                        f"coefficients may not hold the design (run with --check to measure it on a closed-loop replay)")
         if options.check:
             res = write_document(d, "export_check.json", check(system, ctrl, exp))
             entry["check"] = res

@@ -117,7 +117,15 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     nfev = sum(r.nfev for r in results)
     unmet = tuple(f"UNMET target {t['name']}: {t['value']:.6g} (limit {t['limit']:.6g})" for t in targets
                   if not t["met"])
+    notes = tuple(f"warning: {p} ended at its bound: the optimum may lie beyond it (widen min/max)"
+                  for p in doc["at_bound"])
+    if before is not None:  # a target the start met and the tuned design does not: say so
+        was = {t["name"]: t["met"] for t in target_report(system, cf.controller(cf.space.x0), before, cfg.targets,
+                                                          cf.constraints)}
+        notes += tuple(f"warning: target {t['name']} was met by the start and is not after tuning (the cost traded "
+                       f"it for its other terms: tighten its normalisation, or keep the start)"
+                       for t in targets if not t["met"] and was.get(t["name"]))
     status = "interrupted" if interrupted else "failed" if options.strict and unmet else "ok"
-    return Outcome("optimize", doc, status, unmet + tuple(margin_warnings([tuned])),
+    return Outcome("optimize", doc, status, unmet + notes + tuple(margin_warnings([tuned])),
                    OptimizeData(tuned, before, start_value.cost, nfev, elapsed))
 

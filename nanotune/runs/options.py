@@ -30,6 +30,7 @@ class BudgetOptions(Options):
     """``nanotune budget``."""
 
     controller: Names = Field(None, description="controller names (default: all)")
+    strict: bool = Field(False, description="an unstable (or stability-unknown) controller fails the run (exit 1)")
 
 
 class OptimizeOptions(Options):

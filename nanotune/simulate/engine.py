@@ -143,7 +143,7 @@ def shaped_noise(psd_fn, n: int, fs: float, rng: np.random.Generator) -> np.ndar
 
 
 def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols: tuple, steps: int,
-               aliasing: dict, rng: np.random.Generator, fine, K: int, By0: np.ndarray, du: np.ndarray,
+               aliasing: dict, rng: np.random.Generator, fine, K: int, By: np.ndarray, du: np.ndarray,
                de: np.ndarray) -> list:
     """The noise generators of one source column (``du``, ``de`` get its direct terms in place)."""
     Ts = plant.Ts
@@ -175,7 +175,7 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols
     ahead = np.append(seq[1:], seq[-1])
     out = [(cols, "held", ahead, np.concatenate([Gb, np.zeros(nc)]))]
     if np.any(dmeas):
-        out.append((cols, "held", seq, np.concatenate([np.zeros(n), By0 @ dmeas])))
+        out.append((cols, "held", seq, np.concatenate([np.zeros(n), By @ dmeas])))
     du[:, list(cols)] += (seq * float(ctrl.Dy[0] @ dmeas))[:, None]
     de[:, list(cols)] += (seq * derr)[:, None]
     return out
@@ -287,12 +287,12 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     ncol = per * R
     rng = np.random.default_rng(seed)
     ctrl = ctrl.with_inputs(plant.Cm.shape[0])
-    # combined state [plant; controller]
-    A0 = ctrl.A - ctrl.Bu @ ctrl.C
-    By0 = ctrl.By - ctrl.Bu @ ctrl.Dy
-    Br0 = ctrl.Br - ctrl.Bu @ ctrl.Dr
-    M = np.block([[plant.Phi, np.zeros((n, nc))], [By0 @ plant.Cm, A0]])
-    bu = np.concatenate([plant.Gu[:, 0], ctrl.Bu[:, 0]])
+    # combined state [plant; controller]; the controller runs xi+ = A xi + By y + Br r + Bu (sat(u) - u), the
+    # law of controller.json (forming A - Bu C instead loses digits to a large back-calculation gain)
+    M = np.block([[plant.Phi, np.zeros((n, nc))], [ctrl.By @ plant.Cm, ctrl.A]])
+    bu = np.concatenate([plant.Gu[:, 0], np.zeros(nc)])
+    bw = np.concatenate([np.zeros(n), ctrl.Bu[:, 0]])
+    windup = bool(np.any(ctrl.Bu))
     cu = np.concatenate([(ctrl.Dy @ plant.Cm)[0], ctrl.C[0]])
     ce = np.concatenate([plant.Cx[0], np.zeros(nc)])
     r = np.zeros(steps) if ref is None else np.asarray(ref, dtype=float)
@@ -309,13 +309,13 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     for rr in range(R):
         tot = rr * per + per - 1
         for j, src in enumerate(sources):
-            gens += _generator(plant, ctrl, src, (rr * per + j, tot), steps, aliasing, rng, fine, K, By0, du, de)
+            gens += _generator(plant, ctrl, src, (rr * per + j, tot), steps, aliasing, rng, fine, K, ctrl.By, du, de)
     e_fine = np.empty((steps * K, ncol), dtype=np.float32) if K > 1 else None
     S = np.zeros((n + nc, ncol))
     e = np.empty((steps, ncol))
     u_out = np.empty((steps if store_u else 1, ncol))
     sat = np.zeros(ncol, dtype=bool)
-    br = np.concatenate([np.zeros(n), Br0[:, 0]])
+    br = np.concatenate([np.zeros(n), ctrl.Br[:, 0]])
     CH = 8192
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
@@ -333,6 +333,8 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 e_fine[k * K:(k + 1) * K] = fine.PX @ S[:n] + np.outer(fine.GX, ua) + dk + P_in[i]
             u_out[k if store_u else 0] = ua
             S = M @ S + np.outer(bu, ua) + W[i]
+            if windup:
+                S += np.outer(bw, ua - u)
         if progress is not None:
             progress(k1)
     return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine)

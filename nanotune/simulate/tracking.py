@@ -127,13 +127,12 @@ def run_loop(plant_d: StateSpace, ctrl: DiscreteController, r: np.ndarray, u_lim
     xs, us, ys = np.zeros(steps), np.zeros(steps), np.zeros((steps, ny))
     p = ctrl.plugin
     if p is None:
-        A0, By0, Br0 = ctrl.A - ctrl.Bu @ ctrl.C, ctrl.By - ctrl.Bu @ ctrl.Dy, ctrl.Br[:, 0] - ctrl.Bu[:, 0] * ctrl.Dr[0, 0]
-        xc = np.zeros(ctrl.n)
+        xc = np.zeros(ctrl.n)  # the law of controller.json: xi+ = A xi + By y + Br r + Bu (sat(u) - u)
         for k in range(steps):
             y = Cm @ xp + noise[k]
             u = float(ctrl.C[0] @ xc + ctrl.Dy[0] @ y + ctrl.Dr[0, 0] * r[k])
             ua = min(max(u, -u_lim), u_lim)
-            xc = A0 @ xc + By0 @ y + Br0 * r[k] + ctrl.Bu[:, 0] * ua
+            xc = ctrl.A @ xc + ctrl.By @ y + ctrl.Br[:, 0] * r[k] + ctrl.Bu[:, 0] * (ua - u)
             xs[k], ys[k], us[k] = cx @ xp, y, ua
             xp = Phi @ xp + Gam * ua
         return xs, ys, us
