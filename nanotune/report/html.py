@@ -87,8 +87,9 @@ def _figures_of(c: dict) -> dict:
     rms = c.get("rms_m")
     out = {**c, "rms_total": rms.get("total") if isinstance(rms, dict) else None}
     ms = c.get("margins") or []
-    pm = [m["margin_deg"] for m in ms if isinstance(m.get("margin_deg"), (int, float))]
-    gm = [m["margin_db"] for m in ms if isinstance(m.get("margin_db"), (int, float)) and m["margin_db"] > 0]
+    # as the analysis defines PM min and GM min: the smallest distance from -1 over every crossing
+    pm = [abs(m["margin_deg"]) for m in ms if isinstance(m.get("margin_deg"), (int, float))]
+    gm = [abs(m["margin_db"]) for m in ms if isinstance(m.get("margin_db"), (int, float))]
     if out.get("phase_margin_deg") is None and pm:
         out["phase_margin_deg"] = min(pm)
     if out.get("gain_margin_db") is None and gm:
@@ -181,10 +182,10 @@ def _margins_table(ctrls: dict) -> str:
                          html.escape(Path(m["file"]).name) if m.get("file") else ""])
     if not rows:
         return ""
-    note = ("<p class='note'>Loop broken at the plant input. A gain margin is how much the loop gain may grow "
-            "(positive) or must not shrink (negative, at a crossing below which the loop needs its gain) before "
-            "the loop is unstable; a phase margin below zero at one of several crossings is not by itself "
-            "instability: the stability column decides.</p>")
+    note = ("<p class='note'>Loop broken at the plant input; signed. A gain margin is how much the loop gain "
+            "may grow (positive) or must not shrink (negative: the loop is above 0 dB at that phase crossing) "
+            "before the loop is unstable; a negative phase margin at one of several crossings is not by itself "
+            "instability: the stable column decides. PM min and GM min are the smallest distances from -1.</p>")
     return _table(["controller", "type", "frequency [Hz]", "margin", "measurement"], rows,
                   "Margins at every crossing") + note
 

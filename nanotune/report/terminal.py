@@ -55,7 +55,10 @@ def margins_table(analyses) -> Table:
     rich.table.Table
         The table.
     """
-    t = Table(title="Margins at every crossing (loop broken at the plant input)")
+    t = Table(title="Margins at every crossing (loop broken at the plant input)",
+              caption="signed: a negative gain margin is a gain the loop must not lose (a crossing below which it "
+                      "needs its gain), a negative phase margin at one of several crossings is not by itself "
+                      "instability -- the stable column decides (docs/concepts.md)")
     files = any("file" in m for a in analyses for m in a.margins)  # several measurements of a measured plant
     for col in ("controller", *(("measurement",) if files else ()), "type", "frequency [Hz]", "margin"):
         t.add_column(escape(col))
