@@ -101,6 +101,7 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
 
     cmd = COMMANDS[command]
     loaded = load_config(config, set_ or [])
+    _check_names(loaded, options)  # before any live display: a typo is one line at once
     dest = Path(out) if out is not None else cmd.default_out(config)
     display = display or RichProgress()
     notes: list[str] = []
@@ -108,6 +109,15 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
         outcome = cmd.run(loaded, options, tmp, progress=progress)
         write_report(tmp, command, outcome.doc)
     return dataclasses.replace(outcome, messages=outcome.messages + tuple(notes)), dest
+
+
+def _check_names(loaded, options) -> None:
+    """Refuse an unknown ``--controller`` name before the run starts (the run itself would, later)."""
+    from nanotune.runs.common import select_controllers
+
+    names = getattr(options, "controller", None)
+    if names:
+        select_controllers(loaded.config, [names] if isinstance(names, str) else list(names), loaded.file)
 
 
 def _finish(outcome, dest: Path) -> None:

@@ -79,6 +79,22 @@ def plot_sensitivities(analyses, system) -> Figure:
     return fig
 
 
+#: margin labels closer than this in log10 f stack above each other (up to LABEL_LEVELS lines) instead of
+#: overprinting; each loop labels its LABELS_PER_LOOP crossings of each kind nearest -1 (every one is in budget.json)
+LABEL_SPAN_DECADES, LABEL_LEVELS, LABELS_PER_LOOP = 0.45, 3, 3
+
+
+def _stacked_labels(ax, y: float, labels: list) -> None:
+    """Annotate ``(f, text, colour)`` at height ``y``; a label within LABEL_SPAN_DECADES of the last goes a line up."""
+    last, level = -np.inf, 0
+    for f, text, col in sorted(labels):
+        level = level + 1 if np.log10(f) - last < LABEL_SPAN_DECADES else 0
+        if level == 0:
+            last = np.log10(f)
+        if level < LABEL_LEVELS:
+            ax.annotate(text, (f, y), fontsize=7, color=col, xytext=(3, 4 + 9 * level), textcoords="offset points")
+
+
 def plot_loop_bode(analyses) -> Figure:
     """|L| and unwrapped phase of the loop broken at the plant input, every crossing marked with its margin.
 
@@ -93,26 +109,31 @@ def plot_loop_bode(analyses) -> Figure:
         The figure.
     """
     fig, (a1, a2) = subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    labels = {"phase_margin": [], "gain_margin": []}
     for k, a in enumerate(analyses):
         f, L = a.loop.f_hz, a.loop.loop
         col = f"C{k}"
         a1.semilogx(f, _db(L), color=col, label=a.name)
         a2.semilogx(f, np.degrees(np.unwrap(np.angle(L))), color=col)
         for m in a.margins:
-            if m["type"] == "phase_margin":
-                a1.plot(m["frequency_hz"], 0.0, "o", color=col, ms=4)
-                a1.annotate(f"PM {m['margin_deg']:.1f}°", (m["frequency_hz"], 0.0), fontsize=7, color=col,
-                            xytext=(3, 4), textcoords="offset points")
-            else:
-                a2.plot(m["frequency_hz"], -180.0, "s", color=col, ms=4)
-                a2.annotate(f"GM {m['margin_db']:.1f} dB", (m["frequency_hz"], -180.0), fontsize=7, color=col,
-                            xytext=(3, 4), textcoords="offset points")
+            pm = m["type"] == "phase_margin"
+            (a1 if pm else a2).plot(m["frequency_hz"], 0.0 if pm else -180.0, "o" if pm else "s", color=col, ms=4)
+        # the labels: per controller and kind the LABELS_PER_LOOP crossings nearest -1 (a repetitive loop has dozens)
+        for kind, key in (("phase_margin", "margin_deg"), ("gain_margin", "margin_db")):
+            ms = sorted((m for m in a.margins if m["type"] == kind), key=lambda m, key=key: abs(m[key]))
+            for m in ms[:LABELS_PER_LOOP]:
+                text = f"PM {m[key]:.1f}°" if kind == "phase_margin" else f"GM {m[key]:.1f} dB"
+                labels[kind].append((m["frequency_hz"], text, col))
+    for kind, ax, y in (("phase_margin", a1, 0.0), ("gain_margin", a2, -180.0)):
+        _stacked_labels(ax, y, labels[kind])
     a1.axhline(0.0, color="0.5", lw=0.8)
     a2.axhline(-180.0, color="0.5", lw=0.8)
     top = max(float(np.max(_db(a.loop.loop))) for a in analyses)
     a1.set_ylim(-80.0, min(max(top, 20.0), 100.0) + 10.0)  # the crossover region always in view
     a1.set_ylabel("|L| [dB]")
     a2.set_ylabel("∠L [deg], unwrapped")
+    lo, hi = a2.get_ylim()
+    a2.set_ylim(max(lo, -900.0), min(hi, 360.0))  # a delay's unwrapped phase would hide the -180 deg line
     a2.set_xlabel("frequency [Hz]")
     a1.set_title("loop broken at the plant input")
     for x in (a1, a2):
