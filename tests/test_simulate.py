@@ -132,3 +132,36 @@ def test_step_window_follows_the_bandwidth(tmp_path):
     assert r.exit_code == 0, r.output
     c2 = json.loads((tmp_path / "s2" / "simulate.json").read_text())["controllers"]["original"]
     assert c2["settling_time_s"] is None  # 10 ms is too short for this loop to settle (nan is written as null)
+
+
+@pytest.mark.parametrize("name", ["lqg_i", "cc"])
+def test_modal_filtering_is_the_per_sample_loop_where_nothing_saturates(name):
+    # the fast path (modal first-order filters up to the first saturated sample) against the exact
+    # per-sample recursion: the same errors and control values to 1e-9 relative (the bound)
+    cfg = load_config(PAPER).config
+    system = build_system(cfg)
+    plant = sim_plant(system.sampled)
+    ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
+    alias = {n.name: n.aliasing is not None for n in cfg.noise}
+    kw = dict(sources=system.sources, aliasing=alias, seed=3, realizations=2, store_u=True, oversample=4)
+    fast = simulate(plant, ctrl, 5000, 16.0, **kw)
+    slow = simulate(plant, ctrl, 5000, 16.0, exact=True, **kw)
+    assert not slow.saturated.any()
+    assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
+    assert np.max(np.abs(fast.u - slow.u)) <= 1e-9 * np.max(np.abs(slow.u))
+    # e_fine is stored in float32: equal to its rounding
+    assert np.max(np.abs(fast.e_fine - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
+
+
+def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():
+    cfg = load_config(PAPER).config
+    system = build_system(cfg)
+    plant = sim_plant(system.sampled)
+    ctrl = build_controller(cfg.controllers["lqg_i"], system.plant, system.Ts)
+    ref = np.zeros(3000)
+    ref[100:] = 2e-4  # a step that drives u into the +-16 V limit
+    fast = simulate(plant, ctrl, 3000, 16.0, ref=ref)
+    slow = simulate(plant, ctrl, 3000, 16.0, ref=ref, exact=True)
+    assert slow.saturated.any()
+    assert np.max(np.abs(fast.u)) == pytest.approx(16.0)
+    assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))

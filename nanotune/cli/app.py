@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 import signal
 import sys
 from pathlib import Path
@@ -138,9 +139,10 @@ def main() -> None:
     """Console-script entry point: one-line usage errors, SIGTERM handled like Ctrl-C (results folders cleaned)."""
     import warnings
 
-    import matplotlib
-
-    matplotlib.use("Agg")
+    if "matplotlib" in sys.modules:  # the figures are files: Agg, without importing matplotlib for --help
+        sys.modules["matplotlib"].use("Agg")
+    else:
+        os.environ["MPLBACKEND"] = "Agg"
     pin_blas()  # small matrices: a second BLAS thread gains nothing and, under load, costs up to 1000x
     # numerical warnings are the library's business (tests treat nanotune's own as errors); a user sees results
     # or a one-line error, not warnings printed before it

@@ -92,7 +92,8 @@ class PsdModel:
         return out
 
 
-def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "constant") -> tuple[np.ndarray, ...]:
+def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "constant",
+          axis: int = -1) -> tuple[np.ndarray, ...]:
     """One-sided Welch PSD of a record, Hann window, 50 % overlap, density scaling.
 
     ``scaling="density"`` divides by the window's noise-power bandwidth, so
@@ -108,13 +109,16 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
         Segment length (default: the record in 8 segments).
     detrend : {"constant", "linear"}
         Detrending per segment.
+    axis : int
+        The time axis of a 2-D ``x`` (``0``: one record per column, all in one call).
 
     Returns
     -------
     f, P : numpy.ndarray
-        Frequencies in Hz (without 0) and PSD in unit^2/Hz.
+        Frequencies in Hz (without 0) and PSD in unit^2/Hz (for ``axis=0`` one column per record).
     """
-    n = nperseg or max(16, x.size // 8)
-    f, P = scipy.signal.welch(x, fs=fs, window="hann", nperseg=min(n, x.size), noverlap=min(n, x.size) // 2,
-                              detrend=detrend, scaling="density")
-    return f[1:], P[1:]
+    size = x.shape[axis]
+    n = min(nperseg or max(16, size // 8), size)
+    f, P = scipy.signal.welch(x, fs=fs, window="hann", nperseg=n, noverlap=n // 2, detrend=detrend,
+                              scaling="density", axis=axis)
+    return f[1:], (P[1:] if axis == 0 else P[..., 1:])

@@ -238,7 +238,8 @@ class SimRun:
 
 def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, ref: np.ndarray | None = None,
              sources: tuple[NoiseSource, ...] = (), aliasing: dict | None = None, seed: int = 0,
-             progress=None, realizations: int = 1, store_u: bool = True, oversample: int = 1) -> SimRun:
+             progress=None, realizations: int = 1, store_u: bool = True, oversample: int = 1,
+             exact: bool = False) -> SimRun:
     """Run the sampled loop.
 
     Parameters
@@ -273,6 +274,11 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
         the plant is propagated exactly from each sample over ``j Ts/K`` under the held control
         value; continuous white input noise is generated per sub-interval (its full-step effect is
         their exact sum), sampled signals are held over the interval.
+    exact : bool
+        Run the per-sample loop throughout. By default the loop -- linear until ``u`` first reaches
+        ``+-V_s`` -- is run as modal first-order filters (``scipy.signal.lfilter`` over all columns
+        at once) up to the first saturated sample, and per sample from there on; the two agree to
+        rounding (a closed loop whose modes are too ill-conditioned for it runs per sample).
 
     Returns
     -------
@@ -316,11 +322,33 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     u_out = np.empty((steps if store_u else 1, ncol))
     sat = np.zeros(ncol, dtype=bool)
     br = np.concatenate([np.zeros(n), ctrl.Br[:, 0]])
-    CH = 8192
+    CH = 8192 if exact else 2048
+    modal = None if exact else _ModalLoop.of(M + np.outer(bu, cu))
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
         W, P_in = _chunk_inputs(gens, k0, k1, n, nc, ncol, r, br, K)
-        for i in range(k1 - k0):
+        start = 0
+        if modal is not None:  # linear until the first saturated sample: the whole chunk by modal filtering
+            Z = modal.modes(S, W + bu[None, :, None] * du[k0:k1, None, :])  # (n + nc, L + 1, ncol)
+            uk = modal.project(cu[None, :], Z[:, :-1])[0] + du[k0:k1]
+            over = np.abs(uk) > V_s
+            start = int(np.argmax(over.any(axis=1))) if over.any() else k1 - k0
+            ks = slice(k0, k0 + start)
+            e[ks] = modal.project(ce[None, :], Z[:, :start])[0] + de[ks]
+            if start:
+                u_out[ks if store_u else slice(0, 1)] = uk[:start] if store_u else uk[start - 1:start]
+            if K > 1 and start:
+                kk = np.arange(k0, k0 + start)
+                dk = de[kk][:, None, :] + fine.frac[None, :, None] * (de[np.minimum(kk + 1, steps - 1)]
+                                                                      - de[kk])[:, None, :]
+                px = np.hstack([fine.PX, np.zeros((K, nc))])
+                ef = (modal.project(px, Z[:, :start]).transpose(1, 0, 2) + fine.GX[None, :, None] * uk[:start, None, :]
+                      + dk + P_in[:start])
+                e_fine[k0 * K:(k0 + start) * K] = ef.reshape(start * K, ncol)
+            S = modal.project(np.eye(n + nc), Z[:, start:start + 1])[:, 0, :]
+            if start < k1 - k0:
+                modal = None  # saturated: the exact loop from this sample on
+        for i in range(start, k1 - k0):
             k = k0 + i
             u = cu @ S + du[k]
             ua = np.clip(u, -V_s, V_s)
@@ -338,6 +366,60 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
         if progress is not None:
             progress(k1)
     return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine)
+
+
+@dataclass(frozen=True)
+class _ModalLoop:
+    """The unsaturated loop ``S+ = A S + g`` in modal coordinates: one first-order IIR filter per mode.
+
+    ``A = D Ab D^-1`` with ``D`` the power-of-two balancing diagonal (the states are in m, A, V...),
+    ``Ab = V diag(lam) V^-1``; ``z = V^-1 D^-1 S``.
+    """
+
+    lam: np.ndarray
+    V: np.ndarray
+    lu: tuple  # (real, imaginary) parts of V^-1 D^-1
+    d: np.ndarray
+
+    #: above this eigenvector condition number (of the balanced matrix) the modal path is not used: its
+    #: rounding, about the condition number times 1e-16, stays below 1e-9 of the signals
+    MAX_CONDITION = 1e6
+
+    @classmethod
+    def of(cls, A: np.ndarray) -> _ModalLoop | None:
+        """The modal form of ``A``, or ``None`` where it is not well conditioned (or ``A`` is empty)."""
+        if A.shape[0] == 0 or not np.all(np.isfinite(A)):
+            return None
+        Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+        lam, V = np.linalg.eig(Ab)
+        if not np.all(np.isfinite(lam)) or np.linalg.cond(V) > cls.MAX_CONDITION:
+            return None
+        Vinv = np.linalg.solve(V, np.eye(V.shape[0])) / d[None, :]  # z = V^-1 D^-1 S
+        return cls(lam, V, (np.ascontiguousarray(Vinv.real), np.ascontiguousarray(Vinv.imag)), d)
+
+    def modes(self, S0: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Modal states ``z_0 ... z_L`` (``(N, L + 1, C)``) of ``S_{k+1} = A S_k + g_k``.
+
+        ``S0``: ``(N, C)``; ``g``: ``(L, N, C)``.
+        """
+        import scipy.signal
+
+        L, N, C = g.shape
+        Pr, Pi = self.lu  # the real and imaginary parts of V^-1 D^-1: two real products, no complex copy of g
+        z0 = Pr @ S0 + 1j * (Pi @ S0)
+        gb = np.ascontiguousarray(g.transpose(1, 0, 2)).reshape(N, L * C)
+        h = (Pr @ gb + 1j * (Pi @ gb)).reshape(N, L, C)
+        Z = np.empty((N, L + 1, C), dtype=complex)
+        Z[:, 0] = z0
+        for i, lam in enumerate(self.lam):
+            Z[i, 1:] = scipy.signal.lfilter([1.0], [1.0, -lam], h[i], axis=0, zi=(lam * z0[i])[None, :])[0]
+        return Z
+
+    def project(self, R: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """``R S_k`` for the modal states ``Z`` (``(N', T, C)``) and rows ``R`` (``(m, N)``): ``(m, T, C)``, real."""
+        W = (R * self.d[None, :]) @ self.V
+        N, T, C = Z.shape
+        return (W @ Z.reshape(N, T * C)).real.reshape(R.shape[0], T, C)
 
 
 @dataclass(frozen=True)

@@ -92,10 +92,11 @@ class ControllerSimulation:
 def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: float, f1: float, f2: float):
     per = len(names)
     sim_rms, unc, psd = {}, {}, {}
+    f, P_all = welch_psd(e, fs, f1)  # every column in one call
     for j, nm in enumerate(names):
         Ps, ms = [], []
         for rr in range(realizations):
-            f, P = welch_psd(e[:, rr * per + j], fs, f1)
+            P = P_all[:, rr * per + j]
             Ps.append(P)
             ms.append(band_rms(f, P, f1, f2) ** 2)
         P = np.mean(Ps, axis=0)

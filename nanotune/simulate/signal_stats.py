@@ -63,7 +63,7 @@ def welch_psd(e: np.ndarray, fs: float, f1: float) -> tuple[np.ndarray, np.ndarr
     Parameters
     ----------
     e : numpy.ndarray
-        Signal samples.
+        Signal samples (2-D: one record per column, all in one Welch call).
     fs : float
         Sample rate in Hz.
     f1 : float
@@ -72,10 +72,11 @@ def welch_psd(e: np.ndarray, fs: float, f1: float) -> tuple[np.ndarray, np.ndarr
     Returns
     -------
     f, P : numpy.ndarray
-        Frequencies in Hz (without 0) and PSD in unit^2/Hz.
+        Frequencies in Hz (without 0) and PSD in unit^2/Hz (one column per record for a 2-D ``e``).
     """
-    nper = int(min(e.size, 2 ** int(np.ceil(np.log2(4 * fs / f1)))))
-    return welch(e, fs, nper)
+    size = e.shape[0]
+    nper = int(min(size, 2 ** int(np.ceil(np.log2(4 * fs / f1)))))
+    return welch(e, fs, nper, axis=0)
 
 
 def band_rms(f: np.ndarray, P: np.ndarray, f1: float, f2: float) -> float:
