@@ -67,9 +67,15 @@ def reference() -> str:
         doc = (m.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
         out.append(f"\n## {m.__name__}\n\n{doc}\n\n| key | type | default | meaning |\n|---|---|---|---|")
         for name, f in m.model_fields.items():
-            default = "required" if f.is_required() else f"`{f.default!r}`" if not isinstance(f.default, BaseModel) \
-                else "(defaults)"
-            out.append(f"| `{name}` | {_type(f.annotation)} | {default} | {f.description or ''} |")
+            if f.is_required():
+                default = "required"
+            elif f.default_factory is not None:  # a factory's value, not pydantic's PydanticUndefined
+                value = f.default_factory()
+                default = "(defaults)" if isinstance(value, BaseModel) else f"`{value!r}`"
+            else:
+                default = f"`{f.default!r}`" if not isinstance(f.default, BaseModel) else "(defaults)"
+            key = f.alias or name  # the key a config writes (``from``, not the attribute ``from_file``)
+            out.append(f"| `{key}` | {_type(f.annotation)} | {default} | {f.description or ''} |")
     return "\n".join(out) + "\n"
 
 
