@@ -101,11 +101,15 @@ def test_step_figures_of_a_first_order_response():
     assert f["settling_time_s"] == pytest.approx(tau * np.log(50), rel=1e-3)
 
 
-def test_saturation_is_applied_and_reported():
+def paper_loop(name: str):
+    """The paper config, its system, the simulation plant and one controller."""
     cfg = load_config(PAPER).config
-    s = build_system(cfg)
-    sp = sim_plant(s.sampled)
-    ctrl = build_controller(cfg.controllers["lqg_i"], s.plant, s.Ts)
+    system = build_system(cfg)
+    return cfg, system, sim_plant(system.sampled), build_controller(cfg.controllers[name], system.plant, system.Ts)
+
+
+def test_saturation_is_applied_and_reported():
+    cfg, s, sp, ctrl = paper_loop("lqg_i")
     ref = np.zeros(3000)
     ref[100:] = 5e-6  # a 5 um step asks for far more than 16 V at once
     run = simulate(sp, ctrl, 3000, cfg.plant.V_s, ref=ref)
@@ -138,10 +142,7 @@ def test_step_window_follows_the_bandwidth(tmp_path):
 def test_modal_filtering_is_the_per_sample_loop_where_nothing_saturates(name):
     # the fast path (modal first-order filters up to the first saturated sample) against the exact
     # per-sample recursion: the same errors and control values to 1e-9 relative (the issue's bound)
-    cfg = load_config(PAPER).config
-    system = build_system(cfg)
-    plant = sim_plant(system.sampled)
-    ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
+    cfg, system, plant, ctrl = paper_loop(name)
     alias = {n.name: n.aliasing is not None for n in cfg.noise}
     kw = dict(sources=system.sources, aliasing=alias, seed=3, realizations=2, store_u=True, oversample=4)
     fast = simulate(plant, ctrl, 5000, 16.0, **kw)
@@ -154,10 +155,7 @@ def test_modal_filtering_is_the_per_sample_loop_where_nothing_saturates(name):
 
 
 def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():
-    cfg = load_config(PAPER).config
-    system = build_system(cfg)
-    plant = sim_plant(system.sampled)
-    ctrl = build_controller(cfg.controllers["lqg_i"], system.plant, system.Ts)
+    _, _, plant, ctrl = paper_loop("lqg_i")
     ref = np.zeros(3000)
     ref[100:] = 2e-4  # a step that drives u into the +-16 V limit
     fast = simulate(plant, ctrl, 3000, 16.0, ref=ref)
