@@ -14,10 +14,9 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = """
 import resource, sys, time
 from pathlib import Path
-from rich.console import Console
 from nanotune.sweep.session import run_sweep
 t = time.perf_counter()
-run_sweep(Path(sys.argv[1]), int(sys.argv[2]), None, False, Path(sys.argv[3]), Console(file=open("/dev/null", "w")))
+run_sweep(Path(sys.argv[1]), int(sys.argv[2]), None, False, Path(sys.argv[3]), progress=None)
 print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 

@@ -1,9 +1,15 @@
 from pathlib import Path
 
-import pytest
+from nanotune.parallel.pool import pin_blas
 
-from nanotune.config import load_config
-from nanotune.plant.vca import equivalent_parameters
+# as the CLI does: the small matrices here gain nothing from a second BLAS thread, and two test
+# processes (pytest -n 2) with two BLAS threads each on two cores slow every expm down manyfold
+pin_blas()
+
+import pytest  # noqa: E402
+
+from nanotune.config import load_config  # noqa: E402
+from nanotune.plant.vca import equivalent_parameters  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "pechgraber2024.yaml"
