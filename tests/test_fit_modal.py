@@ -321,3 +321,15 @@ def test_describe_names_the_modal_states_the_weights_use():
         assert name in r.output
     assert "q[0]" in r.output
     assert "state mode1.q [m]" in r.output
+
+
+def test_a_modal_feedthrough_without_a_lag_is_refused_for_a_sampled_loop(tmp_path):
+    plant = {**PLANT_TRUE, "feedthrough": 1e-9}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump({"plant": plant, **REST}))
+    r = runner.invoke(app, ["budget", str(tmp_path / "c.yaml"), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "plant.feedthrough" in r.output
+    assert "lag_hz" in r.output
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump({"plant": {**plant, "lag_hz": 8000.0}, **REST}))
+    r = runner.invoke(app, ["budget", str(tmp_path / "d.yaml"), "--out", str(tmp_path / "p")])
+    assert r.exit_code == 0, r.output

@@ -41,6 +41,7 @@ class Config(Spec):
         _check_bands(self)
         _check_delay(self)
         _check_measured(self)
+        _check_modal(self)
         for check in CONFIG_CHECKS:
             check(self)
         return self
@@ -202,6 +203,15 @@ def _check_measured(cfg: Config) -> None:
     if cfg.analysis.domain == "continuous":
         raise RootError("analysis.domain", "plant.measured is sampled (hold and delays inside): analyse it in the "
                                            "hybrid or discrete domain")
+
+
+def _check_modal(cfg: Config) -> None:
+    """A modal plant's feedthrough without a lag is a direct term the sampled loop cannot hold."""
+    p = cfg.plant
+    if getattr(p, "kind", None) == "modal" and p.feedthrough and p.lag_hz is None and cfg.analysis.domain != "continuous":
+        raise RootError("plant.feedthrough", "a sampled loop needs a strictly proper plant: a feedthrough needs "
+                                             "lag_hz (the actuator lag makes it dynamic), or give feedthrough: 0, or "
+                                             "analyse in the continuous domain")
 
 
 def _check_bands(cfg: Config) -> None:
