@@ -333,3 +333,20 @@ def test_a_modal_feedthrough_without_a_lag_is_refused_for_a_sampled_loop(tmp_pat
     (tmp_path / "d.yaml").write_text(yaml.safe_dump({"plant": {**plant, "lag_hz": 8000.0}, **REST}))
     r = runner.invoke(app, ["budget", str(tmp_path / "d.yaml"), "--out", str(tmp_path / "p")])
     assert r.exit_code == 0, r.output
+
+
+def test_ctrl_c_during_modes_auto_keeps_the_best_model_so_far(monkeypatch):
+    import nanotune.fit.modal as fm
+
+    real, calls = fm.fit, []
+
+    def interrupting(p, *a, **k):  # the third model's least squares is interrupted
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(p, *a, **k)
+
+    monkeypatch.setattr(fm, "fit", interrupting)
+    r = fit_modal([measurement(F300, noisy(ACCEPTANCE, F300))], "auto")
+    assert r.fit.interrupted
+    assert len(r.candidates) == 2  # 1 mode without and with a lag

@@ -457,6 +457,7 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
     cands, results = [], []
     w_probe = np.concatenate([point_weights(m.frf, m.weight, weighting, emphasis) for m in meas])
     starts_by_order = {}
+    interrupted = False
     for j, (n, with_lag) in enumerate(tries):
         if results and n - min(results, key=lambda t: t[0])[1][0] > AUTO_PATIENCE:
             break  # AUTO_PATIENCE orders past the best without a lower BIC: more modes fit noise
@@ -474,6 +475,11 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
                 raise
             cands.append({"modes": n, "lag": with_lag, "bic": None, "error": str(exc)})
             continue
+        except KeyboardInterrupt:  # Ctrl-C between models: the best so far, marked interrupted
+            if not results:
+                raise
+            interrupted = True
+            break
         finally:
             if progress is not None:
                 progress(j + 1, len(tries))
@@ -486,7 +492,7 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
     if not results:
         raise FitError("no model could be fitted: " + "; ".join(c.get("error", "") for c in cands))
     bic, key, r, p = min(results, key=lambda t: t[0])
-    r.interrupted = any(t[2].interrupted for t in results)
+    r.interrupted = interrupted or any(t[2].interrupted for t in results)
     _sign_gains(r, p)
     for c in cands:
         c["chosen"] = (c["modes"], c["lag"]) == key
