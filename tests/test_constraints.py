@@ -10,10 +10,12 @@ from typer.testing import CliRunner
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.kinds import build_plant, draw_plants, plant_parameters, plant_with_values
+from nanotune.optimize.constraints import AIM
 from nanotune.plant.statespace import freqresp
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGE = ROOT / "tests" / "data" / "stage500.yaml"
+PAPER = ROOT / "configs" / "pechgraber2024.yaml"
 runner = CliRunner()
 SMALL = ["--set", "analysis.grid.points=600"]
 
@@ -129,3 +131,44 @@ def test_transfer_function_perturbation_roundtrip_and_draw():
     for dr in draws:
         for k, v in dr.items():
             assert abs(v / nom[k] - 1) <= 0.1 + 1e-12
+
+
+def test_a_hard_rms_target_is_a_constraint_with_its_exact_slope_and_holds():
+    # targets.x_rms_max_m: {limit, hard: true}: (limit - rms)/limit >= 0 with the budget integral's adjoint as
+    # its slope (checked against central differences), and the tuned design holds it from a start that does not
+    from nanotune.optimize.cost import CostFunction
+    from nanotune.pipeline.system import build_system
+
+    hard = ["targets.x_rms_max_m={limit: 5.5e-10, hard: true}", "targets.f3db_hz=750", "analysis.grid.points=400"]
+    cfg = load_config(PAPER, hard).config
+    assert cfg.targets.x_rms_hard
+    assert cfg.targets.x_rms_max_m == 5.5e-10
+    cf = CostFunction(build_system(cfg), cfg.controllers["lqg_i"])
+    assert cf.constraints.names == ("x_rms_max_m",)
+    x = cf.space.x0 + 0.1
+    v = cf.evaluate(x, grad=True)
+    h = 1e-6
+    fd = np.array([(cf.evaluate(x + h * e).g[-1] - cf.evaluate(x - h * e).g[-1]) / (2 * h) for e in np.eye(x.size)])
+    assert np.max(np.abs(v.jac[-1] - fd)) <= 1e-4 * np.max(np.abs(fd))
+    assert v.g[-1] == pytest.approx((5.5e-10 - v.rms_m) / 5.5e-10 - AIM)
+    start = cf.evaluate(cf.space.x0)
+    assert start.rms_m > 5.5e-10  # Table II's 0.600 nm breaks the limit
+
+
+@pytest.mark.slow
+def test_a_hard_rms_target_holds_after_tuning(tmp_path):
+    r = runner.invoke(app, ["optimize", str(PAPER), "--set", "targets.x_rms_max_m={limit: 5.5e-10, hard: true}",
+                            "--set", "targets.f3db_hz=750", "--set", "analysis.grid.points=400", "--max-iter", "60",
+                            "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    t = {d["name"]: d for d in json.loads((tmp_path / "o" / "optimize.json").read_text())["targets"]}
+    assert t["x_rms_max_m"]["hard"] is True
+    assert t["x_rms_max_m"]["value"] <= 5.5e-10  # held, from a start at 0.600 nm
+
+
+@pytest.mark.parametrize("bad", ["{limit: 1e-9, soft: true}", "{hard: true}"])
+def test_a_bad_hard_target_is_one_line(tmp_path, bad):
+    r = runner.invoke(app, ["budget", str(PAPER), "--set", f"targets.x_rms_max_m={bad}", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "x_rms_max_m" in r.output
+    assert "Traceback" not in r.output

@@ -73,7 +73,10 @@ class TargetsSpec(Spec):
     flatness_band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
         None, description="[f_lo, f_hi] of the flatness cost, Hz (default: the whole grid)")
     f3db_hz: PositiveFloat = Field(700.0, description="bandwidth target f3dB_d, Hz")
-    x_rms_max_m: PositiveFloat = Field(1e-9, description="rms error limit, m")
+    x_rms_max_m: PositiveFloat = Field(1e-9, description="rms error limit, m; {limit, hard: true}: a constraint of "
+                                                         "the solver instead of the cost term e2")
+    x_rms_hard: bool = Field(False, description="set by x_rms_max_m: {limit, hard: true}: the rms must hold the "
+                                                "limit (an interior-point constraint), not only weigh in the cost")
     w1: PositiveFloat = Field(10.0, description="normalisation of e1 = f3dB - f3dB_d, Hz")
     w2: PositiveFloat = Field(1e-9, description="normalisation of e2 = max(0, x_rms - x_rms_max), m")
     w3: PositiveFloat = Field(1.0, description="normalisation of e3 = ||T||inf, dB")
@@ -97,9 +100,20 @@ class TargetsSpec(Spec):
     @property
     def constrained(self) -> bool:
         """Whether any constraint is set."""
-        return any(v is not None for v in (self.modulus_margin_min, self.disk_margin_min,
-                                           self.phase_margin_min_deg, self.gain_margin_min_db, self.robust,
-                                           self.measured_frf))
+        return self.x_rms_hard or any(v is not None for v in (self.modulus_margin_min, self.disk_margin_min,
+                                                              self.phase_margin_min_deg, self.gain_margin_min_db,
+                                                              self.robust, self.measured_frf))
+
+    @model_validator(mode="before")
+    @classmethod
+    def _hard_limit(cls, data):
+        """``x_rms_max_m: {limit, hard}`` -> ``x_rms_max_m`` and ``x_rms_hard``."""
+        if isinstance(data, dict) and isinstance(data.get("x_rms_max_m"), dict):
+            d = data["x_rms_max_m"]
+            if "limit" not in d or set(d) - {"limit", "hard"}:
+                raise PathError("x_rms_max_m", "expected a number (m) or {limit: m, hard: true|false}")
+            data = {**data, "x_rms_max_m": d["limit"], "x_rms_hard": d.get("hard", False)}
+        return data
 
     @model_validator(mode="after")
     def _band(self) -> TargetsSpec:

@@ -22,6 +22,10 @@ With ``targets.robust`` the same figures, and closed-loop stability (``1 - rho >
 them (:func:`nanotune.kinds.draw_plants`), fixed for the whole run; each constraint value is the worst
 over the nominal and the drawn plants. The five-term cost is unchanged.
 
+With ``targets.x_rms_max_m: {limit, hard: true}`` the budget's total rms is a constraint too,
+``(limit - rms)/limit >= 0``, with its exact slope (the adjoint of the budget integral that the
+cost's ``e2`` term uses).
+
 With ``targets.measured_frf`` the margin constraints also hold on each measured FRF of the stage
 (the design is on the model; each value is the worst over model, drawn plants and measurements),
 and ``measured_stability`` (``+1`` when the Nyquist criterion finds the loop stable on every
@@ -81,8 +85,10 @@ class ConstraintSet:
         if targets.measured_frf is not None:
             m = measured_system(system.config, targets.measured_frf)
             self.measured = [m, *m.others]
+        self.rms_limit = float(targets.x_rms_max_m) if targets.x_rms_hard else None
         self.names = (tuple(self.limits) + (("stability",) if self.variants else ())
-                      + (("measured_stability",) if self.measured else ()))
+                      + (("measured_stability",) if self.measured else ())
+                      + (("x_rms_max_m",) if self.rms_limit is not None else ()))
         lo, hi = probe_frequencies(system)
         self.probe_f = np.concatenate([lo, hi])
         self._k = lo.size
@@ -190,6 +196,8 @@ class ConstraintSet:
             out.append(figures["stability"] * 100.0 - AIM)
         if self.measured:
             out.append(figures["measured_stability"] - AIM)
+        if self.rms_limit is not None:  # the cost's rms (m), put into the figures by the cost function
+            out.append((self.rms_limit - figures["rms_m"]) / self.rms_limit - AIM)
         return np.nan_to_num(np.array(out, dtype=float), nan=FAILED, neginf=FAILED, posinf=1e6)
 
     @staticmethod
@@ -242,7 +250,7 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
                     "met": bool(tuned.stable and np.isfinite(f3) and abs(f3 - targets.f3db_hz) <= tol)})
         rms = tuned.budget.rms_m["total"]
         out.append({"name": "x_rms_max_m", "value": rms, "limit": targets.x_rms_max_m,
-                    "met": bool(tuned.stable and rms <= targets.x_rms_max_m)})
+                    "met": bool(tuned.stable and rms <= targets.x_rms_max_m), "hard": bool(targets.x_rms_hard)})
     worst = _limit_figures(tuned) if tuned.stable else {k: float("nan") for k in LIMITS.values()}
     rho = tuned.spectral_radius
     cfg = system.config

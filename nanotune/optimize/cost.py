@@ -275,10 +275,11 @@ class CostFunction:
                 drawn = self.constraints.drawn_loops(ctrl, G_uy, G_ur)
                 mg = self.constraints.figures(cl.loop, drawn, self.constraints.probe_loops(ctrl),
                                               self.constraints.measured_loops(ctrl))
+                mg["rms_m"] = rms
                 gv = self.constraints.residuals(mg)
                 jac = None
                 if grad:
-                    jac = _finite(self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, drawn))
+                    jac = _finite(self._constraint_jacobian(x, ctrl, G_uy, G_ur, cl, drawn, rms))
                 return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", mg, gv, cl.loop, dJ, jac)
             # without constraints the margins are computed only for the iterates reported (margins_of)
             return CostValue(J, terms, f3, rms, tp, sp, s1, True, "", {}, np.zeros(0), cl.loop, dJ)
@@ -322,16 +323,19 @@ class CostFunction:
             S1 = cl.S[self._i1]
             adj.add("output_disturbance", self._i1, c["e5"] * np.conj(S1) / abs(S1))
             if terms["e2"] > 0:  # e2 = rms - limit above the limit: d rms = d(rms^2) / (2 rms)
-                k2 = c["e2"] / rms
-                band = np.nonzero(self._band)[0]
-                for src in s.sources:
-                    sv = cl.sens[src.location][self._band]
-                    adj.add(src.location, band, k2 * self._tw_band * self._psd[src.name] * np.conj(sv))
-                    for j, amp in line_indices(self._fb, src.lines):
-                        adj.add(src.location, band[j], k2 * 0.5 * amp**2 * np.conj(sv[j]))
+                self._add_rms(adj, cl, c["e2"] / rms)
         return self._response_rows(x, ctrl, [adj.weights(ctrl.By.shape[1])])[0]
 
-    def _constraint_jacobian(self, x, ctrl, G_uy, G_ur, cl, drawn: list) -> np.ndarray:
+    def _add_rms(self, adj, cl, k2: float) -> None:
+        """Add ``k2 d(rms^2)/2`` of the budget integral to a loop adjoint (``k2 = 1/rms``: ``d rms``)."""
+        band = np.nonzero(self._band)[0]
+        for src in self.system.sources:
+            sv = cl.sens[src.location][self._band]
+            adj.add(src.location, band, k2 * self._tw_band * self._psd[src.name] * np.conj(sv))
+            for j, amp in line_indices(self._fb, src.lines):
+                adj.add(src.location, band[j], k2 * 0.5 * amp**2 * np.conj(sv[j]))
+
+    def _constraint_jacobian(self, x, ctrl, G_uy, G_ur, cl, drawn: list, rms: float = float("nan")) -> np.ndarray:
         """``dg/dx`` of the constraints: each row that of the worst loop (nominal or drawn, :meth:`drawn_loops`)."""
         s, cs = self.system, self.constraints
         nu = ctrl.By.shape[1]
@@ -351,6 +355,10 @@ class CostFunction:
             out = np.vstack([out, -100.0 * self._radius_rows(x, ctrl, [(v.sampled, v.plant_d)])])
         if cs.measured:  # a verdict, not a smooth figure: no slope (the modulus margin keeps it)
             out = np.vstack([out, np.zeros((1, x.size))])
+        if cs.rms_limit is not None:  # (limit - rms)/limit: the slope is -d rms/dx / limit
+            adj = gradient.LoopAdjoint(s.response, G_uy, G_ur, cl.T, cl.loop)
+            self._add_rms(adj, cl, 1.0 / rms)
+            out = np.vstack([out, -self._response_rows(x, ctrl, [adj.weights(nu)]) / cs.rms_limit])
         return out
 
     def _response_rows(self, x, ctrl, weights: list) -> np.ndarray:

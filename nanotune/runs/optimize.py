@@ -123,7 +123,7 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
         was = {t["name"]: t["met"] for t in target_report(system, cf.controller(cf.space.x0), before, cfg.targets,
                                                           cf.constraints)}
         notes += tuple(f"warning: target {t['name']} was met by the start and is not after tuning (the cost traded "
-                       f"it for its other terms: tighten its normalisation, or keep the start)"
+                       f"it for its other terms; x_rms_max_m: {{limit: ..., hard: true}} makes it a constraint)"
                        for t in targets if not t["met"] and was.get(t["name"]))
     status = "interrupted" if interrupted else "failed" if options.strict and unmet else "ok"
     return Outcome("optimize", doc, status, unmet + notes + tuple(margin_warnings([tuned])),
