@@ -48,7 +48,7 @@ def plot_sensitivities(analyses, system) -> Figure:
     """
     srcs = system.sources
     n = max(len(srcs), 1)
-    fig, axes = subplots(n, 2, figsize=(12, 3.0 * n), squeeze=False, sharex=True)
+    fig, axes = subplots(n, 2, figsize=(12, 3.0 * n), squeeze=False, sharex=True, layout="fixed")
     for row, src in enumerate(srcs):
         ax, ax2 = axes[row]
         curves = []
@@ -108,7 +108,7 @@ def plot_loop_bode(analyses) -> Figure:
     matplotlib.figure.Figure
         The figure.
     """
-    fig, (a1, a2) = subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(9, 6.5), sharex=True, layout="fixed")
     labels = {"phase_margin": [], "gain_margin": []}
     for k, a in enumerate(analyses):
         f, L = a.loop.f_hz, a.loop.loop
@@ -155,7 +155,7 @@ def plot_nyquist(analyses) -> Figure:
     matplotlib.figure.Figure
         The figure (zoomed to |L| <= 3 around the critical point).
     """
-    fig, ax = subplots(figsize=(7, 7))
+    fig, ax = subplots(figsize=(7, 7), layout="fixed")
     t = np.linspace(0, 2 * np.pi, 400)
     ax.plot(np.cos(t), np.sin(t), color="0.6", lw=0.8, label="unit circle")
     ax.plot(-1, 0, "r+", ms=12, mew=2, label="critical point -1")
@@ -191,7 +191,7 @@ def plot_error_psd(analyses) -> Figure:
         The figure (spectral lines of periodic sources are marked at their frequency).
     """
     n = len(analyses)
-    fig, axes = subplots(1, n, figsize=(5.5 * n, 4.0), squeeze=False, sharey=True)
+    fig, axes = subplots(1, n, figsize=(5.5 * n, 4.0), squeeze=False, sharey=True, layout="fixed")
     for ax, a in zip(axes[0], analyses, strict=True):
         b = a.budget
         for name, p in b.psd_x.items():
@@ -231,7 +231,7 @@ def plot_cumulative(analyses) -> Figure:
         The figure.
     """
     n = len(analyses)
-    fig, axes = subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=False)
+    fig, axes = subplots(1, n, figsize=(4.5 * n, 3.8), squeeze=False, sharey=False, layout="fixed")
     for ax, a in zip(axes[0], analyses, strict=True):
         b = a.budget
         top = float(b.cumulative["total"][-1]) if "total" in b.cumulative and b.cumulative["total"].size else 0.0
@@ -274,7 +274,7 @@ def plot_st(analyses, labels: list[str] | None = None) -> Figure:
     matplotlib.figure.Figure
         The figure.
     """
-    fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True, layout="fixed")
     for k, a in enumerate(analyses):
         lab = labels[k] if labels else a.name
         a1.semilogx(a.loop.f_hz, _db(a.loop.T), label=f"{lab} (f3dB {a.f3db_hz:.0f} Hz)")
