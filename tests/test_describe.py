@@ -40,7 +40,7 @@ def test_describe_cli_prints_states_and_weights():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["vca_stage", "transfer_function", "state_space"])
+@pytest.mark.parametrize("kind", ["vca_stage", "transfer_function", "state_space", "modal"])
 def test_init_writes_a_starter_config_that_runs_budget(tmp_path, kind):
     cfg = tmp_path / f"{kind}.yaml"
     r = runner.invoke(app, ["init", kind, "--out", str(cfg)])

@@ -246,7 +246,8 @@ def export(
 @app.command()
 @guarded
 def init(
-    kind: Annotated[str, typer.Argument(help="vca_stage | transfer_function | state_space", show_default=False)],
+    kind: Annotated[str, typer.Argument(help="vca_stage | transfer_function | state_space | modal",
+                                        show_default=False)],
     out: Annotated[Optional[Path], typer.Option("--out", help="File to write (default: print the config).")] = None,
 ) -> None:
     """A commented starter config for a plant kind, with every key and its unit; it runs budget as it is."""

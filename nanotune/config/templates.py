@@ -99,4 +99,36 @@ analysis:
 targets: {f3db_hz: 100.0}
 """
 
-TEMPLATES = {"vca_stage": VCA_STAGE, "transfer_function": TRANSFER_FUNCTION, "state_space": STATE_SPACE}
+MODAL = """\
+# nanotune starter config: a plant as modes, as `nanotune fit --model modal` writes it from a measured FRF.
+# Its states are each mode's displacement (m) and velocity (m/s): `nanotune describe THIS.yaml` lists them.
+# Run: nanotune budget THIS.yaml      Reference of every key: docs/configuration.md
+plant:
+  kind: modal
+  modes:
+    - {f_hz: 100.66, zeta: 0.0316, gain: 5.0e-3}   # Hz, 1, m/V (static compliance, signed)
+    - {f_hz: 1500.0, zeta: 0.01, gain: -2.0e-5}    # a higher mode of opposite sign: an antiresonance below it
+  rigid_body: null              # {gain: m/(V s^2)} for a free stage
+  delay_s: 5.0e-5               # s, computation and transport delay
+  V_s: 10.0                     # V, actuator limit
+sampling: {Ts: 1.0e-4}          # s (10 kHz)
+noise:
+  - {name: sensor, location: position_sensor, white: 1.0e-22}     # m^2/Hz
+controllers:
+  pid:
+    kind: pid                   # k_p + k_i/s + k_d s/(1 + s T_f) on the position error
+    k_p: 50.0                   # V/m
+    k_i: 2.0e+4                 # V/(m s)
+    k_d: 0.05                   # V s/m
+    T_f: 2.0e-4                 # s
+    discretization: {method: tustin}
+analysis:
+  grid: {f_min_hz: 0.1, points: 2000}
+  f1_hz: 1.0
+  domain: hybrid
+  bandwidth: s
+targets: {f3db_hz: 100.0}
+"""
+
+TEMPLATES = {"vca_stage": VCA_STAGE, "transfer_function": TRANSFER_FUNCTION, "state_space": STATE_SPACE,
+             "modal": MODAL}
