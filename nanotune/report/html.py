@@ -83,18 +83,13 @@ def _table(head: list[str], rows: list[list], title: str = "") -> str:
 
 
 def _figures_of(c: dict) -> dict:
-    """The per-controller figures a verdict and a table use, from a budget or optimize entry."""
+    """The per-controller figures a verdict and a table use, from a budget or optimize entry.
+
+    ``phase_margin_deg`` and ``gain_margin_db`` are the documents' own (the analysis' PM min and GM
+    min), not recomputed here from the crossings.
+    """
     rms = c.get("rms_m")
-    out = {**c, "rms_total": rms.get("total") if isinstance(rms, dict) else None}
-    ms = c.get("margins") or []
-    # as the analysis defines PM min and GM min: the smallest distance from -1 over every crossing
-    pm = [abs(m["margin_deg"]) for m in ms if isinstance(m.get("margin_deg"), (int, float))]
-    gm = [abs(m["margin_db"]) for m in ms if isinstance(m.get("margin_db"), (int, float))]
-    if out.get("phase_margin_deg") is None and pm:
-        out["phase_margin_deg"] = min(pm)
-    if out.get("gain_margin_db") is None and gm:
-        out["gain_margin_db"] = min(gm)
-    return out
+    return {**c, "rms_total": rms.get("total") if isinstance(rms, dict) else None}
 
 
 def _target_text(t: dict) -> str:
