@@ -378,7 +378,7 @@ class _ModalLoop:
 
     lam: np.ndarray
     V: np.ndarray
-    lu: tuple  # (real, imaginary) parts of V^-1 D^-1
+    inv: tuple  # (real, imaginary) parts of V^-1 D^-1
     d: np.ndarray
 
     #: above this eigenvector condition number (of the balanced matrix) the modal path is not used: its
@@ -405,7 +405,7 @@ class _ModalLoop:
         import scipy.signal
 
         L, N, C = g.shape
-        Pr, Pi = self.lu  # the real and imaginary parts of V^-1 D^-1: two real products, no complex copy of g
+        Pr, Pi = self.inv  # the real and imaginary parts of V^-1 D^-1: two real products, no complex copy of g
         z0 = Pr @ S0 + 1j * (Pi @ S0)
         gb = np.ascontiguousarray(g.transpose(1, 0, 2)).reshape(N, L * C)
         h = (Pr @ gb + 1j * (Pi @ gb)).reshape(N, L, C)
