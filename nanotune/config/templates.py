@@ -45,18 +45,8 @@ analysis:
 targets: {f3db_hz: 700.0, x_rms_max_m: 1.0e-9}   # for nanotune optimize
 """
 
-TRANSFER_FUNCTION = """\
-# nanotune starter config: a plant given as a transfer function from the actuator input (V) to position (m).
-# Run: nanotune budget THIS.yaml      Reference of every key: docs/configuration.md
-plant:
-  kind: transfer_function
-  num: [2.0e+3]                 # highest power of s first (or zeros/poles/gain, or sections)
-  den: [1.0, 40.0, 4.0e+5]      # a 100 Hz resonance, damping 0.03
-  V_s: 10.0                     # V, actuator limit
-sampling: {Ts: 1.0e-4}          # s (10 kHz)
-noise:
-  - {name: sensor, location: position_sensor, white: 1.0e-22}     # m^2/Hz
-  - {name: dac, location: input_voltage, quantization: {lsb: 3.05e-4}}   # V: LSB^2/12 over 0..Nyquist
+#: the PID, analysis and targets of the starter configs whose plant is a single-output model
+PID_LOOP = """\
 controllers:
   pid:
     kind: pid                   # k_p + k_i/s + k_d s/(1 + s T_f) on the position error
@@ -72,6 +62,20 @@ analysis:
   bandwidth: s                  # t: -3 dB of |T| | s: -3 dB rise of |S|
 targets: {f3db_hz: 100.0}
 """
+
+TRANSFER_FUNCTION = """\
+# nanotune starter config: a plant given as a transfer function from the actuator input (V) to position (m).
+# Run: nanotune budget THIS.yaml      Reference of every key: docs/configuration.md
+plant:
+  kind: transfer_function
+  num: [2.0e+3]                 # highest power of s first (or zeros/poles/gain, or sections)
+  den: [1.0, 40.0, 4.0e+5]      # a 100 Hz resonance, damping 0.03
+  V_s: 10.0                     # V, actuator limit
+sampling: {Ts: 1.0e-4}          # s (10 kHz)
+noise:
+  - {name: sensor, location: position_sensor, white: 1.0e-22}     # m^2/Hz
+  - {name: dac, location: input_voltage, quantization: {lsb: 3.05e-4}}   # V: LSB^2/12 over 0..Nyquist
+""" + PID_LOOP
 
 STATE_SPACE = """\
 # nanotune starter config: a plant given in state space; output 0 is the position (m), input the voltage (V).
@@ -114,21 +118,7 @@ plant:
 sampling: {Ts: 1.0e-4}          # s (10 kHz)
 noise:
   - {name: sensor, location: position_sensor, white: 1.0e-22}     # m^2/Hz
-controllers:
-  pid:
-    kind: pid                   # k_p + k_i/s + k_d s/(1 + s T_f) on the position error
-    k_p: 50.0                   # V/m
-    k_i: 2.0e+4                 # V/(m s)
-    k_d: 0.05                   # V s/m
-    T_f: 2.0e-4                 # s
-    discretization: {method: tustin}
-analysis:
-  grid: {f_min_hz: 0.1, points: 2000}
-  f1_hz: 1.0
-  domain: hybrid
-  bandwidth: s
-targets: {f3db_hz: 100.0}
-"""
+""" + PID_LOOP
 
 TEMPLATES = {"vca_stage": VCA_STAGE, "transfer_function": TRANSFER_FUNCTION, "state_space": STATE_SPACE,
              "modal": MODAL}
