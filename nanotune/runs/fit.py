@@ -60,19 +60,12 @@ def measurements(loaded, options: FitOptions) -> list[Measurement]:
 
 
 def result_json(r: FitResult, p: FitProblem) -> dict:
-    """The ``fit.json`` entry of one model."""
-    params = {}
-    for n in r.names:
-        params[n] = {"value": r.values[n], "stderr": r.stderr[n], "vary": True, "at_bound": r.at_bound[n]}
-        if r.stderr[n] is None:
-            params[n]["stderr_reason"] = r.stderr_reason.get(n)
+    """The ``fit.json`` entry of one grey-box model: the solver's document and the fixed parameters."""
+    doc = {"model": r.model, **_solver_json(r, p)}
     for n, v in p.values.items():
-        if n not in params:
-            params[n] = {"value": float(v), "stderr": None, "vary": False, "at_bound": False}
-    return {"model": r.model, "parameters": params, "residual_rms_db": r.residual_rms_db,
-            "residual_rms_deg": r.residual_rms_deg, "cost": r.cost, "nfev": r.nfev, "success": r.success,
-            "message": r.message, "identifiability": r.identifiability, "starts": r.starts,
-            "points": int(p.f.size)}
+        if n not in doc["parameters"]:
+            doc["parameters"][n] = {"value": float(v), "stderr": None, "vary": False, "at_bound": False}
+    return doc
 
 
 def fitted_data(loaded, r: FitResult) -> dict:
@@ -200,6 +193,7 @@ def modal_json(mr, measured: str) -> dict:
 
 
 def _solver_json(r, p) -> dict:
+    """The solver's part of a ``fit.json`` entry (any fit): the varied parameters and the fit's figures."""
     params = {n: {"value": r.values[n], "stderr": r.stderr[n], "vary": True, "at_bound": r.at_bound[n]}
               for n in r.names}
     for n in r.names:
