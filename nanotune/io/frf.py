@@ -58,6 +58,21 @@ class Frf:
     file: str
     std: np.ndarray | None = None
 
+    @classmethod
+    def from_data(cls, d) -> Frf:
+        """The FRF of a config's inlined measurement (``f_hz``, ``real``, ``imag``, ``coherence``, ``std``, ``file``).
+
+        Sorted by frequency (a file is sorted when read; data written into a config by hand need not be).
+        """
+        f = np.asarray(d.f_hz, dtype=float)
+        order = np.argsort(f)
+        H = (np.asarray(d.real, dtype=float) + 1j * np.asarray(d.imag, dtype=float))[order]
+
+        def column(v):
+            return None if v is None else np.asarray(v, dtype=float)[order]
+
+        return cls(f[order], H, column(d.coherence), d.file, column(d.std))
+
     def band(self, f_min: float | None, f_max: float | None) -> Frf:
         """The points inside ``[f_min, f_max]`` (Hz)."""
         m = np.ones(self.f_hz.size, dtype=bool)

@@ -31,6 +31,7 @@ from nanotune.config.schema import (
     VcaStageSpec,
 )
 from nanotune.errors import ModelError
+from nanotune.io.frf import Frf
 from nanotune.kinds.registry import PlantKind, register_plant_kind
 from nanotune.plant.modal import ModalModel, Mode, modal_plant
 from nanotune.plant.perturb import zpk_from_parameters, zpk_parameters
@@ -164,14 +165,11 @@ def _frd_measurements(spec: FrdPlantSpec, Ts: float, domain: str, filter_hz: flo
         raise ModelError("the measured plant's FRF was not read (plant.data is empty)")
     out = []
     for d in spec.data:
-        f = np.asarray(d.f_hz, dtype=float)
-        H = np.asarray(d.real, dtype=float) + 1j * np.asarray(d.imag, dtype=float)
-        order = np.argsort(f)
-        f, H = f[order], H[order]
-        std = np.asarray(d.std, dtype=float)[order] if d.std is not None else None
+        frf = Frf.from_data(d)
+        f, H = frf.f_hz, frf.H
         m = estimated_integrators(f, H) if spec.integrators == "auto" else int(spec.integrators)
         out.append(MeasuredPlant(f, H, Ts, spec.measured, domain, spec.delay_s, (filter_hz,), d.file, m,
-                                 spec.open_loop_unstable, std))
+                                 spec.open_loop_unstable, frf.std))
     return out
 
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-import numpy as np
-
 from nanotune.config.schema import FitSpec
 from nanotune.errors import ConfigError, FitError
 from nanotune.fit.modal import fit_modal, fit_rational
@@ -43,10 +41,7 @@ def measurements(loaded, options: FitOptions) -> list[Measurement]:
     fs = loaded.config.fit or FitSpec()
     plant = loaded.config.plant
     if not fs.measurements and getattr(plant, "data", None):  # a measured plant: fit its first (nominal) file
-        d = plant.data[0]
-        return [Measurement(Frf(np.asarray(d.f_hz), np.asarray(d.real) + 1j * np.asarray(d.imag),
-                                None if d.coherence is None else np.asarray(d.coherence), d.file,
-                                None if d.std is None else np.asarray(d.std)), "u_pwm->x")]
+        return [Measurement(Frf.from_data(plant.data[0]), "u_pwm->x")]
     base = loaded.path.parent if loaded.path is not None else Path.cwd()
     out = []
     for i, m in enumerate(fs.measurements):
