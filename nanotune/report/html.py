@@ -59,13 +59,17 @@ FIGURES = (("f3db_hz", "f3dB", "Hz", 1.0), ("rms_total", "rms error", "nm", 1e9)
            ("s_peak_db", "‖S‖∞", "dB", 1.0), ("s_1hz", "|S(1 Hz)|", "", 1.0))
 
 
-def sig(v, digits: int = 4) -> str:
-    """A number with ``digits`` significant figures (``—`` for none), as the report prints it."""
+def sig(v, digits: int = 4, scale: float = 1.0) -> str:
+    """A number times ``scale`` with ``digits`` significant figures (``—`` for none), as the report prints it.
+
+    A bool prints as yes/no and any other value as its escaped text (neither is scaled).
+    """
     if v is None:
         return "—"
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, (int, float)):
+        v = v * scale
         if v == 0:
             return "0"
         s = f"{float(v):.{digits}g}"
@@ -95,8 +99,8 @@ def _figures_of(c: dict) -> dict:
 def _target_text(t: dict) -> str:
     name, v, lim = t.get("name", "?"), t.get("value"), t.get("limit")
     scale, unit = (1e9, " nm") if name.endswith("_m") else (1.0, "")
-    vs = sig(v * scale if isinstance(v, (int, float)) else v) + unit
-    ls = sig(lim * scale if isinstance(lim, (int, float)) else lim) + unit
+    vs = sig(v, scale=scale) + unit
+    ls = sig(lim, scale=scale) + unit
     return f"{html.escape(name)} {vs} (limit {ls})"
 
 
@@ -149,20 +153,17 @@ def _controllers_tables(ctrls: dict) -> str:
     rows = []
     for n, c in ctrls.items():
         f = _figures_of(c)
-        rows.append([html.escape(n), sig(f.get("stable"))] + [sig(f.get(k) * s if isinstance(f.get(k), (int, float))
-                                                                  and not isinstance(f.get(k), bool) else f.get(k))
-                                                              for k, _, _, s in FIGURES])
+        rows.append([html.escape(n), sig(f.get("stable"))] + [sig(f.get(k), scale=s) for k, _, _, s in FIGURES])
     head = ["controller", "stable"] + [f"{h} [{u}]" if u else h for _, h, u, _ in FIGURES]
     out = [_table(head, rows, "Figures per controller")]
     sources = list(dict.fromkeys(s for c in ctrls.values() if isinstance(c.get("rms_m"), dict)
                                  for s in c["rms_m"] if s != "total"))
     if sources:
-        rows = [[html.escape(n)] + [sig(c["rms_m"].get(s) * 1e9) if isinstance(c.get("rms_m"), dict)
-                                    and c["rms_m"].get(s) is not None else "—" for s in [*sources, "total"]]
-                for n, c in ctrls.items()]
+        rows = [[html.escape(n)] + [sig(c["rms_m"].get(s) if isinstance(c.get("rms_m"), dict) else None, scale=1e9)
+                                    for s in [*sources, "total"]] for n, c in ctrls.items()]
         out.append(_table(["controller"] + [f"{html.escape(s)} [nm]" for s in sources] + ["total [nm]"], rows,
                           "Error budget: rms per noise source"))
-    out.append(_margins_table({n: c for n, c in ctrls.items()}))
+    out.append(_margins_table(ctrls))
     return "".join(out)
 
 
@@ -241,9 +242,7 @@ def _percentiles_table(doc: dict) -> str:
         d = doc.get(k)
         if isinstance(d, dict):
             nom = (doc.get("nominal") or {}).get(k)
-            rows.append([lab, sig(nom * sc if isinstance(nom, (int, float)) else None)]
-                        + [sig(d.get(p) * sc if isinstance(d.get(p), (int, float)) else None)
-                           for p in ("p5", "p50", "p95", "min", "max")])
+            rows.append([lab, sig(nom, scale=sc)] + [sig(d.get(p), scale=sc) for p in ("p5", "p50", "p95", "min", "max")])
     return _table(["figure", "nominal", "p5", "p50", "p95", "min", "max"], rows, "Figures over the drawn plants")
 
 
