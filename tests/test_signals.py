@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -122,3 +123,41 @@ def test_kill_9_leaves_no_worker(tmp_path, command):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert not (tmp_path / "o").exists()
+
+
+def _square(x):
+    return x * x
+
+
+@pytest.mark.parametrize("how", ["in_order", "executor_map"])
+def test_leaving_the_results_early_cancels_nothing_from_this_thread(monkeypatch, how):
+    """An interrupted iteration must leave cancelling to the pool's thread.
+
+    ``Executor.map`` cancels its pending futures from the caller's thread when its iterator is left; a
+    ``kill`` of the workers then makes the pool's thread mark the same futures broken, and on Python 3.11
+    that race printed an ``InvalidStateError`` traceback after a Ctrl-C of ``robust``. ``in_order`` makes
+    no cancellation from the caller's thread (the second case documents why ``Executor.map`` is not used).
+    """
+    from concurrent.futures import Future
+
+    from nanotune.parallel.pool import in_order, process_pool
+
+    caller = threading.get_ident()
+    cancelled_here = []
+    real_cancel = Future.cancel
+
+    def spy(self):
+        if threading.get_ident() == caller:
+            cancelled_here.append(self)
+        return real_cancel(self)
+
+    monkeypatch.setattr(Future, "cancel", spy)
+    pool = process_pool(1)
+    try:
+        items = list(range(40))
+        it = in_order(pool, _square, items) if how == "in_order" else pool.map(_square, items)
+        assert next(it) == 0
+        it.close()  # what a KeyboardInterrupt raised while waiting does to the iterator
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    assert (cancelled_here == []) == (how == "in_order")

@@ -136,11 +136,39 @@ def kill(pool: ProcessPoolExecutor) -> None:
             proc.kill()
 
 
+def in_order(pool: ProcessPoolExecutor, fn: Callable, items: list) -> Iterator[Any]:
+    """``pool.map(fn, items)`` without its cancellations from this thread when the caller is interrupted.
+
+    ``Executor.map`` cancels the futures still pending when its iterator is left (a Ctrl-C). If the
+    pool's workers are then killed, the pool's own thread marks the same futures broken, and on
+    Python 3.11 that race prints an ``InvalidStateError`` traceback (``set_exception`` on a cancelled
+    future). Here nothing is cancelled from the caller's thread: call :func:`kill` and
+    ``shutdown(cancel_futures=True)``, whose cancellations run in the pool's thread.
+
+    Parameters
+    ----------
+    pool : concurrent.futures.ProcessPoolExecutor
+        The pool.
+    fn : callable
+        A module-level function of one argument.
+    items : list
+        Its arguments, submitted at once.
+
+    Yields
+    ------
+    object
+        ``fn(item)`` for each item, in the order of ``items``.
+    """
+    futs = [pool.submit(fn, it) for it in items]
+    for fu in futs:
+        yield fu.result()
+
+
 def queue_and_event() -> tuple[Any, Any]:
     """A progress queue and a stop event of the pools' context, to hand to the workers at their start."""
     ctx = context()
     return ctx.Queue(), ctx.Event()
 
 
-__all__ = ["THREAD_VARS", "context", "die_with_parent", "kill", "pin_blas", "process_pool", "queue_and_event",
+__all__ = ["THREAD_VARS", "context", "die_with_parent", "in_order", "kill", "pin_blas", "process_pool", "queue_and_event",
            "sigint_ignored"]

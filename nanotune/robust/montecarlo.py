@@ -19,7 +19,7 @@ from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
 from nanotune.kinds import build_controller, draw_plants, plant_parameters, plant_with_values
 from nanotune.parallel.cluster import run_tasks
-from nanotune.parallel.pool import kill, process_pool
+from nanotune.parallel.pool import in_order, kill, process_pool
 from nanotune.pipeline.system import analyse, build_system
 
 PERCENTILES = (5, 50, 95)
@@ -211,7 +211,7 @@ def monte_carlo(cfg: Config, name: str, samples: int, spread: float, seed: int =
     else:
         pool = process_pool(workers)
         try:
-            for res in pool.map(_chunk, [(cfg, ctrl, ch) for ch in chunks]):
+            for res in in_order(pool, _chunk, [(cfg, ctrl, ch) for ch in chunks]):
                 results += res
                 if progress:
                     progress(len(results))
