@@ -99,7 +99,7 @@ CASES = [
     ("noise-name-slash", P, [("name: current_sensor", "name: a/b")], "budget", [], "path separator"),
     # finite and bounded: values that would overflow a later step
     ("notch-1e308", P, [("notch: {omega_n: 33.6e+3, D: 0.398", "notch: {omega_n: 33.6e+3, D: 1.0e+308")], "budget",
-     [], "failed numerically"),
+     [], "controller is not finite"),
     ("integer-5000-digits", P, [("m: 47.0e-3", "m: " + "4" * 5000)], "budget", [], "5,000 digits"),
     ("white-1e300", P, [("white: 6.0e-12", "white: 1.0e+300")], "budget", [], "beyond any noise (at most 1e+100"),
     ("sweep-workers-zero", P, [], "sweep", ["--workers", "0"], "--workers"),

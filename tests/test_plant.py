@@ -84,3 +84,45 @@ def test_constant_inductance_matches_eddy_at_low_frequency(paper_params):
     He = freqresp(vca_stage(paper_params), f)[:, 1, 0]
     Hc = freqresp(vca_stage(paper_params, "constant_inductance"), f)[:, 1, 0]
     np.testing.assert_allclose(Hc, He, rtol=2e-3)
+
+
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_lti_conversions_match_scipy_signal(n):
+    """ss_zpk, tf_to_ss and bilinear reproduce scipy.signal's ss2zpk, tf2ss and cont2discrete (bilinear).
+
+    They replace scipy.signal on the first command's path (its import takes 2 s); the same algorithms,
+    so the results agree to rounding (1e-10 relative on random systems).
+    """
+    import warnings
+
+    import scipy.signal
+
+    from nanotune.plant.statespace import bilinear, ss_zpk, tf_to_ss
+
+    rng = np.random.default_rng(n)
+    A, B, C = rng.normal(size=(n, n)), rng.normal(size=(n, 2)), rng.normal(size=(2, n))
+    for D in (rng.normal(size=(2, 2)), np.zeros((2, 2))):  # proper and strictly proper
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            z0, p0, k0 = scipy.signal.ss2zpk(A, B, C[:1], D[:1])
+        z, p, k = ss_zpk(A, B, C, D)
+        np.testing.assert_allclose(np.sort_complex(z), np.sort_complex(z0), rtol=1e-8)
+        np.testing.assert_allclose(np.sort_complex(p), np.sort_complex(p0), rtol=1e-10)
+        assert k == pytest.approx(k0, rel=1e-10)
+    num, den = rng.normal(size=n), np.r_[2.0, rng.normal(size=n)]
+    for got, ref in zip(tf_to_ss(num, den), scipy.signal.tf2ss(num, den), strict=True):
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
+    sys = tf_to_ss(num, den)
+    for got, ref in zip(bilinear(*sys, 1e-3), scipy.signal.cont2discrete(sys, 1e-3, method="bilinear")[:4],
+                        strict=True):
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
+
+
+def test_ss_zpk_closed_form():
+    """(s + 3) / ((s + 1)(s + 2)) in controllable form: zero -3, poles -1, -2, gain 1."""
+    from nanotune.plant.statespace import ss_zpk, tf_to_ss
+
+    z, p, k = ss_zpk(*tf_to_ss([1.0, 3.0], [1.0, 3.0, 2.0]))
+    np.testing.assert_allclose(z, [-3.0], rtol=1e-14)
+    np.testing.assert_allclose(np.sort(p.real), [-2.0, -1.0], rtol=1e-14)
+    assert k == pytest.approx(1.0, rel=1e-14)

@@ -114,3 +114,29 @@ def test_every_document_shape_gets_a_summary(tmp_path, command, doc):
         assert "rms <b>2 nm</b>" in summary
     if command == "robust":
         assert "stable on 66.67 %" in summary
+
+
+def test_log_axis_labels_are_plain_text_and_the_minor_grid_one_collection():
+    """Log labels without mathtext (0.01 ... 1000 as numbers, beyond as 10 with a superscript), and the
+    minor grid of a log axis at 2..9 of each decade inside the view, drawn as one collection."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from nanotune.report.figures import PlainLogFormatter, _MinorGrid, grid, save_figure, subplots
+
+    fig, ax = subplots(layout="fixed")
+    ax.loglog([0.5, 2e4], [1e-6, 1e-3])
+    ax.set_xlim(0.5, 2e4)
+    grid(ax)
+    fmt = PlainLogFormatter()
+    assert [fmt._num_to_string(v, 0.1, 1e5) for v in (0.01, 1.0, 1000.0, 1e4, 1e-5)] == \
+        ["0.01", "1", "1000", "10\u2074", "10\u207b\u2075"]
+    FigureCanvasAgg(fig).draw()
+    minor = [c for c in ax.collections if isinstance(c, _MinorGrid)]
+    assert {c._nt_which for c in minor} == {"x", "y"}
+    xs = sorted(seg[0][0] for seg in next(c for c in minor if c._nt_which == "x").get_segments())
+    expected = sorted(m * 10.0**d for d in range(-1, 5) for m in range(2, 10) if 0.5 < m * 10.0**d < 2e4)
+    np.testing.assert_allclose(xs, expected, rtol=1e-12)
+    assert len(ax.xaxis.get_minor_locator().tick_values(0.5, 2e4)) == 0  # no minor tick objects
+    buf = io.BytesIO()
+    save_figure(fig, buf)
+    assert isinstance(ax.xaxis.get_major_formatter(), PlainLogFormatter)

@@ -10,10 +10,10 @@ measured current, ``CC+KF`` the Kalman filter's estimate ``C_2 x_hat``
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
 from nanotune.design.controller import DiscreteController, EstimatorMatrices, with_estimator
 from nanotune.errors import DesignError
+from nanotune.plant.statespace import bilinear, tf_to_ss, zoh_matrices
 
 
 def discretize_tf(num: np.ndarray, den: np.ndarray, Ts: float, method: str = "tustin",
@@ -37,7 +37,7 @@ def discretize_tf(num: np.ndarray, den: np.ndarray, Ts: float, method: str = "tu
     tuple of numpy.ndarray
         ``(A, B, C, D)`` of the discrete controller.
     """
-    A, B, C, D = scipy.signal.tf2ss(np.atleast_1d(num), np.atleast_1d(den))
+    A, B, C, D = tf_to_ss(num, den)
     return discretize_ss((A, B, C, D), Ts, method, prewarp_hz)
 
 
@@ -72,9 +72,10 @@ def discretize_ss(ss: tuple, Ts: float | None, method: str = "tustin", prewarp_h
             if w0 * Ts / 2 >= np.pi / 2:
                 raise DesignError(f"prewarp frequency {prewarp_hz} Hz is not below the Nyquist frequency")
             T = 2 * np.tan(w0 * Ts / 2) / w0
-        Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, D), T, method="bilinear")
+        Ad, Bd, Cd, Dd = bilinear(A, B, C, D, T)
     elif method == "zoh":
-        Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, D), Ts, method="zoh")
+        Ad, Bd = zoh_matrices(A, B, Ts)
+        Cd, Dd = C, D
     else:
         raise DesignError(f"unknown discretisation {method!r} (expected tustin or zoh)")
     return Ad, Bd, Cd, Dd

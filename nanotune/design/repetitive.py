@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
-import scipy.signal
 
 from nanotune.design.cascade import discretize_ss
 from nanotune.design.controller import freqresp_eig
@@ -42,6 +41,8 @@ HARMONICS = 4096
 
 def butterworth(order: int, cutoff_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """Unity-gain analog Butterworth low-pass ``(num, den)`` in s."""
+    import scipy.signal  # here: its import takes 2 s, and only a repetitive controller's filter needs it
+
     return scipy.signal.butter(int(order), 2 * np.pi * float(cutoff_hz), analog=True)
 
 

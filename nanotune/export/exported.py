@@ -14,18 +14,17 @@ an integrating transfer function) ``Bu`` is the observer-form back-calculation o
 from __future__ import annotations
 
 import re
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.io
-import scipy.signal
 
 from nanotune.analysis.rc_loop import composite
 from nanotune.design.controller import DiscreteController
 from nanotune.design.repetitive import RepetitivePlugin
 from nanotune.errors import DesignError
 from nanotune.export.realization import Realization, well_conditioned
+from nanotune.plant.statespace import ss_zpk
 
 MEASUREMENTS = (("x_meas", "m"), ("i_meas", "A"))
 
@@ -131,11 +130,10 @@ class ExportedController:
 
 
 def _sos(A, B, C, D) -> np.ndarray:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        z, p, k = scipy.signal.ss2zpk(A, B, C, D)
-    z = z[np.isfinite(z)]
-    return scipy.signal.zpk2sos(z, p, k)
+    import scipy.signal  # here: its import takes 2 s, and only the second-order sections need it
+
+    z, p, k = ss_zpk(A, B, C, D)
+    return scipy.signal.zpk2sos(z[np.isfinite(z)], p, k)
 
 
 def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None) -> ExportedController:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.signal
 
 from nanotune.analysis.measured import MeasuredPlant, estimated_integrators
 from nanotune.config.schema import (
@@ -36,6 +35,7 @@ from nanotune.kinds.registry import PlantKind, register_plant_kind
 from nanotune.plant.modal import ModalModel, Mode, modal_plant
 from nanotune.plant.perturb import zpk_from_parameters, zpk_parameters
 from nanotune.plant.realize import polynomial_sections, roots_array, ss_plant, tf_plant, zpk_sections
+from nanotune.plant.statespace import ss_zpk
 from nanotune.plant.vca import vca_plant
 
 
@@ -78,7 +78,7 @@ def _ss_zpk(spec: StateSpacePlantSpec) -> tuple[np.ndarray, np.ndarray, float]:
     D = spec.D if spec.D is not None else ((0.0,),)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        z, p, k = scipy.signal.ss2zpk(np.array(spec.A), np.array(spec.B), np.array(spec.C), np.array(D))
+        z, p, k = ss_zpk(np.array(spec.A), np.array(spec.B), np.array(spec.C), np.array(D))
     return np.asarray(z)[np.isfinite(z)], np.asarray(p), float(k)
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from nanotune.errors import ConfigError
 
@@ -128,6 +127,8 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
     if not 16 <= nps <= n:
         raise ConfigError(f"expected a segment length from 16 to the record's {n} samples (got {nps})", "--nperseg")
     kw = {"fs": fs_hz, "window": window, "nperseg": nps, "noverlap": nps // 2}
+    import scipy.signal  # here: its import takes 2 s, and only the Welch estimate needs it
+
     try:
         f, Guu = scipy.signal.welch(u, **kw)
         _, Gyy = scipy.signal.welch(y, **kw)

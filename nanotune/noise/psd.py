@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 
 def aliasing_factor(cutoff_hz: float, Ts: float) -> float:
@@ -119,6 +118,8 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     """
     size = x.shape[axis]
     n = min(nperseg or max(16, size // 8), size)
+    import scipy.signal  # here: its import takes 2 s, and only a PSD from a time series needs it
+
     f, P = scipy.signal.welch(x, fs=fs, window="hann", nperseg=n, noverlap=n // 2, detrend=detrend,
                               scaling="density", axis=axis)
     return f[1:], (P[1:] if axis == 0 else P[..., 1:])

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import scipy.signal
 
 from nanotune.analysis import metrics
 from nanotune.analysis.grid import make_grid
@@ -35,7 +34,7 @@ from nanotune.kinds import build_controller, build_plant, controller_kind, noise
 from nanotune.noise.sources import source_psd
 from nanotune.pipeline.aliasing import above_nyquist_budget
 from nanotune.pipeline.curves import FigureCurves, figure_curves, point_fn
-from nanotune.plant.statespace import StateSpace
+from nanotune.plant.statespace import StateSpace, ss_zpk
 
 S_FREQ_HZ = 1.0  # |S(j 2 pi 1 Hz)| of Table I
 
@@ -53,7 +52,7 @@ def resonance_points(plant: StateSpace, f_min: float, f_max: float, zeta_max: fl
         if plant.n and plant.C.shape[0] >= 1:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                z = scipy.signal.ss2zpk(plant.A, plant.B, plant.C[:1], plant.D[:1])[0]
+                z = ss_zpk(plant.A, plant.B[:, :1], plant.C[:1], plant.D[:1, :1])[0]
             roots.append(np.asarray(z)[np.isfinite(z)])
     except (ValueError, np.linalg.LinAlgError):
         pass

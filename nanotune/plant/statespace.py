@@ -111,6 +111,118 @@ def expm_balanced(M: np.ndarray) -> np.ndarray:
     return scipy.linalg.expm(Mb) * d[:, None] / d[None, :]
 
 
+def tf_normalize(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A SISO transfer function with a monic denominator and the numerator's leading zeros removed.
+
+    The semantics of ``scipy.signal.normalize`` (leading numerator coefficients within 1e-14 of zero
+    are dropped), without importing :mod:`scipy.signal` (2 s of the first command's start).
+
+    Parameters
+    ----------
+    num, den : numpy.ndarray
+        Polynomial coefficients, highest power first.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        Normalised coefficients (``den[0] == 1``).
+    """
+    num = np.atleast_1d(np.asarray(num, dtype=float))
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    if den.size == 0:
+        raise ValueError("denominator polynomial is zero")
+    num, den = num / den[0], den / den[0]
+    lead = 0
+    while lead < num.size - 1 and abs(num[lead]) <= 1e-14:
+        lead += 1
+    return num[lead:], den
+
+
+def tf_to_ss(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Controllable canonical realisation of a proper SISO transfer function (``scipy.signal.tf2ss``).
+
+    Parameters
+    ----------
+    num, den : numpy.ndarray
+        Polynomial coefficients, highest power first (``len(num) <= len(den)``).
+
+    Returns
+    -------
+    A, B, C, D : numpy.ndarray
+        ``A`` has ``-den[1:]`` as its first row, ``B = e_1``.
+    """
+    num, den = tf_normalize(num, den)
+    K = den.size
+    if num.size > K:
+        raise ValueError("improper transfer function: the numerator is longer than the denominator")
+    num = np.concatenate([np.zeros(K - num.size), num])
+    if K == 1:
+        return np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), num.reshape(1, 1)
+    A = np.vstack([-den[None, 1:], np.eye(K - 2, K - 1)])
+    B = np.eye(K - 1, 1)
+    C = (num[1:] - num[0] * den[1:])[None, :]
+    return A, B, C, np.array([[num[0]]])
+
+
+def ss_zpk(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Zeros, poles and gain of a SISO state-space model (``scipy.signal.ss2zpk``'s algorithm).
+
+    ``num = poly(A - B C) + (D - 1) poly(A)``, then the roots of the normalised polynomials, as
+    scipy does (so the same zeros to rounding), without importing :mod:`scipy.signal`.
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        Shapes ``(n, n)``, ``(n, m)``, ``(p, n)``, ``(p, m)``: the first input and the first output.
+
+    Returns
+    -------
+    z, p : numpy.ndarray
+        Zeros and poles (complex; zeros of a numerator that vanishes are empty).
+    k : float
+        Gain (the leading numerator coefficient over the leading denominator coefficient).
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    n = A.shape[0] if A.size else 0
+    B = np.asarray(B, dtype=float).reshape(n, -1)[:, :1]  # the first input, as scipy's input=0
+    C = np.asarray(C, dtype=float).reshape(-1, n)[:1]
+    d = float(np.asarray(D, dtype=float).reshape(-1)[0]) if np.size(D) else 0.0
+    den = np.poly(A) if A.size else np.ones(1)
+    num = np.poly(A - B @ C) + (d - 1.0) * den if A.size else np.array([d])
+    num, den = tf_normalize(num, den)
+    k = float(num[0])
+    z = np.roots(num / num[0]) if k != 0 else np.zeros(0, dtype=complex)
+    return z.astype(complex), np.roots(den).astype(complex), k
+
+
+def bilinear(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+             T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tustin (bilinear) discretisation ``s = (2/T)(z - 1)/(z + 1)`` of a state-space model.
+
+    The formulas of ``scipy.signal.cont2discrete(..., method="bilinear")``: with
+    ``M = I - A T/2``, ``Ad = M^-1 (I + A T/2)``, ``Bd = M^-1 B T``, ``Cd = C M^-1``,
+    ``Dd = D + C Bd / 2``.
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        Continuous model.
+    T : float
+        Sample time in s (a prewarped one for a match at one frequency).
+
+    Returns
+    -------
+    Ad, Bd, Cd, Dd : numpy.ndarray
+        Discrete model.
+    """
+    eye = np.eye(A.shape[0])
+    M = eye - 0.5 * T * A
+    Ad = np.linalg.solve(M, eye + 0.5 * T * A)
+    Bd = np.linalg.solve(M, T * B)
+    Cd = np.linalg.solve(M.T, C.T).T
+    return Ad, Bd, Cd, D + 0.5 * (C @ Bd)
+
+
 def zoh_with_delay(A: np.ndarray, B: np.ndarray, Ts: float, delay: float) -> tuple[np.ndarray, np.ndarray, int]:
     """ZOH discretisation of ``x' = A x + B u(t - delay)``, augmented with the delayed inputs.
 

@@ -6,9 +6,8 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
-from nanotune.plant.statespace import StateSpace
+from nanotune.plant.statespace import StateSpace, ss_zpk
 
 ZERO_RANGE = 1e3
 
@@ -100,7 +99,7 @@ def describe(plant: StateSpace) -> PlantDescription:
     for k in range(plant.C.shape[0]):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            z, _, _ = scipy.signal.ss2zpk(plant.A, plant.B, plant.C[k:k + 1], plant.D[k:k + 1])
+            z, _, _ = ss_zpk(plant.A, plant.B[:, :1], plant.C[k:k + 1], plant.D[k:k + 1, :1])
         z = np.asarray(z)
         z = z[np.isfinite(z)]
         zeros.append(_roots(z if plant.Ts is not None else z[np.abs(z) <= far], plant.Ts))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 
 
 def plot_lissajous(A: np.ndarray, B: np.ndarray, fit) -> Figure:
@@ -37,7 +37,7 @@ def plot_lissajous(A: np.ndarray, B: np.ndarray, fit) -> Figure:
     a2.set_title("corrected")
     for ax in (a1, a2):
         ax.set_aspect("equal")
-        ax.grid(True, alpha=0.3)
+        grid(ax)
         ax.legend(fontsize=8)
     return fig
 
@@ -64,6 +64,6 @@ def plot_periodic_error(position_m: np.ndarray, before_m: np.ndarray, after_m: n
         ax.plot(position_m[::step] * 1e6, after_m[::step] * 1e9, lw=0.7, label="corrected")
     ax.set_xlabel("position [µm]")
     ax.set_ylabel("periodic error [nm]")
-    ax.grid(True, alpha=0.3)
+    grid(ax)
     ax.legend(fontsize=8)
     return fig

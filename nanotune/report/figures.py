@@ -7,11 +7,20 @@ backend selection happens in library code (the CLI picks the backend).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import matplotlib
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatter, LogFormatterSciNotation, NullLocator
 
 DPI = 130
+#: zlib level of the PNGs (1: a third of the encoding time of the default 6, files ~15 % larger)
+PNG_COMPRESS_LEVEL = 1
+#: a log axis over at most this many decades gets a minor grid line at 2..9 of each decade
+MINOR_GRID_MAX_DECADES = 8
+_SUPERSCRIPT = str.maketrans("0123456789-", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b")
 
 
 #: the fixed layout's margins, inches (room for one line of tick labels and an axis label)
@@ -41,13 +50,16 @@ def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple = (8.0, 4.5), layout
     axes : matplotlib.axes.Axes or numpy.ndarray
         The axes.
     """
-    if layout != "fixed":
-        fig = Figure(figsize=figsize, layout="tight")
-        return fig, fig.subplots(nrows, ncols, **kw)
+    # titles at a fixed height (no top tick labels here to avoid): matplotlib's automatic title
+    # placement measures every axis' tick labels once more at each draw
+    with matplotlib.rc_context({"axes.titley": 1.0}):
+        if layout != "fixed":
+            fig = Figure(figsize=figsize, layout="tight")
+            return fig, fig.subplots(nrows, ncols, **kw)
+        fig = Figure(figsize=figsize)
+        axes = fig.subplots(nrows, ncols, **kw)
     w, h = figsize
     m = MARGIN_IN
-    fig = Figure(figsize=figsize)
-    axes = fig.subplots(nrows, ncols, **kw)
     cell_w = (w - m["left"] - m["right"] - (ncols - 1) * m["gap_x"]) / ncols
     cell_h = (h - m["bottom"] - m["top"] - (nrows - 1) * m["gap_y"]) / nrows
     fig.subplots_adjust(left=m["left"] / w, right=1 - m["right"] / w, bottom=m["bottom"] / h, top=1 - m["top"] / h,
@@ -55,8 +67,86 @@ def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple = (8.0, 4.5), layout
     return fig, axes
 
 
+class PlainLogFormatter(LogFormatter):
+    """Log-axis labels as plain text: ``0.01`` ... ``1000``, beyond that ``10\u2074``, ``10\u207b\u2075``.
+
+    Matplotlib's default renders every label through mathtext (``$10^{4}$``), whose parser took a
+    fifth of a figure's drawing time; the glyphs here are in the default font.
+    """
+
+    def _num_to_string(self, x: float, vmin: float, vmax: float) -> str:
+        e = math.log10(x)
+        if abs(e - round(e)) < 1e-9 and abs(round(e)) > 3:
+            return "10" + str(int(round(e))).translate(_SUPERSCRIPT)
+        return f"{x:g}"
+
+
+class _MinorGrid(LineCollection):
+    """The minor grid of a log axis as one collection, placed at draw time from the view limits.
+
+    One artist instead of a tick object (two lines, two labels) per minor tick: minor ticks were
+    about a third of a figure's drawing time.
+    """
+
+    def __init__(self, ax, which: str, **kw):
+        tr = ax.get_xaxis_transform() if which == "x" else ax.get_yaxis_transform()
+        super().__init__([], transform=tr, **kw)
+        self._nt_ax, self._nt_which = ax, which
+
+    def draw(self, renderer) -> None:
+        lo, hi = sorted(self._nt_ax.get_xlim() if self._nt_which == "x" else self._nt_ax.get_ylim())
+        segs = []
+        if lo > 0 and math.log10(hi / lo) <= MINOR_GRID_MAX_DECADES:
+            for d in range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1):
+                for m in range(2, 10):
+                    v = m * 10.0**d
+                    if lo < v < hi:
+                        segs.append([(v, 0.0), (v, 1.0)] if self._nt_which == "x" else [(0.0, v), (1.0, v)])
+        self.set_segments(segs)
+        super().draw(renderer)
+
+
+def grid(ax, axis: str = "both", minor: bool = True) -> None:
+    """The grid of every nanotune axes: major lines, and minor ones on each log axis of a few decades.
+
+    Minor tick marks on log axes are dropped (the minor grid is one collection, see
+    :class:`_MinorGrid`).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    axis : {"both", "x", "y"}
+        Which axes get minor grid lines.
+    minor : bool
+        Draw minor grid lines at all.
+    """
+    ax.grid(True, which="major", alpha=0.3)
+    for which, ax_axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+        if ax_axis.get_scale() != "log":
+            continue
+        ax_axis.set_minor_locator(NullLocator())
+        if minor and axis in ("both", which):
+            ax.add_collection(_MinorGrid(ax, which, colors="0.5", linewidths=0.6, alpha=0.3, zorder=0.9),
+                              autolim=False)
+
+
+def _plain_log_labels(fig: Figure) -> None:
+    """Replace the mathtext log formatters left at matplotlib's default by :class:`PlainLogFormatter`."""
+    for ax in fig.axes:
+        for ax_axis in (ax.xaxis, ax.yaxis):
+            if ax_axis.get_scale() != "log":
+                continue
+            for get, put in ((ax_axis.get_major_formatter, ax_axis.set_major_formatter),
+                             (ax_axis.get_minor_formatter, ax_axis.set_minor_formatter)):
+                old = get()
+                if type(old) is LogFormatterSciNotation:
+                    put(PlainLogFormatter(old._base, labelOnlyBase=old.labelOnlyBase,
+                                          minor_thresholds=old.minor_thresholds))
+
+
 def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
-    """Write a figure as PNG.
+    """Write a figure as PNG (log-axis labels as plain text, zlib level :data:`PNG_COMPRESS_LEVEL`).
 
     Parameters
     ----------
@@ -67,4 +157,5 @@ def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
     dpi : int
         Resolution in dots per inch.
     """
-    fig.savefig(path, dpi=dpi)
+    _plain_log_labels(fig)
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})

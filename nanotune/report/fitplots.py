@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from nanotune.fit.problem import OUTPUT, UNITS
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 
 
 def _by_measurement(problem):
@@ -54,14 +54,14 @@ def plot_frf_fits(problems: dict, results: dict) -> Figure:
         ax_p.set_ylabel("phase [deg]")
         ax_m.legend(fontsize=7)
         for ax in (ax_m, ax_p):
-            ax.grid(True, which="both", alpha=0.3)
+            grid(ax)
         if has_coh:
             ax_c = axes[2, j]
             if m.frf.coherence is not None:
                 ax_c.semilogx(f, m.frf.coherence, color="tab:green")
             ax_c.set_ylabel("coherence [1]")
             ax_c.set_ylim(0, 1.05)
-            ax_c.grid(True, which="both", alpha=0.3)
+            grid(ax_c)
         axes[-1, j].set_xlabel("frequency [Hz]")
     return fig
 
@@ -94,7 +94,7 @@ def plot_residuals(problems: dict, results: dict) -> Figure:
         axes[1, j].set_xlabel("frequency [Hz]")
         axes[0, j].legend(fontsize=7)
         for ax in axes[:, j]:
-            ax.grid(True, which="both", alpha=0.3)
+            grid(ax)
     return fig
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 
 
 def plot_frf(estimates: dict, input_name: str) -> Figure:
@@ -39,5 +39,5 @@ def plot_frf(estimates: dict, input_name: str) -> Figure:
     axes[2].set_ylim(0, 1.05)
     axes[2].set_xlabel("frequency [Hz]")
     for ax in axes:
-        ax.grid(True, which="both", alpha=0.3)
+        grid(ax)
     return fig

@@ -4,25 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import NullLocator
 
 from nanotune.noise.locations import SENSITIVITY_UNITS, UNITS
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 
 
 def _db(x):
     return 20 * np.log10(np.maximum(np.abs(x), 1e-300))
-
-
-def _grid(ax) -> None:
-    """Major grid lines, and minor ones along the frequency axis only.
-
-    A log y axis over 20 decades with minor grid lines takes a second to draw.
-    """
-    if ax.get_yscale() == "log":  # no minor ticks on a y axis over many decades: they dominate the drawing time
-        ax.yaxis.set_minor_locator(NullLocator())
-    ax.grid(True, which="major", alpha=0.3)
-    ax.grid(True, which="minor", axis="x", alpha=0.15)
 
 
 def _clip_db(ax, curves: list, span_db: float = 120.0) -> None:
@@ -73,7 +61,7 @@ def plot_sensitivities(analyses, system) -> Figure:
         ax2.set_ylabel(f"PSD [{UNITS[src.location]}]")
         ax2.set_title(f"{src.name}: one-sided PSD")
         for x in (ax, ax2):
-            _grid(x)
+            grid(x)
     for x in axes[-1]:
         x.set_xlabel("frequency [Hz]")
     return fig
@@ -137,7 +125,7 @@ def plot_loop_bode(analyses) -> Figure:
     a2.set_xlabel("frequency [Hz]")
     a1.set_title("loop broken at the plant input")
     for x in (a1, a2):
-        x.grid(True, which="both", alpha=0.3)
+        grid(x)
     a1.legend(fontsize=8)
     return fig
 
@@ -172,7 +160,7 @@ def plot_nyquist(analyses) -> Figure:
     ax.set_aspect("equal")
     ax.set_xlabel("Re L")
     ax.set_ylabel("Im L")
-    ax.grid(True, alpha=0.3)
+    grid(ax)
     ax.legend(fontsize=8, loc="upper right")
     return fig
 
@@ -201,7 +189,7 @@ def plot_error_psd(analyses) -> Figure:
                 ax.loglog(b.f_hz[pos], p[pos], label=f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms", **style)
         ax.set_title(f"{a.name}: position-error PSD ({a.error_kind})")
         ax.set_xlabel("frequency [Hz]")
-        _grid(ax)
+        grid(ax)
         if ax.get_legend_handles_labels()[0]:  # a loop no source reaches (a state feedback) draws nothing
             ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("PSD of the position error [m²/Hz]")
@@ -240,7 +228,7 @@ def plot_cumulative(analyses) -> Figure:
         if not top > 0:
             ax.set_xscale("log")
             ax.text(0.5, 0.5, "no noise source reaches this loop", ha="center", va="center", transform=ax.transAxes)
-            _grid(ax)
+            grid(ax)
             continue
         floor = top * 10.0 ** -CUMULATIVE_DECADES
         k = 0
@@ -253,7 +241,7 @@ def plot_cumulative(analyses) -> Figure:
             ax.semilogx(b.f_hz, np.maximum(c, floor), label=label, **style)
         ax.set_yscale("log")
         ax.set_ylim(floor, 2 * top)
-        _grid(ax)
+        grid(ax)
         ax.legend(fontsize=8)
     axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
     return fig
@@ -281,7 +269,7 @@ def plot_st(analyses, labels: list[str] | None = None) -> Figure:
         a2.semilogx(a.loop.f_hz, _db(a.loop.S), label=lab)
     for ax, nm in ((a1, "|T| = |x/x_d|"), (a2, "|S| = |x/d_ext|")):
         ax.set_ylabel(f"{nm} [dB]")
-        ax.grid(True, which="both", alpha=0.3)
+        grid(ax)
         ax.legend(fontsize=8)
     a1.axhline(-3, color="0.5", ls=":")
     a1.set_ylim(-60, 10)
@@ -311,7 +299,7 @@ def plot_repetitive(analyses) -> Figure:
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("criterion [1] (stable below 1)")
-    ax.grid(True, which="both", alpha=0.3)
+    grid(ax)
     ax.legend(fontsize=8)
     return fig
 
@@ -352,7 +340,7 @@ def plot_convergence(history: list[dict], targets, all_starts: list | None = Non
         vals = [(r[k] / w[k]) ** 2 if k in r else np.nan for r in history]
         ax.semilogy(it, np.maximum(vals, 1e-12), label=f"({names[k]} / w)²")
     ax.set_ylabel("cost term [1]")
-    ax.grid(True, which="both", alpha=0.3)
+    grid(ax)
     ax.legend(fontsize=8)
     if limits:
         ax2 = axes[1, 0]
@@ -363,7 +351,7 @@ def plot_convergence(history: list[dict], targets, all_starts: list | None = Non
             ax2.plot(it, vals, color=f"C{k}", label=f"{label[name]} / limit {lim:g}")
         ax2.axhline(1.0, color="r", ls="--", lw=1, label="limit")
         ax2.set_ylabel("constraint / limit [1]")
-        ax2.grid(True, alpha=0.3)
+        grid(ax2)
         ax2.legend(fontsize=8)
     axes[-1, 0].set_xlabel("iteration")
     return fig

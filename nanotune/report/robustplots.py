@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 
 
 def plot_histograms(r) -> Figure:
@@ -34,7 +34,7 @@ def plot_histograms(r) -> Figure:
             ax.axvline(nom * sc, color="r", lw=1.5, label="nominal")
             ax.legend(fontsize=7)
         ax.set_xlabel(label)
-        ax.grid(True, alpha=0.3)
+        grid(ax)
     axes[0].set_ylabel("samples")
     fig.suptitle(f"{r.controller}: ±{r.spread * 100:g} % on {len(r.parameters)} parameters, "
                  f"{r.samples} samples, stable {r.stable_fraction * 100:.1f} %")
@@ -65,7 +65,7 @@ def plot_measured(r) -> Figure:
     a2.set_ylabel("|S| [dB]")
     for ax in (a1, a2):
         ax.set_xlabel("frequency [Hz]")
-        ax.grid(True, which="both", alpha=0.3)
+        grid(ax)
     a1.legend(fontsize=7)
     fig.suptitle(f"{r.controller} on {len(r.analyses)} measured FRF(s): stable on {r.stable_fraction * 100:.0f} % "
                  "(dotted: not stable or unknown)")

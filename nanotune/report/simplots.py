@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 from nanotune.simulate.signal_stats import cumulative
 
 
@@ -36,7 +36,7 @@ def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
     a2.set_ylabel(f"control {u_label}")
     a2.set_xlabel("time after the step [ms]")
     for ax in (a1, a2):
-        ax.grid(True, alpha=0.3)
+        grid(ax)
         ax.legend(fontsize=8)
     a1.set_xlim(-0.5, max(((r.step.t[-1] - r.t_step) * 1e3 for r in runs.values()), default=10.0))
     return fig
@@ -64,7 +64,7 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
         show = e[: min(e.size, int(0.05 / Ts))]
         a1.plot(np.arange(show.size) * Ts * 1e3, show, lw=0.6)
         a1.set_ylabel(f"{name}\nposition error [nm]")
-        a1.grid(True, alpha=0.3)
+        grid(a1)
         mu, sd = e.mean(), e.std()
         a2.set_xlabel("EPDF [1/nm]")
         if not sd > 0:  # no noise reaches the position (a state feedback sees none of the sources)
@@ -111,7 +111,7 @@ def plot_sim_vs_budget(runs: dict, system) -> Figure:
             ax.set_yscale("log")
         ax.set_title(f"{name} (circles: simulation)")
         ax.set_xlabel("frequency [Hz]")
-        ax.grid(True, which="both", alpha=0.3)
+        grid(ax)
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
     return fig

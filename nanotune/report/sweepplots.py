@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from matplotlib.figure import Figure
 
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 
 
 def plot_scatter(rows: list[dict], command: str) -> Figure:
@@ -47,7 +47,7 @@ def plot_scatter(rows: list[dict], command: str) -> Figure:
     ax.set_xlabel("f3dB [Hz]")
     ax.set_ylabel("total rms position error [nm]")
     ax.set_yscale("log")
-    ax.grid(True, which="both", alpha=0.3)
+    grid(ax)
     ax.legend()
     ax.set_title("sweep: rms against bandwidth")
     return fig

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from nanotune.report.figures import subplots
+from nanotune.report.figures import grid, subplots
 
 
 def plot_transient(runs: dict) -> Figure:
@@ -31,7 +31,7 @@ def plot_transient(runs: dict) -> Figure:
     a2.set_ylabel("error [µm]")
     a2.set_xlabel("time [ms]")
     for ax in (a1, a2):
-        ax.grid(True, alpha=0.3)
+        grid(ax)
         ax.legend(fontsize=8)
     return fig
 
@@ -66,7 +66,7 @@ def plot_steady_state(runs: dict, V_s: float | None) -> Figure:
     a2.set_ylabel("control u [V]")
     a2.set_xlabel("time in the last period [ms]")
     for ax in (a1, a2):
-        ax.grid(True, alpha=0.3)
+        grid(ax)
         ax.legend(fontsize=8)
     return fig
 
@@ -102,6 +102,6 @@ def plot_error_psd(runs: dict, f_p: float, Ts: float) -> Figure:
         ax.axvline(h * f_p, color="0.85", lw=0.6, zorder=0)
     ax.set_xlabel("frequency [Hz] (odd harmonics of f_p marked)")
     ax.set_ylabel("PSD of r - x [m²/Hz]")
-    ax.grid(True, which="both", alpha=0.3)
+    grid(ax)
     ax.legend(fontsize=8)
     return fig

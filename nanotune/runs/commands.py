@@ -10,15 +10,12 @@ an options model, and one :class:`Command` entry here.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from nanotune.report.budgetdocs import CONTROLLER_KEYS
-from nanotune.runs.budget import budget_into
-from nanotune.runs.export import export_into
-from nanotune.runs.fit import fit_into
-from nanotune.runs.optimize import optimize_into
 from nanotune.runs.options import (
     BudgetOptions,
     ExportOptions,
@@ -27,8 +24,6 @@ from nanotune.runs.options import (
     RobustOptions,
     SimulateOptions,
 )
-from nanotune.runs.robust import robust_into
-from nanotune.runs.simulate import simulate_into
 
 
 @dataclass(frozen=True)
@@ -41,8 +36,10 @@ class Command:
         The command's name.
     options : type
         Its options model (:mod:`nanotune.runs.options`): the defaults and help of its flags.
-    run : callable
-        ``run(loaded, options, folder, *, progress=None) -> Outcome``.
+    runner : str
+        ``"module:function"`` of the run function, imported on first use (:attr:`run`): a command
+        loads only its own modules (``export`` alone would pull in :mod:`scipy.signal`, ``fit``
+        :mod:`scipy.stats`).
     result_file : str
         Its main result document.
     result_keys : tuple of str
@@ -55,11 +52,17 @@ class Command:
 
     name: str
     options: type
-    run: Callable
+    runner: str
     result_file: str
     result_keys: tuple
     per_controller: bool
     metrics: Callable[[dict], dict]
+
+    @property
+    def run(self) -> Callable:
+        """``run(loaded, options, folder, *, progress=None) -> Outcome``: the command's run function."""
+        module, func = self.runner.split(":")
+        return getattr(importlib.import_module(module), func)
 
     def default_out(self, config: Path) -> Path:
         """The default results folder of a config: ``results/<stem>/`` (budget) or ``results/<stem>_<command>/``.
@@ -110,26 +113,26 @@ def _export_metrics(doc: dict) -> dict:
 
 
 COMMANDS: dict[str, Command] = {c.name: c for c in (
-    Command("budget", BudgetOptions, budget_into, "budget.json", CONTROLLER_KEYS, True, _budget_metrics),
-    Command("optimize", OptimizeOptions, optimize_into, "optimize.json",
+    Command("budget", BudgetOptions, "nanotune.runs.budget:budget_into", "budget.json", CONTROLLER_KEYS, True, _budget_metrics),
+    Command("optimize", OptimizeOptions, "nanotune.runs.optimize:optimize_into", "optimize.json",
             ("controller", "kind", "weights", "parameters", "varied", "cost", "start_cost", "terms", "f3db_hz",
              "rms_m", "t_peak_db", "s_peak_db", "s_1hz", "stable", "margins", "nfev", "nfail", "nit", "elapsed_s",
              "success", "message", "interrupted", "best_start", "starts", "at_bound"), False, _optimize_metrics),
-    Command("fit", FitOptions, fit_into, "fit.json",
+    Command("fit", FitOptions, "nanotune.runs.fit:fit_into", "fit.json",
             ("model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success", "message",
              "identifiability", "starts", "points", "models", "interrupted", "measurements", "modes", "delay_s",
              "candidates"), False, _fit_metrics),
-    Command("simulate", SimulateOptions, simulate_into, "simulate.json",
+    Command("simulate", SimulateOptions, "nanotune.runs.simulate:simulate_into", "simulate.json",
             ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", "saturated", "saturated_step",
              "saturated_noise", "rms_sim_m", "rms_deb_m", "rms_sim_rel_uncertainty", "duration_s", "realizations",
              "effective_duration_s", "step_m", "me_m", "me_rel", "rmse_m", "rmse_rel", "me_measured_m",
              "me_measured_rel", "rmse_measured_m", "rmse_measured_rel", "periods", "periods_to_converge",
              "periods_to_steady_state", "period_me_m", "u_limit_v", "repetitive"), True, _simulate_metrics),
-    Command("robust", RobustOptions, robust_into, "robust.json",
+    Command("robust", RobustOptions, "nanotune.runs.robust:robust_into", "robust.json",
             ("controller", "samples", "samples_requested", "spread", "seed", "parameters", "stable_fraction",
              "f3db_hz", "s_peak_db", "t_peak_db", "rms_m_total", "worst", "drivers", "interrupted"), False,
             _robust_metrics),
-    Command("export", ExportOptions, export_into, "export.json", ("controllers", "Ts", "u_limit"), False,
+    Command("export", ExportOptions, "nanotune.runs.export:export_into", "export.json", ("controllers", "Ts", "u_limit"), False,
             _export_metrics),
 )}
 

@@ -6,7 +6,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.signal
 
 from nanotune.design.repetitive import butterworth, optimal_delta, rc_filters
 from nanotune.errors import ConfigError
@@ -51,6 +50,8 @@ def _table_reference(path: str, file) -> np.ndarray:
 def _measured_filter(spec, Ts: float):
     """The controller's filter on the measurement (a damping PI's ``W_r``), discretised, or ``None``."""
     fc = controller_kind(spec).measurement_filter_hz(spec)
+    import scipy.signal  # here: its import takes 2 s
+
     return None if fc is None else scipy.signal.bilinear(*butterworth(2, fc), 1.0 / Ts)
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from nanotune.design.controller import DiscreteController
 from nanotune.design.repetitive import triangle_at
@@ -200,6 +199,8 @@ def simulate_tracking(plant_d: StateSpace, ctrl: DiscreteController, ref, f_p_hz
     r = amplitude_m * ref(f_p_hz * t)
     x, _, u = run_loop(plant_d, ctrl, r, np.inf if V_s is None else float(V_s))
     e = r - x
+    import scipy.signal  # here: its import takes 2 s
+
     meas = scipy.signal.lfilter(*measured_filter, e) if measured_filter is not None else None
     per = np.floor(f_p_hz * t + 1e-9).astype(int)
     me = np.array([np.max(np.abs(e[per == k])) for k in range(periods)])
