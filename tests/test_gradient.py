@@ -257,7 +257,8 @@ def test_flatness_gradient_of_a_damping_pi_through_its_response(monkeypatch):
 
 
 def test_the_solver_takes_the_exact_gradient():
-    """With jac, trust-constr needs one evaluation per iteration, not 1 + 17 finite-difference probes."""
+    """With jac, a solver iteration costs about one evaluation (SLSQP's line search may add one now and then), not
+    1 + 17 finite-difference probes."""
     cfg = load_config(PAPER, ["analysis.grid.points=800"]).config
     cf = CostFunction(build_system(cfg), cfg.controllers["lqg_i"])
     j0 = cf(cf.space.x0)
@@ -265,7 +266,7 @@ def test_the_solver_takes_the_exact_gradient():
     fd = run_start(cf, cf.space.x0, max_iter=25, gradient_mode="fd")
     assert exact.value.cost < j0
     assert fd.value.cost < j0
-    assert exact.nfev <= exact.nit + 2
+    assert exact.nfev <= 1.5 * exact.nit + 2
     assert fd.nfev >= 10 * fd.nit
 
 

@@ -1,15 +1,22 @@
-"""Running the optimisation: trust-constr per start, multi-start on a process pool or a Dask cluster, interruption.
+"""Running the optimisation: SLSQP then trust-constr per start, multi-start on a process pool or a Dask cluster.
 
-Solver: :func:`scipy.optimize.minimize` with ``method="trust-constr"`` and
-bounds (its interior-point path for bound constraints), the cost's exact gradient
-(:mod:`nanotune.optimize.gradient`; finite differences where there is none) and a BFGS
-Hessian approximation (damped updates with the exact gradient: skipped updates across a
-crossing's kink left the trust radius collapsing on a zero step), in the decision variables of a
-:class:`~nanotune.params.ParameterSet` (log10 for positive parameters). Besides
-``--max-iter``, a start stops when its best cost has improved by less than
-:data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` accepted iterations (a rejected
-step, which leaves the point where it was, does not count): the DEB cost has a long flat
-tail where the solver creeps at no visible benefit.
+Solver, in the decision variables of a :class:`~nanotune.params.ParameterSet` (log10 for positive
+parameters), with bounds, the constraints, and the cost's exact gradient
+(:mod:`nanotune.optimize.gradient`; finite differences where there is none), in two phases:
+
+1. :func:`scipy.optimize.minimize` with ``method="SLSQP"``: a dense quasi-Newton QP per step. On the
+   paper's 17-weight problem it reached J 0.6311 from 14 of 16 Sobol starts (trust-constr alone: 2),
+   at about half the time per start.
+2. ``method="trust-constr"`` (its interior-point path for the constraints) from phase 1's best
+   point, with a BFGS Hessian approximation (damped updates with the exact gradient: skipped
+   updates across a crossing's kink left the trust radius collapsing on a zero step). It walks out of
+   an unstable or infeasible start where SLSQP's line search stops at once, and certifies the end
+   point.
+
+Besides ``--max-iter`` (both phases together), each phase stops when its best cost has improved by
+less than :data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` accepted iterations (a rejected
+step, which leaves the point where it was, does not count): the DEB cost has a long flat tail where
+a solver creeps at no visible benefit.
 
 Ctrl-C (SIGINT) and SIGTERM stop every start at its next iteration; each
 returns its best point so far, marked ``interrupted``.
@@ -39,6 +46,8 @@ from nanotune.pipeline.system import System, build_system
 
 STALL_ITERS = 20
 STALL_RTOL = 1e-3
+#: SLSQP's relative tolerance on the cost between iterations (phase 1)
+SLSQP_FTOL = 1e-10
 
 
 @dataclass
@@ -154,8 +163,9 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     bests: list[tuple] = []
     state = {"stalled": False, "stop": False, "x_last": None}
 
-    def callback(intermediate_result):
-        xk = np.array(intermediate_result.x, dtype=float)
+    def accept(xk) -> bool:
+        """Record an iterate; ``True`` to stop (interruption, or a stalled cost)."""
+        xk = np.array(xk, dtype=float)
         v = f.value(xk)
         # feasible before infeasible; among feasible points the lowest cost, else the least violation
         if v.rank() < best["v"].rank():
@@ -179,27 +189,8 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
         return False
 
     smooth = cf.targets.cost != "rc_filter" or cf.constraints.active
-    constraints = ()
-    if cf.constraints.active:
-        cj = f.cons_jac if exact else "2-point"
-        constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf, jac=cj),)
-
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            if smooth:
-                r = scipy.optimize.minimize(
-                    f, x0, method="trust-constr", jac=f.jac if exact else "2-point",
-                    bounds=scipy.optimize.Bounds(lo, hi), constraints=constraints,
-                    hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
-                    callback=callback,
-                    # dense Jacobians: at these sizes scipy's sparse projections cost a fifth of a start
-                    options={"maxiter": int(max_iter), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
-                             "sparse_jacobian": False})
-            else:  # a minimax cost (rc_filter): its gradient jumps between peaks; a simplex needs none
-                r = scipy.optimize.minimize(
-                    f, x0, method="Nelder-Mead", bounds=scipy.optimize.Bounds(lo, hi), callback=callback,
-                    options={"maxiter": int(max_iter), "xatol": 1e-7, "fatol": 1e-10})
+        r = _minimize(cf, f, x0, exact, smooth, int(max_iter), accept, lambda: best["x"], state, bests)
         res.nit = int(r.nit)
         if state["stop"]:
             res.interrupted = True
@@ -221,6 +212,54 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
     res.nfail = cf.nfail - nfail0
     res.elapsed_s = time.perf_counter() - t0
     return res
+
+
+def _minimize(cf: CostFunction, f: _Cached, x0: np.ndarray, exact: bool, smooth: bool, max_iter: int, accept,
+              best_x, state: dict, bests: list) -> scipy.optimize.OptimizeResult:
+    """The solver phases of one start; ``accept(x) -> stop`` records every iterate.
+
+    Smooth costs: SLSQP (phase 1), then trust-constr's interior point from phase 1's best point
+    (``best_x()``; phase 2). A minimax cost (``rc_filter``): Nelder-Mead.
+    """
+    lo, hi = cf.space.lower, cf.space.upper
+    bounds = scipy.optimize.Bounds(lo, hi)
+    jac = f.jac if exact else "2-point"
+    constraints = ()
+    if cf.constraints.active:
+        cj = f.cons_jac if exact else "2-point"
+        constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf, jac=cj),)
+
+    def slsqp_callback(intermediate_result):
+        if accept(intermediate_result.x):
+            raise StopIteration  # SLSQP's way to stop
+
+    def trust_constr_callback(intermediate_result):
+        return accept(intermediate_result.x)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if not smooth:  # a minimax cost (rc_filter): its gradient jumps between peaks; a simplex needs none
+            return scipy.optimize.minimize(
+                f, x0, method="Nelder-Mead", bounds=bounds, callback=trust_constr_callback,
+                options={"maxiter": max_iter, "xatol": 1e-7, "fatol": 1e-10})
+        # phase 1, SLSQP: a dense quasi-Newton QP per step, the fastest descent on this problem
+        r1 = scipy.optimize.minimize(f, x0, method="SLSQP", jac=jac, bounds=bounds, constraints=constraints,
+                                     callback=slsqp_callback, options={"maxiter": max_iter, "ftol": SLSQP_FTOL})
+        if state["stop"]:
+            return r1
+        # phase 2, trust-constr's interior point from phase 1's best: it walks out of unstable or
+        # infeasible regions where SLSQP's line search stops, and certifies the end point
+        bests.clear()
+        state["stalled"] = False
+        r = scipy.optimize.minimize(
+            f, best_x(), method="trust-constr", jac=jac, bounds=bounds, constraints=constraints,
+            hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
+            callback=trust_constr_callback,
+            # dense Jacobians: at these sizes scipy's sparse projections cost a fifth of a start
+            options={"maxiter": max(max_iter - int(r1.nit), 1), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
+                     "sparse_jacobian": False})
+        r.nit = int(r1.nit) + int(r.nit)
+        return r
 
 
 def start_points(cf: CostFunction, starts: int, seed: int) -> list[np.ndarray]:
