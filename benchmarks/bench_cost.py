@@ -11,7 +11,7 @@ from pathlib import Path
 
 import control
 import numpy as np
-from timing import median_ms
+from timing import median_ms, size, tagged
 
 from nanotune.analysis import metrics
 from nanotune.config import load_config
@@ -19,8 +19,8 @@ from nanotune.optimize.cost import CostFunction, cost_from_figures
 from nanotune.pipeline.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
-N_EVAL = 300
-N_CONTROL = 30
+N_EVAL = size(300, 3)
+N_CONTROL = size(30, 2)
 
 
 def main():
@@ -30,7 +30,7 @@ def main():
     x = cf.space.x0
     rng = np.random.default_rng(0)
     xs = [x + rng.normal(0, 0.05, x.size) for _ in range(N_EVAL)]
-    for xi in xs[:20]:
+    for xi in xs[:size(20, 1)]:
         cf(xi)
     eval_ms = median_ms(cf, xs)
 
@@ -64,11 +64,11 @@ def main():
 
     with_control()
     control_ms = median_ms(lambda _: with_control(), range(N_CONTROL))
-    print(json.dumps({"eval_ms": round(eval_ms, 3), "points": cfg.analysis.grid.points, "grid_size": int(f.size),
+    print(json.dumps(tagged({"eval_ms": round(eval_ms, 3), "points": cfg.analysis.grid.points, "grid_size": int(f.size),
                       "evaluations": N_EVAL,
                       "python_control_ms": round(control_ms, 2), "ratio": round(control_ms / eval_ms, 1),
                       "note": "design + sampled loop + budget + five terms; python-control: same design, "
-                              "interconnect + frequency_response"}))
+                              "interconnect + frequency_response"})))
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import SMOKE, tagged
 
 from nanotune.fit.modal import fit_modal
 from nanotune.fit.problem import Measurement
@@ -41,12 +42,14 @@ def case(name: str, meas, n, truth, **kw) -> None:
     dt = time.perf_counter() - t
     got = [m.f_hz for m in r.models[0].modes]
     err = max(abs(g / w - 1) for g, w in zip(got, truth, strict=False)) if len(got) == len(truth) else None
-    print(json.dumps({"case": name, "seconds": round(dt, 2), "modes": len(got), "true_modes": len(truth),
-                      "max_rel_f_error": err, "candidates": len(r.candidates)}))
+    print(json.dumps(tagged({"case": name, "seconds": round(dt, 2), "modes": len(got), "true_modes": len(truth),
+                             "max_rel_f_error": err, "candidates": len(r.candidates)})))
 
 
 def main():
     case("2 modes, 300 points", noisy(TWO), 2, [m.f_hz for m in TWO.modes])
+    if SMOKE:
+        return
     case("2 modes, --modes auto", noisy(TWO), "auto", [m.f_hz for m in TWO.modes])
     case("8 modes, --modes auto", noisy(EIGHT), "auto", [m.f_hz for m in EIGHT.modes])
     frf = read_frf(ROOT / "configs" / "data" / "measured_stage_unloaded.csv")

@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from timing import median_ms
+from timing import median_ms, size, tagged
 
 from nanotune.config import load_config
 from nanotune.optimize.cost import CostFunction
@@ -25,7 +25,7 @@ from nanotune.pipeline.system import build_system
 from nanotune.plant import statespace
 
 ROOT = Path(__file__).resolve().parents[1]
-N = 300
+N = size(300, 3)
 
 
 def _richardson(cf, x, i, h):
@@ -40,7 +40,7 @@ def main():
     x0 = cf.space.x0
     rng = np.random.default_rng(0)
     xs = [x0 + rng.normal(0, 0.05, x0.size) for _ in range(N)]
-    for x in xs[:20]:
+    for x in xs[:size(20, 1)]:
         cf.evaluate(x, grad=True)
     eval_ms = median_ms(cf.evaluate, xs)
     grad_ms = median_ms(lambda x: cf.evaluate(x, grad=True), xs)
@@ -51,10 +51,10 @@ def main():
     scale = np.maximum(np.abs(fd), 1e-4 * np.abs(fd).max())
     smooth = np.abs(fd - fd2) / scale < 1e-6
     rel = np.abs(g - fd) / scale
-    print(json.dumps({"eval_ms": round(eval_ms, 3), "grad_ms": round(grad_ms, 3),
+    print(json.dumps(tagged({"eval_ms": round(eval_ms, 3), "grad_ms": round(grad_ms, 3),
                       "grad_over_eval": round(grad_ms / eval_ms, 2), "max_rel_err": float(rel[smooth].max()),
                       "components_compared": int(smooth.sum()), "components": int(x0.size), "points": 2000,
-                      "note": "grad_ms is value and gradient together; finite differences: 18 evaluations"}))
+                      "note": "grad_ms is value and gradient together; finite differences: 18 evaluations"})))
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from timing import median_ms
+from timing import median_ms, out_dir, size, tagged
 
 from nanotune.config import load_config
 from nanotune.config.loader import load_data
@@ -28,8 +28,8 @@ from nanotune.optimize.cost import CostFunction
 from nanotune.pipeline.system import build_system
 
 ROOT = Path(__file__).resolve().parents[1]
-POINTS = (500, 2000, 8000, 32000)
-N = 40
+POINTS = size((500, 2000, 8000, 32000), (500, 2000, 2500))
+N = size(40, 2)
 
 
 def _ss30() -> dict:
@@ -86,8 +86,7 @@ def main():
         r = [x for x in rows if x["plant"] == label and x["points"] >= 2000]
         law[label] = round(float(np.polyfit(np.log([x["points"] for x in r]), np.log([x["eval_ms"] for x in r]),
                                             1)[0]), 2)
-    out = ROOT / "results" / "benchmarks"
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir(ROOT)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -102,7 +101,7 @@ def main():
     ax.legend()
     fig.tight_layout()
     fig.savefig(out / "scaling.png", dpi=120)
-    print(json.dumps({"rows": rows, "slope_above_2000": law, "plot": str(out / "scaling.png")}))
+    print(json.dumps(tagged({"rows": rows, "slope_above_2000": law, "plot": str(out / "scaling.png")})))
 
 
 if __name__ == "__main__":

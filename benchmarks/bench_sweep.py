@@ -10,6 +10,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from timing import size, tagged
+
 ROOT = Path(__file__).resolve().parents[1]
 CHILD = """
 import resource, sys, time
@@ -39,13 +41,14 @@ def run(p: Path, workers: int, out: Path) -> tuple[float, float]:
 def main():
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
-        p8 = sweep_file(d, 8)
+        n, n_many = size(8, 2), size(32, 3)
+        p8 = sweep_file(d, n)
         t1, m8 = run(p8, 1, d / "w1")
         t2, _ = run(p8, 2, d / "w2")
-        _, m32 = run(sweep_file(d, 32), 2, d / "w32")
-    print(json.dumps({"jobs": 8, "wall_1_worker_s": round(t1, 2), "wall_2_workers_s": round(t2, 2),
-                      "speedup": round(t1 / t2, 2), "parent_peak_rss_mb_8_jobs": round(m8, 1),
-                      "parent_peak_rss_mb_32_jobs": round(m32, 1)}))
+        _, m32 = run(sweep_file(d, n_many), 2, d / "w32")
+    print(json.dumps(tagged({"jobs": n, "wall_1_worker_s": round(t1, 2), "wall_2_workers_s": round(t2, 2),
+                             "speedup": round(t1 / t2, 2), f"parent_peak_rss_mb_{n}_jobs": round(m8, 1),
+                             f"parent_peak_rss_mb_{n_many}_jobs": round(m32, 1)})))
 
 
 if __name__ == "__main__":

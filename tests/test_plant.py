@@ -126,3 +126,12 @@ def test_ss_zpk_closed_form():
     np.testing.assert_allclose(z, [-3.0], rtol=1e-14)
     np.testing.assert_allclose(np.sort(p.real), [-2.0, -1.0], rtol=1e-14)
     assert k == pytest.approx(1.0, rel=1e-14)
+
+
+def test_ss_zpk_of_a_static_gain():
+    from nanotune.plant.statespace import ss_zpk
+
+    z, p, k = ss_zpk(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[0.05]]))
+    assert z.size == 0
+    assert p.size == 0
+    assert k == 0.05

@@ -245,7 +245,8 @@ def _minimize(cf: CostFunction, f: _Cached, x0: np.ndarray, exact: bool, smooth:
         # phase 1, SLSQP: a dense quasi-Newton QP per step, the fastest descent on this problem
         r1 = scipy.optimize.minimize(f, x0, method="SLSQP", jac=jac, bounds=bounds, constraints=constraints,
                                      callback=slsqp_callback, options={"maxiter": max_iter, "ftol": SLSQP_FTOL})
-        if state["stop"]:
+        left = max_iter - int(r1.nit)
+        if state["stop"] or left <= 0:  # interrupted, or --max-iter spent by phase 1
             return r1
         # phase 2, trust-constr's interior point from phase 1's best: it walks out of unstable or
         # infeasible regions where SLSQP's line search stops, and certifies the end point
@@ -256,7 +257,7 @@ def _minimize(cf: CostFunction, f: _Cached, x0: np.ndarray, exact: bool, smooth:
             hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
             callback=trust_constr_callback,
             # dense Jacobians: at these sizes scipy's sparse projections cost a fifth of a start
-            options={"maxiter": max(max_iter - int(r1.nit), 1), "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
+            options={"maxiter": left, "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
                      "sparse_jacobian": False})
         r.nit = int(r1.nit) + int(r.nit)
         return r

@@ -183,12 +183,14 @@ def ss_zpk(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> tuple[
         Gain (the leading numerator coefficient over the leading denominator coefficient).
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
-    n = A.shape[0] if A.size else 0
+    d = float(np.asarray(D, dtype=float).reshape(-1)[0]) if np.size(D) else 0.0
+    if A.size == 0:  # a static gain
+        return np.zeros(0, dtype=complex), np.zeros(0, dtype=complex), d
+    n = A.shape[0]
     B = np.asarray(B, dtype=float).reshape(n, -1)[:, :1]  # the first input, as scipy's input=0
     C = np.asarray(C, dtype=float).reshape(-1, n)[:1]
-    d = float(np.asarray(D, dtype=float).reshape(-1)[0]) if np.size(D) else 0.0
-    den = np.poly(A) if A.size else np.ones(1)
-    num = np.poly(A - B @ C) + (d - 1.0) * den if A.size else np.array([d])
+    den = np.poly(A)
+    num = np.poly(A - B @ C) + (d - 1.0) * den
     num, den = tf_normalize(num, den)
     k = float(num[0])
     z = np.roots(num / num[0]) if k != 0 else np.zeros(0, dtype=complex)
