@@ -11,7 +11,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from nanotune.config.schema import NonNegativeFloat, PositiveFloat, PositiveInt, Real
+from nanotune.config.base import NonNegativeFloat, PositiveFloat, PositiveInt, Real
 
 Seed = Annotated[int, Field(ge=0, le=2**32 - 1, description="random seed (0 ... 2^32 - 1)")]
 Names = tuple[str, ...] | None
