@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter, LogFormatterSciNotation, NullLocator
 
 DPI = 130
-#: zlib level of the PNGs (1: a third of the encoding time of the default 6, files ~15 % larger)
+#: zlib level of the PNGs (1: a quarter less saving time than the default 6 on a 4-axes figure, files ~1.5x as large)
 PNG_COMPRESS_LEVEL = 1
 #: a log axis over at most this many decades gets a minor grid line at 2..9 of each decade
 MINOR_GRID_MAX_DECADES = 8
