@@ -157,6 +157,23 @@ def test_rc_filter_optimum_of_eq_24():
     assert res.value.cost < cf.evaluate(cf.space.x0).cost  # from the paper's final (0.3, 550)
 
 
+@pytest.mark.parametrize("case", ["rc_filter", "deb"])
+def test_a_stop_request_ends_every_solver_at_its_next_iteration(case):
+    """should_stop (the pool's Ctrl-C event) ends Nelder-Mead (rc_filter) as it ends SLSQP and trust-constr:
+    each takes StopIteration or a True return as scipy documents for it, so one iteration is recorded."""
+    if case == "rc_filter":
+        cfg = load_config(EIELSEN, ["targets.cost=rc_filter", "analysis.grid.points=300"]).config
+        name = "optimal_rc"
+    else:
+        cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "pechgraber2024.yaml",
+                          ["analysis.grid.points=300"]).config
+        name = "lqg_i"
+    cf = CostFunction(build_system(cfg), cfg.controllers[name], name=name)
+    res = run_start(cf, cf.space.x0, max_iter=400, should_stop=lambda: True)
+    assert res.interrupted
+    assert len(res.history) == 1
+
+
 def _track(f_p, name, amplitude=1.425e-6, periods=40):
     cfg = _sampled(load_config(EIELSEN).config)
     system = build_system(cfg)

@@ -229,22 +229,22 @@ def _minimize(cf: CostFunction, f: _Cached, x0: np.ndarray, exact: bool, smooth:
         cj = f.cons_jac if exact else "2-point"
         constraints = (scipy.optimize.NonlinearConstraint(lambda x: f.value(x).g, 0.0, np.inf, jac=cj),)
 
-    def slsqp_callback(intermediate_result):
+    def raising_callback(intermediate_result):  # SLSQP and Nelder-Mead stop on StopIteration
         if accept(intermediate_result.x):
-            raise StopIteration  # SLSQP's way to stop
+            raise StopIteration
 
-    def trust_constr_callback(intermediate_result):
+    def returning_callback(intermediate_result):  # trust-constr stops when the callback returns True
         return accept(intermediate_result.x)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if not smooth:  # a minimax cost (rc_filter): its gradient jumps between peaks; a simplex needs none
             return scipy.optimize.minimize(
-                f, x0, method="Nelder-Mead", bounds=bounds, callback=trust_constr_callback,
+                f, x0, method="Nelder-Mead", bounds=bounds, callback=raising_callback,
                 options={"maxiter": max_iter, "xatol": 1e-7, "fatol": 1e-10})
         # phase 1, SLSQP: a dense quasi-Newton QP per step, the fastest descent on this problem
         r1 = scipy.optimize.minimize(f, x0, method="SLSQP", jac=jac, bounds=bounds, constraints=constraints,
-                                     callback=slsqp_callback, options={"maxiter": max_iter, "ftol": SLSQP_FTOL})
+                                     callback=raising_callback, options={"maxiter": max_iter, "ftol": SLSQP_FTOL})
         left = max_iter - int(r1.nit)
         if state["stop"] or left <= 0:  # interrupted, or --max-iter spent by phase 1
             return r1
@@ -255,7 +255,7 @@ def _minimize(cf: CostFunction, f: _Cached, x0: np.ndarray, exact: bool, smooth:
         r = scipy.optimize.minimize(
             f, best_x(), method="trust-constr", jac=jac, bounds=bounds, constraints=constraints,
             hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
-            callback=trust_constr_callback,
+            callback=returning_callback,
             # dense Jacobians: at these sizes scipy's sparse projections cost a fifth of a start
             options={"maxiter": left, "gtol": 1e-8, "xtol": 1e-8, "verbose": 0,
                      "sparse_jacobian": False})
