@@ -6,6 +6,7 @@ CLI; the results folder must not appear and no temporary folder may be left behi
 """
 
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -498,3 +499,29 @@ def test_budget_strict_fails_on_an_unstable_controller(tmp_path):
     r = runner.invoke(app, ["budget", str(cfg), "--controller", "nominal", "--strict", "--out", str(tmp_path / "n"),
                             *SMALL])
     assert r.exit_code == 0, r.output
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals")
+def test_a_signal_while_the_results_folder_is_made_removes_it(tmp_path, monkeypatch):
+    """A Ctrl-C that arrives while the temporary folder is being made waits for it, then stops the run inside
+    the block that removes the folder (the CI saw SIGTERM land between mkdtemp and that block)."""
+    import os
+    import signal
+
+    from nanotune.io import results
+
+    real = results.write_marker
+
+    def marker_then_ctrl_c(folder, command, files=None):
+        real(folder, command, files)
+        if files is None:  # the marker written at creation
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(results, "write_marker", marker_then_ctrl_c)
+    ran = []
+    with pytest.raises(KeyboardInterrupt):
+        with results.results_folder(tmp_path / "res", "budget"):
+            ran.append(True)
+    assert not ran
+    assert list(tmp_path.iterdir()) == []
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

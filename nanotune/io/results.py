@@ -16,7 +16,9 @@ import json
 import os
 import platform
 import shutil
+import signal
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -252,15 +254,24 @@ def results_folder(out: Path, command: str, protected: tuple = (), notes: list |
     out = Path(out)
     check_replaceable(out, protected)
     parent = Path(os.path.abspath(out)).parent
+    made: list[Path] = []
+    # a Ctrl-C or SIGTERM between the folder's creation and the block below would leave it behind:
+    # they wait for the creation to end, and then stop the run inside the block that removes it
+    with _signals_deferred() as pending:
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            sweep_stale(parent)
+            made.append(Path(tempfile.mkdtemp(prefix=f".{out.name[:60]}.tmp-", dir=parent)))
+            os.chmod(made[0], 0o777 & ~_umask())
+            write_marker(made[0], command)
+        except OSError as exc:
+            for d in made:
+                shutil.rmtree(d, ignore_errors=True)
+            raise ConfigError(f"cannot create {out} ({exc.strerror or exc})", "--out") from None
+    tmp = made[0]
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        sweep_stale(parent)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name[:60]}.tmp-", dir=parent))
-        os.chmod(tmp, 0o777 & ~_umask())
-        write_marker(tmp, command)
-    except OSError as exc:
-        raise ConfigError(f"cannot create {out} ({exc.strerror or exc})", "--out") from None
-    try:
+        if pending:
+            raise KeyboardInterrupt
         yield tmp
         write_marker(tmp, command, _files(tmp))
     except BaseException:
@@ -270,6 +281,27 @@ def results_folder(out: Path, command: str, protected: tuple = (), notes: list |
     if kept and notes is not None:
         notes.append(f"note: kept {len(kept)} file(s) in {out} that nanotune did not write: "
                      + ", ".join(kept[:5]) + (" ..." if len(kept) > 5 else ""))
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[list]:
+    """Hold SIGINT and SIGTERM for the block (main thread only); yields the list of those that arrived."""
+    pending: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield pending
+        return
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    old = {s: signal.getsignal(s) for s in sigs}
+    if any(h is None for h in old.values()):  # a handler installed outside Python: it could not be restored
+        yield pending
+        return
+    for s in sigs:
+        signal.signal(s, lambda signum, frame: pending.append(signum))
+    try:
+        yield pending
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _replace(out: Path, tmp: Path) -> list[str]:
