@@ -106,7 +106,7 @@ class _MinorGrid(LineCollection):
         super().draw(renderer)
 
 
-def grid(ax, axis: str = "both", minor: bool = True) -> None:
+def grid(ax) -> None:
     """The grid of every nanotune axes: major lines, and minor ones on each log axis of a few decades.
 
     Minor tick marks on log axes are dropped (the minor grid is one collection, see
@@ -116,19 +116,13 @@ def grid(ax, axis: str = "both", minor: bool = True) -> None:
     ----------
     ax : matplotlib.axes.Axes
         The axes.
-    axis : {"both", "x", "y"}
-        Which axes get minor grid lines.
-    minor : bool
-        Draw minor grid lines at all.
     """
     ax.grid(True, which="major", alpha=0.3)
     for which, ax_axis in (("x", ax.xaxis), ("y", ax.yaxis)):
         if ax_axis.get_scale() != "log":
             continue
         ax_axis.set_minor_locator(NullLocator())
-        if minor and axis in ("both", which):
-            ax.add_collection(_MinorGrid(ax, which, colors="0.5", linewidths=0.6, alpha=0.3, zorder=0.9),
-                              autolim=False)
+        ax.add_collection(_MinorGrid(ax, which, colors="0.5", linewidths=0.6, alpha=0.3, zorder=0.9), autolim=False)
 
 
 def _plain_log_labels(fig: Figure) -> None:

@@ -38,8 +38,7 @@ class Command:
         Its options model (:mod:`nanotune.runs.options`): the defaults and help of its flags.
     runner : str
         ``"module:function"`` of the run function, imported on first use (:attr:`run`): a command
-        loads only its own modules (``export`` alone would pull in :mod:`scipy.signal`, ``fit``
-        :mod:`scipy.stats`).
+        loads only its own modules (``budget`` does not load ``fit``'s :mod:`scipy.stats`).
     result_file : str
         Its main result document.
     result_keys : tuple of str
