@@ -36,7 +36,7 @@ from nanotune.design.controller import DiscreteController
 from nanotune.design.riccati import process_noise_integral
 from nanotune.errors import ModelError
 from nanotune.noise.sources import NoiseSource
-from nanotune.plant.statespace import zoh_matrices
+from nanotune.plant.statespace import modal_form, zoh_matrices
 
 
 @dataclass(frozen=True)
@@ -381,21 +381,21 @@ class _ModalLoop:
     inv: tuple  # (real, imaginary) parts of V^-1 D^-1
     d: np.ndarray
 
-    #: above this eigenvector condition number (of the balanced matrix) the modal path is not used: its
-    #: rounding, about the condition number times 1e-16, stays below 1e-9 of the signals
+    #: above this eigenvector condition (of the balanced matrix, 1-norm product as
+    #: :func:`~nanotune.plant.statespace.modal_form` measures it) the modal path is not used: its rounding,
+    #: about the condition number times 1e-16, stays below 1e-9 of the signals
     MAX_CONDITION = 1e6
 
     @classmethod
     def of(cls, A: np.ndarray) -> _ModalLoop | None:
         """The modal form of ``A``, or ``None`` where it is not well conditioned (or ``A`` is empty)."""
-        if A.shape[0] == 0 or not np.all(np.isfinite(A)):
+        if not np.all(np.isfinite(A)):
             return None
-        Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-        lam, V = np.linalg.eig(Ab)
-        if not np.all(np.isfinite(lam)) or np.linalg.cond(V) > cls.MAX_CONDITION:
+        m = modal_form(A, cls.MAX_CONDITION)
+        if m is None:
             return None
-        Vinv = np.linalg.solve(V, np.eye(V.shape[0])) / d[None, :]  # z = V^-1 D^-1 S
-        return cls(lam, V, (np.ascontiguousarray(Vinv.real), np.ascontiguousarray(Vinv.imag)), d)
+        Vinv = m.Vinv / m.scale[None, :]  # z = V^-1 D^-1 S
+        return cls(m.ev, m.V, (np.ascontiguousarray(Vinv.real), np.ascontiguousarray(Vinv.imag)), m.scale)
 
     def modes(self, S0: np.ndarray, g: np.ndarray) -> np.ndarray:
         """Modal states ``z_0 ... z_L`` (``(N, L + 1, C)``) of ``S_{k+1} = A S_k + g_k``.
