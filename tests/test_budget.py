@@ -8,7 +8,7 @@ from nanotune.analysis.loop import ClosedLoop, SampledPlant, close_loop, closed_
 from nanotune.config.loader import load_config
 from nanotune.deb.integrate import error_budget
 from nanotune.kinds import build_controller
-from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd
+from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd, welch
 from nanotune.noise.sources import NoiseSource
 from nanotune.pipeline.system import build_plant
 
@@ -97,3 +97,26 @@ def test_closed_loop_poles_match_python_control():
     theirs = np.sort_complex(control.poles(cl))
     assert np.max(np.abs(ours)) == pytest.approx(np.max(np.abs(theirs)), rel=1e-6)
     assert np.max(np.abs(ours)) < 1
+
+
+@pytest.mark.parametrize(("size", "nperseg", "detrend", "axis"),
+                         [(10000, 1024, "constant", -1), (10001, 999, "linear", -1), (5000, 5000, "constant", 0),
+                          (4097, 256, "linear", 0), (777, None, "constant", -1)])
+def test_welch_is_scipys_welch(size, nperseg, detrend, axis):
+    # nanotune's Welch (per segment, no padded copy) against scipy.signal.welch with the same settings:
+    # the same estimate to rounding; a float32 record (the simulated error between samples) to its precision
+    import scipy.signal
+
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((3, size)) + np.linspace(0, 5, size)  # a trend, so that the detrending matters
+    if axis == 0:
+        x = np.ascontiguousarray(x.T)
+    f, P = welch(x, 1000.0, nperseg, detrend, axis=axis)
+    n = min(nperseg or max(16, size // 8), size)
+    fr, Pr = scipy.signal.welch(x, fs=1000.0, window="hann", nperseg=n, noverlap=n // 2, detrend=detrend,
+                                scaling="density", axis=axis)
+    Pr = Pr[1:] if axis == 0 else Pr[..., 1:]
+    np.testing.assert_allclose(f, fr[1:], rtol=1e-14)
+    assert np.max(np.abs(P - Pr)) <= 1e-13 * np.max(Pr)
+    _, P32 = welch(x.astype(np.float32), 1000.0, nperseg, detrend, axis=axis)
+    assert np.max(np.abs(P32 - Pr)) <= 1e-6 * np.max(Pr)  # float32 input: rounding 6e-8 per sample

@@ -97,6 +97,12 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
 
     ``scaling="density"`` divides by the window's noise-power bandwidth, so
     that ``int P df`` equals the record's variance (the window correction).
+    The estimate is ``scipy.signal.welch``'s (periodic Hann window, segments
+    starting every ``nperseg - nperseg // 2`` samples, the tail that fills no
+    segment dropped, mean over segments), computed here per segment and block
+    of columns: no padded copy of the record, and a ``float32`` record (the
+    simulated error between samples) is transformed in single precision, its
+    own precision, with the mean removed and the powers summed in double.
 
     Parameters
     ----------
@@ -116,10 +122,36 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     f, P : numpy.ndarray
         Frequencies in Hz (without 0) and PSD in unit^2/Hz (for ``axis=0`` one column per record).
     """
-    size = x.shape[axis]
-    n = min(nperseg or max(16, size // 8), size)
-    import scipy.signal  # here: its import takes 2 s, and only a PSD from a time series needs it
+    import scipy.fft
 
-    f, P = scipy.signal.welch(x, fs=fs, window="hann", nperseg=n, noverlap=n // 2, detrend=detrend,
-                              scaling="density", axis=axis)
-    return f[1:], (P[1:] if axis == 0 else P[..., 1:])
+    x = np.asarray(x)
+    if x.dtype != np.float32:
+        x = x.astype(float, copy=False)
+    X = np.moveaxis(x, axis, 0)
+    shape = X.shape[1:]
+    X = X.reshape(X.shape[0], -1)
+    size = X.shape[0]
+    n = min(nperseg or max(16, size // 8), size)
+    step = n - n // 2
+    starts = range(0, size - n + 1, step)
+    w = (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)).astype(X.dtype)
+    t = (np.arange(n) - (n - 1) / 2) / n if detrend == "linear" else None
+    P = np.zeros((n // 2 + 1, X.shape[1]))
+    block = max(1, int(2 ** 24 // max(n, 1)))  # columns per transform: about 128 MB of spectra
+    for c0 in range(0, X.shape[1], block):
+        cols = slice(c0, min(c0 + block, X.shape[1]))
+        for k in starts:
+            seg = X[k:k + n, cols]
+            mean = seg.mean(axis=0, dtype=float)
+            if t is not None:  # the least-squares line through the segment
+                slope = (t @ seg.astype(float)) / (t @ t)
+                seg = seg - (mean[None, :] + t[:, None] * slope[None, :]).astype(X.dtype)
+            else:
+                seg = seg - mean.astype(X.dtype)[None, :]
+            F = scipy.fft.rfft(seg * w[:, None], axis=0)
+            P[:, cols] += F.real.astype(float) ** 2 + F.imag.astype(float) ** 2
+    P *= 1.0 / (fs * float(np.sum(w.astype(float) ** 2)) * len(starts))
+    P[1:n - n // 2] *= 2.0  # one-sided: every bin but DC and (even n) Nyquist twice
+    f = np.arange(1, n // 2 + 1) * fs / n
+    P = P[1:].reshape((n // 2,) + shape)
+    return f, (P if axis == 0 else np.moveaxis(P, 0, axis))

@@ -454,7 +454,23 @@ def modal_form(A: np.ndarray, cond_max: float | None = None) -> Modal | None:
         Vinv = np.linalg.inv(V)
     except np.linalg.LinAlgError:
         return None
-    cond = np.abs(V).sum(axis=0).max() * np.abs(Vinv).sum(axis=0).max()
-    if not np.isfinite(cond) or cond > (MODAL_COND_MAX if cond_max is None else cond_max):
+    if transformation_condition(V, Vinv) > (MODAL_COND_MAX if cond_max is None else cond_max):
         return None
     return Modal(ev, V, Vinv, sc)
+
+
+def transformation_condition(V: np.ndarray, Vinv: np.ndarray) -> float:
+    """The condition of a similarity transformation as the product of the 1-norms of ``V`` and ``V^-1``.
+
+    Parameters
+    ----------
+    V, Vinv : numpy.ndarray
+        The transformation and its inverse.
+
+    Returns
+    -------
+    float
+        ``||V||_1 ||V^-1||_1`` (1), ``inf`` where it is not finite.
+    """
+    c = np.abs(V).sum(axis=0).max() * np.abs(Vinv).sum(axis=0).max()
+    return float(c) if np.isfinite(c) else np.inf

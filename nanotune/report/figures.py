@@ -27,7 +27,8 @@ _SUPERSCRIPT = str.maketrans("0123456789-", "\u2070\u00b9\u00b2\u00b3\u2074\u207
 MARGIN_IN = {"left": 0.95, "right": 0.25, "bottom": 0.6, "top": 0.45, "gap_x": 0.85, "gap_y": 0.7}
 
 
-def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple = (8.0, 4.5), layout: str = "tight", **kw):
+def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple = (8.0, 4.5), layout: str = "tight",
+             margins: dict | None = None, **kw):
     """A new figure and its axes (as ``pyplot.subplots``, but without pyplot).
 
     Parameters
@@ -40,6 +41,8 @@ def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple = (8.0, 4.5), layout
         ``tight``: matplotlib's tight layout when saved (a second draw to measure the labels);
         ``fixed``: margins of :data:`MARGIN_IN` set once (the figures of ``budget``, whose labels
         fit them: a third less drawing time).
+    margins : dict, optional
+        With ``fixed``: margins in inches that differ from :data:`MARGIN_IN` (two-line labels).
     **kw
         Passed to :meth:`matplotlib.figure.Figure.subplots`.
 
@@ -59,7 +62,7 @@ def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple = (8.0, 4.5), layout
         fig = Figure(figsize=figsize)
         axes = fig.subplots(nrows, ncols, **kw)
     w, h = figsize
-    m = MARGIN_IN
+    m = {**MARGIN_IN, **(margins or {})}
     cell_w = (w - m["left"] - m["right"] - (ncols - 1) * m["gap_x"]) / ncols
     cell_h = (h - m["bottom"] - m["top"] - (nrows - 1) * m["gap_y"]) / nrows
     fig.subplots_adjust(left=m["left"] / w, right=1 - m["right"] / w, bottom=m["bottom"] / h, top=1 - m["top"] / h,

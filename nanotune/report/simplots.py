@@ -26,7 +26,7 @@ def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
     matplotlib.figure.Figure
         The figure (the whole step window).
     """
-    fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True, layout="fixed")
     for name, r in runs.items():
         st = r.step
         t = (st.t - r.t_step) * 1e3
@@ -58,7 +58,8 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
         The figure.
     """
     n = len(runs)
-    fig, axes = subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
+    fig, axes = subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False, gridspec_kw={"width_ratios": [3, 1]},
+                         layout="fixed", margins={"left": 1.15, "gap_x": 0.6})
     for (name, r), (a1, a2) in zip(runs.items(), axes, strict=True):
         e = r.noise_total * 1e9
         show = e[: min(e.size, int(0.05 / Ts))]
@@ -70,7 +71,8 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
         if not sd > 0:  # no noise reaches the position (a state feedback sees none of the sources)
             a2.text(0.5, 0.5, "no error", ha="center", va="center", transform=a2.transAxes)
             continue
-        a2.hist(e, bins=80, density=True, orientation="horizontal", color="0.7")
+        counts, edges = np.histogram(e, bins=80, density=True)
+        a2.stairs(counts, edges, orientation="horizontal", fill=True, color="0.7")
         y = np.linspace(e.min(), e.max(), 200)
         a2.plot(np.exp(-0.5 * ((y - mu) / sd) ** 2) / (sd * np.sqrt(2 * np.pi)), y, "r",
                 label=f"Gaussian, σ = {sd:.3g} nm")
@@ -95,7 +97,7 @@ def plot_sim_vs_budget(runs: dict, system) -> Figure:
         The figure.
     """
     n = len(runs)
-    fig, axes = subplots(1, n, figsize=(4.8 * n, 4), squeeze=False, sharey=True)
+    fig, axes = subplots(1, n, figsize=(4.8 * n, 4), squeeze=False, sharey=True, layout="fixed")
     for ax, (name, r) in zip(axes[0], runs.items(), strict=True):
         b = r.analysis.budget
         positive = False

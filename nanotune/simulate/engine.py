@@ -36,7 +36,7 @@ from nanotune.design.controller import DiscreteController
 from nanotune.design.riccati import process_noise_integral
 from nanotune.errors import ModelError
 from nanotune.noise.sources import NoiseSource
-from nanotune.plant.statespace import modal_form, zoh_matrices
+from nanotune.plant.statespace import modal_form, transformation_condition, zoh_matrices
 
 
 @dataclass(frozen=True)
@@ -143,9 +143,13 @@ def shaped_noise(psd_fn, n: int, fs: float, rng: np.random.Generator) -> np.ndar
 
 
 def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols: tuple, steps: int,
-               aliasing: dict, rng: np.random.Generator, fine, K: int, By: np.ndarray, du: np.ndarray,
-               de: np.ndarray) -> list:
-    """The noise generators of one source column (``du``, ``de`` get its direct terms in place)."""
+               aliasing: dict, rng: np.random.Generator, fine, K: int, du: np.ndarray, de: np.ndarray,
+               cache: dict) -> list:
+    """The noise generators ``(kind, data, matrix)`` of one source column.
+
+    ``du``, ``de`` get its direct terms in place; ``cache`` keeps the source's matrices for its other
+    realisations.
+    """
     Ts = plant.Ts
     fs = 1 / Ts
     n, nc = plant.Phi.shape[0], ctrl.n
@@ -155,13 +159,16 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols
     if cont and K > 1 and src.location == "input_voltage":
         # continuous white noise into the plant, drawn per sub-interval: the position between samples
         # sees the partial sums, the next sample their exact sum
-        full, partial = _sub_interval_noise(plant, fine, K, np.outer(b, b) * src.psd.white / 2)
-        return [(cols, "fine", np.random.default_rng(rng.integers(2**63)), (full, partial))]
+        if "fine" not in cache:
+            cache["fine"] = _sub_interval_noise(plant, fine, K, np.outer(b, b) * src.psd.white / 2)
+        return [("fine", np.random.default_rng(rng.integers(2**63)), cache["fine"])]
     if cont:
         # continuous white noise: exact covariance of its effect over one sample (Van Loan)
-        Lq = _sqrtm_psd(process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts))
-        Lq = Lq[:, np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)]
-        return [(cols, "cont", rng.standard_normal((steps, Lq.shape[1])), Lq)]
+        if "cont" not in cache:
+            Lq = _sqrtm_psd(process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts))
+            cache["cont"] = Lq[:, np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)]
+        Lq = cache["cont"]
+        return [("cont", rng.standard_normal((steps, Lq.shape[1])), Lq)]
     if src.lines:  # a periodic error: its harmonics as sinusoids with random phases
         t = np.arange(steps) * Ts
         seq = sum(amp * np.sin(2 * np.pi * fl * t + rng.uniform(0, 2 * np.pi)) for fl, amp in src.lines)
@@ -169,40 +176,85 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols
         seq = rng.standard_normal(steps) * np.sqrt(src.psd.white * src.psd.factor * fs / 2)
     else:
         seq = shaped_noise(src.psd, steps, fs, rng)
-    Gb = zoh_matrices(plant.A, b[:, None], Ts)[1][:, 0] if np.any(b) else np.zeros(n)
+    if "held" not in cache:
+        Gb = zoh_matrices(plant.A, b[:, None], Ts)[1][:, 0] if np.any(b) else np.zeros(n)
+        cache["held"] = (np.concatenate([Gb, np.zeros(nc)]), np.concatenate([np.zeros(n), ctrl.By @ dmeas]))
+    into_plant, into_ctrl = cache["held"]
     # a sampled signal: through a filter it is held over the interval *ending* at its sample, so
     # that the filtered measurement at sample k sees seq[k], the same value the error adds
-    ahead = np.append(seq[1:], seq[-1])
-    out = [(cols, "held", ahead, np.concatenate([Gb, np.zeros(nc)]))]
+    out = [("held", np.append(seq[1:], seq[-1]), into_plant)]
     if np.any(dmeas):
-        out.append((cols, "held", seq, np.concatenate([np.zeros(n), By @ dmeas])))
+        out.append(("held", seq, into_ctrl))
     du[:, list(cols)] += (seq * float(ctrl.Dy[0] @ dmeas))[:, None]
     de[:, list(cols)] += (seq * derr)[:, None]
     return out
 
 
-def _chunk_inputs(gens: list, k0: int, k1: int, n: int, nc: int, ncol: int, r: np.ndarray, br: np.ndarray,
-                  K: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """The state increments of samples ``k0 ... k1 - 1`` per column, and the intra-sample position noise."""
-    W = np.zeros((k1 - k0, n + nc, ncol))
-    W += (r[k0:k1, None] * br[None, :])[:, :, None]
-    P_in = np.zeros((k1 - k0, K, ncol)) if K > 1 else None
-    for cols, kind, data, mat in gens:
-        inc = np.zeros((k1 - k0, n + nc))
+def _generators(plant: SimPlant, ctrl: DiscreteController, sources: tuple, R: int, steps: int, aliasing: dict,
+                rng: np.random.Generator, fine, K: int, du: np.ndarray, de: np.ndarray) -> list:
+    """The noise generators of ``R`` realisations of every source, one group per source and generator.
+
+    A group is ``(kind, matrix, columns, data)``: per realisation its columns (the source's own and the
+    sum's) and its data; the draws are in the order realisation, then source.
+    """
+    for src in sources:
+        if src.location not in plant.columns:
+            raise ModelError(f"noise source {src.name!r}: location {src.location} cannot be simulated "
+                             "(a reference enters through the reference input)")
+    per = len(sources) + 1
+    groups: dict = {}
+    caches = [{} for _ in sources]
+    for rr in range(R):
+        tot = rr * per + per - 1
+        for j, src in enumerate(sources):
+            cols = (rr * per + j, tot)
+            for g, (kind, data, mat) in enumerate(_generator(plant, ctrl, src, cols, steps, aliasing, rng, fine, K,
+                                                             du, de, caches[j])):
+                entry = groups.setdefault((j, g), (kind, mat, [], []))
+                entry[2].append(cols)
+                entry[3].append(data)
+    return list(groups.values())
+
+
+def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: int) -> tuple[list, np.ndarray | None]:
+    """The inputs of samples ``k0 ... k1 - 1`` as low-rank terms, and the intra-sample position noise.
+
+    A term ``(columns, U, B)`` adds ``B @ U[r, i]`` to the state increment of sample ``k0 + i`` of the
+    columns ``columns[r]`` (``U``: ``(R, k1 - k0, q)``, ``B``: ``(n + nc, q)``): a source enters through
+    a few fixed directions, so the modal path transforms ``B`` once instead of every sample's increment.
+    """
+    L = k1 - k0
+    terms = []
+    P_in = np.zeros((L, K, ncol)) if K > 1 else None
+    for kind, mat, cols, data in groups:
         if kind == "fine":
             full, partial = mat
-            xi = data.standard_normal((k1 - k0, K, full.shape[2]))  # the sub-interval draws of this chunk
-            inc[:, :n] = np.einsum("tjm,jnm->tn", xi, full)
-            part = np.einsum("tim,jim->tj", xi, partial)
-            for c in cols:
-                P_in[:, :, c] += part
+            xi = np.stack([g.standard_normal((L, K, full.shape[2])) for g in data])  # this chunk's sub-interval draws
+            B = np.zeros((n + nc, K * full.shape[2]))
+            B[:n] = full.transpose(1, 0, 2).reshape(n, -1)
+            terms.append((cols, xi.reshape(len(data), L, -1), B))
+            part = np.einsum("rtim,jim->rtj", xi, partial)
+            for r, cc in enumerate(cols):
+                for c in cc:
+                    P_in[:, :, c] += part[r]
         elif kind == "cont":
-            inc[:, :n] = data[k0:k1] @ mat.T
+            B = np.zeros((n + nc, mat.shape[1]))
+            B[:n] = mat
+            terms.append((cols, np.stack([d[k0:k1] for d in data]), B))
         else:
-            inc = data[k0:k1, None] * mat[None, :]
-        for c in cols:
-            W[:, :, c] += inc
-    return W, P_in
+            terms.append((cols, np.stack([d[k0:k1] for d in data])[:, :, None], mat[:, None]))
+    return terms, P_in
+
+
+def _increments(terms: list, L: int, N: int, ncol: int) -> np.ndarray:
+    """The state increments ``(L, N, ncol)`` of the terms of :func:`_chunk_terms` (the per-sample loop)."""
+    W = np.zeros((L, N, ncol))
+    for cols, U, B in terms:
+        inc = U @ B.T  # (R, L, N)
+        for r, cc in enumerate(cols):
+            for c in cc:
+                W[:, :, c] += inc[r]
+    return W
 
 
 def _sqrtm_psd(Q: np.ndarray) -> np.ndarray:
@@ -307,15 +359,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     du = np.zeros((steps, ncol))
     de = np.zeros((steps, ncol))
     du += (ctrl.Dr[0, 0] * r)[:, None]
-    for src in sources:
-        if src.location not in plant.columns:
-            raise ModelError(f"noise source {src.name!r}: location {src.location} cannot be simulated "
-                             "(a reference enters through the reference input)")
-    gens = []  # per source column: (columns, kind, data, matrix)
-    for rr in range(R):
-        tot = rr * per + per - 1
-        for j, src in enumerate(sources):
-            gens += _generator(plant, ctrl, src, (rr * per + j, tot), steps, aliasing, rng, fine, K, ctrl.By, du, de)
+    gens = _generators(plant, ctrl, sources, R, steps, aliasing, rng, fine, K, du, de)
     e_fine = np.empty((steps * K, ncol), dtype=np.float32) if K > 1 else None
     S = np.zeros((n + nc, ncol))
     e = np.empty((steps, ncol))
@@ -324,30 +368,35 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     br = np.concatenate([np.zeros(n), ctrl.Br[:, 0]])
     CH = 8192 if exact else 2048
     modal = None if exact else _ModalLoop.of(M + np.outer(bu, cu))
+    everything = tuple(range(ncol))
+    # the rows the modal path reads: the control value, the error and, oversampled, the position between samples
+    rows = np.vstack([cu, ce] + ([np.hstack([fine.PX, np.zeros((K, nc))])] if K > 1 else []))
+    own, spread = _own_columns(ncol, per if sources and not np.any(r) else 0)
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
-        W, P_in = _chunk_inputs(gens, k0, k1, n, nc, ncol, r, br, K)
+        terms, P_in = _chunk_terms(gens, k0, k1, n, nc, ncol, K)
+        if np.any(r[k0:k1]):
+            terms.append(([everything], r[None, k0:k1, None], br[:, None]))
         start = 0
         if modal is not None:  # linear until the first saturated sample: the whole chunk by modal filtering
-            Z = modal.modes(S, W + bu[None, :, None] * du[k0:k1, None, :])  # (n + nc, L + 1, ncol)
-            uk = modal.project(cu[None, :], Z[:, :-1])[0] + du[k0:k1]
+            pos = {c: i for i, c in enumerate(own)}
+            mine = [([tuple(pos[c] for c in cc if c in pos) for cc in cols], U, B) for cols, U, B in terms]
+            Z = modal.modes(S[:, own], mine, bu, du[k0:k1, own])  # (modes, own columns, L + 1)
+            Y = modal.project(rows, Z, k1 - k0) @ spread
+            uk = Y[0] + du[k0:k1]
             over = np.abs(uk) > V_s
             start = int(np.argmax(over.any(axis=1))) if over.any() else k1 - k0
             ks = slice(k0, k0 + start)
-            e[ks] = modal.project(ce[None, :], Z[:, :start])[0] + de[ks]
+            e[ks] = Y[1, :start] + de[ks]
             if start:
                 u_out[ks if store_u else slice(0, 1)] = uk[:start] if store_u else uk[start - 1:start]
-            if K > 1 and start:
-                kk = np.arange(k0, k0 + start)
-                dk = de[kk][:, None, :] + fine.frac[None, :, None] * (de[np.minimum(kk + 1, steps - 1)]
-                                                                      - de[kk])[:, None, :]
-                px = np.hstack([fine.PX, np.zeros((K, nc))])
-                ef = (modal.project(px, Z[:, :start]).transpose(1, 0, 2) + fine.GX[None, :, None] * uk[:start, None, :]
-                      + dk + P_in[:start])
-                e_fine[k0 * K:(k0 + start) * K] = ef.reshape(start * K, ncol)
-            S = modal.project(np.eye(n + nc), Z[:, start:start + 1])[:, 0, :]
+            if K > 1:
+                e_fine[k0 * K:(k0 + start) * K] = _between_samples(fine, Y[2:, :start], uk[:start], de, k0,
+                                                                   P_in[:start])
+            S = modal.state(Z[:, :, start]) @ spread
             if start < k1 - k0:
                 modal = None  # saturated: the exact loop from this sample on
+        W = _increments(terms, k1 - k0, n + nc, ncol) if start < k1 - k0 else None
         for i in range(start, k1 - k0):
             k = k0 + i
             u = cu @ S + du[k]
@@ -356,70 +405,199 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 sat |= ua != u
             e[k] = ce @ S + de[k]
             if K > 1:
-                # the error's direct terms (an output disturbance) interpolated linearly between samples
-                dk = de[k] + np.outer(fine.frac, de[min(k + 1, steps - 1)] - de[k])
-                e_fine[k * K:(k + 1) * K] = fine.PX @ S[:n] + np.outer(fine.GX, ua) + dk + P_in[i]
+                e_fine[k * K:(k + 1) * K] = _between_samples(fine, (fine.PX @ S[:n])[:, None, :], ua[None, :], de,
+                                                             k, P_in[i:i + 1])
             u_out[k if store_u else 0] = ua
-            S = M @ S + np.outer(bu, ua) + W[i]
+            S = M @ S + bu[:, None] * ua[None, :] + W[i]
             if windup:
-                S += np.outer(bw, ua - u)
+                S += bw[:, None] * (ua - u)[None, :]
         if progress is not None:
             progress(k1)
     return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine)
 
 
+def _own_columns(ncol: int, per: int) -> tuple[list, np.ndarray]:
+    """The columns the linear path runs and the matrix that spreads them over all columns.
+
+    With ``per`` columns per realisation (its sources, then their sum) the last of each is the sum of
+    the others wherever the loop is linear and no reference enters; ``per = 0``: every column is run.
+    """
+    own = [c for c in range(ncol) if per < 2 or c % per != per - 1]
+    spread = np.zeros((len(own), ncol))
+    for i, c in enumerate(own):
+        spread[i, c] = 1.0
+        if per >= 2:
+            spread[i, c - c % per + per - 1] = 1.0
+    return own, spread
+
+
+def _between_samples(fine: _Fine, X: np.ndarray, ua: np.ndarray, de: np.ndarray, k0: int,
+                     P_in: np.ndarray) -> np.ndarray:
+    """The position error at the ``K`` instants of samples ``k0 ... k0 + T - 1``, ``(T K, C)``.
+
+    ``X``: ``(K, T, C)`` the free response of the states at those instants; ``ua``: ``(T, C)`` the held
+    control values; the error's direct terms (an output disturbance) are interpolated linearly between
+    samples; ``P_in``: ``(T, K, C)`` the intra-sample input noise.
+    """
+    T, C = ua.shape
+    ef = X.transpose(1, 0, 2) + fine.GX[None, :, None] * ua[:, None, :] + P_in
+    kk = np.arange(k0, k0 + T)
+    nxt = np.minimum(kk + 1, de.shape[0] - 1)
+    d0, d1 = de[kk], de[nxt]
+    if np.any(d0) or np.any(d1):
+        ef += d0[:, None, :]
+        ef += fine.frac[None, :, None] * (d1 - d0)[:, None, :]
+    return ef.reshape(T * fine.frac.size, C)
+
+
 @dataclass(frozen=True)
 class _ModalLoop:
-    """The unsaturated loop ``S+ = A S + g`` in modal coordinates: one first-order IIR filter per mode.
+    """The unsaturated loop ``S+ = A S + g`` in (block) modal coordinates: first-order IIR filters.
 
-    ``A = D Ab D^-1`` with ``D`` the power-of-two balancing diagonal (the states are in m, A, V...),
-    ``Ab = V diag(lam) V^-1``; ``z = V^-1 D^-1 S``.
+    ``A = D Ab D^-1`` with ``D`` the power-of-two balancing diagonal (the states are in m, A, V...) and
+    ``Ab G = G blkdiag(T, diag(lam))``, ``z = G^-1 D^-1 S``. Where ``Ab``'s eigenvectors are well conditioned
+    ``G`` holds them and the block ``T`` is empty; otherwise the worst-conditioned eigenvalues (closed
+    under conjugation) are taken out as one block: its columns of ``G`` are an orthonormal basis of their
+    invariant subspace (Schur vectors), ``T`` upper triangular, and its modes are filtered by back
+    substitution (each filter's input adds the modes below it). Of a conjugate pair of eigenvalues only
+    the one with positive imaginary part is filtered (the other is its conjugate): ``R S = Re(R D G_w z)``
+    with the pair's column of ``G_w`` doubled.
     """
 
-    lam: np.ndarray
-    V: np.ndarray
-    inv: tuple  # (real, imaginary) parts of V^-1 D^-1
-    d: np.ndarray
+    lam: np.ndarray  # the filters' poles: the block's diagonal, then the kept eigenvalues
+    T: np.ndarray  # the block's strictly upper part, (m, m)
+    G: np.ndarray  # D G_w over the kept modes, (N, modes)
+    Ginv: np.ndarray  # the kept rows of G^-1 D^-1, (modes, N)
 
-    #: above this eigenvector condition (of the balanced matrix, 1-norm product as
-    #: :func:`~nanotune.plant.statespace.modal_form` measures it) the modal path is not used: its rounding,
-    #: about the condition number times 1e-16, stays below 1e-9 of the signals
-    MAX_CONDITION = 1e6
+    #: above this eigenvector condition (of the balanced transformation, 1-norm product as
+    #: :func:`~nanotune.plant.statespace.modal_form` measures it) a block is split off, and where no block
+    #: brings it below, the per-sample loop is used: its rounding, about the condition number times 1e-16,
+    #: stays below 1e-9 of the signals
+    MAX_CONDITION = 1e4
 
     @classmethod
     def of(cls, A: np.ndarray) -> _ModalLoop | None:
-        """The modal form of ``A``, or ``None`` where it is not well conditioned (or ``A`` is empty)."""
+        """The block modal form of ``A``, or ``None`` where it is not well conditioned (or ``A`` is empty)."""
         if not np.all(np.isfinite(A)):
             return None
-        m = modal_form(A, cls.MAX_CONDITION)
+        m = modal_form(A, np.inf)
         if m is None:
             return None
-        Vinv = m.Vinv / m.scale[None, :]  # z = V^-1 D^-1 S
-        return cls(m.ev, m.V, (np.ascontiguousarray(Vinv.real), np.ascontiguousarray(Vinv.imag)), m.scale)
+        N = A.shape[0]
+        if transformation_condition(m.V, m.Vinv) <= cls.MAX_CONDITION:
+            return cls._assemble(m.ev, m.V, m.scale, np.ones(N, dtype=bool), np.zeros((N, 0)), np.zeros((0, 0)))
+        Ab = A * m.scale[None, :] / m.scale[:, None]
+        worst = np.argsort(-np.linalg.norm(m.Vinv, axis=1))  # eigenvalue condition (unit eigenvectors)
+        for k in range(1, N):
+            block = set(worst[:k].tolist())
+            block |= {i + 1 for i in block if m.ev[i].imag > 0} | {i - 1 for i in block if m.ev[i].imag < 0}
+            if len(block) >= N:
+                break
+            good = np.ones(N, dtype=bool)
+            good[list(block)] = False
 
-    def modes(self, S0: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """Modal states ``z_0 ... z_L`` (``(N, L + 1, C)``) of ``S_{k+1} = A S_k + g_k``.
+            def select(re, im, good=good):
+                return not good[np.argmin(np.abs(m.ev - (re + 1j * im)))]
 
-        ``S0``: ``(N, C)``; ``g``: ``(L, N, C)``.
+            Tr, Qr, sdim = scipy.linalg.schur(Ab, output="real", sort=select)
+            if sdim != N - good.sum():
+                continue
+            loop = cls._assemble(m.ev, m.V, m.scale, good, Qr[:, :sdim], Tr[:sdim, :sdim])
+            if loop is not None:
+                return loop
+        return None
+
+    @classmethod
+    def _assemble(cls, ev: np.ndarray, V: np.ndarray, d: np.ndarray, good: np.ndarray, Q: np.ndarray,
+                  Tq: np.ndarray) -> _ModalLoop | None:
+        """The loop from one real basis, or ``None`` where its condition exceeds :attr:`MAX_CONDITION`.
+
+        The basis: the block's Schur vectors ``Q`` (quasi-triangular ``Tq``), then the eigenvectors of the
+        ``good`` eigenvalues, a conjugate pair's as its real and imaginary parts. Everything derives from
+        the inverse of that real matrix, so that the two modes of a pair are exact conjugates (only one
+        is filtered) and the reconstruction is the real basis' own.
+        """
+        cols, poles = [Q], []
+        for i in np.flatnonzero(good):
+            if ev[i].imag > 0:
+                cols += [V[:, i:i + 1].real, V[:, i:i + 1].imag]
+                poles.append(ev[i])
+            elif ev[i].imag == 0:
+                cols.append(V[:, i:i + 1].real)
+                poles.append(ev[i])
+        Gr = np.hstack(cols)
+        try:
+            Gi = np.linalg.inv(Gr)
+        except np.linalg.LinAlgError:
+            return None
+        if Gr.shape[1] != Gr.shape[0] or transformation_condition(Gr, Gi) > cls.MAX_CONDITION:
+            return None
+        mb = Q.shape[1]
+        T, U = scipy.linalg.rsf2csf(Tq, np.eye(mb)) if mb else (np.zeros((0, 0)), np.zeros((0, 0)))
+        lam, G, rows = list(np.diag(T)), [Q @ U], [U.conj().T @ Gi[:mb]]
+        j = mb
+        for p in poles:
+            lam.append(p)
+            if p.imag > 0:  # z = (r_a - i r_b) g / 2 of the pair a + i b; S gets 2 Re((a + i b) z)
+                G.append(Gr[:, j:j + 1] + 1j * Gr[:, j + 1:j + 2])
+                rows.append(Gi[j:j + 1] - 1j * Gi[j + 1:j + 2])
+                j += 2
+            else:
+                G.append(Gr[:, j:j + 1].astype(complex))
+                rows.append(Gi[j:j + 1].astype(complex))
+                j += 1
+        return cls(np.array(lam, dtype=complex), np.triu(T, 1), np.hstack(G) * d[:, None],
+                   np.vstack(rows) / d[None, :])
+
+    def modes(self, S0: np.ndarray, terms: list, bu: np.ndarray, du: np.ndarray) -> np.ndarray:
+        """Modal states ``z_0 ... z_L`` (``(modes, C, L + 1)``, time last) of ``S_{k+1} = A S_k + g_k``.
+
+        ``S0``: ``(N, C)``; ``g_k`` is the sum over the terms ``(columns, U, B)`` of :func:`_chunk_terms`
+        (``B @ U[r, k]`` into the columns ``columns[r]``) plus ``bu du[k]`` (``du``: ``(L, C)``).
         """
         import scipy.signal
 
-        L, N, C = g.shape
-        Pr, Pi = self.inv  # the real and imaginary parts of V^-1 D^-1: two real products, no complex copy of g
-        z0 = Pr @ S0 + 1j * (Pi @ S0)
-        gb = np.ascontiguousarray(g.transpose(1, 0, 2)).reshape(N, L * C)
-        h = (Pr @ gb + 1j * (Pi @ gb)).reshape(N, L, C)
-        Z = np.empty((N, L + 1, C), dtype=complex)
-        Z[:, 0] = z0
-        for i, lam in enumerate(self.lam):
-            Z[i, 1:] = scipy.signal.lfilter([1.0], [1.0, -lam], h[i], axis=0, zi=(lam * z0[i])[None, :])[0]
+        L, C = du.shape
+        n_modes = self.lam.size
+        if np.any(du):
+            h = (self.Ginv @ bu)[:, None, None] * du.T[None, :, :]
+        else:
+            h = np.zeros((n_modes, C, L), dtype=complex)
+        for cols, U, B in terms:
+            hb = (self.Ginv @ B) @ U.transpose(0, 2, 1)  # (R, modes, L)
+            pairs = [(r, c) for r, cc in enumerate(cols) for c in cc]
+            step = pairs[1][1] - pairs[0][1] if len(pairs) > 1 else 1
+            if [r for r, _ in pairs] == list(range(len(cols))) and step > 0 and all(
+                    c == pairs[0][1] + i * step for i, (_, c) in enumerate(pairs)):
+                # one column per realisation at a constant stride (the sum is not run): one strided add
+                h[:, pairs[0][1]:pairs[-1][1] + 1:step, :] += hb.transpose(1, 0, 2)
+            else:
+                for r, c in pairs:
+                    h[:, c, :] += hb[r]
+        z0 = self.Ginv @ S0
+        Z = np.empty((n_modes, C, L + 1), dtype=complex)
+        Z[:, :, 0] = z0
+        m = self.T.shape[0]
+        for i in range(n_modes - 1, -1, -1):
+            lam = self.lam[i]
+            x = h[i]
+            if i < m - 1:  # inside the block: the modes below it drive this one (over Z's contiguous rows)
+                x = x + (self.T[i, i + 1:m] @ Z[i + 1:m].reshape(m - i - 1, -1)).reshape(C, L + 1)[:, :-1]
+            Z[i, :, 1:] = scipy.signal.lfilter([1.0], [1.0, -lam], x, axis=-1, zi=(lam * z0[i])[:, None])[0]
         return Z
 
-    def project(self, R: np.ndarray, Z: np.ndarray) -> np.ndarray:
-        """``R S_k`` for the modal states ``Z`` (``(N', T, C)``) and rows ``R`` (``(m, N)``): ``(m, T, C)``, real."""
-        W = (R * self.d[None, :]) @ self.V
-        N, T, C = Z.shape
-        return (W @ Z.reshape(N, T * C)).real.reshape(R.shape[0], T, C)
+    def project(self, R: np.ndarray, Z: np.ndarray, T: int | None = None) -> np.ndarray:
+        """``R S_k`` for the modal states ``Z`` (``(modes, C, T')``) and rows ``R`` (``(m, N)``): ``(m, T, C)``, real.
+
+        ``T``: the first ``T`` instants only (``Z`` itself is transformed whole, without a copy).
+        """
+        N, C, Tz = Z.shape
+        Y = ((R @ self.G) @ Z.reshape(N, C * Tz)).real.reshape(R.shape[0], C, Tz).transpose(0, 2, 1)
+        return Y if T is None else Y[:, :T]
+
+    def state(self, z: np.ndarray) -> np.ndarray:
+        """The state ``S`` (``(N, C)``) of the modal states ``z`` (``(modes, C)``)."""
+        return (self.G @ z).real
 
 
 @dataclass(frozen=True)

@@ -105,7 +105,7 @@ def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: floa
         if realizations > 1:
             unc[nm] = float(0.5 * np.std(ms, ddof=1) / np.mean(ms) / np.sqrt(realizations)) if np.mean(ms) else 0.0
         else:
-            unc[nm] = rms_uncertainty(e[:, j])
+            unc[nm] = rms_uncertainty(e[:, j].astype(float))
         psd[nm] = (f, P)
     return sim_rms, unc, psd
 
@@ -172,7 +172,7 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
     sim_rms, unc, psd = _rms_per_source(e, names, realizations, 1 / Ts, system.f1_hz, system.f2_hz)
     sim_c, unc_c, deb_c = {}, {}, {}
     if nz.e_fine is not None:
-        ef = nz.e_fine[k_tr * oversample:].astype(float)
+        ef = nz.e_fine[k_tr * oversample:]  # float32: welch transforms it in its own precision
         sim_c, unc_c, _ = _rms_per_source(ef, names, realizations, oversample / Ts, system.f1_hz, system.f2_hz)
         deb_c = dict(analysis.budget.rms_m)
     fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], k_step * Ts, step_m)
