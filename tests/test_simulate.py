@@ -196,3 +196,27 @@ def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():
     assert slow.saturated.any()
     assert np.max(np.abs(fast.u)) == pytest.approx(16.0)
     assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
+
+
+def test_ctrl_c_keeps_the_controllers_simulated_before_it(tmp_path):
+    # the controllers run side by side on two threads; a Ctrl-C (here raised by the progress report of
+    # the third, which starts only once one of the first two has finished) stops the rest and keeps
+    # the finished ones, which are waited for in order: lqg_i and cc, marked as interrupted
+    from nanotune.runs.options import SimulateOptions
+    from nanotune.runs.simulate import simulate_into
+
+    loaded = load_config(PAPER)
+    seen = []
+
+    def progress(name, k, n):
+        seen.append(name)
+        if name == "cc_kf":
+            raise KeyboardInterrupt
+
+    opts = SimulateOptions(duration=0.05, realizations=1, oversample=1)
+    out = simulate_into(loaded, opts, tmp_path, progress=progress)
+    assert out.status == "interrupted"
+    doc = json.loads((tmp_path / "simulate.json").read_text())
+    assert doc["interrupted"] is True
+    assert sorted(doc["controllers"]) == ["cc", "lqg_i"]
+    assert "cc_kf" in seen

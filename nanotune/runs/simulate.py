@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from nanotune.errors import ConfigError
@@ -15,6 +18,9 @@ from nanotune.runs.options import SimulateOptions
 from nanotune.runs.simulate_tracking import tracking_into
 from nanotune.simulate.engine import sim_plant
 from nanotune.simulate.noise_runs import TRANSIENT_S, simulate_controller
+
+#: controllers simulated at once (threads: the work is in numpy, scipy's filters and FFTs)
+SIMULATION_THREADS = 2
 
 #: the largest simulation state (steps x realisations x sources) held in memory, in samples
 MAX_SAMPLES = 400_000_000
@@ -57,6 +63,50 @@ def _json(r, options: SimulateOptions) -> dict:
             "step_m": options.step_m}
 
 
+class _Stopped(Exception):
+    """Raised inside a simulation thread once Ctrl-C asked the run to stop."""
+
+
+def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s: float,
+                           progress: Progress | None) -> tuple[dict, bool]:
+    """Simulate the controllers on up to two threads (the filtering, products and FFTs release the GIL).
+
+    Returns the finished simulations in the controllers' order and whether Ctrl-C stopped the rest; a
+    Ctrl-C before any finished is raised again.
+    """
+    stop = threading.Event()
+    lock = threading.Lock()
+
+    def one(name, ctrl, a, sampled):
+        def report(k, n):
+            if stop.is_set():
+                raise _Stopped
+            if progress:
+                with lock:
+                    progress(name, k, n)
+
+        return simulate_controller(system, sp, ctrl, a, name, options.duration, options.step_m, options.seed,
+                                   options.realizations, V_s, report, options.oversample, sampled, options.step_window)
+
+    workers = max(1, min(len(jobs), SIMULATION_THREADS, len(os.sched_getaffinity(0))))
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="nanotune-simulate")
+    futures = {job[0]: pool.submit(one, *job) for job in jobs}
+    done: dict = {}
+    try:
+        for name, fut in futures.items():
+            done[name] = fut.result()
+    except KeyboardInterrupt:
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        finished = {n: f.result() for n, f in futures.items() if f.done() and not f.cancelled() and f.exception() is None}
+        if not finished:
+            raise
+        return finished, True
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return done, False
+
+
 def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
     """Run ``simulate`` into a folder: ``simulate.json`` and the step, histogram and cumulative figures.
 
@@ -92,14 +142,13 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     runs, interrupted = {}, False
     t0 = time.perf_counter()
     try:
+        jobs = []  # designed and analysed here, in order; simulated side by side below
         for name in names:
             ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
             a = analyse(hybrid, ctrl, name)
             sampled = analyse(discrete, ctrl, name, refine=False).budget.rms_m
-            report = (lambda k, n, name=name: progress(name, k, n)) if progress else None
-            runs[name] = simulate_controller(hybrid, sp, ctrl, a, name, options.duration, options.step_m,
-                                             options.seed, options.realizations, V_s, report, options.oversample,
-                                             sampled, options.step_window)
+            jobs.append((name, ctrl, a, sampled))
+        runs, interrupted = _simulate_side_by_side(jobs, hybrid, sp, options, V_s, progress)
     except KeyboardInterrupt:
         if not runs:
             raise
