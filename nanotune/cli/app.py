@@ -148,6 +148,10 @@ def main() -> None:
     # or a one-line error, not warnings printed before it
     warnings.filterwarnings("ignore", category=RuntimeWarning)
     signal.signal(signal.SIGTERM, _terminate)
+    if _draws_figures(sys.argv[1:]):
+        from nanotune.report import drawing
+
+        drawing.start_background()  # it imports matplotlib while this process loads and designs
     try:
         code = app(prog_name="nanotune", standalone_mode=False)
     except KeyboardInterrupt:
@@ -155,7 +159,21 @@ def main() -> None:
         code = 130
     except Exception as exc:  # noqa: BLE001 - click's exceptions (Typer may vendor its own click): by interface
         code = _click_exit(exc)
+    finally:
+        if "nanotune.report.drawing" in sys.modules:
+            sys.modules["nanotune.report.drawing"].stop_background()  # an error must not wait for its imports
     sys.exit(code if isinstance(code, int) else 0)
+
+
+#: the commands whose figures are drawn half in a background process (:mod:`nanotune.report.drawing`);
+#: simulate gains nothing from it: its two simulation threads keep both cores busy while the process imports
+BACKGROUND_FIGURES = ("budget",)
+
+
+def _draws_figures(argv: list[str]) -> bool:
+    """Whether the command line runs a command of :data:`BACKGROUND_FIGURES` (not its help)."""
+    words = [a for a in argv if not a.startswith("-")]
+    return bool(words) and words[0] in BACKGROUND_FIGURES and not {"--help", "-h"} & set(argv)
 
 
 def _click_exit(exc: Exception) -> int:

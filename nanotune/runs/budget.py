@@ -6,9 +6,8 @@ from pathlib import Path
 
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.pipeline.system import analyse_config, build_system
-from nanotune.report import plots
 from nanotune.report.budgetdocs import budget_json, unstable_reason, write_budget_csv
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.runs.common import BudgetData, Outcome, Progress, select_controllers, write_document, write_provenance
 from nanotune.runs.options import BudgetOptions
 
@@ -32,17 +31,20 @@ def write_budget_files(folder: Path, analyses, system) -> dict:
     """
     doc = write_document(folder, "budget.json", budget_json(analyses, system))
     write_budget_csv(folder / "budget.csv", analyses)
-    save_figure(plots.plot_sensitivities(analyses, system), folder / "sensitivities.png")
-    save_figure(plots.plot_cumulative(analyses), folder / "cumulative_psd.png")
-    save_figure(plots.plot_st(analyses), folder / "sensitivity_complementary.png")
+    figs = Figures()
+    P = "nanotune.report.plots:"
+    figs.add(P + "plot_sensitivities", folder / "sensitivities.png", analyses, system)
+    figs.add(P + "plot_cumulative", folder / "cumulative_psd.png", analyses)
+    figs.add(P + "plot_st", folder / "sensitivity_complementary.png", analyses)
     if any(a.repetitive is not None for a in analyses):
-        save_figure(plots.plot_repetitive([a for a in analyses if a.repetitive is not None]),
-                    folder / "repetitive_criteria.png")
+        figs.add(P + "plot_repetitive", folder / "repetitive_criteria.png",
+                 [a for a in analyses if a.repetitive is not None])
     stable = [a for a in analyses if a.stable]
     if stable:
-        save_figure(plots.plot_loop_bode(stable), folder / "loop_bode.png")
-        save_figure(plots.plot_nyquist(stable), folder / "nyquist.png")
-        save_figure(plots.plot_error_psd(stable), folder / "error_psd.png")
+        figs.add(P + "plot_loop_bode", folder / "loop_bode.png", stable)
+        figs.add(P + "plot_nyquist", folder / "nyquist.png", stable)
+        figs.add(P + "plot_error_psd", folder / "error_psd.png", stable)
+    figs.draw()
     return doc
 
 

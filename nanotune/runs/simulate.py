@@ -11,8 +11,7 @@ from pathlib import Path
 from nanotune.errors import ConfigError
 from nanotune.kinds import build_controller
 from nanotune.pipeline.system import analyse, build_system, require_model
-from nanotune.report import simplots
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
 from nanotune.runs.options import SimulateOptions
 from nanotune.runs.simulate_tracking import tracking_into
@@ -159,8 +158,11 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     doc = write_document(folder, "simulate.json", doc)
     write_provenance(folder, loaded, "simulate", resolved=False)
     u_label = (system.plant.inputs or ("u [V]",))[0]
-    save_figure(simplots.plot_steps(runs, system.Ts, u_label), folder / "step_response.png")
-    save_figure(simplots.plot_histograms(runs, system.Ts), folder / "position_histogram.png")
-    save_figure(simplots.plot_sim_vs_budget(runs, system), folder / "cumulative_sim_vs_budget.png")
+    figs = Figures()
+    S = "nanotune.report.simplots:"
+    figs.add(S + "plot_histograms", folder / "position_histogram.png", runs, system.Ts)
+    figs.add(S + "plot_steps", folder / "step_response.png", runs, system.Ts, u_label)
+    figs.add(S + "plot_sim_vs_budget", folder / "cumulative_sim_vs_budget.png", runs, system)
+    figs.draw()
     msgs = tuple(notes) + tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())
     return Outcome("simulate", doc, "interrupted" if interrupted else "ok", msgs, SimulateData(runs, hybrid))

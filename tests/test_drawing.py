@@ -1,0 +1,83 @@
+"""Figures drawn half in a background process (``budget`` from the console script) and half here."""
+
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from nanotune.config import load_config
+from nanotune.report import drawing
+from nanotune.runs.budget import analyse_named
+
+from .conftest import PAPER
+
+P = "nanotune.report.plots:"
+
+
+def slow_figure(seconds):
+    """A figure function that takes its time (run in the background process by name)."""
+    time.sleep(seconds)
+    from nanotune.report.figures import subplots
+
+    return subplots()[0]
+
+
+def interrupted():
+    """A figure function interrupted by Ctrl-C while it draws."""
+    raise KeyboardInterrupt
+
+
+def _paper_figures(folder):
+    loaded = load_config(PAPER)
+    analyses, system = analyse_named(loaded, ["lqg_i", "cc"])
+    figs = drawing.Figures()
+    figs.add(P + "plot_sensitivities", folder / "sensitivities.png", analyses, system)
+    figs.add(P + "plot_cumulative", folder / "cumulative_psd.png", analyses)
+    figs.add(P + "plot_nyquist", folder / "nyquist.png", analyses)
+    return figs
+
+
+@pytest.fixture
+def background():
+    drawing.start_background()
+    yield
+    drawing.stop_background()
+
+
+def test_background_figures_are_the_figures_drawn_here(tmp_path, background):
+    # every other figure goes to the background process; the files are those drawn in this process
+    # (same matplotlib, fonts and data: compared pixel by pixel with a margin for rendering details)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    _paper_figures(tmp_path / "a").draw()
+    drawing.stop_background()
+    _paper_figures(tmp_path / "b").draw()  # no background process: all here
+    for name in ("sensitivities.png", "cumulative_psd.png", "nyquist.png"):
+        a = np.asarray(Image.open(tmp_path / "a" / name))
+        b = np.asarray(Image.open(tmp_path / "b" / name))
+        assert a.shape == b.shape
+        assert np.mean(np.any(a != b, axis=-1)) < 1e-3
+
+
+def test_a_dead_background_process_leaves_its_figures_to_this_one(tmp_path, background):
+    from nanotune.parallel.pool import kill
+
+    kill(drawing._POOL)  # the process dies (as of an out-of-memory kill)
+    time.sleep(0.5)
+    _paper_figures(tmp_path).draw()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cumulative_psd.png", "nyquist.png", "sensitivities.png"]
+    assert drawing._POOL is None
+
+
+def test_ctrl_c_while_the_background_process_draws_kills_it(tmp_path, background):
+    # a figure still being drawn there when this process is interrupted: the process is killed before
+    # the interrupt goes on, so nothing writes into the results folder its caller then removes
+    figs = drawing.Figures()
+    figs.add("tests.test_drawing:slow_figure", tmp_path / "away.png", 3.0)  # the background's (first) figure
+    figs.add("tests.test_drawing:interrupted", tmp_path / "here.png")  # this process': Ctrl-C at once
+    with pytest.raises(KeyboardInterrupt):
+        figs.draw()
+    assert drawing._POOL is None
+    time.sleep(3.5)
+    assert not (tmp_path / "away.png").exists()
