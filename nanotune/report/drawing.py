@@ -1,13 +1,15 @@
-"""A run's figures, drawn half in this process and half in a background process when one runs.
+"""A run's figures, shared between this process and a background process when one runs.
 
 Drawing is Python work under the GIL (a thread gains nothing), and a figure costs 0.3-1 s; a
 command that writes several gains from a second process. :func:`start_background` starts it
-when the command line begins (the console-script entry does, for the commands that draw several
-figures), so that it imports matplotlib and the figure modules while this process loads the
-config and designs. :meth:`Figures.draw` then hands it every other figure (the arguments are
-pickled: analyses and simulations, a few MB) and draws the rest itself; it returns when every
-file is written. Without a background process (the Python API, the tests' in-process runner, a
-process that failed) every figure is drawn here, the same figures.
+when the command line begins (the console-script entry does, for ``budget``), so that it imports
+matplotlib and the figure modules while this process loads the config and designs.
+:meth:`Figures.draw` then hands it the figures (the arguments are pickled: analyses and
+simulations, a few MB) one at a time from the front while this process draws from the back; it
+returns when every file is written. (Two background processes and none drawn here were slower
+on two cores, 8.9 s against 7.9-8.4 s for ``budget``: their imports compete with this process'.)
+Without a background process (the Python API, the tests' in-process runner, a process that died) every
+figure is drawn here, the same figures.
 
 The background process is a :func:`~nanotune.parallel.pool.process_pool` worker: spawned, Ctrl-C
 ignored (this process handles it), dead with its parent. On Ctrl-C (or any error) while it draws,
@@ -18,6 +20,8 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import threading
+from collections import deque
 from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -87,27 +91,54 @@ class Figures:
         self.jobs.append((function, args, str(path)))
 
     def draw(self) -> None:
-        """Draw every figure (every other one in the background process when it runs); return when all are written."""
-        pool = _POOL
+        """Draw every figure, shared with the background process when it runs; return when all are written.
+
+        The background process takes the figures from the front, one at a time (the next is submitted
+        as one is done, from the pool's thread), this process from the back; nothing is cancelled, and
+        a process that dies leaves its figures to this one.
+        """
+        jobs = deque(self.jobs)
+        lock = threading.Lock()
         away: list[tuple[Future, tuple]] = []
-        here = list(self.jobs)
-        if pool is not None and len(self.jobs) > 1:
-            try:
-                away = [(pool.submit(draw_one, *job), job) for job in self.jobs[0::2]]
-                here = self.jobs[1::2]
-            except (BrokenProcessPool, RuntimeError):  # it died or was shut down: all here
-                stop_background()
-                away, here = [], list(self.jobs)
+        dead: list[bool] = []  # set from the pool's thread; the pool is stopped from this one
+
+        def feed(_done: Future | None = None) -> None:
+            pool = _POOL
+            with lock:
+                if not jobs or pool is None:
+                    return
+                job = jobs.popleft()
+                try:
+                    fut = pool.submit(draw_one, *job)
+                except (BrokenProcessPool, RuntimeError):  # it died or was shut down: this process draws it
+                    jobs.appendleft(job)
+                    dead.append(True)
+                    return
+                away.append((fut, job))
+            fut.add_done_callback(feed)
+
         try:
-            for job in here:
+            feed()
+            while True:
+                with lock:
+                    if not jobs:
+                        break
+                    job = jobs.pop()
                 draw_one(*job)
-            for fut, job in away:
+            if dead:
+                stop_background()
+            with lock:
+                submitted = list(away)
+            for fut, job in submitted:
                 try:
                     fut.result()
                 except BrokenProcessPool:  # the process died under the figure: draw it here
                     stop_background()
                     draw_one(*job)
         except BaseException:
-            if any(not fut.done() for fut, _ in away):
+            with lock:
+                jobs.clear()  # nothing more goes to the background process
+                pending = any(not fut.done() for fut, _ in away)
+            if pending:
                 stop_background()  # nothing may write into a folder the caller is about to remove
             raise
