@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from nanotune.config import load_config
-from nanotune.report import drawing
+from nanotune.report import background, drawing
 from nanotune.runs.budget import analyse_named
 
 from .conftest import PAPER
@@ -39,19 +39,19 @@ def _paper_figures(folder):
 
 
 @pytest.fixture
-def background():
-    drawing.start_background()
+def with_background():
+    background.start()
     yield
-    drawing.stop_background()
+    background.stop()
 
 
-def test_background_figures_are_the_figures_drawn_here(tmp_path, background):
+def test_background_figures_are_the_figures_drawn_here(tmp_path, with_background):
     # every other figure goes to the background process; the files are those drawn in this process
     # (same matplotlib, fonts and data: compared pixel by pixel with a margin for rendering details)
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
     _paper_figures(tmp_path / "a").draw()
-    drawing.stop_background()
+    background.stop()
     _paper_figures(tmp_path / "b").draw()  # no background process: all here
     for name in ("sensitivities.png", "cumulative_psd.png", "nyquist.png"):
         a = np.asarray(Image.open(tmp_path / "a" / name))
@@ -60,17 +60,17 @@ def test_background_figures_are_the_figures_drawn_here(tmp_path, background):
         assert np.mean(np.any(a != b, axis=-1)) < 1e-3
 
 
-def test_a_dead_background_process_leaves_its_figures_to_this_one(tmp_path, background):
+def test_a_dead_background_process_leaves_its_figures_to_this_one(tmp_path, with_background):
     from nanotune.parallel.pool import kill
 
-    kill(drawing._POOL)  # the process dies (as of an out-of-memory kill)
+    kill(background.current())  # the process dies (as of an out-of-memory kill)
     time.sleep(0.5)
     _paper_figures(tmp_path).draw()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cumulative_psd.png", "nyquist.png", "sensitivities.png"]
-    assert drawing._POOL is None
+    assert background.current() is None
 
 
-def test_ctrl_c_while_the_background_process_draws_kills_it(tmp_path, background):
+def test_ctrl_c_while_the_background_process_draws_kills_it(tmp_path, with_background):
     # a figure still being drawn there when this process is interrupted: the process is killed before
     # the interrupt goes on, so nothing writes into the results folder its caller then removes
     figs = drawing.Figures()
@@ -78,6 +78,6 @@ def test_ctrl_c_while_the_background_process_draws_kills_it(tmp_path, background
     figs.add("tests.test_drawing:interrupted", tmp_path / "here.png")  # this process': Ctrl-C at once
     with pytest.raises(KeyboardInterrupt):
         figs.draw()
-    assert drawing._POOL is None
+    assert background.current() is None
     time.sleep(3.5)
     assert not (tmp_path / "away.png").exists()

@@ -149,9 +149,9 @@ def main() -> None:
     warnings.filterwarnings("ignore", category=RuntimeWarning)
     signal.signal(signal.SIGTERM, _terminate)
     if _draws_figures(sys.argv[1:]):
-        from nanotune.report import drawing
+        from nanotune.report import background
 
-        drawing.start_background()  # it imports matplotlib while this process loads and designs
+        background.start()  # it imports matplotlib while this process loads and designs
     try:
         code = app(prog_name="nanotune", standalone_mode=False)
     except KeyboardInterrupt:
@@ -160,12 +160,12 @@ def main() -> None:
     except Exception as exc:  # noqa: BLE001 - click's exceptions (Typer may vendor its own click): by interface
         code = _click_exit(exc)
     finally:
-        if "nanotune.report.drawing" in sys.modules:
-            sys.modules["nanotune.report.drawing"].stop_background()  # an error must not wait for its imports
+        if "nanotune.report.background" in sys.modules:
+            sys.modules["nanotune.report.background"].stop()  # an error must not wait for its imports
     sys.exit(code if isinstance(code, int) else 0)
 
 
-#: the commands whose figures are drawn half in a background process (:mod:`nanotune.report.drawing`);
+#: the commands whose figures are drawn half in a background process (:mod:`nanotune.report.background`);
 #: simulate gains nothing from it: its two simulation threads keep both cores busy while the process imports
 BACKGROUND_FIGURES = ("budget",)
 

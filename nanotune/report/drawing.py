@@ -1,15 +1,15 @@
 """A run's figures, shared between this process and a background process when one runs.
 
 Drawing is Python work under the GIL (a thread gains nothing), and a figure costs 0.3-1 s; a
-command that writes several gains from a second process. :func:`start_background` starts it
-when the command line begins (the console-script entry does, for ``budget``), so that it imports
-matplotlib and the figure modules while this process loads the config and designs.
+command that writes several gains from a second process. :func:`nanotune.report.background.start`
+starts it when the command line begins (the console-script entry does, for ``budget``), so that it
+imports matplotlib and the figure modules while this process loads the config and designs.
 :meth:`Figures.draw` then hands it the figures (the arguments are pickled: analyses and
 simulations, a few MB) one at a time from the front while this process draws from the back; it
 returns when every file is written. (Two background processes and none drawn here were slower
 on two cores, 8.9 s against 7.9-8.4 s for ``budget``: their imports compete with this process'.)
-Without a background process (the Python API, the tests' in-process runner, a process that died) every
-figure is drawn here, the same figures.
+Without a background process (the Python API, the tests' in-process runner, a process that died)
+every figure is drawn here, the same figures.
 
 The background process is a :func:`~nanotune.parallel.pool.process_pool` worker: spawned, Ctrl-C
 ignored (this process handles it), dead with its parent. On Ctrl-C (or any error) while it draws,
@@ -18,7 +18,6 @@ it is killed before the error goes on, so that nothing writes into a results fol
 
 from __future__ import annotations
 
-import contextlib
 import importlib
 import threading
 from collections import deque
@@ -26,40 +25,10 @@ from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-#: the background figure process of this command, or None
-_POOL = None
-
-
-def start_background() -> None:
-    """Start the background figure process (returns at once; its imports run beside this process')."""
-    global _POOL
-    if _POOL is None:
-        from nanotune.parallel.pool import process_pool
-
-        _POOL = process_pool(1, _preimport)
-        _POOL.submit(_ready)  # a pool spawns its process at the first submission
-
-
-def stop_background() -> None:
-    """Kill the background figure process (at an interrupt, or when it broke)."""
-    global _POOL
-    pool, _POOL = _POOL, None
-    if pool is None:
-        return
-    from nanotune.parallel.pool import kill
-
-    kill(pool)
-    with contextlib.suppress(Exception):
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _preimport() -> None:
-    import nanotune.report.plots  # noqa: F401 - matplotlib and the figure modules, while the command starts
-    import nanotune.report.simplots  # noqa: F401
-
-
-def _ready() -> None:
-    return None
+import nanotune.report.plots  # noqa: F401 - the figure modules, which the background process imports with this one
+import nanotune.report.simplots  # noqa: F401
+from nanotune.report import background
+from nanotune.report.figures import save_figure
 
 
 def draw_one(function: str, args: tuple, path: str) -> None:
@@ -74,8 +43,6 @@ def draw_one(function: str, args: tuple, path: str) -> None:
     path : str
         The PNG file.
     """
-    from nanotune.report.figures import save_figure
-
     module, name = function.split(":")
     save_figure(getattr(importlib.import_module(module), name)(*args), Path(path))
 
@@ -103,7 +70,7 @@ class Figures:
         dead: list[bool] = []  # set from the pool's thread; the pool is stopped from this one
 
         def feed(_done: Future | None = None) -> None:
-            pool = _POOL
+            pool = background.current()
             with lock:
                 if not jobs or pool is None:
                     return
@@ -126,19 +93,19 @@ class Figures:
                     job = jobs.pop()
                 draw_one(*job)
             if dead:
-                stop_background()
+                background.stop()
             with lock:
                 submitted = list(away)
             for fut, job in submitted:
                 try:
                     fut.result()
                 except BrokenProcessPool:  # the process died under the figure: draw it here
-                    stop_background()
+                    background.stop()
                     draw_one(*job)
         except BaseException:
             with lock:
                 jobs.clear()  # nothing more goes to the background process
                 pending = any(not fut.done() for fut, _ in away)
             if pending:
-                stop_background()  # nothing may write into a folder the caller is about to remove
+                background.stop()  # nothing may write into a folder the caller is about to remove
             raise

@@ -87,7 +87,8 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
         return simulate_controller(system, sp, ctrl, a, name, options.duration, options.step_m, options.seed,
                                    options.realizations, V_s, report, options.oversample, sampled, options.step_window)
 
-    workers = max(1, min(len(jobs), SIMULATION_THREADS, len(os.sched_getaffinity(0))))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    workers = max(1, min(len(jobs), SIMULATION_THREADS, cores))
     pool = ThreadPoolExecutor(workers, thread_name_prefix="nanotune-simulate")
     futures = {job[0]: pool.submit(one, *job) for job in jobs}
     done: dict = {}
