@@ -199,9 +199,9 @@ def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():
 
 
 def test_ctrl_c_keeps_the_controllers_simulated_before_it(tmp_path):
-    # the controllers run side by side on two threads; a Ctrl-C (here raised by the progress report of
-    # the third, which starts only once one of the first two has finished) stops the rest and keeps
-    # the finished ones, which are waited for in order: lqg_i and cc, marked as interrupted
+    # the controllers run side by side on two threads (the largest loop, cc_kf, first); a Ctrl-C (here
+    # raised by cc_kf's first progress report) is seen when its result is waited for, in the
+    # controllers' order, after lqg_i's and cc's: those two are kept, marked as interrupted
     from nanotune.runs.options import SimulateOptions
     from nanotune.runs.simulate import simulate_into
 
