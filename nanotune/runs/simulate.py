@@ -90,9 +90,10 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     workers = max(1, min(len(jobs), SIMULATION_THREADS, cores))
     pool = ThreadPoolExecutor(workers, thread_name_prefix="nanotune-simulate")
-    # the largest closed loop first (its states and the columns set the work), so that the last one
-    # to run alone is a small one; results are waited for, and kept, in the controllers' order
-    order = sorted(jobs, key=lambda job: -(job[1].n + sp.Phi.shape[0]))
+    # the largest controller first (with the plant's states and the columns, which all share, its states
+    # set the work), so that the last one to run alone is a small one; results are waited for, and
+    # kept, in the controllers' order
+    order = sorted(jobs, key=lambda job: -job[1].n)
     submitted = {job[0]: pool.submit(one, *job) for job in order}
     futures = {job[0]: submitted[job[0]] for job in jobs}
     done: dict = {}

@@ -372,6 +372,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     # the rows the modal path reads: the control value, the error and, oversampled, the position between samples
     rows = np.vstack([cu, ce] + ([np.hstack([fine.PX, np.zeros((K, nc))])] if K > 1 else []))
     own, spread = _own_columns(ncol, per if sources and not np.any(r) else 0)
+    pos = {c: i for i, c in enumerate(own)}  # a column's place among those the modal path runs
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
         terms, P_in = _chunk_terms(gens, k0, k1, n, nc, ncol, K)
@@ -379,7 +380,6 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
             terms.append(([everything], r[None, k0:k1, None], br[:, None]))
         start = 0
         if modal is not None:  # linear until the first saturated sample: the whole chunk by modal filtering
-            pos = {c: i for i, c in enumerate(own)}
             mine = [([tuple(pos[c] for c in cc if c in pos) for cc in cols], U, B) for cols, U, B in terms]
             Z = modal.modes(S[:, own], mine, bu, du[k0:k1, own])  # (modes, own columns, L + 1)
             Y = modal.project(rows, Z, k1 - k0) @ spread
@@ -565,14 +565,8 @@ class _ModalLoop:
             h = np.zeros((n_modes, C, L), dtype=complex)
         for cols, U, B in terms:
             hb = (self.Ginv @ B) @ U.transpose(0, 2, 1)  # (R, modes, L)
-            pairs = [(r, c) for r, cc in enumerate(cols) for c in cc]
-            step = pairs[1][1] - pairs[0][1] if len(pairs) > 1 else 1
-            if [r for r, _ in pairs] == list(range(len(cols))) and step > 0 and all(
-                    c == pairs[0][1] + i * step for i, (_, c) in enumerate(pairs)):
-                # one column per realisation at a constant stride (the sum is not run): one strided add
-                h[:, pairs[0][1]:pairs[-1][1] + 1:step, :] += hb.transpose(1, 0, 2)
-            else:
-                for r, c in pairs:
+            for r, cc in enumerate(cols):
+                for c in cc:
                     h[:, c, :] += hb[r]
         z0 = self.Ginv @ S0
         Z = np.empty((n_modes, C, L + 1), dtype=complex)
