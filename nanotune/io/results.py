@@ -18,7 +18,6 @@ import platform
 import shutil
 import signal
 import tempfile
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -29,6 +28,7 @@ import yaml
 
 from nanotune import __version__
 from nanotune.errors import ConfigError
+from nanotune.interrupts import deferred
 
 
 def to_jsonable(obj):
@@ -257,7 +257,7 @@ def results_folder(out: Path, command: str, protected: tuple = (), notes: list |
     made: list[Path] = []
     # a Ctrl-C or SIGTERM between the folder's creation and the block below would leave it behind:
     # they wait for the creation to end, and then stop the run inside the block that removes it
-    with _signals_deferred() as pending:
+    with deferred((signal.SIGINT, signal.SIGTERM)) as pending:
         try:
             parent.mkdir(parents=True, exist_ok=True)
             sweep_stale(parent)
@@ -281,27 +281,6 @@ def results_folder(out: Path, command: str, protected: tuple = (), notes: list |
     if kept and notes is not None:
         notes.append(f"note: kept {len(kept)} file(s) in {out} that nanotune did not write: "
                      + ", ".join(kept[:5]) + (" ..." if len(kept) > 5 else ""))
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[list]:
-    """Hold SIGINT and SIGTERM for the block (main thread only); yields the list of those that arrived."""
-    pending: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield pending
-        return
-    sigs = (signal.SIGINT, signal.SIGTERM)
-    old = {s: signal.getsignal(s) for s in sigs}
-    if any(h is None for h in old.values()):  # a handler installed outside Python: it could not be restored
-        yield pending
-        return
-    for s in sigs:
-        signal.signal(s, lambda signum, frame: pending.append(signum))
-    try:
-        yield pending
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def _replace(out: Path, tmp: Path) -> list[str]:

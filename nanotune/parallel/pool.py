@@ -33,10 +33,11 @@ import multiprocessing.context as mpc
 import os
 import signal
 import sys
-import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
+
+from nanotune.interrupts import deferred
 
 #: environment variables that set the thread count of the BLAS and OpenMP libraries at their load
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
@@ -71,17 +72,11 @@ def sigint_held() -> Iterator[None]:
     the restored handler). A disposition ``SIG_IGN`` here instead, as before, discarded a Ctrl-C
     pressed while a worker started.
     """
-    caught: list[int] = []
-    main = threading.current_thread() is threading.main_thread()
-    old = signal.getsignal(signal.SIGINT) if main else None
-    if old is not None:
-        signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        yield
+        with deferred((signal.SIGINT,)) as caught:
+            yield
     finally:
-        if old is not None:
-            signal.signal(signal.SIGINT, old)
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     if caught:
         raise KeyboardInterrupt
