@@ -161,33 +161,3 @@ def test_leaving_the_results_early_cancels_nothing_from_this_thread(monkeypatch,
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     assert (cancelled_here == []) == (how == "in_order")
-
-
-def _signal_masks(_=None) -> tuple[int, int]:
-    """This process' blocked and ignored signals (Linux /proc bit masks)."""
-    fields = dict(line.split(":", 1) for line in open("/proc/self/status").read().splitlines() if ":" in line)
-    return int(fields["SigBlk"], 16), int(fields["SigIgn"], 16)
-
-
-def test_a_ctrl_c_while_a_worker_starts_is_held_not_lost():
-    # a worker starts with SIGINT blocked (inherited through exec) and then ignores it; the parent's
-    # Ctrl-C during the start is raised after it (it was discarded while the parent ignored SIGINT)
-    from nanotune.parallel.pool import process_pool, sigint_held
-
-    reached = []
-
-    def start_a_worker():
-        with sigint_held():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)
-            reached.append(True)  # not interrupted inside the block
-
-    with pytest.raises(KeyboardInterrupt):
-        start_a_worker()
-    assert reached == [True]
-    bit = 1 << (signal.SIGINT - 1)
-    assert not _signal_masks()[0] & bit  # unblocked again here
-    with process_pool(1) as pool:
-        blocked, ignored = pool.submit(_signal_masks).result()
-    assert ignored & bit
-    assert not blocked & bit

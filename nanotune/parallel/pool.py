@@ -3,12 +3,11 @@
 Every pool process
 
 - is started by ``spawn`` (no fork of a process that holds threads, locks or a BLAS pool);
-- starts with Ctrl-C held, then ignores it: the terminal sends SIGINT to the whole process group,
-  and a worker must neither die of it mid-import (a ``KeyboardInterrupt`` traceback) nor take its
+- starts with Ctrl-C ignored: the terminal sends SIGINT to the whole process group, and a
+  worker must neither die of it mid-import (a ``KeyboardInterrupt`` traceback) nor take its
   results with it. The parent alone handles Ctrl-C: it tells the workers to stop through an
-  event, keeps what has finished, and exits 130. SIGINT is blocked in the starting thread around
-  the worker's start (:func:`sigint_held`), so the new interpreter inherits the block through exec,
-  and the parent still receives a Ctrl-C pressed meanwhile;
+  event, keeps what has finished, and exits 130. The disposition ``SIG_IGN`` is set in the
+  parent around the worker's start, so the new interpreter inherits it and Python leaves it so;
 - dies with its parent (Linux ``PR_SET_PDEATHSIG``): a ``kill -9`` of the command leaves no
   worker behind;
 - runs its BLAS on one thread (:func:`pin_blas`): the matrices here are small (7 to 40 states),
@@ -33,11 +32,10 @@ import multiprocessing.context as mpc
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
-
-from nanotune.interrupts import deferred
 
 #: environment variables that set the thread count of the BLAS and OpenMP libraries at their load
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
@@ -61,32 +59,23 @@ def pin_blas() -> None:
 
 
 @contextlib.contextmanager
-def sigint_held() -> Iterator[None]:
-    """Hold SIGINT for the block: a process started in it cannot die of it, and this one does not lose it.
-
-    SIGINT is blocked in this thread: a process started here inherits the block through fork and
-    exec, so a Ctrl-C to the process group stays pending in it (its initializer then ignores SIGINT
-    and unblocks it: the pending one is discarded). In the main thread SIGINT is also caught for the
-    block, so that one delivered to another thread of this process cannot interrupt the start; it is
-    raised as ``KeyboardInterrupt`` after the block (and one that waited for the unblocking reaches
-    the restored handler). A disposition ``SIG_IGN`` here instead, as before, discarded a Ctrl-C
-    pressed while a worker started.
-    """
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+def sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT in this process for the block (in the main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        with deferred((signal.SIGINT,)) as caught:
-            yield
+        yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-    if caught:
-        raise KeyboardInterrupt
+        signal.signal(signal.SIGINT, old)
 
 
 class _QuietProcess(mpc.SpawnProcess):
-    """A spawned process that starts with SIGINT blocked (inherited through exec), then ignores it."""
+    """A spawned process that starts with SIGINT ignored (inherited through exec)."""
 
     def start(self) -> None:
-        with sigint_held():
+        with sigint_ignored():
             super().start()
 
 
@@ -102,7 +91,6 @@ def context() -> mpc.SpawnContext:
 def die_with_parent() -> None:
     """In a worker: ignore SIGINT, be killed (SIGKILL) when the parent dies, use one BLAS thread."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # held since its start: a pending one is discarded
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL("libc.so.6", use_errno=True)
@@ -183,4 +171,4 @@ def queue_and_event() -> tuple[Any, Any]:
 
 
 __all__ = ["THREAD_VARS", "context", "die_with_parent", "in_order", "kill", "pin_blas", "process_pool", "queue_and_event",
-           "sigint_held"]
+           "sigint_ignored"]
