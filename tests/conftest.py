@@ -1,6 +1,6 @@
 from pathlib import Path
 
-from nanotune.parallel.pool import pin_blas
+from nanotune.parallel.threads import pin_blas
 
 # as the CLI does: the small matrices here gain nothing from a second BLAS thread, and two test
 # processes (pytest -n 2) with two BLAS threads each on two cores slow every expm down manyfold

@@ -79,3 +79,33 @@ def test_usage_errors_through_the_entry_point_are_one_line(args, code, words):
     assert words in r.stdout + r.stderr
     if code == 2:
         assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
+
+
+def test_every_option_has_its_flag_entry_and_the_model_takes_it():
+    """Each options model's fields are exactly its command's FLAGS entries, default and description included."""
+    from pydantic_core import PydanticUndefined
+
+    from nanotune.runs.commands import COMMANDS
+    from nanotune.runs.flags import FLAGS, REQUIRED
+    from nanotune.runs.options import ExciteOptions, FrfOptions
+
+    models = {name: c.options for name, c in COMMANDS.items()} | {"excite": ExciteOptions, "frf": FrfOptions}
+    assert set(FLAGS) == set(models)
+    for name, model in models.items():
+        assert set(model.model_fields) == set(FLAGS[name]), name
+        for field, f in FLAGS[name].items():
+            got = model.model_fields[field]
+            assert got.description == f.description, (name, field)
+            assert (got.default is PydanticUndefined) if f.default is REQUIRED else got.default == f.default
+
+
+def test_the_command_line_loads_without_the_numerical_and_validation_libraries():
+    """``nanotune --help`` and a usage error import neither pydantic nor numpy (they cost most of the start)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import nanotune.cli.commands; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'pydantic', 'numpy', 'scipy', 'matplotlib', 'yaml'}))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"

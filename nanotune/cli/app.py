@@ -20,14 +20,12 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from pydantic import ValidationError
 
 from nanotune import __version__
 from nanotune.cli.console import console, err_console
 from nanotune.cli.display import RichProgress
 from nanotune.errors import ConfigError, NanotuneError
-from nanotune.parallel.pool import pin_blas
-from nanotune.report.html import write_report
+from nanotune.parallel.threads import pin_blas
 
 EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
 
@@ -82,6 +80,8 @@ def guarded(fn):
 
 def make_options(command: str, **values):
     """The typed options of a command from its flags (a bad value names its ``--flag``)."""
+    from pydantic import ValidationError
+
     from nanotune.runs.commands import COMMANDS
     from nanotune.runs.options import ExciteOptions, FrfOptions
 
@@ -97,7 +97,6 @@ def make_options(command: str, **values):
 def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, options, display=None):
     """Load, run into an atomic results folder, return the outcome and the folder."""
     from nanotune.config import load_config
-    from nanotune.io.results import results_folder
     from nanotune.runs.commands import COMMANDS
 
     cmd = COMMANDS[command]
@@ -105,11 +104,24 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
     _check_names(loaded, options)  # before any live display: a typo is one line at once
     dest = Path(out) if out is not None else cmd.default_out(config)
     display = display or RichProgress()
+
+    def run(tmp: Path):
+        with display as progress:
+            return cmd.run(loaded, options, tmp, progress=progress)
+
+    return run_into(dest, command, (config,), run), dest
+
+
+def run_into(dest: Path, command: str, protected: tuple, make):
+    """``make(tmp)`` into an atomic results folder with its report.html; the folder's notes join the messages."""
+    from nanotune.io.results import results_folder
+    from nanotune.report.html import write_report
+
     notes: list[str] = []
-    with results_folder(dest, command, protected=(config,), notes=notes) as tmp, display as progress:
-        outcome = cmd.run(loaded, options, tmp, progress=progress)
+    with results_folder(dest, command, protected=protected, notes=notes) as tmp:
+        outcome = make(tmp)
         write_report(tmp, command, outcome.doc)
-    return dataclasses.replace(outcome, messages=outcome.messages + tuple(notes)), dest
+    return dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
 
 
 def _check_names(loaded, options) -> None:
@@ -195,29 +207,33 @@ if __name__ == "__main__":  # pragma: no cover
     main()
 
 
-def flag(model, name: str, option: str | None = None, help: str | None = None):
-    """A Typer option whose help is the options model's field description (the one place it is written).
+def flag(command: str, name: str, option: str | None = None, help: str | None = None):
+    """A Typer option whose help is the option's description in :data:`nanotune.runs.flags.FLAGS` (written once).
 
     Parameters
     ----------
-    model : type
-        An options model of :mod:`nanotune.runs.options`.
+    command : str
+        The command (a key of ``FLAGS``).
     name : str
-        Its field.
+        Its option (the field of its options model).
     option : str, optional
         The flag (default ``--name`` with dashes).
     help : str, optional
-        A help text of the command line's own (default: the field's description).
+        A help text of the command line's own (default: the option's description).
 
     Returns
     -------
     typer.models.OptionInfo
         The option.
     """
-    text = help or (model.model_fields[name].description or "").rstrip(".") + "."
+    from nanotune.runs.flags import FLAGS
+
+    text = help or FLAGS[command][name].description.rstrip(".") + "."
     return typer.Option(option or f"--{name.replace('_', '-')}", help=text[0].upper() + text[1:])
 
 
-def default(model, name: str):
-    """The options model's default of a field (the one place it is written)."""
-    return model.model_fields[name].default
+def default(command: str, name: str):
+    """The default of a command's option (:data:`nanotune.runs.flags.FLAGS`, written once)."""
+    from nanotune.runs.flags import FLAGS
+
+    return FLAGS[command][name].default

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Annotated, Optional
@@ -25,28 +24,18 @@ from nanotune.cli.app import (
     flag,
     guarded,
     make_options,
+    run_into,
 )
 from nanotune.cli.console import console
 from nanotune.cli.display import OptimizeLive, RichProgress
 from nanotune.errors import ConfigError
 from nanotune.parallel.cluster import scheduler_address
-from nanotune.report.html import write_report
-from nanotune.runs.options import (
-    BudgetOptions,
-    ExciteOptions,
-    ExportOptions,
-    FitOptions,
-    FrfOptions,
-    OptimizeOptions,
-    RobustOptions,
-    SimulateOptions,
-)
 
 
 @app.command()
 @guarded
 def budget(config: ConfigArg, controller: CtrlOpt = None,
-           strict: Annotated[bool, flag(BudgetOptions, "strict")] = default(BudgetOptions, "strict"),
+           strict: Annotated[bool, flag("budget", "strict")] = default("budget", "strict"),
            set_: SetOpt = None, out: _out("results/<config stem>/") = None) -> None:
     """Dynamic error budget of one or several controllers, side by side."""
     from nanotune.report.terminal import budget_table, margins_table
@@ -62,13 +51,13 @@ def budget(config: ConfigArg, controller: CtrlOpt = None,
 @guarded
 def optimize(
     config: ConfigArg,
-    controller: Annotated[Optional[str], flag(OptimizeOptions, "controller")] = None,
-    starts: Annotated[int, flag(OptimizeOptions, "starts")] = default(OptimizeOptions, "starts"),
+    controller: Annotated[Optional[str], flag("optimize", "controller")] = None,
+    starts: Annotated[int, flag("optimize", "starts")] = default("optimize", "starts"),
     seed: SeedOpt = 0,
-    workers: Annotated[int, flag(OptimizeOptions, "workers")] = default(OptimizeOptions, "workers"),
-    max_iter: Annotated[int, flag(OptimizeOptions, "max_iter")] = default(OptimizeOptions, "max_iter"),
-    strict: Annotated[bool, flag(OptimizeOptions, "strict")] = default(OptimizeOptions, "strict"),
-    gradient: Annotated[str, flag(OptimizeOptions, "gradient")] = default(OptimizeOptions, "gradient"),
+    workers: Annotated[int, flag("optimize", "workers")] = default("optimize", "workers"),
+    max_iter: Annotated[int, flag("optimize", "max_iter")] = default("optimize", "max_iter"),
+    strict: Annotated[bool, flag("optimize", "strict")] = default("optimize", "strict"),
+    gradient: Annotated[str, flag("optimize", "gradient")] = default("optimize", "gradient"),
     scheduler: SchedulerOpt = None,
     set_: SetOpt = None,
     out: _out("results/<config stem>_optimize/") = None,
@@ -93,7 +82,7 @@ def fit(
     position: Annotated[Optional[list[Path]], typer.Option(
         "--position", help="FRF CSV of u -> x (m/V); repeatable for modal: several FRFs of one stage share the "
                            "poles.")] = None,
-    model: Annotated[Optional[str], flag(FitOptions, "model")] = None,
+    model: Annotated[Optional[str], flag("fit", "model")] = None,
     modes: Annotated[str, typer.Option("--modes", help="modal: the number of modes, or auto (1 to 8 by the lowest "
                                                        "BIC).")] = "auto",
     rigid_body: Annotated[Optional[bool], typer.Option("--rigid-body/--no-rigid-body", help="modal: a rigid-body "
@@ -101,12 +90,12 @@ def fit(
     lag: Annotated[Optional[bool], typer.Option("--lag/--no-lag", help="modal: an actuator lag, a fitted "
                                                 "first-order pole (default: with and without, the lower BIC kept)")
                    ] = None,
-    poles: Annotated[Optional[int], flag(FitOptions, "poles")] = None,
-    zeros: Annotated[Optional[int], flag(FitOptions, "zeros")] = None,
-    measured: Annotated[Optional[str], flag(FitOptions, "measured")] = None,
-    starts: Annotated[int, flag(FitOptions, "starts")] = default(FitOptions, "starts"),
+    poles: Annotated[Optional[int], flag("fit", "poles")] = None,
+    zeros: Annotated[Optional[int], flag("fit", "zeros")] = None,
+    measured: Annotated[Optional[str], flag("fit", "measured")] = None,
+    starts: Annotated[int, flag("fit", "starts")] = default("fit", "starts"),
     seed: SeedOpt = 0,
-    strict: Annotated[bool, flag(FitOptions, "strict")] = default(FitOptions, "strict"),
+    strict: Annotated[bool, flag("fit", "strict")] = default("fit", "strict"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_fit/") = None,
 ) -> None:
@@ -140,16 +129,16 @@ def _int_option(text: str, flag_name: str) -> int:
 def simulate(
     config: ConfigArg,
     controller: CtrlOpt = None,
-    duration: Annotated[float, flag(SimulateOptions, "duration")] = default(SimulateOptions, "duration"),
-    realizations: Annotated[int, flag(SimulateOptions, "realizations")] = default(SimulateOptions, "realizations"),
-    step_m: Annotated[float, flag(SimulateOptions, "step_m")] = default(SimulateOptions, "step_m"),
-    oversample: Annotated[int, flag(SimulateOptions, "oversample")] = default(SimulateOptions, "oversample"),
-    step_window: Annotated[Optional[float], flag(SimulateOptions, "step_window")] = None,
-    reference: Annotated[Optional[str], flag(SimulateOptions, "reference")] = None,
-    f_p: Annotated[Optional[float], flag(SimulateOptions, "f_p")] = None,
-    amplitude: Annotated[float, flag(SimulateOptions, "amplitude")] = default(SimulateOptions, "amplitude"),
-    smooth: Annotated[float, flag(SimulateOptions, "smooth")] = default(SimulateOptions, "smooth"),
-    periods: Annotated[int, flag(SimulateOptions, "periods")] = default(SimulateOptions, "periods"),
+    duration: Annotated[float, flag("simulate", "duration")] = default("simulate", "duration"),
+    realizations: Annotated[int, flag("simulate", "realizations")] = default("simulate", "realizations"),
+    step_m: Annotated[float, flag("simulate", "step_m")] = default("simulate", "step_m"),
+    oversample: Annotated[int, flag("simulate", "oversample")] = default("simulate", "oversample"),
+    step_window: Annotated[Optional[float], flag("simulate", "step_window")] = None,
+    reference: Annotated[Optional[str], flag("simulate", "reference")] = None,
+    f_p: Annotated[Optional[float], flag("simulate", "f_p")] = None,
+    amplitude: Annotated[float, flag("simulate", "amplitude")] = default("simulate", "amplitude"),
+    smooth: Annotated[float, flag("simulate", "smooth")] = default("simulate", "smooth"),
+    periods: Annotated[int, flag("simulate", "periods")] = default("simulate", "periods"),
     seed: SeedOpt = 0,
     set_: SetOpt = None,
     out: _out("results/<config stem>_simulate/") = None,
@@ -175,19 +164,19 @@ def simulate(
 @guarded
 def robust(
     config: ConfigArg,
-    controller: Annotated[Optional[str], flag(RobustOptions, "controller")] = None,
-    samples: Annotated[Optional[int], flag(RobustOptions, "samples")] = None,
-    spread: Annotated[Optional[float], flag(RobustOptions, "spread")] = None,
-    parameter: Annotated[Optional[list[str]], flag(RobustOptions, "parameters", "--parameter",
+    controller: Annotated[Optional[str], flag("robust", "controller")] = None,
+    samples: Annotated[Optional[int], flag("robust", "samples")] = None,
+    spread: Annotated[Optional[float], flag("robust", "spread")] = None,
+    parameter: Annotated[Optional[list[str]], flag("robust", "parameters", "--parameter",
                                                    "Plant parameter to vary; repeatable (default: all).")] = None,
     seed: SeedOpt = 0,
-    workers: Annotated[int, flag(RobustOptions, "workers")] = default(RobustOptions, "workers"),
+    workers: Annotated[int, flag("robust", "workers")] = default("robust", "workers"),
     scheduler: SchedulerOpt = None,
-    min_stable: Annotated[float, flag(RobustOptions, "min_stable")] = default(RobustOptions, "min_stable"),
-    frd: Annotated[Optional[list[str]], flag(RobustOptions, "frd", "--frd",
+    min_stable: Annotated[float, flag("robust", "min_stable")] = default("robust", "min_stable"),
+    frd: Annotated[Optional[list[str]], flag("robust", "frd", "--frd",
                                              "A measured FRF of the stage (CSV); repeatable: the nominal controller "
                                              "on each, side by side, instead of drawn plants.")] = None,
-    frd_measured: Annotated[str, flag(RobustOptions, "frd_measured")] = default(RobustOptions, "frd_measured"),
+    frd_measured: Annotated[str, flag("robust", "frd_measured")] = default("robust", "frd_measured"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_robust/") = None,
 ) -> None:
@@ -220,8 +209,8 @@ def robust(
 def export(
     config: ConfigArg,
     controller: CtrlOpt = None,
-    precision: Annotated[str, flag(ExportOptions, "precision")] = default(ExportOptions, "precision"),
-    check: Annotated[bool, flag(ExportOptions, "check")] = default(ExportOptions, "check"),
+    precision: Annotated[str, flag("export", "precision")] = default("export", "precision"),
+    check: Annotated[bool, flag("export", "check")] = default("export", "check"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_export/") = None,
 ) -> None:
@@ -363,15 +352,10 @@ def compare(
     out: _out("results/compare/") = None,
 ) -> None:
     """Every controller of several budget results side by side, with differences and overlaid |S|, |T|, PSDs."""
-    from nanotune.io.results import results_folder
     from nanotune.runs.compare import compare_into
 
     dest = out if out is not None else Path("results") / "compare"
-    notes: list[str] = []
-    with results_folder(dest, "compare", protected=tuple(results), notes=notes) as tmp:
-        outcome = compare_into(list(results), tmp)
-        write_report(tmp, "compare", outcome.doc)
-    outcome = dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
+    outcome = run_into(dest, "compare", tuple(results), lambda tmp: compare_into(list(results), tmp))
     t = Table(title="budget results side by side (differences against the first result)")
     for c in ("result", "controller", "f3dB [Hz]", "Δ f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "modulus",
               "rms [nm]", "Δ rms [%]"):
@@ -403,15 +387,10 @@ def encoder_fit(
     out: _out("results/<signals stem>_encoder/") = None,
 ) -> None:
     """Fit Heydemann's model to A/B samples: offsets, amplitudes, quadrature error; the periodic error."""
-    from nanotune.io.results import results_folder
     from nanotune.runs.encoder import encoder_into
 
     dest = Path(out) if out is not None else Path("results") / f"{signals.stem}_encoder"
-    notes: list[str] = []
-    with results_folder(dest, "encoder", protected=(signals,), notes=notes) as tmp:
-        outcome = encoder_into(signals, period_m, tmp)
-        write_report(tmp, "encoder", outcome.doc)
-    outcome = dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
+    outcome = run_into(dest, "encoder", (signals,), lambda tmp: encoder_into(signals, period_m, tmp))
     d = outcome.doc
     t = Table(title=f"Heydemann fit of {escape(str(signals))}: {d['samples']} samples, residual {d['residual_rms']:.3g}")
     for c in ("parameter", "value", "± stderr"):
@@ -475,17 +454,17 @@ def sweep(
 @guarded
 def excite(
     kind: Annotated[str, typer.Argument(help="multisine | chirp | noise.", show_default=False)],
-    f_min_hz: Annotated[float, flag(ExciteOptions, "f_min_hz")],
-    f_max_hz: Annotated[float, flag(ExciteOptions, "f_max_hz")],
-    fs_hz: Annotated[float, flag(ExciteOptions, "fs_hz")],
-    period_s: Annotated[float, flag(ExciteOptions, "period_s")] = default(ExciteOptions, "period_s"),
-    periods: Annotated[int, flag(ExciteOptions, "periods")] = default(ExciteOptions, "periods"),
-    amplitude: Annotated[float, flag(ExciteOptions, "amplitude")] = default(ExciteOptions, "amplitude"),
-    phases: Annotated[str, flag(ExciteOptions, "phases")] = default(ExciteOptions, "phases"),
-    spacing: Annotated[str, flag(ExciteOptions, "spacing")] = default(ExciteOptions, "spacing"),
-    lines_per_decade: Annotated[int, flag(ExciteOptions, "lines_per_decade")] = default(ExciteOptions,
+    f_min_hz: Annotated[float, flag("excite", "f_min_hz")],
+    f_max_hz: Annotated[float, flag("excite", "f_max_hz")],
+    fs_hz: Annotated[float, flag("excite", "fs_hz")],
+    period_s: Annotated[float, flag("excite", "period_s")] = default("excite", "period_s"),
+    periods: Annotated[int, flag("excite", "periods")] = default("excite", "periods"),
+    amplitude: Annotated[float, flag("excite", "amplitude")] = default("excite", "amplitude"),
+    phases: Annotated[str, flag("excite", "phases")] = default("excite", "phases"),
+    spacing: Annotated[str, flag("excite", "spacing")] = default("excite", "spacing"),
+    lines_per_decade: Annotated[int, flag("excite", "lines_per_decade")] = default("excite",
                                                                                          "lines_per_decade"),
-    shape: Annotated[Optional[Path], flag(ExciteOptions, "shape")] = None,
+    shape: Annotated[Optional[Path], flag("excite", "shape")] = None,
     seed: SeedOpt = 0,
     out: Annotated[Optional[Path], typer.Option("--out", help="The CSV to write (default results/excite/excite.csv); "
                                                               "excite.json goes beside it.")] = None,
@@ -533,29 +512,24 @@ def _atomic_files(dest: Path, write):
 def frf(
     signals: Annotated[Path, typer.Argument(help="CSV (a header; time_s optional with --fs-hz) or MATLAB .mat.",
                                             show_default=False)],
-    input: Annotated[str, flag(FrfOptions, "input")],  # noqa: A002 - the flag's name
-    output: Annotated[list[str], flag(FrfOptions, "output", help="Output signal; repeatable (several share the input).")],
-    fs_hz: Annotated[Optional[float], flag(FrfOptions, "fs_hz")] = None,
-    time: Annotated[Optional[str], flag(FrfOptions, "time")] = None,
-    period_s: Annotated[Optional[float], flag(FrfOptions, "period_s")] = None,
-    skip_periods: Annotated[int, flag(FrfOptions, "skip_periods")] = default(FrfOptions, "skip_periods"),
-    nperseg: Annotated[Optional[int], flag(FrfOptions, "nperseg")] = None,
-    window: Annotated[str, flag(FrfOptions, "window")] = default(FrfOptions, "window"),
-    estimator: Annotated[str, flag(FrfOptions, "estimator")] = default(FrfOptions, "estimator"),
+    input: Annotated[str, flag("frf", "input")],  # noqa: A002 - the flag's name
+    output: Annotated[list[str], flag("frf", "output", help="Output signal; repeatable (several share the input).")],
+    fs_hz: Annotated[Optional[float], flag("frf", "fs_hz")] = None,
+    time: Annotated[Optional[str], flag("frf", "time")] = None,
+    period_s: Annotated[Optional[float], flag("frf", "period_s")] = None,
+    skip_periods: Annotated[int, flag("frf", "skip_periods")] = default("frf", "skip_periods"),
+    nperseg: Annotated[Optional[int], flag("frf", "nperseg")] = None,
+    window: Annotated[str, flag("frf", "window")] = default("frf", "window"),
+    estimator: Annotated[str, flag("frf", "estimator")] = default("frf", "estimator"),
     out: _out("results/<signals stem>_frf/") = None,
 ) -> None:
     """FRFs (and coherence) from recorded time series: periodic averaging, or Welch's H1/H2."""
-    from nanotune.io.results import results_folder
     from nanotune.runs.measure import frf_into
 
     opts = make_options("frf", input=input, output=tuple(output), fs_hz=fs_hz, time=time, period_s=period_s,
                         skip_periods=skip_periods, nperseg=nperseg, window=window, estimator=estimator)
     dest = Path(out) if out is not None else Path("results") / f"{signals.stem}_frf"
-    notes: list[str] = []
-    with results_folder(dest, "frf", protected=(signals,), notes=notes) as tmp:
-        outcome = frf_into(signals, opts, tmp)
-        write_report(tmp, "frf", outcome.doc)
-    outcome = dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
+    outcome = run_into(dest, "frf", (signals,), lambda tmp: frf_into(signals, opts, tmp))
     t = Table(title=f"FRFs per {escape(input)} from {escape(str(signals))}")
     for c in ("output", "method", "averages", "points", "band [Hz]", "coherence median", "std/|H| median", "file"):
         t.add_column(escape(c), justify="right")

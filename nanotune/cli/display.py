@@ -5,9 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from rich.live import Live
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from nanotune.cli.console import console, err_console
@@ -48,6 +46,8 @@ class RichProgress:
     """
 
     def __init__(self) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # not for --help
+
         self.piped = not console.is_terminal
         self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                             console=console, transient=True)
@@ -82,6 +82,8 @@ class OptimizeLive:
     """Live table of the starts of ``optimize``: iteration, best cost, f3dB and rms."""
 
     def __init__(self, starts: int) -> None:
+        from rich.live import Live  # not for --help
+
         self.rows: dict = {i: None for i in range(starts)}
         self.t0 = time.perf_counter()
         self.live = Live(self, console=console, refresh_per_second=4, transient=False)

@@ -10,7 +10,7 @@ Every pool process
   parent around the worker's start, so the new interpreter inherits it and Python leaves it so;
 - dies with its parent (Linux ``PR_SET_PDEATHSIG``): a ``kill -9`` of the command leaves no
   worker behind;
-- runs its BLAS on one thread (:func:`pin_blas`): the matrices here are small (7 to 40 states),
+- runs its BLAS on one thread (:func:`~nanotune.parallel.threads.pin_blas`): the matrices here are small (7 to 40 states),
   a second BLAS thread gains nothing and, under load, made a 16 x 16 ``expm`` up to 1000 times
   slower.
 
@@ -37,25 +37,9 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-#: environment variables that set the thread count of the BLAS and OpenMP libraries at their load
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
+from nanotune.parallel.threads import THREAD_VARS, pin_blas
+
 _PR_SET_PDEATHSIG = 1
-
-
-def pin_blas() -> None:
-    """Run the BLAS and OpenMP libraries of this process on one thread.
-
-    Before numpy is imported the environment variables do it (and are inherited by child
-    processes); after, ``threadpoolctl`` limits the libraries already loaded. A thread count the
-    user set in the environment is kept.
-    """
-    if any(v in os.environ for v in THREAD_VARS):  # the user's (or an inherited) choice
-        return
-    for var in THREAD_VARS:
-        os.environ[var] = "1"  # for libraries loaded later, and inherited by child processes
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(1)  # the libraries already loaded
 
 
 @contextlib.contextmanager

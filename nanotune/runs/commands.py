@@ -1,11 +1,13 @@
 """The command table: per command its options, run function, result file, default folder, sweep metrics.
 
-The one home of a command. The CLI takes its flags' defaults and help from the options model
-and runs through :attr:`Command.run`; a sweep validates its ``command`` and ``options`` against
-the table, runs jobs through it and reads each job's headline figures with :attr:`Command.metrics`
+The one home of a command. The CLI takes its flags' defaults and help from
+:data:`nanotune.runs.flags.FLAGS` (the entries the options models are built from) and runs
+through :attr:`Command.run`; a sweep validates its ``command`` and ``options`` against the
+table, runs jobs through it and reads each job's headline figures with :attr:`Command.metrics`
 and the keys a requirement may name with :attr:`Command.result_keys`; the Python API
 (:mod:`nanotune.api`) runs any command through it. Adding a command: a ``*_into`` run function,
-an options model, and one :class:`Command` entry here.
+its options' entries in :data:`~nanotune.runs.flags.FLAGS`, an options model, and one
+:class:`Command` entry here.
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ class Command:
     name : str
         The command's name.
     options : type
-        Its options model (:mod:`nanotune.runs.options`): the defaults and help of its flags.
+        Its options model (:mod:`nanotune.runs.options`), built from the command's
+        :data:`~nanotune.runs.flags.FLAGS` entries.
     runner : str
         ``"module:function"`` of the run function, imported on first use (:attr:`run`): a command
         loads only its own modules (``budget`` does not load ``fit``'s :mod:`scipy.stats`).
