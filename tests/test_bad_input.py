@@ -318,14 +318,15 @@ def test_a_file_the_user_added_to_a_results_folder_is_kept(tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text(P)
     out = tmp_path / "res"
-    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *SMALL])
+    one = [*SMALL, "--controller", "lqg_i"]  # one loop: the folder's rules do not depend on how many
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *one])
     assert r.exit_code == 0, r.output
     listed = json.loads((out / ".nanotune-results").read_text())["files"]
     assert "budget.json" in listed
     assert "report.html" in listed
     (out / "my_analysis.ipynb").write_text("{}")
     (out / "budget.json").write_text("{}")  # an edited output of nanotune's is nanotune's: replaced
-    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *SMALL])
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *one])
     assert r.exit_code == 0, r.output
     assert (out / "my_analysis.ipynb").read_text() == "{}"
     assert json.loads((out / "budget.json").read_text())["controllers"]
@@ -335,7 +336,7 @@ def test_a_file_the_user_added_to_a_results_folder_is_kept(tmp_path):
     # a marker of an earlier nanotune lists no files: everything the new run does not write is kept
     (out / ".nanotune-results").write_text(json.dumps({"command": "budget", "nanotune": "0.0.9"}))
     (out / "old_plot.png").write_text("x")
-    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *SMALL])
+    r = runner.invoke(app, ["budget", str(cfg), "--out", str(out), *one])
     assert r.exit_code == 0, r.output
     assert (out / "old_plot.png").is_file()
     assert (out / "my_analysis.ipynb").is_file()

@@ -169,7 +169,9 @@ def test_dare_gain_vjp_against_the_perturbed_riccati_solution():
 @pytest.mark.parametrize("estimator", ["predictor", "current"])
 def test_deb_cost_gradient_at_ten_points_and_detuned(estimator, monkeypatch):
     fz = Frozen(monkeypatch)
-    cfg = load_config(PAPER, [f"controllers.lqg_i.estimator={estimator}"]).config
+    # 600 points as the other gradient checks (the cost's formulas do not depend on the grid's size; the paper's
+    # 2,000 made this check 3x slower)
+    cfg = load_config(PAPER, [f"controllers.lqg_i.estimator={estimator}", "analysis.grid.points=600"]).config
     cf = CostFunction(build_system(cfg), cfg.controllers["lqg_i"])
     assert cf.has_gradient
     worst = 0.0

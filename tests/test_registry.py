@@ -8,9 +8,7 @@ import textwrap
 import pytest
 from typer.testing import CliRunner
 
-import nanotune as nt
 from nanotune.analysis import metrics
-from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.plant import PLANT_SPECS
 from nanotune.kinds import build_controller, controller_kind, plant_kind, registered_controller_kinds
@@ -37,18 +35,6 @@ def test_every_spec_has_a_kind_and_every_kind_its_traits():
     assert controller_kind("lqg_i").tuning == "lqg_weights"
     assert not controller_kind("pid").needs_model
     assert PER_SIDE_EQUIVALENT == VCA_PER_SIDE  # the config's names and the physics' conversion agree
-
-
-@pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.stem)
-def test_the_api_gives_the_cli_document(config, tmp_path):
-    """nanotune.budget(PATH).to_dict() is the CLI's budget.json."""
-    out = tmp_path / "b"
-    r = runner.invoke(app, ["budget", str(config), "--out", str(out), *sum((["--set", s] for s in SMALL), [])])
-    assert r.exit_code == 0, r.output
-    api = nt.budget(config, set=SMALL)
-    assert api.to_dict() == json.loads((out / "budget.json").read_text())
-    assert api.folder is None
-    assert type(api.plot_cumulative()).__name__ == "Figure"
 
 
 @pytest.mark.parametrize(("config", "name", "vary"), [

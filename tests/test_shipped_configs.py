@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+import nanotune as nt
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.kinds import missing_dependency, plant_kind
@@ -27,6 +28,7 @@ def test_there_are_shipped_configs():
 
 @pytest.mark.parametrize("config", CONFIGS, ids=_ids)
 def test_budget(config, tmp_path):
+    """The CLI's budget of every shipped config, and nanotune.budget(PATH).to_dict() is its budget.json."""
     out = tmp_path / "b"
     r = runner.invoke(app, ["budget", str(config), "--out", str(out), *SMALL])
     assert r.exit_code == 0, r.output
@@ -36,6 +38,11 @@ def test_budget(config, tmp_path):
     # without an optional extra (slycot for mixsyn) its controllers are left out with a note
     assert set(doc["controllers"]) == {n for n, c in cfg.controllers.items() if missing_dependency(c) is None}
     assert (out / ".nanotune-results").is_file()
+    # the Python API gives the same document, and writes nothing
+    api = nt.budget(config, set=[SMALL[1]])
+    assert api.to_dict() == doc
+    assert api.folder is None
+    assert type(api.plot_cumulative()).__name__ == "Figure"
 
 
 @pytest.mark.slow
