@@ -161,3 +161,41 @@ def test_leaving_the_results_early_cancels_nothing_from_this_thread(monkeypatch,
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     assert (cancelled_here == []) == (how == "in_order")
+
+
+def _signal_masks(_=None) -> tuple[int, int]:
+    """This process' blocked and ignored signals (Linux /proc bit masks)."""
+    fields = dict(line.split(":", 1) for line in open("/proc/self/status").read().splitlines() if ":" in line)
+    return int(fields["SigBlk"], 16), int(fields["SigIgn"], 16)
+
+
+def test_a_ctrl_c_while_a_worker_starts_is_raised_once_the_pool_has_it(monkeypatch):
+    """A Ctrl-C pending while a worker starts is neither lost nor raised before the pool registers the worker.
+
+    The worker starts with SIGINT blocked (inherited through exec), then ignores and unblocks it.
+    """
+    from nanotune.parallel import pool as pl
+
+    bit = 1 << (signal.SIGINT - 1)
+    start = pl._QuietProcess.start
+
+    def start_during_a_ctrl_c(self):
+        with pl.sigint_blocked():
+            os.kill(os.getpid(), signal.SIGINT)  # pending here until the start's own block ends
+            start(self)
+
+    monkeypatch.setattr(pl._QuietProcess, "start", start_during_a_ctrl_c)
+    pool = pl.process_pool(1)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pool.submit(int)
+        assert len(pool._processes) == 1  # registered before the Ctrl-C was raised
+    finally:
+        pl.kill(pool)
+        pool.shutdown(wait=True, cancel_futures=True)
+    assert not _signal_masks()[0] & bit  # unblocked again here
+    monkeypatch.undo()
+    with pl.process_pool(1) as pool:
+        blocked, ignored = pool.submit(_signal_masks).result()
+    assert ignored & bit
+    assert not blocked & bit

@@ -3,11 +3,15 @@
 Every pool process
 
 - is started by ``spawn`` (no fork of a process that holds threads, locks or a BLAS pool);
-- starts with Ctrl-C ignored: the terminal sends SIGINT to the whole process group, and a
-  worker must neither die of it mid-import (a ``KeyboardInterrupt`` traceback) nor take its
+- starts with Ctrl-C held, then ignores it: the terminal sends SIGINT to the whole process group,
+  and a worker must neither die of it mid-import (a ``KeyboardInterrupt`` traceback) nor take its
   results with it. The parent alone handles Ctrl-C: it tells the workers to stop through an
-  event, keeps what has finished, and exits 130. The disposition ``SIG_IGN`` is set in the
-  parent around the worker's start, so the new interpreter inherits it and Python leaves it so;
+  event, keeps what has finished, and exits 130. SIGINT is blocked in the starting thread around
+  the worker's start, so the new interpreter inherits the block through exec (its initializer
+  ignores SIGINT, then unblocks it: a pending one is discarded). The parent keeps a Ctrl-C pressed
+  meanwhile: the pool's ``submit``, inside which the workers start, records it and raises it once
+  the pool has registered its new process (raised inside, it left the pool's books half-kept and
+  a traceback at exit; ignored in the parent, as before, it was lost and the command ran on);
 - dies with its parent (Linux ``PR_SET_PDEATHSIG``): a ``kill -9`` of the command leaves no
   worker behind;
 - runs its BLAS on one thread (:func:`~nanotune.parallel.threads.pin_blas`): the matrices here are small (7 to 40 states),
@@ -32,39 +36,55 @@ import multiprocessing.context as mpc
 import os
 import signal
 import sys
-import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+from nanotune.interrupts import deferred
 from nanotune.parallel.threads import THREAD_VARS, pin_blas
 
 _PR_SET_PDEATHSIG = 1
 
 
 @contextlib.contextmanager
-def sigint_ignored() -> Iterator[None]:
-    """Ignore SIGINT in this process for the block (in the main thread only; elsewhere a no-op)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+def sigint_blocked() -> Iterator[None]:
+    """Block SIGINT in this thread for the block (a process started in it inherits the block through exec).
+
+    A SIGINT that arrives meanwhile stays pending and reaches this process' handler when the block
+    ends (:class:`_Pool` records it there while it submits).
+    """
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 class _QuietProcess(mpc.SpawnProcess):
-    """A spawned process that starts with SIGINT ignored (inherited through exec)."""
+    """A spawned process that starts with SIGINT blocked (inherited through exec), then ignores it."""
 
     def start(self) -> None:
-        with sigint_ignored():
+        with sigint_blocked():
             super().start()
 
 
 class _QuietContext(mpc.SpawnContext):
     Process = _QuietProcess
+
+
+class _Pool(ProcessPoolExecutor):
+    """A process pool whose ``submit`` raises a Ctrl-C that arrived during it only after it returns.
+
+    The workers start inside ``submit`` (with SIGINT blocked, :class:`_QuietProcess`); a Ctrl-C then
+    pending would otherwise be raised between a process' start and its registration in the pool.
+    """
+
+    def submit(self, fn, /, *args, **kwargs):  # noqa: D102 - Executor.submit
+        with deferred((signal.SIGINT,)) as arrived:
+            fut = super().submit(fn, *args, **kwargs)
+        if arrived:
+            raise KeyboardInterrupt
+        return fut
 
 
 def context() -> mpc.SpawnContext:
@@ -75,6 +95,7 @@ def context() -> mpc.SpawnContext:
 def die_with_parent() -> None:
     """In a worker: ignore SIGINT, be killed (SIGKILL) when the parent dies, use one BLAS thread."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # held since its start: a pending one is discarded
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL("libc.so.6", use_errno=True)
@@ -109,8 +130,8 @@ def process_pool(workers: int, initializer: Callable | None = None, initargs: tu
     concurrent.futures.ProcessPoolExecutor
         The pool (use it as a context manager, or call :func:`kill` and ``shutdown``).
     """
-    return ProcessPoolExecutor(max_workers=max(int(workers), 1), mp_context=context(),
-                               initializer=_initializer, initargs=(initializer, initargs))
+    return _Pool(max_workers=max(int(workers), 1), mp_context=context(), initializer=_initializer,
+                 initargs=(initializer, initargs))
 
 
 def kill(pool: ProcessPoolExecutor) -> None:
@@ -155,4 +176,4 @@ def queue_and_event() -> tuple[Any, Any]:
 
 
 __all__ = ["THREAD_VARS", "context", "die_with_parent", "in_order", "kill", "pin_blas", "process_pool", "queue_and_event",
-           "sigint_ignored"]
+           "sigint_blocked"]
