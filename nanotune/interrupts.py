@@ -14,6 +14,8 @@ def deferred(signals: tuple[int, ...]) -> Iterator[list[int]]:
 
     Only the main thread can set handlers: elsewhere, and where a handler was installed outside Python
     (it could not be restored), the block runs with the handlers as they are and the list stays empty.
+    A signal this process ignores (``SIG_IGN``: a job started in the background by a shell without job
+    control ignores SIGINT) stays ignored: it is not recorded.
     The caller decides what an arrived signal means after the block (raise, or stop the run later).
 
     Parameters
@@ -35,7 +37,8 @@ def deferred(signals: tuple[int, ...]) -> Iterator[list[int]]:
         yield pending
         return
     for s in signals:
-        signal.signal(s, lambda signum, frame: pending.append(signum))
+        if old[s] is not signal.SIG_IGN:
+            signal.signal(s, lambda signum, frame: pending.append(signum))
     try:
         yield pending
     finally:

@@ -520,9 +520,32 @@ def test_a_signal_while_the_results_folder_is_made_removes_it(tmp_path, monkeypa
 
     monkeypatch.setattr(results, "write_marker", marker_then_ctrl_c)
     ran = []
-    with pytest.raises(KeyboardInterrupt):
-        with results.results_folder(tmp_path / "res", "budget"):
-            ran.append(True)
+    # Python's own Ctrl-C handler, also where this process was started ignoring SIGINT (in the background)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with results.results_folder(tmp_path / "res", "budget"):
+                ran.append(True)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert not ran
     assert list(tmp_path.iterdir()) == []
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals")
+def test_a_signal_the_process_ignores_stays_ignored_while_deferred():
+    """A command started in the background by a shell without job control ignores SIGINT: a deferral keeps it so."""
+    import os
+    import signal
+
+    from nanotune.interrupts import deferred
+
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with deferred((signal.SIGINT,)) as arrived:
+            os.kill(os.getpid(), signal.SIGINT)
+        assert arrived == []
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)

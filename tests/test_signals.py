@@ -185,12 +185,15 @@ def test_a_ctrl_c_while_a_worker_starts_is_raised_once_the_pool_has_it(monkeypat
             start(self)
 
     monkeypatch.setattr(pl._QuietProcess, "start", start_during_a_ctrl_c)
+    # Python's own Ctrl-C handler, also where this process was started ignoring SIGINT (in the background)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
     pool = pl.process_pool(1)
     try:
         with pytest.raises(KeyboardInterrupt):
             pool.submit(int)
         assert len(pool._processes) == 1  # registered before the Ctrl-C was raised
     finally:
+        signal.signal(signal.SIGINT, before)
         pl.kill(pool)
         pool.shutdown(wait=True, cancel_futures=True)
     assert not _signal_masks()[0] & bit  # unblocked again here
