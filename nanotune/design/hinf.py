@@ -139,6 +139,29 @@ def _slicot_message(exc: Exception) -> str:
             "axis, e.g. no pure integrator, and W2 > 0 at high frequency)")
 
 
+#: the first upper bound of SLICOT's search for the optimal gamma (raised a hundredfold while not admissible)
+GAMMA_START = 10.0
+#: SB10AD's INFO codes of a gamma below the optimum: not admissible (6), X or Y Riccati equation unsolved (7, 8)
+_GAMMA_TOO_SMALL = (6, 7, 8)
+
+
+def _gamma_opt(slycot, n: int, m: int, p: int, P) -> float:
+    """SLICOT's optimal gamma (SB10AD's bisection, then scanning) from :data:`GAMMA_START` up.
+
+    SB10AD searches down from the gamma it is given; python-control's ``hinfsyn`` gives it 1e100, which
+    took 15x as long on the XY stage's 14-state plant (3.4 s against 0.23 s, the same gamma to 4e-7).
+    A start below the optimum fails at once (INFO 6 to 8) and is raised a hundredfold.
+    """
+    g0 = GAMMA_START
+    while True:
+        try:
+            return float(slycot.sb10ad(n, m, p, 1, 1, g0, P.A, P.B, P.C, P.D)[0])
+        except slycot.exceptions.SlycotArithmeticError as exc:
+            if getattr(exc, "info", None) not in _GAMMA_TOO_SMALL or g0 >= 1e100:
+                raise
+            g0 = min(g0 * 100.0, 1e100)
+
+
 def synthesize(spec: MixsynDesign, plant: StateSpace, Ts: float | None = None):
     """Run the synthesis on the design model.
 
@@ -189,7 +212,7 @@ def synthesize(spec: MixsynDesign, plant: StateSpace, Ts: float | None = None):
         P = control.augw(G, *ws)
     n, m, p = P.A.shape[0], P.B.shape[1], P.C.shape[0]
     try:
-        gamma_opt = float(slycot.sb10ad(n, m, p, 1, 1, 1e100, P.A, P.B, P.C, P.D)[0])
+        gamma_opt = _gamma_opt(slycot, n, m, p, P)
         # the optimal controller has a pole escaping to infinity: take the central controller at a
         # slightly larger gamma (MATLAB's hinfsyn stops its bisection about as far from the optimum)
         gamma = gamma_opt * (1.0 + spec.gamma_tolerance)
