@@ -155,18 +155,19 @@ def test_shape_weight_three_points():
 
 
 @pytest.mark.filterwarnings("ignore::FutureWarning")  # python-control's augw uses its deprecated connect()
-def test_mixsyn_gamma_against_hinfsyn_and_the_achieved_norm():
+@pytest.mark.parametrize("w2", [0.1, 100.0])  # gamma_opt 0.60 and 99.5: the search's first bound (10) fails for 99.5
+def test_mixsyn_gamma_against_hinfsyn_and_the_achieved_norm(w2):
     """gamma as python-control's hinfsyn reports on augw's plant, and the closed loop's norm at most gamma."""
     control = pytest.importorskip("control")
     pytest.importorskip("slycot")
     plant = StateSpace(np.array([[0.0, 1.0], [-100.0, -2.0]]), np.array([[0.0], [100.0]]), np.array([[1.0, 0.0]]),
                        np.zeros((1, 1)))
     spec = MixsynSpec(kind="mixsyn", W1={"dc_gain_db": 60, "hf_gain_db": -6, "crossover_rad_s": 5.0},
-                      W2=0.1, W3={"dc_gain_db": -40, "hf_gain_db": 6, "crossover_rad_s": 200.0})
+                      W2=w2, W3={"dc_gain_db": -40, "hf_gain_db": 6, "crossover_rad_s": 200.0})
     K, info = synthesize(mixsyn_design(spec), plant)
     G = control.ss(plant.A, plant.B, plant.C, plant.D)
     w1, w3 = control.tf(*shape_weight(60, -6, 5.0)), control.tf(*shape_weight(-40, 6, 200.0))
-    Paug = control.augw(G, w1, control.tf([0.1], [1.0]), w3)
+    Paug = control.augw(G, w1, control.tf([w2], [1.0]), w3)
     _, _, gam, _ = control.hinfsyn(Paug, 1, 1)
     assert info["gamma_opt"] == pytest.approx(float(gam), rel=1e-6)
     assert info["gamma"] == pytest.approx(1.01 * info["gamma_opt"], rel=1e-12)  # the default gamma_tolerance
@@ -177,7 +178,7 @@ def test_mixsyn_gamma_against_hinfsyn_and_the_achieved_norm():
     Ks = freqresp_matrices(*K, s)[:, 0, 0]
     S = 1 / (1 + Gs * Ks)
     ev = lambda tf: np.array([complex(tf(x)) for x in s[::20]])  # noqa: E731
-    stack = np.sqrt(np.abs(ev(w1) * S[::20]) ** 2 + np.abs(0.1 * Ks[::20] * S[::20]) ** 2
+    stack = np.sqrt(np.abs(ev(w1) * S[::20]) ** 2 + np.abs(w2 * Ks[::20] * S[::20]) ** 2
                     + np.abs(ev(w3) * (1 - S[::20])) ** 2)
     assert stack.max() <= info["gamma"] * (1 + 1e-6)
     assert stack.max() >= 0.9 * info["gamma"]  # near-optimal: gamma is attained within 10 %

@@ -139,10 +139,8 @@ def _slicot_message(exc: Exception) -> str:
             "axis, e.g. no pure integrator, and W2 > 0 at high frequency)")
 
 
-#: the first upper bound of SLICOT's search for the optimal gamma (raised a hundredfold while not admissible)
+#: the first upper bound of SLICOT's search for the optimal gamma (raised a hundredfold while it fails)
 GAMMA_START = 10.0
-#: SB10AD's INFO codes of a gamma below the optimum: not admissible (6), X or Y Riccati equation unsolved (7, 8)
-_GAMMA_TOO_SMALL = (6, 7, 8)
 
 
 def _gamma_opt(slycot, n: int, m: int, p: int, P) -> float:
@@ -150,14 +148,15 @@ def _gamma_opt(slycot, n: int, m: int, p: int, P) -> float:
 
     SB10AD searches down from the gamma it is given; python-control's ``hinfsyn`` gives it 1e100, which
     took 15x as long on the XY stage's 14-state plant (3.4 s against 0.23 s, the same gamma to 4e-7).
-    A start below the optimum fails at once (INFO 6 to 8) and is raised a hundredfold.
+    A start below the optimum fails at once (INFO 6, not admissible) and is raised a hundredfold; any
+    failure is retried so, and only one at 1e100 (where ``hinfsyn`` starts) is reported.
     """
     g0 = GAMMA_START
     while True:
         try:
             return float(slycot.sb10ad(n, m, p, 1, 1, g0, P.A, P.B, P.C, P.D)[0])
-        except slycot.exceptions.SlycotArithmeticError as exc:
-            if getattr(exc, "info", None) not in _GAMMA_TOO_SMALL or g0 >= 1e100:
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError, slycot.exceptions.SlycotError):
+            if g0 >= 1e100:
                 raise
             g0 = min(g0 * 100.0, 1e100)
 
