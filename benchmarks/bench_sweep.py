@@ -10,7 +10,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from timing import size, tagged
+from timing import SMOKE, size, tagged
 
 ROOT = Path(__file__).resolve().parents[1]
 CHILD = """
@@ -26,8 +26,9 @@ print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrs
 def sweep_file(folder: Path, n: int) -> Path:
     masses = ", ".join(f"{0.040 + 0.001 * i:.3f}" for i in range(n))
     p = folder / f"bench_{n}.yaml"
+    small = "  analysis.grid.points: [300]\n" if SMOKE else ""  # the smoke run checks the path, not the figure
     p.write_text(f"base: {ROOT / 'configs' / 'pechgraber2024.yaml'}\ncommand: budget\n"
-                 f"grid:\n  plant.m: [{masses}]\n")
+                 f"grid:\n  plant.m: [{masses}]\n{small}")
     return p
 
 

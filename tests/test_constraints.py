@@ -20,9 +20,9 @@ runner = CliRunner()
 SMALL = ["--set", "analysis.grid.points=600"]
 
 
-def _optimize(tmp_path, *sets, strict=False, name="o", grid=SMALL):
+def _optimize(tmp_path, *sets, strict=False, name="o", grid=SMALL, max_iter=120):
     out = tmp_path / name
-    args = ["optimize", str(STAGE), "--out", str(out), *grid, "--max-iter", "120"]
+    args = ["optimize", str(STAGE), "--out", str(out), *grid, "--max-iter", str(max_iter)]
     for s in sets:
         args += ["--set", s]
     if strict:
@@ -97,8 +97,10 @@ def test_an_unreachable_target_is_no_success_and_strict_exits_1(tmp_path):
     assert f3["met"] is False
     assert f3["limit"] == 3000
     assert "UNMET target f3db_hz" in r.output
-    r, _ = _optimize(tmp_path, "targets.f3db_hz=3000", *ROBUST, name="ns", grid=[])
-    assert r.exit_code == 0  # without --strict an unmet target is reported, not an error
+    # without --strict an unmet target is reported, not an error (three iterations leave it as unmet)
+    r, _ = _optimize(tmp_path, "targets.f3db_hz=3000", *ROBUST, name="ns", grid=[], max_iter=3)
+    assert r.exit_code == 0, r.output
+    assert "UNMET target f3db_hz" in r.output
 
 
 @pytest.mark.slow
