@@ -160,11 +160,11 @@ def main() -> None:
     # or a one-line error, not warnings printed before it
     warnings.filterwarnings("ignore", category=RuntimeWarning)
     signal.signal(signal.SIGTERM, _terminate)
-    if _draws_figures(sys.argv[1:]):
-        from nanotune.report import background
-
-        background.start()  # it imports matplotlib while this process loads and designs
     try:
+        if _draws_figures(sys.argv[1:]):  # inside: a Ctrl-C while it starts is this try's "interrupted"
+            from nanotune.report import background
+
+            background.start()  # it imports matplotlib while this process loads and designs
         code = app(prog_name="nanotune", standalone_mode=False)
     except KeyboardInterrupt:
         err_console.print("interrupted", markup=False)
