@@ -15,7 +15,7 @@ from nanotune.analysis.loop import closed_loop_poles
 from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.config.schema import LqgSpec, LqrSpec, MixsynSpec
-from nanotune.design.hinf import hinf_available, shape_weight, synthesize, w_plane
+from nanotune.design.hinf import augmented_plant, hinf_available, shape_weight, synthesize, w_plane
 from nanotune.design.riccati import solve_dare
 from nanotune.errors import DesignError
 from nanotune.kinds import build_controller
@@ -186,6 +186,38 @@ def test_mixsyn_gamma_against_hinfsyn_and_the_achieved_norm(w2):
     Ak, Bk, Ck, Dk = K
     Acl = np.block([[plant.A - plant.B @ Dk @ plant.C, plant.B @ Ck], [-Bk @ plant.C, Ak]])
     assert np.max(np.linalg.eigvals(Acl).real) < 0
+
+
+@pytest.mark.filterwarnings("ignore::FutureWarning")  # python-control's augw uses its deprecated connect()
+@pytest.mark.parametrize(("W2", "W3"), [(([1.0, 2.0], [1.0, 50.0]), ([5.0, 0.5], [1.0, 300.0])),
+                                    (([1.0, 2.0], [1.0, 50.0]), None), (([0.1], [1.0]), ([1.0, 2.0], [1.0, 300.0]))],
+                         ids=["W1-W2-W3", "W1-W2", "W1-constW2-W3"])
+def test_augmented_plant_is_augws_plant(W2, W3):
+    """The mixed-sensitivity plant has augw's transfer matrix (plant with a feedthrough, weights or none)."""
+    control = pytest.importorskip("control")
+    slycot = pytest.importorskip("slycot")
+    A, B = np.array([[0.0, 1.0], [-100.0, -2.0]]), np.array([[0.0], [100.0]])
+    C, D = np.array([[1.0, 0.3]]), np.array([[0.05]])
+    W1 = shape_weight(60, -6, 5.0)
+    P = augmented_plant(slycot, A, B, C, D, (W1, W2, W3))
+    ref = control.augw(control.ss(A, B, C, D), control.tf(*W1), control.tf(*W2),
+                       None if W3 is None else control.tf(*W3))
+    s = 1j * np.logspace(-2, 4, 50)
+    ours = freqresp_matrices(*P, s)
+    theirs = freqresp_matrices(np.asarray(ref.A), np.asarray(ref.B), np.asarray(ref.C), np.asarray(ref.D), s)
+    assert ours.shape == theirs.shape
+    np.testing.assert_allclose(ours, theirs, rtol=1e-10, atol=1e-12 * np.abs(theirs).max())
+
+
+def test_mixsyn_needs_no_python_control(monkeypatch):
+    """A full-order mixsyn design runs without python-control (its import is 2-3 s of a first command)."""
+    pytest.importorskip("slycot")
+    monkeypatch.setitem(sys.modules, "control", None)  # import control -> ImportError
+    plant = StateSpace(np.array([[0.0, 1.0], [-100.0, -2.0]]), np.array([[0.0], [100.0]]), np.array([[1.0, 0.0]]),
+                       np.zeros((1, 1)))
+    spec = MixsynSpec(kind="mixsyn", W1={"dc_gain_db": 60, "hf_gain_db": -6, "crossover_rad_s": 5.0}, W2=0.1)
+    K, info = synthesize(mixsyn_design(spec), plant)
+    assert info["order"] == info["full_order"] == K[0].shape[0] > 0
 
 
 def test_mixsyn_without_slycot_is_a_one_line_error(monkeypatch):

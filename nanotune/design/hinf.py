@@ -3,8 +3,8 @@
 ``K`` minimises ``gamma = ||[W1 S; W2 K S; W3 T]||_inf`` over the loop
 ``u = K (x_d - x)`` of the design model (the plant's position path,
 optionally reduced by balanced truncation), ``S = 1/(1 + G K)``,
-``T = G K S``. The synthesis is python-control's ``mixsyn`` (``augw`` and
-``hinfsyn``: SLICOT's SB10AD through slycot, an optional extra). The
+``T = G K S``. The synthesis is python-control's ``mixsyn``: its ``augw`` plant
+(:func:`augmented_plant`, built here) and SLICOT's SB10AD through slycot, an optional extra. The
 controller is the central one at ``gamma = (1 + gamma_tolerance) gamma_opt``:
 at the optimum itself a pole of ``K`` escapes towards infinity.
 
@@ -23,7 +23,6 @@ at the optimum itself a pole of ``K`` escapes towards infinity.
 from __future__ import annotations
 
 import importlib.util
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,6 +138,67 @@ def _slicot_message(exc: Exception) -> str:
             "axis, e.g. no pure integrator, and W2 > 0 at high frequency)")
 
 
+def _weight_ss(slycot, w: tuple) -> tuple[np.ndarray, ...]:
+    """A weight ``(num, den)`` as ``(A, B, C, D)``: SLICOT's TD04AD, as python-control's ``tf2ss`` with slycot."""
+    num = np.atleast_1d(np.asarray(w[0], dtype=float))
+    den = np.atleast_1d(np.asarray(w[1], dtype=float))
+    if den.size == 1:  # a constant: no states
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[num[-1] / den[0]]])
+    num = np.concatenate([np.zeros(den.size - num.size), num])
+    n, A, B, C, D = slycot.td04ad("C", 1, 1, np.array([den.size - 1]), den.reshape(1, -1), num.reshape(1, 1, -1),
+                                  tol=0)
+    return A[:n, :n], B[:n, :1], C[:1, :n], np.asarray(D, dtype=float).reshape(1, 1)
+
+
+def augmented_plant(slycot, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                    weights: tuple) -> tuple[np.ndarray, ...]:
+    """The mixed-sensitivity plant of a SISO ``G``, as python-control's ``augw(G, W1, W2, W3)`` builds it.
+
+    Inputs ``[w, u]``, outputs ``[z1, z2, z3, v]``: ``v = e = w - G u``, ``z1 = W1 e``, ``z2 = W2 u``,
+    ``z3 = W3 G u`` (a ``None`` weight has no output); states ``[x_W1, x_W2, x_W3, x_G]``, the weights
+    realised by TD04AD. Built here, without python-control (2-3 s of import, most of it
+    :mod:`scipy.signal`): SB10AD's gamma search depends on the realisation (a controllable
+    canonical one of the weights, balanced, stopped at gamma 1.0 on the XY stage instead of 0.962),
+    and this one's gamma agrees with ``augw``'s to 1.3e-7 there.
+
+    Parameters
+    ----------
+    slycot : module
+        The slycot module.
+    A, B, C, D : numpy.ndarray
+        ``G`` (one input, one output).
+    weights : tuple
+        ``(W1, W2, W3)``, each ``(num, den)`` highest power first, or ``None`` (not W1).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(A, B, C, D)`` in SB10AD's layout (the last input and output: the control, the measurement).
+    """
+    n = A.shape[0]
+    C, D = C[:1], D[:1, :1]
+    one, zero = np.ones((1, 1)), np.zeros((1, 1))
+    # what each weight filters, as a map of [x_G, w, u]: e, u, G u
+    feeds = (np.hstack([-C, one, -D]), np.hstack([np.zeros((1, n)), zero, one]), np.hstack([C, zero, D]))
+    blocks = [(f, _weight_ss(slycot, w)) for f, w in zip(feeds, weights, strict=True) if w is not None]
+    nx = sum(b[1][0].shape[0] for b in blocks)
+    N = nx + n
+    Aa, Ba, rows = np.zeros((N, N)), np.zeros((N, 2)), []
+    k = 0
+    for f, (Aw, Bw, Cw, Dw) in blocks:
+        m = Aw.shape[0]
+        Aa[k:k + m, k:k + m], Aa[k:k + m, nx:], Ba[k:k + m] = Aw, Bw @ f[:, :n], Bw @ f[:, n:]
+        row = np.zeros((1, N + 2))
+        row[:, k:k + m], row[:, nx:N], row[:, N:] = Cw, Dw @ f[:, :n], Dw @ f[:, n:]
+        rows.append(row)
+        k += m
+    Aa[nx:, nx:], Ba[nx:, 1:] = A, B[:, :1]
+    v = np.zeros((1, N + 2))
+    v[:, nx:N], v[:, N:] = -C, np.hstack([one, -D])
+    CD = np.vstack([*rows, v])
+    return Aa, Ba, CD[:, :N], CD[:, N:]
+
+
 #: the first upper bound of SLICOT's search for the optimal gamma (raised a hundredfold while it fails)
 GAMMA_START = 10.0
 
@@ -154,7 +214,7 @@ def _gamma_opt(slycot, n: int, m: int, p: int, P) -> float:
     g0 = GAMMA_START
     while True:
         try:
-            return float(slycot.sb10ad(n, m, p, 1, 1, g0, P.A, P.B, P.C, P.D)[0])
+            return float(slycot.sb10ad(n, m, p, 1, 1, g0, *P)[0])
         except (ValueError, ArithmeticError, np.linalg.LinAlgError, slycot.exceptions.SlycotError):
             if g0 >= 1e100:
                 raise
@@ -181,7 +241,6 @@ def synthesize(spec: MixsynDesign, plant: StateSpace, Ts: float | None = None):
         ``gamma`` (1), ``full_order``, ``order``, the weights.
     """
     try:
-        import control
         import slycot
         import slycot.exceptions
     except ImportError:
@@ -203,28 +262,25 @@ def synthesize(spec: MixsynDesign, plant: StateSpace, Ts: float | None = None):
     # SLICOT's synthesis is sensitive to the scaling of the states: balance them (a similarity, exact)
     A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     B, C = B / sc[:, None], C * sc[None, :]
-    G = control.ss(A, B, C, D)
     w1, w2, w3 = spec.W1, spec.W2, spec.W3
-    ws = [control.tf(*w1), control.tf(*w2) if w2 is not None else None, control.tf(*w3) if w3 is not None else None]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)  # python-control's own use of connect()
-        P = control.augw(G, *ws)
-    n, m, p = P.A.shape[0], P.B.shape[1], P.C.shape[0]
+    P = augmented_plant(slycot, A, B, C, D, (w1, w2, w3))
+    n, m, p = P[0].shape[0], P[1].shape[1], P[2].shape[0]
     try:
         gamma_opt = _gamma_opt(slycot, n, m, p, P)
         # the optimal controller has a pole escaping to infinity: take the central controller at a
         # slightly larger gamma (MATLAB's hinfsyn stops its bisection about as far from the optimum)
         gamma = gamma_opt * (1.0 + spec.gamma_tolerance)
-        out = slycot.sb10ad(n, m, p, 1, 1, gamma, P.A, P.B, P.C, P.D, job=4) if spec.gamma_tolerance > 0 else \
-            slycot.sb10ad(n, m, p, 1, 1, 1e100, P.A, P.B, P.C, P.D)
+        out = slycot.sb10ad(n, m, p, 1, 1, gamma, *P, job=4) if spec.gamma_tolerance > 0 else \
+            slycot.sb10ad(n, m, p, 1, 1, 1e100, *P)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError, slycot.exceptions.SlycotError) as exc:
         raise DesignError(f"mixsyn failed: {_slicot_message(exc)}") from None
-    K = control.ss(out[1], out[2], out[3], out[4])
-    full = K.nstates
-    Kss = (np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
+    Kss = tuple(np.asarray(x, dtype=float) for x in out[1:5])
+    full = Kss[0].shape[0]
     if spec.order is not None and spec.order < full:
+        import control  # its balred keeps an unstable part of K (SLICOT's AB09MD); 2-3 s of import
+
         try:
-            Kr = control.balred(K, spec.order, method="truncate")
+            Kr = control.balred(control.ss(*Kss), spec.order, method="truncate")
         except Exception as exc:
             raise DesignError(f"reducing the controller to order {spec.order} failed: "
                               f"{str(exc).splitlines()[0]}") from None
