@@ -2,8 +2,7 @@
 
 :mod:`nanotune.report.drawing` shares a run's figures with it. This module is light on purpose:
 the console script starts the process from here at once, before it imports matplotlib, so that
-the process' imports (matplotlib and the figure modules, through :mod:`nanotune.report.drawing`)
-run beside the command's own.
+the process' imports (matplotlib and the figure modules, :data:`PRELOAD`) run beside the command's own.
 """
 
 from __future__ import annotations
@@ -17,13 +16,22 @@ from nanotune.parallel.pool import kill, process_pool
 #: the background figure process of this command, or None
 _POOL: ProcessPoolExecutor | None = None
 
+#: what the background process imports as it starts: the drawing and the figure modules of the commands
+#: that use it (:data:`nanotune.cli.app.BACKGROUND_FIGURES`)
+PRELOAD = ("nanotune.report.drawing", "nanotune.report.plots", "nanotune.report.simplots")
+
+
+def _preload(names: tuple[str, ...]) -> None:
+    for name in names:
+        importlib.import_module(name)
+
 
 def start() -> None:
     """Start the background figure process (returns at once; a failure to start leaves none)."""
     global _POOL
     if _POOL is None:
         try:
-            _POOL = process_pool(1, importlib.import_module, ("nanotune.report.drawing",))
+            _POOL = process_pool(1, _preload, (PRELOAD,))
             _POOL.submit(int)  # a pool spawns its process at the first submission
         except (OSError, RuntimeError):  # no process to be had (limits): every figure is drawn here
             _POOL = None

@@ -25,13 +25,11 @@ from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-import nanotune.report.plots  # noqa: F401 - the figure modules, which the background process imports with this one
-import nanotune.report.simplots  # noqa: F401
 from nanotune.report import background
-from nanotune.report.figures import save_figure
+from nanotune.report.figures import DPI, save_figure
 
 
-def draw_one(function: str, args: tuple, path: str) -> None:
+def draw_one(function: str, args: tuple, path: str, dpi: int = DPI) -> None:
     """Draw ``module:function(*args)`` and write it as PNG to ``path``.
 
     Parameters
@@ -42,20 +40,26 @@ def draw_one(function: str, args: tuple, path: str) -> None:
         Its arguments.
     path : str
         The PNG file.
+    dpi : int
+        Resolution in dots per inch.
     """
     module, name = function.split(":")
-    save_figure(getattr(importlib.import_module(module), name)(*args), Path(path))
+    save_figure(getattr(importlib.import_module(module), name)(*args), Path(path), dpi)
 
 
 class Figures:
-    """The figures of one run, collected, then drawn at once by :meth:`draw`."""
+    """The figures of one run, collected, then drawn at once by :meth:`draw`: every command's figures go this way.
+
+    A figure function is named ``"module:function"``: its module is imported only when it is drawn (and
+    in the background process, which imports it by name).
+    """
 
     def __init__(self) -> None:
-        self.jobs: list[tuple[str, tuple, str]] = []
+        self.jobs: list[tuple[str, tuple, str, int]] = []
 
-    def add(self, function: str, path: Path, *args) -> None:
-        """Add the figure ``function(*args)`` (``"module:function"``) to be written to ``path``."""
-        self.jobs.append((function, args, str(path)))
+    def add(self, function: str, path: Path, *args, dpi: int = DPI) -> None:
+        """Add the figure ``function(*args)`` (``"module:function"``) to be written to ``path`` at ``dpi``."""
+        self.jobs.append((function, args, str(path), dpi))
 
     def draw(self) -> None:
         """Draw every figure, shared with the background process when it runs; return when all are written.

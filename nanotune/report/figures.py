@@ -1,7 +1,8 @@
 """Figure construction and saving, without pyplot: the one style of every nanotune figure.
 
 Plot functions build a :class:`matplotlib.figure.Figure` with :func:`subplots`
-and return it; :func:`save_figure` writes it. No global pyplot state and no
+and return it; :func:`save_figure` writes it (a command names its figures to
+:class:`nanotune.report.drawing.Figures`, which draws them). No global pyplot state and no
 backend selection happens in library code (the CLI picks the backend).
 """
 

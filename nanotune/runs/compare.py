@@ -17,8 +17,7 @@ from nanotune.config.loader import load_config
 from nanotune.errors import ConfigError
 from nanotune.io.files import read_text
 from nanotune.pipeline.system import analyse_config, build_system
-from nanotune.report import plots
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, write_document
 
 #: a drawn design's figures may leave its table's by this much (relative) before compare warns
@@ -99,7 +98,9 @@ def compare_into(results: list[Path], folder: Path) -> Outcome:
                 r["diff"]["rms_total_rel"] = r["rms_total_m"] / ref["rms_total_m"] - 1
     doc = write_document(folder, "compare.json", {"results": [str(p) for p in results], "rows": rows})
     if analyses:
-        save_figure(plots.plot_st(analyses, labels), folder / "compare_st.png")
         renamed = [a.__class__(**{**a.__dict__, "name": lab}) for a, lab in zip(analyses, labels, strict=True)]
-        save_figure(plots.plot_cumulative(renamed), folder / "compare_cumulative.png")
+        figs = Figures()
+        figs.add("nanotune.report.plots:plot_st", folder / "compare_st.png", analyses, labels)
+        figs.add("nanotune.report.plots:plot_cumulative", folder / "compare_cumulative.png", renamed)
+        figs.draw()
     return Outcome("compare", doc, "ok", tuple(msgs), rows)

@@ -16,8 +16,7 @@ import numpy as np
 from nanotune.encoder.heydemann import HARMONICS, MIN_SAMPLES, fit, harmonics, naive_phase
 from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
-from nanotune.report.encoderplots import plot_lissajous, plot_periodic_error
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, write_document
 
 MODEL = "A' = a cos(phi) + offset_a, B' = b sin(phi + phase_rad) + offset_b, phi = 2 pi x / period_m"
@@ -84,6 +83,9 @@ def encoder_into(signals: Path, period_m: float, folder: Path) -> Outcome:
     doc = write_document(folder, "encoder.json", doc)
     rows = "\n".join(f"{p:.12e},{x:.12e}" for p, x in zip(phi, x_corr, strict=True))
     (folder / "corrected.csv").write_text("phase_rad,position_m\n" + rows + "\n", encoding="utf-8")
-    save_figure(plot_lissajous(A, B, f), folder / "lissajous.png")
-    save_figure(plot_periodic_error(ref - ref[0], before, after), folder / "periodic_error.png")
+    figs = Figures()
+    figs.add("nanotune.report.encoderplots:plot_lissajous", folder / "lissajous.png", A, B, f)
+    figs.add("nanotune.report.encoderplots:plot_periodic_error", folder / "periodic_error.png", ref - ref[0], before,
+             after)
+    figs.draw()
     return Outcome("encoder", doc, "ok", tuple(msgs), f)

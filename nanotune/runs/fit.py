@@ -13,8 +13,7 @@ from nanotune.fit.solve import FitResult, fit
 from nanotune.io.frf import Frf, read_frf
 from nanotune.io.results import write_yaml
 from nanotune.pipeline.portable import portable_data
-from nanotune.report import fitplots
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, Progress, write_document, write_provenance
 from nanotune.runs.options import FitOptions
 
@@ -89,6 +88,16 @@ def _document(results: dict, problems: dict, models: list[str], meas: list[Measu
     return doc
 
 
+def _fit_figures(folder: Path, problems: dict, results: dict, r: FitResult) -> None:
+    """The fit's figures: the FRFs with their fits, the residuals and the parameters' correlation (of ``r``)."""
+    figs = Figures()
+    P = "nanotune.report.fitplots:"
+    figs.add(P + "plot_frf_fits", folder / "frf_fit.png", problems, results, dpi=120)
+    figs.add(P + "plot_residuals", folder / "residuals.png", problems, results, dpi=120)
+    figs.add(P + "plot_correlation", folder / "correlation.png", r, dpi=120)
+    figs.draw()
+
+
 def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
     """Run ``fit`` into a folder.
 
@@ -133,9 +142,7 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     doc = write_document(folder, "fit.json", _document(results, problems, models, meas, interrupted))
     write_yaml(folder / "fitted.yaml", fitted_data(loaded, r))
     write_provenance(folder, loaded, "fit", resolved=False)
-    save_figure(fitplots.plot_frf_fits(problems, results), folder / "frf_fit.png", dpi=120)
-    save_figure(fitplots.plot_residuals(problems, results), folder / "residuals.png", dpi=120)
-    save_figure(fitplots.plot_correlation(r), folder / "correlation.png", dpi=120)
+    _fit_figures(folder, problems, results, r)
     msgs = tuple(f"warning: {w}" for w in r.warnings)
     status = "interrupted" if interrupted else "failed" if options.strict and r.warnings else "ok"
     return Outcome("fit", doc, status, msgs, results)
@@ -277,9 +284,7 @@ def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which:
     write_yaml(folder / "fitted.yaml", _fitted_config(loaded, plant))
     write_provenance(folder, loaded, "fit", resolved=False)
     problems, results = {which: p}, {which: r}
-    save_figure(fitplots.plot_frf_fits(problems, results), folder / "frf_fit.png", dpi=120)
-    save_figure(fitplots.plot_residuals(problems, results), folder / "residuals.png", dpi=120)
-    save_figure(fitplots.plot_correlation(r), folder / "correlation.png", dpi=120)
+    _fit_figures(folder, problems, results, r)
     msgs = [f"warning: {w}" for w in r.warnings]
     msgs += [f"note: the model leaves {Path(d['file']).name}'s uncertainty from {d['band_hz'][0]:.4g} to "
              f"{d['band_hz'][1]:.4g} Hz ({d['points']} lines, up to {d['worst_sigma']:.1f} standard deviations)"

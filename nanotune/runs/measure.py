@@ -20,8 +20,7 @@ from nanotune.io.results import write_csv
 from nanotune.io.signals import read_signals
 from nanotune.measure.estimate import periodic_frf, welch_frf
 from nanotune.measure.excitation import band_noise, chirp, multisine, period_samples
-from nanotune.report.figures import save_figure
-from nanotune.report.measureplots import plot_frf
+from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, write_document
 from nanotune.runs.options import ExciteOptions, FrfOptions
 
@@ -133,7 +132,9 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
                                               "skip_periods": o.skip_periods if o.period_s else None,
                                               "estimator": "periodic" if o.period_s else o.estimator,
                                               "nperseg": o.nperseg, "window": o.window, "outputs": outputs})
-    save_figure(plot_frf(est, o.input), folder / "frf.png")
+    figs = Figures()
+    figs.add("nanotune.report.measureplots:plot_frf", folder / "frf.png", est, o.input)
+    figs.draw()
     return Outcome("frf", doc, "ok", tuple(msgs), est)
 
 

@@ -16,8 +16,7 @@ from nanotune.optimize.solver import best_of, run_multistart
 from nanotune.pipeline.portable import portable_data
 from nanotune.pipeline.system import analyse, build_system, require_model
 from nanotune.plant.structure import unit_of
-from nanotune.report import plots
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.runs.budget import margin_warnings, write_budget_files
 from nanotune.runs.common import OptimizeData, Outcome, Progress, select_one, write_document, write_provenance
 from nanotune.runs.options import OptimizeOptions
@@ -110,10 +109,12 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
     write_provenance(folder, loaded, "optimize")
     write_budget_files(folder, [tuned], system)
-    save_figure(plots.plot_convergence(best.history, cfg.targets, [r.history for r in results], cf.limits()),
-                folder / "convergence.png")
+    figs = Figures()
+    figs.add("nanotune.report.plots:plot_convergence", folder / "convergence.png", best.history, cfg.targets,
+             [r.history for r in results], cf.limits())
     if before is not None:
-        save_figure(plots.plot_st([before, tuned], ["start", "tuned"]), folder / "st_before_after.png")
+        figs.add("nanotune.report.plots:plot_st", folder / "st_before_after.png", [before, tuned], ["start", "tuned"])
+    figs.draw()
     nfev = sum(r.nfev for r in results)
     unmet = tuple(f"UNMET target {t['name']}: {t['value']:.6g} (limit {t['limit']:.6g})" for t in targets
                   if not t["met"])

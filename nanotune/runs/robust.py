@@ -11,8 +11,7 @@ from nanotune.errors import ConfigError, ModelError, NanotuneError
 from nanotune.io.results import write_csv
 from nanotune.kinds import build_controller, plant_parameters
 from nanotune.pipeline.system import analyse, build_system, measured_system
-from nanotune.report.figures import save_figure
-from nanotune.report.robustplots import plot_histograms, plot_measured
+from nanotune.report.drawing import Figures
 from nanotune.robust.montecarlo import FIGURES, monte_carlo
 from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
 from nanotune.runs.options import RobustOptions
@@ -114,7 +113,9 @@ def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
             for f, x in ([(None, nominal)] if nominal else []) + list(r.measured.items())]
     write_csv(folder / "robust_measured.csv", header, rows)
     write_provenance(folder, loaded, "robust", resolved=False)
-    save_figure(plot_measured(r), folder / "robust_measured.png")
+    figs = Figures()
+    figs.add("nanotune.report.robustplots:plot_measured", folder / "robust_measured.png", r)
+    figs.draw()
     if r.stable_fraction < options.min_stable:
         bad = ", ".join(f for f, x in r.measured.items() if not x["stable"])
         return Outcome("robust", doc, "failed", (f"UNMET stable on {r.stable_fraction * 100:.0f} % of the "
@@ -157,7 +158,9 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     doc = write_document(folder, "robust.json", r.summary() | {"samples_requested": samples})
     write_samples_csv(folder / "robust_samples.csv", r)
     write_provenance(folder, loaded, "robust", resolved=False)
-    save_figure(plot_histograms(r), folder / "robust_histograms.png")
+    figs = Figures()
+    figs.add("nanotune.report.robustplots:plot_histograms", folder / "robust_histograms.png", r)
+    figs.draw()
     if r.interrupted:
         return Outcome("robust", doc, "interrupted", (f"interrupted after {r.samples} of {samples} draws",), r)
     if r.stable_fraction < options.min_stable:

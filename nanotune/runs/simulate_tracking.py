@@ -12,8 +12,7 @@ from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
 from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.pipeline.system import build_system, require_model
-from nanotune.report import trackplots
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
 from nanotune.runs.options import SimulateOptions
 from nanotune.simulate.tracking import reference_fn, simulate_tracking
@@ -126,9 +125,12 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
     doc = write_document(folder, "simulate.json", doc)
     write_provenance(folder, loaded, "simulate", resolved=False)
     rr = {n: r for n, (r, _) in runs.items()}
-    save_figure(trackplots.plot_transient(rr), folder / "tracking_transient.png")
-    save_figure(trackplots.plot_steady_state(rr, V_s), folder / "tracking_steady_state.png")
-    save_figure(trackplots.plot_error_psd(rr, f_p, system.Ts), folder / "tracking_error_psd.png")
+    figs = Figures()
+    T = "nanotune.report.trackplots:"
+    figs.add(T + "plot_transient", folder / "tracking_transient.png", rr)
+    figs.add(T + "plot_steady_state", folder / "tracking_steady_state.png", rr, V_s)
+    figs.add(T + "plot_error_psd", folder / "tracking_error_psd.png", rr, f_p, system.Ts)
+    figs.draw()
     saturated = [f"warning: {n}: the control signal reaches the actuator limit +-{V_s:g} V (saturated)"
                  for n, (_, f) in runs.items() if f["saturated"]]
     unconverged = [f"warning: {n}: not converged within {options.periods} periods (--periods)"

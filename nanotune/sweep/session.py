@@ -22,9 +22,8 @@ from nanotune.config.yamlio import read_yaml_mapping
 from nanotune.errors import ConfigError
 from nanotune.io.results import check_replaceable, is_results_folder, to_jsonable, write_csv, write_marker
 from nanotune.parallel.cluster import scheduler_address
-from nanotune.report.figures import save_figure
+from nanotune.report.drawing import Figures
 from nanotune.report.html import write_report
-from nanotune.report.sweepplots import plot_scatter
 from nanotune.runs.commands import COMMANDS
 from nanotune.runs.common import with_schema
 from nanotune.sweep.runner import clean_stale, make_jobs, payloads, resumed_row, run_dask, run_local
@@ -249,7 +248,9 @@ def run_sweep(sweep: Path, workers: int | None, scheduler: str | None, resume: b
     ordered = [rows.get(j.id) or {**_error_row(j.id, j, "interrupted"), "status": "not-run"} for j in jobs]
     write_summary(Path(dest), ordered, spec)
     if spec.command in ("budget", "optimize"):
-        save_figure(plot_scatter(ordered, spec.command), Path(dest) / "scatter.png", dpi=120)
+        figs = Figures()
+        figs.add("nanotune.report.sweepplots:plot_scatter", Path(dest) / "scatter.png", ordered, spec.command, dpi=120)
+        figs.draw()
     write_report(Path(dest), "sweep", {"command": spec.command, "jobs": len(ordered),
                                        "ok": sum(r["status"] == "ok" for r in ordered),
                                        "rows": [{k: r.get(k) for k in ("job", "status", "message")} | r.get("metrics", {})
