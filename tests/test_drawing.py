@@ -23,6 +23,13 @@ def slow_figure(seconds):
     return subplots()[0]
 
 
+def takes_anything(_arg):
+    """A figure function whose argument may be anything (one that does not pickle stays in this process)."""
+    from nanotune.report.figures import subplots
+
+    return subplots()[0]
+
+
 def interrupted():
     """A figure function interrupted by Ctrl-C while it draws."""
     raise KeyboardInterrupt
@@ -81,3 +88,14 @@ def test_ctrl_c_while_the_background_process_draws_kills_it(tmp_path, with_backg
     assert background.current() is None
     time.sleep(3.5)
     assert not (tmp_path / "away.png").exists()
+
+
+def test_a_figure_whose_arguments_do_not_pickle_is_drawn_here_at_its_dpi(tmp_path, with_background):
+    figs = drawing.Figures()
+    figs.add("tests.test_drawing:takes_anything", tmp_path / "away.png", lambda: 0, dpi=50)  # the background's
+    figs.add("tests.test_drawing:takes_anything", tmp_path / "here.png", 0, dpi=100)
+    figs.draw()
+    away, here = Image.open(tmp_path / "away.png").size, Image.open(tmp_path / "here.png").size
+    # the same figure at half the resolution: half the pixels each way (to the pixel matplotlib rounds to)
+    assert abs(2 * away[0] - here[0]) <= 2
+    assert abs(2 * away[1] - here[1]) <= 2

@@ -2,8 +2,9 @@
 
 Drawing is Python work under the GIL (a thread gains nothing), and a figure costs 0.3-1 s; a
 command that writes several gains from a second process. :func:`nanotune.report.background.start`
-starts it when the command line begins (the console-script entry does, for ``budget``), so that it
-imports matplotlib and the figure modules while this process loads the config and designs.
+starts it when the command line begins (the console-script entry does, for ``budget`` and
+``optimize``), so that it imports matplotlib and the figure modules while this process loads the
+config and designs (or tunes).
 :meth:`Figures.draw` then hands it the figures (the arguments are pickled: analyses and
 simulations, a few MB) one at a time from the front while this process draws from the back; it
 returns when every file is written. (Two background processes and none drawn here were slower
@@ -66,7 +67,8 @@ class Figures:
 
         The background process takes the figures from the front, one at a time (the next is submitted
         as one is done, from the pool's thread), this process from the back; nothing is cancelled, and
-        a process that dies leaves its figures to this one.
+        a process that dies, or a figure that fails there, leaves the figure to this one (which raises
+        the figure's own error, as without the background process).
         """
         jobs = deque(self.jobs)
         lock = threading.Lock()
@@ -105,6 +107,8 @@ class Figures:
                     fut.result()
                 except BrokenProcessPool:  # the process died under the figure: draw it here
                     background.stop()
+                    draw_one(*job)
+                except Exception:  # e.g. arguments that do not pickle: drawn here, where an error is the figure's own
                     draw_one(*job)
         except BaseException:
             with lock:

@@ -12,8 +12,8 @@ from nanotune.runs.common import BudgetData, Outcome, Progress, select_controlle
 from nanotune.runs.options import BudgetOptions
 
 
-def write_budget_files(folder: Path, analyses, system) -> dict:
-    """Write ``budget.json``, ``budget.csv`` and the three budget figures.
+def write_budget_files(folder: Path, analyses, system, figs: Figures | None = None) -> dict:
+    """Write ``budget.json``, ``budget.csv`` and the budget figures.
 
     Parameters
     ----------
@@ -23,6 +23,8 @@ def write_budget_files(folder: Path, analyses, system) -> dict:
         Results per controller.
     system : System
         The analysed system.
+    figs : Figures, optional
+        Where the figures go, to be drawn by the caller with its own; by default they are drawn here.
 
     Returns
     -------
@@ -31,7 +33,8 @@ def write_budget_files(folder: Path, analyses, system) -> dict:
     """
     doc = write_document(folder, "budget.json", budget_json(analyses, system))
     write_budget_csv(folder / "budget.csv", analyses)
-    figs = Figures()
+    own = figs is None
+    figs = Figures() if own else figs
     P = "nanotune.report.plots:"
     figs.add(P + "plot_sensitivities", folder / "sensitivities.png", analyses, system)
     figs.add(P + "plot_cumulative", folder / "cumulative_psd.png", analyses)
@@ -44,7 +47,8 @@ def write_budget_files(folder: Path, analyses, system) -> dict:
         figs.add(P + "plot_loop_bode", folder / "loop_bode.png", stable)
         figs.add(P + "plot_nyquist", folder / "nyquist.png", stable)
         figs.add(P + "plot_error_psd", folder / "error_psd.png", stable)
-    figs.draw()
+    if own:
+        figs.draw()
     return doc
 
 

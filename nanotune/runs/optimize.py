@@ -108,8 +108,8 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts, units) if cf.lqg else controller_json(ctrl, w))
     write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
     write_provenance(folder, loaded, "optimize")
-    write_budget_files(folder, [tuned], system)
-    figs = Figures()
+    figs = Figures()  # the budget's figures and the tuning's, drawn together (half in the background process)
+    write_budget_files(folder, [tuned], system, figs)
     figs.add("nanotune.report.plots:plot_convergence", folder / "convergence.png", best.history, cfg.targets,
              [r.history for r in results], cf.limits())
     if before is not None:
