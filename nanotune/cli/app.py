@@ -179,8 +179,8 @@ def main() -> None:
 
 #: the commands whose figures are drawn half in a background process (:mod:`nanotune.report.background`);
 #: simulate gains nothing from it: its two simulation threads keep both cores busy while the process imports.
-#: optimize (9 figures): 3.1-3.4 s -> 2.9-3.1 s for one start on the paper config, 5.8-6.0 s -> 5.2-5.3 s
-#: for 4 starts on 2 workers (2026-12-18, back to back)
+#: optimize (9 figures, drawn together): 3.1-3.4 s -> 2.7-2.8 s for one start on the paper config, 5.8-6.0 s
+#: -> 4.6-4.7 s for 4 starts on 2 workers (2026-12-18, back to back)
 BACKGROUND_FIGURES = ("budget", "optimize")
 
 
