@@ -138,18 +138,23 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     t = (np.arange(n) - (n - 1) / 2) / n if detrend == "linear" else None
     P = np.zeros((n // 2 + 1, X.shape[1]))
     block = max(1, int(2 ** 24 // max(n, 1)))  # columns per transform: about 128 MB of spectra
+    buf = np.empty((n, min(block, X.shape[1])), dtype=X.dtype)  # one segment's block, reused
     for c0 in range(0, X.shape[1], block):
         cols = slice(c0, min(c0 + block, X.shape[1]))
+        b = buf[:, :cols.stop - c0]
         for k in starts:
             seg = X[k:k + n, cols]
             mean = seg.mean(axis=0, dtype=float)
             if t is not None:  # the least-squares line through the segment
                 slope = (t @ seg.astype(float)) / (t @ t)
-                seg = seg - (mean[None, :] + t[:, None] * slope[None, :]).astype(X.dtype)
+                np.subtract(seg, (mean[None, :] + t[:, None] * slope[None, :]).astype(X.dtype), out=b)
             else:
-                seg = seg - mean.astype(X.dtype)[None, :]
-            F = scipy.fft.rfft(seg * w[:, None], axis=0)
-            P[:, cols] += F.real.astype(float) ** 2 + F.imag.astype(float) ** 2
+                np.subtract(seg, mean.astype(X.dtype)[None, :], out=b)
+            b *= w[:, None]
+            F = np.ascontiguousarray(scipy.fft.rfft(b, axis=0))
+            # |F|^2 summed in double from the interleaved real and imaginary parts, without temporaries
+            v = F.view(X.dtype).reshape(F.shape[0], F.shape[1], 2)
+            P[:, cols] += np.einsum("ijk,ijk->ij", v, v, dtype=float)
     P *= 1.0 / (fs * float(np.sum(w.astype(float) ** 2)) * len(starts))
     P[1:n - n // 2] *= 2.0  # one-sided: every bin but DC and (even n) Nyquist twice
     f = np.arange(1, n // 2 + 1) * fs / n
