@@ -120,3 +120,11 @@ def test_welch_is_scipys_welch(size, nperseg, detrend, axis):
     assert np.max(np.abs(P - Pr)) <= 1e-13 * np.max(Pr)
     _, P32 = welch(x.astype(np.float32), 1000.0, nperseg, detrend, axis=axis)
     assert np.max(np.abs(P32 - Pr)) <= 1e-6 * np.max(Pr)  # float32 input: rounding 6e-8 per sample
+    # inside a band only: scipy's lines in [f1, f2] (both edges on a line, one at Nyquist), the same values
+    for band in [(3.0, 200.0), (125.0, 500.0), (600.0, 700.0)]:
+        fb, Pb = welch(x, 1000.0, nperseg, detrend, axis=axis, band_hz=band)
+        m = (fr[1:] >= band[0]) & (fr[1:] <= band[1])
+        np.testing.assert_allclose(fb, fr[1:][m], rtol=1e-14)
+        ref = Pr[m] if axis == 0 else Pr[..., m]
+        assert Pb.shape == ref.shape
+        assert np.max(np.abs(Pb - ref), initial=0.0) <= 1e-13 * np.max(Pr)

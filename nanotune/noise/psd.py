@@ -92,7 +92,7 @@ class PsdModel:
 
 
 def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "constant",
-          axis: int = -1) -> tuple[np.ndarray, ...]:
+          axis: int = -1, band_hz: tuple[float, float] | None = None) -> tuple[np.ndarray, ...]:
     """One-sided Welch PSD of a record, Hann window, 50 % overlap, density scaling.
 
     ``scaling="density"`` divides by the window's noise-power bandwidth, so
@@ -116,6 +116,10 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
         Detrending per segment.
     axis : int
         The time axis of a 2-D ``x`` (``0``: one record per column, all in one call).
+    band_hz : tuple of float, optional
+        ``(f1, f2)`` in Hz: only the frequencies in ``[f1, f2]`` (as
+        :func:`~nanotune.deb.integrate.band_mask` takes them) and their PSD are kept (a long record's
+        band rms without the powers of every line).
 
     Returns
     -------
@@ -136,7 +140,13 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     starts = range(0, size - n + 1, step)
     w = (0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)).astype(X.dtype)
     t = (np.arange(n) - (n - 1) / 2) / n if detrend == "linear" else None
-    P = np.zeros((n // 2 + 1, X.shape[1]))
+    idx = np.arange(1, n // 2 + 1)  # the lines kept: every one but 0, or those in the band (contiguous)
+    if band_hz is not None:
+        from nanotune.deb.integrate import band_mask
+
+        idx = idx[band_mask(idx * fs / n, *band_hz)]
+    lo, hi = (int(idx[0]), int(idx[-1]) + 1) if idx.size else (1, 1)
+    P = np.zeros((hi - lo, X.shape[1]))
     block = max(1, int(2 ** 24 // max(n, 1)))  # columns per transform: about 128 MB of spectra
     buf = np.empty((n, min(block, X.shape[1])), dtype=X.dtype)  # one segment's block, reused
     for c0 in range(0, X.shape[1], block):
@@ -151,12 +161,12 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
             else:
                 np.subtract(seg, mean.astype(X.dtype)[None, :], out=b)
             b *= w[:, None]
-            F = np.ascontiguousarray(scipy.fft.rfft(b, axis=0))
+            F = np.ascontiguousarray(scipy.fft.rfft(b, axis=0)[lo:hi])
             # |F|^2 summed in double from the interleaved real and imaginary parts, without temporaries
             v = F.view(X.dtype).reshape(F.shape[0], F.shape[1], 2)
             P[:, cols] += np.einsum("ijk,ijk->ij", v, v, dtype=float)
     P *= 1.0 / (fs * float(np.sum(w.astype(float) ** 2)) * len(starts))
-    P[1:n - n // 2] *= 2.0  # one-sided: every bin but DC and (even n) Nyquist twice
-    f = np.arange(1, n // 2 + 1) * fs / n
-    P = P[1:].reshape((n // 2,) + shape)
+    P[:max(0, min(hi, n - n // 2) - lo)] *= 2.0  # one-sided: every line but DC and (even n) Nyquist twice
+    f = np.arange(lo, hi) * fs / n
+    P = P.reshape((hi - lo,) + shape)
     return f, (P if axis == 0 else np.moveaxis(P, 0, axis))

@@ -89,10 +89,12 @@ class ControllerSimulation:
         return out
 
 
-def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: float, f1: float, f2: float):
+def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: float, f1: float, f2: float,
+                    band_only: bool = False):
+    """Rms, its relative uncertainty and the mean PSD per source (``band_only``: the PSD inside the band only)."""
     per = len(names)
     sim_rms, unc, psd = {}, {}, {}
-    f, P_all = welch_psd(e, fs, f1)  # every column in one call
+    f, P_all = welch_psd(e, fs, f1, (f1, f2) if band_only else None)  # every column in one call
     for j, nm in enumerate(names):
         Ps, ms = [], []
         for rr in range(realizations):
@@ -173,7 +175,9 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
     sim_c, unc_c, deb_c = {}, {}, {}
     if nz.e_fine is not None:
         ef = nz.e_fine[k_tr * oversample:]  # float32: welch transforms it in its own precision
-        sim_c, unc_c, _ = _rms_per_source(ef, names, realizations, oversample / Ts, system.f1_hz, system.f2_hz)
+        # its PSD is not kept: the band's lines only (of 2M-point records, an eighth of them at 8-fold)
+        sim_c, unc_c, _ = _rms_per_source(ef, names, realizations, oversample / Ts, system.f1_hz, system.f2_hz,
+                                          band_only=True)
         deb_c = dict(analysis.budget.rms_m)
     fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], k_step * Ts, step_m)
     deb = dict(sampled_budget) if sampled_budget is not None else dict(analysis.budget.rms_m)

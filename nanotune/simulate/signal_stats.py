@@ -57,7 +57,8 @@ def step_figures(t: np.ndarray, x: np.ndarray, u: np.ndarray, t_step: float, ste
             "settling_time_s": settle, "u_peak_v": float(np.max(np.abs(u)))}
 
 
-def welch_psd(e: np.ndarray, fs: float, f1: float) -> tuple[np.ndarray, np.ndarray]:
+def welch_psd(e: np.ndarray, fs: float, f1: float, band_hz: tuple[float, float] | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Welch PSD (m^2/Hz) of a record, resolving ``f1/4``.
 
     Parameters
@@ -68,6 +69,8 @@ def welch_psd(e: np.ndarray, fs: float, f1: float) -> tuple[np.ndarray, np.ndarr
         Sample rate in Hz.
     f1 : float
         Lowest frequency of interest in Hz.
+    band_hz : tuple of float, optional
+        ``(f1, f2)`` in Hz: the PSD inside it only (see :func:`nanotune.noise.psd.welch`).
 
     Returns
     -------
@@ -76,7 +79,7 @@ def welch_psd(e: np.ndarray, fs: float, f1: float) -> tuple[np.ndarray, np.ndarr
     """
     size = e.shape[0]
     nper = int(min(size, 2 ** int(np.ceil(np.log2(4 * fs / f1)))))
-    return welch(e, fs, nper, axis=0)
+    return welch(e, fs, nper, axis=0, band_hz=band_hz)
 
 
 def band_rms(f: np.ndarray, P: np.ndarray, f1: float, f2: float) -> float:
