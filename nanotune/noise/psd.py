@@ -149,12 +149,14 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     P = np.zeros((hi - lo, X.shape[1]))
     block = max(1, int(2 ** 24 // max(n, 1)))  # columns per transform: about 128 MB of spectra
     buf = np.empty((n, min(block, X.shape[1])), dtype=X.dtype)  # one segment's block, reused
+    # each segment's column means in one pass over all columns (a block's columns are strided)
+    means = [X[k:k + n].mean(axis=0, dtype=float) for k in starts]
     for c0 in range(0, X.shape[1], block):
         cols = slice(c0, min(c0 + block, X.shape[1]))
         b = buf[:, :cols.stop - c0]
-        for k in starts:
+        for k, mean_all in zip(starts, means, strict=True):
             seg = X[k:k + n, cols]
-            mean = seg.mean(axis=0, dtype=float)
+            mean = mean_all[cols]
             if t is not None:  # the least-squares line through the segment
                 slope = (t @ seg.astype(float)) / (t @ t)
                 np.subtract(seg, (mean[None, :] + t[:, None] * slope[None, :]).astype(X.dtype), out=b)
