@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nanotune.analysis.loop import ClosedLoop
+from nanotune.noise.psd import band_mask
 from nanotune.noise.sources import NoiseSource
 
 
@@ -54,11 +55,6 @@ def cumulative_trapezoid(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     out = np.zeros_like(y, dtype=float)
     out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(x))
     return out
-
-
-def band_mask(f_hz: np.ndarray, f1: float, f2: float) -> np.ndarray:
-    """Boolean mask of the grid points inside ``[f1, f2]`` (Hz)."""
-    return (f_hz >= f1 * (1 - 1e-12)) & (f_hz <= f2 * (1 + 1e-12))
 
 
 def error_budget(cl: ClosedLoop, sources: tuple[NoiseSource, ...], f1: float, f2: float,

@@ -91,6 +91,11 @@ class PsdModel:
         return out
 
 
+def band_mask(f_hz: np.ndarray, f1: float, f2: float) -> np.ndarray:
+    """Boolean mask of the grid points inside ``[f1, f2]`` (Hz), its edges included to 1e-12 relative."""
+    return (f_hz >= f1 * (1 - 1e-12)) & (f_hz <= f2 * (1 + 1e-12))
+
+
 def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "constant",
           axis: int = -1, band_hz: tuple[float, float] | None = None) -> tuple[np.ndarray, ...]:
     """One-sided Welch PSD of a record, Hann window, 50 % overlap, density scaling.
@@ -118,7 +123,7 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
         The time axis of a 2-D ``x`` (``0``: one record per column, all in one call).
     band_hz : tuple of float, optional
         ``(f1, f2)`` in Hz: only the frequencies in ``[f1, f2]`` (as
-        :func:`~nanotune.deb.integrate.band_mask` takes them) and their PSD are kept (a long record's
+        :func:`band_mask` takes them) and their PSD are kept (a long record's
         band rms without the powers of every line).
 
     Returns
@@ -142,8 +147,6 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     t = (np.arange(n) - (n - 1) / 2) / n if detrend == "linear" else None
     idx = np.arange(1, n // 2 + 1)  # the lines kept: every one but 0, or those in the band (contiguous)
     if band_hz is not None:
-        from nanotune.deb.integrate import band_mask
-
         idx = idx[band_mask(idx * fs / n, *band_hz)]
     lo, hi = (int(idx[0]), int(idx[-1]) + 1) if idx.size else (1, 1)
     P = np.zeros((hi - lo, X.shape[1]))

@@ -24,11 +24,12 @@ from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.analysis.rc_loop import unstable_roots
 from nanotune.config.schema import TargetsSpec
-from nanotune.deb.integrate import band_mask, line_indices, line_steps
+from nanotune.deb.integrate import line_indices, line_steps
 from nanotune.design.lqgi import LqgIDesigner, lqg_i_weight_gradient
 from nanotune.design.repetitive import w_t_inverse
 from nanotune.errors import DesignError
 from nanotune.kinds import build_controller, controller_kind, repetitive_design
+from nanotune.noise.psd import band_mask
 from nanotune.optimize import gradient
 from nanotune.optimize.constraints import ConstraintSet
 from nanotune.optimize.generic import generic_space, rc_filter_space, with_values

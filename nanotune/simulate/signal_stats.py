@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from nanotune.deb.integrate import band_mask, cumulative_trapezoid
-from nanotune.noise.psd import welch
+from nanotune.deb.integrate import cumulative_trapezoid
+from nanotune.noise.psd import band_mask, welch
 
 
 def step_figures(t: np.ndarray, x: np.ndarray, u: np.ndarray, t_step: float, step: float) -> dict:
