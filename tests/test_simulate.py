@@ -139,10 +139,10 @@ def test_step_window_follows_the_bandwidth(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["lqg_i", "cc", "cc_kf"])
-def test_modal_filtering_is_the_per_sample_loop_where_nothing_saturates(name):
-    # the fast path (modal first-order filters up to the first saturated sample) against the exact
-    # per-sample recursion: the same errors and control values to 1e-9 relative (the bound);
-    # cc_kf's closed loop has a nearly defective pair (eigenvector condition 2.3e6): it runs with a block
+def test_the_linear_path_is_the_per_sample_loop_where_nothing_saturates(name):
+    # the fast path (the closed-loop recursion a chunk at a time, up to the first saturated sample)
+    # against the exact per-sample loop: the same errors and control values to 1e-9 relative (the
+    # issue's bound); cc_kf's closed loop has a nearly defective pair (eigenvector condition 2.3e6)
     cfg, system, plant, ctrl = paper_loop(name)
     alias = {n.name: n.aliasing is not None for n in cfg.noise}
     kw = dict(sources=system.sources, aliasing=alias, seed=3, realizations=2, store_u=True, oversample=4)
@@ -153,38 +153,6 @@ def test_modal_filtering_is_the_per_sample_loop_where_nothing_saturates(name):
     assert np.max(np.abs(fast.u - slow.u)) <= 1e-9 * np.max(np.abs(slow.u))
     # e_fine is stored in float32: equal to its rounding
     assert np.max(np.abs(fast.e_fine - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
-
-
-def test_block_modal_filtering_of_a_nearly_defective_loop():
-    # a Jordan-like pair (eigenvalues 0.9 and 0.9 + 1e-9) and a lightly damped pair: the eigenvectors of
-    # the pair are parallel to 1e-9, so it is taken out as one triangular block; the modal states then
-    # reproduce the direct recursion S+ = A S + B u to rounding
-    from nanotune.simulate.engine import _ModalLoop
-
-    r, th = 0.995, 0.3
-    A = np.zeros((4, 4))
-    A[:2, :2] = [[0.9, 1.0], [0.0, 0.9 + 1e-9]]
-    A[2:, 2:] = r * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-    A[1, 2] = 0.3
-    rng = np.random.default_rng(2)
-    T = rng.standard_normal((4, 4))
-    A = T @ A @ np.linalg.inv(T)
-    loop = _ModalLoop.of(A)
-    assert loop is not None
-    assert loop.T.shape == (2, 2)  # the pair as a block, the rest as modes
-    B = rng.standard_normal((4, 2))
-    U = rng.standard_normal((500, 2))
-    S0 = rng.standard_normal((4, 3))
-    terms = [([(0, 2)], U[None], B)]  # one realisation into columns 0 and 2
-    Z = loop.modes(S0, terms, np.zeros(4), np.zeros((500, 3)))
-    Y = loop.project(np.eye(4), Z[:, :, :-1])
-    S, ref = S0.copy(), []
-    for k in range(500):
-        ref.append(S.copy())
-        S = A @ S + (B @ U[k])[:, None] * np.array([1.0, 0.0, 1.0])[None, :]
-    ref = np.array(ref).transpose(1, 0, 2)  # (state, time, column) as project returns it
-    assert np.max(np.abs(Y - ref)) <= 1e-9 * np.max(np.abs(ref))
-    np.testing.assert_allclose(loop.state(Z[:, :, -1]), S, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
 
 
 def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():

@@ -36,7 +36,7 @@ from nanotune.design.controller import DiscreteController
 from nanotune.design.riccati import process_noise_integral
 from nanotune.errors import ModelError
 from nanotune.noise.sources import NoiseSource
-from nanotune.plant.statespace import modal_form, transformation_condition, zoh_matrices
+from nanotune.plant.statespace import zoh_matrices
 
 
 @dataclass(frozen=True)
@@ -221,7 +221,7 @@ def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: 
 
     A term ``(columns, U, B)`` adds ``B @ U[r, i]`` to the state increment of sample ``k0 + i`` of the
     columns ``columns[r]`` (``U``: ``(R, k1 - k0, q)``, ``B``: ``(n + nc, q)``): a source enters through
-    a few fixed directions, so the modal path transforms ``B`` once instead of every sample's increment.
+    a few fixed directions (``B``), drawn per sample (``U``).
     """
     L = k1 - k0
     terms = []
@@ -328,9 +328,10 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
         their exact sum), sampled signals are held over the interval.
     exact : bool
         Run the per-sample loop throughout. By default the loop -- linear until ``u`` first reaches
-        ``+-V_s`` -- is run as modal first-order filters (``scipy.signal.lfilter`` over all columns
-        at once) up to the first saturated sample, and per sample from there on; the two agree to
-        rounding (a closed loop whose modes are too ill-conditioned for it runs per sample).
+        ``+-V_s`` -- runs as the closed-loop recursion alone, a chunk of samples at a time over every
+        column (the outputs, the saturation check and the position between samples then at once
+        for the chunk), up to the first saturated sample, and per sample from there on; the two
+        agree to rounding.
 
     Returns
     -------
@@ -367,22 +368,24 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     sat = np.zeros(ncol, dtype=bool)
     br = np.concatenate([np.zeros(n), ctrl.Br[:, 0]])
     CH = 8192 if exact else 2048
-    modal = None if exact else _ModalLoop.of(M + np.outer(bu, cu))
+    Acl = M + np.outer(bu, cu)  # the loop while nothing saturates
+    linear = not exact and bool(np.all(np.isfinite(Acl)))
     everything = tuple(range(ncol))
-    # the rows the modal path reads: the control value, the error and, oversampled, the position between samples
+    # the rows the linear path reads: the control value, the error and, oversampled, the position between samples
     rows = np.vstack([cu, ce] + ([np.hstack([fine.PX, np.zeros((K, nc))])] if K > 1 else []))
     own, spread = _own_columns(ncol, per if sources and not np.any(r) else 0)
-    pos = {c: i for i, c in enumerate(own)}  # a column's place among those the modal path runs
+    pos = {c: i for i, c in enumerate(own)}  # a column's place among those the linear path runs
+    work: dict = {}
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
         terms, P_in = _chunk_terms(gens, k0, k1, n, nc, ncol, K)
         if np.any(r[k0:k1]):
             terms.append(([everything], r[None, k0:k1, None], br[:, None]))
         start = 0
-        if modal is not None:  # linear until the first saturated sample: the whole chunk by modal filtering
+        if linear:  # linear until the first saturated sample: the chunk's states first, its outputs at once
             mine = [([tuple(pos[c] for c in cc if c in pos) for cc in cols], U, B) for cols, U, B in terms]
-            Z = modal.modes(S[:, own], mine, bu, du[k0:k1, own])  # (modes, own columns, L + 1)
-            Y = modal.project(rows, Z, k1 - k0) @ spread
+            X = _linear_states(Acl, S[:, own], mine, bu, du[k0:k1, own], work)
+            Y = (rows @ X[:-1]).transpose(1, 0, 2) @ spread  # (rows, L, columns)
             uk = Y[0] + du[k0:k1]
             over = np.abs(uk) > V_s
             start = int(np.argmax(over.any(axis=1))) if over.any() else k1 - k0
@@ -391,11 +394,11 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
             if start:
                 u_out[ks if store_u else slice(0, 1)] = uk[:start] if store_u else uk[start - 1:start]
             if K > 1:
-                e_fine[k0 * K:(k0 + start) * K] = _between_samples(fine, Y[2:, :start], uk[:start], de, k0,
-                                                                   P_in[:start])
-            S = modal.state(Z[:, :, start]) @ spread
+                _between_samples(fine, Y[2:, :start], uk[:start], de, k0, P_in[:start],
+                                 e_fine[k0 * K:(k0 + start) * K])
+            S = X[start] @ spread
             if start < k1 - k0:
-                modal = None  # saturated: the exact loop from this sample on
+                linear = False  # saturated: the exact loop from this sample on
         W = _increments(terms, k1 - k0, n + nc, ncol) if start < k1 - k0 else None
         for i in range(start, k1 - k0):
             k = k0 + i
@@ -405,8 +408,8 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 sat |= ua != u
             e[k] = ce @ S + de[k]
             if K > 1:
-                e_fine[k * K:(k + 1) * K] = _between_samples(fine, (fine.PX @ S[:n])[:, None, :], ua[None, :], de,
-                                                             k, P_in[i:i + 1])
+                _between_samples(fine, (fine.PX @ S[:n])[:, None, :], ua[None, :], de, k, P_in[i:i + 1],
+                                 e_fine[k * K:(k + 1) * K])
             u_out[k if store_u else 0] = ua
             S = M @ S + bu[:, None] * ua[None, :] + W[i]
             if windup:
@@ -431,167 +434,56 @@ def _own_columns(ncol: int, per: int) -> tuple[list, np.ndarray]:
     return own, spread
 
 
+def _linear_states(A: np.ndarray, S0: np.ndarray, terms: list, bu: np.ndarray, du: np.ndarray,
+                   work: dict) -> np.ndarray:
+    """States ``S_0 ... S_L`` (``(L + 1, N, C)``) of ``S_{k+1} = A S_k + g_k`` from ``S0`` (``(N, C)``).
+
+    The per-sample loop's own arithmetic while nothing saturates (``A``: the closed loop), two numpy
+    calls per sample over every column at once. ``g_k`` is ``bu du[k]`` (``du``: ``(L, C)``) plus the
+    terms of :func:`_chunk_terms` (``B @ U[r, k]`` into the columns ``columns[r]``). ``work`` keeps the
+    work arrays from one chunk to the next: the result is one of them, valid until the next call.
+    """
+    L, C = du.shape
+    N = A.shape[0]
+    if work.get("g") is None or work["g"].shape[0] < L:
+        work["g"], work["x"] = np.empty((L, C, N)), np.empty((L + 1, N, C))
+    g = work["g"][:L]  # column-major per sample: a column's increments are contiguous
+    np.multiply(du[:, :, None], bu[None, None, :], out=g)
+    for cols, U, B in terms:
+        inc = U @ B.T  # (R, L, N)
+        for r, cc in enumerate(cols):
+            for c in cc:
+                g[:, c, :] += inc[r]
+    X = work["x"][:L + 1]
+    X[0] = S0
+    gk = g.transpose(0, 2, 1)
+    for k in range(L):
+        np.matmul(A, X[k], out=X[k + 1])
+        X[k + 1] += gk[k]
+    return X
+
+
 def _between_samples(fine: _Fine, X: np.ndarray, ua: np.ndarray, de: np.ndarray, k0: int,
-                     P_in: np.ndarray) -> np.ndarray:
-    """The position error at the ``K`` instants of samples ``k0 ... k0 + T - 1``, ``(T K, C)``.
+                     P_in: np.ndarray, out: np.ndarray) -> None:
+    """Write the position error at the ``K`` instants of samples ``k0 ... k0 + T - 1`` to ``out`` (``(T K, C)``).
 
     ``X``: ``(K, T, C)`` the free response of the states at those instants; ``ua``: ``(T, C)`` the held
     control values; the error's direct terms (an output disturbance) are interpolated linearly between
-    samples; ``P_in``: ``(T, K, C)`` the intra-sample input noise.
+    samples; ``P_in``: ``(T, K, C)`` the intra-sample input noise (summed into in place).
     """
     T, C = ua.shape
-    ef = X.transpose(1, 0, 2) + fine.GX[None, :, None] * ua[:, None, :] + P_in
-    kk = np.arange(k0, k0 + T)
-    nxt = np.minimum(kk + 1, de.shape[0] - 1)
-    d0, d1 = de[kk], de[nxt]
-    if np.any(d0) or np.any(d1):
-        ef += d0[:, None, :]
-        ef += fine.frac[None, :, None] * (d1 - d0)[:, None, :]
-    return ef.reshape(T * fine.frac.size, C)
-
-
-@dataclass(frozen=True)
-class _ModalLoop:
-    """The unsaturated loop ``S+ = A S + g`` in (block) modal coordinates: first-order IIR filters.
-
-    ``A = D Ab D^-1`` with ``D`` the power-of-two balancing diagonal (the states are in m, A, V...) and
-    ``Ab G = G blkdiag(T, diag(lam))``, ``z = G^-1 D^-1 S``. Where ``Ab``'s eigenvectors are well conditioned
-    ``G`` holds them and the block ``T`` is empty; otherwise the worst-conditioned eigenvalues (closed
-    under conjugation) are taken out as one block: its columns of ``G`` are an orthonormal basis of their
-    invariant subspace (Schur vectors), ``T`` upper triangular, and its modes are filtered by back
-    substitution (each filter's input adds the modes below it). Of a conjugate pair of eigenvalues only
-    the one with positive imaginary part is filtered (the other is its conjugate): ``R S = Re(R D G_w z)``
-    with the pair's column of ``G_w`` doubled.
-    """
-
-    lam: np.ndarray  # the filters' poles: the block's diagonal, then the kept eigenvalues
-    T: np.ndarray  # the block's strictly upper part, (m, m)
-    G: np.ndarray  # D G_w over the kept modes, (N, modes)
-    Ginv: np.ndarray  # the kept rows of G^-1 D^-1, (modes, N)
-
-    #: above this eigenvector condition (of the balanced transformation, 1-norm product as
-    #: :func:`~nanotune.plant.statespace.modal_form` measures it) a block is split off, and where no block
-    #: brings it below, the per-sample loop is used: its rounding, about the condition number times 1e-16,
-    #: stays below 1e-9 of the signals
-    MAX_CONDITION = 1e4
-
-    @classmethod
-    def of(cls, A: np.ndarray) -> _ModalLoop | None:
-        """The block modal form of ``A``, or ``None`` where it is not well conditioned (or ``A`` is empty)."""
-        if not np.all(np.isfinite(A)):
-            return None
-        m = modal_form(A, np.inf)
-        if m is None:
-            return None
-        N = A.shape[0]
-        if transformation_condition(m.V, m.Vinv) <= cls.MAX_CONDITION:
-            return cls._assemble(m.ev, m.V, m.scale, np.ones(N, dtype=bool), np.zeros((N, 0)), np.zeros((0, 0)))
-        Ab = A * m.scale[None, :] / m.scale[:, None]
-        worst = np.argsort(-np.linalg.norm(m.Vinv, axis=1))  # eigenvalue condition (unit eigenvectors)
-        for k in range(1, N):
-            block = set(worst[:k].tolist())
-            block |= {i + 1 for i in block if m.ev[i].imag > 0} | {i - 1 for i in block if m.ev[i].imag < 0}
-            if len(block) >= N:
-                break
-            good = np.ones(N, dtype=bool)
-            good[list(block)] = False
-
-            def select(re, im, good=good):
-                return not good[np.argmin(np.abs(m.ev - (re + 1j * im)))]
-
-            Tr, Qr, sdim = scipy.linalg.schur(Ab, output="real", sort=select)
-            if sdim != N - good.sum():
-                continue
-            loop = cls._assemble(m.ev, m.V, m.scale, good, Qr[:, :sdim], Tr[:sdim, :sdim])
-            if loop is not None:
-                return loop
-        return None
-
-    @classmethod
-    def _assemble(cls, ev: np.ndarray, V: np.ndarray, d: np.ndarray, good: np.ndarray, Q: np.ndarray,
-                  Tq: np.ndarray) -> _ModalLoop | None:
-        """The loop from one real basis, or ``None`` where its condition exceeds :attr:`MAX_CONDITION`.
-
-        The basis: the block's Schur vectors ``Q`` (quasi-triangular ``Tq``), then the eigenvectors of the
-        ``good`` eigenvalues, a conjugate pair's as its real and imaginary parts. Everything derives from
-        the inverse of that real matrix, so that the two modes of a pair are exact conjugates (only one
-        is filtered) and the reconstruction is the real basis' own.
-        """
-        cols, poles = [Q], []
-        for i in np.flatnonzero(good):
-            if ev[i].imag > 0:
-                cols += [V[:, i:i + 1].real, V[:, i:i + 1].imag]
-                poles.append(ev[i])
-            elif ev[i].imag == 0:
-                cols.append(V[:, i:i + 1].real)
-                poles.append(ev[i])
-        Gr = np.hstack(cols)
-        try:
-            Gi = np.linalg.inv(Gr)
-        except np.linalg.LinAlgError:
-            return None
-        if Gr.shape[1] != Gr.shape[0] or transformation_condition(Gr, Gi) > cls.MAX_CONDITION:
-            return None
-        mb = Q.shape[1]
-        T, U = scipy.linalg.rsf2csf(Tq, np.eye(mb)) if mb else (np.zeros((0, 0)), np.zeros((0, 0)))
-        lam, G, rows = list(np.diag(T)), [Q @ U], [U.conj().T @ Gi[:mb]]
-        j = mb
-        for p in poles:
-            lam.append(p)
-            if p.imag > 0:  # z = (r_a - i r_b) g / 2 of the pair a + i b; S gets 2 Re((a + i b) z)
-                G.append(Gr[:, j:j + 1] + 1j * Gr[:, j + 1:j + 2])
-                rows.append(Gi[j:j + 1] - 1j * Gi[j + 1:j + 2])
-                j += 2
-            else:
-                G.append(Gr[:, j:j + 1].astype(complex))
-                rows.append(Gi[j:j + 1].astype(complex))
-                j += 1
-        return cls(np.array(lam, dtype=complex), np.triu(T, 1), np.hstack(G) * d[:, None],
-                   np.vstack(rows) / d[None, :])
-
-    def modes(self, S0: np.ndarray, terms: list, bu: np.ndarray, du: np.ndarray) -> np.ndarray:
-        """Modal states ``z_0 ... z_L`` (``(modes, C, L + 1)``, time last) of ``S_{k+1} = A S_k + g_k``.
-
-        ``S0``: ``(N, C)``; ``g_k`` is the sum over the terms ``(columns, U, B)`` of :func:`_chunk_terms`
-        (``B @ U[r, k]`` into the columns ``columns[r]``) plus ``bu du[k]`` (``du``: ``(L, C)``).
-        """
-        import scipy.signal
-
-        L, C = du.shape
-        n_modes = self.lam.size
-        if np.any(du):
-            h = (self.Ginv @ bu)[:, None, None] * du.T[None, :, :]
-        else:
-            h = np.zeros((n_modes, C, L), dtype=complex)
-        for cols, U, B in terms:
-            hb = (self.Ginv @ B) @ U.transpose(0, 2, 1)  # (R, modes, L)
-            for r, cc in enumerate(cols):
-                for c in cc:
-                    h[:, c, :] += hb[r]
-        z0 = self.Ginv @ S0
-        Z = np.empty((n_modes, C, L + 1), dtype=complex)
-        Z[:, :, 0] = z0
-        m = self.T.shape[0]
-        for i in range(n_modes - 1, -1, -1):
-            lam = self.lam[i]
-            x = h[i]
-            if i < m - 1:  # inside the block: the modes below it drive this one (over Z's contiguous rows)
-                x = x + (self.T[i, i + 1:m] @ Z[i + 1:m].reshape(m - i - 1, -1)).reshape(C, L + 1)[:, :-1]
-            Z[i, :, 1:] = scipy.signal.lfilter([1.0], [1.0, -lam], x, axis=-1, zi=(lam * z0[i])[:, None])[0]
-        return Z
-
-    def project(self, R: np.ndarray, Z: np.ndarray, T: int | None = None) -> np.ndarray:
-        """``R S_k`` for the modal states ``Z`` (``(modes, C, T')``) and rows ``R`` (``(m, N)``): ``(m, T, C)``, real.
-
-        ``T``: the first ``T`` instants only (``Z`` itself is transformed whole, without a copy).
-        """
-        N, C, Tz = Z.shape
-        Y = ((R @ self.G) @ Z.reshape(N, C * Tz)).real.reshape(R.shape[0], C, Tz).transpose(0, 2, 1)
-        return Y if T is None else Y[:, :T]
-
-    def state(self, z: np.ndarray) -> np.ndarray:
-        """The state ``S`` (``(N, C)``) of the modal states ``z`` (``(modes, C)``)."""
-        return (self.G @ z).real
+    ef = P_in
+    ef += X.transpose(1, 0, 2)
+    d0 = de[k0:k0 + T]
+    d1 = de[min(k0 + 1, de.shape[0] - 1):k0 + T + 1]
+    if d1.shape[0] < T:  # the last sample: its successor is itself
+        d1 = np.vstack([d1, de[-1:]])
+    direct = bool(np.any(d0) or np.any(d1))
+    for j, (g, a) in enumerate(zip(fine.GX, fine.frac, strict=True)):
+        ef[:, j] += g * ua
+        if direct:
+            ef[:, j] += d0 + a * (d1 - d0)
+    out.reshape(T, fine.frac.size, C)[...] = ef
 
 
 @dataclass(frozen=True)
