@@ -246,14 +246,17 @@ def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: 
     return terms, P_in
 
 
-def _increments(terms: list, L: int, N: int, ncol: int) -> np.ndarray:
-    """The state increments ``(L, N, ncol)`` of the terms of :func:`_chunk_terms` (the per-sample loop)."""
-    W = np.zeros((L, N, ncol))
+def _increments(terms: list, L: int, N: int, ncol: int, out: np.ndarray | None = None) -> np.ndarray:
+    """The state increments ``(L, ncol, N)`` of the terms of :func:`_chunk_terms`, added to ``out`` if given.
+
+    Column-major per sample (a column's increments contiguous); sample ``i``'s ``(N, ncol)`` is ``W[i].T``.
+    """
+    W = np.zeros((L, ncol, N)) if out is None else out
     for cols, U, B in terms:
         inc = U @ B.T  # (R, L, N)
         for r, cc in enumerate(cols):
             for c in cc:
-                W[:, :, c] += inc[r]
+                W[:, c, :] += inc[r]
     return W
 
 
@@ -411,7 +414,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 _between_samples(fine, (fine.PX @ S[:n])[:, None, :], ua[None, :], de, k, P_in[i:i + 1],
                                  e_fine[k * K:(k + 1) * K])
             u_out[k if store_u else 0] = ua
-            S = M @ S + bu[:, None] * ua[None, :] + W[i]
+            S = M @ S + bu[:, None] * ua[None, :] + W[i].T
             if windup:
                 S += bw[:, None] * (ua - u)[None, :]
         if progress is not None:
@@ -447,13 +450,9 @@ def _linear_states(A: np.ndarray, S0: np.ndarray, terms: list, bu: np.ndarray, d
     N = A.shape[0]
     if work.get("g") is None or work["g"].shape[0] < L:
         work["g"], work["x"] = np.empty((L, C, N)), np.empty((L + 1, N, C))
-    g = work["g"][:L]  # column-major per sample: a column's increments are contiguous
+    g = work["g"][:L]
     np.multiply(du[:, :, None], bu[None, None, :], out=g)
-    for cols, U, B in terms:
-        inc = U @ B.T  # (R, L, N)
-        for r, cc in enumerate(cols):
-            for c in cc:
-                g[:, c, :] += inc[r]
+    _increments(terms, L, N, C, out=g)
     X = work["x"][:L + 1]
     X[0] = S0
     gk = g.transpose(0, 2, 1)
