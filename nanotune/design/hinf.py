@@ -139,7 +139,11 @@ def _slicot_message(exc: Exception) -> str:
 
 
 def _weight_ss(slycot, w: tuple) -> tuple[np.ndarray, ...]:
-    """A weight ``(num, den)`` as ``(A, B, C, D)``: SLICOT's TD04AD, as python-control's ``tf2ss`` with slycot."""
+    """A weight ``(num, den)`` as ``(A, B, C, D)``: SLICOT's TD04AD, as python-control's ``tf2ss`` with slycot.
+
+    Not :func:`~nanotune.plant.statespace.tf_to_ss`: with its controllable canonical form SB10AD's gamma
+    search stops early (see :func:`augmented_plant`).
+    """
     num = np.atleast_1d(np.asarray(w[0], dtype=float))
     den = np.atleast_1d(np.asarray(w[1], dtype=float))
     if den.size == 1:  # a constant: no states
