@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import gc
 import os
 import signal
 import sys
@@ -25,7 +26,7 @@ from nanotune import __version__
 from nanotune.cli.console import console, err_console
 from nanotune.cli.display import RichProgress
 from nanotune.errors import ConfigError, NanotuneError
-from nanotune.parallel.threads import pin_blas
+from nanotune.parallel.threads import collect_less, pin_blas
 
 EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
 
@@ -156,6 +157,7 @@ def main() -> None:
     else:
         os.environ["MPLBACKEND"] = "Agg"
     pin_blas()  # small matrices: a second BLAS thread gains nothing and, under load, costs up to 1000x
+    collect_less()
     # numerical warnings are the library's business (tests treat nanotune's own as errors); a user sees results
     # or a one-line error, not warnings printed before it
     warnings.filterwarnings("ignore", category=RuntimeWarning)
@@ -174,6 +176,9 @@ def main() -> None:
     finally:
         if "nanotune.report.background" in sys.modules:
             sys.modules["nanotune.report.background"].stop()  # an error must not wait for its imports
+    # every file is written and closed (a results folder is in place): the interpreter's final collection would
+    # walk every object of the imports again, 0.15-0.2 s of a budget's 2.2 s; frozen objects are left to exit
+    gc.freeze()
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -1,12 +1,13 @@
-"""One BLAS thread per process: the matrices here are small (7 to 40 states).
+"""A process' settings for nanotune's work: one BLAS thread, the garbage collector run less often.
 
-A second BLAS thread gains nothing on them and, under load, made a 16 x 16 ``expm`` up to 1000
-times slower. Light on purpose (standard library only): the console script calls
-:func:`pin_blas` before it imports anything numerical.
+The matrices here are small (7 to 40 states): a second BLAS thread gains nothing on them and, under
+load, made a 16 x 16 ``expm`` up to 1000 times slower. Light on purpose (standard library only):
+the console script calls :func:`pin_blas` and :func:`collect_less` before it imports anything numerical.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 
@@ -31,4 +32,19 @@ def pin_blas() -> None:
         threadpool_limits(1)
 
 
-__all__ = ["THREAD_VARS", "pin_blas"]
+#: generation 0's threshold of the cyclic garbage collector (CPython's default: 700 allocations)
+GC_THRESHOLD = 10_000
+
+
+def collect_less() -> None:
+    """Run the cyclic garbage collector of this process less often (generation 0 at :data:`GC_THRESHOLD`).
+
+    A command's imports (matplotlib, scipy, pydantic) leave a few hundred thousand long-lived objects
+    that every full collection walks again; numerical work makes few reference cycles. With the
+    default, a ``budget`` spent 0.19 s in the collector (0.12 s in three full collections); the
+    garbage of cycles between collections stays bounded by the threshold's 10,000 objects.
+    """
+    gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:])
+
+
+__all__ = ["GC_THRESHOLD", "THREAD_VARS", "collect_less", "pin_blas"]

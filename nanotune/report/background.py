@@ -17,8 +17,11 @@ from nanotune.parallel.pool import kill, process_pool
 _POOL: ProcessPoolExecutor | None = None
 
 #: what the background process imports as it starts: the drawing and the figure modules of the commands
-#: that use it (:data:`nanotune.cli.app.BACKGROUND_FIGURES`)
-PRELOAD = ("nanotune.report.drawing", "nanotune.report.plots", "nanotune.report.simplots")
+#: that use it (:data:`nanotune.cli.app.BACKGROUND_FIGURES`), and the modules of the objects the figures are
+#: drawn from (analyses, systems, configs): unpickled without them, the first figure imported them first
+#: (0.4 s of the first figure's 0.65 s in ``budget``, 2026-12-18)
+PRELOAD = ("nanotune.report.drawing", "nanotune.report.plots", "nanotune.report.simplots",
+           "nanotune.pipeline.system", "nanotune.kinds", "nanotune.config.schema")
 
 
 def _preload(names: tuple[str, ...]) -> None:
