@@ -99,3 +99,20 @@ def test_a_figure_whose_arguments_do_not_pickle_is_drawn_here_at_its_dpi(tmp_pat
     # the same figure at half the resolution: half the pixels each way (to the pixel matplotlib rounds to)
     assert abs(2 * away[0] - here[0]) <= 2
     assert abs(2 * away[1] - here[1]) <= 2
+
+
+def test_the_background_process_has_the_modules_of_what_it_draws_from(tmp_path):
+    # a figure's arguments (analyses, the system) are unpickled there: a module that PRELOAD left out is
+    # imported by the first figure instead, while this process waits for it (0.4 s of budget's 2.2 s)
+    import pickle
+    import subprocess
+    import sys
+
+    loaded = load_config(PAPER)
+    jobs = [job[1] for job in _paper_figures(tmp_path).jobs]
+    code = ("import pickle, sys; from nanotune.report import background; background._preload(background.PRELOAD); "
+            "before = set(sys.modules); pickle.loads(sys.stdin.buffer.read()); "
+            "print(' '.join(sorted(set(sys.modules) - before)))")
+    res = subprocess.run([sys.executable, "-c", code], input=pickle.dumps((jobs, loaded.config)), capture_output=True,
+                         timeout=120, check=True)
+    assert res.stdout.decode().split() == []
