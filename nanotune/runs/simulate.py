@@ -18,8 +18,10 @@ from nanotune.runs.simulate_tracking import tracking_into
 from nanotune.simulate.engine import sim_plant
 from nanotune.simulate.noise_runs import TRANSIENT_S, simulate_controller
 
-#: controllers simulated at once (threads: the work is in numpy, scipy's filters and FFTs)
-SIMULATION_THREADS = 2
+#: controllers simulated at once, at most one more than the cores (threads: the work is in numpy's products and
+#: FFTs). On two cores, three controllers at once instead of two then the last alone: the default run on the paper
+#: config 13.4-14.2 s against 13.9-15.3 s (4 runs each, alternating), the same peak memory; --duration 1 the same
+SIMULATION_THREADS = 3
 
 #: the largest simulation state (steps x realisations x sources) held in memory, in samples
 MAX_SAMPLES = 400_000_000
@@ -68,7 +70,7 @@ class _Stopped(Exception):
 
 def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s: float,
                            progress: Progress | None) -> tuple[dict, bool]:
-    """Simulate the controllers on up to two threads (the filtering, products and FFTs release the GIL).
+    """Simulate the controllers on up to :data:`SIMULATION_THREADS` threads (the products and FFTs release the GIL).
 
     Returns the finished simulations in the controllers' order and whether Ctrl-C stopped the rest; a
     Ctrl-C before any finished is raised again.
@@ -88,7 +90,7 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
                                    options.realizations, V_s, report, options.oversample, sampled, options.step_window)
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    workers = max(1, min(len(jobs), SIMULATION_THREADS, cores))
+    workers = max(1, min(len(jobs), SIMULATION_THREADS, cores + 1))
     pool = ThreadPoolExecutor(workers, thread_name_prefix="nanotune-simulate")
     # the largest controller first (with the plant's states and the columns, which all share, its states
     # set the work), so that the last one to run alone is a small one; results are waited for, and
