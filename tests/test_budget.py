@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import scipy.linalg
 
 from nanotune.analysis.loop import ClosedLoop, SampledPlant, close_loop, closed_loop_poles
 from nanotune.config.loader import load_config
@@ -61,7 +60,12 @@ def test_integrated_psd_matches_lyapunov_variance(name):
     Bn = np.vstack([d.B @ ctrl.Dy[:, :1], ctrl.By[:, :1]])
     Cx = np.hstack([d.C[:1], np.zeros((1, ctrl.n))])
     s2 = 1e-18
-    P = scipy.linalg.solve_discrete_lyapunov(Acl, s2 * Bn @ Bn.T)
+    # P = sum_k Acl^k Q Acl'^k by doubling (Smith), a sum of positive terms: scipy's bilinear route warns
+    # that it perturbs the problem, its direct one is ill-conditioned (rcond 1e-37) in these physical units
+    P, Ak = s2 * Bn @ Bn.T, Acl.copy()
+    for _ in range(60):  # the slowest pole at |z| = 0.9986: 2^60 terms are far more than enough
+        P, Ak = P + Ak @ P @ Ak.T, Ak @ Ak
+    assert np.max(np.abs(Ak)) < 1e-12 * np.max(np.abs(Acl))
     var = float((Cx @ P @ Cx.T)[0, 0])
     fN = 0.5 / Ts
     # fine linear grid up to Nyquist, refined near the closed-loop resonances by density
