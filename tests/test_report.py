@@ -140,3 +140,53 @@ def test_log_axis_labels_are_plain_text_and_the_minor_grid_one_collection():
     buf = io.BytesIO()
     save_figure(fig, buf)
     assert isinstance(ax.xaxis.get_major_formatter(), PlainLogFormatter)
+
+
+def test_decimate_keeps_each_pixel_columns_ends_and_extremes():
+    """M4 on a noisy line: per column its first and last point and its lowest and highest one, in order."""
+    from nanotune.report.figures import decimate
+
+    rng = np.random.default_rng(1)
+    px = np.sort(rng.uniform(0, 300, 50_000))
+    y = np.cumsum(rng.standard_normal(px.size))
+    keep = decimate(px, y)
+    assert np.all(np.diff(keep) > 0)
+    assert keep.size <= 4 * 300
+    col = np.floor(px).astype(int)
+    for c in np.unique(col):
+        mine, kept = np.flatnonzero(col == c), keep[col[keep] == c]
+        assert kept[0] == mine[0]
+        assert kept[-1] == mine[-1]
+        assert y[kept].min() == y[mine].min()
+        assert y[kept].max() == y[mine].max()
+
+
+def test_a_long_line_is_saved_decimated_and_drawn_as_in_full(tmp_path, monkeypatch):
+    """A 200,000-point log-frequency line is saved with at most 8 points per pixel column, the same pixels to
+    antialiasing; a Nyquist-like curve (x back and forth) and a line of markers are drawn as they are."""
+    from PIL import Image
+
+    from nanotune.report import figures
+
+    f = np.logspace(0, 5, 200_000)
+    y = 1.0 / np.abs(1 + 1j * f / 300 - (f / 3000) ** 2) * (1 + 0.3 * np.sin(f / 7))
+    t = np.linspace(0, 20 * np.pi, 200_000)
+
+    def draw(path):
+        fig, (a1, a2) = figures.subplots(1, 2, figsize=(8, 3), layout="fixed")
+        a1.loglog(f, y)
+        a1.semilogx(f[::1000], y[::1000], "o", ms=2)
+        a2.plot(np.cos(t) * t, np.sin(t) * t)
+        figures.save_figure(fig, path)
+        return [len(line.get_xdata()) for line in a1.get_lines() + a2.get_lines()]
+
+    kept = draw(tmp_path / "decimated.png")
+    m = figures.MARGIN_IN
+    columns = figures.DPI * (8 - m["left"] - m["right"] - m["gap_x"]) / 2  # one axes' width in pixels
+    assert kept[0] <= 4 * figures.SUBCOLUMNS * columns + 4
+    assert kept[1:] == [200, 200_000]
+    monkeypatch.setattr(figures, "DECIMATE_ABOVE", np.inf)
+    assert draw(tmp_path / "full.png") == [200_000, 200, 200_000]
+    a, b = (np.asarray(Image.open(tmp_path / n).convert("L"), dtype=int) for n in ("decimated.png", "full.png"))
+    assert a.shape == b.shape
+    assert np.mean(np.abs(a - b) > 64) < 1e-3  # antialiased edges of some steep segments differ (1.7e-4 here)

@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter, LogFormatterSciNotation, NullLocator
@@ -19,6 +20,10 @@ from matplotlib.ticker import LogFormatter, LogFormatterSciNotation, NullLocator
 DPI = 130
 #: zlib level of the PNGs (1: a quarter less saving time than the default 6 on a 4-axes figure, files ~1.5x as large)
 PNG_COMPRESS_LEVEL = 1
+#: a line of more than this many points per pixel column of its axes is decimated before it is drawn
+DECIMATE_ABOVE = 8
+#: columns per pixel at which a long line keeps its extreme points (two: antialiased edges as drawn in full)
+SUBCOLUMNS = 2
 #: a log axis over at most this many decades gets a minor grid line at 2..9 of each decade
 MINOR_GRID_MAX_DECADES = 8
 _SUPERSCRIPT = str.maketrans("0123456789-", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b")
@@ -143,8 +148,59 @@ def _plain_log_labels(fig: Figure) -> None:
                                           minor_thresholds=old.minor_thresholds))
 
 
+def decimate(px: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The points of a line that its drawing needs at a resolution of one pixel column (indices, ascending).
+
+    Per pixel column (``floor(px)``) the first, the last, the lowest and the highest point, in their order
+    (the M4 reduction): the line then covers the same pixels of every column, and joins neighbouring
+    columns from the same points.
+
+    Parameters
+    ----------
+    px : numpy.ndarray
+        The points' horizontal positions in pixels, non-decreasing.
+    y : numpy.ndarray
+        Their vertical positions (any monotonic scale of them, e.g. data or pixels).
+
+    Returns
+    -------
+    numpy.ndarray
+        Indices of the points kept.
+    """
+    col = np.floor(px).astype(np.int64)
+    first = np.flatnonzero(np.r_[True, col[1:] != col[:-1]])
+    last = np.r_[first[1:] - 1, col.size - 1]
+    by_y = np.lexsort((y, col))  # per column, its points from the lowest to the highest
+    return np.unique(np.concatenate([first, last, by_y[first], by_y[last]]))
+
+
+def _decimate_lines(fig: Figure, dpi: int) -> None:
+    """Reduce every long line of a figure to :func:`decimate`'s points at the resolution it is saved at.
+
+    Only lines drawn without markers whose points run left to right (a frequency axis), all finite, are
+    reduced: a Nyquist curve or a line with markers is drawn as it is.
+    """
+    width_in = fig.get_figwidth()
+    for ax in fig.axes:
+        ax.get_xlim(), ax.get_ylim()  # the view limits, autoscaled now if pending (the transform reads them)
+        columns = ax.get_position().width * width_in * dpi
+        for line in ax.get_lines():
+            xy = line.get_xydata()
+            if (len(xy) <= DECIMATE_ABOVE * columns or line.get_marker() not in ("None", "", " ", None)
+                    or line.get_linestyle() in ("None", "", " ")):
+                continue
+            disp = line.get_transform().transform(xy)
+            if not np.all(np.isfinite(disp)) or np.any(np.diff(disp[:, 0]) < 0):
+                continue
+            keep = decimate(disp[:, 0] * (SUBCOLUMNS * dpi / fig.dpi), disp[:, 1])
+            line.set_data(xy[keep, 0], xy[keep, 1])
+
+
 def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
-    """Write a figure as PNG (log-axis labels as plain text, zlib level :data:`PNG_COMPRESS_LEVEL`).
+    """Write a figure as PNG.
+
+    Log-axis labels as plain text, long lines decimated to the pixel columns (:func:`decimate`), zlib level
+    :data:`PNG_COMPRESS_LEVEL`.
 
     Parameters
     ----------
@@ -156,4 +212,5 @@ def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
         Resolution in dots per inch.
     """
     _plain_log_labels(fig)
+    _decimate_lines(fig, dpi)
     fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
