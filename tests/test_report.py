@@ -163,7 +163,7 @@ def test_decimate_keeps_each_pixel_columns_ends_and_extremes():
 
 def test_a_long_line_is_saved_decimated_and_drawn_as_in_full(tmp_path, monkeypatch):
     """A 200,000-point log-frequency line is saved with at most 8 points per pixel column, the same pixels to
-    antialiasing; a Nyquist-like curve (x back and forth) and a line of markers are drawn as they are."""
+    antialiasing; a Nyquist-like curve (x back and forth), a staircase and a line of markers are drawn as they are."""
     from PIL import Image
 
     from nanotune.report import figures
@@ -177,6 +177,7 @@ def test_a_long_line_is_saved_decimated_and_drawn_as_in_full(tmp_path, monkeypat
         a1.loglog(f, y)
         a1.semilogx(f[::1000], y[::1000], "o", ms=2)
         a2.plot(np.cos(t) * t, np.sin(t) * t)
+        a2.step(t, np.sin(t), where="post")
         figures.save_figure(fig, path)
         return [len(line.get_xdata()) for line in a1.get_lines() + a2.get_lines()]
 
@@ -184,9 +185,9 @@ def test_a_long_line_is_saved_decimated_and_drawn_as_in_full(tmp_path, monkeypat
     m = figures.MARGIN_IN
     columns = figures.DPI * (8 - m["left"] - m["right"] - m["gap_x"]) / 2  # one axes' width in pixels
     assert kept[0] <= 4 * figures.SUBCOLUMNS * columns + 4
-    assert kept[1:] == [200, 200_000]
+    assert kept[1:] == [200, 200_000, 200_000]
     monkeypatch.setattr(figures, "DECIMATE_ABOVE", np.inf)
-    assert draw(tmp_path / "full.png") == [200_000, 200, 200_000]
+    assert draw(tmp_path / "full.png") == [200_000, 200, 200_000, 200_000]
     a, b = (np.asarray(Image.open(tmp_path / n).convert("L"), dtype=int) for n in ("decimated.png", "full.png"))
     assert a.shape == b.shape
     assert np.mean(np.abs(a - b) > 64) < 1e-3  # antialiased edges of some steep segments differ (1.7e-4 here)

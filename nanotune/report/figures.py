@@ -177,8 +177,8 @@ def decimate(px: np.ndarray, y: np.ndarray) -> np.ndarray:
 def _decimate_lines(fig: Figure, dpi: int) -> None:
     """Reduce every long line of a figure to :func:`decimate`'s points at the resolution it is saved at.
 
-    Only lines drawn without markers whose points run left to right (a frequency axis), all finite, are
-    reduced: a Nyquist curve or a line with markers is drawn as it is.
+    Only plain lines (no markers, no steps) whose points run left to right (a frequency axis), all finite,
+    are reduced: a Nyquist curve, a staircase or a line with markers is drawn as it is.
     """
     width_in = fig.get_figwidth()
     for ax in fig.axes:
@@ -187,7 +187,7 @@ def _decimate_lines(fig: Figure, dpi: int) -> None:
         for line in ax.get_lines():
             xy = line.get_xydata()
             if (len(xy) <= DECIMATE_ABOVE * columns or line.get_marker() not in ("None", "", " ", None)
-                    or line.get_linestyle() in ("None", "", " ")):
+                    or line.get_linestyle() in ("None", "", " ") or line.get_drawstyle() != "default"):
                 continue
             disp = line.get_transform().transform(xy)
             if not np.all(np.isfinite(disp)) or np.any(np.diff(disp[:, 0]) < 0):
