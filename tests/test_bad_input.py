@@ -248,8 +248,27 @@ def test_random_set_overrides_are_valid_or_config_errors(key, value):
         pass
 
 
+#: the console script with a budget that stops inside its temporary folder (a marker file says so) until a signal
+_STALLED_BUDGET = """
+import sys, time
+import nanotune.runs.budget as budget
+
+marker = sys.argv[1]
+
+def stall(*args, **kwargs):
+    open(marker, "w").close()
+    time.sleep(600)
+
+budget.write_budget_files = stall
+sys.argv = ["nanotune", *sys.argv[2:]]
+from nanotune.cli import main
+main()
+"""
+
+
 @pytest.mark.slow
 def test_sigterm_during_budget_leaves_no_temporary_folder(tmp_path):
+    # the run waits inside its temporary folder for the signal: a faster budget cannot finish before it lands
     import signal
     import subprocess
     import sys
@@ -257,15 +276,15 @@ def test_sigterm_during_budget_leaves_no_temporary_folder(tmp_path):
 
     cfg = tmp_path / "c.yaml"
     cfg.write_text(P)
-    out = tmp_path / "res"
-    proc = subprocess.Popen([sys.executable, "-m", "nanotune", "budget", str(cfg), "--out", str(out),
-                             "--set", "analysis.grid.points=150000"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
-    for _ in range(1200):
-        if list(tmp_path.glob(".res.tmp-*")):
+    out, inside = tmp_path / "res", tmp_path / "inside"
+    proc = subprocess.Popen([sys.executable, "-c", _STALLED_BUDGET, str(inside), "budget", str(cfg), "--out", str(out),
+                             *SMALL], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    for _ in range(3000):
+        if inside.exists() or proc.poll() is not None:
             break
         time.sleep(0.02)
-    assert list(tmp_path.glob(".res.tmp-*")), "no temporary folder appeared"
+    assert inside.exists(), proc.stderr.read() if proc.poll() is not None else "the run never reached its files"
+    assert list(tmp_path.glob(".res.tmp-*")), "no temporary folder"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
