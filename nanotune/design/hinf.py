@@ -26,7 +26,6 @@ import importlib.util
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from nanotune.design.cascade import discretize_ss
 from nanotune.design.controller import DiscreteController
@@ -34,7 +33,7 @@ from nanotune.design.siso import siso_controller
 from nanotune.design.statefb import design_model
 from nanotune.errors import DesignError
 from nanotune.plant.reduce import balanced_truncation
-from nanotune.plant.statespace import StateSpace
+from nanotune.plant.statespace import StateSpace, balance
 
 HINF_EXTRA = 'mixsyn needs slycot: pip install "nanotune[hinf]"'
 
@@ -264,7 +263,7 @@ def synthesize(spec: MixsynDesign, plant: StateSpace, Ts: float | None = None):
             red = balanced_truncation(A, B, C, D, spec.model_order)
             A, B, C, D = red.A, red.B, red.C, red.D
     # SLICOT's synthesis is sensitive to the scaling of the states: balance them (a similarity, exact)
-    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A, sc = balance(A)
     B, C = B / sc[:, None], C * sc[None, :]
     w1, w2, w3 = spec.W1, spec.W2, spec.W3
     P = augmented_plant(slycot, A, B, C, D, (w1, w2, w3))

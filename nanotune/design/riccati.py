@@ -21,7 +21,7 @@ import scipy.linalg
 import scipy.linalg.lapack
 
 from nanotune.errors import DesignError
-from nanotune.plant.statespace import expm_balanced, modal_form, zoh_matrices
+from nanotune.plant.statespace import balance, expm_balanced, modal_form, zoh_matrices
 
 _dgesv = scipy.linalg.lapack.get_lapack_funcs("gesv", (np.zeros(1),))
 
@@ -256,7 +256,7 @@ def solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np
     DesignError
         If no method gives a solution that passes the residual and symmetry checks.
     """
-    Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab, d = balance(A)
     Bb, Qb = B / d[:, None], Q * d[:, None] * d[None, :]
     Nb = None if N is None else N * d[:, None]
     Xb, Kb, res = _solve_dare_balanced(Ab, Bb, Qb, R, Nb, what)
@@ -321,7 +321,7 @@ def stein(A: np.ndarray, E: np.ndarray) -> np.ndarray:
         d = m.scale
         Y = (m.Vinv @ (E / d[:, None] / d[None, :]) @ m.Vinv.T) / (1.0 - m.ev[:, None] * m.ev[None, :])
         return (m.V @ Y @ m.V.T).real * d[:, None] * d[None, :]
-    Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab, d = balance(A)
     Eb = E / d[:, None] / d[None, :]
     if n <= STEIN_KRONECKER_MAX:
         # vec(A X A') = (A kron A) vec(X) in row-major order

@@ -19,7 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
+
+from nanotune.plant.statespace import balance
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,6 @@ def well_conditioned(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     """
     if A.shape[0] == 0:
         return Realization(A, B, C, D, Bu, "static gain", 1.0)
-    A1, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A1, s = balance(A)
     return Realization(A1, B / s[:, None], C * s[None, :], D, Bu / s[:, None],
                        "structured, balanced by a power-of-two diagonal similarity", float(s.max() / s.min()))

@@ -15,9 +15,9 @@ similarity (powers of two). Poles and zeros are paired by frequency.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from nanotune.errors import DesignError, ModelError
+from nanotune.plant import statespace
 from nanotune.plant.statespace import StateSpace
 
 
@@ -121,7 +121,7 @@ def sections_to_ss(sections: list[tuple[np.ndarray, np.ndarray]], gain: float,
     A, B, C, D = sys
     if not balance:
         return A, B, C, D
-    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A, sc = statespace.balance(A)
     return A, B / sc[:, None], C * sc[None, :], D
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg
 
 from nanotune.errors import DesignError
+from nanotune.plant.statespace import balance
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,7 @@ def balanced_truncation(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarr
     if (np.max(np.abs(ev)) >= 1.0) if discrete else (np.max(ev.real) >= 0.0):
         raise DesignError("model.order needs an asymptotically stable plant (balanced truncation)")
     # balance the state scaling first: the Gramians of a badly scaled realisation lose digits
-    _, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    _, sc = balance(A)
     As, Bs, Cs = A / sc[:, None] * sc[None, :], B / sc[:, None], C * sc[None, :]
     if discrete:
         Wc = scipy.linalg.solve_discrete_lyapunov(As, Bs @ Bs.T)

@@ -7,6 +7,7 @@ The frequency response is evaluated for the whole frequency grid at once:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,6 +90,37 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, n
     return E[:n, :n], E[:n, n:]
 
 
+def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The balanced matrix ``Ab = D^-1 A D`` and the power-of-two diagonal ``d`` of ``D`` (LAPACK ``gebal``).
+
+    A similarity by powers of two, exact (no rounding), that brings rows and columns to comparable norms:
+    state units span many decades. The last few matrices' balancings are kept (an optimisation designs
+    from the same plant matrices at every evaluation; scipy's call costs 60 us).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Square matrix.
+
+    Returns
+    -------
+    Ab : numpy.ndarray
+        The balanced matrix (a new array).
+    d : numpy.ndarray
+        The diagonal of ``D`` (``A = D Ab D^-1``; a new array).
+    """
+    A = np.asarray(A)
+    Ab, d = _balancing(A.shape, A.dtype.str, A.tobytes())
+    return Ab.copy(order="K"), d.copy()  # LAPACK's column-major result, as scipy returns it: the same roundings after
+
+
+@functools.lru_cache(maxsize=32)
+def _balancing(shape: tuple, dtype: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    A = np.frombuffer(data, dtype=dtype).reshape(shape)
+    Ab, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return Ab, d
+
+
 def expm_balanced(M: np.ndarray) -> np.ndarray:
     """``e^M`` computed on the balanced matrix: ``M = D Mb D^-1`` (power-of-two diagonal, exact), ``e^M = D e^Mb D^-1``.
 
@@ -107,7 +139,7 @@ def expm_balanced(M: np.ndarray) -> np.ndarray:
     """
     if M.shape[0] == 0:
         return np.zeros_like(M)
-    Mb, (d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    Mb, d = balance(M)
     return scipy.linalg.expm(Mb) * d[:, None] / d[None, :]
 
 
@@ -362,7 +394,7 @@ def freqresp_matrices(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     if n == 0:
         return np.broadcast_to(D.astype(complex), (lam.size, *D.shape)).copy()
     # balance first (a diagonal similarity by powers of two): state units span many decades
-    A, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A, sc = balance(A)
     B = B / sc[:, None]
     C = C * sc[None, :]
     M = lam[:, None, None] * np.eye(n) - A[None, :, :]
@@ -448,7 +480,7 @@ def modal_form(A: np.ndarray, cond_max: float | None = None) -> Modal | None:
     """
     if A.shape[0] == 0:
         return None
-    Ab, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab, sc = balance(A)
     ev, V = np.linalg.eig(Ab)
     try:
         Vinv = np.linalg.inv(V)
