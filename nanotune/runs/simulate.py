@@ -18,10 +18,10 @@ from nanotune.runs.simulate_tracking import tracking_into
 from nanotune.simulate.engine import sim_plant
 from nanotune.simulate.noise_runs import TRANSIENT_S, simulate_controller
 
-#: controllers simulated at once, at most one more than the cores (threads: the work is in numpy's products and
-#: FFTs). On two cores, three controllers at once instead of two then the last alone: the default run on the paper
-#: config 13.4-14.2 s against 13.9-15.3 s (4 runs each, alternating), the same peak memory; --duration 1 the same
-SIMULATION_THREADS = 3
+#: controllers simulated at once (threads: the work is in numpy's products and FFTs). Three at once on two cores
+#: were no faster for the default run on the paper config (11.9-13.0 s against 11.6-12.9 s, 3 runs each,
+#: alternating) and took 2.05-2.10 GB instead of 1.42 GB
+SIMULATION_THREADS = 2
 
 #: the largest simulation state (steps x realisations x sources) held in memory, in samples
 MAX_SAMPLES = 400_000_000
@@ -90,7 +90,7 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
                                    options.realizations, V_s, report, options.oversample, sampled, options.step_window)
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    workers = max(1, min(len(jobs), SIMULATION_THREADS, cores + 1))
+    workers = max(1, min(len(jobs), SIMULATION_THREADS, cores))
     pool = ThreadPoolExecutor(workers, thread_name_prefix="nanotune-simulate")
     # the largest controller first (with the plant's states and the columns, which all share, its states
     # set the work), so that the last one to run alone is a small one; results are waited for, and
