@@ -94,8 +94,8 @@ def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The balanced matrix ``Ab = D^-1 A D`` and the power-of-two diagonal ``d`` of ``D`` (LAPACK ``gebal``).
 
     A similarity by powers of two, exact (no rounding), that brings rows and columns to comparable norms:
-    state units span many decades. The last few matrices' balancings are kept (an optimisation designs
-    from the same plant matrices at every evaluation; scipy's call costs 60 us).
+    state units span many decades. The last 32 matrices' balancings are kept: an optimisation designs
+    from the same plant matrices at every evaluation (scipy's call 17 us, the kept result 1 us).
 
     Parameters
     ----------

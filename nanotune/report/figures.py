@@ -149,16 +149,16 @@ def _plain_log_labels(fig: Figure) -> None:
 
 
 def decimate(px: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """The points of a line that its drawing needs at a resolution of one pixel column (indices, ascending).
+    """The points of a line that its drawing needs at a resolution of one column (indices, ascending).
 
-    Per pixel column (``floor(px)``) the first, the last, the lowest and the highest point, in their order
-    (the M4 reduction): the line then covers the same pixels of every column, and joins neighbouring
-    columns from the same points.
+    Per column (``floor(px)``: a pixel, or a fraction of one) the first, the last, the lowest and the
+    highest point, in their order (the M4 reduction): the line then covers the same pixels of every
+    column, and joins neighbouring columns from the same points.
 
     Parameters
     ----------
     px : numpy.ndarray
-        The points' horizontal positions in pixels, non-decreasing.
+        The points' horizontal positions in columns, non-decreasing.
     y : numpy.ndarray
         Their vertical positions (any monotonic scale of them, e.g. data or pixels).
 
