@@ -87,18 +87,19 @@ ROBUST = ("targets.modulus_margin_min=0.5", "targets.robust={samples: 8, spread:
 
 @pytest.mark.slow
 def test_an_unreachable_target_is_no_success_and_strict_exits_1(tmp_path):
-    # the acceptance case of the issue, on the default 2000-point grid: the constrained start stalls far below
-    # 3000 Hz (measured 1772 Hz), and the rms limit is not met either
-    r, out = _optimize(tmp_path, "targets.f3db_hz=3000", *ROBUST, strict=True, grid=[])
+    # unreachable by construction: the bandwidth is found on the analysis grid, which ends at Nyquist (10 kHz), and
+    # is met within 1 % of the target. (3000 Hz, the issue's case, stalls at 1758 Hz under these constraints, but
+    # a change of the roundings alone once reached it: that depends on the optimiser's path.)
+    r, out = _optimize(tmp_path, "targets.f3db_hz=20000", *ROBUST, strict=True, grid=[])
     assert r.exit_code == 1, r.output
     d = json.loads((out / "optimize.json").read_text())
     assert d["success"] is False
     f3 = {x["name"]: x for x in d["targets"]}["f3db_hz"]
     assert f3["met"] is False
-    assert f3["limit"] == 3000
+    assert f3["limit"] == 20000
     assert "UNMET target f3db_hz" in r.output
     # without --strict an unmet target is reported, not an error (three iterations leave it as unmet)
-    r, _ = _optimize(tmp_path, "targets.f3db_hz=3000", *ROBUST, name="ns", grid=[], max_iter=3)
+    r, _ = _optimize(tmp_path, "targets.f3db_hz=20000", *ROBUST, name="ns", grid=[], max_iter=3)
     assert r.exit_code == 0, r.output
     assert "UNMET target f3db_hz" in r.output
 
