@@ -137,10 +137,18 @@ def process_pool(workers: int, initializer: Callable | None = None, initargs: tu
 
 
 def kill(pool: ProcessPoolExecutor) -> None:
-    """Kill a pool's worker processes at once (a broken or interrupted pool)."""
+    """Kill a pool's worker processes at once, then wait for the pool's own threads (a broken or interrupted pool).
+
+    The wait matters at exit. On Python 3.11 the interpreter's exit hook wakes each pool's manager thread
+    without the pool's lock. A manager thread still closing its wake-up pipe after its workers died then
+    made the hook print an ``OSError`` (bad file descriptor) traceback: 4 of 30 Ctrl-C runs of ``robust``
+    under load. With its workers dead, the manager thread ends at once.
+    """
     for proc in list((getattr(pool, "_processes", None) or {}).values()):
         with contextlib.suppress(Exception):
             proc.kill()
+    with contextlib.suppress(Exception):
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def in_order(pool: ProcessPoolExecutor, fn: Callable, items: list) -> Iterator[Any]:
