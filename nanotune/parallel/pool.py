@@ -14,8 +14,7 @@ Every pool process
   a traceback at exit; ignored in the parent, as before, it was lost and the command ran on);
 - dies with its parent (Linux ``PR_SET_PDEATHSIG``): a ``kill -9`` of the command leaves no
   worker behind;
-- runs its BLAS on one thread (:func:`~nanotune.parallel.threads.pin_blas`), its garbage collector less often
-  (:func:`~nanotune.parallel.threads.collect_less`): the matrices here are small (7 to 40 states),
+- runs its BLAS on one thread (:func:`~nanotune.parallel.threads.pin_blas`): the matrices here are small (7 to 40 states),
   a second BLAS thread gains nothing and, under load, made a 16 x 16 ``expm`` up to 1000 times
   slower.
 
@@ -42,7 +41,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from nanotune.interrupts import deferred
-from nanotune.parallel.threads import THREAD_VARS, collect_less, pin_blas
+from nanotune.parallel.threads import THREAD_VARS, pin_blas
 
 _PR_SET_PDEATHSIG = 1
 
@@ -106,7 +105,6 @@ def die_with_parent() -> None:
     if os.getppid() == 1:  # the parent died before the request took effect
         os._exit(1)
     pin_blas()
-    collect_less()
 
 
 def _initializer(init: Callable | None, args: tuple) -> None:

@@ -41,8 +41,10 @@ def collect_less() -> None:
 
     A command's imports (matplotlib, scipy, pydantic) leave a few hundred thousand long-lived objects
     that every full collection walks again; numerical work makes few reference cycles. With the
-    default, a ``budget`` spent 0.19 s in the collector (0.12 s in three full collections); the
-    garbage of cycles between collections stays bounded by the threshold's 10,000 objects.
+    default, a ``budget`` spent 0.19 s in the collector (0.12 s in three full collections). For the
+    console script only, a short-lived process: in a long-lived one the figures' reference cycles
+    linger longer (90 budget figures in one process: 243 MB against 185 MB), and the pool workers
+    gained nothing from it (budget, ``optimize --starts 4 --workers 2``: the same times).
     """
     gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:])
 
