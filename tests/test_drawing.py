@@ -80,13 +80,15 @@ def test_a_dead_background_process_leaves_its_figures_to_this_one(tmp_path, with
 def test_ctrl_c_while_the_background_process_draws_kills_it(tmp_path, with_background):
     # a figure still being drawn there when this process is interrupted: the process is killed before
     # the interrupt goes on, so nothing writes into the results folder its caller then removes
+    procs = list(background.current()._processes.values())
+    assert procs
     figs = drawing.Figures()
     figs.add("tests.test_drawing:slow_figure", tmp_path / "away.png", 3.0)  # the background's (first) figure
     figs.add("tests.test_drawing:interrupted", tmp_path / "here.png")  # this process': Ctrl-C at once
     with pytest.raises(KeyboardInterrupt):
         figs.draw()
     assert background.current() is None
-    time.sleep(3.5)
+    assert not any(p.is_alive() for p in procs)  # dead when the interrupt goes on: it can write nothing later
     assert not (tmp_path / "away.png").exists()
 
 
