@@ -11,6 +11,7 @@ exit status 2, never a traceback.
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import functools
 import gc
@@ -158,6 +159,9 @@ def main() -> None:
         os.environ["MPLBACKEND"] = "Agg"
     pin_blas()  # small matrices: a second BLAS thread gains nothing and, under load, costs up to 1000x
     collect_less()
+    # at the interpreter's exit (after the results are in place), not when main returns to a caller that goes on:
+    # the final collection would walk every object of the imports again, 0.15-0.2 s of a budget's 2.2 s
+    atexit.register(gc.freeze)
     # numerical warnings are the library's business (tests treat nanotune's own as errors); a user sees results
     # or a one-line error, not warnings printed before it
     warnings.filterwarnings("ignore", category=RuntimeWarning)
@@ -176,9 +180,6 @@ def main() -> None:
     finally:
         if "nanotune.report.background" in sys.modules:
             sys.modules["nanotune.report.background"].stop()  # an error must not wait for its imports
-    # every file is written and closed (a results folder is in place): the interpreter's final collection would
-    # walk every object of the imports again, 0.15-0.2 s of a budget's 2.2 s; frozen objects are left to exit
-    gc.freeze()
     sys.exit(code if isinstance(code, int) else 0)
 
 
