@@ -31,6 +31,7 @@ from nanotune.deb.integrate import Budget, error_budget
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ConfigError, ModelError, NanotuneError
 from nanotune.kinds import build_controller, build_plant, controller_kind, noise_sources, plant_kind
+from nanotune.noise.psd import band_mask
 from nanotune.noise.sources import source_psd
 from nanotune.pipeline.aliasing import above_nyquist_budget
 from nanotune.pipeline.curves import FigureCurves, figure_curves, point_fn
@@ -275,7 +276,7 @@ def measured_system(cfg: Config, measurement=None) -> System:
                              outputs=("x [m]",))
     systems = []
     for mp in mps:
-        sel = (mp.f_hz >= f_lo * (1 - 1e-12)) & (mp.f_hz <= f_hi * (1 + 1e-12))
+        sel = band_mask(mp.f_hz, f_lo, f_hi)
         f = mp.f_hz[sel]
         if f.size < MIN_BAND_POINTS:
             raise ConfigError(f"{f.size} of its {mp.f_hz.size} points lie inside the analysis grid's limits "
