@@ -132,3 +132,28 @@ def test_welch_is_scipys_welch(size, nperseg, detrend, axis):
         ref = Pr[m] if axis == 0 else Pr[..., m]
         assert Pb.shape == ref.shape
         assert np.max(np.abs(Pb - ref), initial=0.0) <= 1e-13 * np.max(Pr)
+
+
+@pytest.mark.parametrize("detrend", ["constant", "linear"])
+def test_welch_of_mixed_columns_is_scipys_welch_of_the_mixed_record(detrend):
+    # mix: the PSD of x @ mix from the transforms of x (the record between samples kept without its sum
+    # columns); against scipy's Welch of x @ mix formed: the same to rounding (double), to float32's
+    # precision for a float32 record; with several segments, so that the mixing is per segment
+    import scipy.signal
+
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal((6000, 4)) + np.linspace(0, 3, 6000)[:, None] * np.arange(1, 5)
+    mix = np.array([[1.0, 0, 0, 1, 0, 0], [0, 1, 0, 1, 0, 0], [0, 0, 1, 0, 0, 1], [0, 0, 0, 0, 1, 1]])
+    mix[2, 0] = -0.5  # not only sums
+    _, Pr = scipy.signal.welch(x @ mix, fs=1000.0, window="hann", nperseg=1024, noverlap=512, detrend=detrend,
+                               scaling="density", axis=0)
+    f, P = welch(x, 1000.0, 1024, detrend, axis=0, mix=mix)
+    assert P.shape == (512, 6)
+    assert np.max(np.abs(P - Pr[1:])) <= 1e-13 * np.max(Pr)
+    _, P32 = welch(x.astype(np.float32), 1000.0, 1024, detrend, axis=0, mix=mix)
+    assert np.max(np.abs(P32 - Pr[1:])) <= 1e-6 * np.max(Pr)
+    fb, Pb = welch(x, 1000.0, 1024, detrend, axis=0, band_hz=(100.0, 200.0), mix=mix)
+    m = (f >= 100.0) & (f <= 200.0)
+    assert np.max(np.abs(Pb - Pr[1:][m])) <= 1e-13 * np.max(Pr)
+    with pytest.raises(ValueError, match="mix"):
+        welch(x, 1000.0, 1024, axis=0, mix=mix[:3])

@@ -151,8 +151,13 @@ def test_the_linear_path_is_the_per_sample_loop_where_nothing_saturates(name):
     assert not slow.saturated.any()
     assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
     assert np.max(np.abs(fast.u - slow.u)) <= 1e-9 * np.max(np.abs(slow.u))
-    # e_fine is stored in float32: equal to its rounding
-    assert np.max(np.abs(fast.e_fine - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
+    # e_fine is stored in float32: equal to its rounding; the linear path keeps the sources' columns only
+    # (each realisation's sum column is their sum), the exact loop every column
+    assert slow.fine_spread is None
+    assert fast.fine_spread is not None
+    assert fast.e_fine.shape[1] == 2 * len(system.sources)
+    assert slow.e_fine.shape[1] == 2 * (len(system.sources) + 1)
+    assert np.max(np.abs(fast.fine_record() - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
 
 
 def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():
@@ -166,25 +171,57 @@ def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():
     assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
 
 
-def test_ctrl_c_keeps_the_controllers_simulated_before_it(tmp_path):
+def test_a_noise_run_that_saturates_keeps_every_column_between_samples():
+    # a limit the noise reaches after some samples: the linear path hands over to the exact loop, which
+    # forms the sum columns of the record between samples so far and keeps all of them; the same record
+    # as the exact loop's throughout (float32 storage: its rounding)
+    cfg, system, plant, ctrl = paper_loop("lqg_i")
+    alias = {n.name: n.aliasing is not None for n in cfg.noise}
+    # the first source alone: the second's first samples are its largest (a shaped record's start)
+    kw = dict(sources=system.sources[:1], aliasing=alias, seed=5, realizations=2, store_u=False, oversample=4)
+    free = simulate(plant, ctrl, 6000, np.inf, **{**kw, "store_u": True})
+    V_s = 0.9 * np.max(np.abs(free.u))
+    first = int(np.argmax((np.abs(free.u) > V_s).any(axis=1)))
+    assert first > 100  # a linear stretch before it
+    fast = simulate(plant, ctrl, 6000, V_s, **kw)
+    slow = simulate(plant, ctrl, 6000, V_s, exact=True, **kw)
+    assert slow.saturated.any()
+    assert fast.saturated.any()
+    assert fast.fine_spread is None
+    assert fast.e_fine.shape == slow.e_fine.shape
+    assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
+    assert np.max(np.abs(fast.e_fine - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
+
+
+def test_ctrl_c_keeps_the_controllers_simulated_before_it(tmp_path, monkeypatch):
     # the controllers run side by side on two threads (the largest loop, cc_kf, first); a Ctrl-C (here
-    # raised by cc_kf's first progress report) is seen when its result is waited for, in the
-    # controllers' order, after lqg_i's and cc's: those two are kept, marked as interrupted
+    # raised in cc_kf's runs once lqg_i's and cc's runs have returned) stops cc_kf; lqg_i and cc, whose
+    # runs were finished, are kept with their statistics, marked as interrupted
+    import threading
+
+    import nanotune.runs.simulate as simulate_run
     from nanotune.runs.options import SimulateOptions
-    from nanotune.runs.simulate import simulate_into
 
     loaded = load_config(PAPER)
-    seen = []
+    finished = set()
+    others_done = threading.Event()
+    real = simulate_run.controller_runs
 
-    def progress(name, k, n):
-        seen.append(name)
+    def runs(system, sp, ctrl, a, name, *args):
         if name == "cc_kf":
+            if not others_done.wait(timeout=120):
+                raise RuntimeError("lqg_i and cc never finished beside cc_kf")
             raise KeyboardInterrupt
+        out = real(system, sp, ctrl, a, name, *args)
+        finished.add(name)
+        if {"lqg_i", "cc"} <= finished:
+            others_done.set()
+        return out
 
+    monkeypatch.setattr(simulate_run, "controller_runs", runs)
     opts = SimulateOptions(duration=0.05, realizations=1, oversample=1)
-    out = simulate_into(loaded, opts, tmp_path, progress=progress)
+    out = simulate_run.simulate_into(loaded, opts, tmp_path)
     assert out.status == "interrupted"
     doc = json.loads((tmp_path / "simulate.json").read_text())
     assert doc["interrupted"] is True
     assert sorted(doc["controllers"]) == ["cc", "lqg_i"]
-    assert "cc_kf" in seen

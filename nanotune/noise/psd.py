@@ -91,13 +91,20 @@ class PsdModel:
         return out
 
 
+def _add_power(P: np.ndarray, F: np.ndarray) -> None:
+    """``P += |F|^2``, summed in double from ``F``'s interleaved real and imaginary parts without temporaries."""
+    v = F.view(F.real.dtype).reshape(F.shape[0], F.shape[1], 2)
+    P += np.einsum("ijk,ijk->ij", v, v, dtype=float)
+
+
 def band_mask(f_hz: np.ndarray, f1: float, f2: float) -> np.ndarray:
     """Boolean mask of the grid points inside ``[f1, f2]`` (Hz), its edges included to 1e-12 relative."""
     return (f_hz >= f1 * (1 - 1e-12)) & (f_hz <= f2 * (1 + 1e-12))
 
 
 def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "constant",
-          axis: int = -1, band_hz: tuple[float, float] | None = None) -> tuple[np.ndarray, ...]:
+          axis: int = -1, band_hz: tuple[float, float] | None = None,
+          mix: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """One-sided Welch PSD of a record, Hann window, 50 % overlap, density scaling.
 
     ``scaling="density"`` divides by the window's noise-power bandwidth, so
@@ -125,6 +132,10 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
         ``(f1, f2)`` in Hz: only the frequencies in ``[f1, f2]`` (as
         :func:`band_mask` takes them) and their PSD are kept (a long record's
         band rms without the powers of every line).
+    mix : numpy.ndarray, optional
+        ``(C, D)``: the PSD of the records ``x @ mix`` (a 2-D ``x``, ``axis=0``) without forming them:
+        the detrending, the window and the transform are linear, so each segment's transforms of
+        ``x`` are combined by ``mix`` (in ``x``'s precision) before their powers are taken.
 
     Returns
     -------
@@ -136,8 +147,10 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     x = np.asarray(x)
     if x.dtype != np.float32:
         x = x.astype(float, copy=False)
+    if mix is not None and (x.ndim != 2 or axis not in (0, -2) or mix.shape[0] != x.shape[1]):
+        raise ValueError(f"mix {np.shape(mix)} needs a 2-D record with its columns as rows, time on axis 0")
     X = np.moveaxis(x, axis, 0)
-    shape = X.shape[1:]
+    shape = X.shape[1:] if mix is None else (mix.shape[1],)
     X = X.reshape(X.shape[0], -1)
     size = X.shape[0]
     n = min(nperseg or max(16, size // 8), size)
@@ -149,15 +162,18 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     if band_hz is not None:
         idx = idx[band_mask(idx * fs / n, *band_hz)]
     lo, hi = (int(idx[0]), int(idx[-1]) + 1) if idx.size else (1, 1)
-    P = np.zeros((hi - lo, X.shape[1]))
+    C = X.shape[1]
+    P = np.zeros((hi - lo, C if mix is None else mix.shape[1]))
     block = max(1, int(2 ** 24 // max(n, 1)))  # columns per transform: about 128 MB of spectra
-    buf = np.empty((n, min(block, X.shape[1])), dtype=X.dtype)  # one segment's block, reused
+    buf = np.empty((n, min(block, C)), dtype=X.dtype)  # one segment's block, reused
+    cdt = np.result_type(X.dtype, np.complex64)
+    F_all = np.empty((hi - lo, C), dtype=cdt) if mix is not None else None  # a segment's lines, to mix
     # each segment's column means in one pass over all columns (a block's columns are strided)
     means = [X[k:k + n].mean(axis=0, dtype=float) for k in starts]
-    for c0 in range(0, X.shape[1], block):
-        cols = slice(c0, min(c0 + block, X.shape[1]))
-        b = buf[:, :cols.stop - c0]
-        for k, mean_all in zip(starts, means, strict=True):
+    for k, mean_all in zip(starts, means, strict=True):
+        for c0 in range(0, C, block):
+            cols = slice(c0, min(c0 + block, C))
+            b = buf[:, :cols.stop - c0]
             seg = X[k:k + n, cols]
             mean = mean_all[cols]
             if t is not None:  # the least-squares line through the segment
@@ -166,10 +182,13 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
             else:
                 np.subtract(seg, mean.astype(X.dtype)[None, :], out=b)
             b *= w[:, None]
-            F = np.ascontiguousarray(scipy.fft.rfft(b, axis=0)[lo:hi])
-            # |F|^2 summed in double from the interleaved real and imaginary parts, without temporaries
-            v = F.view(X.dtype).reshape(F.shape[0], F.shape[1], 2)
-            P[:, cols] += np.einsum("ijk,ijk->ij", v, v, dtype=float)
+            F = scipy.fft.rfft(b, axis=0)[lo:hi]
+            if F_all is None:
+                _add_power(P[:, cols], np.ascontiguousarray(F))
+            else:
+                F_all[:, cols] = F
+        if F_all is not None:
+            _add_power(P, F_all @ mix.astype(cdt))
     P *= 1.0 / (fs * float(np.sum(w.astype(float) ** 2)) * len(starts))
     P[:max(0, min(hi, n - n // 2) - lo)] *= 2.0  # one-sided: every line but DC and (even n) Nyquist twice
     f = np.arange(lo, hi) * fs / n

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from pathlib import Path
 
 from nanotune.errors import ConfigError
@@ -16,7 +16,7 @@ from nanotune.runs.common import Outcome, Progress, SimulateData, select_control
 from nanotune.runs.options import SimulateOptions
 from nanotune.runs.simulate_tracking import tracking_into
 from nanotune.simulate.engine import sim_plant
-from nanotune.simulate.noise_runs import TRANSIENT_S, simulate_controller
+from nanotune.simulate.noise_runs import TRANSIENT_S, controller_runs, controller_statistics
 
 #: controllers simulated at once (threads: the work is in numpy's products and FFTs). Three at once on two cores
 #: were no faster for the default run on the paper config (11.9-13.0 s against 11.6-12.9 s, 3 runs each,
@@ -72,13 +72,18 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
                            progress: Progress | None) -> tuple[dict, bool]:
     """Simulate the controllers on up to :data:`SIMULATION_THREADS` threads (the products and FFTs release the GIL).
 
+    Each controller is two tasks: its runs (the engine), then their statistics (the Welch PSDs). A
+    finished run's statistics go before the next controller's runs, so that the threads stay evenly
+    loaded to the end (three controllers on two threads: the last one's runs beside the others'
+    statistics) and an engine, which holds the GIL between its numpy calls, mostly runs beside FFTs.
+
     Returns the finished simulations in the controllers' order and whether Ctrl-C stopped the rest; a
-    Ctrl-C before any finished is raised again.
+    Ctrl-C before any finished is raised again. Runs finished when Ctrl-C came get their statistics.
     """
     stop = threading.Event()
     lock = threading.Lock()
 
-    def one(name, ctrl, a, sampled):
+    def runs_of(name, ctrl, a, sampled):
         def report(k, n):
             if stop.is_set():
                 raise _Stopped
@@ -86,32 +91,78 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
                 with lock:
                     progress(name, k, n)
 
-        return simulate_controller(system, sp, ctrl, a, name, options.duration, options.step_m, options.seed,
-                                   options.realizations, V_s, report, options.oversample, sampled, options.step_window)
+        return controller_runs(system, sp, ctrl, a, name, options.duration, options.step_m, options.seed,
+                               options.realizations, V_s, report, options.oversample, sampled, options.step_window)
+
+    def statistics(runs):
+        return controller_statistics(system, runs, options.realizations, options.oversample, options.step_m)
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     workers = max(1, min(len(jobs), SIMULATION_THREADS, cores))
     pool = ThreadPoolExecutor(workers, thread_name_prefix="nanotune-simulate")
     # the largest controller first (with the plant's states and the columns, which all share, its states
-    # set the work), so that the last one to run alone is a small one; results are waited for, and
-    # kept, in the controllers' order
-    order = sorted(jobs, key=lambda job: -job[1].n)
-    submitted = {job[0]: pool.submit(one, *job) for job in order}
-    futures = {job[0]: submitted[job[0]] for job in jobs}
-    done: dict = {}
+    # set the work), so that the last one to run alone is a small one
+    tasks = _Tasks(pool, workers, runs_of, statistics, sorted(jobs, key=lambda job: -job[1].n))
     try:
-        for name, fut in futures.items():
-            done[name] = fut.result()
+        tasks.run()
     except KeyboardInterrupt:
         stop.set()
         pool.shutdown(wait=True, cancel_futures=True)
-        finished = {n: f.result() for n, f in futures.items() if f.done() and not f.cancelled() and f.exception() is None}
-        if not finished:
+        done = tasks.salvage()
+        if not done:
             raise
-        return finished, True
+        return {job[0]: done[job[0]] for job in jobs if job[0] in done}, True
     finally:
+        stop.set()
         pool.shutdown(wait=True, cancel_futures=True)
-    return done, False
+    return {job[0]: tasks.done[job[0]] for job in jobs}, False
+
+
+class _Tasks:
+    """The controllers' runs and statistics on a pool: a finished run's statistics before the next runs."""
+
+    def __init__(self, pool, workers: int, runs_of, statistics, waiting: list):
+        self.pool, self.workers, self.runs_of, self.statistics = pool, workers, runs_of, statistics
+        self.waiting = list(waiting)
+        self.ready: list = []  # finished runs whose statistics are still to be computed
+        self.running: dict = {}  # future -> (kind, controller)
+        self.records: dict = {}
+        self.done: dict = {}
+
+    def _fill(self) -> None:
+        while len(self.running) < self.workers and (self.ready or self.waiting):
+            if self.ready:
+                runs = self.ready.pop(0)
+                self.running[self.pool.submit(self.statistics, runs)] = ("statistics", runs.name)
+            else:
+                job = self.waiting.pop(0)
+                self.running[self.pool.submit(self.runs_of, *job)] = ("runs", job[0])
+
+    def _keep(self, kind: str, name: str, result) -> None:
+        if kind == "runs":
+            self.records[name] = result
+            self.ready.append(result)
+        else:
+            self.done[name] = result
+
+    def run(self) -> None:
+        """Run every task; a task's exception (or Ctrl-C while waiting) is raised."""
+        self._fill()
+        while self.running:
+            finished, _ = wait(self.running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                self._keep(*self.running.pop(fut), fut.result())
+            self._fill()
+
+    def salvage(self) -> dict:
+        """After the pool stopped: the finished simulations, with the statistics of runs that had finished."""
+        for fut, (kind, name) in self.running.items():
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
+                self._keep(kind, name, fut.result())
+        for name, runs in self.records.items():
+            if name not in self.done:
+                self.done[name] = self.statistics(runs)
+        return self.done
 
 
 def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:

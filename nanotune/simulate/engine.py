@@ -216,16 +216,18 @@ def _generators(plant: SimPlant, ctrl: DiscreteController, sources: tuple, R: in
     return list(groups.values())
 
 
-def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: int) -> tuple[list, np.ndarray | None]:
+def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: int,
+                 fine_index: dict | None = None) -> tuple[list, np.ndarray | None]:
     """The inputs of samples ``k0 ... k1 - 1`` as low-rank terms, and the intra-sample position noise.
 
     A term ``(columns, U, B)`` adds ``B @ U[r, i]`` to the state increment of sample ``k0 + i`` of the
     columns ``columns[r]`` (``U``: ``(R, k1 - k0, q)``, ``B``: ``(n + nc, q)``): a source enters through
-    a few fixed directions (``B``), drawn per sample (``U``).
+    a few fixed directions (``B``), drawn per sample (``U``). The intra-sample noise ``(k1 - k0, K, C)``
+    is that of every column, or with ``fine_index`` (column -> place) of those columns only.
     """
     L = k1 - k0
     terms = []
-    P_in = np.zeros((L, K, ncol)) if K > 1 else None
+    P_in = np.zeros((L, K, ncol if fine_index is None else len(fine_index))) if K > 1 else None
     for kind, mat, cols, data in groups:
         if kind == "fine":
             full, partial = mat
@@ -236,7 +238,10 @@ def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: 
             part = np.einsum("rtim,jim->rtj", xi, partial)
             for r, cc in enumerate(cols):
                 for c in cc:
-                    P_in[:, :, c] += part[r]
+                    if fine_index is None:
+                        P_in[:, :, c] += part[r]
+                    elif c in fine_index:
+                        P_in[:, :, fine_index[c]] += part[r]
         elif kind == "cont":
             B = np.zeros((n + nc, mat.shape[1]))
             B[:n] = mat
@@ -281,7 +286,11 @@ class SimRun:
         Whether each column hit ``+-V_s``.
     e_fine : numpy.ndarray or None
         With oversampling ``K``: the position error at ``K`` instants per sample period
-        (``t_k + j Ts/K``), shape ``(K steps, S)``, m.
+        (``t_k + j Ts/K``), shape ``(K steps, S)``, m; with ``fine_spread`` the sources' columns only.
+    fine_spread : numpy.ndarray or None
+        Set when the loop stayed linear: ``e_fine`` then holds each realisation's source columns only
+        (their sum column is their sum) and every column's record is ``e_fine @ fine_spread``
+        (:meth:`fine_record`).
     """
 
     t: np.ndarray
@@ -289,6 +298,13 @@ class SimRun:
     u: np.ndarray
     saturated: np.ndarray
     e_fine: np.ndarray | None = None
+    fine_spread: np.ndarray | None = None
+
+    def fine_record(self) -> np.ndarray | None:
+        """The position error between samples of every column, shape ``(K steps, S)``, m (``None``: not oversampled)."""
+        if self.e_fine is None or self.fine_spread is None:
+            return self.e_fine
+        return self.e_fine @ self.fine_spread.astype(self.e_fine.dtype)
 
 
 def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, ref: np.ndarray | None = None,
@@ -364,7 +380,6 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     de = np.zeros((steps, ncol))
     du += (ctrl.Dr[0, 0] * r)[:, None]
     gens = _generators(plant, ctrl, sources, R, steps, aliasing, rng, fine, K, du, de)
-    e_fine = np.empty((steps * K, ncol), dtype=np.float32) if K > 1 else None
     S = np.zeros((n + nc, ncol))
     e = np.empty((steps, ncol))
     u_out = np.empty((steps if store_u else 1, ncol))
@@ -374,34 +389,47 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     Acl = M + np.outer(bu, cu)  # the loop while nothing saturates
     linear = not exact and bool(np.all(np.isfinite(Acl)))
     everything = tuple(range(ncol))
-    # the rows the linear path reads: the control value, the error and, oversampled, the position between samples
-    rows = np.vstack([cu, ce] + ([np.hstack([fine.PX, np.zeros((K, nc))])] if K > 1 else []))
+    # the rows the linear path reads, of the states and of the sample's direct terms [du; de; de of the next
+    # sample] (the last two with an output disturbance only): the control value, the error and, oversampled,
+    # the position between samples (the held u = cu S + du, the direct error interpolated linearly)
+    direct = bool(np.any(de))
+    rows = _output_rows(cu, ce, n, fine, direct)
     own, spread = _own_columns(ncol, per if sources and not np.any(r) else 0)
     pos = {c: i for i, c in enumerate(own)}  # a column's place among those the linear path runs
+    spreads = len(own) < ncol
+    # while the loop is linear the record between samples keeps the columns the linear path runs (a sum
+    # column is the sum of its sources there); the first saturated sample forms the sums and keeps all
+    sums = K > 1 and linear and spreads
+    e_fine = np.empty((steps * K, len(own) if sums else ncol), dtype=np.float32) if K > 1 else None
     work: dict = {}
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
-        terms, P_in = _chunk_terms(gens, k0, k1, n, nc, ncol, K)
+        terms, P_in = _chunk_terms(gens, k0, k1, n, nc, ncol, K, pos if sums else None)
         if np.any(r[k0:k1]):
             terms.append(([everything], r[None, k0:k1, None], br[:, None]))
         start = 0
         if linear:  # linear until the first saturated sample: the chunk's states first, its outputs at once
             mine = [([tuple(pos[c] for c in cc if c in pos) for cc in cols], U, B) for cols, U, B in terms]
-            X = _linear_states(Acl, S[:, own], mine, bu, du[k0:k1, own], work)
-            Y = (rows @ X[:-1]).transpose(1, 0, 2) @ spread  # (rows, L, columns)
-            uk = Y[0] + du[k0:k1]
+            X = _linear_states(Acl, S[:, own], mine, bu, du[k0:k1, own], work,
+                               _direct_terms(du, de, k0, k1, own, direct))
+            Y = rows @ X[:-1]  # (L, rows, the columns run)
+            ue = Y[:, :2] @ spread if spreads else Y[:, :2]  # (L, 2, columns)
+            uk = ue[:, 0]
             over = np.abs(uk) > V_s
             start = int(np.argmax(over.any(axis=1))) if over.any() else k1 - k0
             ks = slice(k0, k0 + start)
-            e[ks] = Y[1, :start] + de[ks]
+            e[ks] = ue[:start, 1]
             if start:
                 u_out[ks if store_u else slice(0, 1)] = uk[:start] if store_u else uk[start - 1:start]
-            if K > 1:
-                _between_samples(fine, Y[2:, :start], uk[:start], de, k0, P_in[:start],
-                                 e_fine[k0 * K:(k0 + start) * K])
-            S = X[start] @ spread
+            if K > 1:  # the position between samples: the rows' response and the intra-sample noise
+                np.add(Y[:start, 2:], P_in[:start], out=e_fine[k0 * K:(k0 + start) * K].reshape(start, K, -1))
+            S = X[start, :n + nc] @ spread
             if start < k1 - k0:
                 linear = False  # saturated: the exact loop from this sample on
+                if sums:  # every column's record from here on
+                    e_fine = _with_sums(e_fine, spread, (k0 + start) * K)
+                    P_in = P_in @ spread
+                    sums = False
         W = _increments(terms, k1 - k0, n + nc, ncol) if start < k1 - k0 else None
         for i in range(start, k1 - k0):
             k = k0 + i
@@ -411,7 +439,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 sat |= ua != u
             e[k] = ce @ S + de[k]
             if K > 1:
-                _between_samples(fine, (fine.PX @ S[:n])[:, None, :], ua[None, :], de, k, P_in[i:i + 1],
+                _between_samples(fine, (fine.PX @ S[:n])[None], ua[None, :], de, k, P_in[i:i + 1],
                                  e_fine[k * K:(k + 1) * K])
             u_out[k if store_u else 0] = ua
             S = M @ S + bu[:, None] * ua[None, :] + W[i].T
@@ -419,7 +447,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 S += bw[:, None] * (ua - u)[None, :]
         if progress is not None:
             progress(k1)
-    return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine)
+    return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine, spread if sums else None)
 
 
 def _own_columns(ncol: int, per: int) -> tuple[list, np.ndarray]:
@@ -438,51 +466,95 @@ def _own_columns(ncol: int, per: int) -> tuple[list, np.ndarray]:
 
 
 def _linear_states(A: np.ndarray, S0: np.ndarray, terms: list, bu: np.ndarray, du: np.ndarray,
-                   work: dict) -> np.ndarray:
-    """States ``S_0 ... S_L`` (``(L + 1, N, C)``) of ``S_{k+1} = A S_k + g_k`` from ``S0`` (``(N, C)``).
+                   work: dict, extra: np.ndarray) -> np.ndarray:
+    """States ``S_0 ... S_L`` of ``S_{k+1} = A S_k + g_k`` from ``S0`` (``(N, C)``), each with extra rows below.
 
     The per-sample loop's own arithmetic while nothing saturates (``A``: the closed loop), two numpy
     calls per sample over every column at once. ``g_k`` is ``bu du[k]`` (``du``: ``(L, C)``) plus the
-    terms of :func:`_chunk_terms` (``B @ U[r, k]`` into the columns ``columns[r]``). ``work`` keeps the
-    work arrays from one chunk to the next: the result is one of them, valid until the next call.
+    terms of :func:`_chunk_terms` (``B @ U[r, k]`` into the columns ``columns[r]``). Returns
+    ``(L + 1, N + E, C)``: sample ``k``'s states, then its ``extra[k]`` (``(L, E, C)``; the last
+    sample's are not set), so that one product forms any outputs. ``work`` keeps the work arrays from
+    one chunk to the next: the result is one of them, valid until the next call.
     """
     L, C = du.shape
     N = A.shape[0]
-    if work.get("g") is None or work["g"].shape[0] < L:
-        work["g"], work["x"] = np.empty((L, C, N)), np.empty((L + 1, N, C))
+    E = extra.shape[1]
+    if work.get("g") is None or work["g"].shape[0] < L or work["x"].shape[1] != N + E:
+        work["g"], work["x"] = np.empty((L, C, N)), np.empty((L + 1, N + E, C))
     g = work["g"][:L]
     np.multiply(du[:, :, None], bu[None, None, :], out=g)
     _increments(terms, L, N, C, out=g)
     X = work["x"][:L + 1]
-    X[0] = S0
+    X[:L, N:] = extra
+    X[0, :N] = S0
     gk = g.transpose(0, 2, 1)
     for k in range(L):
-        np.matmul(A, X[k], out=X[k + 1])
-        X[k + 1] += gk[k]
+        x = X[k + 1, :N]
+        np.matmul(A, X[k, :N], out=x)
+        x += gk[k]
     return X
+
+
+def _output_rows(cu: np.ndarray, ce: np.ndarray, n: int, fine: _Fine | None, direct: bool) -> np.ndarray:
+    """The linear path's output rows over ``[S; du]`` (``direct``: ``[S; du; de; de of the next sample]``).
+
+    The control value ``cu S + du``, the error ``ce S (+ de)`` and, with ``fine``, the position at the
+    ``K`` instants of the sample period: the states' response, the held control value's and the direct
+    error interpolated linearly between samples.
+    """
+    N = cu.size
+    K = fine.frac.size if fine is not None else 0
+    rows = np.zeros((2 + K, N + (3 if direct else 1)))
+    rows[0, :N], rows[0, N] = cu, 1.0
+    rows[1, :N] = ce
+    if direct:
+        rows[1, N + 1] = 1.0
+    if fine is not None:
+        rows[2:, :n] = fine.PX
+        rows[2:, :N] += np.outer(fine.GX, cu)
+        rows[2:, N] = fine.GX
+        if direct:
+            rows[2:, N + 1], rows[2:, N + 2] = 1 - fine.frac, fine.frac
+    return rows
+
+
+def _direct_terms(du: np.ndarray, de: np.ndarray, k0: int, k1: int, cols: list, direct: bool) -> np.ndarray:
+    """``(k1 - k0, E, C)``: per sample ``du``, with ``direct`` also ``de`` and the next sample's ``de`` (the last: its own)."""
+    parts = [du[k0:k1, cols]]
+    if direct:
+        nxt = de[k0 + 1:k1 + 1, cols]
+        if nxt.shape[0] < k1 - k0:
+            nxt = np.vstack([nxt, de[-1:, cols]])
+        parts += [de[k0:k1, cols], nxt]
+    return np.stack(parts, axis=1)
 
 
 def _between_samples(fine: _Fine, X: np.ndarray, ua: np.ndarray, de: np.ndarray, k0: int,
                      P_in: np.ndarray, out: np.ndarray) -> None:
     """Write the position error at the ``K`` instants of samples ``k0 ... k0 + T - 1`` to ``out`` (``(T K, C)``).
 
-    ``X``: ``(K, T, C)`` the free response of the states at those instants; ``ua``: ``(T, C)`` the held
+    ``X``: ``(T, K, C)`` the free response of the states at those instants; ``ua``: ``(T, C)`` the held
     control values; the error's direct terms (an output disturbance) are interpolated linearly between
     samples; ``P_in``: ``(T, K, C)`` the intra-sample input noise (summed into in place).
     """
     T, C = ua.shape
+    K = fine.frac.size
     ef = P_in
-    ef += X.transpose(1, 0, 2)
+    ef += fine.GX[None, :, None] * ua[:, None, :]
     d0 = de[k0:k0 + T]
     d1 = de[min(k0 + 1, de.shape[0] - 1):k0 + T + 1]
     if d1.shape[0] < T:  # the last sample: its successor is itself
         d1 = np.vstack([d1, de[-1:]])
-    direct = bool(np.any(d0) or np.any(d1))
-    for j, (g, a) in enumerate(zip(fine.GX, fine.frac, strict=True)):
-        ef[:, j] += g * ua
-        if direct:
-            ef[:, j] += d0 + a * (d1 - d0)
-    out.reshape(T, fine.frac.size, C)[...] = ef
+    if np.any(d0) or np.any(d1):
+        ef += d0[:, None, :] + fine.frac[None, :, None] * (d1 - d0)[:, None, :]
+    np.add(X, ef, out=out.reshape(T, K, C))
+
+
+def _with_sums(e_fine: np.ndarray, spread: np.ndarray, m: int) -> np.ndarray:
+    """The record between samples of every column from that of the sources' columns, its first ``m`` rows formed."""
+    full = np.empty((e_fine.shape[0], spread.shape[1]), dtype=e_fine.dtype)
+    np.matmul(e_fine[:m], spread.astype(e_fine.dtype), out=full[:m])
+    return full
 
 
 @dataclass(frozen=True)

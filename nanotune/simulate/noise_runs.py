@@ -90,11 +90,15 @@ class ControllerSimulation:
 
 
 def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: float, f1: float, f2: float,
-                    band_only: bool = False):
-    """Rms, its relative uncertainty and the mean PSD per source (``band_only``: the PSD inside the band only)."""
+                    band_only: bool = False, mix: np.ndarray | None = None):
+    """Rms, its relative uncertainty and the mean PSD per source (``band_only``: the PSD inside the band only).
+
+    ``mix``: the columns are those of ``e @ mix`` (a record kept without its sum columns, see
+    :attr:`nanotune.simulate.engine.SimRun.fine_spread`).
+    """
     per = len(names)
     sim_rms, unc, psd = {}, {}, {}
-    f, P_all = welch_psd(e, fs, f1, (f1, f2) if band_only else None)  # every column in one call
+    f, P_all = welch_psd(e, fs, f1, (f1, f2) if band_only else None, mix)  # every column in one call
     for j, nm in enumerate(names):
         Ps, ms = [], []
         for rr in range(realizations):
@@ -107,9 +111,37 @@ def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: floa
         if realizations > 1:
             unc[nm] = float(0.5 * np.std(ms, ddof=1) / np.mean(ms) / np.sqrt(realizations)) if np.mean(ms) else 0.0
         else:
-            unc[nm] = rms_uncertainty(e[:, j].astype(float))
+            unc[nm] = rms_uncertainty((e[:, j] if mix is None else e @ mix[:, j].astype(e.dtype)).astype(float))
         psd[nm] = (f, P)
     return sim_rms, unc, psd
+
+
+@dataclass(frozen=True)
+class ControllerRuns:
+    """One controller's step run and noise run, before their statistics (:func:`controller_statistics`).
+
+    Attributes
+    ----------
+    name : str
+        Controller name.
+    step : SimRun
+        The step run.
+    t_step : float
+        Time of the step in s.
+    noise : SimRun
+        The noise run, its first ``TRANSIENT_S`` included.
+    analysis : Analysis
+        The frequency-domain analysis of the controller.
+    sampled_budget : dict or None
+        The sampled budget per source, m (``None``: ``analysis``'s own).
+    """
+
+    name: str
+    step: SimRun
+    t_step: float
+    noise: SimRun
+    analysis: object
+    sampled_budget: dict | None
 
 
 def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
@@ -153,6 +185,21 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
     ControllerSimulation
         Figures, simulated and predicted rms.
     """
+    runs = controller_runs(system, plant, ctrl, analysis, name, duration, step_m, seed, realizations, V_s, progress,
+                           oversample, sampled_budget, window_s)
+    return controller_statistics(system, runs, realizations, oversample, step_m)
+
+
+def controller_runs(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
+                    seed: int, realizations: int, V_s: float, progress=None, oversample: int = 1,
+                    sampled_budget: dict | None = None, window_s: float | None = None) -> ControllerRuns:
+    """The step run and the noise run of :func:`simulate_controller` (the same parameters), without their statistics.
+
+    Returns
+    -------
+    ControllerRuns
+        The two runs.
+    """
     Ts = system.Ts
     alias = {n.name: n.aliasing is not None for n in system.config.noise}
     k_tr = int(round(TRANSIENT_S / Ts))
@@ -169,6 +216,34 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
     nz = simulate(plant, ctrl, K, V_s, sources=system.sources, aliasing=alias, seed=seed,
                   progress=(lambda k: progress(K_step + k, K + K_step)) if progress else None,
                   realizations=realizations, store_u=False, oversample=oversample)
+    return ControllerRuns(name, st, k_step * Ts, nz, analysis, sampled_budget)
+
+
+def controller_statistics(system, runs: ControllerRuns, realizations: int, oversample: int,
+                          step_m: float) -> ControllerSimulation:
+    """The figures, PSDs and rms of :func:`controller_runs`' runs against the budgets.
+
+    Parameters
+    ----------
+    system : System
+        The analysed system (sources, band, sample time).
+    runs : ControllerRuns
+        The runs.
+    realizations : int
+        Noise realisations in the noise run.
+    oversample : int
+        Its instants per sample period (1: none).
+    step_m : float
+        The reference step in m.
+
+    Returns
+    -------
+    ControllerSimulation
+        Figures, simulated and predicted rms.
+    """
+    Ts = system.Ts
+    k_tr = int(round(TRANSIENT_S / Ts))
+    st, nz, analysis = runs.step, runs.noise, runs.analysis
     e = nz.e[k_tr:]
     names = [s.name for s in system.sources] + ["total"]
     sim_rms, unc, psd = _rms_per_source(e, names, realizations, 1 / Ts, system.f1_hz, system.f2_hz)
@@ -177,9 +252,9 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
         ef = nz.e_fine[k_tr * oversample:]  # float32: welch transforms it in its own precision
         # its PSD is not kept: the band's lines only (of 2M-point records, an eighth of them at 8-fold)
         sim_c, unc_c, _ = _rms_per_source(ef, names, realizations, oversample / Ts, system.f1_hz, system.f2_hz,
-                                          band_only=True)
+                                          band_only=True, mix=nz.fine_spread)
         deb_c = dict(analysis.budget.rms_m)
-    fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], k_step * Ts, step_m)
-    deb = dict(sampled_budget) if sampled_budget is not None else dict(analysis.budget.rms_m)
-    return ControllerSimulation(name, st, k_step * Ts, fig, e[:, len(names) - 1], psd, sim_rms, deb, unc,
+    fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], runs.t_step, step_m)
+    deb = dict(runs.sampled_budget) if runs.sampled_budget is not None else dict(analysis.budget.rms_m)
+    return ControllerSimulation(runs.name, st, runs.t_step, fig, e[:, len(names) - 1], psd, sim_rms, deb, unc,
                                 bool(st.saturated.any()), bool(nz.saturated.any()), analysis, sim_c, deb_c, unc_c)

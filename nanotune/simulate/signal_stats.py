@@ -57,8 +57,8 @@ def step_figures(t: np.ndarray, x: np.ndarray, u: np.ndarray, t_step: float, ste
             "settling_time_s": settle, "u_peak_v": float(np.max(np.abs(u)))}
 
 
-def welch_psd(e: np.ndarray, fs: float, f1: float, band_hz: tuple[float, float] | None = None
-              ) -> tuple[np.ndarray, np.ndarray]:
+def welch_psd(e: np.ndarray, fs: float, f1: float, band_hz: tuple[float, float] | None = None,
+              mix: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Welch PSD (m^2/Hz) of a record, resolving ``f1/4``.
 
     Parameters
@@ -71,6 +71,8 @@ def welch_psd(e: np.ndarray, fs: float, f1: float, band_hz: tuple[float, float] 
         Lowest frequency of interest in Hz.
     band_hz : tuple of float, optional
         ``(f1, f2)`` in Hz: the PSD inside it only (see :func:`nanotune.noise.psd.welch`).
+    mix : numpy.ndarray, optional
+        The PSD of the records ``e @ mix`` (see :func:`nanotune.noise.psd.welch`).
 
     Returns
     -------
@@ -79,7 +81,7 @@ def welch_psd(e: np.ndarray, fs: float, f1: float, band_hz: tuple[float, float] 
     """
     size = e.shape[0]
     nper = int(min(size, 2 ** int(np.ceil(np.log2(4 * fs / f1)))))
-    return welch(e, fs, nper, axis=0, band_hz=band_hz)
+    return welch(e, fs, nper, axis=0, band_hz=band_hz, mix=mix)
 
 
 def band_rms(f: np.ndarray, P: np.ndarray, f1: float, f2: float) -> float:
