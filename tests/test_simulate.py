@@ -1,6 +1,9 @@
 """`nanotune simulate`: the time-domain loop against the budget and against exact variances."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -225,3 +228,31 @@ def test_ctrl_c_keeps_the_controllers_simulated_before_it(tmp_path, monkeypatch)
     doc = json.loads((tmp_path / "simulate.json").read_text())
     assert doc["interrupted"] is True
     assert sorted(doc["controllers"]) == ["cc", "lqg_i"]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_the_console_scripts_allocator_keeps_freed_memory_for_the_next_arrays():
+    # a simulation's per-chunk arrays (a few MB each) allocated, touched and freed again and again: with
+    # keep_freed_memory the pages of the first round serve the later ones (few page faults), without it
+    # glibc gave the heap's free top back and each round faulted its pages in again
+    code = """
+import resource, sys
+import numpy as np
+from nanotune.parallel.threads import keep_freed_memory
+if sys.argv[1] == "keep":
+    keep_freed_memory()
+def round_():
+    a = np.ones(400_000); b = np.ones(500_000); c = np.ones(450_000)
+    del b; d = np.ones(520_000); del a, c, d
+for _ in range(3):
+    round_()
+f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(20):
+    round_()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
+"""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    faults = {m: int(subprocess.run([sys.executable, "-c", code, m], capture_output=True, text=True, check=True,
+                                    env=env).stdout) for m in ("keep", "default")}
+    pages = 20 * (400_000 + 500_000 + 450_000 + 520_000) * 8 // 4096  # the pages the 20 rounds touch
+    assert faults["keep"] < 0.02 * pages, faults

@@ -27,7 +27,7 @@ from nanotune import __version__
 from nanotune.cli.console import console, err_console
 from nanotune.cli.display import RichProgress
 from nanotune.errors import ConfigError, NanotuneError
-from nanotune.parallel.threads import collect_less, pin_blas
+from nanotune.parallel.threads import collect_less, keep_freed_memory, pin_blas
 
 EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
 
@@ -159,6 +159,7 @@ def main() -> None:
         os.environ["MPLBACKEND"] = "Agg"
     pin_blas()  # small matrices: a second BLAS thread gains nothing and, under load, costs up to 1000x
     collect_less()
+    keep_freed_memory()  # arrays of a few MB freed and allocated again: the same pages, not fresh ones each time
     # at the interpreter's exit (after the results are in place), not when main returns to a caller that goes on:
     # the final collection would walk every object of the imports again, 0.15-0.2 s of a budget's 2.2 s
     atexit.register(gc.freeze)

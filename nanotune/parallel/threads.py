@@ -1,8 +1,9 @@
-"""A process' settings for nanotune's work: one BLAS thread, the garbage collector run less often.
+"""A process' settings for nanotune's work: one BLAS thread, the garbage collector run less often, freed memory kept.
 
 The matrices here are small (7 to 40 states): a second BLAS thread gains nothing on them and, under
 load, made a 16 x 16 ``expm`` up to 1000 times slower. Light on purpose (standard library only):
-the console script calls :func:`pin_blas` and :func:`collect_less` before it imports anything numerical.
+the console script calls :func:`pin_blas`, :func:`collect_less` and :func:`keep_freed_memory` before it
+imports anything numerical.
 """
 
 from __future__ import annotations
@@ -49,4 +50,41 @@ def collect_less() -> None:
     gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:])
 
 
-__all__ = ["GC_THRESHOLD", "THREAD_VARS", "collect_less", "pin_blas"]
+#: glibc's allocator: blocks up to this size (bytes) come from the heap, larger ones are mapped (its default
+#: starts at 128 KB and rises with the blocks freed, up to 32 MB, its maximum)
+MMAP_THRESHOLD = 32 * 2**20
+#: free memory at the top of a heap is given back to the system above this (bytes; glibc's default: 128 KB,
+#: rising with the mapping threshold)
+TRIM_THRESHOLD = 2**30
+#: the environment variables by which a user sets glibc's thresholds (then kept)
+MALLOC_VARS = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (malloc.h)
+
+
+def keep_freed_memory() -> None:
+    """Let glibc's allocator keep freed memory for the next arrays instead of giving it back at once.
+
+    A simulation allocates and frees arrays of a few MB per chunk of samples (2,048 samples x every
+    column); with glibc's default the heap's free top was given back after each, and the next chunk's
+    arrays came as fresh pages, each faulted in and zeroed again: 590,000-740,000 page faults and
+    2.9-5.1 s of system time in the default ``simulate`` of the paper config, against 150,000-270,000
+    and 1.8-2.8 s with these thresholds (wall 10.4-14.3 s against 10.1-13.3 s over 10 runs each,
+    alternating; the machine's drift is larger than the gain). The peak memory is the same within 3 %;
+    ``budget`` is the same. For the console script only, a short-lived process; nothing where the C
+    library has no ``mallopt`` (not glibc) or the user set the thresholds in the environment.
+    """
+    if not sys.platform.startswith("linux") or any(v in os.environ for v in MALLOC_VARS):
+        return
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)
+    mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD)
+
+
+__all__ = ["GC_THRESHOLD", "MALLOC_VARS", "MMAP_THRESHOLD", "THREAD_VARS", "TRIM_THRESHOLD", "collect_less",
+           "keep_freed_memory", "pin_blas"]
