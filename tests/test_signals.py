@@ -23,7 +23,9 @@ pytestmark = [pytest.mark.slow, pytest.mark.skipif(not sys.platform.startswith("
 SMALL = ["--set", "analysis.grid.points=300"]
 COMMANDS = {
     "optimize": ["optimize", str(PAPER), *SMALL, "--starts", "6", "--workers", "2", "--gradient", "fd"],
-    "robust": ["robust", str(PAPER), *SMALL, "--samples", "4000", "--workers", "2", "--min-stable", "0"],
+    # far more samples than run before the Ctrl-C: a piped run prints its first progress line after 10 s, and
+    # 4,000 samples took 10 s in all (the run could end before the line the test waits for)
+    "robust": ["robust", str(PAPER), *SMALL, "--samples", "100000", "--workers", "2", "--min-stable", "0"],
 }
 DOC = {"optimize": "optimize.json", "robust": "robust.json"}
 
@@ -97,7 +99,7 @@ def test_ctrl_c_to_the_group_keeps_the_result(tmp_path, command, when):
     doc = json.loads((out / DOC[command]).read_text())
     assert doc["interrupted"] is True
     if command == "robust":
-        assert 1 <= doc["samples"] < doc["samples_requested"] == 4000
+        assert 1 <= doc["samples"] < doc["samples_requested"] == 100000
     else:
         assert len(doc["starts"]) >= 1
     _wait_for(lambda: not any(_alive(p) for p in workers), "the workers gone", proc=_Done(), limit_s=30)
