@@ -252,17 +252,29 @@ def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: 
 
 
 def _increments(terms: list, L: int, N: int, ncol: int, out: np.ndarray | None = None) -> np.ndarray:
-    """The state increments ``(L, ncol, N)`` of the terms of :func:`_chunk_terms`, added to ``out`` if given.
+    """The state increments ``(L, N, ncol)`` of the terms of :func:`_chunk_terms`, added to ``out`` if given.
 
-    Column-major per sample (a column's increments contiguous); sample ``i``'s ``(N, ncol)`` is ``W[i].T``.
+    Sample ``i``'s ``(N, ncol)`` is ``W[i]``, contiguous for the recursion. A term's realisations go in
+    at once per place in their column tuples (the source's column, the sum's), as a strided slice
+    where the columns are evenly spaced.
     """
-    W = np.zeros((L, ncol, N)) if out is None else out
+    W = np.zeros((L, N, ncol)) if out is None else out
     for cols, U, B in terms:
-        inc = U @ B.T  # (R, L, N)
-        for r, cc in enumerate(cols):
-            for c in cc:
-                W[:, c, :] += inc[r]
+        R, _, q = U.shape
+        inc = (U.reshape(R * L, q) @ B.T).reshape(R, L, N)  # one 2-D product (a batched one is slower)
+        for place in range(max(map(len, cols), default=0)):
+            rs = [r for r, cc in enumerate(cols) if len(cc) > place]
+            part = inc if len(rs) == R else inc[rs]
+            W[:, :, _columns([cols[r][place] for r in rs])] += part.transpose(1, 2, 0)
     return W
+
+
+def _columns(cs: list):
+    """``cs`` as a slice where evenly spaced and increasing (basic indexing), else as the list."""
+    step = cs[1] - cs[0] if len(cs) > 1 else 1
+    if step > 0 and all(b - a == step for a, b in zip(cs, cs[1:], strict=False)):
+        return slice(cs[0], cs[-1] + 1, step)
+    return cs
 
 
 def _sqrtm_psd(Q: np.ndarray) -> np.ndarray:
@@ -442,7 +454,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 _between_samples(fine, (fine.PX @ S[:n])[None], ua[None, :], de, k, P_in[i:i + 1],
                                  e_fine[k * K:(k + 1) * K])
             u_out[k if store_u else 0] = ua
-            S = M @ S + bu[:, None] * ua[None, :] + W[i].T
+            S = M @ S + bu[:, None] * ua[None, :] + W[i]
             if windup:
                 S += bw[:, None] * (ua - u)[None, :]
         if progress is not None:
@@ -480,18 +492,17 @@ def _linear_states(A: np.ndarray, S0: np.ndarray, terms: list, bu: np.ndarray, d
     N = A.shape[0]
     E = extra.shape[1]
     if work.get("g") is None or work["g"].shape[0] < L or work["x"].shape[1] != N + E:
-        work["g"], work["x"] = np.empty((L, C, N)), np.empty((L + 1, N + E, C))
+        work["g"], work["x"] = np.empty((L, N, C)), np.empty((L + 1, N + E, C))
     g = work["g"][:L]
-    np.multiply(du[:, :, None], bu[None, None, :], out=g)
+    np.multiply(bu[None, :, None], du[:, None, :], out=g)
     _increments(terms, L, N, C, out=g)
     X = work["x"][:L + 1]
     X[:L, N:] = extra
     X[0, :N] = S0
-    gk = g.transpose(0, 2, 1)
     for k in range(L):
         x = X[k + 1, :N]
         np.matmul(A, X[k, :N], out=x)
-        x += gk[k]
+        x += g[k]
     return X
 
 
