@@ -72,10 +72,11 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
                            progress: Progress | None) -> tuple[dict, bool]:
     """Simulate the controllers on up to :data:`SIMULATION_THREADS` threads (the products and FFTs release the GIL).
 
-    Each controller is two tasks: its runs (the engine), then their statistics (the Welch PSDs). A
-    finished run's statistics go before the next controller's runs, so that the threads stay evenly
-    loaded to the end (three controllers on two threads: the last one's runs beside the others'
-    statistics) and an engine, which holds the GIL between its numpy calls, mostly runs beside FFTs.
+    Each controller is two tasks: its runs (the engine), then their statistics (the Welch PSDs). Every
+    controller's runs go first, the statistics after, so that the threads stay evenly loaded to the end:
+    three controllers on two threads end with the short statistics on both threads, not with the last
+    runs alone (default run of the paper config: its tasks ended 1.5 s sooner than with each run's
+    statistics before the next runs).
 
     Returns the finished simulations in the controllers' order and whether Ctrl-C stopped the rest; a
     Ctrl-C before any finished is raised again. Runs finished when Ctrl-C came get their statistics.
@@ -119,7 +120,7 @@ def _simulate_side_by_side(jobs: list, system, sp, options: SimulateOptions, V_s
 
 
 class _Tasks:
-    """The controllers' runs and statistics on a pool: a finished run's statistics before the next runs."""
+    """The controllers' runs and statistics on a pool: every run first, a finished run's statistics after."""
 
     def __init__(self, pool, workers: int, runs_of, statistics, waiting: list):
         self.pool, self.workers, self.runs_of, self.statistics = pool, workers, runs_of, statistics
@@ -131,12 +132,12 @@ class _Tasks:
 
     def _fill(self) -> None:
         while len(self.running) < self.workers and (self.ready or self.waiting):
-            if self.ready:
-                runs = self.ready.pop(0)
-                self.running[self.pool.submit(self.statistics, runs)] = ("statistics", runs.name)
-            else:
+            if self.waiting:
                 job = self.waiting.pop(0)
                 self.running[self.pool.submit(self.runs_of, *job)] = ("runs", job[0])
+            else:
+                runs = self.ready.pop(0)
+                self.running[self.pool.submit(self.statistics, runs)] = ("statistics", runs.name)
 
     def _keep(self, kind: str, name: str, result) -> None:
         if kind == "runs":
