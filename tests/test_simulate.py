@@ -174,6 +174,28 @@ def test_saturation_switches_to_the_exact_loop_at_the_first_saturated_sample():
     assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
 
 
+@pytest.mark.parametrize("V_s", [16.0, "saturating"])
+def test_white_input_noise_between_samples_is_the_per_sample_loops(V_s):
+    # a continuous white input-voltage source is drawn per sub-interval (the intra-sample noise of the
+    # record between samples) beside the paper's sources: the linear path, and the hand-over to the exact
+    # loop, against the exact loop throughout (float32 storage: its rounding)
+    from nanotune.noise.psd import PsdModel
+    from nanotune.noise.sources import NoiseSource
+
+    cfg, system, plant, ctrl = paper_loop("lqg_i")
+    sources = (*system.sources, NoiseSource("dac", "input_voltage", PsdModel(white=1e-9)))
+    kw = dict(sources=sources, aliasing={}, seed=7, realizations=2, store_u=True, oversample=4)
+    if V_s == "saturating":  # reached after a linear stretch
+        free = simulate(plant, ctrl, 5000, np.inf, **{**kw, "sources": sources[2:]})
+        V_s = 0.9 * np.max(np.abs(free.u))
+        kw["sources"] = sources[2:]
+    fast = simulate(plant, ctrl, 5000, V_s, **kw)
+    slow = simulate(plant, ctrl, 5000, V_s, exact=True, **kw)
+    assert fast.saturated.any() == slow.saturated.any() == (kw["sources"] != sources)
+    assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
+    assert np.max(np.abs(fast.fine_record() - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
+
+
 def test_a_noise_run_that_saturates_keeps_every_column_between_samples():
     # a limit the noise reaches after some samples: the linear path hands over to the exact loop, which
     # forms the sum columns of the record between samples so far and keeps all of them; the same record

@@ -92,9 +92,9 @@ class PsdModel:
 
 
 def _add_power(P: np.ndarray, F: np.ndarray) -> None:
-    """``P += |F|^2``, summed in double from ``F``'s interleaved real and imaginary parts without temporaries."""
-    v = F.view(F.real.dtype).reshape(F.shape[0], F.shape[1], 2)
-    P += np.einsum("ijk,ijk->ij", v, v, dtype=float)
+    """``P += |F|^2``, the squares in double."""
+    P += np.square(F.real, dtype=float)
+    P += np.square(F.imag, dtype=float)
 
 
 def band_mask(f_hz: np.ndarray, f1: float, f2: float) -> np.ndarray:
@@ -184,7 +184,7 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
             b *= w[:, None]
             F = scipy.fft.rfft(b, axis=0)[lo:hi]
             if F_all is None:
-                _add_power(P[:, cols], np.ascontiguousarray(F))
+                _add_power(P[:, cols], F)
             else:
                 F_all[:, cols] = F
         if F_all is not None:

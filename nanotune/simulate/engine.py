@@ -223,11 +223,13 @@ def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: 
     A term ``(columns, U, B)`` adds ``B @ U[r, i]`` to the state increment of sample ``k0 + i`` of the
     columns ``columns[r]`` (``U``: ``(R, k1 - k0, q)``, ``B``: ``(n + nc, q)``): a source enters through
     a few fixed directions (``B``), drawn per sample (``U``). The intra-sample noise ``(k1 - k0, K, C)``
-    is that of every column, or with ``fine_index`` (column -> place) of those columns only.
+    is that of every column, or with ``fine_index`` (column -> place) of those columns only; ``None``
+    without oversampling or without a continuous white input source.
     """
     L = k1 - k0
     terms = []
-    P_in = np.zeros((L, K, ncol if fine_index is None else len(fine_index))) if K > 1 else None
+    fine_noise = K > 1 and any(kind == "fine" for kind, *_ in groups)  # else no intra-sample noise: None
+    P_in = np.zeros((L, K, ncol if fine_index is None else len(fine_index))) if fine_noise else None
     for kind, mat, cols, data in groups:
         if kind == "fine":
             full, partial = mat
@@ -434,13 +436,17 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
             if start:
                 u_out[ks if store_u else slice(0, 1)] = uk[:start] if store_u else uk[start - 1:start]
             if K > 1:  # the position between samples: the rows' response and the intra-sample noise
-                np.add(Y[:start, 2:], P_in[:start], out=e_fine[k0 * K:(k0 + start) * K].reshape(start, K, -1))
+                into = e_fine[k0 * K:(k0 + start) * K].reshape(start, K, -1)
+                if P_in is None:
+                    np.copyto(into, Y[:start, 2:], casting="same_kind")
+                else:
+                    np.add(Y[:start, 2:], P_in[:start], out=into)
             S = X[start, :n + nc] @ spread
             if start < k1 - k0:
                 linear = False  # saturated: the exact loop from this sample on
                 if sums:  # every column's record from here on
                     e_fine = _with_sums(e_fine, spread, (k0 + start) * K)
-                    P_in = P_in @ spread
+                    P_in = P_in @ spread if P_in is not None else None
                     sums = False
         W = _increments(terms, k1 - k0, n + nc, ncol) if start < k1 - k0 else None
         for i in range(start, k1 - k0):
@@ -451,7 +457,8 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 sat |= ua != u
             e[k] = ce @ S + de[k]
             if K > 1:
-                _between_samples(fine, (fine.PX @ S[:n])[None], ua[None, :], de, k, P_in[i:i + 1],
+                _between_samples(fine, (fine.PX @ S[:n])[None], ua[None, :], de, k,
+                                 P_in[i:i + 1] if P_in is not None else np.zeros((1, K, ncol)),
                                  e_fine[k * K:(k + 1) * K])
             u_out[k if store_u else 0] = ua
             S = M @ S + bu[:, None] * ua[None, :] + W[i]
@@ -546,7 +553,7 @@ def _between_samples(fine: _Fine, X: np.ndarray, ua: np.ndarray, de: np.ndarray,
 
     ``X``: ``(T, K, C)`` the free response of the states at those instants; ``ua``: ``(T, C)`` the held
     control values; the error's direct terms (an output disturbance) are interpolated linearly between
-    samples; ``P_in``: ``(T, K, C)`` the intra-sample input noise (summed into in place).
+    samples; ``P_in``: ``(T, K, C)`` the intra-sample input noise (summed into in place; zeros without).
     """
     T, C = ua.shape
     K = fine.frac.size

@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nanotune.noise.psd import band_mask
 from nanotune.simulate.engine import SimPlant, SimRun, simulate
-from nanotune.simulate.signal_stats import band_rms, rms_uncertainty, step_figures, welch_psd
+from nanotune.simulate.signal_stats import rms_uncertainty, step_figures, welch_psd
 
 TRANSIENT_S = 0.2
 STEP_AT_S = 1e-3
@@ -99,14 +100,13 @@ def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: floa
     per = len(names)
     sim_rms, unc, psd = {}, {}, {}
     f, P_all = welch_psd(e, fs, f1, (f1, f2) if band_only else None, mix)  # every column in one call
+    m = band_mask(f, f1, f2)
+    ms_all = np.trapezoid(P_all[m], f[m], axis=0)  # every column's mean square in the band, m^2
     for j, nm in enumerate(names):
-        Ps, ms = [], []
-        for rr in range(realizations):
-            P = P_all[:, rr * per + j]
-            Ps.append(P)
-            ms.append(band_rms(f, P, f1, f2) ** 2)
-        P = np.mean(Ps, axis=0)
-        sim_rms[nm] = band_rms(f, P, f1, f2)
+        cols = slice(j, realizations * per, per)  # the source's column of each realisation
+        ms = ms_all[cols]
+        P = P_all[:, cols].mean(axis=1)
+        sim_rms[nm] = float(np.sqrt(np.mean(ms)))  # the band rms of the mean PSD (the integral is linear)
         # independent realisations: relative standard uncertainty of the rms
         if realizations > 1:
             unc[nm] = float(0.5 * np.std(ms, ddof=1) / np.mean(ms) / np.sqrt(realizations)) if np.mean(ms) else 0.0
