@@ -142,13 +142,13 @@ def shaped_noise(psd_fn, n: int, fs: float, rng: np.random.Generator) -> np.ndar
     return np.fft.irfft(X, m)[:n]
 
 
-def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols: tuple, steps: int,
-               aliasing: dict, rng: np.random.Generator, fine, K: int, du: np.ndarray, de: np.ndarray,
-               cache: dict) -> list:
-    """The noise generators ``(kind, data, matrix)`` of one source column.
+def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, steps: int,
+               aliasing: dict, rng: np.random.Generator, fine, K: int, cache: dict) -> tuple[list, tuple | None]:
+    """The noise generators ``(kind, data, matrix)`` of one source column, and its direct terms.
 
-    ``du``, ``de`` get its direct terms in place; ``cache`` keeps the source's matrices for its other
-    realisations.
+    The direct terms of a sampled signal ``seq``: ``(seq, into u, into the error)``, its factors into the
+    control value and the position error (``None``: none); ``cache`` keeps the source's matrices for its
+    other realisations.
     """
     Ts = plant.Ts
     fs = 1 / Ts
@@ -161,14 +161,14 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols
         # sees the partial sums, the next sample their exact sum
         if "fine" not in cache:
             cache["fine"] = _sub_interval_noise(plant, fine, K, np.outer(b, b) * src.psd.white / 2)
-        return [("fine", np.random.default_rng(rng.integers(2**63)), cache["fine"])]
+        return [("fine", np.random.default_rng(rng.integers(2**63)), cache["fine"])], None
     if cont:
         # continuous white noise: exact covariance of its effect over one sample (Van Loan)
         if "cont" not in cache:
             Lq = _sqrtm_psd(process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts))
             cache["cont"] = Lq[:, np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)]
         Lq = cache["cont"]
-        return [("cont", rng.standard_normal((steps, Lq.shape[1])), Lq)]
+        return [("cont", rng.standard_normal((steps, Lq.shape[1])), Lq)], None
     if src.lines:  # a periodic error: its harmonics as sinusoids with random phases
         t = np.arange(steps) * Ts
         seq = sum(amp * np.sin(2 * np.pi * fl * t + rng.uniform(0, 2 * np.pi)) for fl, amp in src.lines)
@@ -185,9 +185,7 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, cols
     out = [("held", np.append(seq[1:], seq[-1]), into_plant)]
     if np.any(dmeas):
         out.append(("held", seq, into_ctrl))
-    du[:, list(cols)] += (seq * float(ctrl.Dy[0] @ dmeas))[:, None]
-    de[:, list(cols)] += (seq * derr)[:, None]
-    return out
+    return out, (seq, float(ctrl.Dy[0] @ dmeas), float(derr))
 
 
 def _generators(plant: SimPlant, ctrl: DiscreteController, sources: tuple, R: int, steps: int, aliasing: dict,
@@ -195,7 +193,8 @@ def _generators(plant: SimPlant, ctrl: DiscreteController, sources: tuple, R: in
     """The noise generators of ``R`` realisations of every source, one group per source and generator.
 
     A group is ``(kind, matrix, columns, data)``: per realisation its columns (the source's own and the
-    sum's) and its data; the draws are in the order realisation, then source.
+    sum's) and its data; the draws are in the order realisation, then source. ``du``, ``de`` get the
+    sources' direct terms in place, a source's realisations at once.
     """
     for src in sources:
         if src.location not in plant.columns:
@@ -204,15 +203,25 @@ def _generators(plant: SimPlant, ctrl: DiscreteController, sources: tuple, R: in
     per = len(sources) + 1
     groups: dict = {}
     caches = [{} for _ in sources]
+    direct: dict = {}  # source -> its sequences (one per realisation) and factors
     for rr in range(R):
         tot = rr * per + per - 1
         for j, src in enumerate(sources):
             cols = (rr * per + j, tot)
-            for g, (kind, data, mat) in enumerate(_generator(plant, ctrl, src, cols, steps, aliasing, rng, fine, K,
-                                                             du, de, caches[j])):
+            gens, terms = _generator(plant, ctrl, src, steps, aliasing, rng, fine, K, caches[j])
+            for g, (kind, data, mat) in enumerate(gens):
                 entry = groups.setdefault((j, g), (kind, mat, [], []))
                 entry[2].append(cols)
                 entry[3].append(data)
+            if terms is not None:
+                direct.setdefault(j, ([], terms[1:]))[0].append(terms[0])
+    for j, (seqs, factors) in direct.items():
+        seq = np.stack(seqs, axis=1)  # (steps, R)
+        for into, factor in zip((du, de), factors, strict=True):
+            if factor:
+                inc = seq * factor
+                into[:, j::per] += inc  # the source's column of each realisation
+                into[:, per - 1::per] += inc  # and the sum's
     return list(groups.values())
 
 
