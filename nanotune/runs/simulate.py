@@ -145,6 +145,7 @@ class _Tasks:
             self.ready.append(result)
         else:
             self.done[name] = result
+            self.records.pop(name, None)  # its records (hundreds of MB) are no longer needed
 
     def run(self) -> None:
         """Run every task; a task's exception (or Ctrl-C while waiting) is raised."""

@@ -256,5 +256,6 @@ def controller_statistics(system, runs: ControllerRuns, realizations: int, overs
         deb_c = dict(analysis.budget.rms_m)
     fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], runs.t_step, step_m)
     deb = dict(runs.sampled_budget) if runs.sampled_budget is not None else dict(analysis.budget.rms_m)
-    return ControllerSimulation(runs.name, st, runs.t_step, fig, e[:, len(names) - 1], psd, sim_rms, deb, unc,
+    total = e[:, len(names) - 1].copy()  # not a view: the record is freed after this
+    return ControllerSimulation(runs.name, st, runs.t_step, fig, total, psd, sim_rms, deb, unc,
                                 bool(st.saturated.any()), bool(nz.saturated.any()), analysis, sim_c, deb_c, unc_c)
