@@ -189,12 +189,12 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, step
 
 
 def _generators(plant: SimPlant, ctrl: DiscreteController, sources: tuple, R: int, steps: int, aliasing: dict,
-                rng: np.random.Generator, fine, K: int, du: np.ndarray, de: np.ndarray) -> list:
+                rng: np.random.Generator, fine, K: int, ref_u: np.ndarray) -> tuple[list, _DirectTerms]:
     """The noise generators of ``R`` realisations of every source, one group per source and generator.
 
     A group is ``(kind, matrix, columns, data)``: per realisation its columns (the source's own and the
-    sum's) and its data; the draws are in the order realisation, then source. ``du``, ``de`` get the
-    sources' direct terms in place, a source's realisations at once.
+    sum's) and its data; the draws are in the order realisation, then source. Also the sources' direct
+    terms into the control value and the error, with the reference's ``ref_u`` (per sample, V).
     """
     for src in sources:
         if src.location not in plant.columns:
@@ -215,14 +215,54 @@ def _generators(plant: SimPlant, ctrl: DiscreteController, sources: tuple, R: in
                 entry[3].append(data)
             if terms is not None:
                 direct.setdefault(j, ([], terms[1:]))[0].append(terms[0])
-    for j, (seqs, factors) in direct.items():
-        seq = np.stack(seqs, axis=1)  # (steps, R)
-        for into, factor in zip((du, de), factors, strict=True):
-            if factor:
-                inc = seq * factor
-                into[:, j::per] += inc  # the source's column of each realisation
-                into[:, per - 1::per] += inc  # and the sum's
-    return list(groups.values())
+    seqs = [(np.stack(sq, axis=1), j, *factors) for j, (sq, factors) in direct.items() if any(factors)]
+    return list(groups.values()), _DirectTerms(seqs, per, per * R, ref_u)
+
+
+@dataclass(frozen=True)
+class _DirectTerms:
+    """The sampled signals' direct terms into the control value and the position error, a chunk at a time.
+
+    Attributes
+    ----------
+    seqs : list
+        Per source ``(seq, j, into u, into e)``: its sequences ``(steps, R)`` (one per realisation),
+        its column in each realisation and its factors (V and m per unit).
+    per : int
+        Columns per realisation (the sources, then their sum).
+    ncol : int
+        Columns in all.
+    ref_u : numpy.ndarray
+        The reference's term into the control value per sample, V.
+    """
+
+    seqs: list
+    per: int
+    ncol: int
+    ref_u: np.ndarray
+
+    @property
+    def into_error(self) -> bool:
+        """Whether any source enters the error directly (an output disturbance)."""
+        return any(fe for *_, fe in self.seqs)
+
+    def chunk(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
+        """The direct terms of samples ``k0 ... k1 - 1``: ``du`` ``(k1 - k0, ncol)`` in V, ``de`` in m.
+
+        ``de`` is ``(k1 - k0 + 1, ncol)``: also the next sample's (the last sample's successor is itself).
+        """
+        L, steps, per = k1 - k0, self.ref_u.size, self.per
+        du = np.empty((L, self.ncol))
+        du[:] = self.ref_u[k0:k1, None]
+        de = np.zeros((L + 1, self.ncol))
+        nxt = np.r_[k0:k1, min(k1, steps - 1)]
+        for seq, j, fu, fe in self.seqs:  # a source's realisations at once, into its columns and the sums'
+            for into, rows, factor in ((du, slice(k0, k1), fu), (de, nxt, fe)):
+                if factor:
+                    inc = seq[rows] * factor
+                    into[:, j::per] += inc
+                    into[:, per - 1::per] += inc
+        return du, de
 
 
 def _chunk_terms(groups: list, k0: int, k1: int, n: int, nc: int, ncol: int, K: int,
@@ -399,10 +439,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     r = np.zeros(steps) if ref is None else np.asarray(ref, dtype=float)
     K = max(int(oversample), 1)
     fine = _fine(plant, K) if K > 1 else None
-    du = np.zeros((steps, ncol))
-    de = np.zeros((steps, ncol))
-    du += (ctrl.Dr[0, 0] * r)[:, None]
-    gens = _generators(plant, ctrl, sources, R, steps, aliasing, rng, fine, K, du, de)
+    gens, direct_terms = _generators(plant, ctrl, sources, R, steps, aliasing, rng, fine, K, ctrl.Dr[0, 0] * r)
     S = np.zeros((n + nc, ncol))
     e = np.empty((steps, ncol))
     u_out = np.empty((steps if store_u else 1, ncol))
@@ -415,7 +452,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     # the rows the linear path reads, of the states and of the sample's direct terms [du; de; de of the next
     # sample] (the last two with an output disturbance only): the control value, the error and, oversampled,
     # the position between samples (the held u = cu S + du, the direct error interpolated linearly)
-    direct = bool(np.any(de))
+    direct = direct_terms.into_error
     rows = _output_rows(cu, ce, n, fine, direct)
     own, spread = _own_columns(ncol, per if sources and not np.any(r) else 0)
     pos = {c: i for i, c in enumerate(own)}  # a column's place among those the linear path runs
@@ -428,13 +465,13 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     for k0 in range(0, steps, CH):
         k1 = min(k0 + CH, steps)
         terms, P_in = _chunk_terms(gens, k0, k1, n, nc, ncol, K, pos if sums else None)
+        du, de = direct_terms.chunk(k0, k1)  # the chunk's samples (de: and the next one)
         if np.any(r[k0:k1]):
             terms.append(([everything], r[None, k0:k1, None], br[:, None]))
         start = 0
         if linear:  # linear until the first saturated sample: the chunk's states first, its outputs at once
             mine = [([tuple(pos[c] for c in cc if c in pos) for cc in cols], U, B) for cols, U, B in terms]
-            X = _linear_states(Acl, S[:, own], mine, bu, du[k0:k1, own], work,
-                               _direct_terms(du, de, k0, k1, own, direct))
+            X = _linear_states(Acl, S[:, own], mine, bu, du[:, own], work, _direct_terms(du, de, own, direct))
             Y = rows @ X[:-1]  # (L, rows, the columns run)
             ue = Y[:, :2] @ spread if spreads else Y[:, :2]  # (L, 2, columns)
             uk = ue[:, 0]
@@ -460,13 +497,13 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
         W = _increments(terms, k1 - k0, n + nc, ncol) if start < k1 - k0 else None
         for i in range(start, k1 - k0):
             k = k0 + i
-            u = cu @ S + du[k]
+            u = cu @ S + du[i]
             ua = np.clip(u, -V_s, V_s)
             if (ua != u).any():
                 sat |= ua != u
-            e[k] = ce @ S + de[k]
+            e[k] = ce @ S + de[i]
             if K > 1:
-                _between_samples(fine, (fine.PX @ S[:n])[None], ua[None, :], de, k,
+                _between_samples(fine, (fine.PX @ S[:n])[None], ua[None, :], de[i:i + 1], de[i + 1:i + 2],
                                  P_in[i:i + 1] if P_in is not None else np.zeros((1, K, ncol)),
                                  e_fine[k * K:(k + 1) * K])
             u_out[k if store_u else 0] = ua
@@ -545,33 +582,27 @@ def _output_rows(cu: np.ndarray, ce: np.ndarray, n: int, fine: _Fine | None, dir
     return rows
 
 
-def _direct_terms(du: np.ndarray, de: np.ndarray, k0: int, k1: int, cols: list, direct: bool) -> np.ndarray:
-    """``(k1 - k0, E, C)``: per sample ``du``, with ``direct`` also ``de`` and the next sample's ``de`` (the last: its own)."""
-    parts = [du[k0:k1, cols]]
+def _direct_terms(du: np.ndarray, de: np.ndarray, cols: list, direct: bool) -> np.ndarray:
+    """``(L, E, C)``: per sample ``du``, with ``direct`` also ``de`` and the next sample's (``de``: ``(L + 1, C)``)."""
+    parts = [du[:, cols]]
     if direct:
-        nxt = de[k0 + 1:k1 + 1, cols]
-        if nxt.shape[0] < k1 - k0:
-            nxt = np.vstack([nxt, de[-1:, cols]])
-        parts += [de[k0:k1, cols], nxt]
+        parts += [de[:-1, cols], de[1:, cols]]
     return np.stack(parts, axis=1)
 
 
-def _between_samples(fine: _Fine, X: np.ndarray, ua: np.ndarray, de: np.ndarray, k0: int,
+def _between_samples(fine: _Fine, X: np.ndarray, ua: np.ndarray, d0: np.ndarray, d1: np.ndarray,
                      P_in: np.ndarray, out: np.ndarray) -> None:
-    """Write the position error at the ``K`` instants of samples ``k0 ... k0 + T - 1`` to ``out`` (``(T K, C)``).
+    """Write the position error at the ``K`` instants of ``T`` samples to ``out`` (``(T K, C)``).
 
     ``X``: ``(T, K, C)`` the free response of the states at those instants; ``ua``: ``(T, C)`` the held
-    control values; the error's direct terms (an output disturbance) are interpolated linearly between
-    samples; ``P_in``: ``(T, K, C)`` the intra-sample input noise (summed into in place; zeros without).
+    control values; the error's direct terms (an output disturbance) at the samples ``d0`` and at their
+    successors ``d1`` (``(T, C)``) are interpolated linearly between samples; ``P_in``: ``(T, K, C)`` the
+    intra-sample input noise (summed into in place; zeros without).
     """
     T, C = ua.shape
     K = fine.frac.size
     ef = P_in
     ef += fine.GX[None, :, None] * ua[:, None, :]
-    d0 = de[k0:k0 + T]
-    d1 = de[min(k0 + 1, de.shape[0] - 1):k0 + T + 1]
-    if d1.shape[0] < T:  # the last sample: its successor is itself
-        d1 = np.vstack([d1, de[-1:]])
     if np.any(d0) or np.any(d1):
         ef += d0[:, None, :] + fine.frac[None, :, None] * (d1 - d0)[:, None, :]
     np.add(X, ef, out=out.reshape(T, K, C))
