@@ -254,9 +254,10 @@ def test_ctrl_c_keeps_the_controllers_simulated_before_it(tmp_path, monkeypatch)
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
 def test_the_console_scripts_allocator_keeps_freed_memory_for_the_next_arrays():
-    # a simulation's per-chunk arrays (a few MB each) allocated, touched and freed again and again: with
-    # keep_freed_memory the pages of the first round serve the later ones (few page faults), without it
-    # glibc gave the heap's free top back and each round faulted its pages in again
+    # a simulation's per-chunk arrays (a few MB each) and a record's (52 MB) allocated, touched and freed
+    # again and again: with keep_freed_memory the pages of the first round serve the later ones (few page
+    # faults), without it glibc gave the heap's free top back, and mapped the large block afresh, so that
+    # each round faulted its pages in again
     code = """
 import resource, sys
 import numpy as np
@@ -266,6 +267,7 @@ if sys.argv[1] == "keep":
 def round_():
     a = np.ones(400_000); b = np.ones(500_000); c = np.ones(450_000)
     del b; d = np.ones(520_000); del a, c, d
+    big = np.ones(6_500_000); del big
 for _ in range(3):
     round_()
 f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
@@ -276,5 +278,5 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
     env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
     faults = {m: int(subprocess.run([sys.executable, "-c", code, m], capture_output=True, text=True, check=True,
                                     env=env).stdout) for m in ("keep", "default")}
-    pages = 20 * (400_000 + 500_000 + 450_000 + 520_000) * 8 // 4096  # the pages the 20 rounds touch
+    pages = 20 * (400_000 + 500_000 + 450_000 + 520_000 + 6_500_000) * 8 // 4096  # the pages the 20 rounds touch
     assert faults["keep"] < 0.02 * pages, faults

@@ -50,28 +50,31 @@ def collect_less() -> None:
     gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:])
 
 
-#: glibc's allocator: blocks up to this size (bytes) come from the heap, larger ones are mapped (its default
-#: starts at 128 KB and rises with the blocks freed, up to 32 MB, its maximum)
-MMAP_THRESHOLD = 32 * 2**20
-#: free memory at the top of a heap is given back to the system above this (bytes; glibc's default: 128 KB,
-#: rising with the mapping threshold)
-TRIM_THRESHOLD = 2**30
-#: the environment variables by which a user sets glibc's thresholds (then kept)
-MALLOC_VARS = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (malloc.h)
+#: glibc's allocator: free memory at the top of its heap is given back to the system above this (bytes; its
+#: default is 128 KB, rising with the blocks freed)
+TRIM_THRESHOLD = 2**31 - 1
+#: bytes by which the heap grows beyond a request (fewer system calls)
+TOP_PAD = 64 * 2**20
+#: the environment variables by which a user sets glibc's allocator (then kept)
+MALLOC_VARS = ("MALLOC_MMAP_MAX_", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_")
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_MAX = -1, -2, -4  # mallopt's parameters (malloc.h)
 
 
 def keep_freed_memory() -> None:
     """Let glibc's allocator keep freed memory for the next arrays instead of giving it back at once.
 
-    A simulation allocates and frees arrays of a few MB per chunk of samples (2,048 samples x every
-    column); with glibc's default the heap's free top was given back after each, and the next chunk's
-    arrays came as fresh pages, each faulted in and zeroed again: 590,000-740,000 page faults and
-    2.9-5.1 s of system time in the default ``simulate`` of the paper config, against 150,000-270,000
-    and 1.8-2.8 s with these thresholds (wall 10.4-14.3 s against 10.1-13.3 s over 10 runs each,
-    alternating; the machine's drift is larger than the gain). The peak memory is the same within 3 %;
-    ``budget`` is the same. For the console script only, a short-lived process; nothing where the C
-    library has no ``mallopt`` (not glibc) or the user set the thresholds in the environment.
+    Every block comes from the heap (no block of its own mapped, ``M_MMAP_MAX`` 0), and the heap's
+    free top is kept (:data:`TRIM_THRESHOLD`). A simulation allocates and frees arrays of a few MB per
+    chunk of samples and some of hundreds of MB per controller; with glibc's default each came as
+    fresh pages from the system, faulted in and zeroed again, and on a virtual machine that lends
+    freed memory back to its host a fresh page costs far more than a reused one. Default ``simulate``
+    of the paper config: 590,000-740,000 page faults and 2.9-5.1 s of system time with glibc's
+    default; 150,000-270,000 and 1.8-2.8 s with a 32 MB mapping threshold (wall 10.4-14.3 s against
+    10.1-13.3 s over 10 runs each, alternating); with no mapped blocks, each run after another process
+    had used and freed 2 GiB, 1.15-1.3 s against 2.0-2.2 s of system time and 7.9-8.9 s against
+    8.6-9.8 s wall (3 runs each, alternating). The peak memory is the same within 3 %, ``budget`` the
+    same. For the console script only, a short-lived process; nothing where the C library has no
+    ``mallopt`` (not glibc) or the user set the allocator in the environment.
     """
     if not sys.platform.startswith("linux") or any(v in os.environ for v in MALLOC_VARS):
         return
@@ -82,9 +85,10 @@ def keep_freed_memory() -> None:
     except (OSError, AttributeError):
         return
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
-    mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)
+    mallopt(_M_MMAP_MAX, 0)
     mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD)
+    mallopt(_M_TOP_PAD, TOP_PAD)
 
 
-__all__ = ["GC_THRESHOLD", "MALLOC_VARS", "MMAP_THRESHOLD", "THREAD_VARS", "TRIM_THRESHOLD", "collect_less",
+__all__ = ["GC_THRESHOLD", "MALLOC_VARS", "THREAD_VARS", "TOP_PAD", "TRIM_THRESHOLD", "collect_less",
            "keep_freed_memory", "pin_blas"]
