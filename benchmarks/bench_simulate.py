@@ -56,7 +56,7 @@ def main():
         skip = min(k_tr, n_run // 2)
         _rms_per_source(run.e[skip:], names, size(12, 2), 1 / s.Ts, s.f1_hz, s.f2_hz)
         _rms_per_source(run.e_fine[skip * 8:], names, size(12, 2), 8 / s.Ts, s.f1_hz, s.f2_hz,
-                        band_only=True, mix=run.fine_spread)
+                        band_only=True, mix=run.spread)
         per_controller[name] = {"engine_s": round(t_engine, 3), "with_psd_s": round(time.perf_counter() - t, 3)}
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()

@@ -156,8 +156,8 @@ def test_the_linear_path_is_the_per_sample_loop_where_nothing_saturates(name):
     assert np.max(np.abs(fast.u - slow.u)) <= 1e-9 * np.max(np.abs(slow.u))
     # e_fine is stored in float32: equal to its rounding; the linear path keeps the sources' columns only
     # (each realisation's sum column is their sum), the exact loop every column
-    assert slow.fine_spread is None
-    assert fast.fine_spread is not None
+    assert slow.spread is None
+    assert fast.spread is not None
     assert fast.e_fine.shape[1] == 2 * len(system.sources)
     assert slow.e_fine.shape[1] == 2 * (len(system.sources) + 1)
     assert np.max(np.abs(fast.fine_record() - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
@@ -212,7 +212,7 @@ def test_a_noise_run_that_saturates_keeps_every_column_between_samples():
     slow = simulate(plant, ctrl, 6000, V_s, exact=True, **kw)
     assert slow.saturated.any()
     assert fast.saturated.any()
-    assert fast.fine_spread is None
+    assert fast.spread is None
     assert fast.e_fine.shape == slow.e_fine.shape
     assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
     assert np.max(np.abs(fast.e_fine - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))

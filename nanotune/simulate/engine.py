@@ -349,11 +349,14 @@ class SimRun:
         Whether each column hit ``+-V_s``.
     e_fine : numpy.ndarray or None
         With oversampling ``K``: the position error at ``K`` instants per sample period
-        (``t_k + j Ts/K``), shape ``(K steps, S)``, m; with ``fine_spread`` the sources' columns only.
-    fine_spread : numpy.ndarray or None
-        Set when the loop stayed linear: ``e_fine`` then holds each realisation's source columns only
-        (their sum column is their sum) and every column's record is ``e_fine @ fine_spread``
-        (:meth:`fine_record`).
+        (``t_k + j Ts/K``), shape ``(K steps, S)``, m; with ``spread`` the columns ``sources`` only.
+    spread : numpy.ndarray or None
+        Set when the loop stayed linear with noise sources and no reference: each realisation's sum
+        column is the sum of its sources' columns (``sources``), every column is ``X[:, sources] @
+        spread`` of a record ``X``, and ``e_fine`` holds the ``sources`` columns only (every column's
+        record: :meth:`fine_record`).
+    sources : tuple of int
+        With ``spread``: the sources' columns (all but each realisation's sum).
     """
 
     t: np.ndarray
@@ -361,13 +364,14 @@ class SimRun:
     u: np.ndarray
     saturated: np.ndarray
     e_fine: np.ndarray | None = None
-    fine_spread: np.ndarray | None = None
+    spread: np.ndarray | None = None
+    sources: tuple = ()
 
     def fine_record(self) -> np.ndarray | None:
         """The position error between samples of every column, shape ``(K steps, S)``, m (``None``: not oversampled)."""
-        if self.e_fine is None or self.fine_spread is None:
+        if self.e_fine is None or self.spread is None:
             return self.e_fine
-        return self.e_fine @ self.fine_spread.astype(self.e_fine.dtype)
+        return self.e_fine @ self.spread.astype(self.e_fine.dtype)
 
 
 def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, ref: np.ndarray | None = None,
@@ -512,7 +516,8 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 S += bw[:, None] * (ua - u)[None, :]
         if progress is not None:
             progress(k1)
-    return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine, spread if sums else None)
+    kept = linear and spreads  # linear to the end: the sum columns are the sums (the record between samples: sums)
+    return SimRun(np.arange(steps) * Ts, e, u_out, sat, e_fine, spread if kept else None, tuple(own) if kept else ())
 
 
 def _own_columns(ncol: int, per: int) -> tuple[list, np.ndarray]:

@@ -95,7 +95,7 @@ def _rms_per_source(e: np.ndarray, names: list[str], realizations: int, fs: floa
     """Rms, its relative uncertainty and the mean PSD per source (``band_only``: the PSD inside the band only).
 
     ``mix``: the columns are those of ``e @ mix`` (a record kept without its sum columns, see
-    :attr:`nanotune.simulate.engine.SimRun.fine_spread`).
+    :attr:`nanotune.simulate.engine.SimRun.spread`).
     """
     per = len(names)
     sim_rms, unc, psd = {}, {}, {}
@@ -246,13 +246,16 @@ def controller_statistics(system, runs: ControllerRuns, realizations: int, overs
     st, nz, analysis = runs.step, runs.noise, runs.analysis
     e = nz.e[k_tr:]
     names = [s.name for s in system.sources] + ["total"]
-    sim_rms, unc, psd = _rms_per_source(e, names, realizations, 1 / Ts, system.f1_hz, system.f2_hz)
+    # linear to the end: the sums' PSD from the sources' transforms (a third fewer columns transformed)
+    e_src = e[:, list(nz.sources)] if nz.spread is not None else e
+    sim_rms, unc, psd = _rms_per_source(e_src, names, realizations, 1 / Ts, system.f1_hz, system.f2_hz,
+                                        mix=nz.spread)
     sim_c, unc_c, deb_c = {}, {}, {}
     if nz.e_fine is not None:
         ef = nz.e_fine[k_tr * oversample:]  # float32: welch transforms it in its own precision
         # its PSD is not kept: the band's lines only (of 2M-point records, an eighth of them at 8-fold)
         sim_c, unc_c, _ = _rms_per_source(ef, names, realizations, oversample / Ts, system.f1_hz, system.f2_hz,
-                                          band_only=True, mix=nz.fine_spread)
+                                          band_only=True, mix=nz.spread)
         deb_c = dict(analysis.budget.rms_m)
     fig = step_figures(st.t, st.e[:, 0], st.u[:, 0], runs.t_step, step_m)
     deb = dict(runs.sampled_budget) if runs.sampled_budget is not None else dict(analysis.budget.rms_m)
