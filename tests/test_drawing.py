@@ -118,3 +118,25 @@ def test_the_background_process_has_the_modules_of_what_it_draws_from(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], input=pickle.dumps((jobs, loaded.config)), capture_output=True,
                          timeout=120, check=True)
     assert res.stdout.decode().split() == []
+
+
+def test_the_background_process_has_the_modules_of_simulates_figures(tmp_path, monkeypatch):
+    # simulate's figures are drawn from its simulations (nanotune.simulate): preloaded as well
+    import pickle
+    import subprocess
+    import sys
+
+    from nanotune.report import drawing
+    from nanotune.runs.options import SimulateOptions
+    from nanotune.runs.simulate import simulate_into
+
+    captured = []
+    monkeypatch.setattr(drawing.Figures, "draw", lambda self: captured.append([job[1] for job in self.jobs]))
+    simulate_into(load_config(PAPER), SimulateOptions(duration=0.05, realizations=1, oversample=2), tmp_path)
+    code = ("import pickle, sys; from nanotune.report import background; background._preload(background.PRELOAD); "
+            "before = set(sys.modules); pickle.loads(sys.stdin.buffer.read()); "
+            "print(' '.join(sorted(set(sys.modules) - before)))")
+    res = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(captured[0]), capture_output=True,
+                         timeout=120, check=True)
+    assert len(captured[0]) == 3
+    assert res.stdout.decode().split() == []

@@ -185,10 +185,13 @@ def main() -> None:
 
 
 #: the commands whose figures are drawn half in a background process (:mod:`nanotune.report.background`);
-#: simulate gains nothing from it: its two simulation threads keep both cores busy while the process imports.
+#: simulate too since its runs hold the GIL between numpy calls and its designs run on one core (the process
+#: imports beside them, then draws two of the three figures): ``--duration 1`` 3.16-3.55 s (median 3.42) against
+#: 3.30-3.91 s (3.74), 5 runs each; the default run 8.8-9.3 s against 9.7-9.9 s (2026-12-18 night, alternating;
+#: before, when the runs were slower, it had been neutral).
 #: optimize (9 figures, drawn together): 3.1-3.4 s -> 2.7-2.8 s for one start on the paper config, 5.8-6.0 s
 #: -> 4.6-4.7 s for 4 starts on 2 workers (2026-12-18, back to back)
-BACKGROUND_FIGURES = ("budget", "optimize")
+BACKGROUND_FIGURES = ("budget", "optimize", "simulate")
 
 
 def _draws_figures(argv: list[str]) -> bool:

@@ -20,8 +20,8 @@ _POOL: ProcessPoolExecutor | None = None
 #: that use it (:data:`nanotune.cli.app.BACKGROUND_FIGURES`), and the modules of the objects the figures are
 #: drawn from (analyses, systems, configs): unpickled without them, the first figure imported them first
 #: (0.4 s of the first figure's 0.65 s in ``budget``, 2026-12-18)
-PRELOAD = ("nanotune.report.drawing", "nanotune.report.plots", "nanotune.pipeline.system", "nanotune.kinds",
-           "nanotune.config.schema")
+PRELOAD = ("nanotune.report.drawing", "nanotune.report.plots", "nanotune.report.simplots", "nanotune.pipeline.system",
+           "nanotune.kinds", "nanotune.config.schema", "nanotune.simulate.noise_runs")
 
 
 def _preload(names: tuple[str, ...]) -> None:

@@ -2,9 +2,9 @@
 
 Drawing is Python work under the GIL (a thread gains nothing), and a figure costs 0.3-1 s; a
 command that writes several gains from a second process. :func:`nanotune.report.background.start`
-starts it when the command line begins (the console-script entry does, for ``budget`` and
-``optimize``), so that it imports matplotlib and the figure modules while this process loads the
-config and designs (or tunes).
+starts it when the command line begins (the console-script entry does, for ``budget``,
+``optimize`` and ``simulate``), so that it imports matplotlib and the figure modules while this
+process loads the config and designs (or tunes).
 :meth:`Figures.draw` then hands it the figures (the arguments are pickled: analyses and
 simulations, a few MB) one at a time from the front while this process draws from the back; it
 returns when every file is written. (Two background processes and none drawn here were slower
