@@ -164,7 +164,9 @@ def welch(x: np.ndarray, fs: float, nperseg: int | None = None, detrend: str = "
     lo, hi = (int(idx[0]), int(idx[-1]) + 1) if idx.size else (1, 1)
     C = X.shape[1]
     P = np.zeros((hi - lo, C if mix is None else mix.shape[1]))
-    block = max(1, int(2 ** 24 // max(n, 1)))  # columns per transform: about 128 MB of spectra
+    # columns per transform: about 32 MB of segment (and as much of spectrum); 4 columns of a 2M-point float32
+    # record transform in the time of 8 together, and the two buffers were 256 MB of the peak
+    block = max(1, int(2 ** 25 // max(n * X.dtype.itemsize, 1)))
     buf = np.empty((n, min(block, C)), dtype=X.dtype)  # one segment's block, reused
     cdt = np.result_type(X.dtype, np.complex64)
     F_all = np.empty((hi - lo, C), dtype=cdt) if mix is not None else None  # a segment's lines, to mix
