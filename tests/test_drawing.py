@@ -106,26 +106,13 @@ def test_a_figure_whose_arguments_do_not_pickle_is_drawn_here_at_its_dpi(tmp_pat
 def test_the_background_process_has_the_modules_of_what_it_draws_from(tmp_path):
     # a figure's arguments (analyses, the system) are unpickled there: a module that PRELOAD left out is
     # imported by the first figure instead, while this process waits for it (0.4 s of budget's 2.2 s)
-    import pickle
-    import subprocess
-    import sys
-
     loaded = load_config(PAPER)
     jobs = [job[1] for job in _paper_figures(tmp_path).jobs]
-    code = ("import pickle, sys; from nanotune.report import background; background._preload(background.PRELOAD); "
-            "before = set(sys.modules); pickle.loads(sys.stdin.buffer.read()); "
-            "print(' '.join(sorted(set(sys.modules) - before)))")
-    res = subprocess.run([sys.executable, "-c", code], input=pickle.dumps((jobs, loaded.config)), capture_output=True,
-                         timeout=120, check=True)
-    assert res.stdout.decode().split() == []
+    assert _imported_by_unpickling((jobs, loaded.config)) == []
 
 
 def test_the_background_process_has_the_modules_of_simulates_figures(tmp_path, monkeypatch):
     # simulate's figures are drawn from its simulations (nanotune.simulate): preloaded as well
-    import pickle
-    import subprocess
-    import sys
-
     from nanotune.report import drawing
     from nanotune.runs.options import SimulateOptions
     from nanotune.runs.simulate import simulate_into
@@ -133,10 +120,19 @@ def test_the_background_process_has_the_modules_of_simulates_figures(tmp_path, m
     captured = []
     monkeypatch.setattr(drawing.Figures, "draw", lambda self: captured.append([job[1] for job in self.jobs]))
     simulate_into(load_config(PAPER), SimulateOptions(duration=0.05, realizations=1, oversample=2), tmp_path)
+    assert len(captured[0]) == 3
+    assert _imported_by_unpickling(captured[0]) == []
+
+
+def _imported_by_unpickling(obj) -> list[str]:
+    """The modules a fresh background process (PRELOAD imported) imports to unpickle ``obj``."""
+    import pickle
+    import subprocess
+    import sys
+
     code = ("import pickle, sys; from nanotune.report import background; background._preload(background.PRELOAD); "
             "before = set(sys.modules); pickle.loads(sys.stdin.buffer.read()); "
             "print(' '.join(sorted(set(sys.modules) - before)))")
-    res = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(captured[0]), capture_output=True,
-                         timeout=120, check=True)
-    assert len(captured[0]) == 3
-    assert res.stdout.decode().split() == []
+    res = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(obj), capture_output=True, timeout=120,
+                         check=True)
+    return res.stdout.decode().split()
