@@ -280,3 +280,41 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
                                     env=env).stdout) for m in ("keep", "default")}
     pages = 20 * (400_000 + 500_000 + 450_000 + 520_000 + 6_500_000) * 8 // 4096  # the pages the 20 rounds touch
     assert faults["keep"] < 0.02 * pages, faults
+
+
+MEASURED_MODEL = Path(__file__).resolve().parents[1] / "configs" / "measured_stage_model.yaml"
+
+
+def test_the_plants_input_delay_is_simulated_and_the_runs_agree_with_the_budget(tmp_path):
+    # the shipped modal model has an input delay of 1.0007 samples: the simulated loop must hold it (the
+    # control value through the delay states, the position between samples switching at the fraction)
+    # or its rms differ from the budget's, which has it (-3.6 % for notch_integral's sensor noise when
+    # the delay was left out); against the frequency-domain budgets, sampled and continuous, every
+    # source within 1 % plus 3 sigma of the simulation
+    from nanotune.runs.options import SimulateOptions
+    from nanotune.runs.simulate import simulate_into
+
+    opts = SimulateOptions(duration=5.0, realizations=8, oversample=2)  # low-frequency lines: 5 s records
+    out = simulate_into(load_config(MEASURED_MODEL), opts, tmp_path)
+    runs = out.result.runs
+    assert sorted(runs) == ["lqg_i", "notch_integral"]
+    for r in runs.values():
+        assert not r.saturated_noise
+        assert r.disagreements(tolerance=0.01) == []
+        assert set(r.rms_sim_continuous_m) == set(r.rms_sim_m)
+
+
+def test_a_delayed_plants_linear_path_is_the_per_sample_loop():
+    cfg = load_config(MEASURED_MODEL).config
+    system = build_system(cfg)
+    plant = sim_plant(system.sampled)
+    assert plant.delay is not None
+    assert plant.delay[0] == 2
+    ctrl = build_controller(cfg.controllers["notch_integral"], system.plant, system.Ts)
+    kw = dict(sources=system.sources, aliasing={}, seed=2, realizations=2, store_u=True, oversample=4)
+    fast = simulate(plant, ctrl, 4000, 10.0, **kw)
+    slow = simulate(plant, ctrl, 4000, 10.0, exact=True, **kw)
+    assert np.max(np.abs(fast.e - slow.e)) <= 1e-9 * np.max(np.abs(slow.e))
+    assert np.max(np.abs(fast.fine_record() - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
+    # the record between samples at each sample's own instant is the sampled error
+    assert np.max(np.abs(slow.e_fine[::4] - slow.e)) <= 1e-6 * np.max(np.abs(slow.e))

@@ -36,7 +36,7 @@ from nanotune.design.controller import DiscreteController
 from nanotune.design.riccati import process_noise_integral
 from nanotune.errors import ModelError
 from nanotune.noise.sources import NoiseSource
-from nanotune.plant.statespace import zoh_matrices
+from nanotune.plant.statespace import delay_samples, zoh_matrices, zoh_with_delay
 
 
 @dataclass(frozen=True)
@@ -55,9 +55,14 @@ class SimPlant:
         Per location: ``(b, d, e)`` = continuous input column, direct
         measurement feedthrough (2,), direct true-error feedthrough.
     A : numpy.ndarray
-        Continuous matrix (for noise covariances).
+        Continuous matrix (for noise covariances); zero rows and columns for the delay states.
     Ts : float
         Sample time in s.
+    delay : tuple or None
+        With an input delay ``(l - m) Ts``: ``(l, m)``. The states end with the delayed control values
+        ``u[k-l] ... u[k-1]`` (:func:`nanotune.plant.statespace.zoh_with_delay`); over a sample period
+        ``u[k-l]`` acts for its first ``(1 - m) Ts``, ``u[k-l+1]`` for the rest. The noise sources enter
+        undelayed: they are independent of the loop, and a delayed stationary signal has the same statistics.
     """
 
     Phi: np.ndarray
@@ -67,6 +72,7 @@ class SimPlant:
     columns: dict
     A: np.ndarray
     Ts: float
+    delay: tuple | None = None
 
 
 def sim_plant(sp: SampledPlant) -> SimPlant:
@@ -85,7 +91,12 @@ def sim_plant(sp: SampledPlant) -> SimPlant:
     aug = sp.augmented()
     n = aug.A.shape[0]
     P = sp.plant
-    Phi, Gu = zoh_matrices(aug.A, aug.B, sp.Ts)
+    if sp.delay_s:  # the control value through the delay: its past values become states after the plant's
+        Phi, Gu, ell = zoh_with_delay(aug.A, aug.B, sp.Ts, sp.delay_s)
+        delay = delay_samples(sp.delay_s, sp.Ts)
+    else:
+        (Phi, Gu), ell, delay = zoh_matrices(aug.A, aug.B, sp.Ts), 0, None
+    N = n + ell
     cols = {}
     # filter state index per channel (x, i), or None
     idx, j = [], P.n
@@ -97,7 +108,7 @@ def sim_plant(sp: SampledPlant) -> SimPlant:
     nu = sp.n_inputs  # the measured outputs, then the states when a state feedback measures them
 
     def sensor(ch: int, into_error: float) -> tuple:
-        b = np.zeros(n)
+        b = np.zeros(N)
         d = np.zeros(nu)
         if idx[ch] is None:
             d[ch] = 1.0
@@ -110,8 +121,11 @@ def sim_plant(sp: SampledPlant) -> SimPlant:
     cols["position_sensor"] = sensor(0, 0.0)
     if ny > 1:
         cols["current_sensor"] = sensor(1, 0.0)
-    cols["input_voltage"] = (aug.B[:, 0].copy(), np.zeros(nu), 0.0)
-    return SimPlant(Phi, Gu, aug.C[1:], aug.C[:1], cols, aug.A, sp.Ts)
+    cols["input_voltage"] = (np.concatenate([aug.B[:, 0], np.zeros(ell)]), np.zeros(nu), 0.0)
+    C = np.hstack([aug.C, np.zeros((aug.C.shape[0], ell))])
+    A = np.zeros((N, N))
+    A[:n, :n] = aug.A
+    return SimPlant(Phi, Gu, C[1:], C[:1], cols, A, sp.Ts, delay)
 
 
 def shaped_noise(psd_fn, n: int, fs: float, rng: np.random.Generator) -> np.ndarray:
@@ -643,16 +657,36 @@ class _Fine:
 
 
 def _fine(plant: SimPlant, K: int) -> _Fine:
-    n = plant.A.shape[0]
+    N = plant.A.shape[0]
     h = plant.Ts / K
     bu = plant.columns["input_voltage"][0][:, None]
     cx = plant.Cx[0]
     Ph, _ = zoh_matrices(plant.A, bu, h)
-    pows = [np.eye(n)]
+    pows = [np.eye(N)]
     for _ in range(K):
         pows.append(Ph @ pows[-1])
     PX = np.array([cx @ pows[j] for j in range(K)])
-    GX = np.array([cx @ zoh_matrices(plant.A, bu, j * h)[1][:, 0] if j else 0.0 for j in range(K)])
+
+    def gamma(t: float) -> np.ndarray:  # the position's response to an input held over [0, t)
+        return zoh_matrices(plant.A, bu, t)[1][:, 0] if t > 0 else np.zeros(N)
+
+    if plant.delay is None:
+        GX = np.array([cx @ gamma(j * h) for j in range(K)])
+        return _Fine(PX, GX, pows, np.arange(K) / K)
+    # delayed: u[k-l] acts over [0, a), then u[k-l+1] (a delay state, or with l = 1 the held value itself)
+    ell, m = plant.delay
+    a = (1 - m) * plant.Ts
+    first = N - ell  # the state u[k-l]
+    GX = np.zeros(K)
+    for j in range(K):
+        s = j * h
+        s1 = min(s, a)
+        PX[j, first] += cx @ scipy.linalg.expm(plant.A * (s - s1)) @ gamma(s1)
+        if s > a:
+            if ell >= 2:
+                PX[j, first + 1] += cx @ gamma(s - a)
+            else:
+                GX[j] = cx @ gamma(s - a)
     return _Fine(PX, GX, pows, np.arange(K) / K)
 
 
