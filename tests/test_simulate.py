@@ -318,3 +318,34 @@ def test_a_delayed_plants_linear_path_is_the_per_sample_loop():
     assert np.max(np.abs(fast.fine_record() - slow.e_fine)) <= 1e-6 * np.max(np.abs(slow.e_fine))
     # the record between samples at each sample's own instant is the sampled error
     assert np.max(np.abs(slow.e_fine[::4] - slow.e)) <= 1e-6 * np.max(np.abs(slow.e))
+
+
+@pytest.mark.parametrize("delay_samples", [0.5, 1.25])
+def test_the_delayed_position_between_samples_is_the_plant_stepped_at_the_fine_rate(delay_samples):
+    # an independent reference: the continuous plant stepped every Ts/4 under the recorded control values,
+    # each applied the delay (a whole number of quarter periods here) after its sample; the simulation's
+    # samples agree to rounding, its record between samples to float32's (both the l = 1 path, where the
+    # held value itself acts late in the period, and l = 2, where only delay states act)
+    import dataclasses
+
+    from nanotune.plant.statespace import zoh_matrices
+
+    cfg = load_config(MEASURED_MODEL).config
+    system = build_system(cfg)
+    ctrl = build_controller(cfg.controllers["notch_integral"], system.plant, system.Ts)
+    sp = dataclasses.replace(system.sampled, delay_s=delay_samples * system.Ts)
+    K, steps = 4, 400
+    ref = np.zeros(steps)
+    ref[20:] = 1e-9
+    run = simulate(sim_plant(sp), ctrl, steps, np.inf, ref=ref, oversample=K)
+    aug = sp.augmented()
+    Ph, Gh = zoh_matrices(aug.A, aug.B, system.Ts / K)
+    d = int(round(delay_samples * K))
+    x, pos = np.zeros(aug.A.shape[0]), []
+    for i in range(steps * K):
+        pos.append(aug.C[0] @ x)
+        k = (i - d) // K  # the sample whose control value acts in this quarter period
+        x = Ph @ x + Gh[:, 0] * (run.u[k, 0] if k >= 0 else 0.0)
+    pos = np.array(pos)
+    assert np.max(np.abs(run.e[:, 0] - pos[::K])) <= 1e-12 * np.max(np.abs(pos))
+    assert np.max(np.abs(run.e_fine[:, 0] - pos)) <= 1e-6 * np.max(np.abs(pos))
