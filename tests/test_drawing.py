@@ -111,6 +111,7 @@ def test_the_background_process_has_the_modules_of_what_it_draws_from(tmp_path):
     assert _imported_by_unpickling((jobs, loaded.config)) == []
 
 
+@pytest.mark.slow  # a simulation and a subprocess
 def test_the_background_process_has_the_modules_of_simulates_figures(tmp_path, monkeypatch):
     # simulate's figures are drawn from its simulations (nanotune.simulate): preloaded as well
     from nanotune.report import drawing

@@ -252,6 +252,7 @@ def test_ctrl_c_keeps_the_controllers_simulated_before_it(tmp_path, monkeypatch)
     assert sorted(doc["controllers"]) == ["cc", "lqg_i"]
 
 
+@pytest.mark.slow  # two subprocesses
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
 def test_the_console_scripts_allocator_keeps_freed_memory_for_the_next_arrays():
     # a simulation's per-chunk arrays (a few MB each) and a record's (52 MB) allocated, touched and freed
@@ -285,6 +286,7 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
 MEASURED_MODEL = Path(__file__).resolve().parents[1] / "configs" / "measured_stage_model.yaml"
 
 
+@pytest.mark.slow  # an end-to-end run: 2 controllers x 8 x 5 s
 def test_the_plants_input_delay_is_simulated_and_the_runs_agree_with_the_budget(tmp_path):
     # the shipped modal model has an input delay of 1.0007 samples: the simulated loop must hold it (the
     # control value through the delay states, the position between samples switching at the fraction)
