@@ -322,12 +322,14 @@ def test_a_delayed_plants_linear_path_is_the_per_sample_loop():
     assert np.max(np.abs(slow.e_fine[::4] - slow.e)) <= 1e-6 * np.max(np.abs(slow.e))
 
 
+@pytest.mark.parametrize("exact", [False, True])
 @pytest.mark.parametrize("delay_samples", [0.5, 1.25])
-def test_the_delayed_position_between_samples_is_the_plant_stepped_at_the_fine_rate(delay_samples):
+def test_the_delayed_position_between_samples_is_the_plant_stepped_at_the_fine_rate(delay_samples, exact):
     # an independent reference: the continuous plant stepped every Ts/4 under the recorded control values,
     # each applied the delay (a whole number of quarter periods here) after its sample; the simulation's
     # samples agree to rounding, its record between samples to float32's (both the l = 1 path, where the
-    # held value itself acts late in the period, and l = 2, where only delay states act)
+    # held value itself acts late in the period, and l = 2, where only delay states act), on the linear path
+    # and on the exact per-sample loop alike
     import dataclasses
 
     from nanotune.plant.statespace import zoh_matrices
@@ -339,7 +341,7 @@ def test_the_delayed_position_between_samples_is_the_plant_stepped_at_the_fine_r
     K, steps = 4, 400
     ref = np.zeros(steps)
     ref[20:] = 1e-9
-    run = simulate(sim_plant(sp), ctrl, steps, np.inf, ref=ref, oversample=K)
+    run = simulate(sim_plant(sp), ctrl, steps, np.inf, ref=ref, oversample=K, exact=exact)
     aug = sp.augmented()
     Ph, Gh = zoh_matrices(aug.A, aug.B, system.Ts / K)
     d = int(round(delay_samples * K))

@@ -472,6 +472,8 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     # the position between samples (the held u = cu S + du, the direct error interpolated linearly)
     direct = direct_terms.into_error
     rows = _output_rows(cu, ce, n, fine, direct)
+    # the exact loop's position between samples: the same rows over [S; the held (clipped) value; de; de+]
+    fine_rows = _output_rows(np.zeros_like(cu), ce, n, fine, direct)[2:] if K > 1 else None
     own, spread = _own_columns(ncol, per if sources and not np.any(r) else 0)
     pos = {c: i for i, c in enumerate(own)}  # a column's place among those the linear path runs
     spreads = len(own) < ncol
@@ -521,9 +523,10 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
                 sat |= ua != u
             e[k] = ce @ S + de[i]
             if K > 1:
-                _between_samples(fine, (fine.PX @ S[:n])[None], ua[None, :], de[i:i + 1], de[i + 1:i + 2],
-                                 P_in[i:i + 1] if P_in is not None else np.zeros((1, K, ncol)),
-                                 e_fine[k * K:(k + 1) * K])
+                ef = fine_rows @ np.vstack([S, _direct_terms(ua[None, :], de[i:i + 2], slice(None), direct)[0]])
+                if P_in is not None:
+                    ef += P_in[i]
+                e_fine[k * K:(k + 1) * K] = ef
             u_out[k if store_u else 0] = ua
             S = M @ S + bu[:, None] * ua[None, :] + W[i]
             if windup:
@@ -579,11 +582,12 @@ def _linear_states(A: np.ndarray, S0: np.ndarray, terms: list, bu: np.ndarray, d
 
 
 def _output_rows(cu: np.ndarray, ce: np.ndarray, n: int, fine: _Fine | None, direct: bool) -> np.ndarray:
-    """The linear path's output rows over ``[S; du]`` (``direct``: ``[S; du; de; de of the next sample]``).
+    """The output rows over ``[S; du]`` (``direct``: ``[S; du; de; de of the next sample]``).
 
     The control value ``cu S + du``, the error ``ce S (+ de)`` and, with ``fine``, the position at the
     ``K`` instants of the sample period: the states' response, the held control value's and the direct
-    error interpolated linearly between samples.
+    error interpolated linearly between samples. The linear path holds ``u = cu S + du``; the exact
+    loop passes ``cu = 0`` and the clipped value in place of ``du``.
     """
     N = cu.size
     K = fine.frac.size if fine is not None else 0
@@ -607,24 +611,6 @@ def _direct_terms(du: np.ndarray, de: np.ndarray, cols: list, direct: bool) -> n
     if direct:
         parts += [de[:-1, cols], de[1:, cols]]
     return np.stack(parts, axis=1)
-
-
-def _between_samples(fine: _Fine, X: np.ndarray, ua: np.ndarray, d0: np.ndarray, d1: np.ndarray,
-                     P_in: np.ndarray, out: np.ndarray) -> None:
-    """Write the position error at the ``K`` instants of ``T`` samples to ``out`` (``(T K, C)``).
-
-    ``X``: ``(T, K, C)`` the free response of the states at those instants; ``ua``: ``(T, C)`` the held
-    control values; the error's direct terms (an output disturbance) at the samples ``d0`` and at their
-    successors ``d1`` (``(T, C)``) are interpolated linearly between samples; ``P_in``: ``(T, K, C)`` the
-    intra-sample input noise (summed into in place; zeros without).
-    """
-    T, C = ua.shape
-    K = fine.frac.size
-    ef = P_in
-    ef += fine.GX[None, :, None] * ua[:, None, :]
-    if np.any(d0) or np.any(d1):
-        ef += d0[:, None, :] + fine.frac[None, :, None] * (d1 - d0)[:, None, :]
-    np.add(X, ef, out=out.reshape(T, K, C))
 
 
 def _with_sums(e_fine: np.ndarray, spread: np.ndarray, m: int) -> np.ndarray:
@@ -667,7 +653,7 @@ def _fine(plant: SimPlant, K: int) -> _Fine:
         pows.append(Ph @ pows[-1])
     PX = np.array([cx @ pows[j] for j in range(K)])
 
-    def gamma(t: float) -> np.ndarray:  # the position's response to an input held over [0, t)
+    def gamma(t: float) -> np.ndarray:  # the states' response to an input held over [0, t)
         return zoh_matrices(plant.A, bu, t)[1][:, 0] if t > 0 else np.zeros(N)
 
     if plant.delay is None:
