@@ -144,10 +144,10 @@ class ControllerRuns:
     sampled_budget: dict | None
 
 
-def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
-                        seed: int, realizations: int, V_s: float, progress=None, oversample: int = 1,
-                        sampled_budget: dict | None = None, window_s: float | None = None) -> ControllerSimulation:
-    """Simulate a step and noise realisations of one controller.
+def controller_runs(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
+                    seed: int, realizations: int, V_s: float, progress=None, oversample: int = 1,
+                    sampled_budget: dict | None = None, window_s: float | None = None) -> ControllerRuns:
+    """Simulate a step and noise realisations of one controller (their statistics: :func:`controller_statistics`).
 
     Parameters
     ----------
@@ -179,21 +179,6 @@ def simulate_controller(system, plant: SimPlant, ctrl, analysis, name: str, dura
         The sampled (discrete-domain) budget per source, m (default: ``analysis``'s own).
     window_s : float, optional
         Length of the step run after the step in s (default: :func:`step_window` of the bandwidth).
-
-    Returns
-    -------
-    ControllerSimulation
-        Figures, simulated and predicted rms.
-    """
-    runs = controller_runs(system, plant, ctrl, analysis, name, duration, step_m, seed, realizations, V_s, progress,
-                           oversample, sampled_budget, window_s)
-    return controller_statistics(system, runs, realizations, oversample, step_m)
-
-
-def controller_runs(system, plant: SimPlant, ctrl, analysis, name: str, duration: float, step_m: float,
-                    seed: int, realizations: int, V_s: float, progress=None, oversample: int = 1,
-                    sampled_budget: dict | None = None, window_s: float | None = None) -> ControllerRuns:
-    """The step run and the noise run of :func:`simulate_controller` (the same parameters), without their statistics.
 
     Returns
     -------
