@@ -70,8 +70,13 @@ def test_background_figures_are_the_figures_drawn_here(tmp_path, with_background
 def test_a_dead_background_process_leaves_its_figures_to_this_one(tmp_path, with_background):
     from nanotune.parallel.pool import kill
 
+    procs = list(background.current()._processes.values())
     kill(background.current())  # the process dies (as of an out-of-memory kill)
-    time.sleep(0.5)
+    for _ in range(600):
+        if not any(p.is_alive() for p in procs):
+            break
+        time.sleep(0.05)
+    assert not any(p.is_alive() for p in procs)
     _paper_figures(tmp_path).draw()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cumulative_psd.png", "nyquist.png", "sensitivities.png"]
     assert background.current() is None

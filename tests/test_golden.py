@@ -1,5 +1,8 @@
 """CHANGE DETECTOR: budget figures of every shipped config against tests/references/golden/ (1e-6 relative).
 
+Figures of a design found by an iterative solver are compared at that solver's accuracy instead
+(:data:`SOLVER_REL`), with the reason beside it.
+
 These numbers are nanotune's own output, frozen by tests/references/golden/make_golden.py; they prove
 nothing about correctness (the paper tests do that) but fail on any unintended change, e.g. a 1 %
 regression. Regenerate with the script on purpose and say why in the commit message.
@@ -24,17 +27,26 @@ from nanotune.kinds import missing_dependency  # noqa: E402
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 
 
-def _close(a, b, path=""):
+#: relative tolerance of the figures of a controller kind whose design is an iteration, not a closed form.
+#: mixsyn: SB10AD's gamma search stops where its closed-loop stability test flips, which depends on the
+#: BLAS's rounding: gamma_opt moved by 1.5e-7 between 1 and 2 OpenBLAS threads, and the figures of the
+#: central controller at 1.01 gamma_opt by up to 2e-6 (|S| bandwidth 113.222301 against 113.222371 Hz).
+#: 1e-4 leaves 50x that for other BLAS builds and still fails on a 0.01 % change of the design.
+SOLVER_REL = {"mixsyn": 1e-4}
+REL = 1e-6
+
+
+def _close(a, b, path="", rel=REL):
     if isinstance(a, dict):
         assert set(a) == set(b), path
         for k in a:
-            _close(a[k], b[k], f"{path}.{k}")
+            _close(a[k], b[k], f"{path}.{k}", rel)
     elif isinstance(a, (int, float)) and not isinstance(a, bool) and a is not None:
         if math.isnan(a):  # an undefined figure (a state feedback's |S| bandwidth) must stay undefined
             assert isinstance(b, float), path
             assert math.isnan(b), path
         else:
-            assert b == pytest.approx(a, rel=1e-6, abs=1e-30), path
+            assert b == pytest.approx(a, rel=rel, abs=1e-30), path
     else:
         assert a == b, path
 
@@ -47,7 +59,9 @@ def test_budget_figures_unchanged(config):
     if len(missing) == len(cfg.controllers):
         pytest.skip(f"every controller needs a missing extra: {missing}")
     names = [n for n in cfg.controllers if n not in missing]  # the rest is still compared without the extra
-    _close({n: golden[n] for n in names}, json.loads(json.dumps(figures(config, names))))
+    got = json.loads(json.dumps(figures(config, names)))
+    for n in names:
+        _close(golden[n], got[n], n, SOLVER_REL.get(cfg.controllers[n].kind, REL))
 
 
 def test_readme_reproduction_table_matches_the_golden_figures():

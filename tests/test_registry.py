@@ -137,7 +137,9 @@ def test_a_toy_kind_registered_in_one_place_runs_budget_optimize_export(tmp_path
     doc = json.loads((tmp_path / "b" / "budget.json").read_text())
     assert doc["controllers"]["k"]["kind"] == "gain"
     opt = json.loads((tmp_path / "o" / "optimize.json").read_text())
-    assert opt["varied"] == ["k"] or "k" in json.dumps(opt["parameters"])
+    assert opt["varied"] == ["k"], opt["varied"]  # the controller's one varied parameter, by its path
+    assert set(opt["parameters"]) == {"k"}
+    assert 1e-3 <= opt["parameters"]["k"] <= 0.5
     ctrl = json.loads((tmp_path / "e" / "k" / "controller.json").read_text())
     assert ctrl["kind"] == "gain"
     assert ctrl["D"][0][0] == pytest.approx(0.05)  # u = k r - k x_meas: the gain itself (the start)

@@ -308,17 +308,24 @@ def test_killing_the_sweep_parent_leaves_no_worker(tmp_path, sig):
     assert kids, "the sweep started no worker"
     proc.send_signal(getattr(signal, sig))
     proc.wait(timeout=30)
-    time.sleep(5.0)
-    alive = []
-    for pid in kids:
-        try:
-            os.kill(pid, 0)
-            with open(f"/proc/{pid}/stat") as fh:
-                if fh.read().split()[2] != "Z":
-                    alive.append(pid)
-        except (ProcessLookupError, FileNotFoundError):
-            pass
-    assert alive == []
+
+    def alive():
+        live = []
+        for pid in kids:
+            try:
+                os.kill(pid, 0)
+                with open(f"/proc/{pid}/stat") as fh:
+                    if fh.read().split()[2] != "Z":
+                        live.append(pid)
+            except (ProcessLookupError, FileNotFoundError):
+                pass
+        return live
+
+    for _ in range(600):  # polled: the workers end on their own once their parent is gone
+        if not alive():
+            break
+        time.sleep(0.05)
+    assert alive() == []
 
 
 @pytest.mark.slow

@@ -94,19 +94,30 @@ class StartResult:
 
 
 class _Cached:
-    """Memoise the last evaluations so that the iteration callback and the gradient cost nothing extra."""
+    """Memoise the last evaluations so that the iteration callback and the gradient cost nothing extra.
+
+    Every point is first clipped into the parameters' bounds: scipy's SLSQP (1.17) steps outside them in
+    its line search (a gain bounded by 0.5 evaluated, and kept as the best point, at 0.57), and a value
+    beyond a user's bound is never evaluated nor reported.
+    """
 
     def __init__(self, cf: CostFunction, size: int = 64, grad: bool = False) -> None:
         self.cf = cf
         self.size = size
         self.grad = grad
         self.cache: OrderedDict = OrderedDict()
+        self.lower, self.upper = cf.space.lower, cf.space.upper
+
+    def clip(self, x: np.ndarray) -> np.ndarray:
+        """``x`` within the bounds."""
+        return np.clip(np.asarray(x, dtype=float), self.lower, self.upper)
 
     def value(self, x: np.ndarray) -> CostValue:
-        key = np.asarray(x, dtype=float).tobytes()
+        x = self.clip(x)
+        key = x.tobytes()
         v = self.cache.get(key)
         if v is None:
-            v = self.cf.evaluate(np.asarray(x, dtype=float), grad=self.grad)
+            v = self.cf.evaluate(x, grad=self.grad)
             self.cache[key] = v
             if len(self.cache) > self.size:
                 self.cache.popitem(last=False)
@@ -165,7 +176,7 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
 
     def accept(xk) -> bool:
         """Record an iterate; ``True`` to stop (interruption, or a stalled cost)."""
-        xk = np.array(xk, dtype=float)
+        xk = f.clip(xk)
         v = f.value(xk)
         # feasible before infeasible; among feasible points the lowest cost, else the least violation
         if v.rank() < best["v"].rank():

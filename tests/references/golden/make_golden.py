@@ -4,12 +4,16 @@ Run from the repository root: ``python tests/references/golden/make_golden.py [S
 named configs, e.g. ``measured_stage``; default all). It writes
 ``<config stem>.json`` beside this script with each controller's headline figures from
 ``nanotune budget`` at the config's own grid. Regenerate only on purpose, with the reason in the
-commit message; ``tests/test_golden.py`` compares a fresh run with these at 1e-6 relative.
+commit message; ``tests/test_golden.py`` compares a fresh run with these at 1e-6 relative (solver-found
+designs at the solver's accuracy). BLAS runs on one thread here, the same every time on one machine.
 """
 
+import contextlib
 import json
 import sys
 from pathlib import Path
+
+from threadpoolctl import threadpool_limits
 
 from nanotune.config import load_config
 from nanotune.pipeline.system import analyse_config, build_system
@@ -28,7 +32,13 @@ def figures(config: Path, names: list[str] | None = None) -> dict:
 
 
 def main() -> None:
-    only = set(sys.argv[1:])
+    with contextlib.suppress(ImportError):
+        import slycot  # noqa: F401 (its own BLAS loaded now, so that the limit holds for it too)
+    with threadpool_limits(1):  # one thread: the sums in BLAS in one order
+        _write(set(sys.argv[1:]))
+
+
+def _write(only: set) -> None:
     for config in sorted((ROOT / "configs").glob("*.yaml")):
         if only and config.stem not in only:
             continue
