@@ -28,7 +28,7 @@ sampling:
 noise:
   - name: capacitive_sensor
     location: position_sensor
-    white: 2.0e-21             # m^2/Hz (0.2 nm rms over the 10 kHz band)
+    white: 2.0e-21             # m^2/Hz (4.5 nm rms over the 10 kHz band, before the loop)
     band_hz: [0.0, 1.0e+4]
   - name: dac
     location: input_voltage

@@ -77,3 +77,41 @@ def test_robust_simulate_optimize_where_allowed(config, tmp_path):
     else:  # nothing to tune: a one-line error, exit 2
         assert r.exit_code == 2
         assert "no controller to optimise" in r.output
+
+
+def _has_fit(cfg) -> bool:
+    return (cfg.fit is not None and bool(cfg.fit.measurements)) or cfg.plant.kind == "frd"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config", CONFIGS, ids=_ids)
+def test_every_written_config_runs_from_where_it_is_written(config, tmp_path, monkeypatch):
+    """config.resolved.yaml, tuned.yaml and fitted.yaml name the config's files from their own folder.
+
+    The run's working directory is neither the config's folder nor the results' parent, so a file name
+    still relative to the original config (or to the working directory) is not found.
+    """
+    cfg = load_config(config).config
+    monkeypatch.chdir(tmp_path)
+    written = []
+    r = runner.invoke(app, ["budget", str(config), "--out", "deep/b", *SMALL])
+    assert r.exit_code == 0, r.output
+    written.append(tmp_path / "deep" / "b" / "config.resolved.yaml")
+    if any(c.kind == "lqg_i" or any(p.vary for _, p in find_params(c)) for c in cfg.controllers.values()):
+        r = runner.invoke(app, ["optimize", str(config), "--max-iter", "1", "--out", "deep/o", *SMALL])
+        assert r.exit_code in (0, 1), r.output
+        written.append(tmp_path / "deep" / "o" / "tuned.yaml")
+    if _has_fit(cfg):
+        args = ["--model", "modal", "--modes", "2"] if cfg.plant.kind in ("frd", "modal") else []
+        r = runner.invoke(app, ["fit", str(config), *args, "--out", "deep/f"])
+        assert r.exit_code in (0, 1), r.output
+        written.append(tmp_path / "deep" / "f" / "fitted.yaml")
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    for i, w in enumerate(written):
+        assert w.is_file(), w
+        r = runner.invoke(app, ["budget", str(w), "--out", f"b{i}", *SMALL])
+        assert r.exit_code in (0, 1), f"{w.name}: {r.output}"
+        r = runner.invoke(app, ["export", str(w), "--check", "--out", f"e{i}", *SMALL])
+        assert r.exit_code in (0, 1), f"{w.name}: {r.output}"
+        assert "error" not in r.output.lower().split("\n")[-2:], r.output

@@ -337,7 +337,7 @@ def describe(
         if write is not None:
             if write.exists():
                 raise ConfigError(f"{write} exists: --write does not overwrite files", "--write")
-            data = portable_data(loaded)
+            data = portable_data(loaded, write.parent)
             data["controllers"][name] = {**data["controllers"][name], "q": w["q"], "R": w["R"]}
             write_yaml(write, data)
             console.print(f"wrote {write}", markup=False)

@@ -41,12 +41,16 @@ class LoadedConfig:
         The config file.
     sha256 : str
         SHA-256 of the resolved mapping (canonical YAML dump).
+    base : pathlib.Path or None
+        The folder its relative file names are relative to (the config's own; ``None``: the
+        working directory).
     """
 
     config: schema.Config
     data: dict
     path: Path | None
     sha256: str
+    base: Path | None = None
 
     @property
     def file(self) -> str:
@@ -90,7 +94,7 @@ def load_data(data: dict, file: str = "<config>", marks: Marks | None = None,
         cfg = schema.Config.model_validate(data)
     except ValidationError as exc:
         raise validation_error(exc, data, marks, file) from None
-    return LoadedConfig(cfg, resolved, path, canonical_sha256(resolved))
+    return LoadedConfig(cfg, resolved, path, canonical_sha256(resolved), base)
 
 
 def load_config(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> LoadedConfig:

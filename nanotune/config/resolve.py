@@ -161,6 +161,70 @@ def read_measurements(paths: list[str], base: Path, where: str) -> list[dict]:
     return m["data"]
 
 
+def file_references(data: Any) -> list[tuple[Any, Any]]:
+    """Every place a raw config mapping names a file: ``(container, key)`` with ``container[key]`` the name.
+
+    The keys :func:`resolve_files` reads: ``plant.file(s)`` of a measured plant,
+    ``targets.measured_frf`` (a name, a list, or ``{file(s)}``), ``controllers.*.file`` of a
+    ``state_space`` controller, ``fit.measurements[*].file`` and ``noise[*]``'s ``table.file``,
+    ``timeseries.file`` and ``periodic.from``.
+
+    Parameters
+    ----------
+    data : dict
+        The raw mapping.
+
+    Returns
+    -------
+    list of tuple
+        ``(container, key)`` pairs whose value is a file name (a string).
+    """
+    out: list[tuple[Any, Any]] = []
+
+    def add(container, key):
+        if isinstance(container, (dict, list)) and _has(container, key) and isinstance(container[key], str):
+            out.append((container, key))
+
+    def files_of(m):
+        if isinstance(m, dict):
+            add(m, "file")
+            for i in range(len(m.get("files") or []) if isinstance(m.get("files"), list) else 0):
+                add(m["files"], i)
+
+    if not isinstance(data, dict):
+        return out
+    plant = data.get("plant")
+    if isinstance(plant, dict) and plant.get("kind") == "frd":
+        files_of(plant)
+    targets = data.get("targets")
+    if isinstance(targets, dict):
+        mf = targets.get("measured_frf")
+        if isinstance(mf, str):
+            add(targets, "measured_frf")
+        elif isinstance(mf, list):
+            for i in range(len(mf)):
+                add(mf, i)
+        else:
+            files_of(mf)
+    ctrls = data.get("controllers")
+    for c in (ctrls.values() if isinstance(ctrls, dict) else ()):
+        if isinstance(c, dict) and c.get("kind") == "state_space":
+            add(c, "file")
+    fit = data.get("fit")
+    for m in (fit.get("measurements") or [] if isinstance(fit, dict) else []):
+        add(m, "file")
+    for src in (data.get("noise") if isinstance(data.get("noise"), list) else []):
+        if isinstance(src, dict):
+            add(src.get("table"), "file")
+            add(src.get("timeseries"), "file")
+            add(src.get("periodic"), "from")
+    return out
+
+
+def _has(container, key) -> bool:
+    return key in container if isinstance(container, dict) else 0 <= key < len(container)
+
+
 def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     """Read the PSD tables and recorded signals a config names into its data, in place.
 

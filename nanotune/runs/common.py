@@ -136,5 +136,5 @@ def write_document(folder: Path, name: str, doc: dict) -> dict:
 def write_provenance(folder: Path, loaded, command: str, resolved: bool = True) -> None:
     """``provenance.json`` and (optionally) ``config.resolved.yaml`` of a run."""
     if resolved:
-        write_yaml(folder / "config.resolved.yaml", portable_data(loaded))
+        write_yaml(folder / "config.resolved.yaml", portable_data(loaded, folder))
     write_document(folder, "provenance.json", provenance(loaded.sha256, loaded.file, command))

@@ -12,7 +12,7 @@ from nanotune.fit.problem import FitProblem, Measurement, build_problem
 from nanotune.fit.solve import FitResult, fit
 from nanotune.io.frf import Frf, read_frf
 from nanotune.io.results import write_yaml
-from nanotune.pipeline.portable import portable_data
+from nanotune.pipeline.portable import portable_data, relative_name
 from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, Progress, write_document, write_provenance
 from nanotune.runs.options import FitOptions
@@ -62,9 +62,9 @@ def result_json(r: FitResult, p: FitProblem) -> dict:
     return doc
 
 
-def fitted_data(loaded, r: FitResult) -> dict:
-    """The config mapping with the fitted plant values written in."""
-    data = portable_data(loaded)
+def fitted_data(loaded, r: FitResult, folder: Path | None = None) -> dict:
+    """The config mapping with the fitted plant values written in (its files named from ``folder``)."""
+    data = portable_data(loaded, folder)
     plant = copy.deepcopy(data["plant"])
     for n, v in r.values.items():
         if n != "T_d":
@@ -140,7 +140,7 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     interrupted = any(r.interrupted for r in results.values())
     r = results[models[0]]
     doc = write_document(folder, "fit.json", _document(results, problems, models, meas, interrupted))
-    write_yaml(folder / "fitted.yaml", fitted_data(loaded, r))
+    write_yaml(folder / "fitted.yaml", fitted_data(loaded, r, folder))
     write_provenance(folder, loaded, "fit", resolved=False)
     _fit_figures(folder, problems, results, r)
     msgs = tuple(f"warning: {w}" for w in r.warnings)
@@ -230,9 +230,9 @@ def rational_plant_data(r, p, V_s) -> dict:
     return out
 
 
-def _fitted_config(loaded, plant: dict) -> dict:
+def _fitted_config(loaded, plant: dict, folder: Path) -> dict:
     """The config with the fitted plant; a measured plant's files become ``targets.measured_frf`` (inlined)."""
-    data = portable_data(loaded)
+    data = portable_data(loaded, folder)
     was = data.get("plant") or {}
     data["plant"] = plant
     if was.get("kind") == "frd":
@@ -240,7 +240,7 @@ def _fitted_config(loaded, plant: dict) -> dict:
         targets = data.setdefault("targets", {}) or {}
         data["targets"] = targets
         targets.setdefault("measured_frf", {
-            "files": [Path(d.file).name for d in cfg_plant.data], "measured": cfg_plant.measured,
+            "files": [relative_name(d.file, folder) for d in cfg_plant.data], "measured": cfg_plant.measured,
             "open_loop_unstable": cfg_plant.open_loop_unstable,
             "data": [d.model_dump() for d in cfg_plant.data]})
     return data
@@ -281,7 +281,7 @@ def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which:
     doc["measurements"] = [{"file": m.frf.file, "transfer": m.transfer, "points": int(m.frf.f_hz.size),
                             "f_min_hz": float(m.frf.f_hz[0]), "f_max_hz": float(m.frf.f_hz[-1])} for m in meas]
     doc = write_document(folder, "fit.json", doc)
-    write_yaml(folder / "fitted.yaml", _fitted_config(loaded, plant))
+    write_yaml(folder / "fitted.yaml", _fitted_config(loaded, plant, folder))
     write_provenance(folder, loaded, "fit", resolved=False)
     problems, results = {which: p}, {which: r}
     _fit_figures(folder, problems, results, r)

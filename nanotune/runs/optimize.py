@@ -106,7 +106,7 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
                                                                 start_value.cost, name, targets))
     units = tuple(unit_of(n) for n in system.plant.outputs)
     write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts, units) if cf.lqg else controller_json(ctrl, w))
-    write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded), name, w))
+    write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded, folder), name, w))
     write_provenance(folder, loaded, "optimize")
     figs = Figures()  # the budget's figures and the tuning's, drawn together (half in the background process)
     write_budget_files(folder, [tuned], system, figs)
