@@ -8,6 +8,8 @@ The Python API (:mod:`nanotune.api`) is importable from here, loaded on first us
 """
 
 import importlib
+import sys
+import types
 
 __version__ = "0.1.0"
 
@@ -21,3 +23,20 @@ def __getattr__(name: str):
     if name in API:
         return getattr(importlib.import_module("nanotune.api"), name)
     raise AttributeError(f"module 'nanotune' has no attribute {name!r}")
+
+
+class _Package(types.ModuleType):
+    """``nanotune`` itself: its API functions are never replaced by the subpackages of the same name.
+
+    Importing ``nanotune.fit`` (which running :func:`nanotune.fit` does) would bind the subpackage to
+    the attribute ``fit``, and a second ``nt.fit(...)`` would call a module. The subpackages stay in
+    ``sys.modules`` (``from nanotune.fit import modal`` works as ever); only the attribute is kept.
+    """
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in API and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -17,14 +17,17 @@ Errors are the library's own (:class:`~nanotune.errors.ConfigError` is a ``Value
 
 from __future__ import annotations
 
+import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from nanotune.config import load_config
+from nanotune.errors import ConfigError
 from nanotune.io.results import results_folder, to_jsonable
 from nanotune.report import plots
 from nanotune.runs.commands import COMMANDS
+from nanotune.runs.options import build_options
 
 
 @dataclass(frozen=True)
@@ -112,9 +115,9 @@ def run(command: str, config, *, set: tuple | list = (), out=None, **options) ->
     ----------
     command : str
         ``budget``, ``optimize``, ``fit``, ``simulate``, ``robust`` or ``export``.
-    config : str or pathlib.Path
-        The YAML config.
-    set : sequence of str
+    config : str, pathlib.Path or dict
+        The YAML config (or its mapping).
+    set : sequence of str, or str
         ``key.path=VALUE`` overrides (as ``--set``).
     out : str or pathlib.Path, optional
         A results folder to keep the files in (default: none kept).
@@ -125,12 +128,22 @@ def run(command: str, config, *, set: tuple | list = (), out=None, **options) ->
     -------
     Result
         The typed result.
+
+    Raises
+    ------
+    ConfigError
+        An unknown command or option, an invalid value, or a bad config (a ``ValueError``); the
+        run's own errors are nanotune's too (:mod:`nanotune.errors`).
     """
+    if command not in COMMANDS:
+        raise ConfigError(f"unknown command {command!r} (expected one of: {', '.join(COMMANDS)})", "command")
     cmd = COMMANDS[command]
-    loaded = load_config(config, list(set))
-    opts = cmd.options(**options)
+    loaded = load_config(config, set)
+    opts = build_options(cmd.options, options)
     if out is not None:
-        with results_folder(Path(out), command, protected=(Path(config),)) as tmp:
+        if not isinstance(out, (str, os.PathLike)):
+            raise ConfigError(f"expected a folder name (got {type(out).__name__})", "out")
+        with results_folder(Path(out), command, protected=(() if loaded.path is None else (loaded.path,))) as tmp:
             outcome = cmd.run(loaded, opts, tmp)
         folder = Path(out)
     else:

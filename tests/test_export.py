@@ -89,7 +89,7 @@ def test_single_loop_controllers_export_with_sos(tmp_path, config, name):
 
 
 def test_check_without_a_c_compiler_exits_2(tmp_path, monkeypatch):
-    import nanotune.export.check as chk
+    from nanotune.export import check as chk
 
     monkeypatch.setattr(chk.shutil, "which", lambda name: None)
     r = runner.invoke(app, ["export", str(PAPER), "--check", "--out", str(tmp_path / "e")])

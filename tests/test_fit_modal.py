@@ -336,7 +336,7 @@ def test_a_modal_feedthrough_without_a_lag_is_refused_for_a_sampled_loop(tmp_pat
 
 
 def test_ctrl_c_during_modes_auto_keeps_the_best_model_so_far(monkeypatch):
-    import nanotune.fit.modal as fm
+    from nanotune.fit import modal as fm
 
     real, calls = fm.fit, []
 

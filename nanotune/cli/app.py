@@ -26,7 +26,7 @@ import typer
 from nanotune import __version__
 from nanotune.cli.console import console, err_console
 from nanotune.cli.display import RichProgress
-from nanotune.errors import ConfigError, NanotuneError
+from nanotune.errors import NanotuneError
 from nanotune.parallel.threads import collect_less, keep_freed_memory, pin_blas
 
 EXIT = {"ok": 0, "failed": 1, "interrupted": 130}
@@ -82,18 +82,11 @@ def guarded(fn):
 
 def make_options(command: str, **values):
     """The typed options of a command from its flags (a bad value names its ``--flag``)."""
-    from pydantic import ValidationError
-
     from nanotune.runs.commands import COMMANDS
-    from nanotune.runs.options import ExciteOptions, FrfOptions
+    from nanotune.runs.options import ExciteOptions, FrfOptions, build_options
 
     model = {"excite": ExciteOptions, "frf": FrfOptions}.get(command) or COMMANDS[command].options
-    try:
-        return model(**{k: v for k, v in values.items() if v is not None})
-    except ValidationError as exc:
-        e = exc.errors(include_url=False)[0]
-        flag = f"--{str(e['loc'][0]).replace('_', '-')}" if e["loc"] else "options"
-        raise ConfigError(e["msg"].removeprefix("Value error, "), flag) from None
+    return build_options(model, values, lambda f: f"--{f.replace('_', '-')}")
 
 
 def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, options, display=None):

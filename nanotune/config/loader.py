@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -97,15 +98,16 @@ def load_data(data: dict, file: str = "<config>", marks: Marks | None = None,
     return LoadedConfig(cfg, resolved, path, canonical_sha256(resolved), base)
 
 
-def load_config(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -> LoadedConfig:
-    """Read, override and validate a config file.
+def load_config(path, overrides: tuple[str, ...] | list[str] | str = ()) -> LoadedConfig:
+    """Read, override and validate a config file (or a mapping of one).
 
     Parameters
     ----------
-    path : str or pathlib.Path
-        YAML config file.
-    overrides : sequence of str
-        ``key.path=VALUE`` assignments applied in order.
+    path : str, pathlib.Path or dict
+        YAML config file, or the mapping such a file holds (its file names relative to the
+        working directory).
+    overrides : sequence of str, or str
+        ``key.path=VALUE`` assignments applied in order (one may be given as a string).
 
     Returns
     -------
@@ -117,8 +119,18 @@ def load_config(path: str | Path, overrides: tuple[str, ...] | list[str] = ()) -
     ConfigError
         Unreadable or invalid input, with file, line and key path.
     """
-    path = Path(path)
-    data, marks = read_yaml_mapping(path)
+    if isinstance(overrides, str):
+        overrides = [overrides]
+    if not isinstance(overrides, (list, tuple)) or not all(isinstance(a, str) for a in overrides):
+        raise ConfigError("expected key.path=VALUE strings", "--set")
+    if isinstance(path, dict):
+        data, marks, name, base, path = copy.deepcopy(path), Marks(), "<config>", None, None
+    elif isinstance(path, (str, os.PathLike)):
+        path = Path(path)
+        data, marks = read_yaml_mapping(path)
+        name, base = str(path), path.parent
+    else:
+        raise ConfigError(f"expected a config file name or a mapping (got {type(path).__name__})")
     for a in overrides:
         apply_override(data, a, marks)
-    return load_data(data, str(path), marks, path.parent, path)
+    return load_data(data, name, marks, base, path)

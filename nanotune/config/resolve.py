@@ -180,45 +180,46 @@ def file_references(data: Any) -> list[tuple[Any, Any]]:
         ``(container, key)`` pairs whose value is a file name (a string).
     """
     out: list[tuple[Any, Any]] = []
-
-    def add(container, key):
-        if isinstance(container, (dict, list)) and _has(container, key) and isinstance(container[key], str):
-            out.append((container, key))
-
-    def files_of(m):
-        if isinstance(m, dict):
-            add(m, "file")
-            for i in range(len(m.get("files") or []) if isinstance(m.get("files"), list) else 0):
-                add(m["files"], i)
-
     if not isinstance(data, dict):
         return out
     plant = data.get("plant")
     if isinstance(plant, dict) and plant.get("kind") == "frd":
-        files_of(plant)
+        _files_of(plant, out)
     targets = data.get("targets")
     if isinstance(targets, dict):
         mf = targets.get("measured_frf")
-        if isinstance(mf, str):
-            add(targets, "measured_frf")
-        elif isinstance(mf, list):
-            for i in range(len(mf)):
-                add(mf, i)
+        if isinstance(mf, list):
+            _names(mf, range(len(mf)), out)
+        elif isinstance(mf, dict):
+            _files_of(mf, out)
         else:
-            files_of(mf)
+            _names(targets, ["measured_frf"], out)
     ctrls = data.get("controllers")
     for c in (ctrls.values() if isinstance(ctrls, dict) else ()):
         if isinstance(c, dict) and c.get("kind") == "state_space":
-            add(c, "file")
+            _names(c, ["file"], out)
     fit = data.get("fit")
     for m in (fit.get("measurements") or [] if isinstance(fit, dict) else []):
-        add(m, "file")
+        _names(m, ["file"], out)
     for src in (data.get("noise") if isinstance(data.get("noise"), list) else []):
         if isinstance(src, dict):
-            add(src.get("table"), "file")
-            add(src.get("timeseries"), "file")
-            add(src.get("periodic"), "from")
+            for part, key in (("table", "file"), ("timeseries", "file"), ("periodic", "from")):
+                _names(src.get(part), [key], out)
     return out
+
+
+def _names(container, keys, out: list) -> None:
+    """Append ``(container, key)`` for each key whose value is a string."""
+    for key in keys:
+        if isinstance(container, (dict, list)) and _has(container, key) and isinstance(container[key], str):
+            out.append((container, key))
+
+
+def _files_of(m: dict, out: list) -> None:
+    """A measurement's ``file`` and ``files``."""
+    _names(m, ["file"], out)
+    if isinstance(m.get("files"), list):
+        _names(m["files"], range(len(m["files"])), out)
 
 
 def _has(container, key) -> bool:

@@ -106,7 +106,8 @@ def _root(r):
 def _varied(zpk):
     """``parameters`` and ``with_values`` of a plant varied through its zeros, poles and gain."""
     def parameters(spec) -> dict:
-        return {k: v for k, v in zpk_parameters(*zpk(spec)).items() if not k.endswith(".sign")}
+        # a real root's side and a root at the origin (an integrator) are structure, not values to vary
+        return {k: v for k, v in zpk_parameters(*zpk(spec)).items() if not k.endswith(".sign") and v != 0}
 
     def with_values(spec, values: dict) -> TransferFunctionPlantSpec:
         zeros, poles, gain = zpk_from_parameters({**zpk_parameters(*zpk(spec)), **values})

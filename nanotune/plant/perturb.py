@@ -22,7 +22,7 @@ def _roots(prefix: str, roots: np.ndarray) -> dict:
         out[f"{prefix}{k}.f_hz"] = w / (2 * np.pi)
         if abs(r.imag) > 1e-12 * max(w, 1.0):
             out[f"{prefix}{k}.zeta"] = -r.real / w
-        elif w > 0:
+        else:  # a real root; one at the origin (an integrator) has sign 0 and stays there
             out[f"{prefix}{k}.sign"] = float(np.sign(r.real))
         k += 1
     return out

@@ -9,13 +9,22 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from nanotune.config.base import NonNegativeFloat, PositiveFloat, PositiveInt, Real
+from nanotune.errors import ConfigError
 from nanotune.runs.flags import FLAGS
 
+
+def _one_or_many(v):
+    """One name (a string) where several may be given: a tuple of one."""
+    return (v,) if isinstance(v, str) else v
+
+
 Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
-Names = tuple[str, ...] | None
+#: names of which one or several may be given (``controller="lqg_i"`` or ``controller=["lqg_i", "cc"]``)
+Strings = Annotated[tuple[str, ...], BeforeValidator(_one_or_many)]
+Names = Strings | None
 
 #: the largest simulated record (realisations x duration), s of loop time
 MAX_SIMULATED_S = 3600.0
@@ -57,7 +66,7 @@ class FitOptions(Options):
     """``nanotune fit``."""
 
     current: str | None = _flag("fit", "current")
-    position: tuple[str, ...] | None = _flag("fit", "position")
+    position: Names = _flag("fit", "position")
     model: Literal["eddy_current", "constant_inductance", "vca_only", "both", "modal", "rational"] | None = _flag("fit", "model")
     modes: Union[Annotated[int, Field(ge=1, le=40)], Literal["auto"]] = _flag("fit", "modes")
     rigid_body: bool | None = _flag("fit", "rigid_body")
@@ -106,7 +115,7 @@ class RobustOptions(Options):
     workers: Annotated[int, Field(ge=1, le=256)] = _flag("robust", "workers")
     scheduler: str | None = _flag("robust", "scheduler")
     min_stable: Annotated[float, Field(ge=0, le=1)] = _flag("robust", "min_stable")
-    frd: tuple[str, ...] | None = _flag("robust", "frd")
+    frd: Names = _flag("robust", "frd")
     frd_measured: Literal["sampled", "continuous"] = _flag("robust", "frd_measured")
 
 
@@ -139,7 +148,7 @@ class FrfOptions(Options):
     """``nanotune frf``."""
 
     input: str = _flag("frf", "input")
-    output: tuple[str, ...] = _flag("frf", "output")
+    output: Strings = _flag("frf", "output")
     fs_hz: PositiveFloat | None = _flag("frf", "fs_hz")
     time: str | None = _flag("frf", "time")
     period_s: PositiveFloat | None = _flag("frf", "period_s")
@@ -149,5 +158,40 @@ class FrfOptions(Options):
     estimator: Literal["h1", "h2"] = _flag("frf", "estimator")
 
 
-__all__ = ["BudgetOptions", "ExciteOptions", "FrfOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
+def build_options(model: type[Options], values: dict, where=lambda field: field) -> Options:
+    """Validated options of a command; a bad value is a :class:`~nanotune.errors.ConfigError` naming its option.
+
+    Parameters
+    ----------
+    model : type
+        The options model (:class:`BudgetOptions`, ...).
+    values : dict
+        Option values by field name (``None``: the default).
+    where : callable
+        ``where(field) -> str``: how the message names an option (``--max-iter`` on the command
+        line, ``max_iter`` in the Python API).
+
+    Returns
+    -------
+    Options
+        The options.
+
+    Raises
+    ------
+    ConfigError
+        The first invalid or unknown option, with what was expected.
+    """
+    try:
+        return model(**{k: v for k, v in values.items() if v is not None})
+    except ValidationError as exc:
+        e = exc.errors(include_url=False)[0]
+        name = where(str(e["loc"][0])) if e["loc"] else "options"
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = f"unknown option (expected one of: {', '.join(where(f) for f in model.model_fields)})"
+        raise ConfigError(msg, name) from None
+
+
+__all__ = ["build_options", "BudgetOptions",
+           "ExciteOptions", "FrfOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
            "PositiveFloat", "RobustOptions", "SimulateOptions"]
