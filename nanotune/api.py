@@ -26,7 +26,9 @@ from nanotune.config import load_config
 from nanotune.errors import ConfigError
 from nanotune.io.results import results_folder, to_jsonable
 from nanotune.report import plots
+from nanotune.report.figures import plain_texts
 from nanotune.runs.commands import COMMANDS
+from nanotune.runs.common import input_files
 from nanotune.runs.options import build_options
 
 
@@ -72,23 +74,23 @@ class BudgetResult(Result):
 
     def plot_sensitivities(self):
         """Each source's error sensitivity (Fig. 8, top)."""
-        return plots.plot_sensitivities(self.data.analyses, self.data.system)
+        return plain_texts(plots.plot_sensitivities(self.data.analyses, self.data.system))
 
     def plot_cumulative(self):
         """Cumulative position-error PSD per source and controller."""
-        return plots.plot_cumulative(self.data.analyses)
+        return plain_texts(plots.plot_cumulative(self.data.analyses))
 
     def plot_st(self):
         """|S| and |T| of every controller."""
-        return plots.plot_st(self.data.analyses)
+        return plain_texts(plots.plot_st(self.data.analyses))
 
     def plot_bode(self):
         """The loop broken at the plant input, with its margins."""
-        return plots.plot_loop_bode(self.data.analyses)
+        return plain_texts(plots.plot_loop_bode(self.data.analyses))
 
     def plot_nyquist(self):
         """The Nyquist plot of the same loop."""
-        return plots.plot_nyquist(self.data.analyses)
+        return plain_texts(plots.plot_nyquist(self.data.analyses))
 
 
 class OptimizeResult(Result):
@@ -97,12 +99,12 @@ class OptimizeResult(Result):
     def plot_st(self):
         """|S| and |T| of the start and the tuned design."""
         d = self.data
-        return plots.plot_st([a for a in (d.before, d.tuned) if a is not None],
-                             [n for n, a in (("start", d.before), ("tuned", d.tuned)) if a is not None])
+        return plain_texts(plots.plot_st([a for a in (d.before, d.tuned) if a is not None],
+                                         [n for n, a in (("start", d.before), ("tuned", d.tuned)) if a is not None]))
 
     def plot_bode(self):
         """The tuned design's loop broken at the plant input."""
-        return plots.plot_loop_bode([self.data.tuned])
+        return plain_texts(plots.plot_loop_bode([self.data.tuned]))
 
 
 _TYPES = {"budget": BudgetResult, "optimize": OptimizeResult}
@@ -143,7 +145,7 @@ def run(command: str, config, *, set: tuple | list = (), out=None, **options) ->
     if out is not None:
         if not isinstance(out, (str, os.PathLike)):
             raise ConfigError(f"expected a folder name (got {type(out).__name__})", "out")
-        with results_folder(Path(out), command, protected=(() if loaded.path is None else (loaded.path,))) as tmp:
+        with results_folder(Path(out), command, protected=input_files(loaded, opts)) as tmp:
             outcome = cmd.run(loaded, opts, tmp)
         folder = Path(out)
     else:

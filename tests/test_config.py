@@ -135,7 +135,8 @@ def test_psd_table_file_errors(tmp_path):
     (tmp_path / "data" / "dext_synthetic.csv").write_text("frequency_hz,psd\n1,1e-20\n2,abc\n")
     r = runner.invoke(app, ["budget", str(p), "--out", str(tmp_path / "out")])
     assert r.exit_code == 2
-    assert "dext_synthetic.csv:3: non-numeric" in r.output
+    assert "dext_synthetic.csv:3: column 2 is not a finite number" in r.output
+    assert "abc" not in r.output  # the file's text is never quoted
 
 
 def test_unknown_controller_option(tmp_path):

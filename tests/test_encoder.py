@@ -43,7 +43,7 @@ def test_fit_recovers_the_distortion_and_removes_the_periodic_error(tmp_path, na
 @pytest.mark.parametrize(("rows", "words"), [
     ("a,b\n1,0\n0,1\n-1,0\n0,-1\n", "at least 5"),
     ("a,b\n" + "\n".join(f"{k * 0.1},{k * 0.2}" for k in range(50)), "no ellipse"),
-    ("a,b\n" + "\n".join(f"{np.cos(k)},{np.sin(k)}" for k in range(20)) + "\nnan,1\n", "non-finite"),
+    ("a,b\n" + "\n".join(f"{np.cos(k)},{np.sin(k)}" for k in range(20)) + "\nnan,1\n", "not a finite number"),
     ("x,y\n" + "\n".join(f"{np.cos(k)},{np.sin(k)}" for k in range(20)), "expected columns a and b"),
 ])
 def test_bad_records_are_one_line_errors(tmp_path, rows, words):

@@ -63,7 +63,7 @@ def test_reader_formats(tmp_path):
 
 
 BAD = [
-    ("non-numeric", "frequency_hz,magnitude_db,phase_deg\n1,0,0\n2,abc,0\n", ":3: non-numeric cell 'abc'"),
+    ("non-numeric", "frequency_hz,magnitude_db,phase_deg\n1,0,0\n2,abc,0\n", ":3: column 2 is not a number"),
     ("nan", "frequency_hz,magnitude_db,phase_deg\n1,0,0\n2,nan,0\n", ":3: NaN"),
     ("empty", "", "empty file"),
     ("comments only", "# nothing\n", "empty file"),

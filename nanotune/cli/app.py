@@ -93,6 +93,7 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
     """Load, run into an atomic results folder, return the outcome and the folder."""
     from nanotune.config import load_config
     from nanotune.runs.commands import COMMANDS
+    from nanotune.runs.common import input_files
 
     cmd = COMMANDS[command]
     loaded = load_config(config, set_ or [])
@@ -104,7 +105,7 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
         with display as progress:
             return cmd.run(loaded, options, tmp, progress=progress)
 
-    return run_into(dest, command, (config,), run), dest
+    return run_into(dest, command, input_files(loaded, options), run), dest
 
 
 def run_into(dest: Path, command: str, protected: tuple, make):

@@ -470,40 +470,39 @@ def excite(
                                                               "excite.json goes beside it.")] = None,
 ) -> None:
     """An excitation signal for the target: a multisine on the period's lines, a periodic chirp or band noise."""
-    from nanotune.runs.measure import excite_into, read_excite
+    from nanotune.runs.measure import check_excite_out, excite_into
 
     opts = make_options("excite", kind=kind, f_min_hz=f_min_hz, f_max_hz=f_max_hz, fs_hz=fs_hz, period_s=period_s,
                         periods=periods, amplitude=amplitude, phases=phases, spacing=spacing,
                         lines_per_decade=lines_per_decade, shape=str(shape) if shape else None, seed=seed)
     dest = Path(out) if out is not None else Path("results") / "excite" / "excite.csv"
-    if dest.suffix.lower() != ".csv":
-        raise ConfigError(f"expected a .csv file (got {dest})", "--out")
-    if dest.is_dir() or ((dest.exists() or (dest.parent / "excite.json").exists()) and read_excite(dest) is None):
-        raise ConfigError(f"{dest} (or an excite.json beside it) exists and was not written by nanotune excite: "
-                          "give another --out", "--out")
-    outcome = _atomic_files(dest, lambda tmp: excite_into(opts, tmp, dest.name))
+    doc_name = check_excite_out(dest)
+    outcome = _atomic_files(dest, lambda tmp: excite_into(opts, tmp, dest.name, doc_name))
     d = outcome.doc
     console.print(f"{d['kind']}: {d['lines']} lines from {d['band_hz'][0]:g} to {d['band_hz'][1]:g} Hz, "
                   f"{d['periods']} period(s) of {d['period_s']:g} s at {d['fs_hz']:g} Hz; peak {d['peak']:.4g}, "
                   f"rms {d['rms']:.4g}, crest factor {d['crest_factor']:.3f}", markup=False)
-    console.print(f"wrote {dest} and {dest.parent / 'excite.json'}", markup=False)
+    console.print(f"wrote {dest} and {dest.parent / doc_name}", markup=False)
 
 
 def _atomic_files(dest: Path, write):
     """Write files into a temporary sibling folder, then move each into ``dest``'s folder (atomic per file)."""
     import os
     import shutil
-    import tempfile
+
+    from nanotune.io.results import locked_temp_folder, record_files
 
     parent = dest.parent
     parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.stem}.tmp-", dir=parent))
-    try:
-        outcome = write(tmp)
-        for f in tmp.iterdir():
-            os.replace(f, parent / f.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    with locked_temp_folder(parent, f".{dest.stem[:60]}.tmp-") as tmp:
+        try:
+            outcome = write(tmp)
+            names = sorted(f.name for f in tmp.iterdir())
+            for n in names:
+                os.replace(tmp / n, parent / n)
+            record_files(parent, names)  # only these may be replaced by the next run
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
     return outcome
 
 

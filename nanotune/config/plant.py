@@ -330,6 +330,23 @@ class FrdDataSpec(Spec):
     coherence: tuple[Real, ...] | None = Field(None, description="coherence per point, if measured")
     std: tuple[Real, ...] | None = Field(None, description="standard deviation of the response per point, if known")
 
+    @model_validator(mode="after")
+    def _consistent(self) -> FrdDataSpec:
+        n = len(self.f_hz)
+        for key in ("real", "imag", "coherence", "std"):
+            v = getattr(self, key)
+            if v is not None and len(v) != n:
+                raise PathError(key, f"expected {n} values, one per frequency (got {len(v)})")
+        if len(set(self.f_hz)) != n:
+            raise PathError("f_hz", "a frequency appears twice")
+        if n < 10:
+            raise PathError("f_hz", f"{n} points: a measured plant needs at least 10")
+        if self.coherence is not None and not all(0.0 <= c <= 1.0 for c in self.coherence):
+            raise PathError("coherence", "expected values in [0, 1]")
+        if self.std is not None and any(s < 0 for s in self.std):
+            raise PathError("std", "expected values >= 0")
+        return self
+
 
 class MeasurementSpec(Spec):
     """Measured FRFs of one stage (position per input, m/V) and what they contain.
@@ -355,12 +372,16 @@ class MeasurementSpec(Spec):
     integrators: Union[Annotated[int, Field(ge=0, le=4)], Literal["auto"]] = Field(
         "auto", description="poles of the plant at s = 0 (auto: from the slope of the lowest half decade)")
     delay_s: NonNegativeFloat = Field(0.0, description="an input delay the measurement does not contain (continuous), s")
-    data: tuple[FrdDataSpec, ...] | None = Field(None, description="filled in by the loader from the files")
+    data: tuple[FrdDataSpec, ...] | None = Field(
+        None, min_length=1, max_length=32,
+        description="the measurements: filled in by the loader from the files, or given inline (no file needed)")
 
     @model_validator(mode="after")
     def _one(self) -> MeasurementSpec:
-        if (self.file is None) == (self.files is None):
-            raise ValueError("give file or files")
+        if self.file is not None and self.files is not None:
+            raise ValueError("give file or files, not both")
+        if self.file is None and self.files is None and self.data is None:
+            raise ValueError("give file or files (or the measurements inline as data)")
         if self.delay_s and self.measured == "sampled":
             raise PathError("delay_s", "a sampled measurement already contains the loop's delays: delay_s is for "
                                        "measured: continuous")
@@ -368,8 +389,10 @@ class MeasurementSpec(Spec):
 
     @property
     def paths(self) -> tuple[str, ...]:
-        """The FRF files."""
-        return (self.file,) if self.file is not None else tuple(self.files)
+        """The FRF files (the names of inline data's measurements)."""
+        if self.file is not None:
+            return (self.file,)
+        return tuple(self.files) if self.files is not None else tuple(d.file for d in self.data)
 
 
 class FrdPlantSpec(MeasurementSpec):

@@ -33,7 +33,7 @@ def _column(names: list[str], cols: list, key, file: str, what: str):
             raise ConfigError(f"{what} {key} out of range (the file has {len(cols)} columns)", file)
         return cols[key]
     if key not in names:
-        raise ConfigError(f"no column {key!r} (columns: {', '.join(names)})", file)
+        raise ConfigError(f"no column {key!r} among the header's {len(names)} columns", file)
     return cols[names.index(key)]
 
 
@@ -223,7 +223,9 @@ def _files_of(m: dict, out: list) -> None:
 
 
 def _has(container, key) -> bool:
-    return key in container if isinstance(container, dict) else 0 <= key < len(container)
+    if isinstance(container, dict):
+        return key in container
+    return isinstance(key, int) and 0 <= key < len(container)  # a list holds names at its indices only
 
 
 def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:

@@ -4,7 +4,7 @@
   ``yes``/``no``/``on``/``off``), no sexagesimal numbers (``1:30`` is a
   string), ``1e-9`` is a number, no timestamps, no merge keys (``<<``).
 - Control characters other than tab, newline and carriage return are refused
-  with their line and column.
+  with their line and column, written as they are or as an escape in a quoted string.
 - Nesting deeper than :data:`MAX_DEPTH`, recursive aliases and documents whose
   aliases expand to more than :data:`MAX_VALUES` values ("billion laughs")
   are refused before anything is built from them.
@@ -105,7 +105,11 @@ class _Builder:
         if len(path) > MAX_DEPTH:
             raise self._error(f"nested deeper than {MAX_DEPTH} levels", node, path)
         if isinstance(node, yaml.ScalarNode):
-            return self.loader.construct_object(node, deep=True)
+            value = self.loader.construct_object(node, deep=True)
+            if isinstance(value, str) and (m := _CONTROL.search(value)):  # an escape: "\e[2J", "\x07"
+                what = "a NUL" if m.group() == "\0" else f"control character U+{ord(m.group()):04X}"
+                raise self._error(f"{what} (written as an escape) is not allowed in a string", node, path)
+            return value
         if id(node) in self.active:
             raise self._error("a recursive alias (an anchor used inside itself)", node, path)
         self.active.add(id(node))
@@ -126,7 +130,7 @@ class _Builder:
         for knode, vnode in node.value:
             if not isinstance(knode, yaml.ScalarNode):
                 raise self._error("keys must be plain names", knode, path)
-            key = str(self.loader.construct_object(knode))
+            key = str(self.build(knode, path))
             kpath = path + (key,)
             if key == "<<" and knode.tag.endswith(":str"):
                 raise self._error("YAML merge keys (<<) are not supported: write the keys out", knode, path)

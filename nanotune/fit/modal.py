@@ -413,7 +413,8 @@ def departures(p: ModalFit, x: np.ndarray, sigmas: float = 3.0) -> list[dict]:
 
 def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = None, Ts: float | None = None,
               weighting: str = "auto", emphasis: str = "log", starts: int = 1, seed: int = 0,
-              max_modes: int = MAX_AUTO_MODES, lag: bool | None = None, progress=None) -> ModalFitResult:
+              max_modes: int = MAX_AUTO_MODES, lag: bool | None = None, progress=None,
+              evaluations=None) -> ModalFitResult:
     """Fit a modal model to measured FRFs (see the module docstring).
 
     Parameters
@@ -439,6 +440,8 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
         lower BIC kept.
     progress : callable, optional
         ``progress(done, total)`` per model tried.
+    evaluations : callable, optional
+        ``evaluations(nfev)`` during a model's least squares (:func:`~nanotune.fit.solve.fit`).
 
     Returns
     -------
@@ -469,7 +472,7 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
                 start = replace(start, lag_hz=LAG_START * fmax)
             p = ModalFit(start, gains, rgains, meas, Ts, delay_max, weighting, emphasis,
                          lag_bounds_hz=lag_bounds if with_lag else None)
-            r = fit(p, starts, seed)
+            r = fit(p, starts, seed, evaluations=evaluations)
         except FitError as exc:
             if len(tries) == 1:
                 raise
@@ -579,7 +582,7 @@ class RationalFit(ResponseFit):
 
 
 def fit_rational(meas: list[Measurement], n_poles: int, n_zeros: int, Ts: float | None = None,
-                 weighting: str = "auto", emphasis: str = "log", starts: int = 1, seed: int = 0):
+                 weighting: str = "auto", emphasis: str = "log", starts: int = 1, seed: int = 0, evaluations=None):
     """Fit ``k prod(s - z)/prod(s - p) e^{-s T}`` with ``n_zeros`` zeros and ``n_poles`` poles (module docstring).
 
     Parameters
@@ -594,6 +597,8 @@ def fit_rational(meas: list[Measurement], n_poles: int, n_zeros: int, Ts: float 
         Point weights.
     starts, seed : int
         Least-squares starts and their seed.
+    evaluations : callable, optional
+        ``evaluations(nfev)`` during the least squares (:func:`~nanotune.fit.solve.fit`).
 
     Returns
     -------
@@ -632,7 +637,7 @@ def fit_rational(meas: list[Measurement], n_poles: int, n_zeros: int, Ts: float 
         raise FitError(f"vector fitting found no model of {n_poles} poles and {n_zeros} zeros")
     _, zeros, full_p, k, tau = best
     p = RationalFit(_one_of_each(zeros), _one_of_each(full_p), k, tau, [m0], Ts, delay_max, weighting, emphasis)
-    r = fit(p, starts, seed)
+    r = fit(p, starts, seed, evaluations=evaluations)
     r.values["gain"] *= p.gain_sign
     return r, p
 

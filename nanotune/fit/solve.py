@@ -242,7 +242,25 @@ def residual_rms(p: FitProblem, x: np.ndarray, model: str | None = None) -> tupl
             float(np.sqrt(np.mean(np.degrees(r.imag) ** 2))))
 
 
-def fit(p: FitProblem, starts: int = 1, seed: int = 0, progress=None) -> FitResult:
+class _Tracked:
+    """The residual, recording the lowest-cost point evaluated (what a Ctrl-C inside a start keeps) and counting."""
+
+    def __init__(self, residual, every=None) -> None:
+        self.residual, self.every = residual, every
+        self.x, self.fun, self.cost, self.nfev = None, None, np.inf, 0
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        r = self.residual(x)
+        self.nfev += 1
+        c = 0.5 * float(np.dot(r, r))
+        if c < self.cost:
+            self.x, self.fun, self.cost = np.array(x, dtype=float), r, c
+        if self.every is not None and self.nfev % 100 == 0:
+            self.every(self.nfev)
+        return r
+
+
+def fit(p: FitProblem, starts: int = 1, seed: int = 0, progress=None, evaluations=None) -> FitResult:
     """Fit the model to the data.
 
     Parameters
@@ -255,22 +273,29 @@ def fit(p: FitProblem, starts: int = 1, seed: int = 0, progress=None) -> FitResu
         Seed of the extra starts.
     progress : callable, optional
         ``progress(done_starts)`` after each start.
+    evaluations : callable, optional
+        ``evaluations(nfev)`` every 100 residual evaluations of a start (a long start's progress).
 
     Returns
     -------
     FitResult
-        Values, standard errors, identifiability. Ctrl-C after the first start
-        keeps the best start so far (``interrupted`` set).
+        Values, standard errors, identifiability. Ctrl-C keeps the best start so far, or inside
+        the first start its best point so far (``interrupted`` set).
     """
     best, nfev, runs, interrupted = None, 0, [], False
     for i, x0 in enumerate(_starts(p, starts, seed)):
+        tracked = _Tracked(p.residual, evaluations)
         try:
             tol, per = getattr(p, "solver_tolerance", 1e-12), getattr(p, "nfev_per_parameter", 2000)
-            r = scipy.optimize.least_squares(p.residual, x0, bounds=(p.lo, p.hi), x_scale="jac", method="trf",
+            r = scipy.optimize.least_squares(tracked, x0, bounds=(p.lo, p.hi), x_scale="jac", method="trf",
                                              ftol=tol, xtol=tol, gtol=tol, max_nfev=per * (x0.size + 1))
         except KeyboardInterrupt:
-            if best is None:
+            if best is None and tracked.x is None:
                 raise
+            if best is None or tracked.cost < best.cost:  # the point reached inside the interrupted start
+                best = scipy.optimize.OptimizeResult(x=tracked.x, fun=tracked.fun, cost=tracked.cost, success=False,
+                                                     message="interrupted", nfev=tracked.nfev)
+            nfev += tracked.nfev
             interrupted = True
             break
         nfev += int(r.nfev)

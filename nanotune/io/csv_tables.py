@@ -2,7 +2,8 @@
 
 Delimiter (comma, semicolon, tab or whitespace) is detected; lines starting
 with ``#``, ``!``, ``*`` or ``%`` are comments; a first non-numeric row is a
-header. Errors name ``FILE:LINE``.
+header. Errors name ``FILE:LINE`` and the column, and never quote the file's text (a config may name
+any file: its lines must not reach an error message).
 """
 
 from __future__ import annotations
@@ -52,6 +53,14 @@ def content_lines(path: Path) -> list[tuple[int, str]]:
         if s and not s.startswith(COMMENT):
             out.append((i, s))
     return out
+
+
+def _is_number(cell: str, decimal_comma: bool) -> bool:
+    try:
+        parse_number(cell, decimal_comma)
+        return True
+    except ValueError:
+        return False
 
 
 def parse_number(cell: str, decimal_comma: bool = False) -> float:
@@ -157,7 +166,8 @@ def read_columns(path: Path, min_rows: int = 16, what: str = "a time series",
         try:
             data.append([parse_number(c, dec) for c in cells])
         except ValueError:
-            raise ConfigError(f"non-numeric or non-finite cell in {cells!r}", file, None, ln) from None
+            k = next(j for j, c in enumerate(cells) if not _is_number(c, dec))
+            raise ConfigError(f"column {k + 1} is not a finite number", file, None, ln) from None
         lines.append(ln)
     if len(data) < min_rows:
         raise ConfigError(f"{what} needs at least {min_rows} rows (got {len(data)})", file)

@@ -15,7 +15,8 @@ Accepted layouts (detected automatically):
 - optional ``coherence`` (``coh``), between 0 and 1, and ``std`` (``sigma``): the standard deviation
   of the complex response at each point (a periodic measurement's, from the spread over periods).
 
-Every problem is a :class:`~nanotune.errors.FitError` naming ``FILE:LINE``.
+Every problem is a :class:`~nanotune.errors.FitError` naming ``FILE:LINE`` and the column, never quoting
+the file's text.
 """
 
 from __future__ import annotations
@@ -155,17 +156,19 @@ def _roles(cells: list[str], file: str, head_line: int) -> tuple[dict, bool]:
         if r is None:
             continue
         if r in roles:
-            raise FitError(f"{file}:{head_line}: column {c!r} duplicates {cells[roles[r][0]]!r}")
+            raise FitError(f"{file}:{head_line}: columns {roles[r][0] + 1} and {j + 1} of the header both name the {r}")
         roles[r] = (j, unit)
     if "freq" not in roles:
-        raise FitError(f"{file}:{head_line}: no frequency column (expected frequency_hz, freq or f) in header {cells}")
+        raise FitError(f"{file}:{head_line}: no frequency column in the header's {len(cells)} cells (expected "
+                       "frequency_hz, freq or f)")
     polar = ("mag_db" in roles or "mag" in roles) and "phase" in roles
     if not (polar or ("real" in roles and "imag" in roles)):
         raise FitError(f"{file}:{head_line}: expected magnitude_db or magnitude with phase_deg/phase_rad, or real and "
-                       f"imag columns (got {cells})")
+                       "imag columns in the header")
     fu = roles["freq"][1]
     if fu and fu not in _UNITS:
-        raise FitError(f"{file}:{head_line}: unknown frequency unit {fu!r} (expected Hz, kHz, MHz or rad/s)")
+        raise FitError(f"{file}:{head_line}: unknown frequency unit in column {roles['freq'][0] + 1} (expected Hz, kHz, "
+                       "MHz or rad/s)")
     return roles, polar
 
 
@@ -179,8 +182,8 @@ def _rows(rows: list, ncol: int, delim: str | None, file: str) -> tuple[np.ndarr
         try:
             nums = [float(v.replace(",", ".") if decimal_comma else v) for v in vals]
         except ValueError:
-            bad = next(v for v in vals if not _isnum(v, decimal_comma))
-            raise FitError(f"{file}:{ln}: non-numeric cell {bad!r}") from None
+            bad = next(j for j, v in enumerate(vals) if not _isnum(v, decimal_comma))
+            raise FitError(f"{file}:{ln}: column {bad + 1} is not a number") from None
         if not all(np.isfinite(nums)):
             raise FitError(f"{file}:{ln}: NaN or infinite value")
         data.append(nums)
@@ -283,6 +286,10 @@ def _isnum(v: str, decimal_comma: bool) -> bool:
         return False
 
 
+#: what a comment line of a written FRF may hold; anything else becomes ``_``
+_SAFE_COMMENT = re.compile(r"[^A-Za-z0-9 .:()%/+_-]")
+
+
 def write_frf(path: Path, f_hz: np.ndarray, H: np.ndarray, header_comment: str = "",
               coherence: np.ndarray | None = None, std: np.ndarray | None = None, polar: bool = True) -> None:
     """Write an FRF as ``frequency_hz,magnitude_db,phase_deg`` (or ``real,imag``) ``[,coherence][,std]``.
@@ -296,7 +303,8 @@ def write_frf(path: Path, f_hz: np.ndarray, H: np.ndarray, header_comment: str =
     H : numpy.ndarray
         Complex response.
     header_comment : str
-        Comment lines (without the ``#``).
+        Comment lines (without the ``#``); characters a spreadsheet could read as a cell's start
+        (a comma, a quote, ``=``) become ``_``.
     coherence : numpy.ndarray, optional
         Coherence per point.
     std : numpy.ndarray, optional
@@ -315,6 +323,7 @@ def write_frf(path: Path, f_hz: np.ndarray, H: np.ndarray, header_comment: str =
     if std is not None:
         cols.append(std)
         names.append("std")
-    lines = [f"# {c}" for c in header_comment.splitlines() if c] + [",".join(names)]
+    # a comment line is still cells to a spreadsheet: nothing in it may start a cell (a comma, a quote)
+    lines = [f"# {_SAFE_COMMENT.sub('_', c)}" for c in header_comment.splitlines() if c] + [",".join(names)]
     lines += [",".join(f"{v:.10e}" for v in row) for row in zip(*cols, strict=True)]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -4,6 +4,14 @@ A command writes everything into a temporary sibling folder, then renames it
 into place, so that an interrupted or failed run never leaves a half-written
 results folder. Every results folder holds the marker :data:`MARKER`; an
 existing path is replaced only when it carries it (or is an empty folder).
+
+A temporary folder belongs to a live run for as long as that run holds the lock on its sibling
+``NAME.lock`` (``flock``, released by the kernel when the process ends, whatever ends it): the
+clean-up of folders that interrupted runs left (:func:`sweep_stale`) removes only unlocked ones, so
+a run that takes longer than any age limit keeps its folder. Replacing a results folder carries the
+user's files of the old one over with Ctrl-C and SIGTERM held until it is done; what a killed run
+left half-carried (``.NAME.old-PID``) the next run into the same folder carries over or puts back
+(:func:`recover`).
 """
 
 from __future__ import annotations
@@ -11,6 +19,8 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime as _dt
+import errno
+import glob
 import importlib.metadata
 import json
 import os
@@ -38,6 +48,8 @@ def to_jsonable(obj):
     if isinstance(obj, (list, tuple)):
         return [to_jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
+        if obj.dtype.kind in "fiub" and (obj.dtype.kind != "f" or np.all(np.isfinite(obj))):
+            return obj.tolist()  # plain numbers already: no walk over each (an excitation's 10^6 lines)
         return to_jsonable(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         v = float(obj)
@@ -70,6 +82,32 @@ def csv_cell(value):
         return "'" + value
 
 
+def write_numbers_csv(path: Path, header: list, columns: list, fmt: str = ".12g") -> None:
+    """Write columns of numbers as a CSV: the header (cells through :func:`csv_cell`), then one row per sample.
+
+    Numbers need no quoting nor formula escape: the rows are formatted a block at a time (2 million
+    rows in about 1.5 s, against 10 s through :func:`write_csv`).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        Destination.
+    header : list of str
+        Column names.
+    columns : list of numpy.ndarray
+        One array per column, all of one length.
+    fmt : str
+        Format of each number (``format`` spec), e.g. ``.12g`` or ``.8e``.
+    """
+    cols = [np.asarray(c, dtype=float) for c in columns]
+    line = ",".join("{:" + fmt + "}" for _ in cols) + "\n"
+    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerow([csv_cell(str(h)) for h in header])
+        step = 100_000
+        for i in range(0, cols[0].size if cols else 0, step):
+            fh.write("".join(map(line.format, *(c[i:i + step].tolist() for c in cols))))
+
+
 def write_csv(path: Path, header: list, rows) -> None:
     """Write a CSV file (header, then rows), every cell through :func:`csv_cell`."""
     with Path(path).open("w", newline="", encoding="utf-8") as fh:
@@ -89,9 +127,13 @@ def path_component(name: str) -> str:
     return "_" + out[1:] if out.startswith(".") else out
 
 
-def write_json(path: Path, obj) -> None:
-    """Write ``obj`` as indented JSON (non-finite floats become ``null``)."""
-    path.write_text(json.dumps(to_jsonable(obj), indent=2) + "\n", encoding="utf-8")
+def write_json(path: Path, obj, indent: int | None = 2) -> None:
+    """Write ``obj`` as indented JSON (non-finite floats become ``null``).
+
+    ``indent=None`` writes it on one line, through the json module's C encoder (the indented one is
+    Python's own: 5 s for an excitation's 2.7 million numbers, against about 1 s).
+    """
+    path.write_text(json.dumps(to_jsonable(obj), indent=indent) + "\n", encoding="utf-8")
 
 
 class _Dumper(yaml.SafeDumper):
@@ -112,7 +154,130 @@ def write_yaml(path: Path, data) -> None:
 
 
 MARKER = ".nanotune-results"
+#: a temporary folder without a lock file (a nanotune before the locks, or one where ``flock`` is missing)
+#: is taken as left behind after this long, s
 STALE_S = 3600.0
+
+try:  # POSIX; elsewhere temporary folders fall back to the age rule
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None
+
+
+#: in a folder of the user's that nanotune writes single files into (``excite --out``): the files it wrote
+#: there and their SHA-256, so that it replaces only those, unchanged since
+FILES_MARKER = ".nanotune-files"
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def owns(path: Path) -> bool:
+    """Whether nanotune wrote ``path`` into its folder, and nobody changed it since (:data:`FILES_MARKER`)."""
+    path = Path(path)
+    try:
+        doc = json.loads((path.parent / FILES_MARKER).read_text(encoding="utf-8"))
+        want = doc["files"][path.name]
+        return path.is_file() and not path.is_symlink() and _sha256(path) == want
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def record_files(folder: Path, names: list[str]) -> None:
+    """Add files nanotune just wrote into ``folder`` to its :data:`FILES_MARKER`, with their SHA-256."""
+    folder = Path(folder)
+    try:
+        doc = json.loads((folder / FILES_MARKER).read_text(encoding="utf-8"))
+        files = doc["files"] if isinstance(doc.get("files"), dict) else {}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        files = {}
+    files.update({n: _sha256(folder / n) for n in names})
+    tmp = folder / f"{FILES_MARKER}.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps({"nanotune": __version__, "files": files}, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, folder / FILES_MARKER)
+
+
+def _lock_file(folder: Path) -> Path:
+    return Path(folder).parent / f"{Path(folder).name}.lock"
+
+
+def _take_lock(folder: Path) -> int | None:
+    """Hold the lock of ``folder`` (its sibling ``NAME.lock``); the file descriptor, or ``None`` without ``flock``."""
+    if fcntl is None:
+        return None
+    fd = os.open(_lock_file(folder), os.O_CREAT | os.O_RDWR, 0o600)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        os.write(fd, f"{os.getpid()}\n".encode())
+    except OSError:
+        os.close(fd)
+        raise
+    return fd
+
+
+def _release_lock(folder: Path, fd: int | None) -> None:
+    if fd is None:
+        return
+    with contextlib.suppress(OSError):
+        _lock_file(folder).unlink()
+    with contextlib.suppress(OSError):
+        os.close(fd)
+
+
+def is_locked(folder: Path) -> bool | None:
+    """Whether a live process holds ``folder``'s lock (``None``: it has no lock file, or ``flock`` is missing)."""
+    lock = _lock_file(folder)
+    if fcntl is None or not lock.is_file():
+        return None
+    try:
+        fd = os.open(lock, os.O_RDWR)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        return exc.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK)
+    finally:
+        os.close(fd)
+    return False
+
+
+@contextlib.contextmanager
+def locked_temp_folder(parent: Path, prefix: str) -> Iterator[Path]:
+    """A new temporary folder in ``parent`` held locked (:func:`sweep_stale` leaves it alone) for the block.
+
+    The folder is not removed at the end: the caller moves it into place or removes it; its lock
+    file is removed.
+
+    Parameters
+    ----------
+    parent : pathlib.Path
+        The folder to create it in.
+    prefix : str
+        The start of its name (``.NAME.tmp-``).
+
+    Yields
+    ------
+    pathlib.Path
+        The folder.
+    """
+    tmp = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
+    try:
+        fd = _take_lock(tmp)
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    try:
+        yield tmp
+    finally:
+        _release_lock(tmp, fd)
 
 
 def is_results_folder(path: Path) -> bool:
@@ -179,12 +344,12 @@ def check_replaceable(out: Path, protected: tuple = ()) -> None:
     if not str(out).strip():
         raise ConfigError("expected a folder name (got an empty path)", "--out")
     res = Path(os.path.abspath(out))
-    cwd = Path.cwd().resolve()
-    real = res.resolve()
+    cwd = Path(os.path.realpath(Path.cwd()))
+    real = Path(os.path.realpath(res))  # os.path: a symlink loop is a path like any other, not a RuntimeError
     if _is_within(cwd, real):
         raise ConfigError(f"{out} is the working directory or one of its parents: give a new folder", "--out")
     for p in protected:
-        if _is_within(Path(p).resolve(), real):
+        if _is_within(Path(os.path.realpath(p)), real):
             raise ConfigError(f"{out} holds the input {p}: give a new folder", "--out")
     if res.is_symlink() or (res.exists() and not res.is_dir()):
         raise ConfigError(f"{out} exists and is not a folder: nanotune replaces only results folders it created",
@@ -200,13 +365,32 @@ def _umask() -> int:
     return old
 
 
-def sweep_stale(parent: Path, older_than_s: float = STALE_S) -> None:
-    """Remove temporary results folders that an interrupted run left in ``parent`` (marker, older than an hour)."""
+def sweep_stale(parent: Path, older_than_s: float = STALE_S, marker: bool = True) -> None:
+    """Remove the temporary folders that interrupted runs left in ``parent``.
+
+    A folder whose lock no process holds is left behind; one without a lock file, only when older
+    than ``older_than_s``. A folder whose lock is held belongs to a live run and stays, whatever its age.
+
+    Parameters
+    ----------
+    parent : pathlib.Path
+        The folder to clean.
+    older_than_s : float
+        Age in s after which an unlocked folder without a lock file is left behind.
+    marker : bool
+        Only folders holding :data:`MARKER` (results folders; a sweep's job folders have none).
+    """
     now = time.time()
     for p in Path(parent).glob(".*.tmp-*"):
         try:
-            if p.is_dir() and is_results_folder(p) and now - p.stat().st_mtime > older_than_s:
-                shutil.rmtree(p, ignore_errors=True)
+            if not p.is_dir() or (marker and not is_results_folder(p)):
+                continue
+            locked = is_locked(p)
+            if locked is None and now - p.stat().st_mtime <= older_than_s or locked:
+                continue
+            shutil.rmtree(p, ignore_errors=True)
+            with contextlib.suppress(OSError):
+                _lock_file(p).unlink()
         except OSError:
             continue
 
@@ -254,33 +438,94 @@ def results_folder(out: Path, command: str, protected: tuple = (), notes: list |
     out = Path(out)
     check_replaceable(out, protected)
     parent = Path(os.path.abspath(out)).parent
-    made: list[Path] = []
     # a Ctrl-C or SIGTERM between the folder's creation and the block below would leave it behind:
     # they wait for the creation to end, and then stop the run inside the block that removes it
-    with deferred((signal.SIGINT, signal.SIGTERM)) as pending:
+    with contextlib.ExitStack() as stack:
+        with deferred((signal.SIGINT, signal.SIGTERM)) as pending:
+            try:
+                parent.mkdir(parents=True, exist_ok=True)
+                recovered = recover(out)
+                sweep_stale(parent)
+                tmp = stack.enter_context(locked_temp_folder(parent, f".{out.name[:60]}.tmp-"))
+            except OSError as exc:
+                raise ConfigError(f"cannot create {out} ({exc.strerror or exc})", "--out") from None
+            try:
+                os.chmod(tmp, 0o777 & ~_umask())
+                write_marker(tmp, command)
+            except OSError as exc:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise ConfigError(f"cannot create {out} ({exc.strerror or exc})", "--out") from None
         try:
-            parent.mkdir(parents=True, exist_ok=True)
-            sweep_stale(parent)
-            made.append(Path(tempfile.mkdtemp(prefix=f".{out.name[:60]}.tmp-", dir=parent)))
-            os.chmod(made[0], 0o777 & ~_umask())
-            write_marker(made[0], command)
-        except OSError as exc:
-            for d in made:
-                shutil.rmtree(d, ignore_errors=True)
-            raise ConfigError(f"cannot create {out} ({exc.strerror or exc})", "--out") from None
-    tmp = made[0]
+            if pending:
+                raise KeyboardInterrupt
+            yield tmp
+            write_marker(tmp, command, _files(tmp))
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        # moving the results in and the user's files over: a Ctrl-C or SIGTERM waits until both are done
+        with deferred((signal.SIGINT, signal.SIGTERM)) as late:
+            kept = _replace(out, tmp)
+    if notes is not None:
+        if recovered:
+            notes.append(f"note: recovered {len(recovered)} file(s) of yours that an interrupted run left aside in "
+                         f"{out}: " + ", ".join(recovered[:5]) + (" ..." if len(recovered) > 5 else ""))
+        if kept:
+            notes.append(f"note: kept {len(kept)} file(s) in {out} that nanotune did not write: "
+                         + ", ".join(kept[:5]) + (" ..." if len(kept) > 5 else ""))
+    if late:
+        raise KeyboardInterrupt
+
+
+def _old_name(out: Path, pid: int) -> Path:
+    return out.parent / f".{out.name[:60]}.old-{pid}"
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return False  # this process is not inside a replacement while it starts another
     try:
-        if pending:
-            raise KeyboardInterrupt
-        yield tmp
-        write_marker(tmp, command, _files(tmp))
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    kept = _replace(out, tmp)
-    if kept and notes is not None:
-        notes.append(f"note: kept {len(kept)} file(s) in {out} that nanotune did not write: "
-                     + ", ".join(kept[:5]) + (" ..." if len(kept) > 5 else ""))
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # another user's live process
+    return True
+
+
+def recover(out: Path) -> list[str]:
+    """Finish what a killed run left half-done in replacing ``out``: carry the user's files of ``.NAME.old-PID`` over.
+
+    When ``out`` is missing (killed between its two renames) the old folder is put back as it was.
+    A folder whose process still lives is another run's, and left alone.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The results folder.
+
+    Returns
+    -------
+    list of str
+        The user's files carried over (their names in ``out``).
+    """
+    out = Path(os.path.abspath(out))
+    kept: list[str] = []
+    for old in sorted(out.parent.glob(f".{glob.escape(out.name[:60])}.old-*")):
+        try:
+            pid = int(old.name.rsplit("-", 1)[1])
+        except ValueError:
+            continue
+        if not old.is_dir() or _alive(pid):
+            continue
+        if not out.exists():
+            old.rename(out)
+            continue
+        moved, lost = _carry_over(old, out)
+        kept += moved
+        if not lost:
+            shutil.rmtree(old, ignore_errors=True)
+    return kept
 
 
 def _replace(out: Path, tmp: Path) -> list[str]:
@@ -288,7 +533,7 @@ def _replace(out: Path, tmp: Path) -> list[str]:
     old = None
     try:
         if out.exists():
-            old = out.parent / f".{out.name[:60]}.old-{os.getpid()}"
+            old = _old_name(out, os.getpid())
             shutil.rmtree(old, ignore_errors=True)
             out.rename(old)
         tmp.rename(out)
@@ -299,6 +544,14 @@ def _replace(out: Path, tmp: Path) -> list[str]:
         raise ConfigError(f"cannot move the results into {out} ({exc.strerror or exc})", "--out") from None
     if old is None:
         return []
+    kept, lost = _carry_over(old, out)
+    if not lost:
+        shutil.rmtree(old, ignore_errors=True)
+    return kept
+
+
+def _carry_over(old: Path, out: Path) -> tuple[list[str], bool]:
+    """Move the files of ``old`` that its marker does not list as nanotune's into ``out``; their names, and any lost."""
     ours = marker_files(old)
     kept, lost = [], False
     for rel in _files(old):
@@ -313,9 +566,7 @@ def _replace(out: Path, tmp: Path) -> list[str]:
             kept.append(dst.relative_to(out).as_posix())
         except OSError:
             lost = True
-    if not lost:
-        shutil.rmtree(old, ignore_errors=True)
-    return kept
+    return kept, lost
 
 
 

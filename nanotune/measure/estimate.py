@@ -26,6 +26,31 @@ from nanotune.errors import ConfigError
 LINE_LEVEL = 1e-6
 
 
+def _unit_scale(u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """``u`` and ``y`` scaled to a peak of 1 and the factor that takes ``H`` back to their units.
+
+    The spectra are products of two samples: records near 1e+-200 over- or underflow in them, while
+    their ratio is an ordinary number. A record with a NaN or an infinite sample, or a constant one
+    (nothing excited, nothing measured), is refused.
+    """
+    out = []
+    for x, what, flag in ((u, "the input", "--input"), (y, "the output", "--output")):
+        x = np.asarray(x, dtype=float)
+        if not np.all(np.isfinite(x)):
+            raise ConfigError(f"{what} holds NaN or infinite samples", flag)
+        peak = float(np.max(np.abs(x))) if x.size else 0.0
+        if peak == 0.0 or np.ptp(x) == 0.0:
+            raise ConfigError(f"{what} is constant ({'all zero' if peak == 0.0 else 'one value'}): nothing was "
+                              f"{'excited' if flag == '--input' else 'measured'}", flag)
+        out.append((x / peak, peak))
+    (us, pu), (ys, py) = out
+    factor = py / pu
+    if not np.isfinite(factor) or factor == 0.0:
+        raise ConfigError(f"the output per input, {py:.3g} / {pu:.3g}, is beyond floating point: scale the records",
+                          "--output")
+    return us, ys, factor
+
+
 @dataclass(frozen=True)
 class FrfEstimate:
     """An estimated frequency response.
@@ -73,6 +98,7 @@ def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, n_period: int, skip
     FrfEstimate
         At the excited lines.
     """
+    u, y, factor = _unit_scale(u, y)
     n = u.size
     if n % n_period:
         raise ConfigError(f"the record of {n} samples is not a whole number of periods of {n_period} samples "
@@ -97,7 +123,7 @@ def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, n_period: int, skip
     Guy = np.sum(np.conj(Ul) * Yl, axis=0)
     coh = np.abs(Guy) ** 2 / (np.sum(np.abs(Ul) ** 2, axis=0) * np.sum(np.abs(Yl) ** 2, axis=0))
     f = lines * fs_hz / n_period
-    return FrfEstimate(f, H, np.clip(coh, 0.0, 1.0), np.sqrt(np.maximum(var, 0.0)), "periodic", P)
+    return FrfEstimate(f, H * factor, np.clip(coh, 0.0, 1.0), np.sqrt(np.maximum(var, 0.0)) * factor, "periodic", P)
 
 
 def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = None, window: str = "hann",
@@ -122,6 +148,7 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
     FrfEstimate
         On Welch's frequency grid (DC dropped).
     """
+    u, y, factor = _unit_scale(u, y)
     n = u.size
     nps = int(nperseg or max(n // 4, 16))
     if not 16 <= nps <= n:
@@ -145,7 +172,7 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
         raise ConfigError(f"unknown estimator {estimator!r} (expected h1 or h2)", "--estimator")
     coh = np.abs(Gyu) ** 2 / (Guu * np.maximum(Gyy, 1e-300))
     segments = 1 + (n - nps) // (nps - nps // 2)
-    return FrfEstimate(f, H, np.clip(coh, 0.0, 1.0), None, estimator, segments)
+    return FrfEstimate(f, H * factor, np.clip(coh, 0.0, 1.0), None, estimator, segments)
 
 
 __all__ = ["FrfEstimate", "LINE_LEVEL", "periodic_frf", "welch_frf"]

@@ -129,12 +129,17 @@ def line_indices(f_min: float, f_max: float, f0: float, n: int, spacing: str, pe
 
 
 def shaped(lines_hz: np.ndarray, shape: np.ndarray | None) -> np.ndarray:
-    """Relative line amplitudes: 1, or a gain table ``[[f_hz, gain], ...]`` interpolated log-log (ends held)."""
+    """Relative line amplitudes: 1, or a gain table ``[[f_hz, gain], ...]`` interpolated log-log (ends held).
+
+    Only the ratios of the gains count (the signal is scaled to its peak afterwards): they are taken
+    relative to the largest, so that gains near the ends of floating point (1e308) make no overflow.
+    """
     if shape is None:
         return np.ones(lines_hz.size)
     f, g = np.asarray(shape[:, 0], dtype=float), np.asarray(shape[:, 1], dtype=float)
     lf = np.log(np.clip(lines_hz, f[0], f[-1]))
-    return np.exp(np.interp(lf, np.log(f), np.log(g)))
+    lg = np.log(g) - np.log(g).max()
+    return np.exp(np.interp(lf, np.log(f), lg))
 
 
 def schroeder_phases(k: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
@@ -168,6 +173,9 @@ def schroeder_phases(k: np.ndarray, amplitudes: np.ndarray) -> np.ndarray:
 #: clipping iterations of :func:`minimized_phases`, and the clipping levels (fractions of the peak) they step through
 CREST_ITERATIONS = 200
 CLIP_LEVELS = (0.8, 0.7, 0.6, 0.5)
+#: the most samples x iterations of the clipping (each a pair of FFTs): a 20-million-sample period gets 10
+#: iterations instead of 200 (about 15 s instead of 6 min)
+CREST_WORK = 2e8
 
 
 def minimized_phases(k: np.ndarray, amplitudes: np.ndarray, n: int, iterations: int = CREST_ITERATIONS) -> np.ndarray:
@@ -187,7 +195,7 @@ def minimized_phases(k: np.ndarray, amplitudes: np.ndarray, n: int, iterations: 
     n : int
         Samples per period.
     iterations : int
-        Clipping iterations.
+        Clipping iterations (at most :data:`CREST_WORK` / samples, at least 10).
 
     Returns
     -------
@@ -196,6 +204,10 @@ def minimized_phases(k: np.ndarray, amplitudes: np.ndarray, n: int, iterations: 
     """
     phi = schroeder_phases(k, amplitudes)
     best, best_cf = phi, np.inf
+    # the signal is band-limited to its highest line: 8 samples per period of that line show its peaks, and
+    # the phases are the same on any finer grid (the FFTs are of that length, not of the whole period)
+    n = int(min(n, max(8 * (int(np.max(k)) + 1), 1024)))
+    iterations = int(min(iterations, max(10, CREST_WORK // n)))
     X = np.zeros(n // 2 + 1, dtype=complex)
     for it in range(iterations + 1):
         X[:] = 0

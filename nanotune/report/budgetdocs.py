@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nanotune.io.results import write_csv
+from nanotune.io.results import write_numbers_csv
 
 #: the keys of a controller's entry in ``budget.json`` (``repetitive`` and ``reason`` where they apply)
 CONTROLLER_KEYS = ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db",
@@ -150,4 +150,4 @@ def write_budget_csv(path: Path, analyses) -> None:
             cols.append(f"{a.name}.{name}")
             # measured plants of several files: a controller's worst file may have other frequencies
             data.append(c if same else np.interp(f, fa, c))
-    write_csv(path, cols, ([f"{v:.8e}" for v in row] for row in zip(*data, strict=True)))
+    write_numbers_csv(path, cols, data, ".8e")

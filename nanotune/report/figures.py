@@ -17,6 +17,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter, LogFormatterSciNotation, NullLocator
 
+from nanotune.io.text import clean
+
 DPI = 130
 #: zlib level of the PNGs (1: a quarter less saving time than the default 6 on a 4-axes figure, files ~1.5x as large)
 PNG_COMPRESS_LEVEL = 1
@@ -196,11 +198,37 @@ def _decimate_lines(fig: Figure, dpi: int) -> None:
             line.set_data(xy[keep, 0], xy[keep, 1])
 
 
+def plain_texts(fig: Figure) -> Figure:
+    r"""Every text of a figure drawn as written: no mathtext, and control characters as their escapes.
+
+    A name from a config (``$\frac{...}$``) is data, not a formula for matplotlib's mathtext parser;
+    units are written with Unicode (``m²``).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (changed in place).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The same figure.
+    """
+    from matplotlib.text import Text
+
+    for t in fig.findobj(Text):
+        t.set_parse_math(False)
+        s = t.get_text()
+        if (c := clean(s)) != s:
+            t.set_text(c)
+    return fig
+
+
 def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
     """Write a figure as PNG.
 
-    Log-axis labels as plain text, long lines decimated to the pixel columns (:func:`decimate`), zlib level
-    :data:`PNG_COMPRESS_LEVEL`.
+    Texts plain (:func:`plain_texts`), log-axis labels as plain text, long lines decimated to the pixel
+    columns (:func:`decimate`), zlib level :data:`PNG_COMPRESS_LEVEL`.
 
     Parameters
     ----------
@@ -211,6 +239,7 @@ def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
     dpi : int
         Resolution in dots per inch.
     """
+    plain_texts(fig)
     _plain_log_labels(fig)
     _decimate_lines(fig, dpi)
     fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})

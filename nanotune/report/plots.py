@@ -243,7 +243,7 @@ def plot_cumulative(analyses) -> Figure:
         ax.set_ylim(floor, 2 * top)
         grid(ax)
         ax.legend(fontsize=8)
-    axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
+    axes[0, 0].set_ylabel("cumulative PSD of position error [m²]")
     return fig
 
 

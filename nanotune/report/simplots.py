@@ -115,5 +115,5 @@ def plot_sim_vs_budget(runs: dict, system) -> Figure:
         ax.set_xlabel("frequency [Hz]")
         grid(ax)
         ax.legend(fontsize=7)
-    axes[0, 0].set_ylabel("cumulative PSD of position error [m$^2$]")
+    axes[0, 0].set_ylabel("cumulative PSD of position error [m²]")
     return fig

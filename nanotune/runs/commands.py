@@ -13,6 +13,7 @@ its options' entries in :data:`~nanotune.runs.flags.FLAGS`, an options model, an
 from __future__ import annotations
 
 import importlib
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,7 +76,7 @@ class Command:
         config = Path(config)
         stem = config.stem
         if stem in ("tuned", "fitted", "config.resolved"):
-            stem = f"{config.resolve().parent.name}_{stem}"
+            stem = f"{Path(os.path.realpath(config)).parent.name}_{stem}"
         return Path("results") / (stem if self.name == "budget" else f"{stem}_{self.name}")
 
 

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from nanotune.config.resolve import file_references
 from nanotune.errors import ConfigError
 from nanotune.io.results import provenance, write_json, write_yaml
 from nanotune.kinds import missing_dependency
@@ -57,6 +58,38 @@ def select_controllers(cfg, names, file: str, notes: list | None = None) -> list
         if n not in cfg.controllers:
             raise ConfigError(f"unknown controller {n!r} (have: {', '.join(cfg.controllers)})", file, "controllers")
     return list(dict.fromkeys(names))
+
+
+#: the options that name input files (``simulate --reference`` names one unless it is a built-in shape)
+FILE_OPTIONS = ("current", "position", "frd", "reference")
+
+
+def input_files(loaded, options=None) -> tuple[Path, ...]:
+    """Every file a run reads: the config, the files it names, and the files its options name.
+
+    A results folder that holds one of them is never replaced (it would delete the run's own input).
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The config.
+    options : object, optional
+        The command's options.
+
+    Returns
+    -------
+    tuple of pathlib.Path
+        The files.
+    """
+    out = [loaded.path] if loaded.path is not None else []
+    base = loaded.base if loaded.base is not None else Path.cwd()
+    for container, key in file_references(loaded.data):
+        p = Path(container[key])
+        out.append(p if p.is_absolute() else base / p)
+    for name in FILE_OPTIONS:
+        v = getattr(options, name, None)
+        out += [Path(x) for x in ([v] if isinstance(v, str) else v or ())]
+    return tuple(out)
 
 
 def select_one(cfg, name: str | None, file: str) -> str:
@@ -126,10 +159,10 @@ def with_schema(doc: dict) -> dict:
     return {"schema_version": SCHEMA_VERSION, **doc}
 
 
-def write_document(folder: Path, name: str, doc: dict) -> dict:
-    """Write ``doc`` (with ``schema_version``) as ``folder/name`` and return what was written."""
+def write_document(folder: Path, name: str, doc: dict, indent: int | None = 2) -> dict:
+    """Write ``doc`` (with ``schema_version``) as ``folder/name`` and return what was written (``indent``: :func:`write_json`)."""
     out = with_schema(doc)
-    write_json(folder / name, out)
+    write_json(folder / name, out, indent)
     return out
 
 

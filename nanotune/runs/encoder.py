@@ -31,7 +31,7 @@ def read_signals(path: Path) -> dict:
         if key in low:
             out[key] = np.asarray(cols[low.index(key)], dtype=float)
     if "a" not in out or "b" not in out:
-        raise ConfigError(f"expected columns a and b (columns: {', '.join(names)})", str(path))
+        raise ConfigError(f"expected columns a and b (the header has {len(names)} columns, not those two)", str(path))
     return out
 
 

@@ -50,6 +50,8 @@ def measurements(loaded, options: FitOptions) -> list[Measurement]:
             raise ConfigError(f"the band [{m.f_min_hz}, {m.f_max_hz}] Hz leaves no points of {m.file}",
                               loaded.file, f"fit.measurements.{i}")
         out.append(Measurement(frf, m.transfer, m.weight))
+    if not out:
+        raise FitError(f"{loaded.file}: no FRF measurements to fit (give --current/--position or fit.measurements)")
     return out
 
 
@@ -259,10 +261,11 @@ def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which:
         raise ConfigError(f"the {which} fit takes position FRFs (--position), not --current", "--current")
     V_s = getattr(cfg.plant, "V_s", None)
     report = (lambda done, total: progress(which, done, total)) if progress else None
+    evals = (lambda n: progress(f"{which}: least-squares evaluations", n)) if progress else None
     try:
         if which == "modal":
             mr = fit_modal(meas, options.modes, options.rigid_body, Ts, weighting, fs.emphasis, options.starts,
-                           options.seed, lag=options.lag, progress=report)
+                           options.seed, lag=options.lag, progress=report, evaluations=evals)
             r, p = mr.fit, mr.problem
             doc = modal_json(mr, measured)
             plant = modal_plant_data(mr, V_s)
@@ -270,7 +273,8 @@ def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which:
             if options.poles is None:
                 raise ConfigError("--model rational needs --poles P (and --zeros Z, default P - 2)", "--poles")
             nz = options.zeros if options.zeros is not None else max(options.poles - 2, 0)
-            r, p = fit_rational(meas, options.poles, nz, Ts, weighting, fs.emphasis, options.starts, options.seed)
+            r, p = fit_rational(meas, options.poles, nz, Ts, weighting, fs.emphasis, options.starts, options.seed,
+                                evaluations=evals)
             doc = {"model": "rational", **_solver_json(r, p), "measured": measured,
                    "delay_s": {"value": r.values["delay_s"], "stderr": r.stderr["delay_s"]}}
             plant = rational_plant_data(r, p, V_s)

@@ -98,7 +98,7 @@ FLAGS: dict[str, dict[str, Flag]] = {
         "period_s": Flag(1.0, "period, s (a whole number of samples; lines every 1/period_s Hz); noise: record = "
                               "period_s x periods"),
         "periods": Flag(10, "periods in the record (the first is the transient frf drops)"),
-        "amplitude": Flag(1.0, "peak of the signal, in the input's unit (V)"),
+        "amplitude": Flag(1.0, "peak of the signal, in the input's unit (V; 1e-12 to 1e12)"),
         "phases": Flag("schroeder", "multisine phases: schroeder, minimized (schroeder and clipping) or random"),
         "spacing": Flag("linear", "multisine lines: every line of the band or log-spaced"),
         "lines_per_decade": Flag(50, "log spacing: lines per decade"),

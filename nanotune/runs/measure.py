@@ -16,7 +16,7 @@ import numpy as np
 from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
 from nanotune.io.frf import write_frf
-from nanotune.io.results import write_csv
+from nanotune.io.results import FILES_MARKER, owns, write_numbers_csv
 from nanotune.io.signals import read_signals
 from nanotune.measure.estimate import periodic_frf, welch_frf
 from nanotune.measure.excitation import band_noise, chirp, multisine, period_samples
@@ -34,11 +34,20 @@ def _shape(path: str | None) -> np.ndarray | None:
     f, g = np.asarray(cols[0]), np.asarray(cols[1])
     if np.any(f <= 0) or np.any(np.diff(f) <= 0) or np.any(g <= 0):
         raise ConfigError("expected positive, strictly increasing frequencies and positive gains", path)
+    span_db = 20 * (np.log10(g.max()) - np.log10(g.min()))
+    if span_db > 20 * np.log10(MAX_SHAPE_RANGE):
+        raise ConfigError(f"the gains span {span_db:.0f} dB: at most {20 * np.log10(MAX_SHAPE_RANGE):.0f} dB (no "
+                          "excitation spans more)", path)
     return np.column_stack([f, g])
 
 
-def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv") -> Outcome:
-    """Run ``excite`` into a folder: ``NAME`` (``time_s,u``) and ``excite.json``.
+#: the largest ratio of an amplitude shape's gains (120 dB)
+MAX_SHAPE_RANGE = 1e6
+
+
+def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv", doc_name: str = "excite.json"
+                ) -> Outcome:
+    """Run ``excite`` into a folder: ``NAME`` (``time_s,u``) and its description ``DOC_NAME``.
 
     Parameters
     ----------
@@ -48,6 +57,8 @@ def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv") 
         Destination (the caller makes it atomic).
     name : str
         The CSV's file name.
+    doc_name : str
+        The description's file name (:func:`excite_json_name`).
 
     Returns
     -------
@@ -67,19 +78,30 @@ def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv") 
         ex = chirp(o.f_min_hz, o.f_max_hz, o.fs_hz, o.period_s, o.periods, o.amplitude)
     else:
         ex = band_noise(o.f_min_hz, o.f_max_hz, o.fs_hz, o.period_s * o.periods, o.amplitude, o.seed, shape)
-    write_csv(folder / name, ["time_s", "u"], ([f"{t:.12g}", f"{u:.12g}"] for t, u in zip(ex.t_s, ex.u, strict=True)))
+    if not np.all(np.isfinite(ex.u)) or not ex.peak > 0:
+        raise ConfigError("the excitation came out as NaN, infinite or zero (check --amplitude and --shape)",
+                          "--amplitude")
+    write_numbers_csv(folder / name, ["time_s", "u"], [ex.t_s, ex.u])
     doc = {"kind": ex.kind, "file": name, "fs_hz": ex.fs_hz, "period_s": ex.period_s, "periods": ex.periods,
            "samples": int(ex.u.size), "samples_per_period": int(round(ex.period_s * ex.fs_hz)),
-           "band_hz": [o.f_min_hz, o.f_max_hz], "lines": int(ex.lines_hz.size), "lines_hz": ex.lines_hz.tolist(),
-           "amplitudes": ex.amplitudes.tolist(), "phases_rad": ex.phases_rad.tolist(), "phase_rule": ex.phase_rule,
+           "band_hz": [o.f_min_hz, o.f_max_hz], "lines": int(ex.lines_hz.size), "lines_hz": ex.lines_hz,
+           "amplitudes": ex.amplitudes, "phases_rad": ex.phases_rad, "phase_rule": ex.phase_rule,
            "spacing": o.spacing if ex.kind == "multisine" else "linear", "shape": o.shape, "seed": ex.seed,
            "peak": ex.peak, "rms": ex.rms, "crest_factor": ex.crest_factor, "nanotune": "excite"}
-    doc = write_document(folder, "excite.json", doc)
+    # many lines: on one line, through the C encoder (an indented million-line document takes seconds)
+    doc = write_document(folder, doc_name, doc, indent=2 if ex.lines_hz.size <= 10_000 else None)
     return Outcome("excite", doc, "ok", (), ex)
 
 
-def _file_name(signal: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]", "_", signal).lstrip(".") or "output"
+def _file_name(signal: str, taken: set) -> str:
+    """``frf_<signal>.csv``, unique among ``taken`` (compared without case, as on macOS and Windows); added to it."""
+    stem = "frf_" + (re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9._-]", "_", signal)).strip("._")[:100] or "output")
+    name, k = f"{stem}.csv", 1
+    while name.lower() in taken:
+        k += 1
+        name = f"{stem}_{k}.csv"
+    taken.add(name.lower())
+    return name
 
 
 def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
@@ -104,8 +126,8 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
         raise ConfigError("give at least one --output", "--output")
     sig, fs = read_signals(Path(signals), [o.input, *o.output], o.fs_hz, o.time)
     u = sig[o.input]
-    est, outputs, msgs = {}, {}, []
-    for name in o.output:
+    est, outputs, msgs, taken = {}, {}, [], {"frf.json", "frf.png"}
+    for name in dict.fromkeys(o.output):  # each output once
         y = sig[name]
         if o.period_s is not None:
             e = periodic_frf(u, y, fs, period_samples(o.period_s, fs), o.skip_periods)
@@ -114,9 +136,10 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
         if e.f_hz.size < 10:
             raise ConfigError(f"only {e.f_hz.size} excited frequencies: an FRF needs at least 10 (a longer period, "
                               "more lines, or a longer record)", str(signals))
-        fname = f"frf_{_file_name(name)}.csv"
-        write_frf(folder / fname, e.f_hz, e.H, f"nanotune frf: {name} per {o.input} ({e.method}, {e.averages} "
-                                               f"averages) from {Path(signals).name}", e.coherence, e.std, polar=False)
+        fname = _file_name(name, taken)
+        # the comment names no signal nor file (they are data: frf.json holds them, as JSON strings)
+        write_frf(folder / fname, e.f_hz, e.H, f"nanotune frf ({e.method}, {e.averages} averages), see frf.json",
+                  e.coherence, e.std, polar=False)
         est[name] = e
         low = float(np.mean(e.coherence < 0.8))
         if low > 0.1:
@@ -138,13 +161,69 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
     return Outcome("frf", doc, "ok", tuple(msgs), est)
 
 
-def read_excite(path: Path) -> dict | None:
-    """The ``excite.json`` beside an excitation CSV, if nanotune wrote it (``None`` otherwise)."""
+def _excite_doc(path: Path) -> dict | None:
     try:
-        doc = json.loads((Path(path).parent / "excite.json").read_text(encoding="utf-8"))
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     return doc if isinstance(doc, dict) and doc.get("nanotune") == "excite" else None
 
 
-__all__ = ["excite_into", "frf_into", "read_excite"]
+def excite_json_name(csv: Path) -> str:
+    """The name of the description of an excitation CSV.
+
+    ``excite.json`` beside it, unless that file describes another CSV of the folder: then
+    ``<stem>.excite.json``, so that a second excitation in one folder never replaces the first's.
+    """
+    csv = Path(csv)
+    own = csv.parent / f"{csv.stem}.excite.json"
+    if own.exists():
+        return own.name
+    doc = _excite_doc(csv.parent / "excite.json")
+    taken = (csv.parent / "excite.json").exists() and (doc is None or doc.get("file") != csv.name)
+    return own.name if taken else "excite.json"
+
+
+def read_excite(path: Path) -> dict | None:
+    """The description (``excite.json``) of an excitation CSV, if nanotune wrote it for that CSV (``None`` otherwise)."""
+    doc = _excite_doc(Path(path).parent / excite_json_name(path))
+    return doc if doc is not None and doc.get("file", Path(path).name) == Path(path).name else None
+
+
+def check_excite_out(dest: Path) -> str:
+    """Refuse an ``excite --out`` that would replace a file nanotune did not write; the description's name.
+
+    The CSV and its description may be replaced only when nanotune wrote them: listed in the folder's
+    :data:`~nanotune.io.results.FILES_MARKER` with the content they had then (or, written by an earlier
+    nanotune, described by an ``excite.json`` that names the CSV).
+
+    Parameters
+    ----------
+    dest : pathlib.Path
+        The CSV to write.
+
+    Returns
+    -------
+    str
+        The file name of its description.
+
+    Raises
+    ------
+    ConfigError
+        A ``--out`` that is not a ``.csv``, is a folder, or would replace a user's file.
+    """
+    if dest.suffix.lower() != ".csv":
+        raise ConfigError(f"expected a .csv file (got {dest})", "--out")
+    if dest.is_dir():
+        raise ConfigError(f"{dest} is a folder: give the CSV to write", "--out")
+    name = excite_json_name(dest)
+    # an excitation written before the marker existed: its excite.json names the CSV
+    legacy = not (dest.parent / FILES_MARKER).exists() and read_excite(dest) is not None
+    for f in (dest, dest.parent / name):
+        if (f.exists() or f.is_symlink()) and not (owns(f) or legacy):
+            raise ConfigError(f"{f} exists and was not written by nanotune excite (or was changed since): give "
+                              "another --out", "--out")
+    return name
+
+
+__all__ = ["check_excite_out", "excite_into", "excite_json_name", "frf_into", "read_excite"]

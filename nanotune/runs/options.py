@@ -28,6 +28,10 @@ Names = Strings | None
 
 #: the largest simulated record (realisations x duration), s of loop time
 MAX_SIMULATED_S = 3600.0
+#: the most modes and poles a fit takes: 12 modes on 1,800 lines took 36 s, 16 modes 125 s
+#: (2026-12-22); a longer fit shows its evaluations and a Ctrl-C keeps its best point so far
+MAX_FIT_MODES = 12
+MAX_FIT_POLES = 24
 
 
 def _flag(command: str, name: str):
@@ -68,11 +72,11 @@ class FitOptions(Options):
     current: str | None = _flag("fit", "current")
     position: Names = _flag("fit", "position")
     model: Literal["eddy_current", "constant_inductance", "vca_only", "both", "modal", "rational"] | None = _flag("fit", "model")
-    modes: Union[Annotated[int, Field(ge=1, le=40)], Literal["auto"]] = _flag("fit", "modes")
+    modes: Union[Annotated[int, Field(ge=1, le=MAX_FIT_MODES)], Literal["auto"]] = _flag("fit", "modes")
     rigid_body: bool | None = _flag("fit", "rigid_body")
     lag: bool | None = _flag("fit", "lag")
-    poles: Annotated[int, Field(ge=1, le=40)] | None = _flag("fit", "poles")
-    zeros: Annotated[int, Field(ge=0, le=40)] | None = _flag("fit", "zeros")
+    poles: Annotated[int, Field(ge=1, le=MAX_FIT_POLES)] | None = _flag("fit", "poles")
+    zeros: Annotated[int, Field(ge=0, le=MAX_FIT_POLES)] | None = _flag("fit", "zeros")
     measured: Literal["sampled", "continuous"] | None = _flag("fit", "measured")
     starts: Annotated[int, Field(ge=1, le=1024)] = _flag("fit", "starts")
     seed: Seed = _flag("fit", "seed")
@@ -136,7 +140,7 @@ class ExciteOptions(Options):
     fs_hz: PositiveFloat = _flag("excite", "fs_hz")
     period_s: Annotated[float, Field(gt=0, le=3600)] = _flag("excite", "period_s")
     periods: Annotated[int, Field(ge=1, le=100_000)] = _flag("excite", "periods")
-    amplitude: PositiveFloat = _flag("excite", "amplitude")
+    amplitude: Annotated[float, Field(ge=1e-12, le=1e12)] = _flag("excite", "amplitude")
     phases: Literal["schroeder", "minimized", "random"] = _flag("excite", "phases")
     spacing: Literal["linear", "log"] = _flag("excite", "spacing")
     lines_per_decade: Annotated[int, Field(ge=2, le=100_000)] = _flag("excite", "lines_per_decade")
@@ -187,6 +191,12 @@ def build_options(model: type[Options], values: dict, where=lambda field: field)
         e = exc.errors(include_url=False)[0]
         name = where(str(e["loc"][0])) if e["loc"] else "options"
         msg = e["msg"].removeprefix("Value error, ")
+        bound = {"greater_than_equal": ("ge", "at least"), "less_than_equal": ("le", "at most"),
+                 "greater_than": ("gt", "more than"), "less_than": ("lt", "less than")}.get(e["type"])
+        if bound and isinstance((e.get("ctx") or {}).get(bound[0]), (int, float)):
+            msg = f"expected {bound[1]} {e['ctx'][bound[0]]:g}"
+            if isinstance(e.get("input"), (int, float)):
+                msg += f" (got {e['input']:g})"
         if e["type"] == "extra_forbidden":
             msg = f"unknown option (expected one of: {', '.join(where(f) for f in model.model_fields)})"
         raise ConfigError(msg, name) from None

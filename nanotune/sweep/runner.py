@@ -27,7 +27,6 @@ import copy
 import hashlib
 import json
 import shutil
-import tempfile
 import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -41,6 +40,7 @@ import yaml
 from nanotune.config.loader import load_data
 from nanotune.config.overrides import set_path
 from nanotune.errors import ConfigError, NanotuneError
+from nanotune.io.results import locked_temp_folder, sweep_stale
 from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import kill, process_pool
 from nanotune.pipeline.portable import portable_data
@@ -221,10 +221,14 @@ def run_job(payload: dict) -> dict:
         The job's summary row (status ``ok``, ``failed-requirement`` or ``error``).
     """
     jobs_dir = Path(payload["jobs_dir"])
+    with locked_temp_folder(jobs_dir, f".{payload['sha256'][:16]}.tmp-") as tmp:  # a live job's: never cleaned
+        return _job_into(payload, tmp, jobs_dir / payload["sha256"])
+
+
+def _job_into(payload: dict, tmp: Path, final: Path) -> dict:
+    """Run a job into ``tmp``, then move it to ``final`` (removed on an error); the summary row."""
     t0 = time.perf_counter()
     row = {"job": payload["id"], "sha256": payload["sha256"], "overrides": payload["overrides"]}
-    final = jobs_dir / payload["sha256"]
-    tmp = Path(tempfile.mkdtemp(prefix=f".{payload['sha256'][:16]}.tmp-", dir=jobs_dir))
     try:
         loaded = load_data(copy.deepcopy(payload["data"]), payload["id"], base=Path(payload["base_dir"]))
         doc = _run_command(payload["command"], payload["options"], loaded, tmp, payload["id"])
@@ -349,6 +353,5 @@ def run_dask(todo: dict[str, dict], address: str | Any, retries: int, on_done) -
 
 
 def clean_stale(jobs_dir: Path) -> None:
-    """Remove temporary folders left by interrupted jobs."""
-    for p in jobs_dir.glob(".*.tmp-*"):
-        shutil.rmtree(p, ignore_errors=True)
+    """Remove the temporary folders interrupted jobs left (a live job's, of another sweep into the same folder, stays)."""
+    sweep_stale(jobs_dir, marker=False)
