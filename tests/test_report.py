@@ -94,7 +94,7 @@ def test_every_command_writes_a_report(tmp_path, command):
 
 @pytest.mark.parametrize(("command", "doc"), [
     ("budget", {"controllers": {"a": {"stable": False, "reason": "closed loop unstable (spectral radius 1.1)"}}}),
-    ("simulate", {"controllers": {"a": {"rms_m": {"total": 2e-9}}}}),
+    ("simulate", {"controllers": {"a": {"rms_sim_m": {"total": 2e-9}, "rms_deb_m": {"total": 2.1e-9}}}}),
     ("compare", {"rows": [{"result": "x", "controller": "a", "stable": True, "rms_total_m": 1e-9,
                            "reanalysed": {"from": "tuned.yaml"}}]}),
     ("sweep", {"command": "budget", "jobs": 3}),
@@ -111,7 +111,7 @@ def test_every_document_shape_gets_a_summary(tmp_path, command, doc):
     if command == "budget":
         assert "UNSTABLE" in summary
     if command == "simulate":
-        assert "rms <b>2 nm</b>" in summary
+        assert "simulated rms 2 nm against the budget's 2.1 nm" in summary
     if command == "robust":
         assert "stable on 66.67 %" in summary
 
@@ -191,3 +191,35 @@ def test_a_long_line_is_saved_decimated_and_drawn_as_in_full(tmp_path, monkeypat
     a, b = (np.asarray(Image.open(tmp_path / n).convert("L"), dtype=int) for n in ("decimated.png", "full.png"))
     assert a.shape == b.shape
     assert np.mean(np.abs(a - b) > 64) < 1e-3  # antialiased edges of some steep segments differ (1.7e-4 here)
+
+
+def test_the_report_carries_what_the_terminal_says(tmp_path):
+    """Every message (warnings, notes, UNMET and DISAGREE lines) is in the summary; export's verdict is the check's."""
+    from nanotune.report.html import write_report
+
+    msgs = ("warning: y: coherence below 0.8 at 40 % of the frequencies", "DISAGREE lqg_i sensor: -12 %",
+            "note: something <b>bold</b>")
+    doc = {"controllers": {"k": {"nx": 3, "realization": "modal", "condition_number": 12.0,
+                                 "check": {"max_rel_err_double": 1e-14, "max_rel_err_float": 2e-7,
+                                           "spectral_radius_float": 0.9824, "stable_float": True}}}}
+    page = write_report(tmp_path, "export", doc, msgs).read_text()
+    summary = page[page.index("<section id='summary'>"):page.index("</section>")]
+    assert "float export stable</span> (ρ 0.9824)" in summary
+    assert "stability unknown" not in page
+    assert "<li class='warn'>warning: y: coherence below 0.8" in summary
+    assert "<li class='bad'>DISAGREE lqg_i" in summary
+    assert "&lt;b&gt;bold&lt;/b&gt;" in summary  # a message is text, not markup
+    assert "<h2>Exported controllers</h2>" in page
+
+
+def test_the_report_names_the_bandwidth_and_the_unit(tmp_path):
+    from nanotune.report.html import write_report
+
+    doc = {"controllers": {"a": {"stable": True, "f3db_hz": 494.0, "bandwidth_hz": 197.6,
+                                 "rms_m": {"sensor": 2e-9, "total": 2e-9}}},
+           "bandwidth_definition": "s", "units": {"position": "rad", "input": "V"}}
+    page = write_report(tmp_path, "budget", doc).read_text()
+    assert "f3dB |S| 197.6 Hz" in page
+    assert "f3dB 494" not in page
+    assert "rms <b>2 nrad</b>" in page  # 2e-9 in the document's unit, rad
+    assert "sensor [nrad]" in page

@@ -92,6 +92,7 @@ def make_options(command: str, **values):
 def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, options, display=None):
     """Load, run into an atomic results folder, return the outcome and the folder."""
     from nanotune.config import load_config
+    from nanotune.config.units import units_of
     from nanotune.runs.commands import COMMANDS
     from nanotune.runs.common import input_files
 
@@ -100,12 +101,15 @@ def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, o
     _check_names(loaded, options)  # before any live display: a typo is one line at once
     dest = Path(out) if out is not None else cmd.default_out(config)
     display = display or RichProgress()
+    if hasattr(display, "configure"):  # the live table's headers follow the config (its bandwidth, its unit)
+        display.configure(loaded.config)
 
     def run(tmp: Path):
         with display as progress:
             return cmd.run(loaded, options, tmp, progress=progress)
 
-    return run_into(dest, command, input_files(loaded, options), run), dest
+    outcome = run_into(dest, command, input_files(loaded, options), run)
+    return dataclasses.replace(outcome, units=units_of(loaded.config)), dest
 
 
 def run_into(dest: Path, command: str, protected: tuple, make):
@@ -116,7 +120,7 @@ def run_into(dest: Path, command: str, protected: tuple, make):
     notes: list[str] = []
     with results_folder(dest, command, protected=protected, notes=notes) as tmp:
         outcome = make(tmp)
-        write_report(tmp, command, outcome.doc)
+        write_report(tmp, command, outcome.doc, outcome.messages)
     return dataclasses.replace(outcome, messages=outcome.messages + tuple(notes))
 
 

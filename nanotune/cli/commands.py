@@ -155,7 +155,7 @@ def simulate(
         _finish(outcome, dest)
         return
     system = outcome.result.system
-    for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz)):
+    for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz), outcome.units):
         console.print(t)
     _finish(outcome, dest)
 
@@ -189,10 +189,10 @@ def robust(
     outcome, dest = _run("robust", config, set_, out, opts)
     r = outcome.result
     if opts.frd:
-        console.print(measured_table(r))
+        console.print(measured_table(r, outcome.units))
         _finish(outcome, dest)
         return
-    console.print(robust_table(r))
+    console.print(robust_table(r, outcome.units))
     d = Table(title="what drives instability: rank correlation of each drawn value with the spectral radius")
     for c in ("parameter", "rank correlation"):
         d.add_column(c, justify="right")

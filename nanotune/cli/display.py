@@ -86,8 +86,17 @@ class OptimizeLive:
 
         self.rows: dict = {i: None for i in range(starts)}
         self.t0 = time.perf_counter()
+        self.bandwidth, self.unit, self.scale = "f3dB [Hz]", "nm", 1e9
         self.live = Live(self, console=console, refresh_per_second=4, transient=False)
         self.heartbeat = Heartbeat(self._lines) if not console.is_terminal else None
+
+    def configure(self, cfg) -> None:
+        """Name the config's bandwidth and show the rms in its unit."""
+        from nanotune.config.units import units_of
+
+        u = units_of(cfg)
+        self.bandwidth = "f3dB |S| [Hz]" if cfg.analysis.bandwidth == "s" else "f3dB [Hz]"
+        self.unit, self.scale = u.small, u.small_scale
 
     def _lines(self) -> list[str]:
         el = time.perf_counter() - self.t0
@@ -118,12 +127,12 @@ class OptimizeLive:
 
     def __rich__(self) -> Table:
         t = Table(title=f"nanotune optimize — {time.perf_counter() - self.t0:.1f} s (Ctrl-C keeps the best so far)")
-        for c in ("start", "iteration", "cost J", "f3dB [Hz]", "rms [nm]", "PM min [deg]", "modulus"):
+        for c in ("start", "iteration", "cost J", self.bandwidth, f"rms [{self.unit}]", "PM min [deg]", "modulus"):
             t.add_column(escape(c), justify="right")
         for i, r in self.rows.items():
             if r is None:
                 t.add_row(str(i), "…", "", "", "", "", "")
             else:
-                t.add_row(str(i), str(r[0]), f"{r[1]:.5g}", f"{r[2]:.2f}", f"{r[3] * 1e9:.4f}", f"{r[4]:.1f}",
+                t.add_row(str(i), str(r[0]), f"{r[1]:.5g}", f"{r[2]:.2f}", f"{r[3] * self.scale:.4f}", f"{r[4]:.1f}",
                           f"{r[5]:.3f}")
         return t

@@ -12,6 +12,7 @@ from nanotune.config.fitting import FitSpec, RobustSpec
 from nanotune.config.noise import FiltersSpec, NoiseSpec, SamplingSpec
 from nanotune.config.plant import PLANT_SPECS, PlantSpec, plant_union
 from nanotune.config.targets import AnalysisSpec, TargetsSpec
+from nanotune.config.units import POSITION_UNITS, UnitsSpec
 
 MAX_CONTROLLERS = 64
 #: the most input-delay samples a plant may have (each is a state of the sampled loop)
@@ -31,6 +32,25 @@ class Config(Spec):
     targets: TargetsSpec = Field(TargetsSpec(), description="the optimisation targets and cost")
     fit: FitSpec | None = Field(None, description="the FRF fit of `nanotune fit`")
     robust: RobustSpec | None = Field(None, description="defaults of `nanotune robust`")
+    units: UnitsSpec = Field(UnitsSpec(), description="the position and input units the config is written in")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _rms_defaults(cls, data):
+        """The cost's rms target and its normalisation default to 1 nm in the position unit, for a length only."""
+        if not isinstance(data, dict):
+            return data
+        units = data.get("units") if isinstance(data.get("units"), dict) else {}
+        quantity, factor = POSITION_UNITS.get(units.get("position", "m"), ("length", 1.0))
+        targets = data.get("targets", {})
+        if not isinstance(targets, dict):
+            return data
+        fill = {}
+        if "x_rms_max_m" not in targets:
+            fill["x_rms_max_m"] = 1e-9 / factor if quantity == "length" else None
+        if "w2" not in targets:
+            fill["w2"] = 1e-9 / factor if quantity == "length" else None
+        return {**data, "targets": {**targets, **fill}} if fill else data
 
     @model_validator(mode="after")
     def _consistent(self) -> Config:

@@ -73,12 +73,16 @@ class TargetsSpec(Spec):
     flatness_band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
         None, description="[f_lo, f_hi] of the flatness cost, Hz (default: the whole grid)")
     f3db_hz: PositiveFloat = Field(700.0, description="bandwidth target f3dB_d, Hz")
-    x_rms_max_m: PositiveFloat = Field(1e-9, description="rms error limit, m; {limit, hard: true}: a constraint of "
-                                                         "the solver instead of the cost term e2")
+    x_rms_max_m: PositiveFloat | None = Field(
+        1e-9, description="rms error limit, in the position unit (default 1 nm for a plant in a length unit, none "
+                          "for an angle: give one); {limit, hard: true}: a constraint of the solver instead of the "
+                          "cost term e2")
     x_rms_hard: bool = Field(False, description="set by x_rms_max_m: {limit, hard: true}: the rms must hold the "
                                                 "limit (an interior-point constraint), not only weigh in the cost")
     w1: PositiveFloat = Field(10.0, description="normalisation of e1 = f3dB - f3dB_d, Hz")
-    w2: PositiveFloat = Field(1e-9, description="normalisation of e2 = max(0, x_rms - x_rms_max), m")
+    w2: PositiveFloat | None = Field(
+        1e-9, description="normalisation of e2 = max(0, x_rms - x_rms_max), in the position unit (default 1 nm "
+                          "in it; the limit itself for an angle)")
     w3: PositiveFloat = Field(1.0, description="normalisation of e3 = ||T||inf, dB")
     w4: PositiveFloat = Field(2.0, description="normalisation of e4 = ||S||inf, dB")
     w5: PositiveFloat = Field(5e-3, description="normalisation of e5 = |S(j 2 pi 1 Hz)|, 1")
@@ -115,8 +119,15 @@ class TargetsSpec(Spec):
             data = {**data, "x_rms_max_m": d["limit"], "x_rms_hard": d.get("hard", False)}
         return data
 
+    @property
+    def rms_weight(self) -> float | None:
+        """``w2``, or the rms limit itself where neither default applies (an angle with a limit given)."""
+        return self.w2 if self.w2 is not None else self.x_rms_max_m
+
     @model_validator(mode="after")
     def _band(self) -> TargetsSpec:
+        if self.x_rms_hard and self.x_rms_max_m is None:
+            raise PathError("x_rms_max_m", "a hard rms limit needs its value")
         if self.flatness_band_hz is not None and not self.flatness_band_hz[0] < self.flatness_band_hz[1]:
             raise PathError("flatness_band_hz", "expected [f_lo, f_hi] with f_lo < f_hi")
         return self

@@ -79,6 +79,11 @@ class DiscreteController:
         """Number of controller states."""
         return self.A.shape[0]
 
+    @property
+    def error_feedback(self) -> bool:
+        """The controller sees only the error ``r - x_meas`` (one degree of freedom): ``G_ur = -G_uy`` of the position."""
+        return bool(np.array_equal(self.Br, -self.By[:, :1]) and np.array_equal(self.Dr, -self.Dy[:, :1]))
+
     def with_inputs(self, n_inputs: int) -> DiscreteController:
         """The same controller taking ``n_inputs`` measured signals, the extra ones unused.
 

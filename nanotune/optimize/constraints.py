@@ -216,6 +216,11 @@ def _limit_figures(a) -> dict:
     return {**a.margin_figures, "phase_margin_deg": pm, "gain_margin_db": gm}
 
 
+def cfg_bandwidth(system) -> str:
+    """The bandwidth the analysis uses, by name: ``|T| -3 dB`` or ``|S| -3 dB``."""
+    return "|S| -3 dB" if system.config.analysis.bandwidth == "s" else "|T| -3 dB"
+
+
 def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: ConstraintSet) -> list[dict]:
     """Every target of an optimisation with its value, limit and whether it is met.
 
@@ -247,10 +252,12 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
         tol = targets.f3db_tol_hz if targets.f3db_tol_hz is not None else 0.01 * targets.f3db_hz
         f3 = tuned.bandwidth_hz
         out.append({"name": "f3db_hz", "value": f3, "limit": targets.f3db_hz, "tolerance": tol,
+                    "definition": cfg_bandwidth(system),
                     "met": bool(tuned.stable and np.isfinite(f3) and abs(f3 - targets.f3db_hz) <= tol)})
-        rms = tuned.budget.rms_m["total"]
-        out.append({"name": "x_rms_max_m", "value": rms, "limit": targets.x_rms_max_m,
-                    "met": bool(tuned.stable and rms <= targets.x_rms_max_m), "hard": bool(targets.x_rms_hard)})
+        if targets.x_rms_max_m is not None:  # an angle's plant without a limit has no rms target
+            rms = tuned.budget.rms_m["total"]
+            out.append({"name": "x_rms_max_m", "value": rms, "limit": targets.x_rms_max_m,
+                        "met": bool(tuned.stable and rms <= targets.x_rms_max_m), "hard": bool(targets.x_rms_hard)})
     worst = _limit_figures(tuned) if tuned.stable else {k: float("nan") for k in LIMITS.values()}
     rho = tuned.spectral_radius
     cfg = system.config

@@ -122,9 +122,10 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
     terms : dict
         ``e1`` ... ``e5``.
     """
-    e = {"e1": f3db_hz - t.f3db_hz, "e2": max(0.0, rms_m - t.x_rms_max_m), "e3": t_peak_db,
-         "e4": s_peak_db, "e5": s_1hz}
-    w = (t.w1, t.w2, t.w3, t.w4, t.w5)
+    # no rms target (a plant in an angle without one): e2 is 0 and weighs nothing
+    e2 = 0.0 if t.x_rms_max_m is None else max(0.0, rms_m - t.x_rms_max_m)
+    e = {"e1": f3db_hz - t.f3db_hz, "e2": e2, "e3": t_peak_db, "e4": s_peak_db, "e5": s_1hz}
+    w = (t.w1, t.rms_weight or 1.0, t.w3, t.w4, t.w5)
     try:
         J = float(sum((e[k] / wk) ** 2 for k, wk in zip(TERMS, w, strict=True)))
     except OverflowError:  # an extreme weight (w1 = 1e-300): a non-finite cost, never a success
@@ -313,7 +314,8 @@ class CostFunction:
             if fl > 0:
                 adj.add("T", self._flat, -self._tw_flat * (1 - aT) * np.conj(T) / np.maximum(aT, 1e-300) / fl)
         else:
-            c = {k: 2.0 * terms[k] / wk**2 for k, wk in zip(TERMS, (t.w1, t.w2, t.w3, t.w4, t.w5), strict=True)}
+            c = {k: 2.0 * terms[k] / wk**2 for k, wk in zip(TERMS, (t.w1, t.rms_weight or 1.0, t.w3, t.w4, t.w5),
+                                                             strict=True)}
             # e1: the interpolated -3 dB crossing of |T| (or |S|)
             X, x_db, what, falling = (cl.S, s_db, "output_disturbance", False) \
                 if s.config.analysis.bandwidth == "s" else (cl.T, t_db, "T", True)

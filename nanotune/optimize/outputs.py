@@ -106,6 +106,9 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         "gradient": best.gradient,
         "terms": v.terms,
         "f3db_hz": analysis.f3db_hz,
+        "bandwidth_hz": analysis.bandwidth_hz,  # the one analysis.bandwidth names, which the targets use
+        "bandwidth_definition": analysis.bandwidth_definition,
+        "units": {"position": analysis.units.position, "input": analysis.units.input},
         "rms_m": dict(analysis.budget.rms_m),
         "t_peak_db": analysis.t_peak_db,
         "s_peak_db": analysis.s_peak_db,

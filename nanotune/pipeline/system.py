@@ -27,6 +27,7 @@ from nanotune.analysis.loop import (
 from nanotune.analysis.measured import MeasuredPlant, beyond_band_notes, coarse_peaks, nyquist_stability
 from nanotune.analysis.rc_loop import repetitive_figures
 from nanotune.config.schema import Config
+from nanotune.config.units import Units, units_of
 from nanotune.deb.integrate import Budget, error_budget
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ConfigError, ModelError, NanotuneError
@@ -359,6 +360,8 @@ class Analysis:
     measurements : dict or None
         A measured plant of several files: each file's analysis by file name (this analysis's figures
         are the worst over them).
+    units : Units
+        The config's units (:mod:`nanotune.config.units`): what the figures in m (``rms_m``) are in.
     """
 
     name: str
@@ -384,6 +387,12 @@ class Analysis:
     notes: dict = field(default_factory=dict)
     stability: dict | None = None
     measurements: dict | None = None
+    units: Units = field(default_factory=Units)
+
+    @property
+    def bandwidth_label(self) -> str:
+        """The header of the bandwidth of :attr:`bandwidth_definition`: ``f3dB |T| [Hz]`` or ``f3dB |S| [Hz]``."""
+        return "f3dB |S| [Hz]" if self.bandwidth_definition == "s" else "f3dB [Hz]"
 
     @property
     def error_kind(self) -> str:
@@ -467,7 +476,8 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
         stable = stable and rc["stable"]
         rho = max(rho, rc.get("spectral_radius", rho))
     return Analysis(name, ctrl, stable, rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
-                    system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc, notes)
+                    system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc, notes,
+                    units=units_of(system.config))
 
 
 def _budgets(system: System, cl: ClosedLoop, notes: dict) -> tuple[Budget, Budget]:
@@ -521,7 +531,7 @@ def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> An
     return Analysis(name, ctrl, stable, float("nan"), lf["f3db_hz"], lf["bandwidth_s_hz"], lf["t_peak_db"],
                     lf["s_peak_db"], s1, mg, cl, bud, bud_c, metrics.disk_margin(f, cl.loop),
                     metrics.modulus_margin(f, cl.loop), system.config.analysis.bandwidth, system.sampled.domain,
-                    None, None, None, notes, stab)
+                    None, None, None, notes, stab, units=units_of(system.config))
 
 
 #: how the worst case over measurements takes each figure: the smallest or the largest

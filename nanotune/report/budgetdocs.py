@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nanotune.config.units import units_of
 from nanotune.io.results import write_numbers_csv
 
 #: the keys of a controller's entry in ``budget.json`` (``repetitive`` and ``reason`` where they apply)
@@ -121,12 +122,16 @@ def budget_json(analyses, system) -> dict:
     dict
         ``{"controllers": {NAME: ...}, "band_hz": [f1, f2], "sources": {...}, "domain": ...}``.
     """
+    u = units_of(system.config)
     return {
         "controllers": {a.name: analysis_json(a) for a in analyses},
         "band_hz": [system.f1_hz, system.f2_hz],
         "domain": system.sampled.domain,
+        "bandwidth_definition": system.config.analysis.bandwidth,
         "sources": {s.name: {"location": s.location} for s in system.sources},
-        "units": {"rms_m": "m", "f3db_hz": "Hz", "t_peak_db": "dB", "s_peak_db": "dB", "s_1hz": "1"},
+        # the keys keep their SI suffix; a plant written in another unit (rad, um) has its figures in that unit
+        "units": {"rms_m": u.position, "f3db_hz": "Hz", "t_peak_db": "dB", "s_peak_db": "dB", "s_1hz": "1",
+                  "position": u.position, "input": u.input},
     }
 
 

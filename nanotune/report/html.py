@@ -15,13 +15,17 @@ import html
 import json
 from pathlib import Path
 
-STYLE = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1000px;padding:0 1em;color:#222;
+from nanotune.config.units import POSITION_UNITS, Units
+
+STYLE = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1500px;padding:0 1em;color:#222;
 line-height:1.4}h1{font-size:1.6em;margin-bottom:.2em}.sub{color:#666;margin-top:0}
 table{border-collapse:collapse;margin:.6em 0 1.4em;font-size:14px}td,th{border:1px solid #ccc;padding:3px 8px;
-text-align:right;white-space:nowrap}th{background:#f0f0f0}td:first-child,th:first-child{text-align:left}
+text-align:right;white-space:nowrap}th{background:#f0f0f0;white-space:normal;min-width:4em}
+td:first-child,th:first-child{text-align:left}
 .wrap{overflow-x:auto;max-width:100%}#summary{border:2px solid #888;border-radius:6px;padding:.4em 1.2em;
 margin:1em 0 2em}#summary li{margin:.3em 0}.ok{color:#196c2e;font-weight:600}.bad{color:#b00020;font-weight:700}
-.warn{color:#8a5a00;font-weight:600}img{max-width:100%;border:1px solid #ddd}figure{margin:1.5em 0;
+.warn{color:#8a5a00;font-weight:600}.msgs li{font-family:ui-monospace,monospace;font-size:13px}
+img{max-width:100%;border:1px solid #ddd}figure{margin:1.5em 0;
 break-inside:avoid}figcaption{color:#444;font-size:14px}pre{background:#f6f6f6;padding:1em;overflow-x:auto;
 font-size:12px}details{margin:.5em 0}summary{cursor:pointer;color:#335}.note{color:#555;font-size:13px}
 @media print{body{max-width:none;margin:0}details{display:none}.wrap{overflow:visible}
@@ -29,12 +33,14 @@ table{font-size:11px}h2{break-after:avoid}}"""
 
 #: what each figure shows (the file names are an interface)
 CAPTIONS = {
-    "sensitivities.png": "Sensitivity S and complementary sensitivity T of each loop.",
-    "sensitivity_complementary.png": "|S| and |T| against the targets' limits.",
+    "sensitivities.png": "Each noise source: its error sensitivity (position error per unit of the source) for every "
+                         "controller, and the source's one-sided PSD.",
+    "sensitivity_complementary.png": "|T| and |S| of every controller (f3dB is where |T| first falls 3 dB).",
     "loop_bode.png": "Loop gain L broken at the plant input, with the margins at each crossing.",
     "nyquist.png": "Nyquist plot of the loop gain around -1.",
     "error_psd.png": "Position-error PSD per noise source.",
-    "cumulative_psd.png": "Cumulative error power per source, from high to low frequency: where the rms comes from.",
+    "cumulative_psd.png": "Cumulative error power per source, integrated from low to high frequency: where the rms "
+                          "comes from (its square root at the band's end is the rms).",
     "convergence.png": "Cost and figures over the optimiser's iterations.",
     "st_before_after.png": "|S| and |T| of the start and the tuned design.",
     "robust_histograms.png": "Figures over the drawn plants.",
@@ -52,11 +58,25 @@ CAPTIONS = {
     "repetitive_criteria.png": "The repetitive controller's stability criteria.",
 }
 
-#: (key, heading, unit, scale) of the per-controller figures, in table order
-FIGURES = (("f3db_hz", "f3dB", "Hz", 1.0), ("rms_total", "rms error", "nm", 1e9),
-           ("phase_margin_deg", "PM min", "deg", 1.0), ("gain_margin_db", "GM min", "dB", 1.0),
-           ("modulus_margin", "modulus margin", "", 1.0), ("t_peak_db", "‖T‖∞", "dB", 1.0),
-           ("s_peak_db", "‖S‖∞", "dB", 1.0), ("s_1hz", "|S(1 Hz)|", "", 1.0))
+def _units(doc: dict) -> Units:
+    """The units a document's figures are in (its ``units.position``; metres by default)."""
+    u = doc.get("units") if isinstance(doc.get("units"), dict) else {}
+    pos = u.get("position", "m")
+    return Units(pos if pos in POSITION_UNITS else "m", str(u.get("input", "V")))
+
+
+def _figures(doc: dict) -> tuple:
+    """(key, heading, unit, scale) of the per-controller figures, in table order, in the document's units.
+
+    The bandwidth is the one ``analysis.bandwidth`` names (``bandwidth_hz``): |T|'s f3dB, or |S|'s.
+    """
+    u = _units(doc)
+    bw = ("bandwidth_hz", "f3dB |S|", "Hz", 1.0) if doc.get("bandwidth_definition") == "s" else \
+        ("f3db_hz", "f3dB", "Hz", 1.0)
+    return (bw, ("rms_total", "rms error", u.small, u.small_scale),
+            ("phase_margin_deg", "PM min", "deg", 1.0), ("gain_margin_db", "GM min", "dB", 1.0),
+            ("modulus_margin", "modulus margin", "", 1.0), ("t_peak_db", "‖T‖∞", "dB", 1.0),
+            ("s_peak_db", "‖S‖∞", "dB", 1.0), ("s_1hz", "|S(1 Hz)|", "", 1.0))
 
 
 def sig(v, digits: int = 4, scale: float = 1.0) -> str:
@@ -96,15 +116,15 @@ def _figures_of(c: dict) -> dict:
     return {**c, "rms_total": rms.get("total") if isinstance(rms, dict) else None}
 
 
-def _target_text(t: dict) -> str:
+def _target_text(t: dict, u: Units) -> str:
     name, v, lim = t.get("name", "?"), t.get("value"), t.get("limit")
-    scale, unit = (1e9, " nm") if name.endswith("_m") else (1.0, "")
+    scale, unit = (u.small_scale, f" {u.small}") if name.endswith("_m") else (1.0, "")
     vs = sig(v, scale=scale) + unit
     ls = sig(lim, scale=scale) + unit
     return f"{html.escape(name)} {vs} (limit {ls})"
 
 
-def verdict(name: str, c: dict, targets: list | None = None) -> str:
+def verdict(name: str, c: dict, targets: list | None = None, units: Units | None = None) -> str:
     """One summary line: stable, the targets, the smallest margins, the rms in nm.
 
     Parameters
@@ -115,12 +135,15 @@ def verdict(name: str, c: dict, targets: list | None = None) -> str:
         Its entry of ``budget.json`` ``controllers`` (or ``optimize.json`` itself).
     targets : list of dict, optional
         ``optimize.json`` ``targets`` (``name``, ``value``, ``limit``, ``met``).
+    units : Units, optional
+        The units of the figures.
 
     Returns
     -------
     str
         An HTML ``<li>``.
     """
+    u = units or Units()
     f = _figures_of(c)
     parts = []
     if f.get("stable") is False:
@@ -130,12 +153,14 @@ def verdict(name: str, c: dict, targets: list | None = None) -> str:
     if targets:
         unmet = [t for t in targets if t.get("met") is False]
         if unmet:
-            parts.append("<span class='bad'>UNMET</span> " + "; ".join(_target_text(t) for t in unmet))
+            parts.append("<span class='bad'>UNMET</span> " + "; ".join(_target_text(t, u) for t in unmet))
         else:
             parts.append(f"<span class='ok'>all {len(targets)} targets met</span>")
     if f.get("rms_total") is not None:
-        parts.append(f"rms <b>{sig(f['rms_total'] * 1e9)} nm</b>")
-    if f.get("f3db_hz") is not None:
+        parts.append(f"rms <b>{sig(f['rms_total'] * u.small_scale)} {u.small}</b>")
+    if c.get("bandwidth_definition") == "s" and f.get("bandwidth_hz") is not None:
+        parts.append(f"f3dB |S| {sig(f['bandwidth_hz'])} Hz")
+    elif f.get("f3db_hz") is not None:
         parts.append(f"f3dB {sig(f['f3db_hz'])} Hz")
     margins = []
     if f.get("phase_margin_deg") is not None:
@@ -149,20 +174,22 @@ def verdict(name: str, c: dict, targets: list | None = None) -> str:
     return f"<li><b>{html.escape(name)}</b>: " + " · ".join(parts) + "</li>"
 
 
-def _controllers_tables(ctrls: dict) -> str:
+def _controllers_tables(ctrls: dict, doc: dict | None = None) -> str:
+    doc = doc or {}
+    figures, u = _figures(doc), _units(doc)
     rows = []
     for n, c in ctrls.items():
         f = _figures_of(c)
-        rows.append([html.escape(n), sig(f.get("stable"))] + [sig(f.get(k), scale=s) for k, _, _, s in FIGURES])
-    head = ["controller", "stable"] + [f"{h} [{u}]" if u else h for _, h, u, _ in FIGURES]
+        rows.append([html.escape(n), sig(f.get("stable"))] + [sig(f.get(k), scale=s) for k, _, _, s in figures])
+    head = ["controller", "stable"] + [f"{h} [{un}]" if un else h for _, h, un, _ in figures]
     out = [_table(head, rows, "Figures per controller")]
     sources = list(dict.fromkeys(s for c in ctrls.values() if isinstance(c.get("rms_m"), dict)
                                  for s in c["rms_m"] if s != "total"))
     if sources:
-        rows = [[html.escape(n)] + [sig(c["rms_m"].get(s) if isinstance(c.get("rms_m"), dict) else None, scale=1e9)
-                                    for s in [*sources, "total"]] for n, c in ctrls.items()]
-        out.append(_table(["controller"] + [f"{html.escape(s)} [nm]" for s in sources] + ["total [nm]"], rows,
-                          "Error budget: rms per noise source"))
+        rows = [[html.escape(n)] + [sig(c["rms_m"].get(s) if isinstance(c.get("rms_m"), dict) else None,
+                                        scale=u.small_scale) for s in [*sources, "total"]] for n, c in ctrls.items()]
+        out.append(_table(["controller"] + [f"{html.escape(s)} [{u.small}]" for s in sources] + [f"total [{u.small}]"],
+                          rows, "Error budget: rms per noise source"))
     out.append(_margins_table(ctrls))
     return "".join(out)
 
@@ -203,7 +230,7 @@ def _targets_table(targets: list) -> str:
     rows = [[html.escape(t.get("name", "")), sig(t.get("value")), sig(t.get("limit")),
              "<span class='ok'>met</span>" if t.get("met") else "<span class='bad'>UNMET</span>"]
             for t in targets if isinstance(t, dict)]
-    return _table(["target", "value (SI)", "limit (SI)", ""], rows, "Targets")
+    return _table(["target", "value (config units)", "limit (config units)", ""], rows, "Targets")
 
 
 def _fit_tables(doc: dict) -> tuple[list[str], str]:
@@ -221,24 +248,24 @@ def _fit_tables(doc: dict) -> tuple[list[str], str]:
     return [line], _table(["parameter", "value (SI)", "± stderr", "rel.", ""], rows, "Fitted parameters")
 
 
-PERCENTILE_FIGURES = (("f3db_hz", "f3dB [Hz]", 1.0), ("rms_m_total", "rms error [nm]", 1e9),
-                      ("t_peak_db", "‖T‖∞ [dB]", 1.0), ("s_peak_db", "‖S‖∞ [dB]", 1.0))
-
-
 def _robust_line(doc: dict) -> str:
     frac = doc.get("stable_fraction")
     cls = "ok" if frac == 1 else "bad"
     rms = doc.get("rms_m_total") or {}
+    u = _units(doc)
     text = (f"<li><b>{html.escape(str(doc.get('controller', '')))}</b> on {doc.get('samples')} drawn plants "
             f"(spread {sig(doc.get('spread'), 3)}): <span class='{cls}'>stable on {sig(frac * 100, 4)} %</span>")
     if rms.get("p95") is not None:
-        text += f" · rms p50 {sig(rms['p50'] * 1e9)} nm, p95 <b>{sig(rms['p95'] * 1e9)} nm</b>"
+        text += (f" · rms p50 {sig(rms['p50'] * u.small_scale)} {u.small}, p95 "
+                 f"<b>{sig(rms['p95'] * u.small_scale)} {u.small}</b>")
     return text + "</li>"
 
 
 def _percentiles_table(doc: dict) -> str:
     rows = []
-    for k, lab, sc in PERCENTILE_FIGURES:
+    u = _units(doc)
+    for k, lab, sc in (("f3db_hz", "f3dB [Hz]", 1.0), ("rms_m_total", f"rms error [{u.small}]", u.small_scale),
+                       ("t_peak_db", "‖T‖∞ [dB]", 1.0), ("s_peak_db", "‖S‖∞ [dB]", 1.0)):
         d = doc.get(k)
         if isinstance(d, dict):
             nom = (doc.get("nominal") or {}).get(k)
@@ -251,6 +278,93 @@ def _rows_table(rows: list) -> str:
         return ""
     cols = list(dict.fromkeys(k for r in rows for k, v in r.items() if not isinstance(v, (dict, list))))
     return _table(cols, [[sig(r.get(c)) for c in cols] for r in rows], "Side by side")
+
+
+def _export_section(ctrls: dict) -> tuple[list[str], str]:
+    """``export``: per controller its states, realisation and the --check replay, as the terminal's table."""
+    lines, rows = [], []
+    for n, e in ctrls.items():
+        if not isinstance(e, dict):
+            continue
+        ck = e.get("check") if isinstance(e.get("check"), dict) else {}
+        rho = ck.get("spectral_radius_float")
+        if ck:
+            stable = ck.get("stable_float")
+            how = f"ρ {sig(rho, 6)}" if rho is not None else "Nyquist criterion"
+            verdict_html = (f"<span class='ok'>float export stable</span> ({how})" if stable else
+                            f"<span class='bad'>float export NOT stable</span> ({how})")
+            verdict_html += (f" · max rel. error double {sig(ck.get('max_rel_err_double'), 3)}, float "
+                             f"{sig(ck.get('max_rel_err_float'), 3)}")
+        else:
+            verdict_html = "<span class='warn'>not checked</span> (run export --check to replay the float export)"
+        lines.append(f"<li><b>{html.escape(n)}</b>: {e.get('nx')} states, {html.escape(str(e.get('realization')))} "
+                     f"realisation · {verdict_html}</li>")
+        rows.append([html.escape(n), sig(e.get("nx")), html.escape(str(e.get("realization"))),
+                     sig(e.get("condition_number"), 3), sig(ck.get("max_rel_err_double"), 3) if ck else "—",
+                     sig(ck.get("max_rel_err_float"), 3) if ck else "—",
+                     (sig(rho, 6) if rho is not None else "Nyquist") if ck else "—",
+                     sig(ck.get("stable_float")) if ck else "—"])
+    return lines, _table(["controller", "states", "realisation", "cond.", "double err", "float err", "ρ float",
+                          "stable float"], rows, "Exported controllers")
+
+
+def _simulate_section(doc: dict) -> tuple[list[str], str]:
+    """``simulate``: simulated against predicted rms per source, and the step figures, as the terminal's tables."""
+    u = _units(doc)
+    k = u.small_scale
+    lines, rows, steps = [], [], []
+    band = doc.get("band_hz") or [None, None]
+    for n, r in (doc.get("controllers") or {}).items():
+        if not isinstance(r, dict) or not isinstance(r.get("rms_sim_m"), dict):
+            continue
+        cont, cdeb = r.get("rms_sim_continuous_m") or {}, r.get("rms_deb_continuous_m") or {}
+        unc = r.get("rms_sim_rel_uncertainty") or {}
+        for src, v in r["rms_sim_m"].items():
+            d = (r.get("rms_deb_m") or {}).get(src)
+            c, cd = cont.get(src), cdeb.get(src)
+            rows.append([html.escape(n), html.escape(src), sig(v, scale=k), sig(d, scale=k),
+                         f"{(v / d - 1) * 100:+.1f} %" if v is not None and d else "—", sig(c, scale=k),
+                         sig(cd, scale=k), f"{(c / cd - 1) * 100:+.1f} %" if c is not None and cd else "—",
+                         f"{unc[src] * 100:.1f} %" if isinstance(unc.get(src), (int, float)) else "—"])
+        total, deb = r["rms_sim_m"].get("total"), (r.get("rms_deb_m") or {}).get("total")
+        lines.append(f"<li><b>{html.escape(n)}</b>: simulated rms {sig(total, scale=k)} {u.small} against the "
+                     f"budget's {sig(deb, scale=k)} {u.small} (sampled error)"
+                     + (" · <span class='warn'>saturated</span>" if r.get("saturated") else "") + "</li>")
+        steps.append([html.escape(n), sig(r.get("rise_time_s"), scale=1e3), sig(r.get("overshoot_pct")),
+                      sig(r.get("settling_time_s"), scale=1e3), sig(r.get("u_peak_v")), sig(r.get("saturated"))])
+    title = f"Simulated against predicted rms [{u.small}] over [{sig(band[0])}, {sig(band[1])}] Hz"
+    return lines, (_table(["controller", "source", "sampled sim", "sampled budget", "diff", "continuous sim",
+                           "continuous budget", "diff", "± (1σ stat.)"], rows, title)
+                   + _table(["controller", "rise 10-90 % [ms]", "overshoot [%]", "settling 2 % [ms]", "u peak",
+                             "saturated"], steps, "Step response"))
+
+
+def _frf_section(doc: dict) -> tuple[list[str], str]:
+    """``frf``: per output its estimate, band and coherence, as the terminal's table."""
+    lines, rows = [], []
+    for n, o in doc["outputs"].items():
+        if not isinstance(o, dict):
+            continue
+        band = o.get("band_hz") or [None, None]
+        lines.append(f"<li><b>{html.escape(n)}</b> per {html.escape(str(doc.get('input')))}: "
+                     f"{html.escape(str(o.get('method')))}, {o.get('points')} lines from {sig(band[0])} to "
+                     f"{sig(band[1])} Hz, coherence median {sig(o.get('coherence_median'), 3)}, min "
+                     f"{sig(o.get('coherence_min'), 3)}</li>")
+        rows.append([html.escape(n), html.escape(str(o.get("method"))), sig(o.get("averages")), sig(o.get("points")),
+                     f"{sig(band[0])} – {sig(band[1])}", sig(o.get("coherence_median"), 3),
+                     sig(o.get("std_rel_median"), 3), html.escape(str(o.get("file")))])
+    return lines, _table(["output", "method", "averages", "points", "band [Hz]", "coherence median",
+                          "std/|H| median", "file"], rows, "FRFs")
+
+
+def _messages(messages) -> str:
+    """The run's warnings, notes and unmet targets, as the terminal prints them (one line each)."""
+    items = []
+    for m in messages or ():
+        cls = ("bad" if m.startswith(("UNMET", "DISAGREE")) or "UNSTABLE" in m else
+               "warn" if m.startswith("warning") else "note")
+        items.append(f"<li class='{cls}'>{html.escape(m)}</li>")
+    return f"<h2>Messages</h2><ul class='msgs'>{''.join(items)}</ul>" if items else ""
 
 
 def body(command: str, doc: dict) -> tuple[str, str]:
@@ -270,18 +384,31 @@ def body(command: str, doc: dict) -> tuple[str, str]:
     """
     lines, tables = [], []
     ctrls = doc.get("controllers")
-    if command == "optimize" and "controller" in doc:
-        lines.append(verdict(doc["controller"], doc, doc.get("targets") or []))
+    if command == "export" and isinstance(ctrls, dict):
+        ls, t = _export_section(ctrls)
+        lines += ls
+        tables.append(t)
+    elif command == "simulate" and isinstance(ctrls, dict):
+        ls, t = _simulate_section(doc)
+        lines += ls
+        tables.append(t)
+    elif command == "frf" and isinstance(doc.get("outputs"), dict):
+        ls, t = _frf_section(doc)
+        lines += ls
+        tables.append(t)
+    elif command == "optimize" and "controller" in doc:
+        lines.append(verdict(doc["controller"], doc, doc.get("targets") or [], _units(doc)))
         if doc.get("interrupted"):
             lines.append("<li><span class='warn'>interrupted</span>: the best result so far</li>")
         if doc.get("converged") is False:
             lines.append(f"<li><span class='warn'>not converged</span>: {html.escape(str(doc.get('message', '')))}"
                          "</li>")
         tables += [_targets_table(doc.get("targets") or []), _weights_table(doc),
-                   _controllers_tables({doc["controller"]: doc})]
+                   _controllers_tables({doc["controller"]: doc}, doc)]
     elif isinstance(ctrls, dict) and all(isinstance(c, dict) for c in ctrls.values()) and ctrls:
-        lines += [verdict(n, c) for n, c in ctrls.items()]
-        tables.append(_controllers_tables(ctrls))
+        lines += [verdict(n, {**c, "bandwidth_definition": doc.get("bandwidth_definition")}, None, _units(doc))
+                  for n, c in ctrls.items()]
+        tables.append(_controllers_tables(ctrls, doc))
     elif command == "robust" and "stable_fraction" in doc:
         lines.append(_robust_line(doc))
         tables.append(_percentiles_table(doc))
@@ -301,7 +428,7 @@ def body(command: str, doc: dict) -> tuple[str, str]:
     return "".join(lines), "".join(tables)
 
 
-def write_report(folder: Path, command: str, doc: dict) -> Path:
+def write_report(folder: Path, command: str, doc: dict, messages=()) -> Path:
     """Write ``report.html`` into a results folder (after every other file).
 
     Parameters
@@ -312,6 +439,8 @@ def write_report(folder: Path, command: str, doc: dict) -> Path:
         The nanotune command.
     doc : dict
         Its main result document.
+    messages : sequence of str
+        The run's warnings, notes, unmet targets and DISAGREE lines (what the terminal printed).
 
     Returns
     -------
@@ -342,7 +471,8 @@ def write_report(folder: Path, command: str, doc: dict) -> Path:
     lines, tables = body(command, doc)
     page = (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>nanotune {html.escape(command)}"
             f"</title><style>{STYLE}</style></head><body><h1>nanotune {html.escape(command)}</h1>"
-            f"<p class='sub'>{sub}</p><section id='summary'><h2>Summary</h2><ul>{lines}</ul></section>"
+            f"<p class='sub'>{sub}</p><section id='summary'><h2>Summary</h2><ul>{lines}</ul>"
+            f"{_messages(messages)}</section>"
             f"{tables}<h2>Figures</h2>{''.join(figs) or '<p>none</p>'}<h2>Raw documents</h2>{''.join(raw)}"
             "</body></html>")
     out = folder / "report.html"

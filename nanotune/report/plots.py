@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from nanotune.config.units import units_of
 from nanotune.noise.locations import SENSITIVITY_UNITS, UNITS
 from nanotune.report.figures import grid, subplots
 
@@ -35,6 +36,7 @@ def plot_sensitivities(analyses, system) -> Figure:
         The figure.
     """
     srcs = system.sources
+    units = units_of(system.config)
     n = max(len(srcs), 1)
     fig, axes = subplots(n, 2, figsize=(12, 3.0 * n), squeeze=False, sharex=True, layout="fixed")
     for row, src in enumerate(srcs):
@@ -47,7 +49,7 @@ def plot_sensitivities(analyses, system) -> Figure:
         for fl, _ in src.lines:
             ax.axvline(fl, color="r", ls=":", lw=0.8)
         _clip_db(ax, curves)
-        ax.set_ylabel(f"|S| [dB re {SENSITIVITY_UNITS[src.location]}]")
+        ax.set_ylabel(f"|S| [dB re {units.translate(SENSITIVITY_UNITS[src.location])}]")
         ax.set_title(f"{src.name} ({src.location}): error sensitivity")
         ax.legend(loc="lower left", fontsize=8)
         psd = system.psd[src.name]
@@ -55,10 +57,11 @@ def plot_sensitivities(analyses, system) -> Figure:
         if np.any(pos):
             ax2.loglog(system.f_hz[pos], psd[pos], color="0.3")
         for fl, amp in src.lines:
-            ax2.axvline(fl, color="r", ls=":", lw=0.8, label=f"line {fl:g} Hz, {amp * 1e9:.3g} nm")
+            ax2.axvline(fl, color="r", ls=":", lw=0.8,
+                        label=f"line {fl:g} Hz, {amp * units.small_scale:.3g} {units.small}")
         if src.lines:
             ax2.legend(fontsize=7)
-        ax2.set_ylabel(f"PSD [{UNITS[src.location]}]")
+        ax2.set_ylabel(f"PSD [{units.translate(UNITS[src.location])}]")
         ax2.set_title(f"{src.name}: one-sided PSD")
         for x in (ax, ax2):
             grid(x)
@@ -97,31 +100,42 @@ def plot_loop_bode(analyses) -> Figure:
         The figure.
     """
     fig, (a1, a2) = subplots(2, 1, figsize=(9, 6.5), sharex=True, layout="fixed")
-    labels = {"phase_margin": [], "gain_margin": []}
+    labels: dict = {}  # (axis, height) -> [(f, text, colour)]
+    branches = {-180.0}
     for k, a in enumerate(analyses):
         f, L = a.loop.f_hz, a.loop.loop
         col = f"C{k}"
+        phase = np.degrees(np.unwrap(np.angle(L)))
         a1.semilogx(f, _db(L), color=col, label=a.name)
-        a2.semilogx(f, np.degrees(np.unwrap(np.angle(L))), color=col)
+        a2.semilogx(f, phase, color=col)
+        # the labels: per controller and kind the LABELS_PER_LOOP crossings nearest -1 (a repetitive loop has dozens)
+        near = {kind: {id(m) for m in sorted((m for m in a.margins if m["type"] == kind),
+                                              key=lambda m, key=key: abs(m[key]))[:LABELS_PER_LOOP]}
+                for kind, key in (("phase_margin", "margin_deg"), ("gain_margin", "margin_db"))}
         for m in a.margins:
             pm = m["type"] == "phase_margin"
-            (a1 if pm else a2).plot(m["frequency_hz"], 0.0 if pm else -180.0, "o" if pm else "s", color=col, ms=4)
-        # the labels: per controller and kind the LABELS_PER_LOOP crossings nearest -1 (a repetitive loop has dozens)
-        for kind, key in (("phase_margin", "margin_deg"), ("gain_margin", "margin_db")):
-            ms = sorted((m for m in a.margins if m["type"] == kind), key=lambda m, key=key: abs(m[key]))
-            for m in ms[:LABELS_PER_LOOP]:
-                text = f"PM {m[key]:.1f}°" if kind == "phase_margin" else f"GM {m[key]:.1f} dB"
-                labels[kind].append((m["frequency_hz"], text, col))
-    for kind, ax, y in (("phase_margin", a1, 0.0), ("gain_margin", a2, -180.0)):
-        _stacked_labels(ax, y, labels[kind])
+            if pm:
+                y = 0.0
+            else:  # on the curve's own branch: -180 deg + 360 k where the unwrapped phase crosses it
+                p = float(np.interp(np.log(m["frequency_hz"]), np.log(f), phase))
+                y = -180.0 + 360.0 * round((p + 180.0) / 360.0)
+                branches.add(y)
+            (a1 if pm else a2).plot(m["frequency_hz"], y, "o" if pm else "s", color=col, ms=4)
+            if id(m) in near[m["type"]]:
+                text = f"PM {m['margin_deg']:.1f}°" if pm else f"GM {m['margin_db']:.1f} dB"
+                labels.setdefault((0 if pm else 1, y), []).append((m["frequency_hz"], text, col))
+    for (ax, y), items in labels.items():
+        _stacked_labels((a1, a2)[ax], y, items)
     a1.axhline(0.0, color="0.5", lw=0.8)
-    a2.axhline(-180.0, color="0.5", lw=0.8)
+    for y in sorted(branches):
+        a2.axhline(y, color="0.5", lw=0.8)
     top = max(float(np.max(_db(a.loop.loop))) for a in analyses)
     a1.set_ylim(-80.0, min(max(top, 20.0), 100.0) + 10.0)  # the crossover region always in view
     a1.set_ylabel("|L| [dB]")
     a2.set_ylabel("∠L [deg], unwrapped")
     lo, hi = a2.get_ylim()
-    a2.set_ylim(max(lo, -900.0), min(hi, 360.0))  # a delay's unwrapped phase would hide the -180 deg line
+    low = min(min(branches) - 90.0, -270.0)  # every marked branch in view; a delay's unwrapped phase would hide them
+    a2.set_ylim(max(lo, low, -1260.0), min(hi, 360.0))
     a2.set_xlabel("frequency [Hz]")
     a1.set_title("loop broken at the plant input")
     for x in (a1, a2):
@@ -186,13 +200,14 @@ def plot_error_psd(analyses) -> Figure:
             pos = p > 0
             if np.any(pos):
                 style = dict(color="k", lw=2) if name == "total" else {}
-                ax.loglog(b.f_hz[pos], p[pos], label=f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms", **style)
+                ax.loglog(b.f_hz[pos], p[pos], label=f"{name}: {b.rms_m[name] * a.units.small_scale:.3g} "
+                                                     f"{a.units.small} rms", **style)
         ax.set_title(f"{a.name}: position-error PSD ({a.error_kind})")
         ax.set_xlabel("frequency [Hz]")
         grid(ax)
         if ax.get_legend_handles_labels()[0]:  # a loop no source reaches (a state feedback) draws nothing
             ax.legend(fontsize=7)
-    axes[0, 0].set_ylabel("PSD of the position error [m²/Hz]")
+    axes[0, 0].set_ylabel(f"PSD of the position error [{analyses[0].units.psd}]")
     return fig
 
 
@@ -237,13 +252,14 @@ def plot_cumulative(analyses) -> Figure:
             style = dict(color="k", lw=2) if total else dict(ls=_STYLES[k % len(_STYLES)], lw=1.3)
             k += 0 if total else 1
             small = c[-1] < floor
-            label = f"{name}: {b.rms_m[name] * 1e9:.3g} nm rms" + (" (below the floor)" if small else "")
+            label = (f"{name}: {b.rms_m[name] * a.units.small_scale:.3g} {a.units.small} rms"
+                     + (" (below the floor)" if small else ""))
             ax.semilogx(b.f_hz, np.maximum(c, floor), label=label, **style)
         ax.set_yscale("log")
         ax.set_ylim(floor, 2 * top)
         grid(ax)
         ax.legend(fontsize=8)
-    axes[0, 0].set_ylabel("cumulative PSD of position error [m²]")
+    axes[0, 0].set_ylabel(f"cumulative PSD of position error [{analyses[0].units.symbol}²]")
     return fig
 
 
@@ -334,7 +350,7 @@ def plot_convergence(history: list[dict], targets, all_starts: list | None = Non
                 ax.semilogy([r["nit"] for r in h], [r["cost"] for r in h], color="0.8", lw=0.8)
     it = [r["nit"] for r in history]
     ax.semilogy(it, [r["cost"] for r in history], color="k", lw=2, label="J (best start)")
-    w = {"e1": targets.w1, "e2": targets.w2, "e3": targets.w3, "e4": targets.w4, "e5": targets.w5}
+    w = {"e1": targets.w1, "e2": targets.rms_weight or 1.0, "e3": targets.w3, "e4": targets.w4, "e5": targets.w5}
     names = {"e1": "e1 f3dB error", "e2": "e2 rms excess", "e3": "e3 ‖T‖∞", "e4": "e4 ‖S‖∞", "e5": "e5 |S(1 Hz)|"}
     for k in ("e1", "e2", "e3", "e4", "e5"):
         vals = [(r[k] / w[k]) ** 2 if k in r else np.nan for r in history]

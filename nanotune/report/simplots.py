@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from nanotune.config.units import Units, units_of
 from nanotune.report.figures import grid, subplots
 from nanotune.simulate.signal_stats import cumulative
 
 
-def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
+def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]", units: Units | None = None) -> Figure:
     """Step responses and control values of every controller (Fig. 9).
 
     Parameters
@@ -20,19 +21,22 @@ def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
         Sample time in s.
     u_label : str
         The plant's input with its unit (the actuator signal).
+    units : Units, optional
+        The config's units (the position's).
 
     Returns
     -------
     matplotlib.figure.Figure
         The figure (the whole step window).
     """
+    u = units or Units()
     fig, (a1, a2) = subplots(2, 1, figsize=(8, 6), sharex=True, layout="fixed")
     for name, r in runs.items():
         st = r.step
         t = (st.t - r.t_step) * 1e3
-        a1.plot(t, st.e[:, 0] * 1e9, label=name)
+        a1.plot(t, st.e[:, 0] * u.small_scale, label=name)
         a2.step(t, st.u[:, 0], where="post", label=name)
-    a1.set_ylabel("position x [nm]")
+    a1.set_ylabel(f"position x [{u.small}]")
     a2.set_ylabel(f"control {u_label}")
     a2.set_xlabel("time after the step [ms]")
     for ax in (a1, a2):
@@ -42,7 +46,7 @@ def plot_steps(runs: dict, Ts: float, u_label: str = "u [V]") -> Figure:
     return fig
 
 
-def plot_histograms(runs: dict, Ts: float) -> Figure:
+def plot_histograms(runs: dict, Ts: float, units: Units | None = None) -> Figure:
     """Steady-state position trace with its histogram and a Gaussian fit (Fig. 10).
 
     Parameters
@@ -51,23 +55,26 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
         :class:`~nanotune.simulate.noise_runs.ControllerSimulation` per controller name.
     Ts : float
         Sample time in s.
+    units : Units, optional
+        The config's units (the position's).
 
     Returns
     -------
     matplotlib.figure.Figure
         The figure.
     """
+    u = units or Units()
     n = len(runs)
     fig, axes = subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False, gridspec_kw={"width_ratios": [3, 1]},
                          layout="fixed", margins={"left": 1.15, "gap_x": 0.6})
     for (name, r), (a1, a2) in zip(runs.items(), axes, strict=True):
-        e = r.noise_total * 1e9
+        e = r.noise_total * u.small_scale
         show = e[: min(e.size, int(0.05 / Ts))]
         a1.plot(np.arange(show.size) * Ts * 1e3, show, lw=0.6)
-        a1.set_ylabel(f"{name}\nposition error [nm]")
+        a1.set_ylabel(f"{name}\nposition error [{u.small}]")
         grid(a1)
         mu, sd = e.mean(), e.std()
-        a2.set_xlabel("EPDF [1/nm]")
+        a2.set_xlabel(f"EPDF [1/{u.small}]")
         if not sd > 0:  # no noise reaches the position (a state feedback sees none of the sources)
             a2.text(0.5, 0.5, "no error", ha="center", va="center", transform=a2.transAxes)
             continue
@@ -75,7 +82,7 @@ def plot_histograms(runs: dict, Ts: float) -> Figure:
         a2.stairs(counts, edges, orientation="horizontal", fill=True, color="0.7")
         y = np.linspace(e.min(), e.max(), 200)
         a2.plot(np.exp(-0.5 * ((y - mu) / sd) ** 2) / (sd * np.sqrt(2 * np.pi)), y, "r",
-                label=f"Gaussian, σ = {sd:.3g} nm")
+                label=f"Gaussian, σ = {sd:.3g} {u.small}")
         a2.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time [ms]")
     return fig
@@ -115,5 +122,5 @@ def plot_sim_vs_budget(runs: dict, system) -> Figure:
         ax.set_xlabel("frequency [Hz]")
         grid(ax)
         ax.legend(fontsize=7)
-    axes[0, 0].set_ylabel("cumulative PSD of position error [m²]")
+    axes[0, 0].set_ylabel(f"cumulative PSD of position error [{units_of(system.config).symbol}²]")
     return fig

@@ -6,9 +6,11 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
+from nanotune.config.units import Units
+
 
 def budget_table(analyses, source_names: list[str]) -> Table:
-    """One row per controller: stability, figures, rms per source and total in nm.
+    """One row per controller: stability, figures, rms per source and total (in nm, or the config's unit).
 
     Parameters
     ----------
@@ -22,12 +24,14 @@ def budget_table(analyses, source_names: list[str]) -> Table:
     rich.table.Table
         The table.
     """
-    t = Table(title="Dynamic error budget")
-    for col in ("controller", "stable", "f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
+    u = analyses[0].units if analyses else Units()
+    t = Table(title="Dynamic error budget", caption=_bandwidth_caption(analyses))
+    bw = analyses[0].bandwidth_label if analyses else "f3dB [Hz]"
+    for col in ("controller", "stable", bw, "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|"):
         t.add_column(escape(col), justify="right" if col != "controller" else "left")
     for n in source_names:
-        t.add_column(escape(f"{n} [nm]"), justify="right")
-    t.add_column(escape("total [nm]"), justify="right", style="bold")
+        t.add_column(escape(f"{n} [{u.small}]"), justify="right")
+    t.add_column(escape(f"total [{u.small}]"), justify="right", style="bold")
     for a in analyses:
         r = a.budget.rms_m
         if not a.stable:  # the figures of an unstable loop are not results
@@ -36,10 +40,18 @@ def budget_table(analyses, source_names: list[str]) -> Table:
                       *["—"] * (4 + len(source_names) + 1))
             continue
         none = "rms_m" in a.notes  # no source reaches this loop: no rms, not 0 nm
-        t.add_row(escape(a.name), "yes", _fmt(a.f3db_hz, ".1f"), _fmt(a.t_peak_db, ".2f"), _fmt(a.s_peak_db, ".2f"),
-                  _fmt(a.s_1hz, ".2e"), *["—" if none else _fmt(r[n], ".3f", 1e9) for n in source_names],
-                  "—" if none else _fmt(r["total"], ".3f", 1e9))
+        t.add_row(escape(a.name), "yes", _fmt(a.bandwidth_hz, ".1f"), _fmt(a.t_peak_db, ".2f"),
+                  _fmt(a.s_peak_db, ".2f"), _fmt(a.s_1hz, ".2e"),
+                  *["—" if none else _fmt(r[n], ".3f", u.small_scale) for n in source_names],
+                  "—" if none else _fmt(r["total"], ".3f", u.small_scale))
     return t
+
+
+def _bandwidth_caption(analyses) -> str | None:
+    """A caption naming the bandwidth when it is |S|'s (analysis.bandwidth: s), none for |T|'s."""
+    if analyses and analyses[0].bandwidth_definition == "s":
+        return "f3dB |S|: the first -3 dB rise of |S| (analysis.bandwidth: s)"
+    return None
 
 
 def margins_table(analyses) -> Table:
@@ -128,13 +140,15 @@ def _fmt(v, spec: str, scale: float = 1.0) -> str:
     return "—" if v is None or not np.isfinite(v) else format(v * scale, spec)
 
 
-def robust_table(r) -> Table:
+def robust_table(r, units: Units | None = None) -> Table:
     """Percentiles of the figures over the stable drawn plants.
 
     Parameters
     ----------
     r : RobustResult
         The Monte-Carlo run.
+    units : Units, optional
+        The config's units.
 
     Returns
     -------
@@ -146,19 +160,21 @@ def robust_table(r) -> Table:
     for c in ("figure", "p5", "p50", "p95"):
         t.add_column(escape(c), justify="right")
     for k, lab, sc in (("f3db_hz", "f3dB [Hz]", 1), ("s_peak_db", "‖S‖∞ [dB]", 1), ("t_peak_db", "‖T‖∞ [dB]", 1),
-                       ("rms_m_total", "rms [nm]", 1e9)):
+                       ("rms_m_total", f"rms [{(units or Units()).small}]", (units or Units()).small_scale)):
         q = r.percentiles[k]
         t.add_row(escape(lab), *[_fmt(q[p], ".4g", sc) for p in ("p5", "p50", "p95")])
     return t
 
 
-def measured_table(r) -> Table:
+def measured_table(r, units: Units | None = None) -> Table:
     """One controller on the model and on each measured FRF, side by side (``robust --frd``).
 
     Parameters
     ----------
     r : MeasuredComparison
         The comparison.
+    units : Units, optional
+        The config's units.
 
     Returns
     -------
@@ -175,7 +191,8 @@ def measured_table(r) -> Table:
     for k, lab, fmt, sc in (("f3db_hz", "f3dB [Hz]", ".1f", 1), ("t_peak_db", "‖T‖∞ [dB]", ".2f", 1),
                             ("s_peak_db", "‖S‖∞ [dB]", ".2f", 1), ("modulus_margin", "modulus margin", ".3f", 1),
                             ("disk_margin", "disk margin α", ".3f", 1), ("phase_margin_deg", "PM min [deg]", ".1f", 1),
-                            ("gain_margin_db", "GM min [dB]", ".2f", 1), ("rms_m_total", "rms [nm]", ".3f", 1e9)):
+                            ("gain_margin_db", "GM min [dB]", ".2f", 1),
+                            ("rms_m_total", f"rms [{(units or Units()).small}]", ".3f", (units or Units()).small_scale)):
         t.add_row(escape(lab), *[_fmt(x.get(k), fmt, sc) for _, x in cols])
     return t
 
@@ -198,20 +215,21 @@ def optimize_table(doc: dict, tuned, before, start_cost: float) -> Table:
         The table.
     """
     t = Table(title=f"optimize {escape(doc['controller'])}: best of {len(doc['starts'])} start(s)"
-              + (" — INTERRUPTED" if doc["interrupted"] else ""))
-    for c in ("", "cost J", "f3dB [Hz]", "rms [nm]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|", "PM min [deg]",
-              "GM min [dB]", "modulus", "disk α"):
+              + (" — INTERRUPTED" if doc["interrupted"] else ""), caption=_bandwidth_caption([tuned]))
+    u = tuned.units
+    for c in ("", "cost J", tuned.bandwidth_label, f"rms [{u.small}]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|",
+              "PM min [deg]", "GM min [dB]", "modulus", "disk α"):
         t.add_column(escape(c), justify="right")
     for label, a, cost in (("start", before, start_cost), ("tuned", tuned, doc["cost"])):
         if a is not None and a.stable:
             m = a.margin_figures
-            t.add_row(label, f"{cost:.5g}", f"{a.f3db_hz:.2f}", f"{a.budget.rms_m['total'] * 1e9:.4f}",
+            t.add_row(label, f"{cost:.5g}", f"{a.bandwidth_hz:.2f}", f"{a.budget.rms_m['total'] * u.small_scale:.4f}",
                       f"{a.t_peak_db:.3f}", f"{a.s_peak_db:.3f}", f"{a.s_1hz:.2e}", f"{m['phase_margin_deg']:.1f}",
                       f"{m['gain_margin_db']:.2f}", f"{m['modulus_margin']:.3f}", f"{m['disk_margin']:.3f}")
     return t
 
 
-def simulate_tables(doc: dict, band: tuple) -> list[Table]:
+def simulate_tables(doc: dict, band: tuple, units: Units | None = None) -> list[Table]:
     """Simulated against predicted rms per controller and source, and the step figures.
 
     Parameters
@@ -220,6 +238,8 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
         ``simulate.json``.
     band : tuple
         ``(f1, f2)`` in Hz.
+    units : Units, optional
+        The config's units.
 
     Returns
     -------
@@ -227,7 +247,9 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
         The rms table and the step table.
     """
     res = doc["controllers"]
-    t = Table(title=f"simulated against predicted rms [nm] over [{band[0]:g}, {band[1]:g}] Hz: the sampled error "
+    u = units or Units()
+    k = u.small_scale
+    t = Table(title=f"simulated against predicted rms [{u.small}] over [{band[0]:g}, {band[1]:g}] Hz: the sampled error "
                     "x[k] and the continuous error x(t)" + (" — INTERRUPTED" if doc["interrupted"] else ""))
     for c in ("controller", "source", "sampled sim", "sampled budget", "diff", "continuous sim", "continuous budget",
               "diff ", "± (1σ stat.)"):
@@ -237,8 +259,8 @@ def simulate_tables(doc: dict, band: tuple) -> list[Table]:
         for src, v in r["rms_sim_m"].items():
             d = r["rms_deb_m"][src]
             c, cd = cont.get(src), cdeb.get(src)
-            t.add_row(escape(name), escape(src), f"{v * 1e9:.4f}", f"{d * 1e9:.4f}", f"{(v / d - 1) * 100:+.1f} %" if d else "—",
-                      "—" if c is None else f"{c * 1e9:.4f}", "—" if cd is None else f"{cd * 1e9:.4f}",
+            t.add_row(escape(name), escape(src), f"{v * k:.4f}", f"{d * k:.4f}", f"{(v / d - 1) * 100:+.1f} %" if d else "—",
+                      "—" if c is None else f"{c * k:.4f}", "—" if cd is None else f"{cd * k:.4f}",
                       "—" if c is None or not cd else f"{(c / cd - 1) * 100:+.1f} %",
                       f"{r['rms_sim_rel_uncertainty'][src] * 100:.1f} %")
     s = Table(title="step response")

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
+from nanotune.config.units import POSITION_UNITS, Units, units_of
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.pipeline.system import analyse_config, build_system
 from nanotune.report.budgetdocs import budget_json, unstable_reason, write_budget_csv
@@ -107,7 +110,8 @@ def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progr
     if progress:
         progress("budget", len(names), len(names))
     status = "failed" if options.strict and any(not a.stable for a in analyses) else "ok"
-    return Outcome("budget", doc, status, tuple(notes + budget_warnings(analyses)), BudgetData(tuple(analyses), system))
+    return Outcome("budget", doc, status, tuple(notes + budget_warnings(analyses, units_of(loaded.config))),
+                   BudgetData(tuple(analyses), system))
 
 
 #: below these a controller gets a warning line: modulus margin (1), phase margin (deg), gain margin (dB)
@@ -128,7 +132,7 @@ def margin_warnings(analyses) -> list[str]:
             low.append(f"gain margin {m['gain_margin_db']:.2f} dB < {WARN_GAIN_DB:g} dB")
         if low:
             out.append(f"warning: {a.name}: " + ", ".join(low))
-        if a.f3db_hz > 3 * a.bandwidth_s_hz:
+        if a.f3db_hz > 3 * a.bandwidth_s_hz and not a.controller.error_feedback:
             out.append(f"note: {a.name}: the |T| bandwidth ({a.f3db_hz:.0f} Hz) is more than 3x the |S| bandwidth "
                        f"({a.bandwidth_s_hz:.0f} Hz): the reference feedforward, not the feedback, sets f3dB")
     return out
@@ -173,21 +177,50 @@ def repetitive_notes(analyses) -> list[str]:
 
 #: an rms error above this (m) is no nanopositioning result: the noise amplitudes or their units are off
 IMPLAUSIBLE_RMS_M = 1e-3
+#: one source above this many times the others together (root sum square) looks like a unit slip (an rms
+#: typed where a PSD belongs, or a PSD in nm^2/Hz where m^2/Hz is read)
+DOMINANT_FACTOR = 1000.0
 
 
-def noise_warnings(analyses) -> list[str]:
-    """A line per controller without an rms (no source reaches it) and per implausibly large rms."""
+def noise_warnings(analyses, units: Units | None = None) -> list[str]:
+    """A line per controller without an rms, per implausibly large rms, and per source that looks like a unit slip.
+
+    Parameters
+    ----------
+    analyses : list of Analysis
+        The controllers.
+    units : Units, optional
+        The config's units (the stage's range, and the unit the PSDs are read in).
+
+    Returns
+    -------
+    list of str
+        The lines.
+    """
+    units = units or Units()
     out = []
     for a in analyses:
         if not a.stable:
             continue
         if "rms_m" in a.notes:
             out.append(f"note: {a.name}: no rms: {a.notes['rms_m']}")
-        elif a.budget.rms_m["total"] > IMPLAUSIBLE_RMS_M:
-            big = max((k for k in a.budget.rms_m if k != "total"), key=lambda k: a.budget.rms_m[k])
-            out.append(f"warning: {a.name}: an rms error of {a.budget.rms_m['total']:.3g} m is implausible for a "
-                       f"nanopositioning stage (most from {big!r}): check the noise amplitudes and their units "
-                       "(PSDs in unit^2/Hz)")
+            continue
+        rms = {k: v for k, v in a.budget.rms_m.items() if k != "total"}
+        total = a.budget.rms_m["total"]
+        big = max(rms, key=rms.get) if rms else None
+        si = total * POSITION_UNITS[units.position][1]
+        if units.quantity == "length" and si > IMPLAUSIBLE_RMS_M:
+            out.append(f"warning: {a.name}: an rms error of {si:.3g} m is implausible for a nanopositioning stage "
+                       f"(most from {big!r}): check the noise amplitudes and their units (PSDs in {units.psd})")
+        if units.range is not None and big is not None and rms[big] > units.range:
+            out.append(f"warning: {a.name}: {big!r} alone gives {rms[big]:.3g} {units.symbol} rms, more than the "
+                       f"stage's range of {units.range:g} {units.symbol}: its PSD is read in {units.psd} (an rms "
+                       "typed for a PSD?)")
+        others = float(np.sqrt(sum(v**2 for k, v in rms.items() if k != big))) if big is not None else 0.0
+        if big is not None and len(rms) > 1 and others > 0 and rms[big] > DOMINANT_FACTOR * others:
+            out.append(f"warning: {a.name}: {big!r} gives {rms[big] / others:.3g}x the error of all other sources "
+                       f"together ({rms[big] * units.small_scale:.4g} {units.small} rms): check that its PSD is in "
+                       f"{units.psd}, not an rms or another unit")
     return out
 
 
@@ -207,8 +240,8 @@ def measured_notes(analyses) -> list[str]:
     return out + [f"warning: {c}" for c in sorted(coarse)]
 
 
-def budget_warnings(analyses) -> list[str]:
+def budget_warnings(analyses, units: Units | None = None) -> list[str]:
     """Lines for unstable controllers (their figures are not results), small margins and content above Nyquist."""
     return ([f"{a.name}: {unstable_reason(a, loud=True)}: its figures are null" for a in analyses if not a.stable]
             + measured_notes(analyses) + margin_warnings(analyses) + above_nyquist_warnings(analyses)
-            + repetitive_notes(analyses) + noise_warnings(analyses))
+            + repetitive_notes(analyses) + noise_warnings(analyses, units))

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from nanotune.config.resolve import file_references
+from nanotune.config.units import Units
 from nanotune.errors import ConfigError
 from nanotune.io.results import provenance, write_json, write_yaml
 from nanotune.kinds import missing_dependency
@@ -145,6 +146,8 @@ class Outcome:
     result : object
         The command's typed result objects (:class:`BudgetData`, :class:`OptimizeData`,
         :class:`SimulateData`, a fit's results by model, a robust result, the export entries ...).
+    units : Units
+        The config's units (how its tables show the figures).
     """
 
     command: str
@@ -152,6 +155,7 @@ class Outcome:
     status: str = "ok"
     messages: tuple = ()
     result: object = field(default=None, repr=False)
+    units: Units = field(default_factory=Units)
 
 
 def with_schema(doc: dict) -> dict:

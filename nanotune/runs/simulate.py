@@ -8,6 +8,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from pathlib import Path
 
+from nanotune.config.units import units_of
 from nanotune.errors import ConfigError
 from nanotune.kinds import build_controller
 from nanotune.pipeline.system import analyse, build_system, require_model
@@ -215,14 +216,16 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
         interrupted = True
     doc = {"controllers": {n: _json(r, options) for n, r in runs.items()}, "band_hz": [system.f1_hz, system.f2_hz],
            "seed": options.seed, "Ts": system.Ts, "transient_discarded_s": TRANSIENT_S, "interrupted": interrupted,
+           "units": {"position": units_of(cfg).position, "input": units_of(cfg).input},
            "elapsed_s": time.perf_counter() - t0}
     doc = write_document(folder, "simulate.json", doc)
     write_provenance(folder, loaded, "simulate", resolved=False)
     u_label = (system.plant.inputs or ("u [V]",))[0]
     figs = Figures()
     S = "nanotune.report.simplots:"
-    figs.add(S + "plot_histograms", folder / "position_histogram.png", runs, system.Ts)
-    figs.add(S + "plot_steps", folder / "step_response.png", runs, system.Ts, u_label)
+    units = units_of(system.config)
+    figs.add(S + "plot_histograms", folder / "position_histogram.png", runs, system.Ts, units)
+    figs.add(S + "plot_steps", folder / "step_response.png", runs, system.Ts, u_label, units)
     figs.add(S + "plot_sim_vs_budget", folder / "cumulative_sim_vs_budget.png", runs, system)
     figs.draw()
     msgs = tuple(notes) + tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())
