@@ -136,3 +136,21 @@ def test_one_bandwidth_definition_in_each_optimize_table_and_document(tmp_path):
     assert t0["definition"] == "|S| -3 dB"
     assert t0["value"] == pytest.approx(opt["bandwidth_hz"], rel=1e-12)
     assert opt["bandwidth_definition"] == "s"
+
+
+def test_an_frf_in_another_unit_or_sign_than_the_model_is_flagged(tmp_path):
+    from nanotune.io.frf import read_frf, write_frf
+
+    f = read_frf(ROOT / "configs" / "data" / "measured_stage_unloaded.csv")
+    write_frf(tmp_path / "um.csv", f.f_hz, f.H * 1e6, "", f.coherence, f.std, polar=False)
+    write_frf(tmp_path / "inverted.csv", f.f_hz, -f.H, "", f.coherence, f.std, polar=False)
+    args = sum((["--frd", str(p)] for p in (tmp_path / "um.csv", tmp_path / "inverted.csv",
+                                             ROOT / "configs" / "data" / "measured_stage_unloaded.csv")), [])
+    r = runner.invoke(app, ["robust", str(ROOT / "configs" / "measured_stage_model.yaml"), *args, "--min-stable", "0",
+                            "--out", str(tmp_path / "r")])
+    assert r.exit_code == 0, r.output
+    flat = " ".join(r.output.split())
+    assert "um.csv is 1e+06 times the model" in flat
+    assert "inverted.csv has the opposite sign of the model" in flat
+    assert "measured_stage_unloaded.csv is" not in flat
+    assert "measured_stage_unloaded.csv has" not in flat

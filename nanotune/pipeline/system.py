@@ -567,6 +567,52 @@ def worst_case(analyses: list[Analysis]) -> Analysis:
                    stability=stab, notes=notes, measurements=dict(zip(files, analyses, strict=True)), **upd)
 
 
+#: a measured FRF more than this factor from the model it is compared with (median over its lines) is in
+#: another unit; a median phase difference beyond this (deg) is the opposite sign
+CONTRADICTION_FACTOR, CONTRADICTION_DEG = 10.0, 135.0
+
+
+def measurement_contradictions(model: System, measured: System) -> list[str]:
+    """Lines for each measured FRF whose scale or sign contradicts the model it is compared with.
+
+    The median over the lines of ``H_measured / H_model`` (both as the loop sees them: the hold, delays
+    and filters inside): a magnitude more than :data:`CONTRADICTION_FACTOR` off is another unit (an FRF
+    in µm against a model in m is 1e6 off), a phase beyond :data:`CONTRADICTION_DEG` the opposite sign
+    (a load-side sensor recorded inverted).
+
+    Parameters
+    ----------
+    model : System
+        The model's system.
+    measured : System
+        A measured system (its :attr:`System.others` too).
+
+    Returns
+    -------
+    list of str
+        ``warning:`` lines (none when the two agree in scale and sign).
+    """
+    out = []
+    for s in (measured, *measured.others):
+        f = s.f_hz
+        Hm = s.sampled.response(f).Pm[:, 0]
+        H0 = model.sampled.response(f).Pm[:, 0]
+        ok = np.isfinite(Hm) & np.isfinite(H0) & (np.abs(Hm) > 0) & (np.abs(H0) > 0)
+        if not np.any(ok):
+            continue
+        r = Hm[ok] / H0[ok]
+        mag = float(np.median(np.log10(np.abs(r))))
+        phase = float(np.degrees(np.angle(np.sum(r / np.abs(r)))))
+        name = Path(s.sampled.file).name
+        if abs(mag) > np.log10(CONTRADICTION_FACTOR):
+            out.append(f"warning: {name} is {10 ** mag:.3g} times the model (median over its {int(ok.sum())} lines): "
+                       "in another unit (an FRF in um against a model in m is 1e6)?")
+        elif abs(phase) > CONTRADICTION_DEG:
+            out.append(f"warning: {name} has the opposite sign of the model (its phase {phase:+.0f} deg from the "
+                       "model's): a sensor recorded inverted? plant.sign: -1 on the measurement turns it")
+    return out
+
+
 def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:
     """Design and analyse the named controllers of the config (all by default).
 

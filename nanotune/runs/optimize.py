@@ -14,7 +14,7 @@ from nanotune.optimize.generic import find_params
 from nanotune.optimize.outputs import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.solver import best_of, run_multistart
 from nanotune.pipeline.portable import portable_data
-from nanotune.pipeline.system import analyse, build_system, require_model
+from nanotune.pipeline.system import analyse, build_system, measurement_contradictions, require_model
 from nanotune.plant.structure import unit_of
 from nanotune.report.drawing import Figures
 from nanotune.runs.budget import margin_warnings, write_budget_files
@@ -127,6 +127,7 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
                        f"it for its other terms; x_rms_max_m: {{limit: ..., hard: true}} makes it a constraint)"
                        for t in targets if not t["met"] and was.get(t["name"]))
     status = "interrupted" if interrupted else "failed" if options.strict and unmet else "ok"
-    return Outcome("optimize", doc, status, unmet + notes + tuple(margin_warnings([tuned])),
+    checks = tuple(measurement_contradictions(system, cf.constraints.measured[0])) if cf.constraints.measured else ()
+    return Outcome("optimize", doc, status, unmet + notes + tuple(margin_warnings([tuned])) + checks,
                    OptimizeData(tuned, before, start_value.cost, nfev, elapsed))
 

@@ -10,7 +10,7 @@ from nanotune.config.schema import MeasurementSpec, RobustSpec
 from nanotune.errors import ConfigError, ModelError, NanotuneError
 from nanotune.io.results import write_csv
 from nanotune.kinds import build_controller, plant_parameters
-from nanotune.pipeline.system import analyse, build_system, measured_system
+from nanotune.pipeline.system import analyse, build_system, measured_system, measurement_contradictions
 from nanotune.report.drawing import Figures
 from nanotune.robust.montecarlo import FIGURES, monte_carlo
 from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
@@ -96,6 +96,7 @@ def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
         ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts, system.sampled.continuous)
         nominal = None if system.measured else figures_of(analyse(system, ctrl, name))
         m = measured_system(cfg, spec)
+        checks = () if system.measured else tuple(measurement_contradictions(system, m))
         analyses = {Path(s.sampled.file).name: analyse(s, ctrl, name) for s in (m, *m.others)}
     except ConfigError:
         raise
@@ -120,8 +121,8 @@ def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
         bad = ", ".join(f for f, x in r.measured.items() if not x["stable"])
         return Outcome("robust", doc, "failed", (f"UNMET stable on {r.stable_fraction * 100:.0f} % of the "
                                                  f"measurements < {options.min_stable * 100:g} % (--min-stable): "
-                                                 f"not stable on {bad}",), r)
-    return Outcome("robust", doc, "ok", (), r)
+                                                 f"not stable on {bad}",) + checks, r)
+    return Outcome("robust", doc, "ok", checks, r)
 
 
 def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
