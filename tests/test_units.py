@@ -154,3 +154,19 @@ def test_an_frf_in_another_unit_or_sign_than_the_model_is_flagged(tmp_path):
     assert "inverted.csv has the opposite sign of the model" in flat
     assert "measured_stage_unloaded.csv is" not in flat
     assert "measured_stage_unloaded.csv has" not in flat
+
+
+def test_a_fit_of_an_frf_in_another_unit_than_the_config_says_so(tmp_path):
+    from nanotune.io.frf import read_frf, write_frf
+
+    ref = ROOT / "tests" / "references"
+    f = read_frf(ref / "frf_position.csv")
+    write_frf(tmp_path / "pos_um.csv", f.f_hz, f.H * 1e6, "", polar=False)
+    r = runner.invoke(app, ["fit", str(ROOT / "configs" / "pechgraber2024.yaml"), "--current",
+                            str(ref / "frf_current.csv"), "--position", str(tmp_path / "pos_um.csv"), "--out",
+                            str(tmp_path / "f")])
+    assert r.exit_code == 0, r.output
+    flat = " ".join(r.output.split())
+    assert "pos_um.csv is" in flat
+    assert "times the config's plant" in flat
+    assert "frf_current.csv is" not in flat

@@ -595,22 +595,41 @@ def measurement_contradictions(model: System, measured: System) -> list[str]:
     out = []
     for s in (measured, *measured.others):
         f = s.f_hz
-        Hm = s.sampled.response(f).Pm[:, 0]
-        H0 = model.sampled.response(f).Pm[:, 0]
-        ok = np.isfinite(Hm) & np.isfinite(H0) & (np.abs(Hm) > 0) & (np.abs(H0) > 0)
-        if not np.any(ok):
-            continue
-        r = Hm[ok] / H0[ok]
-        mag = float(np.median(np.log10(np.abs(r))))
-        phase = float(np.degrees(np.angle(np.sum(r / np.abs(r)))))
-        name = Path(s.sampled.file).name
-        if abs(mag) > np.log10(CONTRADICTION_FACTOR):
-            out.append(f"warning: {name} is {10 ** mag:.3g} times the model (median over its {int(ok.sum())} lines): "
-                       "in another unit (an FRF in um against a model in m is 1e6)?")
-        elif abs(phase) > CONTRADICTION_DEG:
-            out.append(f"warning: {name} has the opposite sign of the model (its phase {phase:+.0f} deg from the "
-                       "model's): a sensor recorded inverted? plant.sign: -1 on the measurement turns it")
+        line = contradiction(s.sampled.response(f).Pm[:, 0], model.sampled.response(f).Pm[:, 0],
+                             Path(s.sampled.file).name)
+        out += [line] if line else []
     return out
+
+
+def contradiction(H_measured: np.ndarray, H_model: np.ndarray, name: str) -> str | None:
+    """A ``warning:`` line when a measured response is in another unit or sign than the model's (else ``None``).
+
+    Parameters
+    ----------
+    H_measured, H_model : numpy.ndarray
+        The two responses at the same frequencies.
+    name : str
+        The measurement's name for the line.
+
+    Returns
+    -------
+    str or None
+        The line.
+    """
+    Hm, H0 = np.asarray(H_measured), np.asarray(H_model)
+    ok = np.isfinite(Hm) & np.isfinite(H0) & (np.abs(Hm) > 0) & (np.abs(H0) > 0)
+    if not np.any(ok):
+        return None
+    r = Hm[ok] / H0[ok]
+    mag = float(np.median(np.log10(np.abs(r))))
+    phase = float(np.degrees(np.angle(np.sum(r / np.abs(r)))))
+    if abs(mag) > np.log10(CONTRADICTION_FACTOR):
+        return (f"warning: {name} is {10 ** mag:.3g} times the model (median over its {int(ok.sum())} lines): "
+                "in another unit (an FRF in um against a model in m is 1e6)?")
+    if abs(phase) > CONTRADICTION_DEG:
+        return (f"warning: {name} has the opposite sign of the model (its phase {phase:+.0f} deg from the "
+                "model's): a sensor recorded inverted? plant.sign: -1 on the measurement turns it")
+    return None
 
 
 def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:

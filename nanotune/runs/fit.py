@@ -13,6 +13,7 @@ from nanotune.fit.solve import FitResult, fit
 from nanotune.io.frf import Frf, read_frf
 from nanotune.io.results import write_yaml
 from nanotune.pipeline.portable import portable_data, relative_name
+from nanotune.pipeline.system import contradiction
 from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, Progress, write_document, write_provenance
 from nanotune.runs.options import FitOptions
@@ -141,13 +142,26 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
             break
     interrupted = any(r.interrupted for r in results.values())
     r = results[models[0]]
+    checks = _start_contradictions(problems[models[0]], meas)
     doc = write_document(folder, "fit.json", _document(results, problems, models, meas, interrupted))
     write_yaml(folder / "fitted.yaml", fitted_data(loaded, r, folder))
     write_provenance(folder, loaded, "fit", resolved=False)
     _fit_figures(folder, problems, results, r)
-    msgs = tuple(f"warning: {w}" for w in r.warnings)
+    msgs = tuple(f"warning: {w}" for w in r.warnings) + tuple(checks)
     status = "interrupted" if interrupted else "failed" if options.strict and r.warnings else "ok"
     return Outcome("fit", doc, status, msgs, results)
+
+
+def _start_contradictions(p: FitProblem, meas: list[Measurement]) -> list[str]:
+    """A line per measurement whose scale or sign contradicts the config's plant (the fit's start)."""
+    H0 = p.model_response(p.x0)
+    out, i = [], 0
+    for m in meas:
+        n = m.frf.f_hz.size
+        line = contradiction(p.H[i:i + n], H0[i:i + n], Path(m.frf.file).name)
+        out += [line.replace("the model", "the config's plant")] if line else []
+        i += n
+    return out
 
 
 # ---------------------------------------------------------------- any stage: modal and rational fits
