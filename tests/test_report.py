@@ -223,3 +223,21 @@ def test_the_report_names_the_bandwidth_and_the_unit(tmp_path):
     assert "f3dB 494" not in page
     assert "rms <b>2 nrad</b>" in page  # 2e-9 in the document's unit, rad
     assert "sensor [nrad]" in page
+
+
+@pytest.mark.slow
+def test_no_table_of_the_report_is_clipped_on_a_1366_px_screen(tmp_path):
+    out = tmp_path / "b"
+    r = runner.invoke(app, ["budget", str(ROOT / "configs" / "pechgraber2024.yaml"), "--out", str(out),
+                            "--set", "analysis.grid.points=300"])
+    assert r.exit_code == 0, r.output
+    page = (out / "report.html").read_text()
+    probe = ("<script>document.body.setAttribute('data-clipped', [...document.querySelectorAll('.wrap')]"
+             ".filter(d => d.scrollWidth > d.clientWidth + 1).length)</script></body>")
+    (tmp_path / "probe.html").write_text(page.replace("</body>", probe))
+    dom = subprocess.run([_browser(), "--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,900",
+                          "--dump-dom", (tmp_path / "probe.html").as_uri()], capture_output=True, text=True,
+                         timeout=120, check=False)
+    m = re.search(r'data-clipped="(\d+)"', dom.stdout)
+    assert m, dom.stderr[-500:]
+    assert m.group(1) == "0"  # every table fits the page: nothing scrolls out of sight
