@@ -214,11 +214,15 @@ def test_an_open_loop_unstable_plant_needs_its_unstable_pole_declared(tmp_path):
     assert analyse_config(system)[0].stable
     f = np.logspace(-1, np.log10(5000.0), 800)
     write_frf(tmp_path / "u.csv", f, system.sampled.response(f).Pm[:, 0], polar=False)
-    for declared, verdict in ((1, "stable"), (0, "unstable")):
+    # one declared: stable; two: the count is one closed-loop pole outside; none: a count of -1, which no loop
+    # has -- the declaration is wrong, and the verdict unknown, never unstable
+    for declared, verdict in ((1, "stable"), (2, "unstable"), (0, "unknown")):
         r = copy.deepcopy(raw)
         r["plant"] = {"kind": "frd", "file": "u.csv", "open_loop_unstable": declared}
         a = analyse_config(build_system(_load(r, tmp_path)))[0]
         assert a.stability["verdict"] == verdict, a.stability
+        if declared == 0:
+            assert "impossible" in a.stability["reason"]
 
 
 def test_a_measurement_that_ends_above_0_db_gives_unknown_not_stable(tmp_path):

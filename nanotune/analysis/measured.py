@@ -1,4 +1,4 @@
-"""A measured plant (an FRF, no model) in the sampled loop, and stability by the Nyquist criterion.
+"""A measured plant (an FRF, no model) in the sampled loop: what it contains, where it can be trusted, and between lines.
 
 What a measured FRF contains decides what the loop adds to it:
 
@@ -11,26 +11,46 @@ What a measured FRF contains decides what the loop adds to it:
   for a model, in the single-frequency approximation (the aliases of the measurement path, which a
   model's exact discretisation carries, cannot be formed from an FRF).
 
-Stability cannot come from poles. It is the Nyquist criterion on the measured loop: with ``P``
-open-loop poles outside the unit circle (declared for the plant, counted for the controller)
-and ``m`` on it at ``z = 1`` (integrators of plant and controller), the closed loop has
-``Z = P - Delta/(2 pi)`` poles outside, where ``Delta`` is the change of ``arg(1 + L)`` once
-around the unit circle, passing ``z = 1`` outside: twice the change over the measured band plus
-``-m pi`` for the detour (:func:`nyquist_stability`). The count is exact if the band reaches from
-where the integrators dominate to the Nyquist frequency; beyond the last measured point the loop
-is unknown, and a loop still large there makes the verdict unknown.
+The trusted band. A line whose coherence is below :data:`TRUST_COHERENCE` (Bendat & Piersol: it
+carries no usable loop information), or whose ``|H|`` lies within two standard deviations of zero,
+is noise. The trusted band runs from the first to the last run of :data:`TRUST_RUN` trusted lines;
+crossings, peaks and the stability verdict use that band only (lines of low coherence inside it are
+kept, so that the loop stays one curve, and counted in a note). ``plant.band_hz`` sets it by hand.
+
+Integrators. The count comes from the slope of the lowest decade of the trusted band's lines with
+coherence of at least :data:`SLOPE_COHERENCE` (or a standard deviation below a tenth of ``|H|``): a
+whole number within 0.25, else undetermined (the verdict is then ``unknown`` and asks for
+``plant.integrators``). A rigid body measured with the opposite sign has a phase near 0 deg where
+-180 deg belongs: :func:`sign_warning`.
+
+Between lines (:meth:`MeasuredPlant.at`): ``log |H|`` and the unwrapped phase interpolated
+(monotone cubic in ``log f``), and at a resolved resonance peak a local second-order model fitted to
+the lines around it (a peak's height lies between the lines; the interpolation would cut it).
+Outside the band the plant follows its asymptotes (:meth:`MeasuredPlant.low_asymptote`,
+:meth:`MeasuredPlant.high_bound`), which complete the Nyquist contour (:mod:`nanotune.analysis.nyquist`).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from nanotune.analysis.loop import PlantResponse
 
-#: beyond the last measured point the loop is assumed to stay below this (else the verdict is unknown)
-END_LOOP_GAIN = 0.3
+#: lines with a coherence below this are noise: outside the trusted band (settable: plant.trust_coherence)
+TRUST_COHERENCE = 0.5
+#: the trusted band starts and ends with a run of this many trusted lines
+TRUST_RUN = 5
+#: the integrator count is read from lines with at least this coherence
+SLOPE_COHERENCE = 0.8
+#: a resonance peak is resolved with at least this many points above its half-power level (-3 dB)
+MIN_PEAK_POINTS = 3
+#: a local maximum of |H| counts as a resonance peak this far (dB) above the lower of its flanks
+PEAK_PROMINENCE_DB = 6.0
+#: the prominence of a peak is taken this many standard deviations pessimistic (the peak lower, the flanks higher)
+PEAK_SIGMAS = 2.0
 
 
 @dataclass(frozen=True)
@@ -40,9 +60,9 @@ class MeasuredPlant:
     Attributes
     ----------
     f_hz : numpy.ndarray
-        Measured frequencies, Hz (the analysis grid).
+        Measured frequencies in the trusted band, Hz (the analysis's lines).
     H : numpy.ndarray
-        Position per input there (m/V).
+        Position per input there (m/V), the measurement's gain (``plant.gain``, ``sign``) applied.
     Ts : float
         Sample time, s.
     measured : {"sampled", "continuous"}
@@ -56,11 +76,17 @@ class MeasuredPlant:
     file : str
         Where the FRF comes from.
     integrators : int
-        Poles of the plant at ``s = 0`` (``z = 1``).
+        Poles of the plant at ``s = 0`` (``z = 1``); see :attr:`integrators_known`.
     unstable : int
         Poles of the plant outside the unit circle (right half plane).
     std : numpy.ndarray or None
         Standard deviation of ``H`` per point (m/V), if the measurement gives it.
+    coherence : numpy.ndarray or None
+        Coherence per point, if the measurement gives it.
+    integrators_known : bool
+        ``False`` when the count could not be read from the lines (the verdict is then unknown).
+    integrators_from : str
+        How the count was found (``declared``, or the slope it was read from), or why it was not.
     """
 
     f_hz: np.ndarray
@@ -74,6 +100,9 @@ class MeasuredPlant:
     integrators: int = 0
     unstable: int = 0
     std: np.ndarray | None = None
+    coherence: np.ndarray | None = None
+    integrators_known: bool = True
+    integrators_from: str = "declared"
 
     ny = 1
     state_outputs = False
@@ -88,25 +117,22 @@ class MeasuredPlant:
         """Signals a controller may use: the position measurement."""
         return 1
 
-    def response(self, f_hz: np.ndarray) -> PlantResponse:
-        """The plant paths at measured frequencies (``f_hz`` must be among them).
+    def paths(self, f_hz: np.ndarray, H: np.ndarray) -> PlantResponse:
+        """The plant paths of :func:`~nanotune.analysis.loop.close_loop` for a plant ``H`` at ``f_hz``.
 
         Parameters
         ----------
         f_hz : numpy.ndarray
-            Frequencies, Hz (a subset of :attr:`f_hz`).
+            Frequencies, Hz.
+        H : numpy.ndarray
+            The measured plant there (measured or completed).
 
         Returns
         -------
         PlantResponse
-            The paths of :func:`~nanotune.analysis.loop.close_loop`.
+            With the hold, delay and filters a continuous measurement lacks.
         """
         f_hz = np.asarray(f_hz, dtype=float)
-        idx = np.searchsorted(self.f_hz, f_hz)
-        if np.any(idx >= self.f_hz.size) or not np.allclose(self.f_hz[np.minimum(idx, self.f_hz.size - 1)], f_hz,
-                                                            rtol=1e-12, atol=0):
-            raise ValueError("a measured plant is known at its measured frequencies only")
-        H = self.H[idx]
         one = np.ones_like(H)
         if self.measured == "sampled":
             return PlantResponse(f_hz, H[:, None], one[:, None], H, H[:, None], 1)
@@ -120,31 +146,278 @@ class MeasuredPlant:
         zoh = np.where(wT > 0, (1 - np.exp(-1j * wT)) / (1j * np.where(wT > 0, wT, 1.0)), 1.0)
         return PlantResponse(f_hz, G[:, None], F[:, None], G * zoh, (F * G * zoh)[:, None], 1)
 
+    def response(self, f_hz: np.ndarray) -> PlantResponse:
+        """The plant paths at frequencies inside the band (measured lines exact, others between them: :meth:`at`).
 
-def estimated_integrators(f_hz: np.ndarray, H: np.ndarray) -> int:
-    """Integrators of a measured plant from its lowest half decade: ``-slope/20 dB`` per decade, if near a whole number."""
-    lf = np.log10(f_hz)
-    sel = lf <= lf[0] + 0.5
-    if sel.sum() < 3:
-        sel = np.arange(f_hz.size) < 3
-    slope = np.polyfit(lf[sel], 20 * np.log10(np.abs(H[sel])), 1)[0]
+        Parameters
+        ----------
+        f_hz : numpy.ndarray
+            Frequencies, Hz, inside ``[f_hz[0], f_hz[-1]]``.
+
+        Returns
+        -------
+        PlantResponse
+            The paths of :func:`~nanotune.analysis.loop.close_loop`.
+        """
+        f_hz = np.asarray(f_hz, dtype=float)
+        return self.paths(f_hz, self.at(f_hz))
+
+    def at(self, f_hz: np.ndarray) -> np.ndarray:
+        """``H`` at any frequency of the band: the measured value at a line, the interpolation between lines.
+
+        Parameters
+        ----------
+        f_hz : numpy.ndarray
+            Frequencies, Hz, inside ``[f_hz[0], f_hz[-1]]`` (to 1e-9 relative).
+
+        Returns
+        -------
+        numpy.ndarray
+            The plant there.
+
+        Raises
+        ------
+        ValueError
+            A frequency outside the band.
+        """
+        f = np.asarray(f_hz, dtype=float)
+        lo, hi = self.f_hz[0] * (1 - 1e-9), self.f_hz[-1] * (1 + 1e-9)
+        if np.any((f < lo) | (f > hi)):
+            raise ValueError("a measured plant is known inside its band only")
+        idx = np.clip(np.searchsorted(self.f_hz, f), 0, self.f_hz.size - 1)
+        near = np.where(np.abs(self.f_hz[idx] - f) <= 1e-12 * f, idx, -1)
+        prev = np.clip(idx - 1, 0, self.f_hz.size - 1)
+        near = np.where((near < 0) & (np.abs(self.f_hz[prev] - f) <= 1e-12 * f), prev, near)
+        out = np.empty(f.shape, dtype=complex)
+        on = near >= 0
+        out[on] = self.H[near[on]]
+        if np.any(~on):
+            out[~on] = self._between(f[~on])
+        return out
+
+    @functools.cached_property
+    def _interpolant(self):
+        from scipy.interpolate import PchipInterpolator  # here: only a plant evaluated between lines needs it
+
+        lf = np.log(self.f_hz)
+        mag = np.log(np.maximum(np.abs(self.H), 1e-300))
+        ph = np.unwrap(np.angle(self.H))
+        return PchipInterpolator(lf, mag), PchipInterpolator(lf, ph), local_peak_models(self.f_hz, self.H, self.std)
+
+    def _between(self, f: np.ndarray) -> np.ndarray:
+        mag, ph, peaks = self._interpolant
+        lf = np.log(f)
+        out = np.exp(mag(lf) + 1j * ph(lf))
+        for pk in peaks:  # a resolved peak: its local model (the lines bracket the peak, they do not hold it)
+            sel = (f >= pk["f_lo"]) & (f <= pk["f_hi"])
+            if np.any(sel):
+                out[sel] = pk["model"](f[sel])
+        return out
+
+    def low_asymptote(self) -> tuple[complex, float, float]:
+        """The plant below its first line: ``H ~ c / (j w)^m``, from the lowest decade of the band's lines.
+
+        Returns
+        -------
+        c : complex
+            The asymptote's constant (``m`` = :attr:`integrators`).
+        error : float
+            The largest relative deviation of those lines from it, ``|H/(c/(jw)^m) - 1|`` (a bound on the
+            completion's error).
+        f_hz : float
+            The first line, where the completion joins the measurement.
+        """
+        f, H = self.f_hz, self.H
+        sel = np.log10(f) <= np.log10(f[0]) + 1.0
+        sel &= np.arange(f.size) < max(int(sel.sum()), 3)
+        jw = 2j * np.pi * f[sel]
+        v = H[sel] * jw ** self.integrators
+        c = np.exp(np.mean(np.log(np.abs(v)))) * np.exp(1j * np.angle(np.mean(v / np.abs(v))))
+        err = float(np.max(np.abs(v / c - 1.0)))
+        return complex(c), err, float(f[0])
+
+    def high_bound(self) -> tuple[float, float, float]:
+        """A bound on ``|H|`` above the last line: ``|H(f)| <= a (f/f_last)^slope``, from the top decade of lines.
+
+        Returns
+        -------
+        a : float
+            The envelope at the last line (the largest ``|H|`` of the top fifth of a decade).
+        slope : float
+            Its roll-off, decades of ``|H|`` per decade of frequency (the fitted slope, not steeper than 0).
+        f_hz : float
+            The last line.
+        """
+        f, H = self.f_hz, np.abs(self.H)
+        lf = np.log10(f)
+        sel = lf >= lf[-1] - 1.0
+        if sel.sum() < 3:
+            sel = np.arange(f.size) >= f.size - 3
+        slope = float(np.polyfit(lf[sel], np.log10(np.maximum(H[sel], 1e-300)), 1)[0]) if sel.sum() >= 2 else 0.0
+        top = lf >= lf[-1] - 0.2
+        a = float(np.max(H[top] / (f[top] / f[-1]) ** slope))
+        return a, min(slope, 0.0), float(f[-1])
+
+
+def trusted_lines(H: np.ndarray, coherence: np.ndarray | None, std: np.ndarray | None,
+                  threshold: float = TRUST_COHERENCE) -> np.ndarray:
+    """Which lines carry loop information: coherence at least ``threshold`` and ``|H|`` beyond two standard deviations.
+
+    Parameters
+    ----------
+    H : numpy.ndarray
+        The FRF.
+    coherence, std : numpy.ndarray or None
+        Its coherence and standard deviation per line, where known.
+    threshold : float
+        The coherence limit (1).
+
+    Returns
+    -------
+    numpy.ndarray
+        A boolean mask.
+    """
+    ok = np.ones(H.size, dtype=bool)
+    if coherence is not None:
+        ok &= np.asarray(coherence) >= threshold
+    if std is not None:
+        ok &= np.abs(H) > 2.0 * np.asarray(std)
+    return ok
+
+
+def trusted_band(f_hz: np.ndarray, ok: np.ndarray, run: int = TRUST_RUN) -> tuple[int, int] | None:
+    """Indices ``(first, last)`` of the trusted band: from the first to the last run of ``run`` trusted lines.
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        The lines, Hz.
+    ok : numpy.ndarray
+        :func:`trusted_lines`.
+    run : int
+        The length of a run of trusted lines that opens and closes the band.
+
+    Returns
+    -------
+    tuple of int or None
+        The band's first and last index, ``None`` when no run is that long.
+    """
+    n = ok.size
+    run = min(run, n)
+    if run == 0:
+        return None
+    c = np.concatenate([[0], np.cumsum(ok.astype(int))])
+    full = np.nonzero(c[run:] - c[:-run] == run)[0]  # windows [i, i + run) all trusted
+    if full.size == 0:
+        return None
+    return int(full[0]), int(full[-1] + run - 1)
+
+
+def estimated_integrators(f_hz: np.ndarray, H: np.ndarray, coherence: np.ndarray | None = None,
+                          std: np.ndarray | None = None) -> tuple[int | None, str]:
+    """The plant's integrators from the slope of the lowest decade of coherent lines.
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        Increasing frequencies, Hz.
+    H : numpy.ndarray
+        The FRF.
+    coherence, std : numpy.ndarray, optional
+        Per line: only lines with coherence of at least :data:`SLOPE_COHERENCE` (and a standard
+        deviation below a tenth of ``|H|``) count.
+
+    Returns
+    -------
+    count : int or None
+        ``-slope / 20 dB`` per decade when it lies within 0.25 of a whole number from 0 to 4, else
+        ``None``.
+    how : str
+        The slope it was read from, or why there is no count.
+    """
+    ok = np.ones(f_hz.size, dtype=bool)
+    if coherence is not None:
+        ok &= np.asarray(coherence) >= SLOPE_COHERENCE
+    if std is not None:
+        ok &= np.asarray(std) < 0.1 * np.abs(H)
+    idx = np.nonzero(ok)[0]
+    if idx.size < 3:
+        return None, f"fewer than 3 lines with coherence >= {SLOPE_COHERENCE:g} to read the low-frequency slope from"
+    lf = np.log10(f_hz[idx])
+    sel = idx[lf <= lf[0] + 1.0]
+    if sel.size < 3:
+        sel = idx[:3]
+    slope = float(np.polyfit(np.log10(f_hz[sel]), 20 * np.log10(np.abs(H[sel])), 1)[0])
     m = -slope / 20.0
     k = int(round(m))
-    return k if 0 <= k <= 3 and abs(m - k) < 0.25 else 0
+    where = (f"the slope of the lowest coherent decade ({f_hz[sel[0]]:.3g} to {f_hz[sel[-1]]:.3g} Hz) is "
+             f"{slope:.1f} dB/decade")
+    if 0 <= k <= 4 and abs(m - k) < 0.25:
+        return k, where
+    return None, where + ", not a whole number of integrators: declare plant.integrators"
 
 
-#: a resonance peak is resolved with at least this many points above its half-power level (-3 dB)
-MIN_PEAK_POINTS = 3
-#: a local maximum of |H| counts as a resonance peak this far (dB) above the lower of its flanks
-PEAK_PROMINENCE_DB = 6.0
+def sign_warning(f_hz: np.ndarray, H: np.ndarray, integrators: int, coherence: np.ndarray | None = None) -> str | None:
+    """A line when an integrating measurement looks sign-inverted (a rigid body at 0 deg where -180 deg belongs).
 
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        Frequencies, Hz.
+    H : numpy.ndarray
+        The FRF.
+    integrators : int
+        Its integrators (1 or 2 are checked).
+    coherence : numpy.ndarray, optional
+        Only lines with coherence of at least :data:`SLOPE_COHERENCE` count.
 
-#: the prominence of a peak is taken this many standard deviations pessimistic (the peak lower, the flanks higher)
-PEAK_SIGMAS = 2.0
+    Returns
+    -------
+    str or None
+        The warning, or ``None``.
+    """
+    if integrators not in (1, 2):
+        return None
+    ok = np.ones(f_hz.size, dtype=bool) if coherence is None else np.asarray(coherence) >= SLOPE_COHERENCE
+    idx = np.nonzero(ok)[0][:max(3, int(ok.sum()) // 20)]
+    if idx.size == 0:
+        return None
+    want = -90.0 * integrators
+    ph = np.degrees(np.angle(np.mean(H[idx] / np.abs(H[idx]) * np.exp(-1j * np.radians(want)))))
+    if abs(ph) > 135.0:
+        return (f"at its lowest coherent lines the phase is {want + ph:+.0f} deg where {integrators} integrator(s) "
+                f"give {want:.0f} deg: the measurement looks sign-inverted (plant.sign: -1 turns it)")
+    return None
 
 
 def _db(x):
     return 20 * np.log10(np.maximum(x, 1e-300))
+
+
+def _peaks(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None):
+    """Each resonance peak: ``(i, lo, hi, a, b)``: the maximum, its flank minima and its half-power span."""
+    mag = _db(np.abs(H))
+    for i in range(1, mag.size - 1):
+        if not (mag[i] >= mag[i - 1] and mag[i] > mag[i + 1]):
+            continue
+        lo, hi = i, i
+        while lo > 0 and mag[lo - 1] <= mag[lo]:
+            lo -= 1
+        while hi < mag.size - 1 and mag[hi + 1] <= mag[hi]:
+            hi += 1
+        if std is None:
+            prominence = mag[i] - max(mag[lo], mag[hi])
+        else:
+            a_ = np.abs(H)
+            prominence = _db(a_[i] - PEAK_SIGMAS * std[i]) - max(_db(a_[j] + PEAK_SIGMAS * std[j]) for j in (lo, hi))
+        if prominence < PEAK_PROMINENCE_DB:
+            continue
+        a, b = i, i
+        while a > lo and mag[a - 1] > mag[i] - 3.0:
+            a -= 1
+        while b < hi and mag[b + 1] > mag[i] - 3.0:
+            b += 1
+        yield i, lo, hi, a, b
 
 
 def coarse_peaks(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = None) -> list[dict]:
@@ -172,147 +445,75 @@ def coarse_peaks(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = None)
         ``{"frequency_hz", "points", "spacing"}`` (points above half power, relative line spacing there)
         per unresolved peak.
     """
-    mag = _db(np.abs(H))
-    out = []
-    for i in range(1, mag.size - 1):
-        if not (mag[i] >= mag[i - 1] and mag[i] > mag[i + 1]):
-            continue
-        lo, hi = i, i
-        while lo > 0 and mag[lo - 1] <= mag[lo]:
-            lo -= 1
-        while hi < mag.size - 1 and mag[hi + 1] <= mag[hi]:
-            hi += 1
-        if std is None:
-            prominence = mag[i] - max(mag[lo], mag[hi])
-        else:
-            a_ = np.abs(H)
-            prominence = _db(a_[i] - PEAK_SIGMAS * std[i]) - max(_db(a_[j] + PEAK_SIGMAS * std[j]) for j in (lo, hi))
-        if prominence < PEAK_PROMINENCE_DB:
-            continue
-        a, b = i, i
-        while a > lo and mag[a - 1] > mag[i] - 3.0:
-            a -= 1
-        while b < hi and mag[b + 1] > mag[i] - 3.0:
-            b += 1
-        if b - a + 1 < MIN_PEAK_POINTS:
-            out.append({"frequency_hz": float(f_hz[i]), "points": int(b - a + 1),
-                        "spacing": float(f_hz[i + 1] / f_hz[i] - 1.0)})
-    return out
+    return [{"frequency_hz": float(f_hz[i]), "points": int(b - a + 1), "spacing": float(f_hz[i + 1] / f_hz[i] - 1.0)}
+            for i, _, _, a, b in _peaks(f_hz, H, std) if b - a + 1 < MIN_PEAK_POINTS]
 
 
-#: a count this far from a whole number of turns means the band misses part of the loop's phase
-MAX_RESIDUE = 0.2
-#: where the integrators dominate, ``|L|`` exceeds this (the band then starts on the asymptote)
-START_LOOP_GAIN = 3.0
+def local_peak_models(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = None) -> list[dict]:
+    """A local second-order model of each resolved peak, for the plant between its lines.
 
-
-def controller_poles(A: np.ndarray, Ts: float | None) -> tuple[int, int]:
-    """Poles of a controller outside the stability boundary and on it at ``z = 1`` (``s = 0``).
-
-    Parameters
-    ----------
-    A : numpy.ndarray
-        The controller's state matrix.
-    Ts : float or None
-        Its sample time, s (``None``: continuous).
-
-    Returns
-    -------
-    unstable, integrators : int
-        Poles with ``|z| > 1`` (``Re s > 0``) and poles at ``z = 1`` (``s = 0``), each to 1e-8.
-    """
-    if A.size == 0:
-        return 0, 0
-    p = np.linalg.eigvals(A)
-    tol = 1e-8
-    if Ts is None:
-        at = np.abs(p) < tol
-        return int(np.sum((p.real > tol) & ~at)), int(np.sum(at))
-    at = np.abs(p - 1.0) < tol
-    return int(np.sum((np.abs(p) > 1 + tol) & ~at)), int(np.sum(at))
-
-
-def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant: MeasuredPlant, ctrl_A: np.ndarray,
-                      ctrl_Ts: float | None, f_end_hz: float) -> dict:
-    """The closed loop's stability on a measured plant, by the Nyquist criterion (module docstring).
-
-    The measured band is completed at both ends as the criterion needs: below the first point the
-    loop is taken on its asymptote (the phase of ``1 + L`` snapped to that of ``c/(j w)^m``, or to
-    the real axis without integrators), above the last up to ``f_end_hz`` (the Nyquist frequency, or
-    infinity) as small (``1 + L`` back on the positive real axis). Each assumption is checked: a
-    loop still larger than :data:`END_LOOP_GAIN` at the last point, or one with integrators not yet
-    above :data:`START_LOOP_GAIN` at the first, or a count more than :data:`MAX_RESIDUE` from a whole
-    number, gives the verdict ``unknown``, with the reason.
+    Around the peak (its half-power lines and two more on each side) ``H`` is fitted by
+    ``(b0 + b1 s + b2 s^2) / (s^2 + a1 s + a0)`` (Levy's linear least squares, relative weights): a
+    lightly damped mode is that, times a background that varies slowly over the few lines. The model
+    holds between the lines from the first to the last of them.
 
     Parameters
     ----------
     f_hz : numpy.ndarray
-        The measured frequencies, increasing, Hz.
-    loop : numpy.ndarray
-        ``L`` there (negative-feedback form).
-    plant : MeasuredPlant
-        The plant (its declared unstable poles and integrators).
-    ctrl_A : numpy.ndarray
-        The controller's state matrix (its poles are counted).
-    ctrl_Ts : float or None
-        The controller's sample time, s (``None``: continuous).
-    f_end_hz : float
-        Where the contour ends: the Nyquist frequency (sampled loops) or ``inf``, Hz.
+        Increasing frequencies, Hz.
+    H : numpy.ndarray
+        The FRF.
+    std : numpy.ndarray, optional
+        Its standard deviation per line.
 
     Returns
     -------
-    dict
-        ``method`` (``"nyquist"``), ``verdict`` (``stable``, ``unstable`` or ``unknown``),
-        ``closed_loop_unstable`` (the count, ``None`` when unknown), ``residue``,
-        ``open_loop_unstable`` and ``integrators`` (plant plus controller), ``band_hz`` (the measured
-        band), ``loop_at_band_end`` (``|L|`` at the last point) and ``reason``.
+    list of dict
+        ``{"f_lo", "f_hi", "model"}``: the span (Hz) and ``model(f_hz) -> H``.
     """
-    cu, ci = controller_poles(ctrl_A, ctrl_Ts)
-    P, m = plant.unstable + cu, plant.integrators + ci
-    ph = np.unwrap(np.angle(1.0 + loop))
-    quarter = np.pi / 2
-    if m:  # 1 + L ~ c/(j w)^m: a multiple of pi/2 of m's parity
-        start = quarter * (m % 2 + 2 * np.round((ph[0] / quarter - m % 2) / 2))
-    else:  # 1 + L(0) is real
-        start = np.pi * np.round(ph[0] / np.pi)
-    end = 2 * np.pi * np.round(ph[-1] / (2 * np.pi))
-    phase = np.concatenate([[start], ph, [end]])
-    delta = 2.0 * (phase[-1] - phase[0]) - m * np.pi
-    z = P - delta / (2 * np.pi)
-    count, residue = int(round(z)), float(abs(z - round(z)))
-    g0, g1 = float(abs(loop[0])), float(abs(loop[-1]))
-    reasons = []
-    if g1 > END_LOOP_GAIN and f_hz[-1] < f_end_hz * (1 - 1e-3):
-        reasons.append(f"|L| is still {g1:.3g} at the last measured point ({f_hz[-1]:.4g} Hz): the loop beyond it is "
-                       "unknown (measure up to where |L| < %g, or to the Nyquist frequency)" % END_LOOP_GAIN)
-    if m and g0 < START_LOOP_GAIN:
-        reasons.append(f"|L| is only {g0:.3g} at the first measured point ({f_hz[0]:.4g} Hz) although the loop has "
-                       f"{m} integrator(s): the band does not start where they dominate (measure lower)")
-    if residue > MAX_RESIDUE:
-        reasons.append(f"the phase of 1 + L over the band gives {z:.2f} closed-loop poles outside, not a whole "
-                       "number: the measurement misses part of the loop (too coarse near a crossing?)")
-    verdict = "unknown" if reasons else ("stable" if count == 0 else "unstable")
-    if not reasons:
-        reasons.append(f"{count} closed-loop pole(s) outside the stability boundary (Nyquist: {P} open-loop "
-                       f"unstable pole(s) declared or counted, {m} integrator(s))")
-    return {"method": "nyquist", "verdict": verdict, "closed_loop_unstable": count if verdict != "unknown" else None,
-            "residue": residue, "open_loop_unstable": P, "integrators": m,
-            "band_hz": [float(f_hz[0]), float(f_hz[-1])], "loop_at_band_end": g1, "reason": "; ".join(reasons)}
+    out = []
+    for _, lo, hi, a, b in _peaks(f_hz, H, std):
+        if b - a + 1 < MIN_PEAK_POINTS:
+            continue  # unresolved: warned of, and interpolated (the lines cannot place the peak)
+        i0, i1 = max(lo, a - 2), min(hi, b + 2)
+        if i1 - i0 + 1 < 5:
+            continue
+        s = 2j * np.pi * f_hz[i0:i1 + 1]
+        h = H[i0:i1 + 1]
+        sc = 2 * np.pi * f_hz[(a + b) // 2]  # frequencies scaled: a well-conditioned system
+        x = s / sc
+        # h (x^2 + a1 x + a0) = b0 + b1 x + b2 x^2  ->  [b0 b1 b2 -h -h x] . [.., a0, a1] = h x^2
+        M = np.column_stack([np.ones_like(x), x, x**2, -h, -h * x]) / np.abs(h)[:, None]
+        rhs = h * x**2 / np.abs(h)
+        sol, *_ = np.linalg.lstsq(np.vstack([M.real, M.imag]), np.concatenate([rhs.real, rhs.imag]), rcond=None)
+        b0, b1, b2, a0, a1 = sol
+        if not (a0 > 0 and a1 > 0):
+            continue  # no stable resonant pair: leave the interpolation
+
+        def model(f, b=(b0, b1, b2), den=(a0, a1), sc=sc):
+            xs = 2j * np.pi * np.asarray(f, dtype=float) / sc
+            return (b[0] + b[1] * xs + b[2] * xs**2) / (xs**2 + den[1] * xs + den[0])
+
+        fit = model(f_hz[i0:i1 + 1])
+        if np.max(np.abs(fit / h - 1.0)) > 0.1:
+            continue  # the lines are not a resonance of this form: leave the interpolation
+        out.append({"f_lo": float(f_hz[i0]), "f_hi": float(f_hz[i1]), "model": model})
+    return out
 
 
-def beyond_band_notes(f_hz: np.ndarray, loop: np.ndarray, crossings: list[dict]) -> dict:
+def beyond_band_notes(f_hz: np.ndarray, loop: np.ndarray, crossings: list[dict], integrating: bool = False) -> dict:
     """Crossings the measurement cannot show: figure name -> why its value is unknown (not absent).
 
     A loop above 0 dB at the last measured point crosses it somewhere beyond; one below 0 dB at the
-    first point with a rising magnitude towards it may cross below. The margin then reported is that
-    of the measured crossings only, and this says so.
+    first point with a rising magnitude towards it may cross below (an integrating loop always does).
+    The margin then reported is that of the measured crossings only, and this says so.
     """
     out = {}
     g0, g1 = abs(loop[0]), abs(loop[-1])
     if g1 > 1:
         out["phase_margin_deg"] = (f"|L| = {g1:.3g} at the last measured point ({f_hz[-1]:.4g} Hz): a gain crossover "
                                    "beyond the measurement is unknown, not absent")
-    elif g0 < 1 and f_hz.size > 1 and abs(loop[1]) < g0:
+    elif g0 < 1 and (integrating or (f_hz.size > 1 and abs(loop[1]) < g0)):
         out["phase_margin_deg"] = (f"|L| = {g0:.3g} and rising towards the first measured point ({f_hz[0]:.4g} Hz): "
                                    "a gain crossover below the measurement is unknown, not absent")
     if not any(c["type"] == "phase_margin" for c in crossings) and "phase_margin_deg" not in out:
@@ -321,5 +522,6 @@ def beyond_band_notes(f_hz: np.ndarray, loop: np.ndarray, crossings: list[dict])
     return out
 
 
-__all__ = ["END_LOOP_GAIN", "MAX_RESIDUE", "MIN_PEAK_POINTS", "MeasuredPlant", "START_LOOP_GAIN",
-           "beyond_band_notes", "coarse_peaks", "controller_poles", "estimated_integrators", "nyquist_stability"]
+__all__ = ["MIN_PEAK_POINTS", "MeasuredPlant", "SLOPE_COHERENCE", "TRUST_COHERENCE", "beyond_band_notes",
+           "coarse_peaks", "estimated_integrators", "local_peak_models", "sign_warning", "trusted_band",
+           "trusted_lines"]

@@ -256,14 +256,21 @@ def init(
 def _print_measured(loaded, measured: list[dict]) -> None:
     """``describe`` of a measured plant: its files as the analysis reads them."""
     t = Table(title=f"measured plant ({loaded.config.plant.kind}): {len(measured)} file(s), no model, no states")
-    for c in ("file", "points", "band [Hz]", "contains", "integrators", "unstable", "|H| [m/V]", "coherence min"):
+    for c in ("file", "lines in band", "trusted band [Hz]", "contains", "integrators", "unstable", "|H| [m/V]",
+              "coherence min"):
         t.add_column(escape(c))
     for m in measured:
-        t.add_row(escape(m["file"]), str(m["points"]), f"{m['band_hz'][0]:.4g} to {m['band_hz'][1]:.4g}",
-                  m["measured"], f"{m['integrators']} ({m['integrators_from']})", str(m["open_loop_unstable"]),
+        ints = "unknown" if m["integrators"] is None else str(m["integrators"])
+        t.add_row(escape(m["file"]), f"{m['points']} of {m['lines']}", f"{m['band_hz'][0]:.4g} to {m['band_hz'][1]:.4g}",
+                  m["measured"], f"{ints} ({m['integrators_from']})", str(m["open_loop_unstable"]),
                   f"{m['gain_range'][0]:.3g} to {m['gain_range'][1]:.3g}",
                   "—" if m["coherence_min"] is None else f"{m['coherence_min']:.3f}")
     console.print(t)
+    for m in measured:
+        if m["integrators"] is None or m["integrators_from"] == "estimated":
+            console.print(f"{Path(m['file']).name}: integrators: {m['integrators_how']}", markup=False)
+        for text in m["notes"].values():
+            console.print(text, markup=False)
     console.print("controllers that need no model run on it (budget, compare, export); fit a model for the "
                   "others with `nanotune fit --model modal`", markup=False)
 

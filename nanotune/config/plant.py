@@ -370,14 +370,39 @@ class MeasurementSpec(Spec):
     open_loop_unstable: Annotated[int, Field(ge=0, le=20)] = Field(
         0, description="poles of the plant outside the unit circle (right half plane), for the Nyquist criterion")
     integrators: Union[Annotated[int, Field(ge=0, le=4)], Literal["auto"]] = Field(
-        "auto", description="poles of the plant at s = 0 (auto: from the slope of the lowest half decade)")
+        "auto", description="poles of the plant at s = 0 (auto: from the slope of the lowest decade of lines with "
+                            "coherence >= 0.8; undetermined makes the verdict unknown)")
     delay_s: NonNegativeFloat = Field(0.0, description="an input delay the measurement does not contain (continuous), s")
+    gain: Union[Real, tuple[Real, ...]] = Field(
+        1.0, description="multiplies each measured FRF: a unit factor (1e-6 for an FRF in um against a config in m), "
+                         "or one per file")
+    sign: Union[Literal[1, -1], tuple[Literal[1, -1], ...]] = Field(
+        1, description="-1 turns a measurement recorded with the opposite sign (a load-side encoder); one per file")
+    band_hz: tuple[PositiveFloat, PositiveFloat] | None = Field(
+        None, description="[f_lo, f_hi] the measurement is trusted in, Hz (default: from coherence and std)")
+    trust_coherence: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.5, description="lines with a lower coherence are noise: outside the trusted band")
     data: tuple[FrdDataSpec, ...] | None = Field(
         None, min_length=1, max_length=32,
         description="the measurements: filled in by the loader from the files, or given inline (no file needed)")
 
+    def factor(self, i: int) -> float:
+        """The gain times the sign of the ``i``-th measurement."""
+        def pick(v):
+            return v[i] if isinstance(v, tuple) else v
+        return float(pick(self.gain)) * float(pick(self.sign))
+
     @model_validator(mode="after")
     def _one(self) -> MeasurementSpec:
+        n = len(self.paths) if (self.file or self.files or self.data) else 0
+        for key in ("gain", "sign"):
+            v = getattr(self, key)
+            if isinstance(v, tuple) and len(v) != n:
+                raise PathError(key, f"expected one value per measurement ({n}), or one for all (got {len(v)})")
+        if isinstance(self.gain, tuple) and any(g == 0 for g in self.gain) or self.gain == 0:
+            raise PathError("gain", "a gain of zero removes the measurement")
+        if self.band_hz is not None and not self.band_hz[0] < self.band_hz[1]:
+            raise PathError("band_hz", "expected [f_lo, f_hi] with f_lo < f_hi")
         if self.file is not None and self.files is not None:
             raise ValueError("give file or files, not both")
         if self.file is None and self.files is None and self.data is None:

@@ -449,7 +449,8 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
         The fit (the chosen model's with ``auto``).
     """
     if rigid is None:
-        rigid = estimated_integrators(meas[0].frf.f_hz, meas[0].frf.H) == 2
+        frf0 = meas[0].frf
+        rigid = estimated_integrators(frf0.f_hz, frf0.H, frf0.coherence, frf0.std)[0] == 2
     orders = list(range(1, max_modes + 1)) if n_modes == "auto" else [int(n_modes)]
     lags = [False, True] if lag is None else [bool(lag)]
     tries = [(n, g) for n in orders for g in lags]

@@ -21,7 +21,7 @@ import warnings
 
 import numpy as np
 
-from nanotune.analysis.measured import MeasuredPlant, estimated_integrators
+from nanotune.analysis.measured import MeasuredPlant
 from nanotune.config.schema import (
     FrdPlantSpec,
     ModalPlantSpec,
@@ -165,12 +165,14 @@ def _frd_measurements(spec: FrdPlantSpec, Ts: float, domain: str, filter_hz: flo
     if not spec.data:
         raise ModelError("the measured plant's FRF was not read (plant.data is empty)")
     out = []
-    for d in spec.data:
+    for i, d in enumerate(spec.data):
         frf = Frf.from_data(d)
-        f, H = frf.f_hz, frf.H
-        m = estimated_integrators(f, H) if spec.integrators == "auto" else int(spec.integrators)
-        out.append(MeasuredPlant(f, H, Ts, spec.measured, domain, spec.delay_s, (filter_hz,), d.file, m,
-                                 spec.open_loop_unstable, frf.std))
+        k = spec.factor(i)  # plant.gain and plant.sign: a unit factor, an inverted sensor
+        std = None if frf.std is None else frf.std * abs(k)
+        # the integrators are read from the trusted band's lines (pipeline.system.measured_system)
+        m, how = (0, "auto") if spec.integrators == "auto" else (int(spec.integrators), "declared")
+        out.append(MeasuredPlant(frf.f_hz, frf.H * k, Ts, spec.measured, domain, spec.delay_s, (filter_hz,), d.file,
+                                 m, spec.open_loop_unstable, std, frf.coherence, True, how))
     return out
 
 

@@ -43,11 +43,10 @@ import numpy as np
 
 from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
-from nanotune.analysis.measured import nyquist_stability
 from nanotune.config.schema import TargetsSpec
 from nanotune.kinds import draw_plants, plant_parameters, plant_with_values
 from nanotune.pipeline.curves import probe_frequencies
-from nanotune.pipeline.system import System, analyse, build_system, measured_system, plant_variant
+from nanotune.pipeline.system import System, analyse, build_system, measured_loop, measured_system, plant_variant
 
 #: config key of each constraint -> the margin figure it bounds
 LIMITS = {"modulus_margin_min": "modulus_margin", "disk_margin_min": "disk_margin",
@@ -139,18 +138,16 @@ class ConstraintSet:
         return out
 
     def measured_loops(self, ctrl) -> list[tuple]:
-        """The controller on each measured FRF: ``(system, loop, stable)`` (empty without ``targets.measured_frf``)."""
+        """The controller on each measured FRF: ``(f, loop, stable)`` (empty without ``targets.measured_frf``).
+
+        The loop is that of the analysis (:func:`~nanotune.pipeline.system.measured_loop`: its lines and the points
+        between them where the controller changes fast), stable by the completed Nyquist criterion.
+        """
         out = []
         for m in self.measured:
-            G_uy, G_ur = ctrl.freqresp(m.f_hz)
-            loop = close_loop(m.response, G_uy, G_ur, (), control=False).loop
-            verdict = nyquist_stability(m.f_hz, loop, m.sampled, ctrl.A, ctrl.Ts, self._f_end)["verdict"]
-            out.append((m, loop, verdict == "stable"))
+            f, cl, stab, _ = measured_loop(m, ctrl)
+            out.append((f, cl.loop, stab["verdict"] == "stable"))
         return out
-
-    @property
-    def _f_end(self) -> float:
-        return float("inf") if self.system.sampled.continuous else self.system.config.f_nyquist_hz
 
     def figures(self, loop: np.ndarray, drawn: list[tuple], probes: list[np.ndarray] | None = None,
                 measured: list[tuple] | None = None) -> dict:
@@ -181,8 +178,8 @@ class ConstraintSet:
         if self.variants:
             worst["stability"] = 1.0 - max(rho for _, _, rho in drawn)
         if self.measured:
-            for m, mloop, _ in measured or ():
-                for k, val in metrics.margin_figures(m.f_hz, mloop).items():
+            for fm, mloop, _ in measured or ():
+                for k, val in metrics.margin_figures(fm, mloop).items():
                     worst[k] = min(worst[k], val)
             worst["measured_stability"] = 1.0 if measured and all(ok for _, _, ok in measured) else -1.0
         return worst

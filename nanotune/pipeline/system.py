@@ -24,7 +24,16 @@ from nanotune.analysis.loop import (
     closed_loop_poles,
     stability_radius,
 )
-from nanotune.analysis.measured import MeasuredPlant, beyond_band_notes, coarse_peaks, nyquist_stability
+from nanotune.analysis.measured import (
+    MeasuredPlant,
+    beyond_band_notes,
+    coarse_peaks,
+    estimated_integrators,
+    sign_warning,
+    trusted_band,
+    trusted_lines,
+)
+from nanotune.analysis.nyquist import band_grid, nyquist_stability
 from nanotune.analysis.rc_loop import repetitive_figures
 from nanotune.config.schema import Config
 from nanotune.config.units import Units, units_of
@@ -242,8 +251,94 @@ def require_model(system: System, what: str) -> None:
 MIN_BAND_POINTS = 10
 
 
+def measured_plants(cfg: Config, measurement=None) -> list[tuple[MeasuredPlant, dict]]:
+    """A measured plant's files as the loop sees them: in the trusted band, with their integrators; and their notes.
+
+    Parameters
+    ----------
+    cfg : Config
+        Validated config with ``plant.kind: frd`` (its ``data`` read by the loader).
+    measurement : MeasurementSpec, optional
+        Other measurements of the stage instead of the plant (``targets.measured_frf``).
+
+    Returns
+    -------
+    list of (MeasuredPlant, dict)
+        Per file the plant (its lines inside the grid's limits and the trusted band,
+        :mod:`nanotune.analysis.measured`) and notes (figure name -> one line: ``band``, ``sign``,
+        ``resolution``, ``rms_band_hz``).
+
+    Raises
+    ------
+    ConfigError
+        A sampled FRF with lines above the Nyquist frequency of ``sampling.Ts``, or a file with
+        fewer than :data:`MIN_BAND_POINTS` lines in the band.
+    """
+    fl = cfg.filters
+    spec = cfg.plant if measurement is None else measurement
+    mps = plant_kind("frd" if measurement is not None else cfg.plant).measurements(
+        spec, cfg.sampling.Ts, cfg.analysis.domain, fl.position.cutoff_hz if fl.position else None)
+    fN = cfg.f_nyquist_hz
+    g = cfg.analysis.grid
+    f_lo, f_hi = g.f_min_hz, g.f_max_hz or fN
+    sampled_loop = cfg.analysis.domain != "continuous"
+    if sampled_loop:
+        f_hi = min(f_hi, fN)  # a sampled loop's response above Nyquist is an alias of one below
+    out = []
+    for mp in mps:
+        name = Path(mp.file).name
+        above = int(np.sum(mp.f_hz > fN * (1 + 1e-6)))
+        if mp.measured == "sampled" and above > 1:
+            raise ConfigError(f"{above:,} of its {mp.f_hz.size:,} lines lie above {fN:.4g} Hz, the Nyquist frequency "
+                              f"of sampling.Ts = {cfg.sampling.Ts:g} s: a sampled FRF has none there (was it measured at "
+                              f"Ts = {0.5 / float(mp.f_hz[-1]):.3g} s?)", mp.file)
+        sel = band_mask(mp.f_hz, f_lo, f_hi)
+        notes = {}
+        if spec.band_hz is not None:
+            sel &= band_mask(mp.f_hz, *spec.band_hz)
+        else:
+            ok = trusted_lines(mp.H, mp.coherence, mp.std, spec.trust_coherence)
+            band = trusted_band(mp.f_hz, ok & sel)
+            if band is not None:
+                inside = np.zeros_like(sel)
+                inside[band[0]:band[1] + 1] = True
+                left = int(np.sum(sel & ~inside))
+                weak = int(np.sum(inside & ~ok))
+                sel &= inside
+                if left or weak:
+                    notes["band"] = (f"{name}: trusted band [{mp.f_hz[band[0]]:.4g}, {mp.f_hz[band[1]]:.4g}] Hz "
+                                     f"(coherence >= {spec.trust_coherence:g}): {left:,} line(s) outside it left out "
+                                     "of crossings, peaks and the verdict" + (f"; {weak:,} weak line(s) inside kept"
+                                                                              if weak else "")
+                                     + " (plant.band_hz sets it)")
+        f = mp.f_hz[sel]
+        if f.size < MIN_BAND_POINTS:
+            raise ConfigError(f"{f.size} of its {mp.f_hz.size} points lie inside the analysis grid's limits and the "
+                              f"trusted band [{f_lo:g}, {f_hi:g}] Hz: a measured plant needs at least {MIN_BAND_POINTS} "
+                              "there (analysis.grid.f_min_hz, f_max_hz, plant.band_hz)", mp.file)
+
+        def cut(x, sel=sel):
+            return None if x is None else x[sel]
+
+        mp = replace(mp, f_hz=f, H=mp.H[sel], std=cut(mp.std), coherence=cut(mp.coherence))
+        if mp.integrators_from == "auto":
+            m, how = estimated_integrators(f, mp.H, mp.coherence, mp.std)
+            mp = replace(mp, integrators=m or 0, integrators_known=m is not None, integrators_from=how)
+        warn = sign_warning(f, mp.H, mp.integrators, mp.coherence)
+        if warn:
+            notes["sign"] = f"{name}: {warn}"
+        coarse = coarse_peaks(f, mp.H, mp.std)
+        if coarse:
+            named = ", ".join(f"{c['frequency_hz']:.4g} Hz" for c in coarse[:3])
+            more = f" and {len(coarse) - 3} more" if len(coarse) > 3 else ""
+            notes["resolution"] = (f"{name}: the lines do not resolve the peak(s) at {named}{more} (fewer than 3 "
+                                   "lines above half power): margins near them are optimistic (measure finer there)")
+        out.append((mp, notes))
+    return out
+
+
 def measured_system(cfg: Config, measurement=None) -> System:
-    """The system of a measured plant: its measured points in the grid's limits, one system per file.
+    """The system of a measured plant: its lines in the trusted band, one system per file.
 
     Parameters
     ----------
@@ -255,48 +350,23 @@ def measured_system(cfg: Config, measurement=None) -> System:
     Returns
     -------
     System
-        The first file's system, the others in :attr:`System.others`.
-
-    Raises
-    ------
-    ConfigError
-        A file with fewer than :data:`MIN_BAND_POINTS` points inside the grid's limits.
+        The first file's system, the others in :attr:`System.others`. The rms band is the config's,
+        inside the trusted band (a note says when it is narrower).
     """
-    fl = cfg.filters
-    spec = cfg.plant if measurement is None else measurement
-    mps = plant_kind("frd" if measurement is not None else cfg.plant).measurements(
-        spec, cfg.sampling.Ts, cfg.analysis.domain, fl.position.cutoff_hz if fl.position else None)
     fN = cfg.f_nyquist_hz
-    g = cfg.analysis.grid
-    f_lo, f_hi = g.f_min_hz, g.f_max_hz or fN
-    if cfg.analysis.domain != "continuous":
-        f_hi = min(f_hi, fN)  # a sampled loop's response above Nyquist is an alias of one below
     sources = noise_sources(cfg)
     periodic = cfg.analysis.domain == "hybrid"
     placeholder = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)),
                              outputs=("x [m]",))
     systems = []
-    for mp in mps:
-        sel = band_mask(mp.f_hz, f_lo, f_hi)
-        f = mp.f_hz[sel]
-        if f.size < MIN_BAND_POINTS:
-            raise ConfigError(f"{f.size} of its {mp.f_hz.size} points lie inside the analysis grid's limits "
-                              f"[{f_lo:g}, {f_hi:g}] Hz: a measured plant needs at least {MIN_BAND_POINTS} there "
-                              "(analysis.grid.f_min_hz, f_max_hz)", mp.file)
-        mp = replace(mp, f_hz=f, H=mp.H[sel], std=None if mp.std is None else mp.std[sel])
+    for mp, notes in measured_plants(cfg, measurement):
+        f = mp.f_hz
         f1 = max(cfg.analysis.f1_hz, float(f[0]))
         f2 = min(cfg.analysis.f2_hz or fN, float(f[-1]))
-        notes = {}
         if f1 > cfg.analysis.f1_hz * (1 + 1e-9) or f2 < (cfg.analysis.f2_hz or fN) * (1 - 1e-9):
             notes["rms_band_hz"] = (f"the rms integrates over [{f1:.4g}, {f2:.4g}] Hz, where {Path(mp.file).name} "
-                                    f"was measured, not over the band asked for [{cfg.analysis.f1_hz:g}, "
+                                    f"is trusted, not over the band asked for [{cfg.analysis.f1_hz:g}, "
                                     f"{cfg.analysis.f2_hz or fN:g}] Hz")
-        coarse = coarse_peaks(f, mp.H, mp.std)
-        if coarse:
-            notes["resolution"] = ("the lines do not resolve the peak(s) at "
-                                   + ", ".join(f"{c['frequency_hz']:.4g} Hz ({c['points']} point(s) above half "
-                                               f"power, lines {c['spacing'] * 100:.2g} % apart)" for c in coarse)
-                                   + ": margins and peaks near them are optimistic (measure with finer lines there)")
         psd = {s.name: source_psd(s, f, cfg.sampling.Ts, periodic) for s in sources}
         systems.append(System(cfg, placeholder, mp, f, mp.response(f), sources, psd, f1, f2, None, (), notes))
     return replace(systems[0], others=tuple(systems[1:]))
@@ -390,6 +460,11 @@ class Analysis:
     units: Units = field(default_factory=Units)
 
     @property
+    def results_valid(self) -> bool:
+        """Whether the figures are results: a stable loop's, or one whose stability is unknown (not unstable)."""
+        return self.stable or (self.stability is not None and self.stability.get("verdict") == "unknown")
+
+    @property
     def bandwidth_label(self) -> str:
         """The header of the bandwidth of :attr:`bandwidth_definition`: ``f3dB |T| [Hz]`` or ``f3dB |S| [Hz]``."""
         return "f3dB |S| [Hz]" if self.bandwidth_definition == "s" else "f3dB [Hz]"
@@ -480,51 +555,95 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
                     units=units_of(system.config))
 
 
-def _budgets(system: System, cl: ClosedLoop, notes: dict) -> tuple[Budget, Budget]:
-    """The actual and control error budgets, and the notes when there is none to speak of."""
-    bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd)
+def _budgets(system: System, cl: ClosedLoop, notes: dict, psd: dict | None = None) -> tuple[Budget, Budget]:
+    """The actual and control error budgets (``psd`` on the loop's grid, default the system's), and their notes."""
+    psd = system.psd if psd is None else psd
+    bud = error_budget(cl, system.sources, system.f1_hz, system.f2_hz, psd)
     if not system.sources:
         notes["rms_m"] = "the config has no noise source (noise: [...]): there is no error budget"
     elif not bud.rms_m["total"] > 0:
         notes["rms_m"] = ("none of the noise sources reaches this loop's error (a state feedback measures the plant's "
                           "states without noise): an rms of 0 would not be a result")
     notes.update(system.notes)
-    return bud, error_budget(cl, system.sources, system.f1_hz, system.f2_hz, system.psd, control=True)
+    return bud, error_budget(cl, system.sources, system.f1_hz, system.f2_hz, psd, control=True)
+
+
+def measured_loop(system: System, ctrl: DiscreteController):
+    """A controller on a measured plant: the loop on its band grid and the Nyquist verdict.
+
+    Parameters
+    ----------
+    system : System
+        A measured system.
+    ctrl : DiscreteController
+        The controller.
+
+    Returns
+    -------
+    f : numpy.ndarray
+        The band grid, Hz (:func:`~nanotune.analysis.nyquist.band_grid`).
+    cl : ClosedLoop
+        The loop there.
+    stability : dict
+        :func:`~nanotune.analysis.nyquist.nyquist_stability`, with ``file``.
+    narrow : list of dict
+        Controller features narrower than three lines.
+    """
+    mp = system.sampled
+    f, narrow = band_grid(mp, ctrl)
+    G_uy, G_ur = ctrl.freqresp(f)
+    cl = close_loop(mp.response(f), G_uy, G_ur)
+    sampled = mp.domain != "continuous"
+    stab = nyquist_stability(f, cl.loop, mp, ctrl, system.config.f_nyquist_hz if sampled else float("inf"))
+    stab["file"] = mp.file
+    return f, cl, stab, narrow
 
 
 def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> Analysis:
-    """:func:`analyse` on a measured plant: on the measured points only, stability by the Nyquist criterion.
+    """:func:`analyse` on a measured plant: on its trusted band, stability by the completed Nyquist criterion.
 
-    Nothing is evaluated between or beyond the measured points (no refinement, no probes, no budget
-    above the Nyquist frequency); a crossing the band cannot show is noted as unknown.
+    The loop is evaluated at the lines and between them where the controller or a resolved plant peak
+    changes faster than the lines (:func:`~nanotune.analysis.nyquist.band_grid`); every crossing is
+    refined there by root finding on the controller times the interpolated plant. The figures are
+    reported whatever the verdict but ``unstable`` (``unknown`` keeps them, with its reason).
     """
     if ctrl.plugin is not None:
         raise ModelError("a repetitive plug-in's stability needs a plant model (its delay line's roots), not a "
                          "measured FRF: fit a model with `nanotune fit --model modal`")
-    f = system.f_hz
-    G_uy, G_ur = ctrl.freqresp(f)
-    cl = close_loop(system.response, G_uy, G_ur)
-    sampled = system.sampled.domain != "continuous"
-    stab = nyquist_stability(f, cl.loop, system.sampled, ctrl.A, ctrl.Ts,
-                             system.config.f_nyquist_hz if sampled else float("inf"))
-    stab["file"] = system.sampled.file
+    mp = system.sampled
+    f, cl, stab, narrow = measured_loop(system, ctrl)
+
+    def loop_at(ff):
+        G, _ = ctrl.freqresp(ff)
+        return -G[:, 0] * mp.response(ff).Pm[:, 0]
+
     lf = metrics.loop_figures(f, cl.T, cl.S)
-    mg = metrics.margins(f, cl.loop)
+    mg = metrics.margins(f, cl.loop, loop_at)
     noisy = []
-    if system.sampled.std is not None:  # a phase crossing where |L| is within the measurement's noise is none
-        loop_std = np.abs(G_uy[:, 0]) * system.sampled.std
+    if mp.std is not None:  # a phase crossing where |L| is within the measurement's noise is none
+        G_lines, _ = ctrl.freqresp(mp.f_hz)
+        loop_std = np.abs(G_lines[:, 0]) * mp.std
         noisy = [m for m in mg if m["type"] == "gain_margin"
-                 and abs(metrics.value_at(f, cl.loop, m["frequency_hz"])) < 2.0 * np.interp(m["frequency_hz"], f, loop_std)]
+                 and abs(loop_at(np.array([m["frequency_hz"]]))[0]) < 2.0 * np.interp(m["frequency_hz"], mp.f_hz,
+                                                                                        loop_std)]
         mg = [m for m in mg if m not in noisy]
     notes = metrics.figure_notes(f, lf["t_db"], lf["s_db"], cl.loop, lf["f3db_hz"], lf["bandwidth_s_hz"], mg)
     if noisy:
         notes["margins"] = (f"{len(noisy)} phase crossing(s) where |L| is within two standard deviations of the "
                             f"measurement's noise (from {noisy[0]['frequency_hz']:.4g} Hz) left out")
-    notes.update(beyond_band_notes(f, cl.loop, mg))
+    if narrow:
+        named = ", ".join(f"{c['frequency_hz']:.4g} Hz (zeta {c['zeta']:.3g})" for c in narrow[:3])
+        notes["controller_resolution"] = (f"the controller's pole or zero pair(s) at {named}"
+                                          + (f" and {len(narrow) - 3} more" if len(narrow) > 3 else "")
+                                          + " are narrower than three lines: the loop there is the exact controller "
+                                            "times the plant interpolated between lines")
+    integrating = stab["integrators"] > 0
+    notes.update(beyond_band_notes(f, cl.loop, mg, integrating))
     s1 = abs(metrics.value_at(f, cl.S, S_FREQ_HZ)) if f[0] <= S_FREQ_HZ <= f[-1] else float("nan")
     if not np.isfinite(s1):
-        notes["s_1hz"] = f"1 Hz lies outside the measured band [{f[0]:.4g}, {f[-1]:.4g}] Hz"
-    bud, bud_c = _budgets(system, cl, notes)
+        notes["s_1hz"] = f"1 Hz lies outside the trusted band [{f[0]:.4g}, {f[-1]:.4g}] Hz"
+    psd = {s.name: source_psd(s, f, system.Ts, system.sampled.domain == "hybrid") for s in system.sources}
+    bud, bud_c = _budgets(system, cl, notes, psd)
     stable = stab["verdict"] == "stable"
     if not stable:
         notes["stable"] = stab["reason"]

@@ -81,7 +81,10 @@ def analysis_json(a) -> dict:
         doc["measurements"] = {f: {k: v for k, v in analysis_json(m).items() if k in MEASUREMENT_KEYS}
                                for f, m in a.measurements.items()}
     if not a.stable:
-        # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason
+        doc["reason"] = unstable_reason(a)
+    if not a.results_valid:
+        # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason (an unknown verdict keeps
+        # the figures of the measured band)
         for k in ("f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "disk_margin",
                   "modulus_margin", "bandwidth_hz", "phase_margin_deg", "gain_margin_db", "s_input_peak_db"):
             doc[k] = None
@@ -90,7 +93,6 @@ def analysis_json(a) -> dict:
         doc["rms_above_nyquist_m"] = None
         doc["rms_above_nyquist_tail_m"] = None
         doc["margins"] = []
-        doc["reason"] = unstable_reason(a)
     return doc
 
 

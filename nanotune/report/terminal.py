@@ -34,13 +34,12 @@ def budget_table(analyses, source_names: list[str]) -> Table:
     t.add_column(escape(f"total [{u.small}]"), justify="right", style="bold")
     for a in analyses:
         r = a.budget.rms_m
-        if not a.stable:  # the figures of an unstable loop are not results
-            unknown = a.stability is not None and a.stability["verdict"] == "unknown"
-            t.add_row(escape(a.name), "[yellow]unknown[/yellow]" if unknown else "[red]NO[/red]",
-                      *["—"] * (4 + len(source_names) + 1))
+        if not a.results_valid:  # the figures of an unstable loop are not results
+            t.add_row(escape(a.name), "[red]NO[/red]", *["—"] * (4 + len(source_names) + 1))
             continue
         none = "rms_m" in a.notes  # no source reaches this loop: no rms, not 0 nm
-        t.add_row(escape(a.name), "yes", _fmt(a.bandwidth_hz, ".1f"), _fmt(a.t_peak_db, ".2f"),
+        t.add_row(escape(a.name), "yes" if a.stable else "[yellow]unknown[/yellow]", _fmt(a.bandwidth_hz, ".1f"),
+                  _fmt(a.t_peak_db, ".2f"),
                   _fmt(a.s_peak_db, ".2f"), _fmt(a.s_1hz, ".2e"),
                   *["—" if none else _fmt(r[n], ".3f", u.small_scale) for n in source_names],
                   "—" if none else _fmt(r["total"], ".3f", u.small_scale))

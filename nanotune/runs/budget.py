@@ -45,7 +45,7 @@ def write_budget_files(folder: Path, analyses, system, figs: Figures | None = No
     if any(a.repetitive is not None for a in analyses):
         figs.add(P + "plot_repetitive", folder / "repetitive_criteria.png",
                  [a for a in analyses if a.repetitive is not None])
-    stable = [a for a in analyses if a.stable]
+    stable = [a for a in analyses if a.results_valid]  # an unknown verdict keeps its figures
     if stable:
         figs.add(P + "plot_loop_bode", folder / "loop_bode.png", stable)
         figs.add(P + "plot_nyquist", folder / "nyquist.png", stable)
@@ -122,7 +122,7 @@ def margin_warnings(analyses) -> list[str]:
     """A line per controller whose smallest margins are dangerously small, or whose f3dB the feedforward sets."""
     out = []
     for a in analyses:
-        if not a.stable:
+        if not a.results_valid:
             continue
         m = a.margin_figures
         low = [f"modulus margin {m['modulus_margin']:.3f} < {WARN_MODULUS}"] if m["modulus_margin"] < WARN_MODULUS else []
@@ -200,7 +200,7 @@ def noise_warnings(analyses, units: Units | None = None) -> list[str]:
     units = units or Units()
     out = []
     for a in analyses:
-        if not a.stable:
+        if not a.results_valid:
             continue
         if "rms_m" in a.notes:
             out.append(f"note: {a.name}: no rms: {a.notes['rms_m']}")
@@ -228,20 +228,31 @@ def measured_notes(analyses) -> list[str]:
     """A line per controller on a measured plant: how stability was decided, and what the band could not show."""
     out = []
     for a in analyses:
-        if a.stability is None or not a.stable:
+        if a.stability is None or not a.results_valid:
             continue
         st = a.stability
-        out.append(f"note: {a.name}: stable by the Nyquist criterion on the measured FRF over "
-                   f"[{st['band_hz'][0]:.4g}, {st['band_hz'][1]:.4g}] Hz ({st['open_loop_unstable']} open-loop "
-                   f"unstable pole(s), {st['integrators']} integrator(s))")
+        if a.stable:
+            near = st.get("controller_near_integrators") or []
+            out.append(f"note: {a.name}: stable by the Nyquist criterion on the measured FRF over "
+                       f"[{st['band_hz'][0]:.4g}, {st['band_hz'][1]:.4g}] Hz ({st['open_loop_unstable']} open-loop "
+                       f"unstable pole(s), {st['integrators']} integrator(s)"
+                       + (f", {len(near)} of them controller poles just off z = 1" if near else "") + ")")
         out += [f"note: {a.name}: {k}: {a.notes[k]}" for k in ("phase_margin_deg", "rms_band_hz") if k in a.notes
                 and ("unknown" in a.notes[k] or k == "rms_band_hz")]
-    coarse = {a.notes["resolution"] for a in analyses if "resolution" in a.notes}
-    return out + [f"warning: {c}" for c in sorted(coarse)]
+        if "controller_resolution" in a.notes:
+            out.append(f"warning: {a.name}: {a.notes['controller_resolution']}")
+    # the measurement's own notes (one per file, shared by its controllers): each once
+    each = [m for a in analyses for m in ((a.measurements or {}).values() or [a])]
+    for key, kind in (("band", "note"), ("sign", "warning"), ("resolution", "warning")):
+        for text in sorted({m.notes[key] for m in each if key in m.notes}):
+            out.append(f"{kind}: {text}")
+    return out
 
 
 def budget_warnings(analyses, units: Units | None = None) -> list[str]:
     """Lines for unstable controllers (their figures are not results), small margins and content above Nyquist."""
-    return ([f"{a.name}: {unstable_reason(a, loud=True)}: its figures are null" for a in analyses if not a.stable]
+    return ([f"{a.name}: {unstable_reason(a, loud=True)}: "
+             + ("its figures are those of the measured band" if a.results_valid else "its figures are null")
+             for a in analyses if not a.stable]
             + measured_notes(analyses) + margin_warnings(analyses) + above_nyquist_warnings(analyses)
             + repetitive_notes(analyses) + noise_warnings(analyses, units))

@@ -6,6 +6,7 @@ import numpy as np
 
 from nanotune.errors import ConfigError
 from nanotune.kinds import build_plant, controller_kind, plant_kind
+from nanotune.pipeline.system import measured_plants
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import delay_samples
 from nanotune.plant.structure import PlantDescription, describe
@@ -38,24 +39,25 @@ def measured_description(loaded) -> list[dict] | None:
     Returns
     -------
     list of dict or None
-        Per file: ``file``, ``points``, ``band_hz``, ``measured``, ``integrators`` (declared, or
-        estimated from the lowest half decade with ``integrators: auto``), ``open_loop_unstable``,
-        ``gain_range`` (smallest and largest ``|H|``, m/V) and ``coherence_min`` (if measured).
+        Per file: ``file``, ``points`` (in the trusted band) of its ``lines``, ``band_hz`` (the trusted
+        band), ``measured``, ``integrators`` (declared, or estimated from the lowest coherent decade with
+        ``integrators: auto``; ``None`` when undetermined) and how, ``open_loop_unstable``, ``gain_range``
+        (smallest and largest ``|H|``, m/V), ``coherence_min`` (if measured) and the file's ``notes``.
     """
     cfg = loaded.config
     kind = plant_kind(cfg.plant)
     if kind.has_model:
         return None
     out = []
-    mps = kind.measurements(cfg.plant, cfg.sampling.Ts, cfg.analysis.domain, None)
-    for mp, d in zip(mps, cfg.plant.data, strict=True):
+    for (mp, notes), d in zip(measured_plants(cfg), cfg.plant.data, strict=True):
         coh = [c for c in (d.coherence or ()) if np.isfinite(c)]
-        out.append({"file": mp.file, "points": int(mp.f_hz.size), "band_hz": [float(mp.f_hz[0]), float(mp.f_hz[-1])],
-                    "measured": mp.measured, "integrators": mp.integrators,
-                    "integrators_from": "declared" if cfg.plant.integrators != "auto" else "estimated",
-                    "open_loop_unstable": mp.unstable,
+        out.append({"file": mp.file, "points": int(mp.f_hz.size), "lines": len(d.f_hz),
+                    "band_hz": [float(mp.f_hz[0]), float(mp.f_hz[-1])],
+                    "measured": mp.measured, "integrators": mp.integrators if mp.integrators_known else None,
+                    "integrators_from": ("declared" if cfg.plant.integrators != "auto" else "estimated"),
+                    "integrators_how": mp.integrators_from, "open_loop_unstable": mp.unstable,
                     "gain_range": [float(np.min(np.abs(mp.H))), float(np.max(np.abs(mp.H)))],
-                    "coherence_min": min(coh) if coh else None})
+                    "coherence_min": min(coh) if coh else None, "notes": notes})
     return out
 
 
