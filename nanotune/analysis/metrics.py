@@ -263,6 +263,40 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
     return out
 
 
+#: a phase crossing this close to the Nyquist frequency (relative) is the contour's end, reported once at it
+NYQUIST_END_RTOL = 1e-4
+
+
+def nyquist_end(crossings: list[dict], f_nyquist_hz: float, L_nyquist: complex) -> list[dict]:
+    """The phase crossing at the Nyquist frequency, one way for every sampled loop.
+
+    A sampled loop is real at the Nyquist frequency: where it is negative (and not negligible) the
+    contour ends on the negative real axis, a phase crossover with its gain margin. It is reported
+    exactly there, whether or not the grid's last interval happened to bracket it; a crossing the grid
+    found within :data:`NYQUIST_END_RTOL` of it is that one.
+
+    Parameters
+    ----------
+    crossings : list of dict
+        :func:`margins` of the loop.
+    f_nyquist_hz : float
+        The Nyquist frequency, Hz.
+    L_nyquist : complex
+        The loop there.
+
+    Returns
+    -------
+    list of dict
+        The crossings, sorted by frequency.
+    """
+    out = [c for c in crossings
+           if not (c["type"] == "gain_margin" and c["frequency_hz"] >= f_nyquist_hz * (1 - NYQUIST_END_RTOL))]
+    L = complex(L_nyquist)
+    if L.real < 0 and abs(L.imag) <= 1e-6 * abs(L) and abs(L) >= NEGLIGIBLE_LOOP:
+        out.append({"type": "gain_margin", "frequency_hz": float(f_nyquist_hz), "margin_db": signed_gain_margin_db(L)})
+    return sorted(out, key=lambda c: c["frequency_hz"])
+
+
 def crossing_intervals(loop: np.ndarray) -> tuple[np.ndarray, list[int], list[int]]:
     """``log |L|`` and the grid intervals of the gain crossovers and of the phase crossovers on the negative real axis.
 
@@ -445,7 +479,7 @@ def asymptotic_crossings(f: np.ndarray, loop: np.ndarray) -> list[dict]:
 
 
 def figure_notes(f: np.ndarray, t_db: np.ndarray, s_db: np.ndarray, loop: np.ndarray, f3db_hz: float,
-                 bandwidth_s_hz: float, crossings: list[dict]) -> dict:
+                 bandwidth_s_hz: float, crossings: list[dict], integrating: bool = False) -> dict:
     """Why a bandwidth or a margin does not exist: figure name -> one line, for each one that is ``nan``.
 
     Parameters
@@ -460,6 +494,9 @@ def figure_notes(f: np.ndarray, t_db: np.ndarray, s_db: np.ndarray, loop: np.nda
         The bandwidths found (``nan`` if none).
     crossings : list of dict
         :func:`margins` (and :func:`asymptotic_crossings`).
+    integrating : bool
+        The loop has integrators (``|L|`` grows without bound towards DC): no note then calls its
+        crossover absent or its DC gain finite.
 
     Returns
     -------
@@ -469,8 +506,11 @@ def figure_notes(f: np.ndarray, t_db: np.ndarray, s_db: np.ndarray, loop: np.nda
     span = f"{f[0]:.3g} to {f[-1]:.4g} Hz"
     out = {}
     if not np.isfinite(f3db_hz):
-        out["f3db_hz"] = (f"|T| is below -3 dB at every frequency from {span} (its DC gain is {t_db[0]:.3g} dB)"
-                          if t_db[0] < -3.0 else f"|T| does not fall through -3 dB from {span}")
+        if integrating and t_db[0] < -3.0:  # an integrating loop's |T| is 0 dB at DC: it falls below the probes
+            out["f3db_hz"] = f"|T| falls through -3 dB below {f[0]:.3g} Hz (an integrating loop's |T| is 0 dB at DC)"
+        else:
+            out["f3db_hz"] = (f"|T| is below -3 dB at every frequency from {span} (its DC gain is {t_db[0]:.3g} dB)"
+                              if t_db[0] < -3.0 else f"|T| does not fall through -3 dB from {span}")
     if not np.isfinite(bandwidth_s_hz):
         out["bandwidth_s_hz"] = (f"|S| is above -3 dB at every frequency from {span}" if s_db[0] > -3.0
                                  else f"|S| does not rise through -3 dB from {span}")
@@ -478,6 +518,9 @@ def figure_notes(f: np.ndarray, t_db: np.ndarray, s_db: np.ndarray, loop: np.nda
     if not any(c["type"] == "phase_margin" for c in crossings):
         side = "below" if np.all(mag < 1) else "above" if np.all(mag > 1) else "on both sides of"
         out["phase_margin_deg"] = f"no gain crossover: |L| stays {side} 1 from {span}"
+        if integrating and mag[0] < 1:  # an integrator's |L| grows without bound: it crosses, below the probes
+            out["phase_margin_deg"] = (f"the gain crossover lies below {f[0]:.3g} Hz, where the integrating loop's "
+                                       f"|L| is still {mag[0]:.3g}: it is not found")
     if not any(c["type"] == "gain_margin" for c in crossings):
         out["gain_margin_db"] = f"no phase crossover: arg L does not reach -180 deg where |L| > -160 dB, from {span}"
     return out

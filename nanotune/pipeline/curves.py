@@ -6,10 +6,12 @@ And the closed loop at arbitrary frequencies (refinements): :func:`point_fn`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from nanotune.analysis.loop import ClosedLoop, close_loop
+from nanotune.analysis.nyquist import controller_poles
 from nanotune.design.controller import DiscreteController
 
 
@@ -46,6 +48,8 @@ class FigureCurves:
         Closed-loop responses there (1).
     grid : slice
         Where the grid lies in the arrays.
+    extrapolated_below_hz : float
+        Below this the curves are the integrating loop's asymptotic expansion (0: exact throughout).
     """
 
     f_hz: np.ndarray
@@ -53,6 +57,7 @@ class FigureCurves:
     S: np.ndarray
     loop: np.ndarray
     grid: slice
+    extrapolated_below_hz: float = 0.0
 
 
 def probe_frequencies(system) -> tuple[np.ndarray, np.ndarray]:
@@ -99,11 +104,92 @@ def figure_curves(system, ctrl: DiscreteController, cl: ClosedLoop) -> FigureCur
     """
     f = system.f_hz
     lo, hi = probe_frequencies(system)
-    ext = point_fn(system, ctrl)(np.concatenate([lo, hi]))
+    at = point_fn(system, ctrl)
+    ext = at(np.concatenate([lo, hi]))
     k = lo.size
+    deep = _deep_probes(system, ctrl, at, lo, ext.loop[:k]) if lo.size else None
+    exact_from = 0.0
+    if deep is not None:  # an integrating loop still below 0 dB at the lowest probe: further down
+        f_deep, d, exact_from = deep
+        lo = np.concatenate([f_deep, lo])
+        ext = _Curves(*(np.concatenate([getattr(d, x), getattr(ext, x)]) for x in ("T", "S", "loop")))
+        k = lo.size
 
     def cat(a, b):
         return np.concatenate([b[:k], a, b[k:]])
 
     return FigureCurves(np.concatenate([lo, f, hi]), cat(cl.T, ext.T), cat(cl.S, ext.S), cat(cl.loop, ext.loop),
-                        slice(k, k + f.size))
+                        slice(k, k + f.size), exact_from)
+
+
+#: an integrating loop is probed further down, by decades, until |L| reaches this (its crossover and f3dB found)
+DEEP_LOOP_GAIN = 10.0
+#: ... but not below w Ts = this (a sampled controller's z = e^{jwTs} is then 1 to rounding), nor 30 decades
+DEEP_MIN_WT = 1e-9
+
+
+def loop_integrators(system, ctrl: DiscreteController) -> int:
+    """Poles at ``s = 0`` (``z = 1``) of the plant and the controller together: where ``|L|`` grows without bound."""
+    P = system.plant
+    m = 0
+    if P.n:
+        lam = np.linalg.eigvals(P.A)
+        m += int(np.sum(np.abs(lam - 1.0) < 1e-9)) if P.Ts is not None else int(np.sum(np.abs(lam) < 1e-9))
+    return m + controller_poles(ctrl.A, ctrl.Ts)[1]
+
+
+def _deep_probes(system, ctrl, at, lo: np.ndarray, L_lo: np.ndarray):
+    """Probes below the low probes for an integrating loop whose ``|L|`` is still below :data:`DEEP_LOOP_GAIN`.
+
+    Evaluated exactly down to ``w Ts = DEEP_MIN_WT``; below that the loop's Laurent expansion
+    ``L = sum_k a_k (j w)^(k - m)`` (``m`` integrators), fitted to the lowest exact points, carries it on
+    until ``|L|`` reaches :data:`DEEP_LOOP_GAIN`, with ``S = 1/(1 + L)`` and ``T = L/(1 + L)`` (the
+    integrators set both there). ``None`` for a loop without integrators, or one already above it.
+
+    Returns
+    -------
+    tuple or None
+        ``(f, curves, f_exact)``: the frequencies, the curves, and the lowest exactly evaluated one (Hz).
+    """
+    m = loop_integrators(system, ctrl)
+    if abs(L_lo[0]) >= DEEP_LOOP_GAIN or m == 0:
+        return None
+    f_min = lo[0] * 1e-30 if system.sampled.continuous else max(lo[0] * 1e-30, DEEP_MIN_WT / (2 * np.pi * system.Ts))
+    out_f, out = [], []
+    top = lo[0]
+    while top > f_min * (1 + 1e-9) and (not out or abs(out[0].loop[0]) < DEEP_LOOP_GAIN):
+        f = np.logspace(np.log10(max(top / 10.0, f_min)), np.log10(top), PROBES_PER_DECADE + 1)[:-1]
+        c = at(f)
+        out_f.insert(0, f)
+        out.insert(0, _Curves(c.T, c.S, c.loop))
+        top = f[0]
+    f_exact = top
+    if not out or abs(out[0].loop[0]) < DEEP_LOOP_GAIN:  # beyond floating point's reach: the expansion
+        f0 = out_f[0] if out_f else lo
+        L0 = out[0].loop if out else L_lo
+        pts = np.unique(np.concatenate([f0[:1], f0[np.searchsorted(f0, f0[0] * 4.0):][:1],
+                                        f0[np.searchsorted(f0, f0[0] * 16.0):][:1]]))[: m + 1]
+        if pts.size == m + 1:
+            jw = 2j * np.pi * pts
+            Lp = L0[np.searchsorted(f0, pts)]
+            a = np.linalg.solve(np.vander(jw, m + 1, increasing=True), Lp * jw ** m)
+            f = np.logspace(np.log10(f0[0]) - 60, np.log10(f0[0]), 60 * PROBES_PER_DECADE + 1)[:-1]
+            jwf = 2j * np.pi * f
+            L = np.polyval(a[::-1], jwf) / jwf ** m
+            keep = np.abs(L) <= DEEP_LOOP_GAIN * 10
+            keep[np.argmax(keep):] = True  # from the first within reach upwards
+            f, L = f[keep], L[keep]
+            out_f.insert(0, f)
+            out.insert(0, _Curves(L / (1 + L), 1 / (1 + L), L))
+    if not out_f:
+        return None
+    return (np.concatenate(out_f), _Curves(*(np.concatenate([getattr(c, x) for c in out]) for x in ("T", "S", "loop"))),
+            f_exact)
+
+
+class _Curves(NamedTuple):
+    """``T``, ``S`` and the loop at some frequencies."""
+
+    T: np.ndarray
+    S: np.ndarray
+    loop: np.ndarray

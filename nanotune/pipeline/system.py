@@ -44,7 +44,7 @@ from nanotune.kinds import build_controller, build_plant, controller_kind, noise
 from nanotune.noise.psd import band_mask
 from nanotune.noise.sources import source_psd
 from nanotune.pipeline.aliasing import above_nyquist_budget
-from nanotune.pipeline.curves import FigureCurves, figure_curves, point_fn
+from nanotune.pipeline.curves import FigureCurves, figure_curves, loop_integrators, point_fn
 from nanotune.plant.statespace import StateSpace, ss_zpk
 
 S_FREQ_HZ = 1.0  # |S(j 2 pi 1 Hz)| of Table I
@@ -538,9 +538,15 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     fL = (lambda x: at(x).loop) if at else None
     mg = metrics.margins(fx, fc.loop, fL)
     mg += metrics.asymptotic_crossings(fx, fc.loop)
+    for m in mg:  # a crossover of an integrating loop below floating point's reach: from its expansion
+        if m["frequency_hz"] < fc.extrapolated_below_hz:
+            m["extrapolated"] = True
+    if system.sampled.domain != "continuous":
+        mg = metrics.nyquist_end(mg, system.config.f_nyquist_hz, at(np.array([system.config.f_nyquist_hz])).loop[0]
+                                 if at else fc.loop[-1])
     dm = metrics.disk_margin(fx, fc.loop, fL)
     mm = metrics.modulus_margin(fx, fc.loop, fL)
-    notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg)
+    notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg, loop_integrators(system, ctrl) > 0)
     bud, bud_c = _budgets(system, cl, notes)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
     above, tail = above_nyquist_budget(system, ctrl) if hybrid else (None, None)
@@ -627,7 +633,8 @@ def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> An
                  and abs(loop_at(np.array([m["frequency_hz"]]))[0]) < 2.0 * np.interp(m["frequency_hz"], mp.f_hz,
                                                                                         loop_std)]
         mg = [m for m in mg if m not in noisy]
-    notes = metrics.figure_notes(f, lf["t_db"], lf["s_db"], cl.loop, lf["f3db_hz"], lf["bandwidth_s_hz"], mg)
+    notes = metrics.figure_notes(f, lf["t_db"], lf["s_db"], cl.loop, lf["f3db_hz"], lf["bandwidth_s_hz"], mg,
+                                 stab["integrators"] > 0)
     if noisy:
         notes["margins"] = (f"{len(noisy)} phase crossing(s) where |L| is within two standard deviations of the "
                             f"measurement's noise (from {noisy[0]['frequency_hz']:.4g} Hz) left out")

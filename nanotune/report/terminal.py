@@ -77,7 +77,7 @@ def margins_table(analyses) -> Table:
         for m in a.margins:
             val = f"{m['margin_deg']:.1f} deg" if m["type"] == "phase_margin" else f"{m['margin_db']:.2f} dB"
             t.add_row(escape(a.name), *((escape(m.get("file", "")),) if files else ()), m["type"].replace("_", " "),
-                      f"{m['frequency_hz']:.1f}", val)
+                      f"{m['frequency_hz']:.4g}", val)
     return t
 
 
