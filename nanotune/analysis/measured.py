@@ -215,7 +215,7 @@ class MeasuredPlant:
         return out
 
     def low_asymptote(self) -> tuple[complex, float, float]:
-        """The plant below its first line: ``H ~ c / (j w)^m``, from the lowest decade of the band's lines.
+        """The plant below its first line: ``H ~ c / (j w)^m``, from the lowest quarter decade of the band's lines.
 
         Returns
         -------
@@ -223,13 +223,13 @@ class MeasuredPlant:
             The asymptote's constant (``m`` = :attr:`integrators`).
         error : float
             The largest relative deviation of those lines from it, ``|H/(c/(jw)^m) - 1|`` (a bound on the
-            completion's error).
+            completion's error: the plant's other dynamics fade towards DC).
         f_hz : float
             The first line, where the completion joins the measurement.
         """
         f, H = self.f_hz, self.H
-        sel = np.log10(f) <= np.log10(f[0]) + 1.0
-        sel &= np.arange(f.size) < max(int(sel.sum()), 3)
+        sel = np.log10(f) <= np.log10(f[0]) + 0.25
+        sel |= np.arange(f.size) < 3
         jw = 2j * np.pi * f[sel]
         v = H[sel] * jw ** self.integrators
         c = np.exp(np.mean(np.log(np.abs(v)))) * np.exp(1j * np.angle(np.mean(v / np.abs(v))))
@@ -344,17 +344,20 @@ def estimated_integrators(f_hz: np.ndarray, H: np.ndarray, coherence: np.ndarray
     if idx.size < 3:
         return None, f"fewer than 3 lines with coherence >= {SLOPE_COHERENCE:g} to read the low-frequency slope from"
     lf = np.log10(f_hz[idx])
-    sel = idx[lf <= lf[0] + 1.0]
-    if sel.size < 3:
-        sel = idx[:3]
-    slope = float(np.polyfit(np.log10(f_hz[sel]), 20 * np.log10(np.abs(H[sel])), 1)[0])
-    m = -slope / 20.0
-    k = int(round(m))
-    where = (f"the slope of the lowest coherent decade ({f_hz[sel[0]]:.3g} to {f_hz[sel[-1]]:.3g} Hz) is "
-             f"{slope:.1f} dB/decade")
-    if 0 <= k <= 4 and abs(m - k) < 0.25:
-        return k, where
-    return None, where + ", not a whole number of integrators: declare plant.integrators"
+    first = None
+    for span in (1.0, 0.5, 0.25):  # the decade; narrower where a mode's rise bends it (the asymptote is at DC)
+        sel = idx[lf <= lf[0] + span]
+        if sel.size < 3:
+            sel = idx[:3]
+        slope = float(np.polyfit(np.log10(f_hz[sel]), 20 * np.log10(np.abs(H[sel])), 1)[0])
+        m = -slope / 20.0
+        k = int(round(m))
+        where = (f"the slope of the lowest coherent {'decade' if span == 1.0 else f'{span:g} decade'} "
+                 f"({f_hz[sel[0]]:.3g} to {f_hz[sel[-1]]:.3g} Hz) is {slope:.1f} dB/decade")
+        first = first or where
+        if 0 <= k <= 4 and abs(m - k) < 0.25:
+            return k, where
+    return None, first + ", not a whole number of integrators: declare plant.integrators"
 
 
 def sign_warning(f_hz: np.ndarray, H: np.ndarray, integrators: int, coherence: np.ndarray | None = None) -> str | None:

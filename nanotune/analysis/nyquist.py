@@ -29,6 +29,8 @@ one, whichever side of the unit circle its digits put it on, and the verdict say
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from nanotune.plant.statespace import ss_zpk
@@ -84,8 +86,33 @@ def _loop(ctrl, plant, f: np.ndarray, H: np.ndarray) -> np.ndarray:
     return -G_uy[:, 0] * plant.paths(f, H).Pm[:, 0]
 
 
-def low_completion(plant, ctrl, m: int, near: list) -> tuple[np.ndarray, np.ndarray, float, str | None]:
+@dataclass(frozen=True)
+class LowCompletion:
     """The loop below the first line: the controller exact, the plant on its asymptote.
+
+    Attributes
+    ----------
+    f_hz : numpy.ndarray
+        Frequencies, Hz, increasing, below the first line.
+    loop : numpy.ndarray
+        The completed loop there.
+    error : float
+        The plant asymptote's relative error bound.
+    problem : str or None
+        Why the completion cannot decide (it passes within its error of -1), else ``None``.
+    at : callable
+        ``at(f_hz) -> L``: the completed loop anywhere below the first line (crossings are refined on it).
+    """
+
+    f_hz: np.ndarray
+    loop: np.ndarray
+    error: float
+    problem: str | None
+    at: object
+
+
+def low_completion(plant, ctrl, near: list) -> LowCompletion:
+    """The loop below the first line (:class:`LowCompletion`).
 
     Parameters
     ----------
@@ -93,44 +120,41 @@ def low_completion(plant, ctrl, m: int, near: list) -> tuple[np.ndarray, np.ndar
         The plant (its band and asymptote).
     ctrl : DiscreteController
         The controller.
-    m : int
-        Integrators of plant and controller together.
     near : list of complex
         The controller's poles counted as integrators (``s``, rad/s): the completion stays a decade above them.
 
     Returns
     -------
-    f : numpy.ndarray
-        Frequencies, Hz, increasing, below the first line.
-    L : numpy.ndarray
-        The completed loop there.
-    error : float
-        The plant asymptote's relative error bound.
-    problem : str or None
-        Why the completion cannot decide (it passes within its error of -1), else ``None``.
+    LowCompletion
+        The completion (empty when the band starts at the floor).
     """
     mp = plant.integrators
     c, err, f0 = plant.low_asymptote()
+
+    def H(f):
+        jw = 2j * np.pi * np.asarray(f, dtype=float)
+        if mp:
+            return c / jw ** mp
+        ph0 = float(np.angle(c))  # flat: its phase returns linearly to that of a real DC gain
+        dc = 0.0 if abs(ph0) < np.pi / 2 else np.pi * np.sign(ph0)
+        return np.abs(c) * np.exp(1j * (dc + (ph0 - dc) * np.asarray(f) / f0))
+
+    def at(f):
+        return _loop(ctrl, plant, np.asarray(f, dtype=float), H(f))
+
     floor = max((10 * abs(x) / (2 * np.pi) for x in near), default=0.0)
     f_min = max(f0 * 10.0 ** -LOW_DECADES, floor)
     if f_min >= f0:
-        return np.zeros(0), np.zeros(0, dtype=complex), err, None
+        return LowCompletion(np.zeros(0), np.zeros(0, dtype=complex), err, None, at)
     f = np.logspace(np.log10(f_min), np.log10(f0), COMPLETION_POINTS)[:-1]
-    jw = 2j * np.pi * f
-    if mp:
-        H = c / jw ** mp
-    else:  # flat: its phase returns linearly to that of a real DC gain
-        ph0 = float(np.angle(c))
-        dc = 0.0 if abs(ph0) < np.pi / 2 else np.pi * np.sign(ph0)
-        H = np.abs(c) * np.exp(1j * (dc + (ph0 - dc) * f / f0))
-    L = _loop(ctrl, plant, f, H)
+    L = at(f)
     close = np.abs(1.0 + L) <= err * np.abs(L)
     problem = None
     if np.any(close):
         k = int(np.argmax(close))
         problem = (f"below the first line ({f0:.4g} Hz) the loop, completed with the plant on its asymptote "
                    f"(within {err * 100:.2g} %), passes within that error of -1 near {f[k]:.3g} Hz: measure lower")
-    return f, L, err, problem
+    return LowCompletion(f, L, err, problem, at)
 
 
 def high_bound(plant, ctrl, f_end_hz: float) -> tuple[float, float]:
@@ -237,7 +261,8 @@ def band_grid(plant, ctrl) -> tuple[np.ndarray, list[dict]]:
     return f, narrow
 
 
-def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant, ctrl, f_end_hz: float) -> dict:
+def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant, ctrl, f_end_hz: float,
+                      low: LowCompletion | None = None) -> dict:
     """The closed loop's stability on a measured plant, by the Nyquist criterion (module docstring).
 
     Parameters
@@ -252,6 +277,8 @@ def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant, ctrl, f_end_hz:
         The controller (exact beyond the band; its poles are counted).
     f_end_hz : float
         Where the contour ends: the Nyquist frequency (sampled loops) or ``inf``, Hz.
+    low : LowCompletion, optional
+        The completion below the band (:func:`low_completion`; made here when not given).
 
     Returns
     -------
@@ -268,10 +295,11 @@ def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant, ctrl, f_end_hz:
     reasons = []
     if not plant.integrators_known:
         reasons.append(f"the plant's integrators are unknown ({plant.integrators_from})")
-    f_lo, L_lo, err, problem = low_completion(plant, ctrl, m, near)
-    if problem:
-        reasons.append(problem)
-    path = np.concatenate([L_lo, loop])
+    low = low if low is not None else low_completion(plant, ctrl, near)
+    f_lo, err = low.f_hz, low.error
+    if low.problem:
+        reasons.append(low.problem)
+    path = np.concatenate([low.loop, loop])
     ph = np.unwrap(np.angle(1.0 + path))
     quarter = np.pi / 2
     if m:  # 1 + L ~ c/(j w)^m at the completion's low end: a multiple of pi/2 of m's parity
@@ -312,5 +340,5 @@ def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant, ctrl, f_end_hz:
             "completion_error": err, "reason": "; ".join(reasons)}
 
 
-__all__ = ["MAX_RESIDUE", "band_grid", "controller_poles", "controller_roots", "high_bound", "low_completion",
+__all__ = ["LowCompletion", "MAX_RESIDUE", "band_grid", "controller_poles", "controller_roots", "high_bound", "low_completion",
            "nyquist_stability"]

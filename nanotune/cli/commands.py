@@ -177,6 +177,8 @@ def robust(
                                              "A measured FRF of the stage (CSV); repeatable: the nominal controller "
                                              "on each, side by side, instead of drawn plants.")] = None,
     frd_measured: Annotated[str, flag("robust", "frd_measured")] = default("robust", "frd_measured"),
+    frd_integrators: Annotated[str, flag("robust", "frd_integrators")] = default("robust", "frd_integrators"),
+    frd_sign: Annotated[int, flag("robust", "frd_sign")] = default("robust", "frd_sign"),
     set_: SetOpt = None,
     out: _out("results/<config stem>_robust/") = None,
 ) -> None:
@@ -185,7 +187,9 @@ def robust(
 
     opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
                         seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler_address(scheduler),
-                        frd=frd or None, frd_measured=frd_measured)
+                        frd=frd or None, frd_measured=frd_measured,
+                        frd_integrators=frd_integrators if frd_integrators == "auto" else _int_option(
+                            frd_integrators, "--frd-integrators"), frd_sign=frd_sign)
     outcome, dest = _run("robust", config, set_, out, opts)
     r = outcome.result
     if opts.frd:

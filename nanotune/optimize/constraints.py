@@ -145,7 +145,7 @@ class ConstraintSet:
         """
         out = []
         for m in self.measured:
-            f, cl, stab, _ = measured_loop(m, ctrl)
+            f, cl, stab, _, _ = measured_loop(m, ctrl)
             out.append((f, cl.loop, stab["verdict"] == "stable"))
         return out
 

@@ -33,7 +33,7 @@ from nanotune.analysis.measured import (
     trusted_band,
     trusted_lines,
 )
-from nanotune.analysis.nyquist import band_grid, nyquist_stability
+from nanotune.analysis.nyquist import band_grid, controller_poles, low_completion, nyquist_stability
 from nanotune.analysis.rc_loop import repetitive_figures
 from nanotune.config.schema import Config
 from nanotune.config.units import Units, units_of
@@ -594,15 +594,18 @@ def measured_loop(system: System, ctrl: DiscreteController):
         :func:`~nanotune.analysis.nyquist.nyquist_stability`, with ``file``.
     narrow : list of dict
         Controller features narrower than three lines.
+    low : LowCompletion
+        The loop below the band (:func:`~nanotune.analysis.nyquist.low_completion`).
     """
     mp = system.sampled
     f, narrow = band_grid(mp, ctrl)
     G_uy, G_ur = ctrl.freqresp(f)
     cl = close_loop(mp.response(f), G_uy, G_ur)
     sampled = mp.domain != "continuous"
-    stab = nyquist_stability(f, cl.loop, mp, ctrl, system.config.f_nyquist_hz if sampled else float("inf"))
+    low = low_completion(mp, ctrl, controller_poles(ctrl.A, ctrl.Ts, float(f[0]))[2])
+    stab = nyquist_stability(f, cl.loop, mp, ctrl, system.config.f_nyquist_hz if sampled else float("inf"), low)
     stab["file"] = mp.file
-    return f, cl, stab, narrow
+    return f, cl, stab, narrow, low
 
 
 def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> Analysis:
@@ -617,7 +620,7 @@ def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> An
         raise ModelError("a repetitive plug-in's stability needs a plant model (its delay line's roots), not a "
                          "measured FRF: fit a model with `nanotune fit --model modal`")
     mp = system.sampled
-    f, cl, stab, narrow = measured_loop(system, ctrl)
+    f, cl, stab, narrow, low = measured_loop(system, ctrl)
 
     def loop_at(ff):
         G, _ = ctrl.freqresp(ff)
@@ -625,6 +628,9 @@ def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> An
 
     lf = metrics.loop_figures(f, cl.T, cl.S)
     mg = metrics.margins(f, cl.loop, loop_at)
+    if low.f_hz.size:  # below the band, on the completion: the crossings a loop rising towards DC has there
+        below = [m for m in metrics.margins(low.f_hz, low.loop, low.at) if m["frequency_hz"] < f[0]]
+        mg = [{**m, "extrapolated": True} for m in below] + mg
     noisy = []
     if mp.std is not None:  # a phase crossing where |L| is within the measurement's noise is none
         G_lines, _ = ctrl.freqresp(mp.f_hz)
@@ -654,9 +660,21 @@ def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> An
     stable = stab["verdict"] == "stable"
     if not stable:
         notes["stable"] = stab["reason"]
+    fx, Lx = (np.concatenate([low.f_hz, f]), np.concatenate([low.loop, cl.loop])) if low.f_hz.size else (f, cl.loop)
+
+    def loop_any(ff):  # the completion below the band, the band (lines and between them) in it
+        ff = np.atleast_1d(np.asarray(ff, dtype=float))
+        out = np.empty(ff.shape, dtype=complex)
+        below = ff < f[0]
+        if np.any(below):
+            out[below] = low.at(ff[below])
+        if np.any(~below):
+            out[~below] = loop_at(np.minimum(ff[~below], f[-1]))
+        return out
+
     return Analysis(name, ctrl, stable, float("nan"), lf["f3db_hz"], lf["bandwidth_s_hz"], lf["t_peak_db"],
-                    lf["s_peak_db"], s1, mg, cl, bud, bud_c, metrics.disk_margin(f, cl.loop),
-                    metrics.modulus_margin(f, cl.loop), system.config.analysis.bandwidth, system.sampled.domain,
+                    lf["s_peak_db"], s1, mg, cl, bud, bud_c, metrics.disk_margin(fx, Lx, loop_any),
+                    metrics.modulus_margin(fx, Lx, loop_any), system.config.analysis.bandwidth, system.sampled.domain,
                     None, None, None, notes, stab, units=units_of(system.config))
 
 

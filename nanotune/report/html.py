@@ -146,10 +146,16 @@ def verdict(name: str, c: dict, targets: list | None = None, units: Units | None
     u = units or Units()
     f = _figures_of(c)
     parts = []
-    if f.get("stable") is False:
+    st = c.get("stability") if isinstance(c.get("stability"), dict) else {}
+    unknown = st.get("verdict") == "unknown"
+    if f.get("stable") is False and not unknown:
         return (f"<li><b>{html.escape(name)}</b>: <span class='bad'>UNSTABLE</span> — "
                 f"{html.escape(str(c.get('reason', 'closed loop unstable')))}</li>")
-    parts.append("<span class='ok'>stable</span>" if f.get("stable") else "<span class='warn'>stability unknown</span>")
+    if unknown:  # the measured band's figures stand; why the verdict cannot be given goes beside them
+        parts.append(f"<span class='warn'>stability unknown</span> — {html.escape(str(st.get('reason', '')))}")
+    else:
+        parts.append("<span class='ok'>stable</span>" if f.get("stable") else
+                     "<span class='warn'>stability unknown</span>")
     if targets:
         unmet = [t for t in targets if t.get("met") is False]
         if unmet:

@@ -84,6 +84,9 @@ FLAGS: dict[str, dict[str, Flag]] = {
                           "drawn plants)"),
         "frd_measured": Flag("sampled", "what the --frd files contain: sampled (hold, delays and filters inside) or "
                                         "continuous (an analyser's FRF of the analogue plant)"),
+        "frd_integrators": Flag("auto", "the --frd files' integrators (poles at s = 0): a whole number, or auto (from "
+                                        "the slope of their lowest coherent decade)"),
+        "frd_sign": Flag(1, "-1 turns --frd files recorded with the opposite sign"),
     },
     "export": {
         "controller": Flag(None, "controller names (default: all)"),

@@ -121,6 +121,8 @@ class RobustOptions(Options):
     min_stable: Annotated[float, Field(ge=0, le=1)] = _flag("robust", "min_stable")
     frd: Names = _flag("robust", "frd")
     frd_measured: Literal["sampled", "continuous"] = _flag("robust", "frd_measured")
+    frd_integrators: Union[Annotated[int, Field(ge=0, le=4)], Literal["auto"]] = _flag("robust", "frd_integrators")
+    frd_sign: Literal[1, -1] = _flag("robust", "frd_sign")
 
 
 class ExportOptions(Options):

@@ -90,7 +90,8 @@ def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
     cfg = loaded.config
     name = select_one(cfg, options.controller, loaded.file)
     data = read_measurements(list(options.frd), Path.cwd(), "--frd")
-    spec = MeasurementSpec(files=tuple(d["file"] for d in data), measured=options.frd_measured, data=data)
+    spec = MeasurementSpec(files=tuple(d["file"] for d in data), measured=options.frd_measured, data=data,
+                           integrators=options.frd_integrators, sign=options.frd_sign)
     try:
         system = build_system(cfg)
         ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts, system.sampled.continuous)
