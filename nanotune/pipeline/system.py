@@ -628,8 +628,11 @@ def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> An
 
     lf = metrics.loop_figures(f, cl.T, cl.S)
     mg = metrics.margins(f, cl.loop, loop_at)
-    if low.f_hz.size:  # below the band, on the completion: the crossings a loop rising towards DC has there
-        below = [m for m in metrics.margins(low.f_hz, low.loop, low.at) if m["frequency_hz"] < f[0]]
+    if low.f_hz.size:  # below the band, on the completion: the gain crossover a loop rising towards DC has there
+        # (its phase crossings are not: the asymptote's phase is known to its error only, and a loop running
+        # along -180 deg there, a rigid body's, would cross it back and forth in that error)
+        below = [m for m in metrics.margins(low.f_hz, low.loop, low.at)
+                 if m["frequency_hz"] < f[0] and m["type"] == "phase_margin"]
         mg = [{**m, "extrapolated": True} for m in below] + mg
     noisy = []
     if mp.std is not None:  # a phase crossing where |L| is within the measurement's noise is none
