@@ -27,9 +27,15 @@ DELAY_SAMPLES = 3
 
 
 def plant_tf(f_mode: float = 60.0, zeta: float = 0.005, mass: float = 1.0) -> tuple[list, list]:
-    """``(num, den)`` in s of the rigid body with its non-collocated mode (m/N)."""
+    """``(num, den)`` in s of the rigid body with its non-collocated mode (m/N).
+
+    Two masses coupled by a spring and a damper, driven on one and measured on the other: with the
+    coupling's damping proportional to its stiffness this is exactly the modal form
+    ``1/(M s^2) - (1/(M w^2)) w^2/(s^2 + 2 zeta w s + w^2) = (2 zeta w s + w^2) / (M s^2 (s^2 + 2 zeta w s + w^2))``
+    (a rigid body and a mode of the opposite sign: no antiresonance).
+    """
     w = 2 * np.pi * f_mode
-    return [w**2 / mass], list(np.polymul([1.0, 0.0, 0.0], [1.0, 2 * zeta * w, w**2]))
+    return [2 * zeta * w / mass, w**2 / mass], list(np.polymul([1.0, 0.0, 0.0], [1.0, 2 * zeta * w, w**2]))
 
 
 def record(seconds: float = 60.0, seed: int = 0, f_mode: float = 60.0, zeta: float = 0.005, noise: float = 6e-7,
@@ -59,12 +65,54 @@ def measurement(path: Path, nperseg: int = 10_000, **kw) -> Path:
     """Write the Welch H1 FRF (with coherence) of :func:`record` as the CSV ``nanotune frf`` writes."""
     u, y = record(**kw)
     e = welch_frf(u, y, FS, nperseg, "hann", "h1")
-    write_frf(Path(path), e.f_hz, e.H, "synthetic motor-load stage", e.coherence, polar=False)
+    write_frf(Path(path), e.f_hz, e.H, f"synthetic motor-load stage ({e.averages} averages)", e.coherence, e.std,
+              polar=False)
     return Path(path)
 
 
 def truth_plant(f_mode: float = 60.0, zeta: float = 0.005, sign: float = 1.0) -> dict:
     """The model the record was made with, as a config's ``plant`` (the delay exact: 3 samples)."""
     num, den = plant_tf(f_mode, zeta)
-    return {"kind": "transfer_function", "num": [sign * num[0]], "den": [float(d) for d in den],
+    return {"kind": "transfer_function", "num": [float(sign * x) for x in num], "den": [float(d) for d in den],
             "delay_s": DELAY_SAMPLES * TS}
+
+
+#: the two-mode piezo stage of the nonlinearity test: (f_hz, zeta, static compliance m/V), sampled at 20 kHz
+PIEZO_MODES = ((420.0, 0.02, 1.0e-6), (1800.0, 0.03, -8.0e-8))
+PIEZO_FS = 20_000.0
+
+
+def piezo_tf(modes=PIEZO_MODES) -> tuple[np.ndarray, np.ndarray]:
+    """``(num, den)`` in s of ``sum g w^2/(s^2 + 2 zeta w s + w^2)``."""
+    num, den = np.zeros(1), np.ones(1)
+    for f, z, g in modes:
+        w = 2 * np.pi * f
+        d = np.array([1.0, 2 * z * w, w**2])
+        num = np.polyadd(np.polymul(num, d), np.polymul([g * w**2], den))
+        den = np.polymul(den, d)
+    return num, den
+
+
+def piezo_record(periods: int = 8, period_s: float = 0.5, quadratic: float = 0.01, noise: float = 0.3e-9,
+                 seed: int = 0, amplitude: float = 2.0):
+    """A periodic multisine (20 Hz to 5 kHz, log lines) through the piezo stage, its position with a quadratic term.
+
+    ``quadratic`` is the rms of the quadratic term ``c x^2`` against the rms of ``x`` (0.01: a 1 %
+    nonlinearity, small for a piezo); ``noise`` the sensor's white noise, m rms.
+
+    Returns
+    -------
+    u, y : numpy.ndarray
+        Drive (V) and measured position (m) at :data:`PIEZO_FS`, whole periods.
+    """
+    from nanotune.measure.excitation import multisine
+
+    ex = multisine(20.0, 5000.0, PIEZO_FS, period_s, periods, amplitude, "schroeder", "log", 60)
+    num, den = piezo_tf()
+    b, a, _ = scipy.signal.cont2discrete((num, den), 1 / PIEZO_FS, method="zoh")
+    u = ex.u
+    x = scipy.signal.lfilter(np.ravel(b), a, np.concatenate([[0.0], u[:-1]]))  # one sample of computation delay
+    sq = x**2 - np.mean(x**2)
+    c = quadratic * np.std(x) / np.std(sq) if quadratic else 0.0
+    rng = np.random.default_rng(seed)
+    return u, x + c * sq + noise * rng.standard_normal(x.size)

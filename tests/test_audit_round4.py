@@ -60,7 +60,7 @@ def test_frf_csv_carries_no_name_and_no_formula(tmp_path):
     text = (tmp_path / "o" / files[0]).read_text()
     assert "HYPERLINK" not in text
     assert "=" not in text
-    assert text.splitlines()[1] == "frequency_hz,real,imag,coherence"
+    assert text.splitlines()[1] == "frequency_hz,real,imag,coherence,std"  # std from coherence and averages
     assert json.loads((tmp_path / "o" / "frf.json").read_text())["outputs"][name]["file"] == files[0]
 
 

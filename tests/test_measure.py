@@ -384,3 +384,40 @@ def test_the_shipped_measured_stage_is_what_its_generator_documents():
         good = np.abs(true) > 10 * frf.std  # where the response stands above the sensor noise
         assert good.mean() > 0.9
         assert np.median(np.abs(frf.H[good] / true[good] - 1)) < 5e-3
+
+
+@pytest.mark.parametrize("window", ["hann", "hamming", "blackman"])
+def test_frf_like_matlab_is_scipys_with_a_symmetric_window_and_no_detrending(tmp_path, window):
+    """--like matlab: tfestimate's and mscohere's defaults (symmetric window, no detrending, 8 segments with half
+    overlap, nfft max(256, 2^nextpow2)) are scipy's csd/welch/coherence with those settings, to 1e-9; the
+    default stays the periodic window with each segment's mean removed."""
+    rng = np.random.default_rng(3)
+    n = 20_000
+    u = rng.standard_normal(n)
+    y = scipy.signal.lfilter([0.2, 0.1], [1.0, -0.7], u) + 0.05 * rng.standard_normal(n) + np.linspace(0, 3, n)  # drift
+    p = tmp_path / "r.csv"
+    p.write_text("u,y\n" + "\n".join(f"{a!r},{b!r}" for a, b in zip(u.tolist(), y.tolist(), strict=True)) + "\n")
+    r = runner.invoke(app, ["frf", str(p), "--input", "u", "--output", "y", "--fs-hz", "1000", "--like", "matlab",
+                            "--window", window, "--out", str(tmp_path / "m")])
+    assert r.exit_code == 0, r.output
+    got = read_frf(tmp_path / "m" / "frf_y.csv")
+    nps = int(n // 4.5)
+    nfft = max(256, 1 << int(np.ceil(np.log2(nps))))
+    win = scipy.signal.get_window(window, nps, fftbins=False)  # MATLAB's hann(N): symmetric
+    kw = {"fs": 1000.0, "window": win, "nperseg": nps, "noverlap": nps // 2, "nfft": nfft, "detrend": False}
+    f, Guu = scipy.signal.welch(u, **kw)
+    _, Gyu = scipy.signal.csd(u, y, **kw)
+    _, coh = scipy.signal.coherence(u, y, **kw)
+    np.testing.assert_allclose(got.f_hz, f[1:], rtol=1e-10)  # the CSV's 11 significant digits
+    np.testing.assert_allclose(got.H, (Gyu / Guu)[1:], rtol=1e-9)
+    np.testing.assert_allclose(got.coherence, coh[1:], rtol=1e-9, atol=1e-12)
+    doc = json.loads((tmp_path / "m" / "frf.json").read_text())
+    assert (doc["window"], doc["detrend"], doc["nperseg"], doc["nfft"]) == (f"{window}-symmetric", "none", nps, nfft)
+    r = runner.invoke(app, ["frf", str(p), "--input", "u", "--output", "y", "--fs-hz", "1000", "--out", str(tmp_path / "d")])
+    assert r.exit_code == 0, r.output
+    d = read_frf(tmp_path / "d" / "frf_y.csv")
+    kw = {"fs": 1000.0, "window": "hann", "nperseg": n // 4, "noverlap": n // 8}  # the default, as it was
+    f, Guu = scipy.signal.welch(u, **kw)
+    _, Gyu = scipy.signal.csd(u, y, **kw)
+    np.testing.assert_allclose(d.H, (Gyu / Guu)[1:], rtol=1e-9)
+    assert not np.allclose(d.H[:3], got.H[:3], rtol=1e-3)  # the drift: MATLAB's estimate keeps it, ours removes the mean

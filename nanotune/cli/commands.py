@@ -96,6 +96,7 @@ def fit(
     starts: Annotated[int, flag("fit", "starts")] = default("fit", "starts"),
     seed: SeedOpt = 0,
     strict: Annotated[bool, flag("fit", "strict")] = default("fit", "strict"),
+    band_hz: Annotated[Optional[tuple[float, float]], flag("fit", "band_hz")] = None,
     set_: SetOpt = None,
     out: _out("results/<config stem>_fit/") = None,
 ) -> None:
@@ -105,7 +106,8 @@ def fit(
     opts = make_options("fit", current=str(current) if current else None,
                         position=tuple(str(q) for q in position) if position else None, model=model,
                         modes=modes if modes == "auto" else _int_option(modes, "--modes"), rigid_body=rigid_body,
-                        lag=lag, poles=poles, zeros=zeros, measured=measured, starts=starts, seed=seed, strict=strict)
+                        lag=lag, poles=poles, zeros=zeros, measured=measured, starts=starts, seed=seed, strict=strict,
+                        band_hz=band_hz)
     outcome, dest = _run("fit", config, set_, out, opts)
     for m, r in outcome.result.items():
         console.print(fit_table(r, m))
@@ -529,15 +531,20 @@ def frf(
     period_s: Annotated[Optional[float], flag("frf", "period_s")] = None,
     skip_periods: Annotated[int, flag("frf", "skip_periods")] = default("frf", "skip_periods"),
     nperseg: Annotated[Optional[int], flag("frf", "nperseg")] = None,
-    window: Annotated[str, flag("frf", "window")] = default("frf", "window"),
+    window: Annotated[Optional[str], flag("frf", "window")] = None,
     estimator: Annotated[str, flag("frf", "estimator")] = default("frf", "estimator"),
+    noverlap: Annotated[Optional[int], flag("frf", "noverlap")] = None,
+    detrend: Annotated[Optional[str], flag("frf", "detrend")] = None,
+    nfft: Annotated[Optional[int], flag("frf", "nfft")] = None,
+    like: Annotated[Optional[str], flag("frf", "like")] = None,
     out: _out("results/<signals stem>_frf/") = None,
 ) -> None:
     """FRFs (and coherence) from recorded time series: periodic averaging, or Welch's H1/H2."""
     from nanotune.runs.measure import frf_into
 
     opts = make_options("frf", input=input, output=tuple(output), fs_hz=fs_hz, time=time, period_s=period_s,
-                        skip_periods=skip_periods, nperseg=nperseg, window=window, estimator=estimator)
+                        skip_periods=skip_periods, nperseg=nperseg, window=window, estimator=estimator,
+                        noverlap=noverlap, detrend=detrend, nfft=nfft, like=like)
     dest = Path(out) if out is not None else Path("results") / f"{signals.stem}_frf"
     outcome = run_into(dest, "frf", (signals,), lambda tmp: frf_into(signals, opts, tmp))
     t = Table(title=f"FRFs per {escape(input)} from {escape(str(signals))}")

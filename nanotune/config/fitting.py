@@ -58,6 +58,17 @@ class FitSpec(Spec):
     emphasis: Literal["log", "none"] = Field(
         "log", description="log: weight points by sqrt(delta log f) so that dense linear grids do not dominate")
     delay: DelaySpec | None = Field(None, description="an optional fitted delay")
+    band_hz: tuple[PositiveFloat, PositiveFloat] | None = Field(
+        None, description="[f_lo, f_hi] of every measurement fitted, Hz (default: each one's trusted band, from its "
+                          "coherence and std; a measurement's f_min_hz/f_max_hz narrow it)")
+    trust_coherence: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.5, description="lines with a lower coherence are noise: outside the trusted band the fit uses")
+
+    @model_validator(mode="after")
+    def _band(self) -> FitSpec:
+        if self.band_hz is not None and not self.band_hz[0] < self.band_hz[1]:
+            raise PathError("band_hz", "expected [f_lo, f_hi] with f_lo < f_hi")
+        return self
 
 
 class RobustSpec(Spec):

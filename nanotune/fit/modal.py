@@ -41,6 +41,7 @@ from nanotune.analysis.loop import SampledPlant
 from nanotune.analysis.measured import estimated_integrators
 from nanotune.errors import FitError
 from nanotune.fit.problem import Measurement, ResponseFit, point_weights
+from nanotune.fit.selection import clean, departures, distortion, parameter_flags
 from nanotune.fit.solve import FitResult, fit
 from nanotune.params import Parameter, ParameterSet
 from nanotune.plant.modal import ModalModel, Mode, sampled_modal_response
@@ -241,8 +242,10 @@ class ModalFit(ResponseFit):
                  Ts: float | None, delay_max_s: float, weighting: str = "auto", emphasis: str = "log",
                  fit_delay: bool = True, lag_bounds_hz: tuple | None = None) -> None:
         params = []
+        top = 0.5 / Ts * (1 - 1e-3) if Ts is not None else np.inf  # a sampled measurement shows no mode above Nyquist
         for i, m in enumerate(start.modes, 1):
-            params += [Parameter(f"mode{i}.f_hz", m.f_hz, True, m.f_hz / FREQ_FACTOR, m.f_hz * FREQ_FACTOR),
+            f0 = min(m.f_hz, top * (1 - 1e-6))
+            params += [Parameter(f"mode{i}.f_hz", f0, True, f0 / FREQ_FACTOR, min(f0 * FREQ_FACTOR, top)),
                        Parameter(f"mode{i}.zeta", float(np.clip(m.zeta, *ZETA_RANGE)), True, *ZETA_RANGE)]
         self.signs = []
         for k, (gk, rk) in enumerate(zip(gains, rigid_gains, strict=True)):
@@ -317,7 +320,13 @@ class ModalFitResult:
         Bands where the model leaves the measurement's uncertainty (``std`` column), per file.
     candidates : list of dict
         ``--modes auto``: every order tried (``modes``, ``bic``, ``residual_rms_db``,
-        ``residual_rms_deg``, ``chosen``).
+        ``residual_rms_deg``, ``flagged``, ``chosen``).
+    flags : dict
+        Per fitted parameter its flags (:func:`nanotune.fit.selection.parameter_flags`).
+    distortion : dict or None
+        What the residual holds beyond the noise (:func:`nanotune.fit.selection.distortion`).
+    warnings : list of str
+        About the choice: no model without a flagged mode, the BIC still falling at the cap.
     """
 
     fit: FitResult
@@ -326,6 +335,9 @@ class ModalFitResult:
     bic: float
     departures: list
     candidates: list
+    flags: dict
+    distortion: dict | None
+    warnings: list
 
 
 def _start(meas: list[Measurement], n_modes: int, rigid: bool, Ts: float | None, w: np.ndarray
@@ -371,46 +383,6 @@ def _bic(p: ModalFit, r: FitResult) -> float:
     return float(m * np.log(max(np.sum(res ** 2), 1e-300) / m) + k * np.log(m))
 
 
-def departures(p: ModalFit, x: np.ndarray, sigmas: float = 3.0) -> list[dict]:
-    """Where the model leaves a measurement's uncertainty: runs of lines with ``|H_model - H| > sigmas std``.
-
-    Parameters
-    ----------
-    p : ModalFit
-        The problem.
-    x : numpy.ndarray
-        Its solution.
-    sigmas : float
-        How many standard deviations.
-
-    Returns
-    -------
-    list of dict
-        ``{"file", "band_hz", "points", "worst_sigma"}`` per run of at least three such lines.
-    """
-    out = []
-    Hm = p.model_response(x)
-    for k, m in enumerate(p.meas):
-        if m.frf.std is None:
-            continue
-        sel = p.which == k
-        z = np.abs(Hm[sel] - m.frf.H) / np.maximum(m.frf.std, 1e-300)
-        bad = z > sigmas
-        i = 0
-        while i < bad.size:
-            if not bad[i]:
-                i += 1
-                continue
-            j = i
-            while j + 1 < bad.size and bad[j + 1]:
-                j += 1
-            if j - i + 1 >= 3:
-                out.append({"file": m.frf.file, "band_hz": [float(m.frf.f_hz[i]), float(m.frf.f_hz[j])],
-                            "points": int(j - i + 1), "worst_sigma": float(z[i:j + 1].max())})
-            i = j + 1
-    return out
-
-
 def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = None, Ts: float | None = None,
               weighting: str = "auto", emphasis: str = "log", starts: int = 1, seed: int = 0,
               max_modes: int = MAX_AUTO_MODES, lag: bool | None = None, progress=None,
@@ -436,8 +408,8 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
     max_modes : int
         The most modes ``auto`` tries.
     lag : bool, optional
-        Fit an actuator lag (a first-order pole, ``lag_hz``); ``None``: with and without, the
-        lower BIC kept.
+        Fit an actuator lag (a first-order pole, ``lag_hz``); ``None``: with ``auto``, the orders
+        without and then the chosen one with a lag; at a fixed order both; the lower BIC kept.
     progress : callable, optional
         ``progress(done, total)`` per model tried.
     evaluations : callable, optional
@@ -452,55 +424,100 @@ def fit_modal(meas: list[Measurement], n_modes: int | str, rigid: bool | None = 
         frf0 = meas[0].frf
         rigid = estimated_integrators(frf0.f_hz, frf0.H, frf0.coherence, frf0.std)[0] == 2
     orders = list(range(1, max_modes + 1)) if n_modes == "auto" else [int(n_modes)]
-    lags = [False, True] if lag is None else [bool(lag)]
-    tries = [(n, g) for n in orders for g in lags]
-    f_all = np.concatenate([m.frf.f_hz for m in meas])
-    fmin, fmax = float(f_all.min()), float(f_all.max())
-    delay_max = 2.0 / fmax
-    lag_bounds = (fmin, LAG_FACTOR * fmax)
-    cands, results = [], []
-    w_probe = np.concatenate([point_weights(m.frf, m.weight, weighting, emphasis) for m in meas])
-    starts_by_order = {}
-    interrupted = False
-    for j, (n, with_lag) in enumerate(tries):
-        if results and n - min(results, key=lambda t: t[0])[1][0] > AUTO_PATIENCE:
-            break  # AUTO_PATIENCE orders past the best without a lower BIC: more modes fit noise
-        try:
-            if n not in starts_by_order:
-                starts_by_order[n] = _start(meas, n, rigid, Ts, w_probe)
-            start, gains, rgains = starts_by_order[n]
-            if with_lag:
-                start = replace(start, lag_hz=LAG_START * fmax)
-            p = ModalFit(start, gains, rgains, meas, Ts, delay_max, weighting, emphasis,
-                         lag_bounds_hz=lag_bounds if with_lag else None)
-            r = fit(p, starts, seed, evaluations=evaluations)
-        except FitError as exc:
-            if len(tries) == 1:
-                raise
-            cands.append({"modes": n, "lag": with_lag, "bic": None, "error": str(exc)})
-            continue
-        except KeyboardInterrupt:  # Ctrl-C between models: the best so far, marked interrupted
-            if not results:
-                raise
-            interrupted = True
-            break
-        finally:
+    search = _Search(meas, rigid, Ts, weighting, emphasis, starts, seed, evaluations)
+    # the orders first, without a lag (an actuator lag is one real pole: it changes the order's choice
+    # little); then the lag on the chosen order -- half the fits of trying both on every order
+    total = len(orders) + (1 if lag is None else 0)
+    first = [False] if lag is None else [bool(lag)]
+    if lag is None and len(orders) == 1:
+        first, total = [False, True], 2
+    done = 0
+    try:
+        for n in orders:
+            best = search.best()
+            if best is not None and n - best[1][0] > AUTO_PATIENCE:
+                break  # AUTO_PATIENCE orders past the best without a lower BIC: more modes fit noise
+            for with_lag in first:
+                search.candidate(n, with_lag, single=len(orders) * len(first) == 1)
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+        best = search.best()
+        if lag is None and len(orders) > 1 and best is not None:
+            search.candidate(best[1][0], True, single=False)
             if progress is not None:
-                progress(j + 1, len(tries))
+                progress(total, total)
+    except KeyboardInterrupt:  # Ctrl-C between models: the best so far, marked interrupted
+        if not search.results:
+            raise
+        search.interrupted = True
+    return search.result(n_modes, orders)
+
+
+class _Search:
+    """The candidates of :func:`fit_modal`: each order (and lag) fitted, flagged, and the choice among them."""
+
+    def __init__(self, meas, rigid, Ts, weighting, emphasis, starts, seed, evaluations) -> None:
+        self.meas, self.rigid, self.Ts = meas, rigid, Ts
+        self.weighting, self.emphasis, self.starts, self.seed, self.evaluations = (weighting, emphasis, starts, seed,
+                                                                                   evaluations)
+        f_all = np.concatenate([m.frf.f_hz for m in meas])
+        self.fmin, self.fmax = float(f_all.min()), float(f_all.max())
+        self.w_probe = np.concatenate([point_weights(m.frf, m.weight, weighting, emphasis) for m in meas])
+        self.starts_by_order: dict = {}
+        self.cands: list = []
+        self.results: list = []
+        self.interrupted = False
+
+    def candidate(self, n: int, with_lag: bool, single: bool) -> None:
+        """Fit ``n`` modes (with a lag) and record it (an order that cannot be fitted is a candidate with its error)."""
+        try:
+            if n not in self.starts_by_order:
+                self.starts_by_order[n] = _start(self.meas, n, self.rigid, self.Ts, self.w_probe)
+            start, gains, rgains = self.starts_by_order[n]
+            if with_lag:
+                start = replace(start, lag_hz=LAG_START * self.fmax)
+            p = ModalFit(start, gains, rgains, self.meas, self.Ts, 2.0 / self.fmax, self.weighting, self.emphasis,
+                         lag_bounds_hz=(self.fmin, LAG_FACTOR * self.fmax) if with_lag else None)
+            r = fit(p, self.starts, self.seed, evaluations=self.evaluations)
+        except FitError as exc:
+            if single:
+                raise
+            self.cands.append({"modes": n, "lag": with_lag, "bic": None, "error": str(exc)})
+            return
         bic = _bic(p, r)
-        cands.append({"modes": n, "lag": with_lag, "bic": bic, "residual_rms_db": r.residual_rms_db,
-                      "residual_rms_deg": r.residual_rms_deg})
-        results.append((bic, (n, with_lag), r, p))
-        if r.interrupted:  # Ctrl-C: the best model so far, marked
-            break
-    if not results:
-        raise FitError("no model could be fitted: " + "; ".join(c.get("error", "") for c in cands))
-    bic, key, r, p = min(results, key=lambda t: t[0])
-    r.interrupted = interrupted or any(t[2].interrupted for t in results)
-    _sign_gains(r, p)
-    for c in cands:
-        c["chosen"] = (c["modes"], c["lag"]) == key
-    return ModalFitResult(r, p.models(r.x), p, bic, departures(p, r.x), cands if len(tries) > 1 else [])
+        flags = parameter_flags(p, r, self.Ts)
+        self.cands.append({"modes": n, "lag": with_lag, "bic": bic, "residual_rms_db": r.residual_rms_db,
+                           "residual_rms_deg": r.residual_rms_deg,
+                           "flagged": sorted(f"{k}: {', '.join(v)}" for k, v in flags.items()
+                                             if v and not k.startswith(("delay", "rigid")))})
+        self.results.append((bic, (n, with_lag), r, p, flags))
+        if r.interrupted:  # Ctrl-C inside the fit: the best model so far, marked
+            raise KeyboardInterrupt
+
+    def best(self):
+        """The lowest BIC among the models without a flagged mode (else among all); ``None`` before any."""
+        good = [t for t in self.results if clean(t[4])]
+        return min(good or self.results, key=lambda t: t[0]) if self.results else None
+
+    def result(self, n_modes, orders: list) -> ModalFitResult:
+        """The chosen model, with its flags, distortion and the warnings about the choice."""
+        if not self.results:
+            raise FitError("no model could be fitted: " + "; ".join(c.get("error", "") for c in self.cands))
+        warns = []
+        if not any(clean(t[4]) for t in self.results):
+            warns.append("every model tried has a mode the data do not hold (flagged): the lowest BIC is kept; fewer "
+                         "modes, a narrower band or a better measurement")
+        bic, key, r, p, flags = self.best()
+        if n_modes == "auto" and key[0] == orders[-1] == max(t[1][0] for t in self.results):
+            warns.append(f"the BIC still falls at the cap of {orders[-1]} modes: the stage may have more (--modes N)")
+        r.interrupted = self.interrupted or any(t[2].interrupted for t in self.results)
+        r.flags = flags
+        _sign_gains(r, p)
+        for c in self.cands:
+            c["chosen"] = (c["modes"], c["lag"]) == key
+        return ModalFitResult(r, p.models(r.x), p, bic, departures(p, r.x),
+                              self.cands if len(self.cands) > 1 else [], flags, distortion(p, r), warns)
 
 
 def _sign_gains(r: FitResult, p: ModalFit) -> None:
@@ -684,5 +701,5 @@ def _matching_gain(s: np.ndarray, H: np.ndarray, zeros: np.ndarray, poles: np.nd
     return float(np.sign(np.median(ratio.real)) or 1.0) * float(np.exp(np.median(np.log(np.abs(ratio)))))
 
 
-__all__ = ["MAX_AUTO_MODES", "ModalFit", "ModalFitResult", "RationalFit", "departures", "fit_modal", "fit_rational",
+__all__ = ["MAX_AUTO_MODES", "ModalFit", "ModalFitResult", "RationalFit", "fit_modal", "fit_rational",
            "modes_of", "sampled_response", "start_poles", "vector_fit", "zoh"]

@@ -77,6 +77,9 @@ class FitResult:
         Cost per start.
     interrupted : bool
         Ctrl-C stopped the multi-start; the best start so far is kept.
+    flags : dict
+        Per parameter what is wrong with it (a modal fit's :func:`nanotune.fit.selection.parameter_flags`;
+        empty: only ``at_bound`` and ``stderr`` say).
     """
 
     model: str
@@ -95,6 +98,7 @@ class FitResult:
     identifiability: dict = field(default_factory=dict)
     starts: list = field(default_factory=list)
     interrupted: bool = False
+    flags: dict = field(default_factory=dict)
 
     @property
     def warnings(self) -> list[str]:

@@ -11,7 +11,10 @@
 - Non-periodic excitation: ``H1 = G_yu / G_uu`` (MATLAB ``tfestimate``'s default; unbiased by
   output noise) or ``H2 = G_yy / G_uy`` (unbiased by input noise) from Welch's averaged spectra, with
   the magnitude-squared coherence ``|G_uy|^2 / (G_uu G_yy)``. scipy's ``csd(x, y)`` is
-  ``E[conj(X) Y]``: ``H1 = csd(u, y) / welch(u)``, ``H2 = welch(y) / csd(y, u)``.
+  ``E[conj(X) Y]``: ``H1 = csd(u, y) / welch(u)``, ``H2 = welch(y) / csd(y, u)``. Each line's standard
+  deviation follows from its coherence and the number of averages (Bendat and Piersol, *Random
+  Data*, ch. 9): ``var(H)/|H|^2 ~ (1 - coh)/(2 n_d coh)``. The window, overlap, detrending and FFT
+  length are :func:`welch_settings`'s (nanotune's defaults, or MATLAB's exactly).
 """
 
 from __future__ import annotations
@@ -126,9 +129,95 @@ def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, n_period: int, skip
     return FrfEstimate(f, H * factor, np.clip(coh, 0.0, 1.0), np.sqrt(np.maximum(var, 0.0)) * factor, "periodic", P)
 
 
-def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = None, window: str = "hann",
-              estimator: str = "h1") -> FrfEstimate:
-    """The H1 (or H2) estimate with Welch averaging and its coherence (see the module docstring).
+@dataclass(frozen=True)
+class WelchSettings:
+    """How Welch's averaging cuts and windows the record (MATLAB's ``tfestimate``/``mscohere`` with ``like="matlab"``).
+
+    Attributes
+    ----------
+    nperseg : int
+        Segment length, samples.
+    noverlap : int
+        Overlap of consecutive segments, samples.
+    window : numpy.ndarray
+        The window's samples.
+    window_name : str
+        Its name (``hann``, ``hamming-symmetric``, ...).
+    detrend : str
+        ``none``, ``constant`` or ``linear``.
+    nfft : int
+        FFT length (zero padding beyond the segment).
+    """
+
+    nperseg: int
+    noverlap: int
+    window: np.ndarray
+    window_name: str
+    detrend: str
+    nfft: int
+
+
+def welch_settings(n: int, nperseg: int | None = None, window: str | None = None, noverlap: int | None = None,
+                   detrend: str | None = None, nfft: int | None = None, like: str | None = None) -> WelchSettings:
+    """The segments, window, detrending and FFT length of a Welch estimate of an ``n``-sample record.
+
+    nanotune's defaults: 4 segments' length with half overlap (7 segments), scipy's periodic Hann window,
+    each segment's mean removed, no zero padding. ``like="matlab"``: ``tfestimate``'s and ``mscohere``'s
+    exactly -- a symmetric window (Hamming unless ``window`` names another), no detrending, 8 segments
+    overlapping by half (``fix(n / 4.5)`` samples), ``nfft = max(256, 2^nextpow2(nperseg))``. A window
+    named ``NAME-symmetric`` is MATLAB's ``NAME(N)``; ``NAME`` alone is scipy's periodic one.
+
+    Parameters
+    ----------
+    n : int
+        Samples of the record.
+    nperseg, noverlap, nfft : int, optional
+        Segment length, overlap and FFT length, samples.
+    window : str, optional
+        The window's name.
+    detrend : {"none", "constant", "linear"}, optional
+        What each segment loses first.
+    like : {"matlab"}, optional
+        Whose defaults.
+
+    Returns
+    -------
+    WelchSettings
+        The settings.
+
+    Raises
+    ------
+    ConfigError
+        A segment, overlap or FFT length that does not fit the record, or an unknown window.
+    """
+    import scipy.signal  # here: its import takes 2 s, and only the Welch estimate needs it
+
+    matlab = like == "matlab"
+    nps = int(nperseg or (int(n // 4.5) if matlab else max(n // 4, 16)))
+    if not 16 <= nps <= n:
+        raise ConfigError(f"expected a segment length from 16 to the record's {n} samples (got {nps})", "--nperseg")
+    nov = int(noverlap if noverlap is not None else nps // 2)
+    if not 0 <= nov < nps:
+        raise ConfigError(f"expected an overlap from 0 to the segment's {nps - 1} samples (got {nov})", "--noverlap")
+    name = window or ("hamming-symmetric" if matlab else "hann")
+    if matlab and not name.endswith("-symmetric"):
+        name += "-symmetric"
+    base, symmetric = (name.removesuffix("-symmetric"), True) if name.endswith("-symmetric") else (name, False)
+    try:
+        win = scipy.signal.get_window(base, nps, fftbins=not symmetric)
+    except (ValueError, TypeError):
+        raise ConfigError(f"unknown window {base!r} (hann, hamming, blackman, ... or NAME-symmetric)", "--window") \
+            from None
+    fft = int(nfft or (max(256, 1 << int(np.ceil(np.log2(nps)))) if matlab else nps))
+    if fft < nps:
+        raise ConfigError(f"expected an FFT length of at least the segment's {nps} samples (got {fft})", "--nfft")
+    return WelchSettings(nps, nov, np.asarray(win, dtype=float), name, detrend or ("none" if matlab else "constant"),
+                         fft)
+
+
+def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = None, window: str | None = None,
+              estimator: str = "h1", settings: WelchSettings | None = None) -> FrfEstimate:
+    """The H1 (or H2) estimate with Welch averaging, its coherence, and its standard deviation from both.
 
     Parameters
     ----------
@@ -138,30 +227,31 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
         Sample rate, Hz.
     nperseg : int, optional
         Segment length (default: a quarter of the record: 7 half-overlapping segments).
-    window : str
-        Window of :func:`scipy.signal.get_window`.
+    window : str, optional
+        The window (:func:`welch_settings`).
     estimator : {"h1", "h2"}
         Which estimate.
+    settings : WelchSettings, optional
+        Every setting (:func:`welch_settings`; ``nperseg`` and ``window`` are then not used).
 
     Returns
     -------
     FrfEstimate
-        On Welch's frequency grid (DC dropped).
+        On Welch's frequency grid (DC dropped). ``std`` is Bendat and Piersol's standard deviation of
+        ``H`` from the coherence and the number of averages ``n_d`` (the segments):
+        ``std/|H| = sqrt((1 - coh) / (2 n_d coh))``.
     """
     u, y, factor = _unit_scale(u, y)
     n = u.size
-    nps = int(nperseg or max(n // 4, 16))
-    if not 16 <= nps <= n:
-        raise ConfigError(f"expected a segment length from 16 to the record's {n} samples (got {nps})", "--nperseg")
-    kw = {"fs": fs_hz, "window": window, "nperseg": nps, "noverlap": nps // 2}
+    ws = settings or welch_settings(n, nperseg, window)
+    detrend = False if ws.detrend == "none" else ws.detrend
+    kw = {"fs": fs_hz, "window": ws.window, "nperseg": ws.nperseg, "noverlap": ws.noverlap, "nfft": ws.nfft,
+          "detrend": detrend}
     import scipy.signal  # here: its import takes 2 s, and only the Welch estimate needs it
 
-    try:
-        f, Guu = scipy.signal.welch(u, **kw)
-        _, Gyy = scipy.signal.welch(y, **kw)
-        _, Gyu = scipy.signal.csd(u, y, **kw)
-    except ValueError as exc:
-        raise ConfigError(f"{exc}", "--window") from None
+    f, Guu = scipy.signal.welch(u, **kw)
+    _, Gyy = scipy.signal.welch(y, **kw)
+    _, Gyu = scipy.signal.csd(u, y, **kw)
     keep = (f > 0) & (Guu > 0)
     f, Guu, Gyy, Gyu = f[keep], Guu[keep], Gyy[keep], Gyu[keep]
     if estimator == "h1":
@@ -170,9 +260,11 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
         H = Gyy / np.conj(Gyu)  # csd(y, u) = conj(csd(u, y))
     else:
         raise ConfigError(f"unknown estimator {estimator!r} (expected h1 or h2)", "--estimator")
-    coh = np.abs(Gyu) ** 2 / (Guu * np.maximum(Gyy, 1e-300))
-    segments = 1 + (n - nps) // (nps - nps // 2)
-    return FrfEstimate(f, H * factor, np.clip(coh, 0.0, 1.0), None, estimator, segments)
+    coh = np.clip(np.abs(Gyu) ** 2 / (Guu * np.maximum(Gyy, 1e-300)), 0.0, 1.0)
+    segments = 1 + (n - ws.nperseg) // (ws.nperseg - ws.noverlap)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.sqrt((1.0 - coh) / (2.0 * segments * np.maximum(coh, 1e-300)))
+    return FrfEstimate(f, H * factor, coh, np.abs(H) * factor * np.minimum(rel, 1e150), estimator, segments)
 
 
-__all__ = ["FrfEstimate", "LINE_LEVEL", "periodic_frf", "welch_frf"]
+__all__ = ["FrfEstimate", "LINE_LEVEL", "WelchSettings", "periodic_frf", "welch_frf", "welch_settings"]

@@ -278,10 +278,13 @@ def zoh_with_delay(A: np.ndarray, B: np.ndarray, Ts: float, delay: float) -> tup
     Phi, Gamma : numpy.ndarray
         Augmented discrete system, states ``[x, u[k-l], ..., u[k-1]]``.
     l : int
-        Number of delay states.
+        Number of delay states (0 for a delay that vanishes to rounding).
     """
     n = A.shape[0]
     ell, m = delay_samples(delay, Ts)
+    if ell == 0:  # a delay that vanishes to rounding (a fit's delay at its bound 0): no delay state
+        Phi, Gam = zoh_matrices(A, B, Ts)
+        return Phi, Gam, 0
     Phi, _ = zoh_matrices(A, B, Ts)
     _, G2 = zoh_matrices(A, B, m * Ts) if m > 0 else (None, np.zeros_like(B))
     Pm, Gm = zoh_matrices(A, B, (1 - m) * Ts)
@@ -343,10 +346,11 @@ def delay_samples(delay_s: float, Ts: float) -> tuple[int, float]:
     Returns
     -------
     tuple
-        ``l`` (the delay states of the sampled model) and the fraction ``m``.
+        ``l`` (the delay states of the sampled model) and the fraction ``m``; ``(0, 0.0)`` for a delay
+        below ``1e-12 Ts`` (none, to rounding).
     """
-    ell = int(np.ceil(delay_s / Ts - 1e-12))
-    return ell, ell - delay_s / Ts
+    ell = max(int(np.ceil(delay_s / Ts - 1e-12)), 0)
+    return ell, (ell - delay_s / Ts) if ell else 0.0
 
 
 def freqresp(sys: StateSpace, f_hz: np.ndarray) -> np.ndarray:

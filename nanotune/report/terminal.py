@@ -101,9 +101,12 @@ def fit_table(r, title: str) -> Table:
         t.add_column(escape(c), justify="left" if c in ("parameter", "flags") else "right")
     for n in r.names:
         v, e = r.values[n], r.stderr[n]
-        flags = "[yellow]at bound[/yellow]" if r.at_bound[n] else ""
-        if e is None:
-            flags = (flags + " " if flags else "") + "[red]not determined[/red]"
+        if r.flags:  # a modal fit's own flags: at bound, stderr > 100 %, cancelled, above Nyquist
+            flags = ", ".join(f"[red]{f}[/red]" if f != "at bound" else f"[yellow]{f}[/yellow]" for f in r.flags.get(n, []))
+        else:
+            flags = "[yellow]at bound[/yellow]" if r.at_bound[n] else ""
+            if e is None:
+                flags = (flags + " " if flags else "") + "[red]not determined[/red]"
         t.add_row(escape(n), f"{v:.6g}", "—" if e is None else f"{e:.3g}", "—" if e is None else f"{e / abs(v) * 100:.3g} %",
                   flags)
     return t
@@ -122,16 +125,19 @@ def modal_candidates_table(candidates: list[dict]) -> Table:
     rich.table.Table
         The table.
     """
-    t = Table(title="modal models tried (the lowest BIC is kept)")
-    for c in ("modes", "lag", "BIC", "residual [dB rms]", "residual [deg rms]", ""):
+    t = Table(title="modal models tried (the lowest BIC without a flagged mode is kept)")
+    for c in ("modes", "lag", "BIC", "residual [dB rms]", "residual [deg rms]", "flagged", ""):
         t.add_column(escape(c), justify="right")
     for c in candidates:
         lag = "yes" if c.get("lag") else "no"
         if c.get("bic") is None:
-            t.add_row(str(c["modes"]), lag, "—", "—", "—", escape(c.get("error", "")[:60]))
+            t.add_row(str(c["modes"]), lag, "—", "—", "—", "", escape(c.get("error", "")[:60]))
             continue
+        flagged = c.get("flagged") or []
         t.add_row(str(c["modes"]), lag, f"{c['bic']:.1f}", f"{c['residual_rms_db']:.3f}",
-                  f"{c['residual_rms_deg']:.2f}", "[bold]chosen[/bold]" if c.get("chosen") else "")
+                  f"{c['residual_rms_deg']:.2f}", escape(flagged[0][:40] + (f" +{len(flagged) - 1}" if len(flagged) > 1
+                                                                             else "")) if flagged else "",
+                  "[bold]chosen[/bold]" if c.get("chosen") else "")
     return t
 
 

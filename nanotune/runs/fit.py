@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 from pathlib import Path
 
+from nanotune.analysis.measured import trusted_band, trusted_lines
 from nanotune.config.schema import FitSpec
 from nanotune.errors import ConfigError, FitError
 from nanotune.fit.modal import fit_modal, fit_rational
@@ -19,8 +21,13 @@ from nanotune.runs.common import Outcome, Progress, write_document, write_proven
 from nanotune.runs.options import FitOptions
 
 
-def measurements(loaded, options: FitOptions) -> list[Measurement]:
+def measurements(loaded, options: FitOptions, notes: list | None = None) -> list[Measurement]:
     """The FRFs to fit: ``--current``/``--position`` files, else ``fit.measurements`` (relative to the config).
+
+    Each is cut to its band: ``--band-hz`` or ``fit.band_hz`` where given, else its trusted band (the
+    lines whose coherence and standard deviation carry information:
+    :func:`~nanotune.analysis.measured.trusted_band`), narrowed by a measurement's ``f_min_hz`` and
+    ``f_max_hz``; a sampled measurement ends at the Nyquist frequency of ``sampling.Ts``.
 
     Parameters
     ----------
@@ -28,32 +35,58 @@ def measurements(loaded, options: FitOptions) -> list[Measurement]:
         The validated config.
     options : FitOptions
         The command's options.
+    notes : list, optional
+        Receives a line per measurement cut to its trusted band.
 
     Returns
     -------
     list of Measurement
-        The data, band-limited as configured.
+        The data, band-limited.
     """
+    cfg = loaded.config
+    fs = cfg.fit or FitSpec()
+    band = options.band_hz or fs.band_hz
+    sampled = _measured_kind(loaded, options) == "sampled"
+    f_top = cfg.f_nyquist_hz * (1 + 1e-6) if sampled else None
     if options.current is not None or options.position:
         files = ([(options.current, "u_pwm->i_vca")] if options.current is not None else []) + \
             [(q, "u_pwm->x") for q in options.position or ()]
-        return [Measurement(read_frf(Path(q)), tr) for q, tr in files]
-    fs = loaded.config.fit or FitSpec()
-    plant = loaded.config.plant
-    if not fs.measurements and getattr(plant, "data", None):  # a measured plant: fit its first (nominal) file
-        return [Measurement(Frf.from_data(plant.data[0]), "u_pwm->x")]
-    base = loaded.path.parent if loaded.path is not None else Path.cwd()
+        raw = [(read_frf(Path(q)), tr, 1.0, None, None) for q, tr in files]
+    else:
+        plant = cfg.plant
+        if not fs.measurements and getattr(plant, "data", None):  # a measured plant: fit its first (nominal) file
+            raw = [(Frf.from_data(plant.data[0]), "u_pwm->x", 1.0, None, None)]
+        else:
+            base = loaded.path.parent if loaded.path is not None else Path.cwd()
+            raw = []
+            for m in fs.measurements:
+                p = Path(m.file)
+                raw.append((read_frf(p if p.is_absolute() else base / p), m.transfer, m.weight, m.f_min_hz,
+                            m.f_max_hz))
     out = []
-    for i, m in enumerate(fs.measurements):
-        p = Path(m.file)
-        frf = read_frf(p if p.is_absolute() else base / p).band(m.f_min_hz, m.f_max_hz)
-        if frf.f_hz.size == 0:
-            raise ConfigError(f"the band [{m.f_min_hz}, {m.f_max_hz}] Hz leaves no points of {m.file}",
-                              loaded.file, f"fit.measurements.{i}")
-        out.append(Measurement(frf, m.transfer, m.weight))
+    for i, (frf, tr, weight, lo, hi) in enumerate(raw):
+        cut = _fit_band(frf, band, fs.trust_coherence, lo, hi, f_top)
+        if cut.f_hz.size == 0:
+            raise ConfigError(f"the band leaves no points of {frf.file}", loaded.file, f"fit.measurements.{i}")
+        if notes is not None and band is None and cut.f_hz.size < frf.f_hz.size:
+            notes.append(f"note: {Path(frf.file).name}: fitted over [{cut.f_hz[0]:.4g}, {cut.f_hz[-1]:.4g}] Hz, "
+                         f"{cut.f_hz.size:,} of its {frf.f_hz.size:,} lines: its trusted band (coherence >= "
+                         f"{fs.trust_coherence:g}{', below Nyquist' if f_top else ''}; fit.band_hz or --band-hz sets it)")
+        out.append(Measurement(cut, tr, weight))
     if not out:
         raise FitError(f"{loaded.file}: no FRF measurements to fit (give --current/--position or fit.measurements)")
     return out
+
+
+def _fit_band(frf: Frf, band, trust: float, lo: float | None, hi: float | None, f_top: float | None) -> Frf:
+    """An FRF cut to the band it is fitted in (see :func:`measurements`)."""
+    if band is not None:
+        frf = frf.band(*band)
+    elif frf.coherence is not None or frf.std is not None:
+        idx = trusted_band(frf.f_hz, trusted_lines(frf.H, frf.coherence, frf.std, trust))
+        if idx is not None:
+            frf = frf.band(float(frf.f_hz[idx[0]]), float(frf.f_hz[idx[1]]))
+    return frf.band(lo, min(hi, f_top) if hi is not None and f_top is not None else hi if hi is not None else f_top)
 
 
 def result_json(r: FitResult, p: FitProblem) -> dict:
@@ -122,10 +155,12 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     """
     cfg = loaded.config
     fs = cfg.fit or FitSpec()
-    meas = measurements(loaded, options)
+    notes: list[str] = []
+    meas = measurements(loaded, options, notes)
     which = options.model or fs.model
     if which in ("modal", "rational"):
-        return _any_stage_into(loaded, options, meas, which, folder, progress)
+        out = _any_stage_into(loaded, options, meas, which, folder, progress)
+        return dataclasses.replace(out, messages=tuple(notes) + out.messages)
     models = ["eddy_current", "constant_inductance"] if which == "both" else [which]
     problems, results = {}, {}
     for mdl in models:
@@ -147,7 +182,7 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     write_yaml(folder / "fitted.yaml", fitted_data(loaded, r, folder))
     write_provenance(folder, loaded, "fit", resolved=False)
     _fit_figures(folder, problems, results, r)
-    msgs = tuple(f"warning: {w}" for w in r.warnings) + tuple(checks)
+    msgs = tuple(notes) + tuple(f"warning: {w}" for w in r.warnings) + tuple(checks)
     status = "interrupted" if interrupted else "failed" if options.strict and r.warnings else "ok"
     return Outcome("fit", doc, status, msgs, results)
 
@@ -207,13 +242,13 @@ def modal_json(mr, measured: str) -> dict:
             "lag_hz": _value(r, "lag_hz") if "lag_hz" in r.values else None,
             "delay_s": _value(r, "delay_s") if "delay_s" in r.values else {"value": p.fixed_delay, "stderr": None},
             "gains_by_measurement": per, "measured": measured, **_solver_json(r, p), "bic": mr.bic,
-            "candidates": mr.candidates, "departures": mr.departures}
+            "candidates": mr.candidates, "departures": mr.departures, "distortion": mr.distortion}
 
 
 def _solver_json(r, p) -> dict:
     """The solver's part of a ``fit.json`` entry (any fit): the varied parameters and the fit's figures."""
-    params = {n: {"value": r.values[n], "stderr": r.stderr[n], "vary": True, "at_bound": r.at_bound[n]}
-              for n in r.names}
+    params = {n: {"value": r.values[n], "stderr": r.stderr[n], "vary": True, "at_bound": r.at_bound[n],
+                  "flags": list(r.flags.get(n, []))} for n in r.names}
     for n in r.names:
         if r.stderr[n] is None:
             params[n]["stderr_reason"] = r.stderr_reason.get(n)
@@ -304,9 +339,24 @@ def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which:
     problems, results = {which: p}, {which: r}
     _fit_figures(folder, problems, results, r)
     msgs = [f"warning: {w}" for w in r.warnings]
+    if which == "modal":
+        msgs += [f"warning: {w}" for w in mr.warnings]
+        flagged = [f"{n} ({', '.join(f)})" for n, f in r.flags.items() if f and not n.startswith(("delay", "rigid"))]
+        if flagged:
+            msgs.append("warning: flagged: " + "; ".join(flagged[:4]) + (f" and {len(flagged) - 4} more" if
+                                                                          len(flagged) > 4 else ""))
+        if mr.distortion is not None:
+            dd = mr.distortion
+            msgs.append(f"warning: the residual is {dd['median_sigmas']:.3g} standard deviations of the measurement's "
+                        f"noise (median over {dd['lines']} lines, {dd['fraction_above_3_sigma'] * 100:.0f} % above 3): "
+                        "a distortion (a nonlinearity, or dynamics of another kind) the model does not hold, not "
+                        "fitted as more modes")
+    deps = doc.get("departures") or []
     msgs += [f"note: the model leaves {Path(d['file']).name}'s uncertainty from {d['band_hz'][0]:.4g} to "
              f"{d['band_hz'][1]:.4g} Hz ({d['points']} lines, up to {d['worst_sigma']:.1f} standard deviations)"
-             for d in doc.get("departures") or []]
+             for d in deps[:3]]
+    if len(deps) > 3:
+        msgs.append(f"note: and {len(deps) - 3} more such band(s) (fit.json departures)")
     others = getattr(cfg.plant, "data", None) or []
     if not options.position and not fs.measurements and len(others) > 1:
         msgs.append(f"note: fitted to the plant's first measurement, {Path(others[0].file).name}; the "

@@ -54,6 +54,8 @@ FLAGS: dict[str, dict[str, Flag]] = {
         "starts": Flag(1, "starts"),
         "seed": Flag(0, "random seed (0 ... 2^32 - 1)"),
         "strict": Flag(False, "an identifiability warning fails the run (exit 1)"),
+        "band_hz": Flag(None, "LO HI: the band every FRF is fitted in, Hz (default: each one's trusted band, from its "
+                              "coherence and std)"),
     },
     "simulate": {
         "controller": Flag(None, "controller names (default: all)"),
@@ -115,9 +117,18 @@ FLAGS: dict[str, dict[str, Flag]] = {
         "time": Flag(None, "the time column or variable (default time_s)"),
         "period_s": Flag(None, "period of a periodic excitation, s: average whole periods (else Welch's H1/H2)"),
         "skip_periods": Flag(1, "leading periods dropped (transient)"),
-        "nperseg": Flag(None, "Welch segment length (default: the record in 4 segments)"),
-        "window": Flag("hann", "Welch window (scipy.signal.get_window)"),
+        "nperseg": Flag(None, "Welch segment length (default: the record in 4 segments; --like matlab: 8 segments)"),
+        "window": Flag(None, "Welch window: hann, hamming, blackman, ... (periodic, as scipy's), NAME-symmetric (as "
+                             "MATLAB's hann(N)), or any scipy.signal.get_window name (default hann; --like matlab: "
+                             "hamming-symmetric)"),
         "estimator": Flag("h1", "h1 (unbiased by output noise) or h2 (by input noise)"),
+        "noverlap": Flag(None, "Welch segment overlap, samples (default: half a segment)"),
+        "detrend": Flag(None, "each segment's trend removed: none, constant (its mean) or linear (default constant; "
+                              "--like matlab: none)"),
+        "nfft": Flag(None, "FFT length, samples, at least the segment (default: the segment; --like matlab: "
+                           "max(256, the next power of 2))"),
+        "like": Flag(None, "matlab: tfestimate's and mscohere's defaults exactly (symmetric Hamming window, no "
+                           "detrending, 8 segments overlapping by half, nfft max(256, 2^nextpow2))"),
     },
 }
 

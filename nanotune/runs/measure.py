@@ -18,7 +18,7 @@ from nanotune.io.csv_tables import read_columns
 from nanotune.io.frf import write_frf
 from nanotune.io.results import FILES_MARKER, owns, write_numbers_csv
 from nanotune.io.signals import read_signals
-from nanotune.measure.estimate import periodic_frf, welch_frf
+from nanotune.measure.estimate import periodic_frf, welch_frf, welch_settings
 from nanotune.measure.excitation import band_noise, chirp, multisine, period_samples
 from nanotune.report.drawing import Figures
 from nanotune.runs.common import Outcome, write_document
@@ -126,13 +126,15 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
         raise ConfigError("give at least one --output", "--output")
     sig, fs = read_signals(Path(signals), [o.input, *o.output], o.fs_hz, o.time)
     u = sig[o.input]
+    ws = None if o.period_s is not None else welch_settings(u.size, o.nperseg, o.window, o.noverlap, o.detrend,
+                                                           o.nfft, o.like)
     est, outputs, msgs, taken = {}, {}, [], {"frf.json", "frf.png"}
     for name in dict.fromkeys(o.output):  # each output once
         y = sig[name]
         if o.period_s is not None:
             e = periodic_frf(u, y, fs, period_samples(o.period_s, fs), o.skip_periods)
         else:
-            e = welch_frf(u, y, fs, o.nperseg, o.window, o.estimator)
+            e = welch_frf(u, y, fs, estimator=o.estimator, settings=ws)
         if e.f_hz.size < 10:
             raise ConfigError(f"only {e.f_hz.size} excited frequencies: an FRF needs at least 10 (a longer period, "
                               "more lines, or a longer record)", str(signals))
@@ -154,7 +156,11 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
                                               "samples": int(u.size), "period_s": o.period_s,
                                               "skip_periods": o.skip_periods if o.period_s else None,
                                               "estimator": "periodic" if o.period_s else o.estimator,
-                                              "nperseg": o.nperseg, "window": o.window, "outputs": outputs})
+                                              "nperseg": ws.nperseg if ws else None,
+                                              "window": ws.window_name if ws else None,
+                                              "noverlap": ws.noverlap if ws else None,
+                                              "detrend": ws.detrend if ws else None, "nfft": ws.nfft if ws else None,
+                                              "like": o.like, "outputs": outputs})
     figs = Figures()
     figs.add("nanotune.report.measureplots:plot_frf", folder / "frf.png", est, o.input)
     figs.draw()

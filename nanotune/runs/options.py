@@ -81,6 +81,13 @@ class FitOptions(Options):
     starts: Annotated[int, Field(ge=1, le=1024)] = _flag("fit", "starts")
     seed: Seed = _flag("fit", "seed")
     strict: bool = _flag("fit", "strict")
+    band_hz: tuple[PositiveFloat, PositiveFloat] | None = _flag("fit", "band_hz")
+
+    @model_validator(mode="after")
+    def _band(self) -> FitOptions:
+        if self.band_hz is not None and not self.band_hz[0] < self.band_hz[1]:
+            raise ValueError("band_hz: expected LO < HI")
+        return self
 
 
 class SimulateOptions(Options):
@@ -160,8 +167,12 @@ class FrfOptions(Options):
     period_s: PositiveFloat | None = _flag("frf", "period_s")
     skip_periods: Annotated[int, Field(ge=0, le=1000)] = _flag("frf", "skip_periods")
     nperseg: Annotated[int, Field(ge=16)] | None = _flag("frf", "nperseg")
-    window: str = _flag("frf", "window")
+    window: str | None = _flag("frf", "window")
     estimator: Literal["h1", "h2"] = _flag("frf", "estimator")
+    noverlap: Annotated[int, Field(ge=0)] | None = _flag("frf", "noverlap")
+    detrend: Literal["none", "constant", "linear"] | None = _flag("frf", "detrend")
+    nfft: Annotated[int, Field(ge=16)] | None = _flag("frf", "nfft")
+    like: Literal["matlab"] | None = _flag("frf", "like")
 
 
 def build_options(model: type[Options], values: dict, where=lambda field: field) -> Options:

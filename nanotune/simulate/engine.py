@@ -91,8 +91,8 @@ def sim_plant(sp: SampledPlant) -> SimPlant:
     aug = sp.augmented()
     n = aug.A.shape[0]
     P = sp.plant
-    if sp.delay_s:  # the control value through the delay: its past values become states after the plant's
-        Phi, Gu, ell = zoh_with_delay(aug.A, aug.B, sp.Ts, sp.delay_s)
+    if sp.delay_s and delay_samples(sp.delay_s, sp.Ts)[0]:  # the control value through the delay: its past
+        Phi, Gu, ell = zoh_with_delay(aug.A, aug.B, sp.Ts, sp.delay_s)  # values become states after the plant's
         delay = delay_samples(sp.delay_s, sp.Ts)
     else:
         (Phi, Gu), ell, delay = zoh_matrices(aug.A, aug.B, sp.Ts), 0, None
