@@ -55,6 +55,30 @@ def main():
     frf = read_frf(ROOT / "configs" / "data" / "measured_stage_unloaded.csv")
     case("measured_stage (997 sampled lines), --modes auto", [Measurement(frf, "u_pwm->x")], "auto",
          MEASURED_TRUTH, Ts=5e-5)
+    motor_load()
+
+
+def motor_load() -> None:
+    """The motor-load Welch FRF of tests/synthetic.py (5,000 lines), as ``nanotune fit`` runs it: its trusted band."""
+    import sys
+    import tempfile
+
+    sys.path.insert(0, str(ROOT))
+    from nanotune.analysis.measured import trusted_band, trusted_lines
+    from tests import synthetic as syn
+
+    with tempfile.TemporaryDirectory() as d:
+        frf = read_frf(syn.measurement(Path(d) / "welch.csv"))
+    t = time.perf_counter()
+    band = trusted_band(frf.f_hz, trusted_lines(frf.H, frf.coherence, frf.std))
+    cut = frf.band(float(frf.f_hz[band[0]]), float(frf.f_hz[band[1]]))
+    r = fit_modal([Measurement(cut, "u_pwm->x")], "auto", Ts=syn.TS)
+    dt = time.perf_counter() - t
+    got = [m.f_hz for m in r.models[0].modes]
+    print(json.dumps(tagged({"case": f"motor-load Welch FRF ({frf.f_hz.size} lines, {cut.f_hz.size} trusted), "
+                                     "--modes auto", "seconds": round(dt, 2), "modes": len(got), "true_modes": 1,
+                             "max_rel_f_error": abs(got[0] / 60.0 - 1) if len(got) == 1 else None,
+                             "candidates": len(r.candidates)})))
 
 
 if __name__ == "__main__":

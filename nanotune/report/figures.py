@@ -198,6 +198,42 @@ def _decimate_lines(fig: Figure, dpi: int) -> None:
             line.set_data(xy[keep, 0], xy[keep, 1])
 
 
+def branch_phase_deg(H: np.ndarray, inside: np.ndarray | None = None, like: np.ndarray | None = None) -> np.ndarray:
+    """The phase of a response in degrees, unwrapped only where it is trusted, on the branch of a reference.
+
+    Parameters
+    ----------
+    H : numpy.ndarray
+        The response.
+    inside : numpy.ndarray, optional
+        Boolean mask of the lines to unwrap through (a measurement's trusted band); the others are put
+        on the branch nearest the band's end value next to them (noise is never unwrapped through).
+    like : numpy.ndarray, optional
+        A phase (deg) at the same frequencies to put this one on the branch of: the whole curve is moved
+        by the multiple of 360 deg that brings its median difference nearest zero (a model drawn over its
+        measurement).
+
+    Returns
+    -------
+    numpy.ndarray
+        Phase, deg.
+    """
+    ph = np.angle(np.asarray(H))
+    if inside is None or not np.any(inside):
+        out = np.unwrap(ph)
+    else:
+        idx = np.nonzero(inside)[0]
+        i0, i1 = int(idx[0]), int(idx[-1])
+        out = ph.copy()
+        out[i0:i1 + 1] = np.unwrap(ph[i0:i1 + 1])
+        out[:i0] = ph[:i0] + 2 * np.pi * np.round((out[i0] - ph[:i0]) / (2 * np.pi))
+        out[i1 + 1:] = ph[i1 + 1:] + 2 * np.pi * np.round((out[i1] - ph[i1 + 1:]) / (2 * np.pi))
+    deg = np.degrees(out)
+    if like is not None and np.size(like) == deg.size and deg.size:
+        deg = deg - 360.0 * np.round(np.median(deg - np.asarray(like)) / 360.0)
+    return deg
+
+
 def plain_texts(fig: Figure) -> Figure:
     r"""Every text of a figure drawn as written: no mathtext, and control characters as their escapes.
 

@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from nanotune.fit.problem import OUTPUT, UNITS
-from nanotune.report.figures import grid, subplots
+from nanotune.report.figures import branch_phase_deg, grid, subplots
 
 
 def _by_measurement(problem):
@@ -41,14 +41,15 @@ def plot_frf_fits(problems: dict, results: dict) -> Figure:
         f = m.frf.f_hz
         ax_m, ax_p = axes[0, j], axes[1, j]
         ax_m.semilogx(f, 20 * np.log10(np.abs(m.frf.H)), ".", ms=2, color="0.3", label="measured")
-        ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(m.frf.H))), ".", ms=2, color="0.3")
+        meas_ph = branch_phase_deg(m.frf.H)
+        ax_p.semilogx(f, meas_ph, ".", ms=2, color="0.3")
         H0 = first.model_response(first.x0)[sl]
         ax_m.semilogx(f, 20 * np.log10(np.abs(H0)), ":", color="0.6", label="start")
-        ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(H0))), ":", color="0.6")
-        for name, p in problems.items():
+        ax_p.semilogx(f, branch_phase_deg(H0, like=meas_ph), ":", color="0.6")
+        for name, p in problems.items():  # each model on the measurement's phase branch
             H = p.model_response(results[name].x)[sl]
             ax_m.semilogx(f, 20 * np.log10(np.abs(H)), label=f"{name} ({results[name].residual_rms_db:.2f} dB rms)")
-            ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(H))))
+            ax_p.semilogx(f, branch_phase_deg(H, like=meas_ph))
         ax_m.set_title(f"{m.transfer}  ({Path(m.frf.file).name})")
         ax_m.set_ylabel(f"|H| [dB re 1 {UNITS[m.transfer]}]")
         ax_p.set_ylabel("phase [deg]")

@@ -49,10 +49,10 @@ CAPTIONS = {
     "step_response.png": "Simulated reference step.",
     "position_histogram.png": "Simulated position error.",
     "cumulative_sim_vs_budget.png": "Simulated cumulative error against the budget's.",
-    "frf_fit.png": "Measured FRF against the fitted model, with the residuals.",
+    "frf_fit.png": "Measured FRF (the fitted band) against the fitted model and the start, on one phase branch.",
     "residuals.png": "Fit residuals in magnitude and phase.",
     "correlation.png": "Correlation of the fitted parameters.",
-    "frf.png": "Estimated FRF with its coherence.",
+    "frf.png": "Estimated FRF with its coherence; grey outside the trusted band (coherence below 0.5).",
     "compare_st.png": "|S| and |T| of each compared design.",
     "compare_cumulative.png": "Cumulative error of each compared design.",
     "repetitive_criteria.png": "The repetitive controller's stability criteria.",
@@ -454,7 +454,9 @@ def write_report(folder: Path, command: str, doc: dict, messages=()) -> Path:
         The report.
     """
     figs = []
-    for png in sorted(folder.rglob("*.png")):
+    order = list(CAPTIONS)  # the main figure of a command first (a fit's FRF against its model, not the correlation)
+    for png in sorted(folder.rglob("*.png"), key=lambda p: (order.index(p.name) if p.name in order else len(order),
+                                                             str(p))):
         data = base64.b64encode(png.read_bytes()).decode("ascii")
         rel = str(png.relative_to(folder))
         cap = html.escape(CAPTIONS.get(png.name, ""))

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nanotune.analysis.measured import trusted_band, trusted_lines
 from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
 from nanotune.io.frf import write_frf
@@ -147,8 +148,10 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
         if low > 0.1:
             msgs.append(f"warning: {name}: coherence below 0.8 at {low * 100:.0f} % of the frequencies: noise or a "
                         "nonlinearity there (raise the excitation where the plant is small, or average more)")
+        band = trusted_band(e.f_hz, trusted_lines(e.H, e.coherence, e.std))
         outputs[name] = {"file": fname, "method": e.method, "averages": e.averages, "points": int(e.f_hz.size),
                          "band_hz": [float(e.f_hz[0]), float(e.f_hz[-1])],
+                         "trusted_band_hz": None if band is None else [float(e.f_hz[band[0]]), float(e.f_hz[band[1]])],
                          "coherence_median": float(np.median(e.coherence)),
                          "coherence_min": float(np.min(e.coherence)),
                          "std_rel_median": float(np.median(e.std / np.abs(e.H))) if e.std is not None else None}
