@@ -120,3 +120,20 @@ def test_the_fit_report_shows_the_fit_first(tmp_path):
     assert r.exit_code == 0, r.output
     page = (tmp_path / "f" / "report.html").read_text()
     assert page.index('alt="frf_fit.png"') < page.index('alt="residuals.png"') < page.index('alt="correlation.png"')
+
+
+def test_a_coherence_only_frf_gets_its_std_from_the_averages(tmp_path):
+    """An FRF from MATLAB's tfestimate/mscohere has a coherence and no std: fit.averages gives its noise, so the
+    fit's departures work; nanotune frf's own CSV says its averages in its comment and gets it read back."""
+    from nanotune.io.frf import read_frf
+
+    syn.measurement(tmp_path / "welch.csv")
+    own = read_frf(tmp_path / "welch.csv")
+    text = (tmp_path / "welch.csv").read_text().splitlines()
+    bare = ["frequency_hz,real,imag,coherence"] + [",".join(r.split(",")[:4]) for r in text[2:]]
+    (tmp_path / "matlab.csv").write_text("\n".join(bare) + "\n")
+    assert read_frf(tmp_path / "matlab.csv").std is None
+    got = read_frf(tmp_path / "matlab.csv").with_averages(47)
+    np.testing.assert_allclose(got.std, own.std, rtol=1e-8)  # the same formula the estimator wrote
+    coh = got.coherence[100]
+    assert got.std[100] / abs(got.H[100]) == pytest.approx(np.sqrt((1 - coh) / (2 * 47 * coh)), rel=1e-6)

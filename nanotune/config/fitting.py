@@ -63,6 +63,10 @@ class FitSpec(Spec):
                           "coherence and std; a measurement's f_min_hz/f_max_hz narrow it)")
     trust_coherence: Annotated[float, Field(ge=0, le=1)] = Field(
         0.5, description="lines with a lower coherence are noise: outside the trusted band the fit uses")
+    averages: PositiveInt | None = Field(
+        None, description="the Welch averages of FRFs that have a coherence but no std column (MATLAB's "
+                          "tfestimate): each line's std from them (Bendat and Piersol), for weights, standard "
+                          "errors and departures")
 
     @model_validator(mode="after")
     def _band(self) -> FitSpec:

@@ -59,6 +59,17 @@ class Frf:
     file: str
     std: np.ndarray | None = None
 
+    def with_averages(self, n: int) -> Frf:
+        """The FRF with Bendat and Piersol's std from its coherence and ``n`` averages, where it has none.
+
+        ``std/|H| = sqrt((1 - coh)/(2 n coh))`` (a Welch H1 estimate of ``n`` segments); unchanged
+        without a coherence or with a std of its own.
+        """
+        if self.std is not None or self.coherence is None or n < 1:
+            return self
+        c = np.clip(self.coherence, 1e-12, 1.0)
+        return Frf(self.f_hz, self.H, self.coherence, self.file, np.abs(self.H) * np.sqrt((1 - c) / (2 * n * c)))
+
     @classmethod
     def from_data(cls, d) -> Frf:
         """The FRF of a config's inlined measurement (``f_hz``, ``real``, ``imag``, ``coherence``, ``std``, ``file``).
@@ -244,6 +255,8 @@ def read_frf(path: str | Path) -> Frf:
     text = read_text(path, error=FitError)
     rows = [(i, ln.strip()) for i, ln in enumerate(text.splitlines(), start=1)
             if ln.strip() and not ln.strip().startswith(COMMENT)]
+    averaged = [int(m.group(1)) for ln in text.splitlines()[:5] if ln.strip().startswith(COMMENT)
+                for m in [re.search(r"\b(\d{1,7}) averages\b", ln)] if m]
     if not rows:
         raise FitError(f"{file}: empty file (expected a header row and data rows)")
     if len(rows) - 1 > MAX_POINTS:
@@ -275,7 +288,8 @@ def read_frf(path: str | Path) -> Frf:
         if np.any(std < 0):
             k = int(np.argmax(std < 0))
             raise FitError(f"{file}:{lines[k]}: std must be >= 0 (got {std[k]:g})")
-    return Frf(f, H, coh, file, std)
+    frf = Frf(f, H, coh, file, std)
+    return frf.with_averages(averaged[0]) if averaged else frf  # "(N averages)" in its comment: nanotune frf's
 
 
 def _isnum(v: str, decimal_comma: bool) -> bool:

@@ -65,6 +65,8 @@ def measurements(loaded, options: FitOptions, notes: list | None = None) -> list
                             m.f_max_hz))
     out = []
     for i, (frf, tr, weight, lo, hi) in enumerate(raw):
+        if fs.averages is not None:
+            frf = frf.with_averages(fs.averages)
         cut = _fit_band(frf, band, fs.trust_coherence, lo, hi, f_top)
         if cut.f_hz.size == 0:
             raise ConfigError(f"the band leaves no points of {frf.file}", loaded.file, f"fit.measurements.{i}")
