@@ -21,6 +21,7 @@ from nanotune.config.base import (
     _number,
     param_value,
 )
+from nanotune.config.loopshaping import LoopShapingSpec
 from nanotune.config.plant import TransferFunctionForm, _degree
 
 
@@ -481,7 +482,8 @@ class MixsynSpec(Spec):
 #: the spec class of each controller kind; the ``controllers`` union of :class:`~nanotune.config.model.Config`
 #: is built from it (:func:`nanotune.config.model.register_controller_spec` adds a kind and rebuilds the union)
 CONTROLLER_SPECS: list[type] = [LqgISpec, CascadeSpec, CascadeKfSpec, PidSpec, LeadLagSpec, DampingPiSpec,
-                                TransferFunctionControllerSpec, StateSpaceControllerSpec, LqrSpec, LqgSpec, MixsynSpec]
+                                TransferFunctionControllerSpec, StateSpaceControllerSpec, LqrSpec, LqgSpec, MixsynSpec,
+                                LoopShapingSpec]
 
 
 def controller_union():

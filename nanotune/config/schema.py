@@ -12,6 +12,7 @@ from nanotune.config.base import *  # noqa: F403
 from nanotune.config.base import _integer, _number  # noqa: F401
 from nanotune.config.controllers import *  # noqa: F403
 from nanotune.config.fitting import *  # noqa: F403
+from nanotune.config.loopshaping import *  # noqa: F403
 from nanotune.config.model import *  # noqa: F403
 from nanotune.config.noise import *  # noqa: F403
 from nanotune.config.plant import *  # noqa: F403

@@ -102,6 +102,9 @@ def tracking_time(spec, Ts: float) -> float:
         v = getattr(spec, k, None)
         return float(param_value(v)) if v is not None else 0.0
 
+    own = controller_kind(spec).tracking_time
+    if own is not None:
+        return float(max(own(spec, Ts), 2 * Ts))
     kp, ki, kd = gain("k_p"), gain("k_i"), gain("k_d")
     if kp > 0 and ki > 0:
         Ti = kp / ki

@@ -16,6 +16,7 @@ from nanotune.config.schema import (
     CascadeSpec,
     DampingPiSpec,
     LeadLagSpec,
+    LoopShapingSpec,
     LqgISpec,
     LqgSpec,
     LqrSpec,
@@ -30,6 +31,7 @@ from nanotune.config.schema import (
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_ss, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
 from nanotune.design.hinf import HINF_EXTRA, MixsynDesign, design_mixsyn, hinf_available, shape_weight
+from nanotune.design.loopshape import BlockDef, LoopShape, derivatives, describe_block
 from nanotune.design.lqgi import LqgIDesigner, design_lqg_i
 from nanotune.design.repetitive import RepetitiveDesign, UncertaintyWeight, build_plugin
 from nanotune.design.siso import damping_pi_tf, lead_lag_tf, siso_controller, siso_design, with_plugin
@@ -199,6 +201,53 @@ def _given_ss(spec: StateSpaceControllerSpec, plant: StateSpace, Ts: float, cont
     return ctrl
 
 
+# ---------------------------------------------------------------- loop shaping
+
+#: the keys of a block spec that are not its tunable parameters
+_BLOCK_OPTIONS = ("type", "method", "prewarp_hz", "order", "num", "den")
+
+
+def block_defs(spec: LoopShapingSpec) -> tuple[BlockDef, ...]:
+    """The core form of a ``loop_shaping`` spec's blocks (values of ``{value, ...}`` parameters, methods filled in)."""
+    out = []
+    for b in spec.blocks:
+        vals = {k: param_value(getattr(b, k)) for k in type(b).model_fields
+                if k not in _BLOCK_OPTIONS and getattr(b, k) is not None}
+        out.append(BlockDef(b.type, vals, getattr(b, "order", 2), b.method or spec.discretization.method,
+                            b.prewarp_hz, tuple(getattr(b, "num", ())), tuple(getattr(b, "den", ()))))
+    return tuple(out)
+
+
+def _loop_shaping(spec: LoopShapingSpec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
+    Tsd = None if continuous else Ts
+    shape = LoopShape(block_defs(spec), Tsd)
+    info = {"blocks": [describe_block(d, Tsd) for d in shape.defs]}
+    if Tsd is not None:
+        info["sos"] = shape.sos().tolist()
+    return siso_controller(shape.realization(), plant.C.shape[0], spec.kind, Tsd, info)
+
+
+def _block_path(name: str, n: int) -> tuple[int, str]:
+    head, i, key = (name.split(".") + ["", ""])[:3]
+    if head != "blocks" or not i.isdigit() or int(i) >= n or not key:
+        raise DesignError(f"{name} is not a block parameter (blocks.N.NAME)")
+    return int(i), key
+
+
+def _loop_shaping_gradient(spec: LoopShapingSpec, names, f_hz, Ts) -> list[np.ndarray]:
+    """``dC/dv`` of a loop-shaping controller for each ``blocks.N.NAME`` of ``names`` (exact; :mod:`.loopshape`)."""
+    defs = block_defs(spec)
+    return derivatives(defs, Ts, f_hz, [_block_path(n, len(defs)) for n in names])
+
+
+def _loop_shaping_tracking(spec: LoopShapingSpec, Ts: float) -> float:
+    """The anti-windup tracking time: the first integrator's ``1/(2 pi f_i)`` (its ``T_i``), else 20 samples."""
+    for d in block_defs(spec):
+        if d.type == "integrator":
+            return 1.0 / (2 * np.pi * d.values["f_hz"])
+    return 20 * Ts
+
+
 # ---------------------------------------------------------------- state space, H-infinity
 
 def _array(w) -> np.ndarray:
@@ -269,6 +318,8 @@ for _entry in (
     ControllerKind("lqr", LqrSpec, _lqr, sampled_only=True, measures_states=True, needs_model=True,
                    state_weights=True),
     ControllerKind("lqg", LqgSpec, _lqg, sampled_only=True, needs_model=True, state_weights=True),
+    ControllerKind("loop_shaping", LoopShapingSpec, _loop_shaping, gradient=_loop_shaping_gradient,
+                   tracking_time=_loop_shaping_tracking),
     ControllerKind("mixsyn", MixsynSpec, _mixsyn, needs_model=True,
                    missing=lambda: None if hinf_available() else HINF_EXTRA),
 ):

@@ -52,6 +52,13 @@ class ControllerKind:
     measurement_filter_hz : callable
         ``measurement_filter_hz(spec) -> float | None``: the cut-off of a second-order Butterworth
         the controller puts on the measurement (the damping PI's ``W_r``), for a tracking run.
+    gradient : callable or None
+        ``gradient(spec, names, f_hz, Ts) -> list of arrays``: the exact ``dC/dv`` of a single-loop
+        controller's response ``C`` (``u = C e``) at ``f_hz`` for each parameter path of ``names``
+        (``Ts`` ``None``: continuous); ``None``: ``optimize`` takes central differences of its realisation.
+    tracking_time : callable or None
+        ``tracking_time(spec, Ts) -> float``: its anti-windup tracking time, s (``None``: the PID rule of
+        :func:`nanotune.kinds.tracking_time`).
     """
 
     kind: str
@@ -66,6 +73,8 @@ class ControllerKind:
     missing: Callable[[], str | None] = lambda: None
     exportable: bool = True
     measurement_filter_hz: Callable = lambda spec: None
+    gradient: Callable | None = None
+    tracking_time: Callable | None = None
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.noise.psd import band_mask
 from nanotune.optimize import gradient
 from nanotune.optimize.constraints import ConstraintSet
-from nanotune.optimize.generic import generic_space, rc_filter_space, with_values
+from nanotune.optimize.generic import exact_response_derivatives, generic_space, rc_filter_space, with_values
 from nanotune.optimize.weights import param_space, weights_spec
 from nanotune.pipeline.system import S_FREQ_HZ, System
 
@@ -188,6 +188,7 @@ class CostFunction:
         self._tw_band = gradient.trapezoid_weights(self._fb)
         self._tw_flat = gradient.trapezoid_weights(f[self._flat])
         self._fd: tuple = (None, None, None)
+        self._exact: tuple = (None, None)
         self.nfev = 0
         self.nfail = 0
 
@@ -373,7 +374,7 @@ class CostFunction:
                 rows.append(self._weights_to_x(x, lqg_i_weight_gradient(self.designer, ctrl, *G)))
             return np.array(rows)
         # any other kind: central differences of its response (no loop, no budget), contracted with W
-        dG = self._response_derivatives(x)
+        dG = self._response_derivatives(x, ctrl.By.shape[1])
         out = np.zeros((len(weights), x.size))
         for r, (Wy, Wr) in enumerate(weights):
             for i, (dy, dr) in enumerate(dG):
@@ -414,11 +415,20 @@ class CostFunction:
             self._fd = (key, pairs, None)
         return self._fd[1]
 
-    def _response_derivatives(self, x) -> list:
-        """``(dG_uy/dx_i, dG_ur/dx_i)`` by central differences of the controller's response."""
+    def _response_derivatives(self, x, n_inputs: int) -> list:
+        """``(dG_uy/dx_i, dG_ur/dx_i)``: exact where the kind gives them, else central differences of its response."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if self._exact[0] == key:
+            return self._exact[1]
+        s = self.system
+        exact = exact_response_derivatives(self.spec, self.space, x, s.f_hz, None if s.sampled.continuous else s.Ts,
+                                           n_inputs)
+        if exact is not None:
+            self._exact = (key, exact)
+            return exact
         self._perturbed(x)
         if self._fd[2] is None:
-            f = self.system.f_hz
+            f = s.f_hz
             out = []
             for cp, cm, h in self._fd[1]:
                 (yp, rp), (ym, rm) = cp.freqresp(f, self._lam), cm.freqresp(f, self._lam)

@@ -9,8 +9,11 @@ log10; one with ``min: 0`` is varied linearly, scaled by its ``max``.
 
 from __future__ import annotations
 
+import numpy as np
+
 from nanotune.config.schema import Param, Spec, param_value
 from nanotune.errors import ConfigError
+from nanotune.kinds import controller_kind
 from nanotune.params import ParameterSet, make_parameter
 
 
@@ -24,8 +27,12 @@ def find_params(spec, prefix: str = "") -> list[tuple[str, Param]]:
             out.append((path, v))
         elif isinstance(v, Spec):
             out += find_params(v, path + ".")
-        elif isinstance(v, tuple):  # a diagonal of weights: entries NAME.0, NAME.1, ...
-            out += [(f"{path}.{i}", e) for i, e in enumerate(v) if isinstance(e, Param)]
+        elif isinstance(v, tuple):  # a diagonal of weights (NAME.0, NAME.1, ...) or a list of blocks (NAME.0.KEY)
+            for i, e in enumerate(v):
+                if isinstance(e, Param):
+                    out.append((f"{path}.{i}", e))
+                elif isinstance(e, Spec):
+                    out += find_params(e, f"{path}.{i}.")
     return out
 
 
@@ -99,20 +106,27 @@ def rc_filter_space(spec, where: str = "controller") -> ParameterSet:
 
 
 def with_values(spec, values: dict):
-    """A copy of a spec with new values for the given ``Param`` paths (their shape kept)."""
+    """A copy of a spec with new values for the given ``Param`` paths (their shape kept).
+
+    A path is ``NAME`` (a parameter), ``NAME.KEY...`` (inside a nested spec), ``NAME.I`` (an entry of a
+    diagonal) or ``NAME.I.KEY`` (a parameter of the ``I``-th spec of a list, a loop shape's block).
+    """
     nested: dict = {}
     for path, v in values.items():
         head, _, rest = path.partition(".")
-        nested.setdefault(head, {})
         if rest:
-            nested[head][rest] = v
+            nested.setdefault(head, {})[rest] = v
         else:
             nested[head] = v
     upd = {}
     for head, v in nested.items():
         cur = getattr(spec, head)
         if isinstance(cur, tuple) and isinstance(v, dict):
-            upd[head] = tuple(_with_value(e, v[str(i)]) if str(i) in v else e for i, e in enumerate(cur))
+            per: dict = {}
+            for rest, val in v.items():
+                i, _, key = rest.partition(".")
+                per.setdefault(int(i), {})[key] = val
+            upd[head] = tuple(_entry(e, per[i]) if i in per else e for i, e in enumerate(cur))
         elif isinstance(v, dict):
             upd[head] = with_values(cur, v)
         else:
@@ -120,6 +134,50 @@ def with_values(spec, values: dict):
     return spec.model_copy(update=upd)
 
 
+def _entry(e, v: dict):
+    """An entry of a tuple with new values: a spec's parameters (``{KEY: value}``), or the entry itself (``{"": value}``)."""
+    return with_values(e, v) if isinstance(e, Spec) else _with_value(e, v[""])
+
+
 def _with_value(cur, v):
     """A parameter (or plain number) with a new value, its shape kept."""
     return cur.model_copy(update={"value": float(v)}) if isinstance(cur, Param) else float(v)
+
+
+def exact_response_derivatives(spec, space: ParameterSet, x: np.ndarray, f_hz: np.ndarray, Ts: float | None,
+                               n_inputs: int) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """``(dG_uy/dx_i, dG_ur/dx_i)`` of a single-loop controller whose kind gives its exact gradient.
+
+    ``u = C e`` with ``e = r - y_0``: ``G_uy = [-C, 0, ...]`` and ``G_ur = C``, so both follow from
+    ``dC/dv`` (:attr:`~nanotune.kinds.registry.ControllerKind.gradient`) times ``dv/dx``.
+
+    Parameters
+    ----------
+    spec : Spec
+        The controller spec (its start values; ``x`` is written in).
+    space : ParameterSet
+        The varied parameters.
+    x : numpy.ndarray
+        Decision vector.
+    f_hz : numpy.ndarray
+        Frequencies, Hz.
+    Ts : float or None
+        Sample time, s (``None``: continuous).
+    n_inputs : int
+        Columns of ``G_uy`` (the signals the loop offers).
+
+    Returns
+    -------
+    list of tuple or None
+        One pair per entry of ``x``; ``None`` when the kind has no exact gradient (or a plug-in).
+    """
+    grad = controller_kind(spec).gradient
+    if grad is None or getattr(spec, "repetitive", None) is not None:
+        return None
+    dC = grad(with_values(spec, space.values(x)), space.names, f_hz, Ts)
+    out = []
+    for d, k in zip(dC, space.dvalue_dx(x), strict=True):
+        dy = np.zeros((np.size(f_hz), n_inputs), dtype=complex)
+        dy[:, 0] = -d * k
+        out.append((dy, d * k))
+    return out
