@@ -77,6 +77,39 @@ def truth_plant(f_mode: float = 60.0, zeta: float = 0.005, sign: float = 1.0) ->
             "delay_s": DELAY_SAMPLES * TS}
 
 
+def sampled_response(f_hz: np.ndarray, f_mode: float = 60.0, zeta: float = 0.005) -> np.ndarray:
+    """The motor-load stage's exact sampled response (ZOH, 3 samples of delay) at ``f_hz``, m/N."""
+    num, den = plant_tf(f_mode, zeta)
+    b, a, _ = scipy.signal.cont2discrete((num, den), TS, method="zoh")
+    z = np.exp(2j * np.pi * np.asarray(f_hz, dtype=float) * TS)
+    return np.polyval(np.ravel(b), z) / np.polyval(a, z) * z ** (-DELAY_SAMPLES)
+
+
+def periodic_measurement(path: Path, f_mode: float = 60.0, seed: int = 0, noise: float = 0.01, periods: int = 10,
+                         df_hz: float = 0.4, f_max_hz: float = 400.0, floor_hz: float = 150.0,
+                         drift_hz: float = 0.8) -> Path:
+    """The FRF a periodic multisine measurement in closed loop gives of the stage, written as ``nanotune frf`` does.
+
+    A periodic excitation measured over whole periods has no leakage: each line samples the stage's
+    response exactly, and its error is the noise averaged over ``periods`` periods. Here that error is
+    complex Gaussian, ``noise`` (1 %) of ``|H|`` in the band, growing below ``drift_hz`` as ``1/f^2``
+    (the thermal drift's spectrum) and above the sensor's noise floor (a constant level, ``noise``
+    times ``|H(floor_hz)|``, against ``|H|`` falling as ``1/f^2`` and faster beyond the mode); the
+    coherence is Bendat and Piersol's ``1/(1 + 2 P r^2)`` of that relative error ``r`` over ``P``
+    periods (so that it falls at both ends as a measurement's does), the std column ``r |H|``.
+    """
+    rng = np.random.default_rng(seed)
+    f = np.arange(df_hz, f_max_hz + df_hz / 2, df_hz)
+    H = sampled_response(f, f_mode)
+    floor = noise * np.abs(sampled_response(np.array([floor_hz]), f_mode))[0]
+    sd = np.hypot(noise * np.abs(H) * (1.0 + (drift_hz / f) ** 2), floor)
+    Hm = H + sd * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    r = sd / np.abs(H)
+    write_frf(Path(path), f, Hm, f"synthetic motor-load stage, periodic ({periods} averages)",
+              1.0 / (1.0 + 2 * periods * r**2), sd, polar=False)
+    return Path(path)
+
+
 #: the two-mode piezo stage of the nonlinearity test: (f_hz, zeta, static compliance m/V), sampled at 20 kHz
 PIEZO_MODES = ((420.0, 0.02, 1.0e-6), (1800.0, 0.03, -8.0e-8))
 PIEZO_FS = 20_000.0

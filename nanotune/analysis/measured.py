@@ -245,16 +245,27 @@ class MeasuredPlant:
             The envelope at the last line (the largest ``|H|`` of the top fifth of a decade).
         slope : float
             Its roll-off, decades of ``|H|`` per decade of frequency (the fitted slope, not steeper than 0).
+            Lines on a resonance peak inside the band (:func:`resonance_peaks`) are left out of the slope and
+            the envelope: a peak is the plant's behaviour there, not beyond the band.
         f_hz : float
             The last line.
         """
+        return self._high_bound
+
+    @functools.cached_property
+    def _high_bound(self) -> tuple[float, float, float]:
         f, H = self.f_hz, np.abs(self.H)
         lf = np.log10(f)
-        sel = lf >= lf[-1] - 1.0
+        trend = np.ones(f.size, dtype=bool)  # a resonance peak is no trend beyond the band: left out of both
+        for pk in resonance_peaks(f, self.H, self.std):
+            trend &= ~((f >= pk["f_lo"]) & (f <= pk["f_hi"]) & (f < f[-1]))
+        sel = (lf >= lf[-1] - 1.0) & trend
         if sel.sum() < 3:
             sel = np.arange(f.size) >= f.size - 3
         slope = float(np.polyfit(lf[sel], np.log10(np.maximum(H[sel], 1e-300)), 1)[0]) if sel.sum() >= 2 else 0.0
-        top = lf >= lf[-1] - 0.2
+        top = (lf >= lf[-1] - 0.2) & trend
+        if not np.any(top):
+            top = lf >= lf[-1] - 0.2
         a = float(np.max(H[top] / (f[top] / f[-1]) ** slope))
         return a, min(slope, 0.0), float(f[-1])
 
@@ -452,13 +463,43 @@ def coarse_peaks(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = None)
             for i, _, _, a, b in _peaks(f_hz, H, std) if b - a + 1 < MIN_PEAK_POINTS]
 
 
+def resonance_peaks(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = None) -> list[dict]:
+    """Every resonance peak of a measured FRF (resolved or not) and the span a loop's level there is read over.
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        Increasing frequencies, Hz.
+    H : numpy.ndarray
+        The FRF.
+    std : numpy.ndarray, optional
+        Its standard deviation per line (a maximum within the noise is no peak).
+
+    Returns
+    -------
+    list of dict
+        ``{"frequency_hz", "f_lo", "f_hi", "half_power_hz"}``: the highest line, the span from two lines below
+        its half-power lines to two above, and its half-power lines (Hz).
+    """
+    n = f_hz.size
+    return [{"frequency_hz": float(f_hz[i]), "f_lo": float(f_hz[max(lo, a - 2)]),
+             "f_hi": float(f_hz[min(hi, b + 2, n - 1)]), "half_power_hz": [float(f_hz[a]), float(f_hz[b])]}
+            for i, lo, hi, a, b in _peaks(f_hz, H, std)]
+
+
 def local_peak_models(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = None) -> list[dict]:
     """A local second-order model of each resolved peak, for the plant between its lines.
 
-    Around the peak (its half-power lines and two more on each side) ``H`` is fitted by
-    ``(b0 + b1 s + b2 s^2) / (s^2 + a1 s + a0)`` (Levy's linear least squares, relative weights): a
-    lightly damped mode is that, times a background that varies slowly over the few lines. The model
-    holds between the lines from the first to the last of them.
+    Around the peak (its half-power lines and two more on each side; for a peak the lines do not
+    resolve, fewer than :data:`MIN_PEAK_POINTS` above half power, the three lines either side of its
+    highest) ``H`` is fitted by ``(b0 + b1 s + b2 s^2) / (s^2 + a1 s + a0)`` (Levy's linear least
+    squares, relative weights): a lightly damped mode is that, times a background that varies slowly
+    over the few lines. The complex values place a resonance between two lines that neither holds
+    (their phases differ by up to 180 deg across it). The model holds between the lines from the first
+    to the last of them; one that misses the lines by more than 15 % rms or one line by more than 35 %
+    (a windowed estimate's leakage bends a sharp peak off the second-order shape by 20 to 30 % at its
+    highest lines: still far nearer than an interpolation, which misses the peak), or puts its resonance
+    outside them, is left out (the lines are interpolated there).
 
     Parameters
     ----------
@@ -472,13 +513,13 @@ def local_peak_models(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = 
     Returns
     -------
     list of dict
-        ``{"f_lo", "f_hi", "model"}``: the span (Hz) and ``model(f_hz) -> H``.
+        ``{"f_lo", "f_hi", "model", "frequency_hz", "zeta", "between_lines"}``: the span (Hz),
+        ``model(f_hz) -> H``, the fitted resonance (Hz, 1), and whether its peak lies between the lines.
     """
     out = []
-    for _, lo, hi, a, b in _peaks(f_hz, H, std):
-        if b - a + 1 < MIN_PEAK_POINTS:
-            continue  # unresolved: warned of, and interpolated (the lines cannot place the peak)
-        i0, i1 = max(lo, a - 2), min(hi, b + 2)
+    for i, lo, hi, a, b in _peaks(f_hz, H, std):
+        between = b - a + 1 < MIN_PEAK_POINTS  # unresolved: the peak lies between the lines
+        i0, i1 = (max(lo, i - 3), min(hi, i + 3)) if between else (max(lo, a - 2), min(hi, b + 2))
         if i1 - i0 + 1 < 5:
             continue
         s = 2j * np.pi * f_hz[i0:i1 + 1]
@@ -498,9 +539,14 @@ def local_peak_models(f_hz: np.ndarray, H: np.ndarray, std: np.ndarray | None = 
             return (b[0] + b[1] * xs + b[2] * xs**2) / (xs**2 + den[1] * xs + den[0])
 
         fit = model(f_hz[i0:i1 + 1])
-        if np.max(np.abs(fit / h - 1.0)) > 0.1:
+        miss = np.abs(fit / h - 1.0)
+        if np.sqrt(np.mean(miss**2)) > 0.15 or np.max(miss) > 0.35:
             continue  # the lines are not a resonance of this form: leave the interpolation
-        out.append({"f_lo": float(f_hz[i0]), "f_hi": float(f_hz[i1]), "model": model})
+        fn, zeta = float(np.sqrt(a0) * sc / (2 * np.pi)), float(a1 / (2 * np.sqrt(a0)))
+        if not f_hz[i0] < fn < f_hz[i1]:
+            continue  # its resonance is not between these lines
+        out.append({"f_lo": float(f_hz[i0]), "f_hi": float(f_hz[i1]), "model": model, "frequency_hz": fn,
+                    "zeta": zeta, "between_lines": bool(between)})
     return out
 
 

@@ -253,12 +253,21 @@ def band_grid(plant, ctrl) -> tuple[np.ndarray, list[dict]]:
         spacing = f[i] / f[i - 1] - 1.0
         if 2 * abs(zeta) < 3 * spacing:
             narrow.append({"frequency_hz": float(fn), "zeta": float(zeta)})
-    for pk in plant._interpolant[2]:
-        extra.append(np.linspace(pk["f_lo"], pk["f_hi"], PEAK_POINTS))
+    f = plant_grid(plant)
     if extra:
         e = np.concatenate(extra)
         f = np.unique(np.concatenate([f, e[(e > f[0]) & (e < f[-1])]]))
     return f, narrow
+
+
+def plant_grid(plant) -> np.ndarray:
+    """A measured plant's lines and :data:`PEAK_POINTS` points over each resolved peak (its local model), Hz."""
+    f = plant.f_hz
+    extra = [np.linspace(pk["f_lo"], pk["f_hi"], PEAK_POINTS) for pk in plant._interpolant[2]]
+    if not extra:
+        return f
+    e = np.concatenate(extra)
+    return np.unique(np.concatenate([f, e[(e > f[0]) & (e < f[-1])]]))
 
 
 def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant, ctrl, f_end_hz: float,
@@ -341,4 +350,4 @@ def nyquist_stability(f_hz: np.ndarray, loop: np.ndarray, plant, ctrl, f_end_hz:
 
 
 __all__ = ["LowCompletion", "MAX_RESIDUE", "band_grid", "controller_poles", "controller_roots", "high_bound", "low_completion",
-           "nyquist_stability"]
+           "nyquist_stability", "plant_grid"]

@@ -241,22 +241,64 @@ def export(
 @app.command()
 @guarded
 def init(
-    kind: Annotated[str, typer.Argument(help="vca_stage | transfer_function | state_space | modal",
+    kind: Annotated[str, typer.Argument(help="vca_stage | transfer_function | state_space | modal | frd (a measured "
+                                             "plant with a loop-shaping controller: --frd, --crossover-hz)",
                                         show_default=False)],
     out: Annotated[Optional[Path], typer.Option("--out", help="File to write (default: print the config).")] = None,
+    frd: Annotated[Optional[list[Path]], typer.Option("--frd", help="init frd: a measured FRF (CSV as nanotune frf "
+                                                                    "writes it); repeat for several.")] = None,
+    crossover_hz: Annotated[Optional[float], typer.Option("--crossover-hz", help="init frd: the crossover to start "
+                                                                                 "from and hold, Hz.")] = None,
+    ts: Annotated[Optional[float], typer.Option("--ts", help="init frd: sample time, s (default: frf.json beside the "
+                                                             "FRF, else its last line as Nyquist).")] = None,
+    phase_margin_deg: Annotated[float, typer.Option("--phase-margin-deg", help="init frd: phase-margin target, deg.")
+                                ] = 35.0,
+    modulus_margin: Annotated[float, typer.Option("--modulus-margin", help="init frd: modulus-margin target, 1.")
+                              ] = 0.6,
+    gain_margin_db: Annotated[float, typer.Option("--gain-margin-db", help="init frd: gain-margin target, dB.")
+                              ] = 6.0,
+    notch_depth_db: Annotated[float, typer.Option("--notch-depth-db", help="init frd: |L| at most this over the "
+                                                                           "resonances, dB.")] = -10.0,
+    position_unit: Annotated[str, typer.Option("--position-unit", help="init frd: the FRF's position unit (m, um, "
+                                                                       "rad, ...).")] = "m",
 ) -> None:
-    """A commented starter config for a plant kind, with every key and its unit; it runs budget as it is."""
-    from nanotune.config.templates import TEMPLATES
+    """A commented starter config for a plant kind, with every key and its unit; it runs budget as it is.
 
-    if kind not in TEMPLATES:
-        raise ConfigError(f"unknown plant kind {kind!r} (expected one of: {', '.join(TEMPLATES)})", "init")
-    if out is None:
-        console.print(TEMPLATES[kind], markup=False, highlight=False, end="")
-        return
-    if out.exists():
+    ``init frd --frd FRF.csv [--frd ...] --crossover-hz F``: a config of the measured plant with a loop-shaping
+    controller started from the FRFs (each choice explained in a comment); ``optimize`` on it tunes it model-free.
+    """
+    from nanotune.config.templates import TEMPLATES
+    from nanotune.runs.init_frd import FrdStart, frd_config
+
+    if kind not in (*TEMPLATES, "frd"):
+        raise ConfigError(f"unknown plant kind {kind!r} (expected one of: {', '.join((*TEMPLATES, 'frd'))})", "init")
+    if out is not None and (out.exists() or out.is_symlink()):
         raise ConfigError(f"{out} exists: nanotune init does not overwrite files", "--out")
-    out.write_text(TEMPLATES[kind], encoding="utf-8")
-    console.print(f"wrote {out}; run: nanotune budget {out}", markup=False)
+    notes: list = []
+    if kind == "frd":
+        if not frd or crossover_hz is None:
+            raise ConfigError("init frd needs the measured FRFs (--frd FILE, repeated) and --crossover-hz", "init")
+        checks = {"--crossover-hz": crossover_hz > 0, "--modulus-margin": 0 < modulus_margin <= 1,
+                  "--phase-margin-deg": 0 < phase_margin_deg < 90, "--gain-margin-db": gain_margin_db > 0,
+                  "--ts": ts is None or ts > 0}
+        for flag_, ok in checks.items():
+            if not ok:
+                raise ConfigError("expected a value in range (crossover, margins and Ts positive, the modulus margin "
+                                  "at most 1, the phase margin below 90 deg)", flag_)
+        text, notes = frd_config(list(frd), FrdStart(crossover_hz, phase_margin_deg, modulus_margin, gain_margin_db,
+                                                     notch_depth_db, position_unit, ts), out)
+    else:
+        text = TEMPLATES[kind]
+    if out is None:
+        console.print(text, markup=False, highlight=False, end="")
+        for n in notes:
+            console.print(f"# {n}", markup=False)
+        return
+    out.write_text(text, encoding="utf-8")
+    for n in notes:
+        console.print(n, markup=False)
+    nxt = "optimize" if kind == "frd" else "budget"
+    console.print(f"wrote {out}; run: nanotune {nxt} {out}", markup=False)
 
 
 def _print_measured(loaded, measured: list[dict]) -> None:

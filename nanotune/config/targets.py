@@ -72,7 +72,19 @@ class TargetsSpec(Spec):
                            "||1 - W_T^-1 T||_inf over repetitive.w_t, the loop without the RC fixed)")
     flatness_band_hz: tuple[NonNegativeFloat, PositiveFloat] | None = Field(
         None, description="[f_lo, f_hi] of the flatness cost, Hz (default: the whole grid)")
-    f3db_hz: PositiveFloat = Field(700.0, description="bandwidth target f3dB_d, Hz")
+    f3db_hz: PositiveFloat | None = Field(700.0, description="bandwidth target f3dB_d, Hz (null: no bandwidth term "
+                                                             "e1, as for a loop tuned to crossover_hz)")
+    crossover_hz: PositiveFloat | None = Field(
+        None, description="target of the open loop's 0 dB crossing (its first fall through |L| = 1), Hz: a cost term "
+                          "((f_c - target)/w_crossover_hz)^2; {limit, hard: true}: a constraint f_c >= limit on every "
+                          "plant and measured file")
+    crossover_hard: bool = Field(False, description="set by crossover_hz: {limit, hard: true}: a constraint, not a "
+                                                    "cost term")
+    w_crossover_hz: PositiveFloat | None = Field(None, description="normalisation of the crossover term, Hz (default "
+                                                                   "10 % of crossover_hz)")
+    notch_depth_db_max: Annotated[float, BeforeValidator(_number), Field(le=40)] | None = Field(
+        None, description="constraint: |L| at most this (dB, e.g. -10) over every resonance peak of the plant above "
+                          "the crossover (crossover_hz, else the start's), on the model and every measured file")
     x_rms_max_m: PositiveFloat | None = Field(
         1e-9, description="rms error limit, in the position unit (default 1 nm for a plant in a length unit, none "
                           "for an angle: give one); {limit, hard: true}: a constraint of the solver instead of the "
@@ -104,20 +116,28 @@ class TargetsSpec(Spec):
     @property
     def constrained(self) -> bool:
         """Whether any constraint is set."""
-        return self.x_rms_hard or any(v is not None for v in (self.modulus_margin_min, self.disk_margin_min,
-                                                              self.phase_margin_min_deg, self.gain_margin_min_db,
-                                                              self.robust, self.measured_frf))
+        return self.x_rms_hard or self.crossover_hard or any(
+            v is not None for v in (self.modulus_margin_min, self.disk_margin_min, self.phase_margin_min_deg,
+                                    self.gain_margin_min_db, self.robust, self.measured_frf, self.notch_depth_db_max))
 
     @model_validator(mode="before")
     @classmethod
     def _hard_limit(cls, data):
-        """``x_rms_max_m: {limit, hard}`` -> ``x_rms_max_m`` and ``x_rms_hard``."""
-        if isinstance(data, dict) and isinstance(data.get("x_rms_max_m"), dict):
-            d = data["x_rms_max_m"]
-            if "limit" not in d or set(d) - {"limit", "hard"}:
-                raise PathError("x_rms_max_m", "expected a number (m) or {limit: m, hard: true|false}")
-            data = {**data, "x_rms_max_m": d["limit"], "x_rms_hard": d.get("hard", False)}
+        """``x_rms_max_m: {limit, hard}`` -> ``x_rms_max_m`` and ``x_rms_hard`` (``crossover_hz`` likewise)."""
+        for key, flag, unit in (("x_rms_max_m", "x_rms_hard", "m"), ("crossover_hz", "crossover_hard", "Hz")):
+            if isinstance(data, dict) and isinstance(data.get(key), dict):
+                d = data[key]
+                if "limit" not in d or set(d) - {"limit", "hard"}:
+                    raise PathError(key, f"expected a number ({unit}) or {{limit: {unit}, hard: true|false}}")
+                data = {**data, key: d["limit"], flag: d.get("hard", False)}
         return data
+
+    @property
+    def crossover_weight(self) -> float | None:
+        """``w_crossover_hz``, by default 10 % of ``crossover_hz`` (``None`` without a crossover target)."""
+        if self.crossover_hz is None:
+            return None
+        return self.w_crossover_hz if self.w_crossover_hz is not None else 0.1 * self.crossover_hz
 
     @property
     def rms_weight(self) -> float | None:
@@ -128,6 +148,8 @@ class TargetsSpec(Spec):
     def _band(self) -> TargetsSpec:
         if self.x_rms_hard and self.x_rms_max_m is None:
             raise PathError("x_rms_max_m", "a hard rms limit needs its value")
+        if self.crossover_hard and self.crossover_hz is None:
+            raise PathError("crossover_hz", "a hard crossover limit needs its value")
         if self.flatness_band_hz is not None and not self.flatness_band_hz[0] < self.flatness_band_hz[1]:
             raise PathError("flatness_band_hz", "expected [f_lo, f_hi] with f_lo < f_hi")
         return self

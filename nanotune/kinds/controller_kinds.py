@@ -31,7 +31,7 @@ from nanotune.config.schema import (
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_ss, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
 from nanotune.design.hinf import HINF_EXTRA, MixsynDesign, design_mixsyn, hinf_available, shape_weight
-from nanotune.design.loopshape import BlockDef, LoopShape, derivatives, describe_block
+from nanotune.design.loopshape import BlockDef, LoopShape, derivatives
 from nanotune.design.lqgi import LqgIDesigner, design_lqg_i
 from nanotune.design.repetitive import RepetitiveDesign, UncertaintyWeight, build_plugin
 from nanotune.design.siso import damping_pi_tf, lead_lag_tf, siso_controller, siso_design, with_plugin
@@ -220,11 +220,8 @@ def block_defs(spec: LoopShapingSpec) -> tuple[BlockDef, ...]:
 
 def _loop_shaping(spec: LoopShapingSpec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
     Tsd = None if continuous else Ts
-    shape = LoopShape(block_defs(spec), Tsd)
-    info = {"blocks": [describe_block(d, Tsd) for d in shape.defs]}
-    if Tsd is not None:
-        info["sos"] = shape.sos().tolist()
-    return siso_controller(shape.realization(), plant.C.shape[0], spec.kind, Tsd, info)
+    shape = LoopShape(block_defs(spec), Tsd)  # kept: export writes its sections, describe its blocks
+    return siso_controller(shape.realization(), plant.C.shape[0], spec.kind, Tsd, {"loop_shape": shape})
 
 
 def _block_path(name: str, n: int) -> tuple[int, str]:

@@ -45,7 +45,8 @@ from nanotune.analysis import metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.config.schema import TargetsSpec
 from nanotune.kinds import draw_plants, plant_parameters, plant_with_values
-from nanotune.pipeline.curves import probe_frequencies
+from nanotune.optimize import shaping
+from nanotune.pipeline.curves import probe_frequencies, resonance_windows
 from nanotune.pipeline.system import System, analyse, build_system, measured_loop, measured_system, plant_variant
 
 #: config key of each constraint -> the margin figure it bounds
@@ -67,9 +68,12 @@ class ConstraintSet:
         The nominal system.
     targets : TargetsSpec
         Limits and the robust draw.
+    above_hz : float
+        The resonances above this frequency are those of ``notch_depth_db_max`` (Hz; default
+        ``targets.crossover_hz``, else all).
     """
 
-    def __init__(self, system: System, targets: TargetsSpec) -> None:
+    def __init__(self, system: System, targets: TargetsSpec, above_hz: float | None = None) -> None:
         self.system = system
         self.limits = {LIMITS[k]: float(getattr(targets, k)) for k in LIMITS if getattr(targets, k) is not None}
         self.variants, self.specs = [], []
@@ -85,7 +89,16 @@ class ConstraintSet:
             m = measured_system(system.config, targets.measured_frf)
             self.measured = [m, *m.others]
         self.rms_limit = float(targets.x_rms_max_m) if targets.x_rms_hard else None
-        self.names = (tuple(self.limits) + (("stability",) if self.variants else ())
+        self.shape_limits = {}
+        if targets.crossover_hard:
+            self.shape_limits["crossover_hz"] = float(targets.crossover_hz)
+        above = above_hz if above_hz is not None else targets.crossover_hz or 0.0
+        self.windows = {}
+        if targets.notch_depth_db_max is not None:
+            self.shape_limits["notch_depth_db"] = float(targets.notch_depth_db_max)
+            self.windows = {id(s): resonance_windows(s, above) for s in (system, *self.measured)}
+        self._notch_idx = shaping.window_indices(system.f_hz, self.windows.get(id(system), []))
+        self.names = (tuple(self.limits) + tuple(self.shape_limits) + (("stability",) if self.variants else ())
                       + (("measured_stability",) if self.measured else ())
                       + (("x_rms_max_m",) if self.rms_limit is not None else ()))
         lo, hi = probe_frequencies(system)
@@ -177,10 +190,19 @@ class ConstraintSet:
                 worst[k] = min(worst[k], val)
         if self.variants:
             worst["stability"] = 1.0 - max(rho for _, _, rho in drawn)
+        if self.shape_limits:
+            f = self.system.f_hz
+            worst["crossover_hz"] = min([shaping.crossover_hz(f, loop)] + [shaping.crossover_hz(f, c.loop)
+                                                                           for _, c, _ in drawn], key=shaping.nan_low)
+            worst["notch_depth_db"] = shaping.add_notch_depth(None, f, loop, self._notch_idx)
         if self.measured:
-            for fm, mloop, _ in measured or ():
+            for m, (fm, mloop, _) in zip(self.measured, measured or (), strict=False):
                 for k, val in metrics.margin_figures(fm, mloop).items():
                     worst[k] = min(worst[k], val)
+                if self.shape_limits:
+                    worst["crossover_hz"] = min(worst["crossover_hz"], shaping.crossover_hz(fm, mloop), key=shaping.nan_low)
+                    idx = shaping.window_indices(fm, self.windows.get(id(m), []))
+                    worst["notch_depth_db"] = max(worst["notch_depth_db"], shaping.add_notch_depth(None, fm, mloop, idx))
             worst["measured_stability"] = 1.0 if measured and all(ok for _, _, ok in measured) else -1.0
         return worst
 
@@ -189,6 +211,7 @@ class ConstraintSet:
         if figures is None:
             return np.full(len(self.names), FAILED)
         out = [(figures[k] - lim) / lim - AIM for k, lim in self.limits.items()]
+        out += [shape_residual(k, figures[k], lim) for k, lim in self.shape_limits.items()]
         if self.variants:
             out.append(figures["stability"] * 100.0 - AIM)
         if self.measured:
@@ -203,6 +226,17 @@ class ConstraintSet:
         return float(max(0.0, -float(np.min(g)) - AIM)) if g.size else 0.0
 
 
+#: the notch-depth residual's scale, dB: (limit - value)/NOTCH_SCALE_DB
+NOTCH_SCALE_DB = 10.0
+
+
+def shape_residual(name: str, value: float, limit: float) -> float:
+    """``c >= 0`` of a loop-shaping constraint: ``(f_c - limit)/limit`` or ``(limit - |L|_dB)/NOTCH_SCALE_DB``, less AIM."""
+    if name == "crossover_hz":
+        return (value - limit) / limit - AIM
+    return (limit - value) / NOTCH_SCALE_DB - AIM
+
+
 def _limit_figures(a) -> dict:
     """The margin figures a limit is checked on.
 
@@ -211,6 +245,59 @@ def _limit_figures(a) -> dict:
     """
     pm, gm = metrics.smallest_margins(a.margins)
     return {**a.margin_figures, "phase_margin_deg": pm, "gain_margin_db": gm}
+
+
+def shape_targets(system: System, tuned, targets: TargetsSpec, cs: ConstraintSet, measured: list) -> list[dict]:
+    """The ``crossover_hz`` and ``notch_depth_db_max`` targets of :func:`target_report` (worst over every plant).
+
+    Parameters
+    ----------
+    system : System
+        The nominal system.
+    tuned : Analysis
+        The tuned controller's analysis (a measured plant's: the worst case, each file in ``measurements``).
+    targets : TargetsSpec
+        The targets.
+    cs : ConstraintSet
+        The run's constraints (the resonance windows of each plant).
+    measured : list of Analysis
+        The analyses on ``targets.measured_frf``'s files.
+
+    Returns
+    -------
+    list of dict
+        ``{"name", "value", "limit", "met", ...}``: ``crossover_hz`` (the smallest crossover; a soft target
+        met within ``tolerance``, a hard one at or above its limit), ``notch_depth_db_max`` (the largest
+        ``|L|`` over the resonances, dB, with ``resonances_hz``).
+    """
+    out = []
+    files = list((tuned.measurements or {}).values()) or [tuned]
+    pairs = [(a, s) for a, s in zip(files, (system, *system.others), strict=False)] + list(zip(measured, cs.measured,
+                                                                                                strict=True))
+    if targets.crossover_hz is not None:
+        v = min((a.crossover_hz if a.results_valid else float("nan") for a, _ in pairs), key=shaping.nan_low)
+        lim = float(targets.crossover_hz)
+        if targets.crossover_hard:
+            out.append({"name": "crossover_hz", "value": v, "limit": lim, "hard": True,
+                        "met": bool(np.isfinite(v) and v >= lim)})
+        else:
+            tol = targets.crossover_weight
+            out.append({"name": "crossover_hz", "value": v, "limit": lim, "tolerance": tol, "hard": False,
+                        "met": bool(np.isfinite(v) and abs(v - lim) <= tol)})
+    if targets.notch_depth_db_max is not None:
+        worst, where = float("-inf"), []
+        above = targets.crossover_hz or 0.0
+        for a, s in pairs:
+            wins = cs.windows.get(id(s)) if id(s) in cs.windows else resonance_windows(s, above)
+            f = a.loop.f_hz
+            v = shaping.add_notch_depth(None, f, a.loop.loop, shaping.window_indices(f, wins)) if a.results_valid \
+                else float("inf")
+            worst = max(worst, v)
+            where += [0.5 * (lo + hi) for lo, hi in wins]
+        out.append({"name": "notch_depth_db_max", "value": worst, "limit": float(targets.notch_depth_db_max),
+                    "resonances_hz": sorted(set(round(x, 6) for x in where)),
+                    "met": bool(np.isfinite(worst) and worst <= targets.notch_depth_db_max) or worst == float("-inf")})
+    return out
 
 
 def cfg_bandwidth(system) -> str:
@@ -241,16 +328,18 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
     -------
     list of dict
         ``{"name", "value", "limit", "met"}``: ``f3db_hz`` (met within ``f3db_tol_hz``, default 1 %) and
-        ``x_rms_max_m`` for the DEB cost, then each constraint (``..._min`` limits), and ``robust_stability``
-        (the largest spectral radius over the drawn plants, limit 1).
+        ``x_rms_max_m`` for the DEB cost, then each constraint (``..._min`` limits, :func:`shape_targets`),
+        ``robust_stability`` (the largest spectral radius over the drawn plants, limit 1), ``measured_stability``
+        (``targets.measured_frf``) and, for a measured plant, ``nyquist_stability`` (every file, with its figures).
     """
     out = []
-    if targets.cost == "deb":
+    if targets.cost == "deb" and targets.f3db_hz is not None:
         tol = targets.f3db_tol_hz if targets.f3db_tol_hz is not None else 0.01 * targets.f3db_hz
         f3 = tuned.bandwidth_hz
         out.append({"name": "f3db_hz", "value": f3, "limit": targets.f3db_hz, "tolerance": tol,
                     "definition": cfg_bandwidth(system),
                     "met": bool(tuned.stable and np.isfinite(f3) and abs(f3 - targets.f3db_hz) <= tol)})
+    if targets.cost == "deb":
         if targets.x_rms_max_m is not None:  # an angle's plant without a limit has no rms target
             rms = tuned.budget.rms_m["total"]
             out.append({"name": "x_rms_max_m", "value": rms, "limit": targets.x_rms_max_m,
@@ -264,8 +353,8 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
         for k, v in (_limit_figures(a).items() if a.stable else ((k, float("nan")) for k in worst)):
             worst[k] = min(worst[k], v) if np.isfinite(v) else float("nan")
     per_file = {}
-    for m in cs.measured:
-        a = analyse(m, ctrl)
+    measured = [analyse(m, ctrl) for m in cs.measured]
+    for m, a in zip(cs.measured, measured, strict=True):
         per_file[Path(m.sampled.file).name] = {"stable": a.stable, "verdict": a.stability["verdict"],
                                                **{k: v for k, v in _limit_figures(a).items()}}
         for k, v in (_limit_figures(a).items() if a.stable else ((k, float("nan")) for k in worst)):
@@ -275,10 +364,16 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
         if lim is not None:
             v = worst[fig]
             out.append({"name": key, "value": v, "limit": float(lim), "met": bool(np.isfinite(v) and v >= lim)})
+    out += shape_targets(system, tuned, targets, cs, measured)
     if cs.specs:
         out.append({"name": "robust_stability", "value": rho, "limit": 1.0, "met": bool(rho < 1.0),
                     "samples": len(cs.specs)})
     if cs.measured:
         ok = all(d["stable"] for d in per_file.values())
         out.append({"name": "measured_stability", "value": ok, "limit": True, "met": ok, "files": per_file})
+    if system.measured:  # tuned on the measurement itself: stable by the Nyquist criterion on every file
+        files = tuned.measurements or {Path(tuned.stability["file"]).name: tuned}
+        per = {n: {"stable": a.stable, "verdict": a.stability["verdict"], **_limit_figures(a)} for n, a in files.items()}
+        ok = all(d["stable"] for d in per.values())
+        out.append({"name": "nyquist_stability", "value": ok, "limit": True, "met": ok, "files": per})
     return out

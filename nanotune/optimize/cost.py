@@ -30,8 +30,8 @@ from nanotune.design.repetitive import w_t_inverse
 from nanotune.errors import DesignError
 from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.noise.psd import band_mask
-from nanotune.optimize import gradient
-from nanotune.optimize.constraints import ConstraintSet
+from nanotune.optimize import gradient, shaping
+from nanotune.optimize.constraints import NOTCH_SCALE_DB, ConstraintSet
 from nanotune.optimize.generic import exact_response_derivatives, generic_space, rc_filter_space, with_values
 from nanotune.optimize.weights import param_space, weights_spec
 from nanotune.pipeline.system import S_FREQ_HZ, System
@@ -99,7 +99,7 @@ class CostValue:
 
 
 def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db: float, s_1hz: float,
-                      t: TargetsSpec) -> tuple[float, dict]:
+                      t: TargetsSpec, crossover_hz: float = float("nan")) -> tuple[float, dict]:
     """Table I terms and ``J`` from the closed-loop figures.
 
     Parameters
@@ -114,28 +114,158 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
         ``|S(j 2 pi 1 Hz)|``.
     t : TargetsSpec
         Targets and normalisation weights.
+    crossover_hz : float
+        The open loop's 0 dB crossing, Hz (its term ``e_crossover = f_c - crossover_hz`` when the
+        targets set a soft crossover target).
 
     Returns
     -------
     cost : float
         ``J``.
     terms : dict
-        ``e1`` ... ``e5``.
+        ``e1`` ... ``e5`` (``e1`` is 0 without a bandwidth target), and ``e_crossover`` with a crossover target.
     """
     # no rms target (a plant in an angle without one): e2 is 0 and weighs nothing
     e2 = 0.0 if t.x_rms_max_m is None else max(0.0, rms_m - t.x_rms_max_m)
-    e = {"e1": f3db_hz - t.f3db_hz, "e2": e2, "e3": t_peak_db, "e4": s_peak_db, "e5": s_1hz}
-    w = (t.w1, t.rms_weight or 1.0, t.w3, t.w4, t.w5)
+    e1 = 0.0 if t.f3db_hz is None else f3db_hz - t.f3db_hz
+    e = {"e1": e1, "e2": e2, "e3": t_peak_db, "e4": s_peak_db, "e5": s_1hz}
+    w = term_weights(t)
+    if "e_crossover" in w:
+        e["e_crossover"] = crossover_hz - t.crossover_hz
     try:
-        J = float(sum((e[k] / wk) ** 2 for k, wk in zip(TERMS, w, strict=True)))
+        J = float(sum((e[k] / wk) ** 2 for k, wk in w.items()))
     except OverflowError:  # an extreme weight (w1 = 1e-300): a non-finite cost, never a success
         J = float("inf")
     return J, e
 
 
+def soft_crossover(t: TargetsSpec) -> bool:
+    """Whether the targets' crossover is a cost term (not a hard constraint)."""
+    return t.crossover_hz is not None and not t.crossover_hard
+
+
+def term_weights(t: TargetsSpec) -> dict:
+    """The normalisation of each cost term by name (``e1`` ... ``e5``, ``e_crossover``)."""
+    w = dict(zip(TERMS, (t.w1, t.rms_weight or 1.0, t.w3, t.w4, t.w5), strict=True))
+    if soft_crossover(t):
+        w["e_crossover"] = t.crossover_weight
+    return w
+
+
 def _finite(a: np.ndarray) -> np.ndarray:
     """A gradient with its non-finite entries (a figure at a degenerate point, e.g. |S| = 0) set to zero."""
     return np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
+
+
+@dataclass(frozen=True)
+class RmsBand:
+    """The budget integral of a cost on its grid: the rms band, its points' PSDs and trapezoid weights.
+
+    Attributes
+    ----------
+    mask : numpy.ndarray
+        The grid points inside the rms band.
+    f_hz : numpy.ndarray
+        Those frequencies, Hz.
+    psd : dict
+        Each source's PSD there (unit^2/Hz).
+    weights : numpy.ndarray
+        Trapezoid weights on ``f_hz``, Hz.
+    """
+
+    mask: np.ndarray
+    f_hz: np.ndarray
+    psd: dict
+    weights: np.ndarray
+
+    @classmethod
+    def on(cls, f_hz: np.ndarray, f1_hz: float, f2_hz: float, sources, psd: dict) -> RmsBand:
+        """The band ``[f1, f2]`` of a grid ``f_hz`` with the sources' PSDs on the grid."""
+        m = band_mask(f_hz, f1_hz, f2_hz)
+        fb = f_hz[m]
+        return cls(m, fb, {src.name: psd[src.name][m] for src in sources}, gradient.trapezoid_weights(fb))
+
+    def rms(self, sources, cl) -> float:
+        """The total rms of the loop's error over the band (the budget's, eq. 27), in the position unit."""
+        tot = np.zeros(self.f_hz.size)
+        lines = 0.0
+        for src in sources:
+            mag = np.abs(cl.sens[src.location][self.mask])
+            tot += mag**2 * self.psd[src.name]
+            if src.lines:
+                lines += float(line_steps(self.f_hz, mag, src.lines)[-1])
+        return float(np.sqrt(np.trapezoid(tot, self.f_hz) + lines))
+
+    def add_rms(self, adj, sources, cl, k2: float) -> None:
+        """Add ``k2 d(rms^2)/2`` of the budget integral to a loop adjoint (``k2 = 1/rms``: ``d rms``)."""
+        band = np.nonzero(self.mask)[0]
+        for src in sources:
+            sv = cl.sens[src.location][self.mask]
+            adj.add(src.location, band, k2 * self.weights * self.psd[src.name] * np.conj(sv))
+            for j, amp in line_indices(self.f_hz, src.lines):
+                adj.add(src.location, band[j], k2 * 0.5 * amp**2 * np.conj(sv[j]))
+
+
+def deb_figures(f_hz: np.ndarray, cl, t: TargetsSpec, bandwidth: str, i1: int, sources, rb: RmsBand) -> tuple:
+    """The DEB cost of a loop on a grid: ``(J, terms, f3db_hz, rms, t_peak_db, s_peak_db, s_1hz, lf)``.
+
+    ``lf`` is :func:`~nanotune.analysis.metrics.loop_figures` (its ``t_db``, ``s_db`` feed :func:`add_deb_terms`);
+    ``i1`` is the grid index of ``|S(1 Hz)|``.
+    """
+    lf = metrics.loop_figures(f_hz, cl.T, cl.S)  # the figures of analyse(..., refine=False, probes=False)
+    f3 = lf["bandwidth_s_hz"] if bandwidth == "s" else lf["f3db_hz"]
+    s1 = float(np.abs(cl.S[i1]))
+    rms = rb.rms(sources, cl)
+    J, terms = cost_from_figures(f3, rms, lf["t_peak_db"], lf["s_peak_db"], s1, t, shaping.crossover_hz(f_hz, cl.loop))
+    return J, terms, f3, rms, lf["t_peak_db"], lf["s_peak_db"], s1, lf
+
+
+def add_deb_terms(adj, t: TargetsSpec, f_hz: np.ndarray, cl, lf: dict, terms: dict, bandwidth: str, i1: int,
+                  rms: float, sources, rb: RmsBand, scale: float = 1.0) -> None:
+    """Record ``scale`` times ``dJ`` of the DEB cost (Table I, and the crossover term) in a loop adjoint.
+
+    Parameters
+    ----------
+    adj : LoopAdjoint
+        The loop's adjoint.
+    t : TargetsSpec
+        Targets and weights.
+    f_hz : numpy.ndarray
+        The grid, Hz.
+    cl : ClosedLoop
+        The loop there.
+    lf : dict
+        Its :func:`~nanotune.analysis.metrics.loop_figures`.
+    terms : dict
+        The cost's terms (:func:`cost_from_figures`).
+    bandwidth : {"t", "s"}
+        Which bandwidth ``e1`` reads.
+    i1 : int
+        Grid index of ``|S(1 Hz)|``.
+    rms : float
+        The loop's total rms.
+    sources : tuple
+        The noise sources.
+    rb : RmsBand
+        The budget integral.
+    scale : float
+        Factor of the recorded slope (``1/n`` for a mean over ``n`` loops).
+    """
+    c = {k: scale * 2.0 * terms[k] / wk**2 for k, wk in term_weights(t).items()}
+    if "e_crossover" in c:
+        shaping.add_crossover(adj, f_hz, cl.loop, c["e_crossover"])
+    # e1: the interpolated -3 dB crossing of |T| (or |S|)
+    X, x_db, what, falling = (cl.S, lf["s_db"], "output_disturbance", False) if bandwidth == "s" \
+        else (cl.T, lf["t_db"], "T", True)
+    _, i, w = metrics.first_crossing_weights(f_hz, x_db, -3.0, falling)
+    if i >= 0:
+        adj.add_db(what, X, slice(i, i + 2), c["e1"] * w)
+    adj.add_peak("T", f_hz, cl.T, lf["t_db"], c["e3"])
+    adj.add_peak("output_disturbance", f_hz, cl.S, lf["s_db"], c["e4"])
+    S1 = cl.S[i1]
+    adj.add("output_disturbance", i1, c["e5"] * np.conj(S1) / abs(S1))
+    if terms["e2"] > 0:  # e2 = rms - limit above the limit: d rms = d(rms^2) / (2 rms)
+        rb.add_rms(adj, sources, cl, c["e2"] / rms)
 
 
 class CostFunction:
@@ -175,22 +305,31 @@ class CostFunction:
         else:
             self.space = generic_space(spec, f"controllers.{name}" if name else "controller")
         f = system.f_hz
-        self._band = band_mask(f, system.f1_hz, system.f2_hz)
-        self._fb = f[self._band]
+        self._rb = RmsBand.on(f, system.f1_hz, system.f2_hz, system.sources, system.psd)
         self._i1 = int(np.argmin(np.abs(f - S_FREQ_HZ)))
-        self._psd = {s.name: system.psd[s.name][self._band] for s in system.sources}
         band = self.targets.flatness_band_hz or (f[0], f[-1])
         self._flat = band_mask(f, band[0], band[1])
         self._lam = None
         self._locations = tuple({src.location for src in system.sources})
-        self.constraints = ConstraintSet(system, self.targets)
-        self._t_bar = None
-        self._tw_band = gradient.trapezoid_weights(self._fb)
-        self._tw_flat = gradient.trapezoid_weights(f[self._flat])
         self._fd: tuple = (None, None, None)
         self._exact: tuple = (None, None)
+        self.constraints = ConstraintSet(system, self.targets, self._start_crossover())
+        self._t_bar = None
+        self._tw_flat = gradient.trapezoid_weights(f[self._flat])
         self.nfev = 0
         self.nfail = 0
+
+    def _start_crossover(self) -> float | None:
+        """The start design's crossover (Hz; the resonances above it are the notch targets), when needed."""
+        t = self.targets
+        if t.notch_depth_db_max is None or t.crossover_hz is not None:
+            return None
+        try:
+            G_uy, G_ur = self.controller(self.space.x0).freqresp(self.system.f_hz)
+        except (DesignError, np.linalg.LinAlgError, ValueError):
+            return None
+        fc = shaping.crossover_hz(self.system.f_hz, close_loop(self.system.response, G_uy, G_ur, (), control=False).loop)
+        return fc if np.isfinite(fc) else None
 
     def tuned_spec(self, x: np.ndarray):
         """The controller spec with the values of ``x`` written in."""
@@ -251,29 +390,17 @@ class CostFunction:
                 self._lam = ctrl.points(s.f_hz)
             G_uy, G_ur = ctrl.freqresp(s.f_hz, self._lam)
             cl = close_loop(s.response, G_uy, G_ur, self._locations, control=False)
-            lf = metrics.loop_figures(s.f_hz, cl.T, cl.S)  # the figures of analyse(..., refine=False, probes=False)
-            t_db, s_db, tp, sp = lf["t_db"], lf["s_db"], lf["t_peak_db"], lf["s_peak_db"]
-            f3 = lf["bandwidth_s_hz"] if s.config.analysis.bandwidth == "s" else lf["f3db_hz"]
-            s1 = float(np.abs(cl.S[self._i1]))
-            tot = np.zeros(self._fb.size)
-            lines = 0.0
-            for src in s.sources:
-                mag = np.abs(cl.sens[src.location][self._band])
-                tot += mag**2 * self._psd[src.name]
-                if src.lines:
-                    lines += float(line_steps(self._fb, mag, src.lines)[-1])
-            rms = float(np.sqrt(np.trapezoid(tot, self._fb) + lines))
+            J, terms, f3, rms, tp, sp, s1, lf = deb_figures(s.f_hz, cl, self.targets, s.config.analysis.bandwidth,
+                                                            self._i1, s.sources, self._rb)
             if self.targets.cost == "flatness":
                 fl = float(np.sqrt(np.trapezoid((1 - np.abs(cl.T[self._flat])) ** 2, s.f_hz[self._flat])))
                 J, terms = fl, {"flatness": fl}
             elif self.targets.cost == "rc_filter":
                 jt = self._rc_filter_cost(ctrl, x)
                 J, terms = jt, {"rc_filter": jt}
-            else:
-                J, terms = cost_from_figures(f3, rms, tp, sp, s1, self.targets)
             if not np.isfinite(J):
                 raise DesignError("non-finite cost (no -3 dB crossing on the grid?)")
-            dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms, t_db, s_db)) if grad else None
+            dJ = _finite(self._cost_gradient(x, ctrl, cl, G_uy, G_ur, terms, rms, lf)) if grad else None
             if self.constraints.active:
                 drawn = self.constraints.drawn_loops(ctrl, G_uy, G_ur)
                 mg = self.constraints.figures(cl.loop, drawn, self.constraints.probe_loops(ctrl),
@@ -302,11 +429,9 @@ class CostFunction:
 
     # ------------------------------------------------------------ gradients
 
-    def _cost_gradient(self, x, ctrl, cl, G_uy, G_ur, terms: dict, rms: float, t_db: np.ndarray,
-                       s_db: np.ndarray) -> np.ndarray:
-        """``dJ/dx`` of the DEB or flatness cost (:mod:`nanotune.optimize.gradient`); ``t_db``, ``s_db``: |T|, |S| in dB."""
+    def _cost_gradient(self, x, ctrl, cl, G_uy, G_ur, terms: dict, rms: float, lf: dict) -> np.ndarray:
+        """``dJ/dx`` of the DEB or flatness cost (:mod:`nanotune.optimize.gradient`); ``lf``: the loop's figures."""
         s, t = self.system, self.targets
-        f = s.f_hz
         adj = gradient.LoopAdjoint(s.response, G_uy, G_ur, cl.T, cl.loop)
         if t.cost == "flatness":
             fl = terms["flatness"]
@@ -315,29 +440,9 @@ class CostFunction:
             if fl > 0:
                 adj.add("T", self._flat, -self._tw_flat * (1 - aT) * np.conj(T) / np.maximum(aT, 1e-300) / fl)
         else:
-            c = {k: 2.0 * terms[k] / wk**2 for k, wk in zip(TERMS, (t.w1, t.rms_weight or 1.0, t.w3, t.w4, t.w5),
-                                                             strict=True)}
-            # e1: the interpolated -3 dB crossing of |T| (or |S|)
-            X, x_db, what, falling = (cl.S, s_db, "output_disturbance", False) \
-                if s.config.analysis.bandwidth == "s" else (cl.T, t_db, "T", True)
-            _, i, w = metrics.first_crossing_weights(f, x_db, -3.0, falling)
-            adj.add_db(what, X, slice(i, i + 2), c["e1"] * w)
-            adj.add_peak("T", f, cl.T, t_db, c["e3"])
-            adj.add_peak("output_disturbance", f, cl.S, s_db, c["e4"])
-            S1 = cl.S[self._i1]
-            adj.add("output_disturbance", self._i1, c["e5"] * np.conj(S1) / abs(S1))
-            if terms["e2"] > 0:  # e2 = rms - limit above the limit: d rms = d(rms^2) / (2 rms)
-                self._add_rms(adj, cl, c["e2"] / rms)
+            add_deb_terms(adj, t, s.f_hz, cl, lf, terms, s.config.analysis.bandwidth, self._i1, rms, s.sources,
+                          self._rb)
         return self._response_rows(x, ctrl, [adj.weights(ctrl.By.shape[1])])[0]
-
-    def _add_rms(self, adj, cl, k2: float) -> None:
-        """Add ``k2 d(rms^2)/2`` of the budget integral to a loop adjoint (``k2 = 1/rms``: ``d rms``)."""
-        band = np.nonzero(self._band)[0]
-        for src in self.system.sources:
-            sv = cl.sens[src.location][self._band]
-            adj.add(src.location, band, k2 * self._tw_band * self._psd[src.name] * np.conj(sv))
-            for j, amp in line_indices(self._fb, src.lines):
-                adj.add(src.location, band[j], k2 * 0.5 * amp**2 * np.conj(sv[j]))
 
     def _constraint_jacobian(self, x, ctrl, G_uy, G_ur, cl, drawn: list, rms: float = float("nan")) -> np.ndarray:
         """``dg/dx`` of the constraints: each row that of the worst loop (nominal or drawn, :meth:`drawn_loops`)."""
@@ -353,6 +458,15 @@ class CostFunction:
                 if best is None or val < best[0]:
                     best = (val, adj)
             rows.append(best[1].weights(nu))
+        for name, lim in cs.shape_limits.items():
+            if name == "crossover_hz":  # the smallest over nominal and drawn: that loop's slope
+                pr, T, L = min(loops, key=lambda lp: shaping.nan_low(shaping.crossover_hz(s.f_hz, lp[2])))
+                adj = gradient.LoopAdjoint(pr, G_uy, G_ur, T, L)
+                shaping.add_crossover(adj, s.f_hz, L, 1.0 / lim)
+            else:  # the nominal loop's resonances: (limit - peak)/scale
+                adj = gradient.LoopAdjoint(s.response, G_uy, G_ur, cl.T, cl.loop)
+                shaping.add_notch_depth(adj, s.f_hz, cl.loop, cs._notch_idx, -1.0 / NOTCH_SCALE_DB)
+            rows.append(adj.weights(nu))
         out = self._response_rows(x, ctrl, rows) if rows else np.zeros((0, x.size))
         if drawn:
             v = max(drawn, key=lambda d: d[2])[0]
@@ -361,7 +475,7 @@ class CostFunction:
             out = np.vstack([out, np.zeros((1, x.size))])
         if cs.rms_limit is not None:  # (limit - rms)/limit: the slope is -d rms/dx / limit
             adj = gradient.LoopAdjoint(s.response, G_uy, G_ur, cl.T, cl.loop)
-            self._add_rms(adj, cl, 1.0 / rms)
+            self._rb.add_rms(adj, s.sources, cl, 1.0 / rms)
             out = np.vstack([out, -self._response_rows(x, ctrl, [adj.weights(nu)]) / cs.rms_limit])
         return out
 

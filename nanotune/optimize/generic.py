@@ -136,7 +136,7 @@ def with_values(spec, values: dict):
 
 def _entry(e, v: dict):
     """An entry of a tuple with new values: a spec's parameters (``{KEY: value}``), or the entry itself (``{"": value}``)."""
-    return with_values(e, v) if isinstance(e, Spec) else _with_value(e, v[""])
+    return with_values(e, v) if isinstance(e, Spec) and not isinstance(e, Param) else _with_value(e, v[""])
 
 
 def _with_value(cur, v):

@@ -16,7 +16,8 @@ parameters), with bounds, the constraints, and the cost's exact gradient
 Besides ``--max-iter`` (both phases together), each phase stops when its best cost has improved by
 less than :data:`STALL_RTOL` (relative) over :data:`STALL_ITERS` accepted iterations (a rejected
 step, which leaves the point where it was, does not count): the DEB cost has a long flat tail where
-a solver creeps at no visible benefit.
+a solver creeps at no visible benefit. It also ends when the solver has rejected :data:`REJECTED_ITERS`
+steps in a row (a point it cannot leave, such as one a Nyquist verdict makes infeasible).
 
 Ctrl-C (SIGINT) and SIGTERM stop every start at its next iteration; each
 returns its best point so far, marked ``interrupted``.
@@ -40,12 +41,16 @@ from scipy.stats import qmc
 
 from nanotune.config.schema import Config
 from nanotune.optimize.cost import CostFunction, CostValue
+from nanotune.optimize.measured import cost_function
 from nanotune.parallel.cluster import run_tasks
 from nanotune.parallel.pool import process_pool, queue_and_event
 from nanotune.pipeline.system import System, build_system
 
 STALL_ITERS = 20
 STALL_RTOL = 1e-3
+#: a start ends when the solver has rejected this many steps in a row (trust-constr shrinking its region on a
+#: point whose constraint violation has no slope, a Nyquist verdict)
+REJECTED_ITERS = 40
 #: SLSQP's relative tolerance on the cost between iterations (phase 1)
 SLSQP_FTOL = 1e-10
 
@@ -186,11 +191,17 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
                             **cf.margins_of(v), "violation": v.violation})
         if not bests or not np.array_equal(xk, state["x_last"]):  # a rejected step (x unchanged) is no iteration
             bests.append(best["v"].rank())
+            state["rejected"] = 0
+        else:
+            state["rejected"] = state.get("rejected", 0) + 1
         state["x_last"] = xk
         if report is not None:
             report(index, nit, best["v"], cf.margins_of(best["v"]))
         if should_stop is not None and should_stop():
             state["stop"] = True
+            return True
+        if state.get("rejected", 0) >= REJECTED_ITERS:  # the solver rejects every step: it has nowhere to go
+            state["stalled"] = state["stuck"] = True
             return True
         if smooth and len(bests) > STALL_ITERS:
             (inf0, s0), (inf1, s1) = bests[-STALL_ITERS - 1], bests[-1]
@@ -206,6 +217,9 @@ def run_start(cf: CostFunction, x0: np.ndarray, index: int = 0, max_iter: int = 
         if state["stop"]:
             res.interrupted = True
             res.message = "interrupted"
+        elif state.get("stuck"):
+            res.success = best["v"].violation == 0
+            res.message = f"the solver rejected {REJECTED_ITERS} steps in a row (no step improves the point)"
         elif state["stalled"]:
             res.success = True
             res.message = (f"{'cost' if best['v'].violation == 0 else 'constraint violation'} improved by less than "
@@ -266,7 +280,8 @@ def _minimize(cf: CostFunction, f: _Cached, x0: np.ndarray, exact: bool, smooth:
         # a sixth fewer evaluations); an infeasible or unstable one starts phase 2 afresh
         if f.value(best_x()).violation > 0 or not bests:
             bests.clear()
-        state["stalled"] = False
+        state["stalled"] = state["stuck"] = False
+        state["rejected"] = 0
         r = scipy.optimize.minimize(
             f, best_x(), method="trust-constr", jac=jac, bounds=bounds, constraints=constraints,
             hess=scipy.optimize.BFGS(exception_strategy="damp_update") if exact else scipy.optimize.BFGS(),
@@ -325,7 +340,7 @@ def _cost_function(cfg: Config, name: str, points: int | None) -> CostFunction:
     """
     key = (hashlib.sha256(cfg.model_dump_json().encode()).hexdigest(), name, points)
     if getattr(_LOCAL, "key", None) != key:
-        _LOCAL.cf, _LOCAL.key = CostFunction(build_system(cfg, points), cfg.controllers[name], name=name), key
+        _LOCAL.cf, _LOCAL.key = cost_function(build_system(cfg, points), cfg.controllers[name], name=name), key
     return _LOCAL.cf
 
 
@@ -383,7 +398,7 @@ def run_multistart(system: System, name: str, starts: int = 1, seed: int = 0, wo
     interrupted : bool
         Whether Ctrl-C or SIGTERM stopped the run.
     """
-    cf = CostFunction(system, system.config.controllers[name], name=name)
+    cf = cost_function(system, system.config.controllers[name], name=name)
     x0s = start_points(cf, starts, seed)
     old_term = signal.getsignal(signal.SIGTERM)
 

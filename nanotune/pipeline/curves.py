@@ -11,6 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from nanotune.analysis.loop import ClosedLoop, close_loop
+from nanotune.analysis.measured import resonance_peaks
 from nanotune.analysis.nyquist import controller_poles
 from nanotune.design.controller import DiscreteController
 
@@ -193,3 +194,47 @@ class _Curves(NamedTuple):
     T: np.ndarray
     S: np.ndarray
     loop: np.ndarray
+
+
+#: a plant pole pair below this damping is a resonance (its window: f_n (1 +- max(6 zeta, 1 %)))
+RESONANCE_ZETA = 0.05
+
+
+def resonance_windows(system, above_hz: float) -> list[tuple[float, float]]:
+    """The frequency windows of the plant's resonances above ``above_hz``, Hz.
+
+    A model's lightly damped pole pairs (``zeta <`` :data:`RESONANCE_ZETA`), each over
+    ``f_n (1 +- max(6 zeta, 0.01))``; a measured plant's peaks
+    (:func:`~nanotune.analysis.measured.resonance_peaks`), each over its half-power lines and two more
+    each side.
+
+    Parameters
+    ----------
+    system : System
+        The system (a model's, or one measured file's).
+    above_hz : float
+        Only resonances above this frequency, Hz (the crossover: a notch below it is no target).
+
+    Returns
+    -------
+    list of (float, float)
+        ``(f_lo, f_hi)`` per resonance, Hz.
+    """
+    if system.measured:
+        mp = system.sampled
+        return [(p["f_lo"], p["f_hi"]) for p in resonance_peaks(mp.f_hz, mp.H, mp.std) if p["frequency_hz"] > above_hz]
+    plant = system.plant
+    out = []
+    for r in (np.linalg.eigvals(plant.A) if plant.n else ()):
+        if plant.Ts is not None:
+            if r == 0:
+                continue
+            r = np.log(complex(r)) / plant.Ts
+        wn = abs(r)
+        if wn == 0 or r.imag <= 0:
+            continue
+        zeta, fn = -r.real / wn, wn / (2 * np.pi)
+        if abs(zeta) < RESONANCE_ZETA and fn > above_hz:
+            h = max(6 * abs(zeta), 0.01)
+            out.append((fn * (1 - h), fn * (1 + h)))
+    return out

@@ -329,12 +329,23 @@ def measured_plants(cfg: Config, measurement=None) -> list[tuple[MeasuredPlant, 
             notes["sign"] = f"{name}: {warn}"
         coarse = coarse_peaks(f, mp.H, mp.std)
         if coarse:
-            named = ", ".join(f"{c['frequency_hz']:.4g} Hz" for c in coarse[:3])
-            more = f" and {len(coarse) - 3} more" if len(coarse) > 3 else ""
-            notes["resolution"] = (f"{name}: the lines do not resolve the peak(s) at {named}{more} (fewer than 3 "
-                                   "lines above half power): margins near them are optimistic (measure finer there)")
+            notes["resolution"] = f"{name}: {resolution_note(coarse, mp)}"
         out.append((mp, notes))
     return out
+
+
+def resolution_note(coarse: list[dict], mp: MeasuredPlant) -> str:
+    """What a file's unresolved peaks mean for the figures near them (modelled between the lines, or not)."""
+    fitted = [pk for pk in mp._interpolant[2] if pk["between_lines"]]
+    named = ", ".join(f"{c['frequency_hz']:.4g} Hz" for c in coarse[:3]) + (f" and {len(coarse) - 3} more"
+                                                                           if len(coarse) > 3 else "")
+    text = f"the lines do not resolve the peak(s) at {named} (fewer than 3 lines above half power)"
+    if len(fitted) < len(coarse):
+        return text + ": margins near them are optimistic (measure finer there)"
+    fits = ", ".join(f"{pk['frequency_hz']:.4g} Hz, zeta {pk['zeta']:.2g}" for pk in fitted[:3])
+    return (text + f": between the lines the plant follows a local second-order fit ({fits}); a windowed "
+                   "(Welch) estimate broadens such a peak (its zeta high, its height low): measure finer there to "
+                   "confirm the margins near it")
 
 
 def measured_system(cfg: Config, measurement=None) -> System:
@@ -432,6 +443,8 @@ class Analysis:
         are the worst over them).
     units : Units
         The config's units (:mod:`nanotune.config.units`): what the figures in m (``rms_m``) are in.
+    crossover_hz : float
+        The open loop's first fall through 0 dB (``|L| = 1``), Hz (``nan`` without one).
     """
 
     name: str
@@ -458,6 +471,7 @@ class Analysis:
     stability: dict | None = None
     measurements: dict | None = None
     units: Units = field(default_factory=Units)
+    crossover_hz: float = float("nan")
 
     @property
     def results_valid(self) -> bool:
@@ -546,6 +560,8 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
                                  if at else fc.loop[-1])
     dm = metrics.disk_margin(fx, fc.loop, fL)
     mm = metrics.modulus_margin(fx, fc.loop, fL)
+    fc_hz = metrics.first_crossing(fx, metrics._db(fc.loop), 0.0, True, (lambda x: float(db(at(x).loop)[0])) if at
+                                   else None)
     notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg, loop_integrators(system, ctrl) > 0)
     bud, bud_c = _budgets(system, cl, notes)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
@@ -558,7 +574,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
         rho = max(rho, rc.get("spectral_radius", rho))
     return Analysis(name, ctrl, stable, rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
                     system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc, notes,
-                    units=units_of(system.config))
+                    units=units_of(system.config), crossover_hz=fc_hz)
 
 
 def _budgets(system: System, cl: ClosedLoop, notes: dict, psd: dict | None = None) -> tuple[Budget, Budget]:
@@ -675,15 +691,16 @@ def _analyse_measured(system: System, ctrl: DiscreteController, name: str) -> An
             out[~below] = loop_at(np.minimum(ff[~below], f[-1]))
         return out
 
+    fc_hz = metrics.first_crossing(fx, metrics._db(Lx), 0.0, True, lambda x: float(metrics._db(loop_any(x))[0]))
     return Analysis(name, ctrl, stable, float("nan"), lf["f3db_hz"], lf["bandwidth_s_hz"], lf["t_peak_db"],
                     lf["s_peak_db"], s1, mg, cl, bud, bud_c, metrics.disk_margin(fx, Lx, loop_any),
                     metrics.modulus_margin(fx, Lx, loop_any), system.config.analysis.bandwidth, system.sampled.domain,
-                    None, None, None, notes, stab, units=units_of(system.config))
+                    None, None, None, notes, stab, units=units_of(system.config), crossover_hz=fc_hz)
 
 
 #: how the worst case over measurements takes each figure: the smallest or the largest
 _WORST = {"f3db_hz": min, "bandwidth_s_hz": min, "t_peak_db": max, "s_peak_db": max, "s_1hz": max,
-          "modulus_margin": min}
+          "modulus_margin": min, "crossover_hz": min}
 
 
 def worst_case(analyses: list[Analysis]) -> Analysis:
@@ -779,6 +796,11 @@ def contradiction(H_measured: np.ndarray, H_model: np.ndarray, name: str) -> str
     return None
 
 
+def analyse_files(system: System, ctrl: DiscreteController, name: str = "") -> Analysis:
+    """:func:`analyse` on every file of a measured plant, as their :func:`worst_case` (one analysis on a model)."""
+    return worst_case([analyse(s, ctrl, name) for s in (system, *system.others)])
+
+
 def analyse_config(system: System, names: list[str] | None = None) -> list[Analysis]:
     """Design and analyse the named controllers of the config (all by default).
 
@@ -800,7 +822,7 @@ def analyse_config(system: System, names: list[str] | None = None) -> list[Analy
     for n in names:
         try:
             ctrl = build_controller(cfg.controllers[n], system.plant, system.Ts, system.sampled.continuous)
-            out.append(worst_case([analyse(s, ctrl, n) for s in (system, *system.others)]))
+            out.append(analyse_files(system, ctrl, n))
         except NanotuneError as exc:
             raise type(exc)(f"controllers.{n}: {exc}") from None
     return out

@@ -19,7 +19,8 @@ CONTROLLER_KEYS = ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_
 
 #: the figures of each measurement in a controller's ``measurements`` (a measured plant of several files)
 MEASUREMENT_KEYS = ("stable", "f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "rms_m", "margins",
-                    "disk_margin", "modulus_margin", "phase_margin_deg", "gain_margin_db", "stability", "notes")
+                    "disk_margin", "modulus_margin", "phase_margin_deg", "gain_margin_db", "crossover_hz", "stability",
+                    "notes")
 
 
 def analysis_json(a) -> dict:
@@ -37,7 +38,8 @@ def analysis_json(a) -> dict:
         ``t_peak_db``, ``s_peak_db``, ``s_1hz``, ``rms_m`` (actual error, per
         source and ``total``, m), ``rms_control_error_m`` (control error),
         ``margins``, ``disk_margin``, ``modulus_margin``, ``phase_margin_deg`` and
-        ``gain_margin_db`` (smallest over the crossings), ``s_input_peak_db``
+        ``gain_margin_db`` (smallest over the crossings), ``crossover_hz`` (the first fall of ``|L|`` through
+        0 dB), ``s_input_peak_db``
         (``||1/(1 + L)||_inf`` at the plant input), ``spectral_radius``, ``kind``; ``notes``: why a
         figure that is ``null`` does not exist (figure name -> reason).
     """
@@ -63,6 +65,7 @@ def analysis_json(a) -> dict:
                             if a.modulus_margin > 0 and math.isfinite(a.modulus_margin) else None),
         "bandwidth_hz": a.bandwidth_hz,
         "bandwidth_definition": a.bandwidth_definition,
+        "crossover_hz": a.crossover_hz if math.isfinite(a.crossover_hz) else None,
         "error_kind": a.error_kind,
         "rms_above_nyquist_m": dict(a.above_nyquist.rms_m) if a.above_nyquist is not None else None,
         "rms_above_nyquist_tail_m": a.above_nyquist_tail_m,
@@ -86,7 +89,8 @@ def analysis_json(a) -> dict:
         # an unstable loop has no bandwidth, peaks, margins or rms: null, with the reason (an unknown verdict keeps
         # the figures of the measured band)
         for k in ("f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "disk_margin",
-                  "modulus_margin", "bandwidth_hz", "phase_margin_deg", "gain_margin_db", "s_input_peak_db"):
+                  "modulus_margin", "bandwidth_hz", "phase_margin_deg", "gain_margin_db", "s_input_peak_db",
+                  "crossover_hz"):
             doc[k] = None
         doc["rms_m"] = {k: None for k in doc["rms_m"]}
         doc["rms_control_error_m"] = {k: None for k in (doc["rms_control_error_m"] or {})}

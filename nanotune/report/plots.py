@@ -350,9 +350,11 @@ def plot_convergence(history: list[dict], targets, all_starts: list | None = Non
                 ax.semilogy([r["nit"] for r in h], [r["cost"] for r in h], color="0.8", lw=0.8)
     it = [r["nit"] for r in history]
     ax.semilogy(it, [r["cost"] for r in history], color="k", lw=2, label="J (best start)")
-    w = {"e1": targets.w1, "e2": targets.rms_weight or 1.0, "e3": targets.w3, "e4": targets.w4, "e5": targets.w5}
-    names = {"e1": "e1 f3dB error", "e2": "e2 rms excess", "e3": "e3 ‖T‖∞", "e4": "e4 ‖S‖∞", "e5": "e5 |S(1 Hz)|"}
-    for k in ("e1", "e2", "e3", "e4", "e5"):
+    w = {"e1": targets.w1, "e2": targets.rms_weight or 1.0, "e3": targets.w3, "e4": targets.w4, "e5": targets.w5,
+         "e_crossover": targets.crossover_weight}
+    names = {"e1": "e1 f3dB error", "e2": "e2 rms excess", "e3": "e3 ‖T‖∞", "e4": "e4 ‖S‖∞", "e5": "e5 |S(1 Hz)|",
+             "e_crossover": "crossover error"}
+    for k in [k for k in names if any(k in r for r in history)]:
         vals = [(r[k] / w[k]) ** 2 if k in r else np.nan for r in history]
         ax.semilogy(it, np.maximum(vals, 1e-12), label=f"({names[k]} / w)²")
     ax.set_ylabel("cost term [1]")
@@ -361,10 +363,11 @@ def plot_convergence(history: list[dict], targets, all_starts: list | None = Non
     if limits:
         ax2 = axes[1, 0]
         label = {"modulus_margin": "modulus margin", "disk_margin": "disk margin α",
-                 "phase_margin_deg": "phase margin [deg]", "gain_margin_db": "gain margin [dB]"}
+                 "phase_margin_deg": "phase margin [deg]", "gain_margin_db": "gain margin [dB]",
+                 "crossover_hz": "crossover [Hz]", "notch_depth_db": "|L| at the resonances [dB]"}
         for k, (name, lim) in enumerate(limits.items()):
             vals = [r.get(name, np.nan) / lim for r in history]
-            ax2.plot(it, vals, color=f"C{k}", label=f"{label[name]} / limit {lim:g}")
+            ax2.plot(it, vals, color=f"C{k}", label=f"{label.get(name, name)} / limit {lim:g}")
         ax2.axhline(1.0, color="r", ls="--", lw=1, label="limit")
         ax2.set_ylabel("constraint / limit [1]")
         grid(ax2)

@@ -9,12 +9,12 @@ from nanotune.errors import ConfigError
 from nanotune.io.results import write_yaml
 from nanotune.kinds import controller_kind
 from nanotune.optimize.constraints import target_report
-from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.generic import find_params
+from nanotune.optimize.measured import cost_function
 from nanotune.optimize.outputs import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.solver import best_of, run_multistart
 from nanotune.pipeline.portable import portable_data
-from nanotune.pipeline.system import analyse, build_system, measurement_contradictions, require_model
+from nanotune.pipeline.system import analyse_files, build_system, measurement_contradictions
 from nanotune.plant.structure import unit_of
 from nanotune.report.drawing import Figures
 from nanotune.runs.budget import margin_warnings, write_budget_files
@@ -79,9 +79,8 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     cfg = loaded.config
     name = pick_controller(cfg, options.controller, loaded.file)
     system = build_system(cfg)
-    require_model(system, "optimize")
     try:
-        cf = CostFunction(system, cfg.controllers[name], name=name)
+        cf = cost_function(system, cfg.controllers[name], name=name)
     except ConfigError as exc:
         raise ConfigError(exc.message, loaded.file, exc.key_path) from None
     start_value = cf.evaluate(cf.space.x0)
@@ -98,8 +97,8 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
         raise KeyboardInterrupt
     best = best_of(results)
     ctrl = cf.controller(best.x)
-    tuned = analyse(system, ctrl, name)
-    before = analyse(system, cf.controller(cf.space.x0), name) if start_value.ok else None
+    tuned = analyse_files(system, ctrl, name)
+    before = analyse_files(system, cf.controller(cf.space.x0), name) if start_value.ok else None
     w = weights_json(cf.space, best.x)
     targets = target_report(system, ctrl, tuned, cfg.targets, cf.constraints)
     doc = write_document(folder, "optimize.json", optimize_json(results, best, tuned, cf.space, elapsed, interrupted,
