@@ -189,9 +189,15 @@ class ParameterSet:
         return np.where(log, np.log10(np.where(log, v, 1.0)), v / self.scale)
 
     def from_x(self, x: np.ndarray) -> np.ndarray:
-        """Values of the varied parameters for a decision vector (vectorised: one power for all)."""
+        """Values of the varied parameters for a decision vector (vectorised: one power for all).
+
+        Clipped into ``[min, max]``: ``10^(log10 0.3)`` is ``0.29999999999999993``, and a value written out
+        must lie within the bounds it is read back with.
+        """
         x = np.asarray(x, dtype=float)
-        return np.where(self.log, 10.0 ** x, x * self.scale)
+        v = np.where(self.log, 10.0 ** x, x * self.scale)
+        varied = self.varied
+        return np.clip(v, [p.min for p in varied], [p.max for p in varied])
 
     def values(self, x: np.ndarray) -> dict:
         """``{name: value}`` of the varied parameters for a decision vector."""

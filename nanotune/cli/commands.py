@@ -194,7 +194,7 @@ def robust(
                             frd_integrators, "--frd-integrators"), frd_sign=frd_sign)
     outcome, dest = _run("robust", config, set_, out, opts)
     r = outcome.result
-    if opts.frd:
+    if not hasattr(r, "spread"):  # --frd, or a measured plant's own files: one row per file
         console.print(measured_table(r, outcome.units))
         _finish(outcome, dest)
         return
@@ -376,7 +376,7 @@ def describe(
     from nanotune.config.yamlio import read_yaml_mapping
     from nanotune.io.results import write_yaml
     from nanotune.pipeline.portable import portable_data
-    from nanotune.runs.describe import bryson_weights, describe_config, design_models, measured_description
+    from nanotune.runs.describe import bryson_weights, describe_config, design_models, loop_shapes, measured_description
 
     loaded = load_config(config, set_ or [])
     measured = measured_description(loaded)
@@ -384,6 +384,7 @@ def describe(
         if bryson is not None:
             raise ConfigError("Bryson's rule weighs a model's states: a measured plant has none", "--bryson")
         _print_measured(loaded, measured)
+        _print_loop_shapes(loop_shapes(loaded))
         return
     if bryson is not None:
         mx, _ = read_yaml_mapping(bryson)
@@ -398,6 +399,26 @@ def describe(
             console.print(f"wrote {write}", markup=False)
         return
     _print_model(loaded, describe_config(loaded), design_models(loaded))
+    _print_loop_shapes(loop_shapes(loaded))
+
+
+def _print_loop_shapes(shapes: list[dict]) -> None:
+    """``describe`` of each loop-shaping controller: its blocks in order, in Hz."""
+    def roots(rs):
+        return ", ".join("0 Hz (s = 0)" if f == 0 else f"{f:.4g} Hz" + (f" (ζ {z:.3g})" if z is not None else "")
+                         for f, z in rs) or "—"
+
+    for sh in shapes:
+        t = Table(title=f"{escape(sh['name'])} (loop_shaping): C = the product of its blocks, in order")
+        for c in ("#", "block", "parameters", "zeros", "poles", "discretisation"):
+            t.add_column(c)
+        for i, b in enumerate(sh["blocks"]):
+            params = ", ".join(f"{k} {v:.6g}" for k, v in b["parameters"].items())
+            t.add_row(str(i), b["type"], escape(params), roots(b["zeros_hz"]), roots(b["poles_hz"]),
+                      escape(b["discretization"]))
+        console.print(t)
+        if sh.get("error"):
+            console.print(f"{sh['name']}: {sh['error']}", markup=False)
 
 
 @app.command()

@@ -5,7 +5,9 @@
 ``rate_hz`` (the PSD estimate itself belongs to :mod:`nanotune.noise`);
 ``noise[*].periodic: {from: encoder.json}`` gains ``harmonics_m``;
 ``plant: {kind: frd, file(s)}`` and ``targets.measured_frf`` gain ``data`` (the measured FRFs);
-``controllers.*: {kind: state_space, file: controller.json}`` gains the exported matrices.
+``controllers.*: {kind: state_space, file: controller.json}`` gains the exported matrices,
+``controllers.*: {kind: loop_shaping, file: blocks.yaml}`` its ``blocks`` (a YAML or JSON file with
+``blocks: [...]``, as ``export`` writes them in ``controller.json``).
 Relative paths are relative to the config's folder.
 """
 
@@ -17,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from nanotune.config.yamlio import Marks
+from nanotune.config.yamlio import Marks, parse_yaml
 from nanotune.errors import ConfigError, FitError
 from nanotune.io.csv_tables import read_columns, read_psd_table
 from nanotune.io.files import read_text
@@ -135,6 +137,23 @@ def _exported_controller(ctrl: dict, base: Path, marks: Marks, file: str, key: t
             ctrl[k] = v
 
 
+def _blocks_file(ctrl: dict, base: Path, marks: Marks, file: str, key: tuple) -> None:
+    """A ``loop_shaping`` controller's ``file`` (YAML or JSON with ``blocks: [...]``) into its ``blocks``."""
+    if "blocks" in ctrl:
+        _, line, col = marks.get(key)
+        raise ConfigError("give file or blocks, not both", file, ".".join(map(str, key)), line, col)
+    p = _path(base, ctrl["file"])
+    try:
+        doc, _ = parse_yaml(read_text(p), str(p))  # JSON is YAML
+    except ConfigError as exc:
+        raise _located(exc, marks, file, key) from None
+    blocks = doc.get("blocks") if isinstance(doc, dict) else None
+    if not isinstance(blocks, list) or not blocks:
+        raise ConfigError("expected a mapping with blocks: [...] (a list of {type: ..., ...}), as nanotune export "
+                          "writes in controller.json", str(p))
+    ctrl["blocks"] = blocks
+
+
 def read_measurements(paths: list[str], base: Path, where: str) -> list[dict]:
     """FRF files named outside a config (``robust --frd``) as a measurement's ``data`` entries.
 
@@ -166,7 +185,7 @@ def file_references(data: Any) -> list[tuple[Any, Any]]:
 
     The keys :func:`resolve_files` reads: ``plant.file(s)`` of a measured plant,
     ``targets.measured_frf`` (a name, a list, or ``{file(s)}``), ``controllers.*.file`` of a
-    ``state_space`` controller, ``fit.measurements[*].file`` and ``noise[*]``'s ``table.file``,
+    ``state_space`` or ``loop_shaping`` controller, ``fit.measurements[*].file`` and ``noise[*]``'s ``table.file``,
     ``timeseries.file`` and ``periodic.from``.
 
     Parameters
@@ -196,7 +215,7 @@ def file_references(data: Any) -> list[tuple[Any, Any]]:
             _names(targets, ["measured_frf"], out)
     ctrls = data.get("controllers")
     for c in (ctrls.values() if isinstance(ctrls, dict) else ()):
-        if isinstance(c, dict) and c.get("kind") == "state_space":
+        if isinstance(c, dict) and c.get("kind") in ("state_space", "loop_shaping"):
             _names(c, ["file"], out)
     fit = data.get("fit")
     for m in (fit.get("measurements") or [] if isinstance(fit, dict) else []):
@@ -260,6 +279,8 @@ def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     for name, c in (ctrls.items() if isinstance(ctrls, dict) else ()):
         if isinstance(c, dict) and c.get("kind") == "state_space" and isinstance(c.get("file"), str):
             _exported_controller(c, base, marks, file, ("controllers", name, "file"))
+        if isinstance(c, dict) and c.get("kind") == "loop_shaping" and isinstance(c.get("file"), str):
+            _blocks_file(c, base, marks, file, ("controllers", name, "file"))
     noise = data.get("noise") if isinstance(data, dict) else None
     if not isinstance(noise, list):
         return

@@ -620,17 +620,19 @@ def describe_block(d: BlockDef, Ts: float | None) -> dict:
     Returns
     -------
     dict
-        ``type``, ``parameters`` (as written), ``f_hz``, the continuous ``zeros_hz``/``poles_hz`` with their
-        damping (``[f_hz, zeta]`` pairs), ``discretization``.
+        ``type``, ``parameters`` (as written), ``f_hz``, the continuous ``zeros_hz``/``poles_hz`` as
+        ``[f_hz, zeta]`` (``zeta`` ``None`` for a real root, ``f_hz`` 0 for one at ``s = 0``), ``discretization``.
     """
     b = make_block(d, Ts)
     zp = {"zeros": [], "poles": []}
     for fc in b.factors:
         zp["zeros" if fc.numerator else "poles"].append(
             [0.0 if fc.order == 0 else float(abs(np.real(fc.w))) / (2 * np.pi),
-             float(np.real(fc.zeta)) if fc.order == 2 else 1.0 if fc.order == 1 else 0.0])
+             float(np.real(fc.zeta)) if fc.order == 2 else None])
     how = "continuous" if Ts is None else d.method
-    if Ts is not None and d.method == "tustin":
+    if not b.factors:
+        how = "static"
+    elif Ts is not None and d.method == "tustin":
         how += (f" prewarped at {np.real(b.warp_w) / (2 * np.pi):.6g} Hz" if b.warp_w is not None else " (no prewarp)")
     return {"type": d.type, "parameters": {k: float(v) for k, v in d.values.items()}, "f_hz": float(np.real(b.f_hz)),
             "gain": float(np.real(b.gain)), "zeros_hz": zp["zeros"], "poles_hz": zp["poles"], "discretization": how,

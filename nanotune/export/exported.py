@@ -21,6 +21,7 @@ import scipy.io
 
 from nanotune.analysis.rc_loop import composite
 from nanotune.design.controller import DiscreteController
+from nanotune.design.loopshape import describe_block
 from nanotune.design.repetitive import RepetitivePlugin
 from nanotune.errors import DesignError
 from nanotune.export.realization import Realization, well_conditioned
@@ -66,6 +67,10 @@ class ExportedController:
         How the state runs at the limit: ``"estimator"`` (``Bu`` is the estimator's input matrix),
         the observer-form back-calculation of :func:`nanotune.design.controller.with_anti_windup`
         (``method``, ``T_t_s``, ``moved_poles``, ``to``), or ``"none"`` (no integrator to wind up).
+    blocks : list of dict or None
+        A loop-shaping controller's blocks as its config writes them (``controller.json`` ``blocks``, which
+        ``kind: loop_shaping`` with ``file:`` reads back) and, per block, its frequency, zeros and poles
+        in Hz and its discretisation (``block_details``); ``sos`` are then the blocks' own sections.
     """
 
     name: str
@@ -79,6 +84,8 @@ class ExportedController:
     repetitive: dict | None = None
     c_name: str = ""
     anti_windup: object = "none"
+    blocks: list | None = None
+    block_details: list | None = None
 
     @property
     def ident(self) -> str:
@@ -106,6 +113,9 @@ class ExportedController:
                "realization": r.kind, "condition_number": r.condition_number, "anti_windup": self.anti_windup}
         if self.sos is not None:
             out["sos"] = self.sos
+        if self.blocks is not None:
+            out["blocks"] = self.blocks
+            out["block_details"] = self.block_details
         if self.repetitive is not None:
             rc = self.repetitive
             out["repetitive"] = {
@@ -122,6 +132,8 @@ class ExportedController:
         data = {"A": r.A, "B": r.B, "C": r.C, "D": r.D, "Bu": r.Bu, "Ts": self.Ts,
                 "u_limit": np.inf if self.u_limit is None else self.u_limit,
                 "inputs": np.array(self.inputs, dtype=object)}
+        if self.sos is not None:  # u/r and u/y as MATLAB's sos matrices (rows [b0 b1 b2 1 a1 a2])
+            data.update({"sos_r": np.array(self.sos["r"]), "sos_y": np.array(self.sos["y"])})
         if self.repetitive is not None:
             rc = self.repetitive
             data.update({"rc_n_delay": rc["n_delay"], "rc_allpass": rc["allpass"], "rc_period_s": rc["period_s"],
@@ -159,8 +171,16 @@ def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None
     B = np.hstack([ctrl.Br, ctrl.By])
     D = np.hstack([ctrl.Dr, ctrl.Dy])
     real = well_conditioned(ctrl.A, B, ctrl.C, D, ctrl.Bu)
-    sos = None
-    if ny == 1:
+    sos, blocks, details = None, None, None
+    shape = ctrl.info.get("loop_shape")
+    if shape is not None:  # a loop shape: its blocks' own sections (u = C (r - y))
+        rows = shape.sos()
+        neg = rows.copy()
+        neg[0, :3] *= -1.0
+        sos = {"r": rows.tolist(), "y": neg.tolist()}  # u/y of the position measurement
+        blocks = [block_spec(d) for d in shape.defs]
+        details = [describe_block(d, shape.Ts) for d in shape.defs]
+    elif ny == 1:
         sos = {"r": _sos(ctrl.A, ctrl.Br, ctrl.C, ctrl.Dr).tolist(), "y": _sos(ctrl.A, ctrl.By, ctrl.C, ctrl.Dy).tolist()}
     rc = None
     if ctrl.plugin is not None:
@@ -175,7 +195,19 @@ def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None
                                          for k in range(ny - n_meas))
     aw = ctrl.info.get("anti_windup") or ("estimator" if np.any(ctrl.Bu) else "none")
     return ExportedController(name, ctrl.kind, float(ctrl.Ts), ("r", *(m[0] for m in meas)),
-                              ("m", *(m[1] for m in meas)), u_limit, real, sos, rc, anti_windup=aw)
+                              ("m", *(m[1] for m in meas)), u_limit, real, sos, rc, anti_windup=aw, blocks=blocks,
+                              block_details=details)
+
+
+def block_spec(d) -> dict:
+    """A loop shape's block as a config writes it (``type``, its parameters, ``method``, ``prewarp_hz``)."""
+    out = {"type": d.type, **{k: float(v) for k, v in d.values.items()}, "method": d.method,
+           "prewarp_hz": d.prewarp if isinstance(d.prewarp, str) else float(d.prewarp)}
+    if d.type == "low_pass":
+        out["order"] = int(d.order)
+    if d.type == "transfer_function":
+        out.update(num=[float(c) for c in d.num], den=[float(c) for c in d.den])
+    return out
 
 
 def _name_and_unit(state: str) -> tuple[str, str]:

@@ -196,7 +196,7 @@ def measured_table(r, units: Units | None = None) -> Table:
     for k, lab, fmt, sc in (("f3db_hz", "f3dB [Hz]", ".1f", 1), ("t_peak_db", "‖T‖∞ [dB]", ".2f", 1),
                             ("s_peak_db", "‖S‖∞ [dB]", ".2f", 1), ("modulus_margin", "modulus margin", ".3f", 1),
                             ("disk_margin", "disk margin α", ".3f", 1), ("phase_margin_deg", "PM min [deg]", ".1f", 1),
-                            ("gain_margin_db", "GM min [dB]", ".2f", 1),
+                            ("gain_margin_db", "GM min [dB]", ".2f", 1), ("crossover_hz", "crossover [Hz]", ".2f", 1),
                             ("rms_m_total", f"rms [{(units or Units()).small}]", ".3f", (units or Units()).small_scale)):
         t.add_row(escape(lab), *[_fmt(x.get(k), fmt, sc) for _, x in cols])
     return t

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from nanotune.errors import ConfigError
+from nanotune.design.loopshape import describe_block
+from nanotune.errors import ConfigError, NanotuneError
 from nanotune.kinds import build_plant, controller_kind, plant_kind
+from nanotune.kinds.controller_kinds import block_defs
 from nanotune.pipeline.system import measured_plants
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import delay_samples
@@ -145,3 +147,31 @@ def delay_state_count(plant, Ts: float) -> int:
     if plant.delay_s <= 0:
         return 0
     return int(round(plant.delay_s / Ts)) if plant.Ts is not None else delay_samples(plant.delay_s, Ts)[0]
+
+
+def loop_shapes(loaded) -> list[dict]:
+    """The blocks of each ``loop_shaping`` controller of a config, in order, frequencies in Hz.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config.
+
+    Returns
+    -------
+    list of dict
+        Per controller: ``name`` and ``blocks`` (:func:`~nanotune.design.loopshape.describe_block` of each:
+        type, parameters as written, its frequency, zeros and poles ``[f_hz, zeta]``, discretisation), or
+        ``error`` (why a block makes no controller).
+    """
+    cfg = loaded.config
+    Ts = None if cfg.analysis.domain == "continuous" else cfg.sampling.Ts
+    out = []
+    for name, c in cfg.controllers.items():
+        if c.kind != "loop_shaping":
+            continue
+        try:
+            out.append({"name": name, "blocks": [describe_block(d, Ts) for d in block_defs(c)]})
+        except NanotuneError as exc:
+            out.append({"name": name, "blocks": [], "error": str(exc)})
+    return out

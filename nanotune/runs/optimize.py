@@ -105,7 +105,13 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
                                                                 start_value.cost, name, targets))
     units = tuple(unit_of(n) for n in system.plant.outputs)
     write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts, units) if cf.lqg else controller_json(ctrl, w))
-    write_yaml(folder / "tuned.yaml", tuned_data(portable_data(loaded, folder), name, w))
+    data = portable_data(loaded, folder)
+    spec = cfg.controllers[name]
+    if spec.kind == "loop_shaping" and "file" in data["controllers"][name]:  # the tuned blocks written in
+        c = data["controllers"][name]
+        c.pop("file")
+        c["blocks"] = [b.model_dump(exclude_none=True) for b in spec.blocks]
+    write_yaml(folder / "tuned.yaml", tuned_data(data, name, w))
     write_provenance(folder, loaded, "optimize")
     figs = Figures()  # the budget's figures and the tuning's, drawn together (half in the background process)
     write_budget_files(folder, [tuned], system, figs)

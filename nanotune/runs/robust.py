@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -9,7 +10,7 @@ from nanotune.config.resolve import read_measurements
 from nanotune.config.schema import MeasurementSpec, RobustSpec
 from nanotune.errors import ConfigError, ModelError, NanotuneError
 from nanotune.io.results import write_csv
-from nanotune.kinds import build_controller, plant_parameters
+from nanotune.kinds import build_controller, plant_kind, plant_parameters
 from nanotune.pipeline.system import analyse, build_system, measured_system, measurement_contradictions
 from nanotune.report.drawing import Figures
 from nanotune.robust.montecarlo import FIGURES, monte_carlo
@@ -43,7 +44,7 @@ def write_samples_csv(path: Path, r) -> None:
 
 #: the figures of each measurement in ``robust --frd`` (``robust.json`` ``measured``, ``robust_measured.csv``)
 MEASURED_FIGURES = ("f3db_hz", "t_peak_db", "s_peak_db", "s_1hz", "rms_m_total", "modulus_margin", "disk_margin",
-                    "phase_margin_deg", "gain_margin_db")
+                    "phase_margin_deg", "gain_margin_db", "crossover_hz")
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,8 @@ def figures_of(a) -> dict:
     out = {"stable": a.stable,
            "verdict": a.stability["verdict"] if a.stability else ("stable" if a.stable else "unstable"),
            "f3db_hz": a.f3db_hz, "t_peak_db": a.t_peak_db, "s_peak_db": a.s_peak_db, "s_1hz": a.s_1hz,
-           "rms_m_total": None if "rms_m" in a.notes else a.budget.rms_m["total"], **mf}
+           "rms_m_total": None if "rms_m" in a.notes else a.budget.rms_m["total"], **mf,
+           "crossover_hz": a.crossover_hz if math.isfinite(a.crossover_hz) else None}
     if not a.stable:  # an unstable (or unknown) loop's figures are not results
         out.update({k: None for k in MEASURED_FIGURES})
     return out
@@ -89,14 +91,16 @@ def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
     """``robust --frd``: the nominal controller on each measured FRF (and on the model), side by side."""
     cfg = loaded.config
     name = select_one(cfg, options.controller, loaded.file)
-    data = read_measurements(list(options.frd), Path.cwd(), "--frd")
-    spec = MeasurementSpec(files=tuple(d["file"] for d in data), measured=options.frd_measured, data=data,
-                           integrators=options.frd_integrators, sign=options.frd_sign)
+    spec = None  # without --frd: the measured plant's own files
+    if options.frd:
+        data = read_measurements(list(options.frd), Path.cwd(), "--frd")
+        spec = MeasurementSpec(files=tuple(d["file"] for d in data), measured=options.frd_measured, data=data,
+                               integrators=options.frd_integrators, sign=options.frd_sign)
     try:
         system = build_system(cfg)
         ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts, system.sampled.continuous)
         nominal = None if system.measured else figures_of(analyse(system, ctrl, name))
-        m = measured_system(cfg, spec)
+        m = measured_system(cfg, spec) if spec is not None else system
         checks = () if system.measured else tuple(measurement_contradictions(system, m))
         analyses = {Path(s.sampled.file).name: analyse(s, ctrl, name) for s in (m, *m.others)}
     except ConfigError:
@@ -107,7 +111,8 @@ def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
     doc = write_document(folder, "robust.json", {
         "controller": name, "mode": "measured", "samples": len(analyses), "samples_requested": len(analyses),
         "spread": None, "seed": None, "parameters": [], "stable_fraction": r.stable_fraction,
-        "nominal": nominal, "measured": r.measured, "measured_contains": options.frd_measured,
+        "nominal": nominal, "measured": r.measured,
+        "measured_contains": options.frd_measured if spec is not None else cfg.plant.measured,
         "stability": {f: a.stability for f, a in analyses.items()}, "interrupted": False})
     header = ["file", "stable", "verdict", *MEASURED_FIGURES]
     rows = [["model" if f is None else f, str(x["stable"]).lower(), x["verdict"]]
@@ -144,10 +149,11 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     -------
     Outcome
         ``doc`` is ``robust.json``; ``result`` the :class:`~nanotune.robust.montecarlo.RobustResult`, or
-        with ``options.frd`` a :class:`MeasuredComparison` (``robust_measured.csv`` and
-        ``robust_measured.png`` instead of the samples and histograms).
+        with ``options.frd`` (or for a measured plant: its own files, the set the design must hold on) a
+        :class:`MeasuredComparison` (``robust_measured.csv`` and ``robust_measured.png`` instead of the
+        samples and histograms).
     """
-    if options.frd:
+    if options.frd or not plant_kind(loaded.config.plant).has_model:  # a measured plant: each of its files
         return _measured_into(loaded, options, folder)
     cfg = loaded.config
     rs = cfg.robust or RobustSpec()
