@@ -65,7 +65,7 @@ def measurement(path: Path, nperseg: int = 10_000, **kw) -> Path:
     """Write the Welch H1 FRF (with coherence) of :func:`record` as the CSV ``nanotune frf`` writes."""
     u, y = record(**kw)
     e = welch_frf(u, y, FS, nperseg, "hann", "h1")
-    write_frf(Path(path), e.f_hz, e.H, f"synthetic motor-load stage ({e.averages} averages)", e.coherence, e.std,
+    write_frf(Path(path), e.f_hz, e.H, f"synthetic motor-load stage ({e.averages} averages) sampled at {FS:g} Hz", e.coherence, e.std,
               polar=False)
     return Path(path)
 
@@ -105,7 +105,7 @@ def periodic_measurement(path: Path, f_mode: float = 60.0, seed: int = 0, noise:
     sd = np.hypot(noise * np.abs(H) * (1.0 + (drift_hz / f) ** 2), floor)
     Hm = H + sd * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
     r = sd / np.abs(H)
-    write_frf(Path(path), f, Hm, f"synthetic motor-load stage, periodic ({periods} averages)",
+    write_frf(Path(path), f, Hm, f"synthetic motor-load stage, periodic ({periods} averages) sampled at {FS:g} Hz",
               1.0 / (1.0 + 2 * periods * r**2), sd, polar=False)
     return Path(path)
 

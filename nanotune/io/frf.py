@@ -51,6 +51,9 @@ class Frf:
         Source file.
     std : numpy.ndarray or None
         Standard deviation of ``H`` per point (its unit), if known.
+    sample_rate_hz : float or None
+        The sample rate of the measurement, Hz, when its comment says it (``sampled at N Hz``, as
+        ``nanotune frf`` writes it).
     """
 
     f_hz: np.ndarray
@@ -58,6 +61,7 @@ class Frf:
     coherence: np.ndarray | None
     file: str
     std: np.ndarray | None = None
+    sample_rate_hz: float | None = None
 
     def with_averages(self, n: int) -> Frf:
         """The FRF with Bendat and Piersol's std from its coherence and ``n`` averages, where it has none.
@@ -68,7 +72,8 @@ class Frf:
         if self.std is not None or self.coherence is None or n < 1:
             return self
         c = np.clip(self.coherence, 1e-12, 1.0)
-        return Frf(self.f_hz, self.H, self.coherence, self.file, np.abs(self.H) * np.sqrt((1 - c) / (2 * n * c)))
+        return Frf(self.f_hz, self.H, self.coherence, self.file, np.abs(self.H) * np.sqrt((1 - c) / (2 * n * c)),
+                   self.sample_rate_hz)
 
     @classmethod
     def from_data(cls, d) -> Frf:
@@ -255,8 +260,10 @@ def read_frf(path: str | Path) -> Frf:
     text = read_text(path, error=FitError)
     rows = [(i, ln.strip()) for i, ln in enumerate(text.splitlines(), start=1)
             if ln.strip() and not ln.strip().startswith(COMMENT)]
-    averaged = [int(m.group(1)) for ln in text.splitlines()[:5] if ln.strip().startswith(COMMENT)
-                for m in [re.search(r"\b(\d{1,7}) averages\b", ln)] if m]
+    comments = [ln for ln in text.splitlines()[:5] if ln.strip().startswith(COMMENT)]
+    averaged = [int(m.group(1)) for ln in comments for m in [re.search(r"\b(\d{1,7}) averages\b", ln)] if m]
+    rates = [float(m.group(1)) for ln in comments
+             for m in [re.search(r"\bsampled at (\d+(?:\.\d+)?(?:[eE][+]?\d+)?) Hz\b", ln)] if m]
     if not rows:
         raise FitError(f"{file}: empty file (expected a header row and data rows)")
     if len(rows) - 1 > MAX_POINTS:
@@ -288,7 +295,7 @@ def read_frf(path: str | Path) -> Frf:
         if np.any(std < 0):
             k = int(np.argmax(std < 0))
             raise FitError(f"{file}:{lines[k]}: std must be >= 0 (got {std[k]:g})")
-    frf = Frf(f, H, coh, file, std)
+    frf = Frf(f, H, coh, file, std, rates[0] if rates and 0 < rates[0] < 1e12 else None)
     return frf.with_averages(averaged[0]) if averaged else frf  # "(N averages)" in its comment: nanotune frf's
 
 

@@ -41,7 +41,7 @@ class FrdStart:
     position_unit : str
         The plant's position unit (``units.position``).
     Ts : float or None
-        Sample time, s (``None``: from ``frf.json`` beside the first FRF, else from its last line).
+        Sample time, s (``None``: from ``frf.json`` beside the first FRF, else its comment).
     """
 
     crossover_hz: float
@@ -54,7 +54,7 @@ class FrdStart:
 
 
 def _sample_time(files: list[Path], Ts: float | None) -> tuple[float, str]:
-    """The sample time and where it came from (``--ts``, ``frf.json``, or the last line taken as Nyquist)."""
+    """The sample time and where it came from: ``--ts``, ``frf.json`` beside the first FRF, or its comment."""
     if Ts is not None:
         return float(Ts), "--ts"
     doc = files[0].parent / "frf.json"
@@ -63,11 +63,13 @@ def _sample_time(files: list[Path], Ts: float | None) -> tuple[float, str]:
             fs = json.loads(read_text(doc)).get("fs_hz")
         except (ConfigError, ValueError, AttributeError):
             fs = None
-        if isinstance(fs, (int, float)) and fs > 0:
+        if isinstance(fs, (int, float)) and not isinstance(fs, bool) and fs > 0:
             return 1.0 / float(fs), f"{doc.name} (fs_hz {float(fs):g})"
-    f_last = float(read_frf(files[0]).f_hz[-1])
-    return 0.5 / f_last, (f"its last line ({f_last:g} Hz) taken as the Nyquist frequency, as a Welch FRF ends "
-                          "(give --ts if it is not)")
+    fs = read_frf(files[0]).sample_rate_hz
+    if fs:
+        return 1.0 / fs, f"the FRF's comment (sampled at {fs:g} Hz)"
+    raise ConfigError("the sample time of the measurement is not known: give --ts (s); nanotune frf writes it "
+                      "in frf.json and in its CSV's comment (sampled at N Hz)", "--ts")
 
 
 def _rel(path: Path, folder: Path) -> str:
@@ -177,24 +179,31 @@ def frd_config(files: list[Path], start: FrdStart, out: Path | None = None) -> t
                               f"{mp.f_hz[-1]:.4g}] Hz of {Path(name).name!r}", "--crossover-hz")
     notes = [f"sampling.Ts = {Ts:.6g} s, from {ts_from}"]
     ints = {mp.integrators if mp.integrators_known else None for mp in mps}
-    fi, flp = F / 5.0, min(10.0 * F, 0.4 * fN)
+    m = max((mp.integrators for mp in mps if mp.integrators_known), default=0)
+    sign = 1.0 if np.median([mp.low_asymptote()[0].real for mp in mps]) >= 0 else -1.0  # the plant's sign at DC
+    fi = F / 5.0 if m else 10.0 * F  # a PI on an integrating plant, integral action over the crossover on a stiff one
+    flp = min(10.0 * F, 0.4 * fN)
     notches: list = []
     for _ in range(2):  # the lead for the phase the integrator, the low-pass and the notches leave; then the notches
-        blocks, sign, pm0, need, lead_ph = _lead_for(mps, Ts, F, fi, flp, [n for n, _ in notches], start)
+        blocks, pm0, need, lead_ph = _lead_for(mps, Ts, F, fi, flp, [n for n, _ in notches], start, sign)
         notches = _notches(mps, blocks, Ts, F, start)
-    blocks, sign, pm0, need, lead_ph = _lead_for(mps, Ts, F, fi, flp, [n for n, _ in notches], start)
+    blocks, pm0, need, lead_ph = _lead_for(mps, Ts, F, fi, flp, [n for n, _ in notches], start, sign)
     Pf = np.abs([mp.at(np.array([F]))[0] for mp in mps])
     lines = {
         "gain": f"gain: |L({F:g} Hz)| = 1 on the median of the {len(mps)} FRF(s) (|P| there {np.median(Pf):.3g} "
                 f"{start.position_unit}/V){'; negative: the plant has the opposite sign' if sign < 0 else ''}",
-        "integrator": f"integrator at F/5 = {fi:.4g} Hz: no steady-state error, "
-                      f"{np.degrees(np.arctan(fi / F)):.1f} deg of phase at the crossover",
-        "lead_lag": f"lead centred at {F:g} Hz with {lead_ph:.1f} deg: the phase margin {start.phase_margin_deg:g} "
+        "integrator": (f"integrator at F/5 = {fi:.4g} Hz: no steady-state error, {np.degrees(np.arctan(fi / F)):.1f} "
+                       "deg of phase at the crossover") if m else
+                      (f"integrator with its corner at 10 x F = {fi:.4g} Hz: integral action over the crossover (the "
+                       "plant has no integrator), no steady-state error"),
+        "lead_lag": f"lead centred at {F:g} Hz with {lead_ph or 0:.1f} deg: the phase margin {start.phase_margin_deg:g} "
                     f"deg (+5) from the {pm0:.1f} deg the loop has there without it"
-                    + (" (clipped to 10 ... 70 deg)" if lead_ph != need else ""),
+                    + (" (clipped to 10 ... 70 deg)" if lead_ph is not None and lead_ph != need else ""),
         "low_pass": f"low-pass at {flp:.4g} Hz (10 x the crossover, at most 0.4 x Nyquist): rolls |L| off beyond "
                     "the resonances and the trusted band",
     }
+    if lead_ph is None:
+        notes.append(f"no lead: the loop has a phase margin of {pm0:.1f} deg at {F:g} Hz without one")
     text = _text(names, blocks, notches, lines, start, Ts, ts_from, ints, mps, F)
     data, marks = parse_yaml(text, "--out")
     load_data(data, "--out", marks, base=folder)  # the written config is valid (a check, not a result)
@@ -203,22 +212,21 @@ def frd_config(files: list[Path], start: FrdStart, out: Path | None = None) -> t
     return text, notes
 
 
-def _lead_for(mps, Ts: float, F: float, fi: float, flp: float, notches: list, start: FrdStart) -> tuple:
-    """Gain, integrator, lead, notches and low-pass: the lead for the phase-margin target, the gain for |L(F)| = 1.
+def _lead_for(mps, Ts: float, F: float, fi: float, flp: float, notches: list, start: FrdStart, sign: float) -> tuple:
+    """Gain, integrator, lead, notches and low-pass: a lead for the phase-margin target, the gain for |L(F)| = 1.
 
-    Returns ``(blocks, sign, pm0, need, lead_deg)``: the blocks, the gain's sign, the phase margin without the lead,
-    the lead phase it needs and the one taken (clipped to 10 ... 70 deg), deg.
+    Returns ``(blocks, pm0, need, lead_deg)``: the blocks, the phase margin without a lead, the lead phase it
+    needs (deg) and the one taken (clipped to 10 ... 70 deg; ``None``: no lead, the margin holds without one).
     """
     base = [BlockDef("integrator", {"f_hz": fi}), *notches, BlockDef("low_pass", {"f_hz": flp, "zeta": 0.7})]
-    L0 = _loop_at(mps, base, Ts, F)
+    L0 = sign * _loop_at(mps, base, Ts, F)
     ph0 = float(np.degrees(np.angle(np.exp(1j * np.nanmedian(np.unwrap(np.angle(L0)))))))
-    sign = 1.0 if np.cos(np.radians(ph0)) < 0 else -1.0  # the loop's phase at F towards -180 deg
-    pm0 = _wrap_deg(180.0 + ph0 + (0.0 if sign > 0 else 180.0))  # the phase margin without a lead
+    pm0 = _wrap_deg(180.0 + ph0)  # the phase margin without a lead
     need = start.phase_margin_deg + 5.0 - pm0
-    lead_ph = float(np.clip(need, 10.0, 70.0))
-    blocks = base[:1] + [BlockDef("lead_lag", {"f_hz": F, "phase_deg": lead_ph})] + base[1:]
+    lead_ph = float(np.clip(need, 10.0, 70.0)) if need > 5.0 else None
+    blocks = base[:1] + ([BlockDef("lead_lag", {"f_hz": F, "phase_deg": lead_ph})] if lead_ph else []) + base[1:]
     k = sign / float(np.nanmedian(np.abs(_loop_at(mps, blocks, Ts, F))))
-    return [BlockDef("gain", {"k": k}), *blocks], sign, pm0, need, lead_ph
+    return [BlockDef("gain", {"k": k}), *blocks], pm0, need, lead_ph
 
 
 def _notches(mps, blocks, Ts, F, start: FrdStart) -> list[tuple[BlockDef, str]]:
@@ -257,7 +265,8 @@ def _block_line(d: BlockDef, F: float, fN: float) -> str:
         lo, hi = sorted((k / 4, k * 4), key=abs) if k > 0 else (k * 4, k / 4)
         return f"{{type: gain, k: {_param(k, min(lo, hi), max(lo, hi))}}}"
     if d.type == "integrator":
-        return f"{{type: integrator, f_hz: {_param(v['f_hz'], F / 20, F / 2)}}}"
+        fi = v["f_hz"]
+        return f"{{type: integrator, f_hz: {_param(fi, fi / 4, min(2.5 * fi, 0.45 * fN))}}}"
     if d.type == "lead_lag":
         return (f"{{type: lead_lag, f_hz: {_param(v['f_hz'], F / 3, 3 * F)}, "
                 f"phase_deg: {_param(v['phase_deg'], 5.0, 75.0, 3)}}}")

@@ -141,7 +141,8 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
                               "more lines, or a longer record)", str(signals))
         fname = _file_name(name, taken)
         # the comment names no signal nor file (they are data: frf.json holds them, as JSON strings)
-        write_frf(folder / fname, e.f_hz, e.H, f"nanotune frf ({e.method}, {e.averages} averages), see frf.json",
+        write_frf(folder / fname, e.f_hz, e.H, f"nanotune frf ({e.method}) of {e.averages} averages sampled at "
+                                               f"{fs:.12g} Hz: see frf.json",
                   e.coherence, e.std, polar=False)
         est[name] = e
         low = float(np.mean(e.coherence < 0.8))
