@@ -65,8 +65,8 @@ def measurement(path: Path, nperseg: int = 10_000, **kw) -> Path:
     """Write the Welch H1 FRF (with coherence) of :func:`record` as the CSV ``nanotune frf`` writes."""
     u, y = record(**kw)
     e = welch_frf(u, y, FS, nperseg, "hann", "h1")
-    write_frf(Path(path), e.f_hz, e.H, f"synthetic motor-load stage ({e.averages} averages) sampled at {FS:g} Hz", e.coherence, e.std,
-              polar=False)
+    write_frf(Path(path), e.f_hz, e.H, f"synthetic motor-load stage ({e.averages} averages) sampled at {FS:g} Hz",
+              e.coherence, e.std, polar=False)
     return Path(path)
 
 

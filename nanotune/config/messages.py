@@ -147,10 +147,11 @@ def _describe(err: dict, data: Any, path: tuple, root: type[BaseModel] = schema.
         return f"missing {path[-1]}" if path else "required key is missing", path[:-1]
     if t == "extra_forbidden":
         return _unknown_key(path, data, root), path
+    tag = str(ctx.get("discriminator", "'kind'")).strip("'\"")  # kind of a plant or controller, type of a block
     if t == "union_tag_invalid":
-        return f"unknown kind {ctx.get('tag')!r} (expected one of: {_kinds(ctx)})", path + ("kind",)
+        return f"unknown {tag} {ctx.get('tag')!r} (expected one of: {_kinds(ctx)})", path + (tag,)
     if t == "union_tag_not_found":
-        return f"missing 'kind' (one of: {_kinds(ctx)})", path
+        return f"missing {tag!r} (one of: {_kinds(ctx)})", path
     if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         return f"expected a value {err['msg'].replace('Input should be ', '')}{got}", path
     if t in ("too_short", "too_long"):
