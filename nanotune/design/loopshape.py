@@ -587,6 +587,7 @@ def derivatives(defs: tuple, Ts: float | None, f_hz: np.ndarray, wanted: list[tu
         post.append(post[-1] * h)
     post = post[::-1]  # post[i] = prod_{j >= i} H_j
     out = []
+    grads: dict = {}  # dC_b/d(internal) of each block, once
     for i, key in wanted:
         d, b = defs[i], blocks[i]
         others = pre[i] * post[i + 1]
@@ -598,8 +599,9 @@ def derivatives(defs: tuple, Ts: float | None, f_hz: np.ndarray, wanted: list[tu
             continue
         bc = make_block(_with(d, key, v + 1j * CS_STEP), Ts, check=False)
         J = np.imag(_internal(bc)) / CS_STEP  # d(internal)/dv, exact to rounding
-        G = _internal_gradient(b, _s_points(b, f, Ts), Ts)
-        out.append(others * (J @ G))
+        if i not in grads:
+            grads[i] = _internal_gradient(b, _s_points(b, f, Ts), Ts)
+        out.append(others * (J @ grads[i]))
     return out
 
 
