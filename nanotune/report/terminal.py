@@ -222,15 +222,21 @@ def optimize_table(doc: dict, tuned, before, start_cost: float) -> Table:
     t = Table(title=f"optimize {escape(doc['controller'])}: best of {len(doc['starts'])} start(s)"
               + (" — INTERRUPTED" if doc["interrupted"] else ""), caption=_bandwidth_caption([tuned]))
     u = tuned.units
-    for c in ("", "cost J", tuned.bandwidth_label, f"rms [{u.small}]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "|S(1 Hz)|",
-              "PM min [deg]", "GM min [dB]", "modulus", "disk α"):
+    cols = ("", "cost J", tuned.bandwidth_label, "crossover [Hz]", f"rms [{u.small}]", "‖T‖∞ [dB]", "‖S‖∞ [dB]",
+            "|S(1 Hz)|", "PM min [deg]", "GM min [dB]", "modulus", "disk α")
+    for c in cols:
         t.add_column(escape(c), justify="right")
     for label, a, cost in (("start", before, start_cost), ("tuned", tuned, doc["cost"])):
-        if a is not None and a.stable:
-            m = a.margin_figures
-            t.add_row(label, f"{cost:.5g}", f"{a.bandwidth_hz:.2f}", f"{a.budget.rms_m['total'] * u.small_scale:.4f}",
-                      f"{a.t_peak_db:.3f}", f"{a.s_peak_db:.3f}", f"{a.s_1hz:.2e}", f"{m['phase_margin_deg']:.1f}",
-                      f"{m['gain_margin_db']:.2f}", f"{m['modulus_margin']:.3f}", f"{m['disk_margin']:.3f}")
+        if a is None or not a.results_valid:  # no figures to show: say why, not an empty table
+            t.add_row(label, f"{cost:.5g}", "the design failed" if a is None else "UNSTABLE", *[""] * (len(cols) - 3))
+            continue
+        if not a.stable:  # a measured loop whose stability is unknown keeps its figures, marked
+            label += " (stability unknown)"
+        m = a.margin_figures
+        rms = "—" if "rms_m" in a.notes else f"{a.budget.rms_m['total'] * u.small_scale:.4f}"
+        t.add_row(label, f"{cost:.5g}", f"{a.bandwidth_hz:.2f}", _fmt(a.crossover_hz, ".2f", 1), rms,
+                  f"{a.t_peak_db:.3f}", f"{a.s_peak_db:.3f}", f"{a.s_1hz:.2e}", f"{m['phase_margin_deg']:.1f}",
+                  f"{m['gain_margin_db']:.2f}", f"{m['modulus_margin']:.3f}", f"{m['disk_margin']:.3f}")
     return t
 
 
