@@ -7,18 +7,18 @@
     r.to_dict()["controllers"]["lqg_i"]["rms_m"]["total"]   # the CLI's budget.json, as a dict
     r.plot_cumulative()                                       # a matplotlib Figure
 
-Each function loads the config (``set`` holds ``--set`` overrides), runs the command through
+Each function loads the config (``set`` holds ``--set`` overrides), computes the command through
 the command table (:mod:`nanotune.runs.commands`) with its options as keyword arguments, and
 returns a :class:`Result` whose :meth:`~Result.to_dict` is the JSON document the command line
-writes. Without ``out`` the files go to a temporary folder that is removed again; with it, they
-are written there as the command line writes them (atomically, replacing only a nanotune folder).
+writes. Without ``out`` nothing is written (the figures are drawn only when a ``plot_*`` method asks
+for them); with it, the files are written there as the command line writes them (atomically,
+replacing only a nanotune folder).
 Errors are the library's own (:class:`~nanotune.errors.ConfigError` is a ``ValueError``, ...).
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +30,7 @@ from nanotune.report.figures import plain_texts
 from nanotune.runs.commands import COMMANDS
 from nanotune.runs.common import input_files
 from nanotune.runs.options import build_options
+from nanotune.runs.result import write_result
 
 
 @dataclass(frozen=True)
@@ -137,22 +138,23 @@ def run(command: str, config, *, set: tuple | list = (), out=None, **options) ->
         An unknown command or option, an invalid value, or a bad config (a ``ValueError``); the
         run's own errors are nanotune's too (:mod:`nanotune.errors`).
     """
-    if command not in COMMANDS:
-        raise ConfigError(f"unknown command {command!r} (expected one of: {', '.join(COMMANDS)})", "command")
+    if command not in COMMANDS or not COMMANDS[command].sweepable:
+        have = ", ".join(n for n, c in COMMANDS.items() if c.sweepable)
+        raise ConfigError(f"unknown command {command!r} (expected one of: {have})", "command")
     cmd = COMMANDS[command]
     loaded = load_config(config, set)
     opts = build_options(cmd.options, options)
+    folder = None
     if out is not None:
         if not isinstance(out, (str, os.PathLike)):
             raise ConfigError(f"expected a folder name (got {type(out).__name__})", "out")
         with results_folder(Path(out), command, protected=input_files(loaded, opts)) as tmp:
-            outcome = cmd.run(loaded, opts, tmp)
+            result = write_result(cmd.compute(loaded, opts), tmp)
         folder = Path(out)
-    else:
-        with tempfile.TemporaryDirectory(prefix="nanotune-api-") as tmp:
-            outcome = cmd.run(loaded, opts, Path(tmp))
-        folder = None
-    return _TYPES.get(command, Result)(command, outcome.doc, outcome.status, outcome.messages, outcome.result, folder)
+    else:  # computed only: nothing written
+        result = cmd.compute(loaded, opts)
+    return _TYPES.get(command, Result)(command, result.document, result.status, result.messages, result.data,
+                                       folder)
 
 
 def budget(config, **kwargs) -> BudgetResult:

@@ -37,6 +37,14 @@ def paper_export(tmp_path_factory):
     return out
 
 
+def test_export_json_keys_are_the_tables(paper_export):
+    from nanotune.runs.commands import COMMANDS
+
+    doc = json.loads((paper_export / "export.json").read_text())
+    assert set(doc) == set(COMMANDS["export"].result_keys)
+    assert set(doc["controllers"]) == {"lqg_i", "cc", "cc_kf"}
+
+
 @pytest.mark.parametrize("name", ["lqg_i", "cc", "cc_kf"])
 def test_controller_json_is_the_analysed_controller_at_every_grid_point(paper_export, name):
     doc = json.loads((paper_export / name / "controller.json").read_text())

@@ -128,6 +128,9 @@ def recovered(tmp_path_factory):
 def test_recovers_every_parameter_within_one_percent(recovered):
     d = json.loads((recovered / "fit.json").read_text())
     assert d["model"] == "eddy_current"
+    from nanotune.runs.commands import COMMANDS
+
+    assert set(d) <= set(COMMANDS["fit"].result_keys)  # a sweep requirement may name each key
     for n in VARIED:
         p = d["parameters"][n]
         # issue acceptance: within 1 % from a start 30 % off

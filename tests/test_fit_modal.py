@@ -219,6 +219,9 @@ def test_fit_json_keys_and_files(fitted):
     assert doc["lag_hz"] is None
     for k in ("residual_rms_db", "residual_rms_deg", "candidates", "departures", "bic", "identifiability"):
         assert k in doc
+    from nanotune.runs.commands import COMMANDS
+
+    assert set(doc) <= set(COMMANDS["fit"].result_keys)  # a sweep requirement may name each of them
     for f in ("frf_fit.png", "residuals.png", "correlation.png", "fitted.yaml", "provenance.json"):
         assert (d / "fit" / f).is_file()
     plant = yaml.safe_load((d / "fit" / "fitted.yaml").read_text())["plant"]

@@ -63,10 +63,18 @@ def test_the_cost_reads_the_figures_the_budget_reports(config, name, vary):
         assert mg[k] == pytest.approx(ref[k], rel=1e-9)
 
 
-def test_the_command_table_serves_cli_and_sweep():
-    assert set(COMMANDS) == {"budget", "optimize", "fit", "simulate", "robust", "export"}
+def test_the_command_table_lists_every_command_and_serves_cli_and_sweep():
+    from typer.main import get_command
+
+    from nanotune.cli import app
+    from nanotune.runs.commands import SWEEPABLE
+
+    cli = set(get_command(app).commands)
+    assert set(COMMANDS) == cli  # every command of the command line, and no other
+    assert set(SWEEPABLE) == {"budget", "optimize", "fit", "simulate", "robust", "export"}  # those that take a config
     for c in COMMANDS.values():
-        assert c.result_file == f"{c.name}.json"
+        if c.computer is not None:
+            assert c.result_file == f"{c.name}.json"
     from pathlib import Path
 
     assert COMMANDS["budget"].default_out(Path("configs/x.yaml")) == Path("results/x")

@@ -11,6 +11,7 @@ from nanotune.cli import app
 from nanotune.config import load_config
 from nanotune.kinds import missing_dependency, plant_kind
 from nanotune.optimize.generic import find_params
+from nanotune.runs.commands import COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
@@ -26,6 +27,13 @@ def test_there_are_shipped_configs():
     assert len(CONFIGS) >= 4
 
 
+def _keys_accepted(command: str, doc: dict) -> None:
+    """Every key of a command's document is one a sweep requirement may name (the table's, from the builders)."""
+    cmd = COMMANDS[command]
+    got = {k for c in doc["controllers"].values() for k in c} if cmd.per_controller else set(doc)
+    assert got <= set(cmd.result_keys), (command, sorted(got - set(cmd.result_keys)))
+
+
 @pytest.mark.parametrize("config", CONFIGS, ids=_ids)
 def test_budget(config, tmp_path):
     """The CLI's budget of every shipped config, and nanotune.budget(PATH).to_dict() is its budget.json."""
@@ -34,6 +42,7 @@ def test_budget(config, tmp_path):
     assert r.exit_code == 0, r.output
     doc = json.loads((out / "budget.json").read_text())
     assert doc["schema_version"] == 1
+    _keys_accepted("budget", doc)
     cfg = load_config(config).config
     # without an optional extra (slycot for mixsyn) its controllers are left out with a note
     assert set(doc["controllers"]) == {n for n, c in cfg.controllers.items() if missing_dependency(c) is None}
@@ -50,17 +59,19 @@ def test_budget(config, tmp_path):
 def test_robust_simulate_optimize_where_allowed(config, tmp_path):
     cfg = load_config(config).config
     model = plant_kind(cfg.plant).has_model
-    if cfg.plant.values():
-        r = runner.invoke(app, ["robust", str(config), "--samples", "3", "--min-stable", "0", "--out", str(tmp_path / "r"),
-                                *SMALL])
-        assert r.exit_code == 0, r.output
-        assert json.loads((tmp_path / "r" / "robust.json").read_text())["samples"] == 3
-    if not model:  # a measured plant: its controllers on each of its files, side by side
+    # robust on every config: drawn plants on a model, each of its files on a measured plant
+    r = runner.invoke(app, ["robust", str(config), "--samples", "3", "--min-stable", "0", "--out", str(tmp_path / "r"),
+                            *SMALL])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "r" / "robust.json").read_text())
+    assert doc["samples"] == (3 if model else len(cfg.plant.paths))
+    _keys_accepted("robust", doc)
+    if not model:  # the same files named with --frd: the same comparison
         files = [str(config.parent / f) for f in cfg.plant.paths]
         r = runner.invoke(app, ["robust", str(config), *sum((["--frd", f] for f in files), []), "--out",
-                                str(tmp_path / "r")])
+                                str(tmp_path / "r2")])
         assert r.exit_code == 0, r.output
-        assert json.loads((tmp_path / "r" / "robust.json").read_text())["samples"] == len(files)
+        assert json.loads((tmp_path / "r2" / "robust.json").read_text())["measured"] == doc["measured"]
     simulable = (model and cfg.analysis.domain != "continuous" and getattr(cfg.plant, "Ts", None) is None
                  and all(n.location != "reference" for n in cfg.noise))
     if simulable:
@@ -68,12 +79,16 @@ def test_robust_simulate_optimize_where_allowed(config, tmp_path):
         r = runner.invoke(app, ["simulate", str(config), "--controller", first, "--duration", "0.05",
                                 "--realizations", "2", "--out", str(tmp_path / "s"), *SMALL])
         assert r.exit_code == 0, r.output
-        assert first in json.loads((tmp_path / "s" / "simulate.json").read_text())["controllers"]
+        doc = json.loads((tmp_path / "s" / "simulate.json").read_text())
+        assert first in doc["controllers"]
+        _keys_accepted("simulate", doc)
     r = runner.invoke(app, ["optimize", str(config), "--max-iter", "2", "--out", str(tmp_path / "o"), *SMALL])
     tunable = any(c.kind == "lqg_i" or any(p.vary for _, p in find_params(c)) for c in cfg.controllers.values())
     if tunable:
         assert r.exit_code == 0, r.output
-        assert json.loads((tmp_path / "o" / "optimize.json").read_text())["nit"] <= 2
+        doc = json.loads((tmp_path / "o" / "optimize.json").read_text())
+        assert doc["nit"] <= 2
+        _keys_accepted("optimize", doc)
     else:  # nothing to tune: a one-line error, exit 2
         assert r.exit_code == 2
         assert "no controller to optimise" in r.output

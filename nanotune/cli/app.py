@@ -83,10 +83,9 @@ def guarded(fn):
 def make_options(command: str, **values):
     """The typed options of a command from its flags (a bad value names its ``--flag``)."""
     from nanotune.runs.commands import COMMANDS
-    from nanotune.runs.options import ExciteOptions, FrfOptions, build_options
+    from nanotune.runs.options import build_options
 
-    model = {"excite": ExciteOptions, "frf": FrfOptions}.get(command) or COMMANDS[command].options
-    return build_options(model, values, lambda f: f"--{f.replace('_', '-')}")
+    return build_options(COMMANDS[command].options, values, lambda f: f"--{f.replace('_', '-')}")
 
 
 def _run(command: str, config: Path, set_: list[str] | None, out: Path | None, options, display=None):
@@ -134,6 +133,8 @@ def _check_names(loaded, options) -> None:
 
 
 def _finish(outcome, dest: Path) -> None:
+    for t in (outcome.terminal_tables() if hasattr(outcome, "terminal_tables") else ()):
+        console.print(t)
     for m in outcome.messages:
         style = "red" if m.startswith(("UNMET", "DISAGREE")) or "UNSTABLE" in m else "yellow"
         console.print(m, style=style, markup=False)

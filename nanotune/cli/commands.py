@@ -38,12 +38,7 @@ def budget(config: ConfigArg, controller: CtrlOpt = None,
            strict: Annotated[bool, flag("budget", "strict")] = default("budget", "strict"),
            set_: SetOpt = None, out: _out("results/<config stem>/") = None) -> None:
     """Dynamic error budget of one or several controllers, side by side."""
-    from nanotune.report.terminal import budget_table, margins_table
-
     outcome, dest = _run("budget", config, set_, out, make_options("budget", controller=controller, strict=strict))
-    res = outcome.result
-    console.print(budget_table(res.analyses, [s.name for s in res.system.sources]))
-    console.print(margins_table(res.analyses))
     _finish(outcome, dest)
 
 
@@ -63,14 +58,9 @@ def optimize(
     out: _out("results/<config stem>_optimize/") = None,
 ) -> None:
     """Tune LQG+I weights (or any controller's {value, vary} parameters) against the DEB or flatness cost."""
-    from nanotune.report.terminal import optimize_table
-
     opts = make_options("optimize", controller=controller, starts=starts, seed=seed, workers=workers,
                         max_iter=max_iter, strict=strict, gradient=gradient, scheduler=scheduler_address(scheduler))
     outcome, dest = _run("optimize", config, set_, out, opts, OptimizeLive(opts.starts))
-    res = outcome.result
-    console.print(optimize_table(outcome.doc, res.tuned, res.before, res.start_cost))
-    console.print(f"{res.nfev} evaluations in {res.elapsed_s:.1f} s", markup=False)
     _finish(outcome, dest)
 
 
@@ -101,20 +91,12 @@ def fit(
     out: _out("results/<config stem>_fit/") = None,
 ) -> None:
     """Identify a model from measured FRF CSVs: the voice coil's parameters, or a modal or rational model of any stage."""
-    from nanotune.report.terminal import fit_table, modal_candidates_table
-
     opts = make_options("fit", current=str(current) if current else None,
                         position=tuple(str(q) for q in position) if position else None, model=model,
                         modes=modes if modes == "auto" else _int_option(modes, "--modes"), rigid_body=rigid_body,
                         lag=lag, poles=poles, zeros=zeros, measured=measured, starts=starts, seed=seed, strict=strict,
                         band_hz=band_hz)
     outcome, dest = _run("fit", config, set_, out, opts)
-    for m, r in outcome.result.items():
-        console.print(fit_table(r, m))
-    if outcome.doc.get("candidates"):
-        console.print(modal_candidates_table(outcome.doc["candidates"]))
-    if outcome.status == "failed":
-        console.print("--strict: identifiability warnings", style="red")
     _finish(outcome, dest)
 
 
@@ -146,19 +128,10 @@ def simulate(
     out: _out("results/<config stem>_simulate/") = None,
 ) -> None:
     """Time-domain step and noise runs of the sampled loop checked against the budget, or tracking (--reference)."""
-    from nanotune.report.terminal import simulate_tables, tracking_table
-
     opts = make_options("simulate", controller=controller, duration=duration, realizations=realizations,
                         step_m=step_m, seed=seed, oversample=oversample, step_window=step_window,
                         reference=reference, f_p=f_p, amplitude=amplitude, smooth=smooth, periods=periods)
     outcome, dest = _run("simulate", config, set_, out, opts)
-    if reference is not None:
-        console.print(tracking_table(outcome.doc))
-        _finish(outcome, dest)
-        return
-    system = outcome.result.system
-    for t in simulate_tables(outcome.doc, (system.f1_hz, system.f2_hz), outcome.units):
-        console.print(t)
     _finish(outcome, dest)
 
 
@@ -185,28 +158,12 @@ def robust(
     out: _out("results/<config stem>_robust/") = None,
 ) -> None:
     """Robustness: the nominal controller on plants drawn within +-spread (Monte Carlo), or on measured FRFs (--frd)."""
-    from nanotune.report.terminal import measured_table, robust_table
-
     opts = make_options("robust", controller=controller, samples=samples, spread=spread, parameters=parameter,
                         seed=seed, workers=workers, min_stable=min_stable, scheduler=scheduler_address(scheduler),
                         frd=frd or None, frd_measured=frd_measured,
                         frd_integrators=frd_integrators if frd_integrators == "auto" else _int_option(
                             frd_integrators, "--frd-integrators"), frd_sign=frd_sign)
     outcome, dest = _run("robust", config, set_, out, opts)
-    r = outcome.result
-    if not hasattr(r, "spread"):  # --frd, or a measured plant's own files: one row per file
-        console.print(measured_table(r, outcome.units))
-        _finish(outcome, dest)
-        return
-    console.print(robust_table(r, outcome.units))
-    d = Table(title="what drives instability: rank correlation of each drawn value with the spectral radius")
-    for c in ("parameter", "rank correlation"):
-        d.add_column(c, justify="right")
-    for x in r.drivers()[:8]:
-        d.add_row(escape(x["parameter"]), f"{x['rank_correlation']:+.3f}")
-    console.print(d)
-    console.print(f"least stable sample #{r.worst['index']}: spectral radius {r.worst['spectral_radius']:.6f}",
-                  markup=False)
     _finish(outcome, dest)
 
 
@@ -223,18 +180,6 @@ def export(
     """The tuned controllers as C99 code, controller.json and .mat for the real-time target."""
     opts = make_options("export", controller=controller, precision=precision, check=check)
     outcome, dest = _run("export", config, set_, out, opts)
-    t = Table(title="exported controllers")
-    for c in ("controller", "states", "realization", "cond.", "double err", "float err", "ρ float", "stable float"):
-        t.add_column(escape(c), justify="right")
-    for name, e in outcome.result.items():
-        ck = e.get("check") or {}
-        nx = str(e["nx"]) + (f" + RC {e['repetitive_states']}" if e.get("repetitive_states") else "")
-        t.add_row(escape(name), nx, e["realization"], f"{e['condition_number']:.3g}",
-                  f"{ck['max_rel_err_double']:.2e}" if ck else "—", f"{ck['max_rel_err_float']:.2e}" if ck else "—",
-                  (f"{ck['spectral_radius_float']:.6f}" if ck['spectral_radius_float'] is not None
-                   else "stable (Nyquist)" if ck["stable_float"] else "not stable (Nyquist)") if ck else "—",
-                  ("yes" if ck["stable_float"] else "NO") if ck else "—")
-    console.print(t)
     _finish(outcome, dest)
 
 
@@ -250,7 +195,7 @@ def init(
     crossover_hz: Annotated[Optional[float], typer.Option("--crossover-hz", help="init frd: the crossover to start "
                                                                                  "from and hold, Hz.")] = None,
     ts: Annotated[Optional[float], typer.Option("--ts", help="init frd: sample time, s (default: frf.json beside the "
-                                                             "FRF, else its last line as Nyquist).")] = None,
+                                                             "FRF, else the FRF's comment).")] = None,
     phase_margin_deg: Annotated[float, typer.Option("--phase-margin-deg", help="init frd: phase-margin target, deg.")
                                 ] = 35.0,
     modulus_margin: Annotated[float, typer.Option("--modulus-margin", help="init frd: modulus-margin target, 1.")

@@ -8,6 +8,13 @@ import numpy as np
 
 from nanotune.optimize.solver import StartResult
 
+#: the keys of optimize.json
+OPTIMIZE_KEYS = ("schema_version", "controller", "kind", "weights", "parameters", "varied", "cost", "start_cost",
+                 "gradient", "terms", "f3db_hz", "bandwidth_hz", "bandwidth_definition", "units", "rms_m", "t_peak_db",
+                 "s_peak_db", "s_1hz", "stable", "margins", "nfev", "nfail", "nit", "elapsed_s", "converged", "targets",
+                 "success", "modulus_margin", "disk_margin", "phase_margin_deg", "gain_margin_db", "crossover_hz",
+                 "at_bound", "message", "interrupted", "best_start", "starts")
+
 
 def _varied_names(space) -> list[str]:
     return list(space.names)
@@ -127,6 +134,7 @@ def optimize_json(results: list[StartResult], best: StartResult, analysis, space
         "disk_margin": analysis.disk_margin,
         "phase_margin_deg": analysis.margin_figures["phase_margin_deg"],
         "gain_margin_db": analysis.margin_figures["gain_margin_db"],
+        "crossover_hz": analysis.crossover_hz,
         "at_bound": at_bound(space, best.x),
         "message": best.message,
         "interrupted": bool(interrupted),

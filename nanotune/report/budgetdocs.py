@@ -15,7 +15,7 @@ CONTROLLER_KEYS = ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_
                    "s_peak_db", "s_1hz", "rms_m", "rms_control_error_m", "margins", "disk_margin", "modulus_margin",
                    "phase_margin_deg", "gain_margin_db", "s_input_peak_db", "bandwidth_hz", "bandwidth_definition",
                    "error_kind", "rms_above_nyquist_m", "rms_above_nyquist_tail_m", "above_nyquist_band_hz", "notes",
-                   "repetitive", "reason", "stability", "measurements")
+                   "repetitive", "reason", "stability", "measurements", "crossover_hz")
 
 #: the figures of each measurement in a controller's ``measurements`` (a measured plant of several files)
 MEASUREMENT_KEYS = ("stable", "f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "rms_m", "margins",

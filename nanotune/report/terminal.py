@@ -298,3 +298,32 @@ def tracking_table(doc: dict) -> Table:
                   "—" if r["periods_to_converge"] is None else str(r["periods_to_converge"]),
                   f"{r['u_peak_v']:.3g}", "yes" if r["saturated"] else "no")
     return t
+
+
+def export_table(entries: dict) -> Table:
+    """The exported controllers: states, realisation, condition number and, with ``--check``, the C code's errors.
+
+    Parameters
+    ----------
+    entries : dict
+        ``export.json`` ``controllers``: name -> its entry (with ``check`` after ``--check``).
+
+    Returns
+    -------
+    rich.table.Table
+        A row per controller.
+    """
+    t = Table(title="exported controllers")
+    for c in ("controller", "states", "realization", "cond.", "double err", "float err", "ρ float", "stable float"):
+        t.add_column(escape(c), justify="right")
+    for name, e in entries.items():
+        ck = e.get("check") or {}
+        nx = str(e["nx"]) + (f" + RC {e['repetitive_states']}" if e.get("repetitive_states") else "")
+        radius = "—"
+        if ck:
+            radius = (f"{ck['spectral_radius_float']:.6f}" if ck["spectral_radius_float"] is not None
+                      else "stable (Nyquist)" if ck["stable_float"] else "not stable (Nyquist)")
+        t.add_row(escape(name), nx, e["realization"], f"{e['condition_number']:.3g}",
+                  f"{ck['max_rel_err_double']:.2e}" if ck else "—", f"{ck['max_rel_err_float']:.2e}" if ck else "—",
+                  radius, ("yes" if ck["stable_float"] else "NO") if ck else "—")
+    return t

@@ -24,6 +24,10 @@ from nanotune.pipeline.system import analyse, build_system
 
 PERCENTILES = (5, 50, 95)
 FIGURES = ("f3db_hz", "s_peak_db", "t_peak_db", "rms_m_total")
+#: the keys of robust.json: drawn plants (:meth:`RobustResult.summary`), or measured FRFs (``mode: measured``)
+ROBUST_KEYS = ("schema_version", "controller", "samples", "samples_requested", "spread", "seed", "parameters",
+               "stable_fraction", *FIGURES, "worst", "drivers", "nominal", "interrupted", "mode", "measured",
+               "measured_contains", "stability")
 
 
 @dataclass(frozen=True)

@@ -10,49 +10,51 @@ from nanotune.config.units import POSITION_UNITS, Units, units_of
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.pipeline.system import analyse_config, build_system
 from nanotune.report.budgetdocs import budget_json, unstable_reason, write_budget_csv
-from nanotune.report.drawing import Figures
-from nanotune.runs.common import BudgetData, Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.report.terminal import budget_table, margins_table
+from nanotune.runs.common import BudgetData, Progress, select_controllers
 from nanotune.runs.options import BudgetOptions
+from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
 
-def write_budget_files(folder: Path, analyses, system, figs: Figures | None = None) -> dict:
-    """Write ``budget.json``, ``budget.csv`` and the budget figures.
+def budget_figures(analyses, system) -> list[FigureSpec]:
+    """The budget's figures of some analyses (``budget``'s, and the tuned design's of ``optimize``).
 
     Parameters
     ----------
-    folder : pathlib.Path
-        Destination folder (exists).
     analyses : list of Analysis
         Results per controller.
     system : System
         The analysed system.
-    figs : Figures, optional
-        Where the figures go, to be drawn by the caller with its own; by default they are drawn here.
 
     Returns
     -------
-    dict
-        The ``budget.json`` document.
+    list of FigureSpec
+        Sensitivities, cumulative PSDs, |S| and |T|, a repetitive plug-in's criteria, and for the loops whose
+        figures are results the loop's Bode and Nyquist plots and the error PSD.
     """
-    doc = write_document(folder, "budget.json", budget_json(analyses, system))
-    write_budget_csv(folder / "budget.csv", analyses)
-    own = figs is None
-    figs = Figures() if own else figs
     P = "nanotune.report.plots:"
-    figs.add(P + "plot_sensitivities", folder / "sensitivities.png", analyses, system)
-    figs.add(P + "plot_cumulative", folder / "cumulative_psd.png", analyses)
-    figs.add(P + "plot_st", folder / "sensitivity_complementary.png", analyses)
+    out = [FigureSpec("sensitivities.png", P + "plot_sensitivities", (analyses, system)),
+           FigureSpec("cumulative_psd.png", P + "plot_cumulative", (analyses,)),
+           FigureSpec("sensitivity_complementary.png", P + "plot_st", (analyses,))]
     if any(a.repetitive is not None for a in analyses):
-        figs.add(P + "plot_repetitive", folder / "repetitive_criteria.png",
-                 [a for a in analyses if a.repetitive is not None])
+        out.append(FigureSpec("repetitive_criteria.png", P + "plot_repetitive",
+                              ([a for a in analyses if a.repetitive is not None],)))
     stable = [a for a in analyses if a.results_valid]  # an unknown verdict keeps its figures
     if stable:
-        figs.add(P + "plot_loop_bode", folder / "loop_bode.png", stable)
-        figs.add(P + "plot_nyquist", folder / "nyquist.png", stable)
-        figs.add(P + "plot_error_psd", folder / "error_psd.png", stable)
-    if own:
-        figs.draw()
-    return doc
+        out += [FigureSpec("loop_bode.png", P + "plot_loop_bode", (stable,)),
+                FigureSpec("nyquist.png", P + "plot_nyquist", (stable,)),
+                FigureSpec("error_psd.png", P + "plot_error_psd", (stable,))]
+    return out
+
+
+def budget_artifacts(analyses) -> list[Artifact]:
+    """``budget.csv``: the cumulative position-error PSD per controller and source."""
+    return [Artifact("budget.csv", lambda path: write_budget_csv(path, analyses))]
+
+
+def _budget_tables(result) -> list:
+    d = result.data
+    return [budget_table(list(d.analyses), [s.name for s in d.system.sources]), margins_table(list(d.analyses))]
 
 
 def analyse_named(loaded, names: list[str] | None):
@@ -81,37 +83,42 @@ def analyse_named(loaded, names: list[str] | None):
         raise type(exc)(f"{loaded.file}: {exc}") from None
 
 
-def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
-    """Run ``budget`` into a folder.
+def budget(loaded, options: BudgetOptions, progress: Progress | None = None) -> CommandResult:
+    """``budget``: design and analyse the controllers (computes; :func:`~nanotune.runs.result.write_result` writes).
 
     Parameters
     ----------
     loaded : LoadedConfig
         The validated config.
     options : BudgetOptions
-        Controllers.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
+        Controllers, ``strict``.
     progress : callable, optional
         Progress reports.
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``budget.json``; ``result`` is ``(analyses, system)``.
+    CommandResult
+        ``budget.json``, ``budget.csv``, the figures; ``data`` a :class:`~nanotune.runs.common.BudgetData`.
     """
     notes: list[str] = []
     names = select_controllers(loaded.config, options.controller, loaded.file, notes)
     if progress:
         progress("budget", 0, len(names))
     analyses, system = analyse_named(loaded, names)
-    doc = write_budget_files(folder, analyses, system)
-    write_provenance(folder, loaded, "budget")
     if progress:
         progress("budget", len(names), len(names))
     status = "failed" if options.strict and any(not a.stable for a in analyses) else "ok"
-    return Outcome("budget", doc, status, tuple(notes + budget_warnings(analyses, units_of(loaded.config))),
-                   BudgetData(tuple(analyses), system))
+    units = units_of(loaded.config)
+    return make_result("budget", budget_json(analyses, system), "budget.json", status=status,
+                       messages=tuple(notes + budget_warnings(analyses, units)),
+                       data=BudgetData(tuple(analyses), system), artifacts=tuple(budget_artifacts(analyses)),
+                       figures=tuple(budget_figures(analyses, system)), tables=_budget_tables, loaded=loaded,
+                       units=units)
+
+
+def budget_into(loaded, options: BudgetOptions, folder: Path, *, progress: Progress | None = None) -> CommandResult:
+    """:func:`budget`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(budget(loaded, options, progress), folder)
 
 
 #: below these a controller gets a warning line: modulus margin (1), phase margin (deg), gain margin (dB)

@@ -1,13 +1,15 @@
-"""The command table: per command its options, run function, result file, default folder, sweep metrics.
+"""The command table: every command, with its options, compute function, result file, result keys and sweep metrics.
 
 The one home of a command. The CLI takes its flags' defaults and help from
-:data:`nanotune.runs.flags.FLAGS` (the entries the options models are built from) and runs
-through :attr:`Command.run`; a sweep validates its ``command`` and ``options`` against the
-table, runs jobs through it and reads each job's headline figures with :attr:`Command.metrics`
-and the keys a requirement may name with :attr:`Command.result_keys`; the Python API
-(:mod:`nanotune.api`) runs any command through it. Adding a command: a ``*_into`` run function,
-its options' entries in :data:`~nanotune.runs.flags.FLAGS`, an options model, and one
-:class:`Command` entry here.
+:data:`nanotune.runs.flags.FLAGS` (the entries the options models are built from) and runs a
+config command through :attr:`Command.run` (compute, then :func:`~nanotune.runs.result.write_result`);
+a sweep validates its ``command`` and ``options`` against the table, runs jobs through it and reads
+each job's headline figures with :attr:`Command.metrics` and the keys a requirement may name with
+:attr:`Command.result_keys` (declared beside each document's builder, checked against the documents
+the shipped configs give); the Python API (:mod:`nanotune.api`) computes through
+:attr:`Command.compute` and writes only when asked. Adding a command: a compute function returning a
+:class:`~nanotune.runs.result.CommandResult`, its options' entries in
+:data:`~nanotune.runs.flags.FLAGS`, an options model, and one :class:`Command` entry here.
 """
 
 from __future__ import annotations
@@ -18,15 +20,20 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from nanotune.optimize.outputs import OPTIMIZE_KEYS
 from nanotune.report.budgetdocs import CONTROLLER_KEYS
+from nanotune.robust.montecarlo import ROBUST_KEYS
 from nanotune.runs.options import (
     BudgetOptions,
+    ExciteOptions,
     ExportOptions,
     FitOptions,
+    FrfOptions,
     OptimizeOptions,
     RobustOptions,
     SimulateOptions,
 )
+from nanotune.runs.result import write_result
 
 
 @dataclass(frozen=True)
@@ -37,13 +44,14 @@ class Command:
     ----------
     name : str
         The command's name.
-    options : type
+    options : type or None
         Its options model (:mod:`nanotune.runs.options`), built from the command's
-        :data:`~nanotune.runs.flags.FLAGS` entries.
-    runner : str
-        ``"module:function"`` of the run function, imported on first use (:attr:`run`): a command
-        loads only its own modules (``budget`` does not load ``fit``'s :mod:`scipy.stats`).
-    result_file : str
+        :data:`~nanotune.runs.flags.FLAGS` entries (``None``: arguments of its own, see the CLI).
+    computer : str or None
+        ``"module:function"`` of its compute function, imported on first use (:attr:`compute`): a command
+        loads only its own modules (``budget`` does not load ``fit``'s :mod:`scipy.stats`); ``None`` for a
+        command that prints and writes no result document (``describe``, ``init``).
+    result_file : str or None
         Its main result document.
     result_keys : tuple of str
         The keys of that document a sweep requirement may name.
@@ -51,21 +59,34 @@ class Command:
         Requirements name ``controllers.NAME.KEY`` (else ``KEY...``).
     metrics : callable
         ``metrics(doc) -> dict``: the headline figures of a job for a sweep's summary.
+    sweepable : bool
+        A sweep may run it: it takes a config (``excite``, ``frf``, ``compare``, ``encoder`` take files).
     """
 
     name: str
-    options: type
-    runner: str
-    result_file: str
-    result_keys: tuple
-    per_controller: bool
-    metrics: Callable[[dict], dict]
+    options: type | None
+    computer: str | None
+    result_file: str | None
+    result_keys: tuple = ()
+    per_controller: bool = False
+    metrics: Callable[[dict], dict] = lambda doc: {}
+    sweepable: bool = True
+
+    @property
+    def compute(self) -> Callable:
+        """``compute(loaded, options, progress=None) -> CommandResult`` (a command that is not :attr:`sweepable`: files)."""
+        module, func = self.computer.split(":")
+        return getattr(importlib.import_module(module), func)
 
     @property
     def run(self) -> Callable:
-        """``run(loaded, options, folder, *, progress=None) -> Outcome``: the command's run function."""
-        module, func = self.runner.split(":")
-        return getattr(importlib.import_module(module), func)
+        """``run(loaded, options, folder, *, progress=None) -> CommandResult``: compute, then write into ``folder``."""
+        compute = self.compute
+
+        def run(loaded, options, folder: Path, *, progress=None):
+            return write_result(compute(loaded, options, progress), folder)
+
+        return run
 
     def default_out(self, config: Path) -> Path:
         """The default results folder of a config: ``results/<stem>/`` (budget) or ``results/<stem>_<command>/``.
@@ -115,28 +136,42 @@ def _export_metrics(doc: dict) -> dict:
     return {f"{n}.nx": e.get("nx") for n, e in (doc.get("controllers") or {}).items()}
 
 
-COMMANDS: dict[str, Command] = {c.name: c for c in (
-    Command("budget", BudgetOptions, "nanotune.runs.budget:budget_into", "budget.json", CONTROLLER_KEYS, True, _budget_metrics),
-    Command("optimize", OptimizeOptions, "nanotune.runs.optimize:optimize_into", "optimize.json",
-            ("controller", "kind", "weights", "parameters", "varied", "cost", "start_cost", "terms", "f3db_hz",
-             "rms_m", "t_peak_db", "s_peak_db", "s_1hz", "stable", "margins", "nfev", "nfail", "nit", "elapsed_s",
-             "success", "message", "interrupted", "best_start", "starts", "at_bound"), False, _optimize_metrics),
-    Command("fit", FitOptions, "nanotune.runs.fit:fit_into", "fit.json",
-            ("model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success", "message",
-             "identifiability", "starts", "points", "models", "interrupted", "measurements", "modes", "delay_s",
-             "candidates"), False, _fit_metrics),
-    Command("simulate", SimulateOptions, "nanotune.runs.simulate:simulate_into", "simulate.json",
-            ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", "saturated", "saturated_step",
-             "saturated_noise", "rms_sim_m", "rms_deb_m", "rms_sim_rel_uncertainty", "duration_s", "realizations",
-             "effective_duration_s", "step_m", "me_m", "me_rel", "rmse_m", "rmse_rel", "me_measured_m",
-             "me_measured_rel", "rmse_measured_m", "rmse_measured_rel", "periods", "periods_to_converge",
-             "periods_to_steady_state", "period_me_m", "u_limit_v", "repetitive"), True, _simulate_metrics),
-    Command("robust", RobustOptions, "nanotune.runs.robust:robust_into", "robust.json",
-            ("controller", "samples", "samples_requested", "spread", "seed", "parameters", "stable_fraction",
-             "f3db_hz", "s_peak_db", "t_peak_db", "rms_m_total", "worst", "drivers", "interrupted"), False,
-            _robust_metrics),
-    Command("export", ExportOptions, "nanotune.runs.export:export_into", "export.json", ("controllers", "Ts", "u_limit"), False,
-            _export_metrics),
-)}
+#: the keys of fit.json (a physical model's and ``--model modal``/``rational``'s; ``models`` with ``both``)
+FIT_KEYS = ("schema_version", "model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success",
+            "message", "identifiability", "starts", "points", "models", "interrupted", "measurements", "modes",
+            "rigid_body", "delay_s", "lag_hz", "measured", "candidates", "order", "weighting", "flags", "distortion",
+            "departures", "warnings", "plant", "band_hz", "stderr", "correlation", "bic")
+#: the keys of a controller's entry in simulate.json (noise runs and step; tracking with --reference)
+SIMULATE_KEYS = ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", "saturated", "saturated_step",
+                 "saturated_noise", "rms_sim_m", "rms_deb_m", "rms_sim_sampled_m", "rms_deb_sampled_m",
+                 "rms_sim_continuous_m", "rms_deb_continuous_m", "rms_sim_rel_uncertainty",
+                 "rms_sim_continuous_rel_uncertainty", "oversample", "duration_s", "realizations",
+                 "effective_duration_s", "step_m", "me_m", "me_rel", "rmse_m", "rmse_rel", "me_measured_m",
+                 "me_measured_rel", "rmse_measured_m", "rmse_measured_rel", "periods", "periods_to_converge",
+                 "periods_to_steady_state", "period_me_m", "u_limit_v", "repetitive")
+EXPORT_KEYS = ("schema_version", "controllers", "Ts", "u_limit")
 
-__all__ = ["COMMANDS", "Command"]
+COMMANDS: dict[str, Command] = {c.name: c for c in (
+    Command("budget", BudgetOptions, "nanotune.runs.budget:budget", "budget.json", CONTROLLER_KEYS, True,
+            _budget_metrics),
+    Command("optimize", OptimizeOptions, "nanotune.runs.optimize:optimize", "optimize.json", OPTIMIZE_KEYS, False,
+            _optimize_metrics),
+    Command("fit", FitOptions, "nanotune.runs.fit:run_fit", "fit.json", FIT_KEYS, False, _fit_metrics),
+    Command("simulate", SimulateOptions, "nanotune.runs.simulate:simulate", "simulate.json", SIMULATE_KEYS, True,
+            _simulate_metrics),
+    Command("robust", RobustOptions, "nanotune.runs.robust:robust", "robust.json", ROBUST_KEYS, False,
+            _robust_metrics),
+    Command("export", ExportOptions, "nanotune.runs.export:export", "export.json", EXPORT_KEYS, False,
+            _export_metrics),
+    Command("excite", ExciteOptions, "nanotune.runs.measure:excite", "excite.json", sweepable=False),
+    Command("frf", FrfOptions, "nanotune.runs.measure:frf", "frf.json", sweepable=False),
+    Command("compare", None, "nanotune.runs.compare:compare", "compare.json", sweepable=False),
+    Command("encoder", None, "nanotune.runs.encoder:encoder", "encoder.json", sweepable=False),
+    Command("sweep", None, None, "sweep.json", sweepable=False),
+    Command("describe", None, None, None, sweepable=False),
+    Command("init", None, None, None, sweepable=False),
+)}
+#: the commands a sweep may run
+SWEEPABLE = tuple(n for n, c in COMMANDS.items() if c.sweepable)
+
+__all__ = ["COMMANDS", "Command", "SWEEPABLE"]

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from nanotune.config.resolve import file_references
-from nanotune.config.units import Units
 from nanotune.errors import ConfigError
 from nanotune.io.results import provenance, write_json, write_yaml
 from nanotune.kinds import missing_dependency
@@ -127,35 +126,6 @@ class SimulateData:
 
     runs: dict
     system: object
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """What a run produced.
-
-    Attributes
-    ----------
-    command : str
-        The command.
-    doc : dict
-        Its main JSON document (as written).
-    status : str
-        ``ok``, ``failed`` (a target or ``--strict`` check not met) or ``interrupted``.
-    messages : tuple of str
-        Warnings and unmet targets, one line each.
-    result : object
-        The command's typed result objects (:class:`BudgetData`, :class:`OptimizeData`,
-        :class:`SimulateData`, a fit's results by model, a robust result, the export entries ...).
-    units : Units
-        The config's units (how its tables show the figures).
-    """
-
-    command: str
-    doc: dict
-    status: str = "ok"
-    messages: tuple = ()
-    result: object = field(default=None, repr=False)
-    units: Units = field(default_factory=Units)
 
 
 def with_schema(doc: dict) -> dict:

@@ -17,8 +17,7 @@ from nanotune.config.loader import load_config
 from nanotune.errors import ConfigError
 from nanotune.io.files import read_text
 from nanotune.pipeline.system import analyse_config, build_system
-from nanotune.report.drawing import Figures
-from nanotune.runs.common import Outcome, write_document
+from nanotune.runs.result import CommandResult, FigureSpec, make_result, write_result
 
 #: a drawn design's figures may leave its table's by this much (relative) before compare warns
 REANALYSED_TOLERANCE = 0.005
@@ -47,21 +46,24 @@ def _rows(label: str, doc: dict) -> list[dict]:
     return out
 
 
-def compare_into(results: list[Path], folder: Path) -> Outcome:
-    """Run ``compare`` into a folder: ``compare.json`` and ``compare_st.png``, ``compare_cumulative.png``.
+def compare_into(results: list[Path], folder: Path) -> CommandResult:
+    """:func:`compare`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(compare(results), folder)
+
+
+def compare(results: list[Path]) -> CommandResult:
+    """``compare`` (computes): ``compare.json`` and ``compare_st.png``, ``compare_cumulative.png``.
 
     Parameters
     ----------
     results : list of pathlib.Path
         Results folders (or their ``budget.json``), at least two.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``compare.json``: one row per result and controller, and each figure's difference
-        from the first result's row of the same controller (absolute; ``rms_total_m`` also relative).
+    CommandResult
+        ``compare.json``: one row per result and controller, and each figure's difference from the first
+        result's row of the same controller (absolute; ``rms_total_m`` also relative); ``data`` the rows.
     """
     if len(results) < 2:
         raise ConfigError("give at least two results folders (or budget.json files) to compare", "compare")
@@ -96,11 +98,10 @@ def compare_into(results: list[Path], folder: Path) -> Outcome:
                     r["diff"][k] = r[k] - ref[k]
             if r.get("rms_total_m") and ref.get("rms_total_m"):
                 r["diff"]["rms_total_rel"] = r["rms_total_m"] / ref["rms_total_m"] - 1
-    doc = write_document(folder, "compare.json", {"results": [str(p) for p in results], "rows": rows})
+    figures = ()
     if analyses:
         renamed = [a.__class__(**{**a.__dict__, "name": lab}) for a, lab in zip(analyses, labels, strict=True)]
-        figs = Figures()
-        figs.add("nanotune.report.plots:plot_st", folder / "compare_st.png", analyses, labels)
-        figs.add("nanotune.report.plots:plot_cumulative", folder / "compare_cumulative.png", renamed)
-        figs.draw()
-    return Outcome("compare", doc, "ok", tuple(msgs), rows)
+        figures = (FigureSpec("compare_st.png", "nanotune.report.plots:plot_st", (analyses, labels)),
+                   FigureSpec("compare_cumulative.png", "nanotune.report.plots:plot_cumulative", (renamed,)))
+    return make_result("compare", {"results": [str(p) for p in results], "rows": rows}, "compare.json",
+                       messages=tuple(msgs), data=rows, figures=figures)

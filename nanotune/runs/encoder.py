@@ -16,8 +16,7 @@ import numpy as np
 from nanotune.encoder.heydemann import HARMONICS, MIN_SAMPLES, fit, harmonics, naive_phase
 from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
-from nanotune.report.drawing import Figures
-from nanotune.runs.common import Outcome, write_document
+from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
 MODEL = "A' = a cos(phi) + offset_a, B' = b sin(phi + phase_rad) + offset_b, phi = 2 pi x / period_m"
 
@@ -35,8 +34,13 @@ def read_signals(path: Path) -> dict:
     return out
 
 
-def encoder_into(signals: Path, period_m: float, folder: Path) -> Outcome:
-    """Run ``encoder fit`` into a folder: ``encoder.json``, ``corrected.csv``, ``lissajous.png``, ``periodic_error.png``.
+def encoder_into(signals: Path, period_m: float, folder: Path) -> CommandResult:
+    """:func:`encoder`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(encoder(signals, period_m), folder)
+
+
+def encoder(signals: Path, period_m: float) -> CommandResult:
+    """``encoder fit`` (computes): ``encoder.json``, ``corrected.csv``, ``lissajous.png``, ``periodic_error.png``.
 
     Parameters
     ----------
@@ -44,13 +48,11 @@ def encoder_into(signals: Path, period_m: float, folder: Path) -> Outcome:
         The CSV of A/B samples.
     period_m : float
         Signal period of the scale in m (4 µm in Okyay et al.).
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``encoder.json``; ``result`` the fit.
+    CommandResult
+        ``encoder.json``; ``data`` the fit.
     """
     if not (np.isfinite(period_m) and period_m > 0):
         raise ConfigError(f"expected a positive signal period in m (got {period_m})", "--period-m")
@@ -80,12 +82,11 @@ def encoder_into(signals: Path, period_m: float, folder: Path) -> Outcome:
            "residual_rms": f.residual_rms, "reference": "position_m" if truth is not None else "corrected phase",
            "phase_span_deg": float(np.degrees(span)), "covers_period": whole,
            "harmonics": list(range(1, HARMONICS + 1)), "harmonics_before_m": hb, "harmonics_after_m": ha}
-    doc = write_document(folder, "encoder.json", doc)
     rows = "\n".join(f"{p:.12e},{x:.12e}" for p, x in zip(phi, x_corr, strict=True))
-    (folder / "corrected.csv").write_text("phase_rad,position_m\n" + rows + "\n", encoding="utf-8")
-    figs = Figures()
-    figs.add("nanotune.report.encoderplots:plot_lissajous", folder / "lissajous.png", A, B, f)
-    figs.add("nanotune.report.encoderplots:plot_periodic_error", folder / "periodic_error.png", ref - ref[0], before,
-             after)
-    figs.draw()
-    return Outcome("encoder", doc, "ok", tuple(msgs), f)
+    E = "nanotune.report.encoderplots:"
+    return make_result("encoder", doc, "encoder.json", messages=tuple(msgs), data=f,
+                       artifacts=(Artifact("corrected.csv", lambda path: path.write_text(
+                           "phase_rad,position_m\n" + rows + "\n", encoding="utf-8")),),
+                       figures=(FigureSpec("lissajous.png", E + "plot_lissajous", (A, B, f)),
+                                FigureSpec("periodic_error.png", E + "plot_periodic_error",
+                                           (ref - ref[0], before, after))))

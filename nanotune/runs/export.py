@@ -9,15 +9,18 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from nanotune.config.units import units_of
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.export.ccode import c_sources
 from nanotune.export.check import FLOAT_COND_WARN, FLOAT_TOL, check, compiler
 from nanotune.export.exported import c_identifier, export_controller
-from nanotune.io.results import path_component
+from nanotune.io.results import path_component, write_json
 from nanotune.kinds import build_controller
 from nanotune.pipeline.system import build_system
-from nanotune.runs.common import Outcome, Progress, select_controllers, write_document, write_provenance
+from nanotune.report.terminal import export_table
+from nanotune.runs.common import Progress, select_controllers, with_schema
 from nanotune.runs.options import ExportOptions
+from nanotune.runs.result import Artifact, CommandResult, make_result, write_result
 
 
 def _radius_text(res: dict) -> str:
@@ -27,8 +30,22 @@ def _radius_text(res: dict) -> str:
     return f"spectral radius {res['spectral_radius_float']:.6f}"
 
 
-def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
-    """Run ``export`` into a folder: per controller ``NAME/controller.json``, ``NAME.h``, ``NAME.c``, ``controller.mat``.
+def _controller_files(exp, precision: str, check_doc: dict | None) -> list[Artifact]:
+    """The files of one exported controller: ``controller.json``, C99 header and source, ``.mat``, its check."""
+    d = path_component(exp.name)
+    doc = with_schema(exp.to_json())
+    h, c = c_sources(exp, precision)
+    out = [Artifact(f"{d}/controller.json", lambda path: write_json(path, doc)),
+           Artifact(f"{d}/{exp.c_name}.h", lambda path: path.write_text(h, encoding="utf-8")),
+           Artifact(f"{d}/{exp.c_name}.c", lambda path: path.write_text(c, encoding="utf-8")),
+           Artifact(f"{d}/controller.mat", exp.write_mat)]
+    if check_doc is not None:
+        out.append(Artifact(f"{d}/export_check.json", lambda path: write_json(path, check_doc)))
+    return out
+
+
+def export(loaded, options: ExportOptions, progress: Progress | None = None) -> CommandResult:
+    """``export`` (computes: the code is generated and, with ``--check``, compiled and replayed in a scratch folder).
 
     Parameters
     ----------
@@ -36,16 +53,15 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
         The validated config.
     options : ExportOptions
         Controllers, precision, ``check``.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
     progress : callable, optional
         ``progress("export", done, total)``.
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``export.json``; ``failed`` when ``--check`` finds a float export unstable or off
-        by more than 1e-3.
+    CommandResult
+        ``export.json`` and per controller ``NAME/controller.json``, ``NAME.h``, ``NAME.c``, ``controller.mat``
+        (and ``export_check.json``); ``failed`` when ``--check`` finds a float export unstable or off by more
+        than 1e-3; ``data`` the entries of ``export.json`` by controller.
     """
     cfg = loaded.config
     msgs: list[str] = []
@@ -55,8 +71,9 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
     system = build_system(cfg.model_copy(update={"analysis": cfg.analysis.model_copy(
         update={"domain": "hybrid" if cfg.analysis.domain == "continuous" else cfg.analysis.domain})}))
     u_limit = getattr(cfg.plant, "V_s", None)
-    docs, failed = {}, False
+    docs, failed, artifacts = {}, False, []
     used: dict[str, str] = {}
+    folders: set[str] = set()
     for k, name in enumerate(names):
         try:
             ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
@@ -68,14 +85,12 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
             cname = next(f"{cname}_{j}" for j in range(2, 10_000) if f"{cname}_{j}" not in used)
         used[cname] = name
         exp = dataclasses.replace(exp, name=name, c_name=cname)
-        d = folder / path_component(name)
-        d.mkdir()
-        write_document(d, "controller.json", exp.to_json())
-        h, c = c_sources(exp, options.precision)
-        (d / f"{cname}.h").write_text(h, encoding="utf-8")
-        (d / f"{cname}.c").write_text(c, encoding="utf-8")
-        exp.write_mat(d / "controller.mat")
-        entry = {"folder": d.name, "c_name": cname, "nx": exp.nx, "ny": exp.ny, "realization": exp.realization.kind,
+        folder = path_component(name)
+        if folder in folders:
+            raise ConfigError(f"controllers {name!r} and another name the same folder {folder!r}", loaded.file,
+                              f"controllers.{name}")
+        folders.add(folder)
+        entry = {"folder": folder, "c_name": cname, "nx": exp.nx, "ny": exp.ny, "realization": exp.realization.kind,
                  "condition_number": exp.realization.condition_number, "precision": options.precision}
         if exp.repetitive is not None:  # ring buffer, all-pass, Q and R states of the plug-in
             rc = exp.repetitive
@@ -85,19 +100,27 @@ def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progr
         if options.precision == "float" and not options.check and cond is not None and cond > FLOAT_COND_WARN:
             msgs.append(f"warning: {name}: the float realisation's condition number is {cond:.2g}: its float "
                         f"coefficients may not hold the design (run with --check to measure it on a closed-loop replay)")
+        res = None
         if options.check:
-            res = write_document(d, "export_check.json", check(system, ctrl, exp))
+            res = with_schema(check(system, ctrl, exp))
             entry["check"] = res
             if not res["ok_float"]:
                 failed = True
                 msgs.append(f"UNMET {name}: the float export is {'unstable' if not res['stable_float'] else 'off'} "
                             f"({_radius_text(res)}, max rel. error "
                             f"{res['max_rel_err_float']:.2e} > {FLOAT_TOL:g})")
+        artifacts += _controller_files(exp, options.precision, res)
         docs[name] = entry
         if progress:
             progress("export", k + 1, len(names))
-    doc = write_document(folder, "export.json", {"controllers": docs, "Ts": system.Ts, "u_limit": u_limit})
-    write_provenance(folder, loaded, "export")
     if not docs:
         raise ConfigError("no controller to export", loaded.file, "controllers")
-    return Outcome("export", doc, "failed" if failed else "ok", tuple(msgs), docs)
+    return make_result("export", {"controllers": docs, "Ts": system.Ts, "u_limit": u_limit}, "export.json",
+                       status="failed" if failed else "ok", messages=tuple(msgs), data=docs,
+                       artifacts=tuple(artifacts), tables=lambda r: [export_table(r.data)], loaded=loaded,
+                       units=units_of(cfg))
+
+
+def export_into(loaded, options: ExportOptions, folder: Path, *, progress: Progress | None = None) -> CommandResult:
+    """:func:`export`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(export(loaded, options, progress), folder)

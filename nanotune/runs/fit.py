@@ -6,8 +6,11 @@ import copy
 import dataclasses
 from pathlib import Path
 
+from rich.text import Text
+
 from nanotune.analysis.measured import trusted_band, trusted_lines
 from nanotune.config.schema import FitSpec
+from nanotune.config.units import units_of
 from nanotune.errors import ConfigError, FitError
 from nanotune.fit.modal import fit_modal, fit_rational
 from nanotune.fit.problem import FitProblem, Measurement, build_problem
@@ -16,9 +19,10 @@ from nanotune.io.frf import Frf, read_frf
 from nanotune.io.results import write_yaml
 from nanotune.pipeline.portable import portable_data, relative_name
 from nanotune.pipeline.system import contradiction
-from nanotune.report.drawing import Figures
-from nanotune.runs.common import Outcome, Progress, write_document, write_provenance
+from nanotune.report.terminal import fit_table, modal_candidates_table
+from nanotune.runs.common import Progress
 from nanotune.runs.options import FitOptions
+from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
 
 def measurements(loaded, options: FitOptions, notes: list | None = None) -> list[Measurement]:
@@ -126,18 +130,38 @@ def _document(results: dict, problems: dict, models: list[str], meas: list[Measu
     return doc
 
 
-def _fit_figures(folder: Path, problems: dict, results: dict, r: FitResult) -> None:
+def _fit_figures(problems: dict, results: dict, r: FitResult) -> tuple[FigureSpec, ...]:
     """The fit's figures: the FRFs with their fits, the residuals and the parameters' correlation (of ``r``)."""
-    figs = Figures()
     P = "nanotune.report.fitplots:"
-    figs.add(P + "plot_frf_fits", folder / "frf_fit.png", problems, results, dpi=120)
-    figs.add(P + "plot_residuals", folder / "residuals.png", problems, results, dpi=120)
-    figs.add(P + "plot_correlation", folder / "correlation.png", r, dpi=120)
-    figs.draw()
+    return (FigureSpec("frf_fit.png", P + "plot_frf_fits", (problems, results), 120),
+            FigureSpec("residuals.png", P + "plot_residuals", (problems, results), 120),
+            FigureSpec("correlation.png", P + "plot_correlation", (r,), 120))
 
 
-def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
-    """Run ``fit`` into a folder.
+def _fit_tables(result) -> list:
+    out = [fit_table(r, m) for m, r in result.data.items()]
+    if result.document.get("candidates"):
+        out.append(modal_candidates_table(result.document["candidates"]))
+    if result.status == "failed":
+        out.append(Text("--strict: identifiability warnings", style="red"))
+    return out
+
+
+def _fit_result(loaded, doc: dict, plant_data, status: str, msgs: tuple, results: dict, figures) -> CommandResult:
+    """The fit's result: ``fit.json``, ``fitted.yaml`` (``plant_data(folder) -> mapping``), its figures."""
+    return make_result("fit", doc, "fit.json", status=status, messages=msgs, data=results,
+                       artifacts=(Artifact("fitted.yaml", lambda path: write_yaml(path, plant_data(path.parent))),),
+                       figures=figures, tables=_fit_tables, loaded=loaded, resolved=False,
+                       units=units_of(loaded.config))
+
+
+def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | None = None) -> CommandResult:
+    """:func:`run_fit`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(run_fit(loaded, options, progress), folder)
+
+
+def run_fit(loaded, options: FitOptions, progress: Progress | None = None) -> CommandResult:
+    """``fit`` (computes; :func:`~nanotune.runs.result.write_result` writes).
 
     Parameters
     ----------
@@ -145,15 +169,14 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
         The validated config.
     options : FitOptions
         Data files, model, starts, seed, strictness.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
     progress : callable, optional
         ``progress(model, done_starts, starts, points=..., parameters=...)``.
 
     Returns
     -------
-    Outcome
-        ``failed`` with ``strict`` and an identifiability warning; ``interrupted`` after Ctrl-C (best start kept).
+    CommandResult
+        ``fit.json``, ``fitted.yaml`` and the figures; ``failed`` with ``strict`` and an identifiability warning;
+        ``interrupted`` after Ctrl-C (best start kept); ``data`` the fit results by model.
     """
     cfg = loaded.config
     fs = cfg.fit or FitSpec()
@@ -161,7 +184,7 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     meas = measurements(loaded, options, notes)
     which = options.model or fs.model
     if which in ("modal", "rational"):
-        out = _any_stage_into(loaded, options, meas, which, folder, progress)
+        out = _any_stage(loaded, options, meas, which, progress)
         return dataclasses.replace(out, messages=tuple(notes) + out.messages)
     models = ["eddy_current", "constant_inductance"] if which == "both" else [which]
     problems, results = {}, {}
@@ -180,13 +203,11 @@ def fit_into(loaded, options: FitOptions, folder: Path, *, progress: Progress | 
     interrupted = any(r.interrupted for r in results.values())
     r = results[models[0]]
     checks = _start_contradictions(problems[models[0]], meas)
-    doc = write_document(folder, "fit.json", _document(results, problems, models, meas, interrupted))
-    write_yaml(folder / "fitted.yaml", fitted_data(loaded, r, folder))
-    write_provenance(folder, loaded, "fit", resolved=False)
-    _fit_figures(folder, problems, results, r)
+    doc = _document(results, problems, models, meas, interrupted)
     msgs = tuple(notes) + tuple(f"warning: {w}" for w in r.warnings) + tuple(checks)
     status = "interrupted" if interrupted else "failed" if options.strict and r.warnings else "ok"
-    return Outcome("fit", doc, status, msgs, results)
+    return _fit_result(loaded, doc, lambda folder: fitted_data(loaded, r, folder), status, msgs, results,
+                       _fit_figures(problems, results, r))
 
 
 def _start_contradictions(p: FitProblem, meas: list[Measurement]) -> list[str]:
@@ -299,8 +320,8 @@ def _fitted_config(loaded, plant: dict, folder: Path) -> dict:
     return data
 
 
-def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which: str, folder: Path,
-                    progress: Progress | None) -> Outcome:
+def _any_stage(loaded, options: FitOptions, meas: list[Measurement], which: str,
+               progress: Progress | None) -> CommandResult:
     """``fit --model modal`` or ``--model rational``: no start values, for any stage."""
     cfg = loaded.config
     fs = cfg.fit or FitSpec()
@@ -335,11 +356,7 @@ def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which:
     doc["interrupted"] = bool(r.interrupted)
     doc["measurements"] = [{"file": m.frf.file, "transfer": m.transfer, "points": int(m.frf.f_hz.size),
                             "f_min_hz": float(m.frf.f_hz[0]), "f_max_hz": float(m.frf.f_hz[-1])} for m in meas]
-    doc = write_document(folder, "fit.json", doc)
-    write_yaml(folder / "fitted.yaml", _fitted_config(loaded, plant, folder))
-    write_provenance(folder, loaded, "fit", resolved=False)
     problems, results = {which: p}, {which: r}
-    _fit_figures(folder, problems, results, r)
     msgs = [f"warning: {w}" for w in r.warnings]
     if which == "modal":
         msgs += [f"warning: {w}" for w in mr.warnings]
@@ -365,4 +382,5 @@ def _any_stage_into(loaded, options: FitOptions, meas: list[Measurement], which:
                     f"{len(others)} measurements are in fitted.yaml's targets.measured_frf (for several positions of one stage "
                     f"sharing the poles, give each with --position)")
     status = "interrupted" if r.interrupted else "failed" if options.strict and r.warnings else "ok"
-    return Outcome("fit", doc, status, tuple(msgs), results)
+    return _fit_result(loaded, doc, lambda folder: _fitted_config(loaded, plant, folder), status, tuple(msgs),
+                       results, _fit_figures(problems, results, r))

@@ -21,9 +21,8 @@ from nanotune.io.results import FILES_MARKER, owns, write_numbers_csv
 from nanotune.io.signals import read_signals
 from nanotune.measure.estimate import periodic_frf, welch_frf, welch_settings
 from nanotune.measure.excitation import band_noise, chirp, multisine, period_samples
-from nanotune.report.drawing import Figures
-from nanotune.runs.common import Outcome, write_document
 from nanotune.runs.options import ExciteOptions, FrfOptions
+from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
 
 def _shape(path: str | None) -> np.ndarray | None:
@@ -47,15 +46,18 @@ MAX_SHAPE_RANGE = 1e6
 
 
 def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv", doc_name: str = "excite.json"
-                ) -> Outcome:
-    """Run ``excite`` into a folder: ``NAME`` (``time_s,u``) and its description ``DOC_NAME``.
+                ) -> CommandResult:
+    """:func:`excite`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(excite(options, name, doc_name), folder)
+
+
+def excite(options: ExciteOptions, name: str = "excite.csv", doc_name: str = "excite.json") -> CommandResult:
+    """``excite`` (computes): ``NAME`` (``time_s,u``) and its description ``DOC_NAME``.
 
     Parameters
     ----------
     options : ExciteOptions
         The signal.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
     name : str
         The CSV's file name.
     doc_name : str
@@ -63,8 +65,8 @@ def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv", 
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``excite.json``; ``result`` the :class:`~nanotune.measure.excitation.Excitation`.
+    CommandResult
+        ``excite.json``; ``data`` the :class:`~nanotune.measure.excitation.Excitation`.
     """
     o = options
     if not o.f_min_hz < o.f_max_hz:
@@ -82,7 +84,6 @@ def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv", 
     if not np.all(np.isfinite(ex.u)) or not ex.peak > 0:
         raise ConfigError("the excitation came out as NaN, infinite or zero (check --amplitude and --shape)",
                           "--amplitude")
-    write_numbers_csv(folder / name, ["time_s", "u"], [ex.t_s, ex.u])
     doc = {"kind": ex.kind, "file": name, "fs_hz": ex.fs_hz, "period_s": ex.period_s, "periods": ex.periods,
            "samples": int(ex.u.size), "samples_per_period": int(round(ex.period_s * ex.fs_hz)),
            "band_hz": [o.f_min_hz, o.f_max_hz], "lines": int(ex.lines_hz.size), "lines_hz": ex.lines_hz,
@@ -90,8 +91,9 @@ def excite_into(options: ExciteOptions, folder: Path, name: str = "excite.csv", 
            "spacing": o.spacing if ex.kind == "multisine" else "linear", "shape": o.shape, "seed": ex.seed,
            "peak": ex.peak, "rms": ex.rms, "crest_factor": ex.crest_factor, "nanotune": "excite"}
     # many lines: on one line, through the C encoder (an indented million-line document takes seconds)
-    doc = write_document(folder, doc_name, doc, indent=2 if ex.lines_hz.size <= 10_000 else None)
-    return Outcome("excite", doc, "ok", (), ex)
+    return make_result("excite", doc, doc_name, data=ex, indent=2 if ex.lines_hz.size <= 10_000 else None,
+                       artifacts=(Artifact(name, lambda path: write_numbers_csv(path, ["time_s", "u"],
+                                                                                [ex.t_s, ex.u])),))
 
 
 def _file_name(signal: str, taken: set) -> str:
@@ -105,8 +107,13 @@ def _file_name(signal: str, taken: set) -> str:
     return name
 
 
-def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
-    """Run ``frf`` into a folder: per output ``frf_<output>.csv``, and ``frf.json``, ``frf.png``.
+def frf_into(signals: Path, options: FrfOptions, folder: Path) -> CommandResult:
+    """:func:`frf`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(frf(signals, options), folder)
+
+
+def frf(signals: Path, options: FrfOptions) -> CommandResult:
+    """``frf`` (computes): per output ``frf_<output>.csv``, and ``frf.json``, ``frf.png``.
 
     Parameters
     ----------
@@ -114,13 +121,11 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
         The recorded signals (CSV or ``.mat``).
     options : FrfOptions
         Signal names and the estimator.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``frf.json``; ``result`` the estimates by output.
+    CommandResult
+        ``frf.json``; ``data`` the estimates by output.
     """
     o = options
     if not o.output:
@@ -129,7 +134,7 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
     u = sig[o.input]
     ws = None if o.period_s is not None else welch_settings(u.size, o.nperseg, o.window, o.noverlap, o.detrend,
                                                            o.nfft, o.like)
-    est, outputs, msgs, taken = {}, {}, [], {"frf.json", "frf.png"}
+    est, outputs, msgs, taken, files = {}, {}, [], {"frf.json", "frf.png"}, []
     for name in dict.fromkeys(o.output):  # each output once
         y = sig[name]
         if o.period_s is not None:
@@ -141,9 +146,9 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
                               "more lines, or a longer record)", str(signals))
         fname = _file_name(name, taken)
         # the comment names no signal nor file (they are data: frf.json holds them, as JSON strings)
-        write_frf(folder / fname, e.f_hz, e.H, f"nanotune frf ({e.method}) of {e.averages} averages sampled at "
-                                               f"{fs:.12g} Hz: see frf.json",
-                  e.coherence, e.std, polar=False)
+        comment = f"nanotune frf ({e.method}) of {e.averages} averages sampled at {fs:.12g} Hz: see frf.json"
+        files.append(Artifact(fname, lambda path, e=e, c=comment: write_frf(path, e.f_hz, e.H, c, e.coherence, e.std,
+                                                                            polar=False)))
         est[name] = e
         low = float(np.mean(e.coherence < 0.8))
         if low > 0.1:
@@ -156,19 +161,14 @@ def frf_into(signals: Path, options: FrfOptions, folder: Path) -> Outcome:
                          "coherence_median": float(np.median(e.coherence)),
                          "coherence_min": float(np.min(e.coherence)),
                          "std_rel_median": float(np.median(e.std / np.abs(e.H))) if e.std is not None else None}
-    doc = write_document(folder, "frf.json", {"signals": str(signals), "input": o.input, "fs_hz": fs,
-                                              "samples": int(u.size), "period_s": o.period_s,
-                                              "skip_periods": o.skip_periods if o.period_s else None,
-                                              "estimator": "periodic" if o.period_s else o.estimator,
-                                              "nperseg": ws.nperseg if ws else None,
-                                              "window": ws.window_name if ws else None,
-                                              "noverlap": ws.noverlap if ws else None,
-                                              "detrend": ws.detrend if ws else None, "nfft": ws.nfft if ws else None,
-                                              "like": o.like, "outputs": outputs})
-    figs = Figures()
-    figs.add("nanotune.report.measureplots:plot_frf", folder / "frf.png", est, o.input)
-    figs.draw()
-    return Outcome("frf", doc, "ok", tuple(msgs), est)
+    doc = {"signals": str(signals), "input": o.input, "fs_hz": fs,
+           "samples": int(u.size), "period_s": o.period_s, "skip_periods": o.skip_periods if o.period_s else None,
+           "estimator": "periodic" if o.period_s else o.estimator, "nperseg": ws.nperseg if ws else None,
+           "window": ws.window_name if ws else None, "noverlap": ws.noverlap if ws else None,
+           "detrend": ws.detrend if ws else None, "nfft": ws.nfft if ws else None, "like": o.like,
+           "outputs": outputs}
+    return make_result("frf", doc, "frf.json", messages=tuple(msgs), data=est, artifacts=tuple(files),
+                       figures=(FigureSpec("frf.png", "nanotune.report.measureplots:plot_frf", (est, o.input)),))
 
 
 def _excite_doc(path: Path) -> dict | None:

@@ -5,8 +5,11 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from rich.text import Text
+
+from nanotune.config.units import units_of
 from nanotune.errors import ConfigError
-from nanotune.io.results import write_yaml
+from nanotune.io.results import write_json, write_yaml
 from nanotune.kinds import controller_kind
 from nanotune.optimize.constraints import target_report
 from nanotune.optimize.generic import find_params
@@ -16,10 +19,12 @@ from nanotune.optimize.solver import best_of, run_multistart
 from nanotune.pipeline.portable import portable_data
 from nanotune.pipeline.system import analyse_files, build_system, measurement_contradictions
 from nanotune.plant.structure import unit_of
-from nanotune.report.drawing import Figures
-from nanotune.runs.budget import margin_warnings, write_budget_files
-from nanotune.runs.common import OptimizeData, Outcome, Progress, select_one, write_document, write_provenance
+from nanotune.report.budgetdocs import budget_json
+from nanotune.report.terminal import optimize_table
+from nanotune.runs.budget import budget_artifacts, budget_figures, margin_warnings
+from nanotune.runs.common import OptimizeData, Progress, select_one, with_schema
 from nanotune.runs.options import OptimizeOptions
+from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
 
 def pick_controller(cfg, name: str | None, file: str) -> str:
@@ -51,8 +56,25 @@ def pick_controller(cfg, name: str | None, file: str) -> str:
                       file, "controllers")
 
 
-def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
-    """Run ``optimize`` into a folder.
+def _tuned_yaml(loaded, name: str, w: dict, path: Path) -> None:
+    """``tuned.yaml``: the config with the tuned values written in (a loop shape read from a file: its blocks)."""
+    data = portable_data(loaded, path.parent)
+    spec = loaded.config.controllers[name]
+    if spec.kind == "loop_shaping" and "file" in data["controllers"][name]:  # the tuned blocks written in
+        c = data["controllers"][name]
+        c.pop("file")
+        c["blocks"] = [b.model_dump(exclude_none=True) for b in spec.blocks]
+    write_yaml(path, tuned_data(data, name, w))
+
+
+def _optimize_tables(result) -> list:
+    d = result.data
+    return [optimize_table(result.document, d.tuned, d.before, d.start_cost),
+            Text(f"{d.nfev} evaluations in {d.elapsed_s:.1f} s")]
+
+
+def optimize(loaded, options: OptimizeOptions, progress: Progress | None = None) -> CommandResult:
+    """``optimize``: tune a controller (computes; :func:`~nanotune.runs.result.write_result` writes).
 
     Parameters
     ----------
@@ -60,16 +82,15 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
         The validated config.
     options : OptimizeOptions
         Controller and multi-start settings.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
     progress : callable, optional
         ``progress("optimize", iteration, None, start=i, cost=J, f3db_hz=..., rms_m=...)`` per iteration.
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``optimize.json``; ``result`` is ``(tuned, before, start_cost, nfev, elapsed_s)``;
-        ``interrupted`` when Ctrl-C / SIGTERM stopped it (the best point so far is written).
+    CommandResult
+        ``optimize.json``, ``gains.json``, ``tuned.yaml``, the tuned design's budget and figures;
+        ``data`` an :class:`~nanotune.runs.common.OptimizeData`; status ``interrupted`` when Ctrl-C /
+        SIGTERM stopped it (the best point so far is the result).
 
     Raises
     ------
@@ -101,25 +122,19 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
     before = analyse_files(system, cf.controller(cf.space.x0), name) if start_value.ok else None
     w = weights_json(cf.space, best.x)
     targets = target_report(system, ctrl, tuned, cfg.targets, cf.constraints)
-    doc = write_document(folder, "optimize.json", optimize_json(results, best, tuned, cf.space, elapsed, interrupted,
-                                                                start_value.cost, name, targets))
+    doc = optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name, targets)
     units = tuple(unit_of(n) for n in system.plant.outputs)
-    write_document(folder, "gains.json", gains_json(ctrl, w, system.Ts, units) if cf.lqg else controller_json(ctrl, w))
-    data = portable_data(loaded, folder)
-    spec = cfg.controllers[name]
-    if spec.kind == "loop_shaping" and "file" in data["controllers"][name]:  # the tuned blocks written in
-        c = data["controllers"][name]
-        c.pop("file")
-        c["blocks"] = [b.model_dump(exclude_none=True) for b in spec.blocks]
-    write_yaml(folder / "tuned.yaml", tuned_data(data, name, w))
-    write_provenance(folder, loaded, "optimize")
-    figs = Figures()  # the budget's figures and the tuning's, drawn together (half in the background process)
-    write_budget_files(folder, [tuned], system, figs)
-    figs.add("nanotune.report.plots:plot_convergence", folder / "convergence.png", best.history, cfg.targets,
-             [r.history for r in results], cf.limits())
+    gains = with_schema(gains_json(ctrl, w, system.Ts, units) if cf.lqg else controller_json(ctrl, w))
+    budget_doc = with_schema(budget_json([tuned], system))
+    artifacts = (Artifact("gains.json", lambda path: write_json(path, gains)),
+                 Artifact("tuned.yaml", lambda path: _tuned_yaml(loaded, name, w, path)),
+                 Artifact("budget.json", lambda path: write_json(path, budget_doc)), *budget_artifacts([tuned]))
+    figures = [*budget_figures([tuned], system),  # the budget's and the tuning's, drawn together
+               FigureSpec("convergence.png", "nanotune.report.plots:plot_convergence",
+                          (best.history, cfg.targets, [r.history for r in results], cf.limits()))]
     if before is not None:
-        figs.add("nanotune.report.plots:plot_st", folder / "st_before_after.png", [before, tuned], ["start", "tuned"])
-    figs.draw()
+        figures.append(FigureSpec("st_before_after.png", "nanotune.report.plots:plot_st",
+                                  ([before, tuned], ["start", "tuned"])))
     nfev = sum(r.nfev for r in results)
     unmet = tuple(f"UNMET target {t['name']}: {t['value']:.6g} (limit {t['limit']:.6g})" for t in targets
                   if not t["met"])
@@ -133,6 +148,12 @@ def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: P
                        for t in targets if not t["met"] and was.get(t["name"]))
     status = "interrupted" if interrupted else "failed" if options.strict and unmet else "ok"
     checks = tuple(measurement_contradictions(system, cf.constraints.measured[0])) if cf.constraints.measured else ()
-    return Outcome("optimize", doc, status, unmet + notes + tuple(margin_warnings([tuned])) + checks,
-                   OptimizeData(tuned, before, start_value.cost, nfev, elapsed))
+    return make_result("optimize", doc, "optimize.json", status=status,
+                       messages=unmet + notes + tuple(margin_warnings([tuned])) + checks,
+                       data=OptimizeData(tuned, before, start_value.cost, nfev, elapsed), artifacts=artifacts,
+                       figures=tuple(figures), tables=_optimize_tables, loaded=loaded, units=units_of(cfg))
 
+
+def optimize_into(loaded, options: OptimizeOptions, folder: Path, *, progress: Progress | None = None) -> CommandResult:
+    """:func:`optimize`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(optimize(loaded, options, progress), folder)

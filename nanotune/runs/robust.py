@@ -6,16 +6,22 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from rich.markup import escape
+from rich.table import Table
+from rich.text import Text
+
 from nanotune.config.resolve import read_measurements
 from nanotune.config.schema import MeasurementSpec, RobustSpec
+from nanotune.config.units import units_of
 from nanotune.errors import ConfigError, ModelError, NanotuneError
 from nanotune.io.results import write_csv
 from nanotune.kinds import build_controller, plant_kind, plant_parameters
 from nanotune.pipeline.system import analyse, build_system, measured_system, measurement_contradictions
-from nanotune.report.drawing import Figures
+from nanotune.report.terminal import measured_table, robust_table
 from nanotune.robust.montecarlo import FIGURES, monte_carlo
-from nanotune.runs.common import Outcome, Progress, select_one, write_document, write_provenance
+from nanotune.runs.common import Progress, select_one
 from nanotune.runs.options import RobustOptions
+from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
 
 def _parameters(cfg, options: RobustOptions, rs: RobustSpec, file: str) -> list[str] | None:
@@ -87,7 +93,7 @@ def figures_of(a) -> dict:
     return out
 
 
-def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
+def _measured(loaded, options: RobustOptions) -> CommandResult:
     """``robust --frd``: the nominal controller on each measured FRF (and on the model), side by side."""
     cfg = loaded.config
     name = select_one(cfg, options.controller, loaded.file)
@@ -108,31 +114,40 @@ def _measured_into(loaded, options: RobustOptions, folder: Path) -> Outcome:
     except NanotuneError as exc:
         raise type(exc)(f"{loaded.file}: {exc}") from None
     r = MeasuredComparison(name, nominal, {f: figures_of(a) for f, a in analyses.items()}, analyses)
-    doc = write_document(folder, "robust.json", {
-        "controller": name, "mode": "measured", "samples": len(analyses), "samples_requested": len(analyses),
-        "spread": None, "seed": None, "parameters": [], "stable_fraction": r.stable_fraction,
-        "nominal": nominal, "measured": r.measured,
-        "measured_contains": options.frd_measured if spec is not None else cfg.plant.measured,
-        "stability": {f: a.stability for f, a in analyses.items()}, "interrupted": False})
+    doc = {"controller": name, "mode": "measured", "samples": len(analyses), "samples_requested": len(analyses),
+           "spread": None, "seed": None, "parameters": [], "stable_fraction": r.stable_fraction,
+           "nominal": nominal, "measured": r.measured,
+           "measured_contains": options.frd_measured if spec is not None else cfg.plant.measured,
+           "stability": {f: a.stability for f, a in analyses.items()}, "interrupted": False}
     header = ["file", "stable", "verdict", *MEASURED_FIGURES]
     rows = [["model" if f is None else f, str(x["stable"]).lower(), x["verdict"]]
             + ["" if x.get(k) is None else f"{x[k]:.8g}" for k in MEASURED_FIGURES]
             for f, x in ([(None, nominal)] if nominal else []) + list(r.measured.items())]
-    write_csv(folder / "robust_measured.csv", header, rows)
-    write_provenance(folder, loaded, "robust", resolved=False)
-    figs = Figures()
-    figs.add("nanotune.report.robustplots:plot_measured", folder / "robust_measured.png", r)
-    figs.draw()
+    status, messages = "ok", checks
     if r.stable_fraction < options.min_stable:
         bad = ", ".join(f for f, x in r.measured.items() if not x["stable"])
-        return Outcome("robust", doc, "failed", (f"UNMET stable on {r.stable_fraction * 100:.0f} % of the "
-                                                 f"measurements < {options.min_stable * 100:g} % (--min-stable): "
-                                                 f"not stable on {bad}",) + checks, r)
-    return Outcome("robust", doc, "ok", checks, r)
+        status, messages = "failed", (f"UNMET stable on {r.stable_fraction * 100:.0f} % of the measurements < "
+                                      f"{options.min_stable * 100:g} % (--min-stable): not stable on {bad}",) + checks
+    return make_result("robust", doc, "robust.json", status=status, messages=messages, data=r,
+                       artifacts=(Artifact("robust_measured.csv", lambda path: write_csv(path, header, rows)),),
+                       figures=(FigureSpec("robust_measured.png", "nanotune.report.robustplots:plot_measured", (r,)),),
+                       tables=lambda res: [measured_table(res.data, res.units)], loaded=loaded, resolved=False,
+                       units=units_of(cfg))
 
 
-def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
-    """Run ``robust`` into a folder: ``robust.json``, ``robust_samples.csv``, ``robust_histograms.png``.
+def _drivers_tables(result) -> list:
+    r = result.data
+    d = Table(title="what drives instability: rank correlation of each drawn value with the spectral radius")
+    for c in ("parameter", "rank correlation"):
+        d.add_column(c, justify="right")
+    for x in r.drivers()[:8]:
+        d.add_row(escape(x["parameter"]), f"{x['rank_correlation']:+.3f}")
+    return [robust_table(r, result.units), d,
+            Text(f"least stable sample #{r.worst['index']}: spectral radius {r.worst['spectral_radius']:.6f}")]
+
+
+def robust(loaded, options: RobustOptions, progress: Progress | None = None) -> CommandResult:
+    """``robust`` (computes; :func:`~nanotune.runs.result.write_result` writes).
 
     Parameters
     ----------
@@ -140,21 +155,19 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
         The validated config.
     options : RobustOptions
         Controller, samples, spread, parameters, seed, workers.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
     progress : callable, optional
         ``progress("robust", done, total)``.
 
     Returns
     -------
-    Outcome
-        ``doc`` is ``robust.json``; ``result`` the :class:`~nanotune.robust.montecarlo.RobustResult`, or
-        with ``options.frd`` (or for a measured plant: its own files, the set the design must hold on) a
-        :class:`MeasuredComparison` (``robust_measured.csv`` and ``robust_measured.png`` instead of the
-        samples and histograms).
+    CommandResult
+        ``robust.json``, ``robust_samples.csv``, ``robust_histograms.png``; ``data`` the
+        :class:`~nanotune.robust.montecarlo.RobustResult`, or with ``options.frd`` (or for a measured plant:
+        its own files, the set the design must hold on) a :class:`MeasuredComparison` (``robust_measured.csv``
+        and ``robust_measured.png`` instead of the samples and histograms).
     """
     if options.frd or not plant_kind(loaded.config.plant).has_model:  # a measured plant: each of its files
-        return _measured_into(loaded, options, folder)
+        return _measured(loaded, options)
     cfg = loaded.config
     rs = cfg.robust or RobustSpec()
     name = select_one(cfg, options.controller, loaded.file)
@@ -163,17 +176,22 @@ def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progr
     report = (lambda n: progress("robust", n, samples)) if progress else None
     r = monte_carlo(cfg, name, samples, options.spread if options.spread is not None else rs.spread, options.seed,
                     params, options.workers, report, scheduler=options.scheduler)
-    doc = write_document(folder, "robust.json", r.summary() | {"samples_requested": samples})
-    write_samples_csv(folder / "robust_samples.csv", r)
-    write_provenance(folder, loaded, "robust", resolved=False)
-    figs = Figures()
-    figs.add("nanotune.report.robustplots:plot_histograms", folder / "robust_histograms.png", r)
-    figs.draw()
+    doc = r.summary() | {"samples_requested": samples}
+    status, messages = "ok", ()
     if r.interrupted:
-        return Outcome("robust", doc, "interrupted", (f"interrupted after {r.samples} of {samples} draws",), r)
-    if r.stable_fraction < options.min_stable:
+        status, messages = "interrupted", (f"interrupted after {r.samples} of {samples} draws",)
+    elif r.stable_fraction < options.min_stable:
         top = ", ".join(f"{d['parameter']} ({d['rank_correlation']:+.2f})" for d in r.drivers()[:3])
-        return Outcome("robust", doc, "failed", (f"UNMET stable fraction {r.stable_fraction * 100:.1f} % < "
-                                                 f"{options.min_stable * 100:g} % (--min-stable); instability "
-                                                 f"driven most by: {top}",), r)
-    return Outcome("robust", doc, "ok", (), r)
+        status, messages = "failed", (f"UNMET stable fraction {r.stable_fraction * 100:.1f} % < "
+                                      f"{options.min_stable * 100:g} % (--min-stable); instability driven most by: "
+                                      f"{top}",)
+    return make_result("robust", doc, "robust.json", status=status, messages=messages, data=r,
+                       artifacts=(Artifact("robust_samples.csv", lambda path: write_samples_csv(path, r)),),
+                       figures=(FigureSpec("robust_histograms.png", "nanotune.report.robustplots:plot_histograms",
+                                           (r,)),),
+                       tables=_drivers_tables, loaded=loaded, resolved=False, units=units_of(cfg))
+
+
+def robust_into(loaded, options: RobustOptions, folder: Path, *, progress: Progress | None = None) -> CommandResult:
+    """:func:`robust`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(robust(loaded, options, progress), folder)

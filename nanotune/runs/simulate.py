@@ -12,10 +12,11 @@ from nanotune.config.units import units_of
 from nanotune.errors import ConfigError
 from nanotune.kinds import build_controller
 from nanotune.pipeline.system import analyse, build_system, require_model
-from nanotune.report.drawing import Figures
-from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
+from nanotune.report.terminal import simulate_tables
+from nanotune.runs.common import Progress, SimulateData, select_controllers
 from nanotune.runs.options import SimulateOptions
-from nanotune.runs.simulate_tracking import tracking_into
+from nanotune.runs.result import CommandResult, FigureSpec, make_result, write_result
+from nanotune.runs.simulate_tracking import tracking
 from nanotune.simulate.engine import sim_plant
 from nanotune.simulate.noise_runs import TRANSIENT_S, controller_runs, controller_statistics
 
@@ -168,27 +169,31 @@ class _Tasks:
         return self.done
 
 
-def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
-    """Run ``simulate`` into a folder: ``simulate.json`` and the step, histogram and cumulative figures.
+def _simulate_tables(result) -> list:
+    d = result.data
+    return simulate_tables(result.document, (d.system.f1_hz, d.system.f2_hz), result.units)
+
+
+def simulate(loaded, options: SimulateOptions, progress: Progress | None = None) -> CommandResult:
+    """``simulate`` (computes; :func:`~nanotune.runs.result.write_result` writes).
 
     Parameters
     ----------
     loaded : LoadedConfig
         The validated config.
     options : SimulateOptions
-        Controllers, duration, realisations, step, seed.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
+        Controllers, duration, realisations, step, seed (or a periodic reference: :func:`tracking`).
     progress : callable, optional
         ``progress(controller, done_steps, total_steps)``.
 
     Returns
     -------
-    Outcome
-        ``interrupted`` when Ctrl-C stopped it after at least one controller (the finished ones are written).
+    CommandResult
+        ``simulate.json`` and the step, histogram and cumulative figures; ``interrupted`` when Ctrl-C
+        stopped it after at least one controller (the finished ones are the result).
     """
     if options.reference is not None:  # a periodic reference instead of the step and noise runs
-        return tracking_into(loaded, options, folder, progress=progress)
+        return tracking(loaded, options, progress=progress)
     cfg = loaded.config
     notes: list[str] = []
     names = select_controllers(cfg, options.controller, loaded.file, notes)
@@ -214,19 +219,22 @@ def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
         if not runs:
             raise
         interrupted = True
+    units = units_of(cfg)
     doc = {"controllers": {n: _json(r, options) for n, r in runs.items()}, "band_hz": [system.f1_hz, system.f2_hz],
            "seed": options.seed, "Ts": system.Ts, "transient_discarded_s": TRANSIENT_S, "interrupted": interrupted,
-           "units": {"position": units_of(cfg).position, "input": units_of(cfg).input},
+           "units": {"position": units.position, "input": units.input},
            "elapsed_s": time.perf_counter() - t0}
-    doc = write_document(folder, "simulate.json", doc)
-    write_provenance(folder, loaded, "simulate", resolved=False)
     u_label = (system.plant.inputs or ("u [V]",))[0]
-    figs = Figures()
     S = "nanotune.report.simplots:"
-    units = units_of(system.config)
-    figs.add(S + "plot_histograms", folder / "position_histogram.png", runs, system.Ts, units)
-    figs.add(S + "plot_steps", folder / "step_response.png", runs, system.Ts, u_label, units)
-    figs.add(S + "plot_sim_vs_budget", folder / "cumulative_sim_vs_budget.png", runs, system)
-    figs.draw()
+    figures = (FigureSpec("position_histogram.png", S + "plot_histograms", (runs, system.Ts, units)),
+               FigureSpec("step_response.png", S + "plot_steps", (runs, system.Ts, u_label, units)),
+               FigureSpec("cumulative_sim_vs_budget.png", S + "plot_sim_vs_budget", (runs, system)))
     msgs = tuple(notes) + tuple(f"DISAGREE {m}" for r in runs.values() for m in r.disagreements())
-    return Outcome("simulate", doc, "interrupted" if interrupted else "ok", msgs, SimulateData(runs, hybrid))
+    return make_result("simulate", doc, "simulate.json", status="interrupted" if interrupted else "ok", messages=msgs,
+                       data=SimulateData(runs, hybrid), figures=figures, tables=_simulate_tables, loaded=loaded,
+                       resolved=False, units=units)
+
+
+def simulate_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> CommandResult:
+    """:func:`simulate`, written into ``folder`` (:func:`~nanotune.runs.result.write_result`)."""
+    return write_result(simulate(loaded, options, progress), folder)

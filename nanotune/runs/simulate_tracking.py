@@ -7,14 +7,16 @@ from pathlib import Path
 
 import numpy as np
 
+from nanotune.config.units import units_of
 from nanotune.design.repetitive import butterworth, optimal_delta, rc_filters
 from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
 from nanotune.kinds import build_controller, controller_kind, repetitive_design
 from nanotune.pipeline.system import build_system, require_model
-from nanotune.report.drawing import Figures
-from nanotune.runs.common import Outcome, Progress, SimulateData, select_controllers, write_document, write_provenance
+from nanotune.report.terminal import tracking_table
+from nanotune.runs.common import Progress, SimulateData, select_controllers
 from nanotune.runs.options import SimulateOptions
+from nanotune.runs.result import CommandResult, FigureSpec, make_result
 from nanotune.simulate.tracking import reference_fn, simulate_tracking
 
 #: samples of a table reference's period used to tune delta (eq. 27)
@@ -54,8 +56,8 @@ def _measured_filter(spec, Ts: float):
     return None if fc is None else scipy.signal.bilinear(*butterworth(2, fc), 1.0 / Ts)
 
 
-def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: Progress | None = None) -> Outcome:
-    """Run the tracking simulation into a folder: ``simulate.json`` and three figures.
+def tracking(loaded, options: SimulateOptions, progress: Progress | None = None) -> CommandResult:
+    """The tracking simulation (computes): ``simulate.json`` and three figures.
 
     Parameters
     ----------
@@ -63,15 +65,13 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
         The validated config.
     options : SimulateOptions
         ``reference``, ``f_p``, ``amplitude``, ``smooth``, ``periods`` and the controllers.
-    folder : pathlib.Path
-        Destination (the caller makes it atomic).
     progress : callable, optional
         ``progress(controller, done, total)``.
 
     Returns
     -------
-    Outcome
-        ``result`` is ``(runs, system)``.
+    CommandResult
+        ``data`` is a :class:`~nanotune.runs.common.SimulateData` (the runs, the system).
     """
     cfg = _sampled(loaded.config)
     notes: list[str] = []
@@ -122,17 +122,16 @@ def tracking_into(loaded, options: SimulateOptions, folder: Path, *, progress: P
            "reference": {"shape": options.reference, "f_p_hz": f_p, "amplitude_m": options.amplitude,
                          "smooth": options.smooth if shape == "triangle" else None},
            "Ts": system.Ts, "domain": system.sampled.domain, "elapsed_s": time.perf_counter() - t0}
-    doc = write_document(folder, "simulate.json", doc)
-    write_provenance(folder, loaded, "simulate", resolved=False)
     rr = {n: r for n, (r, _) in runs.items()}
-    figs = Figures()
     T = "nanotune.report.trackplots:"
-    figs.add(T + "plot_transient", folder / "tracking_transient.png", rr)
-    figs.add(T + "plot_steady_state", folder / "tracking_steady_state.png", rr, V_s)
-    figs.add(T + "plot_error_psd", folder / "tracking_error_psd.png", rr, f_p, system.Ts)
-    figs.draw()
+    figures = (FigureSpec("tracking_transient.png", T + "plot_transient", (rr,)),
+               FigureSpec("tracking_steady_state.png", T + "plot_steady_state", (rr, V_s)),
+               FigureSpec("tracking_error_psd.png", T + "plot_error_psd", (rr, f_p, system.Ts)))
     saturated = [f"warning: {n}: the control signal reaches the actuator limit +-{V_s:g} V (saturated)"
                  for n, (_, f) in runs.items() if f["saturated"]]
     unconverged = [f"warning: {n}: not converged within {options.periods} periods (--periods)"
                    for n, (_, f) in runs.items() if f["periods_to_converge"] is None]
-    return Outcome("simulate", doc, "ok", tuple(notes + saturated + unconverged), SimulateData(rr, system))
+    return make_result("simulate", doc, "simulate.json", messages=tuple(notes + saturated + unconverged),
+                       data=SimulateData(rr, system), figures=figures,
+                       tables=lambda res: [tracking_table(res.document)], loaded=loaded, resolved=False,
+                       units=units_of(loaded.config))

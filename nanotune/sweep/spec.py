@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from nanotune.runs.commands import COMMANDS
+from nanotune.runs.commands import COMMANDS, SWEEPABLE
 
 
 class _Spec(BaseModel):
@@ -58,7 +58,7 @@ class SweepSpec(_Spec):
     """A whole sweep file."""
 
     base: str = Field(min_length=1)
-    command: Literal[tuple(COMMANDS)]  # the command table's commands
+    command: Literal[SWEEPABLE]  # the command table's commands that take a config
     options: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     cases: list[dict[str, Any]] = Field(default_factory=list)
