@@ -90,7 +90,8 @@ def test_every_option_has_its_flag_entry_and_the_model_takes_it():
     from nanotune.runs.options import ExciteOptions, FrfOptions
 
     models = {name: c.options for name, c in COMMANDS.items() if c.options is not None}
-    assert models["excite"] is ExciteOptions and models["frf"] is FrfOptions
+    assert models["excite"] is ExciteOptions
+    assert models["frf"] is FrfOptions
     assert set(FLAGS) == set(models)
     for name, model in models.items():
         assert set(model.model_fields) == set(FLAGS[name]), name

@@ -9,8 +9,8 @@ import numpy as np
 from nanotune.config.units import POSITION_UNITS, Units, units_of
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.pipeline.system import analyse_config, build_system
-from nanotune.report.budgetdocs import budget_json, unstable_reason, write_budget_csv
 from nanotune.report.terminal import budget_table, margins_table
+from nanotune.runs.budgetdoc import budget_json, unstable_reason, write_budget_csv
 from nanotune.runs.common import BudgetData, Progress, select_controllers
 from nanotune.runs.options import BudgetOptions
 from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result

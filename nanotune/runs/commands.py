@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from nanotune.optimize.outputs import OPTIMIZE_KEYS
-from nanotune.report.budgetdocs import CONTROLLER_KEYS
 from nanotune.robust.montecarlo import ROBUST_KEYS
+from nanotune.runs.budgetdoc import CONTROLLER_KEYS
 from nanotune.runs.options import (
     BudgetOptions,
     ExciteOptions,

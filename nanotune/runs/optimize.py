@@ -19,9 +19,9 @@ from nanotune.optimize.solver import best_of, run_multistart
 from nanotune.pipeline.portable import portable_data
 from nanotune.pipeline.system import analyse_files, build_system, measurement_contradictions
 from nanotune.plant.structure import unit_of
-from nanotune.report.budgetdocs import budget_json
 from nanotune.report.terminal import optimize_table
 from nanotune.runs.budget import budget_artifacts, budget_figures, margin_warnings
+from nanotune.runs.budgetdoc import budget_json
 from nanotune.runs.common import OptimizeData, Progress, select_one, with_schema
 from nanotune.runs.options import OptimizeOptions
 from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result

@@ -17,7 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from nanotune.config import load_config
 from nanotune.pipeline.system import analyse_config, build_system
-from nanotune.report.budgetdocs import budget_json
+from nanotune.runs.budgetdoc import budget_json
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
