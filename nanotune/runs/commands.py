@@ -140,7 +140,7 @@ def _export_metrics(doc: dict) -> dict:
 FIT_KEYS = ("schema_version", "model", "parameters", "residual_rms_db", "residual_rms_deg", "cost", "nfev", "success",
             "message", "identifiability", "starts", "points", "models", "interrupted", "measurements", "modes",
             "rigid_body", "delay_s", "lag_hz", "measured", "candidates", "order", "weighting", "flags", "distortion",
-            "departures", "warnings", "plant", "band_hz", "stderr", "correlation", "bic")
+            "departures", "warnings", "plant", "band_hz", "stderr", "correlation", "bic", "gains_by_measurement")
 #: the keys of a controller's entry in simulate.json (noise runs and step; tracking with --reference)
 SIMULATE_KEYS = ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", "saturated", "saturated_step",
                  "saturated_noise", "rms_sim_m", "rms_deb_m", "rms_sim_sampled_m", "rms_deb_sampled_m",
