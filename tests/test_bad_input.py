@@ -295,7 +295,7 @@ def test_sigterm_during_budget_leaves_no_temporary_folder(tmp_path):
 
 @pytest.mark.parametrize(("target", "error", "words"), [
     ("nanotune.runs.common.write_json", OSError(28, "No space left on device"), "No space left on device"),
-    ("nanotune.io.results.tempfile.mkdtemp", PermissionError(13, "Permission denied"), "Permission denied"),
+    ("nanotune.io.locks.tempfile.mkdtemp", PermissionError(13, "Permission denied"), "Permission denied"),
 ])
 def test_a_full_disk_or_a_read_only_parent_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, target, error,
                                                                           words):

@@ -16,8 +16,9 @@ import yaml
 from typer.testing import CliRunner
 
 from nanotune.cli import app
-from nanotune.fit.modal import fit_modal, fit_rational, sampled_response
+from nanotune.fit.modal import fit_modal, sampled_response
 from nanotune.fit.problem import Measurement
+from nanotune.fit.rational import fit_rational
 from nanotune.io.frf import Frf, read_frf, write_frf
 from nanotune.plant.modal import ModalModel, Mode, modal_plant, partial_fractions, sampled_modal_response
 

@@ -17,7 +17,8 @@ from typer.testing import CliRunner
 
 from nanotune.cli import app
 from nanotune.config.loader import load_config, load_data
-from nanotune.design.loopshape import BlockDef, LoopShape, block_response, derivatives, digital_zpk, make_block
+from nanotune.design.loopshape import BlockDef, LoopShape, block_response, digital_zpk, make_block
+from nanotune.design.shapegrad import derivatives
 from nanotune.export.exported import as_discrete_controller, export_controller
 from nanotune.io.frf import write_frf
 from nanotune.kinds import build_controller

@@ -28,10 +28,7 @@ sections realised in the scaled forms of :mod:`nanotune.plant.realize`, and ``A 
 a pole at ``1 - 3e-5`` keeps its offset to full relative precision (also when ``export`` stores
 ``A - I`` in single precision).
 
-Gradients (:func:`derivatives`): exact for Tustin and continuous blocks -- the factors' derivatives
-in ``w``, ``zeta``, the gain and the prewarp frequency, chained to the block's own parameters by
-complex-step differentiation of :func:`make_block` (exact to rounding); ZOH and matched blocks by
-central differences of the block's own response (no loop).
+Gradients: :mod:`nanotune.design.shapegrad`.
 """
 
 from __future__ import annotations
@@ -47,10 +44,6 @@ from nanotune.plant.statespace import balance, ss_zpk
 
 #: the block types, in the order the docs list them
 BLOCK_TYPES = ("gain", "integrator", "lead_lag", "notch", "second_order", "low_pass", "transfer_function")
-#: relative step of the central differences of a ZOH or matched block's response
-FD_STEP = 1e-6
-#: step of the complex-step derivative of a block's factors in its parameters
-CS_STEP = 1e-30
 
 
 @dataclass(frozen=True)
@@ -300,17 +293,17 @@ def make_block(d: BlockDef, Ts: float | None, check: bool = True) -> Block:
     return Block(d.type, gain, tuple(factors), f_hz, d.method, warp)
 
 
-def _c(warp_w, Ts: float):
+def tustin_c(warp_w, Ts: float):
     """Tustin's ``c`` of ``s = c (z - 1)/(z + 1)``: ``w_p / tan(w_p Ts/2)``, or ``2/Ts``."""
     return 2.0 / Ts if warp_w is None else warp_w / np.tan(warp_w * Ts / 2.0)
 
 
-def _s_points(b: Block, f_hz: np.ndarray, Ts: float | None) -> np.ndarray:
+def s_points(b: Block, f_hz: np.ndarray, Ts: float | None) -> np.ndarray:
     """The ``s`` at which a continuous or Tustin block's continuous form gives its response at ``f_hz``."""
     w = _w(np.asarray(f_hz, dtype=float))
     if Ts is None:
         return 1j * w
-    return 1j * _c(b.warp_w, Ts) * np.tan(w * Ts / 2.0)
+    return 1j * tustin_c(b.warp_w, Ts) * np.tan(w * Ts / 2.0)
 
 
 def _analog(b: Block, s: np.ndarray) -> np.ndarray:
@@ -346,7 +339,7 @@ def digital_zpk(b: Block, Ts: float) -> tuple[np.ndarray, np.ndarray, float]:
     if b.method == "zoh":
         return _zoh_zpk(b, zs, ps, G, Ts)
     if b.method == "tustin":
-        c = _c(b.warp_w, Ts)
+        c = tustin_c(b.warp_w, Ts)
         dz = np.array([2 * r / (c - r) for r in zs] + extra, dtype=complex)
         dp = np.array([2 * r / (c - r) for r in ps], dtype=complex)
         K = G * np.prod([c - r for r in zs]) / np.prod([c - r for r in ps])
@@ -425,7 +418,7 @@ def block_response(b: Block, f_hz: np.ndarray, Ts: float | None) -> np.ndarray:
     """
     f = np.asarray(f_hz, dtype=float)
     if Ts is None or b.method == "tustin":
-        return _analog(b, _s_points(b, f, Ts))
+        return _analog(b, s_points(b, f, Ts))
     dz, dp, K = digital_zpk(b, Ts)
     delta = np.expm1(1j * _w(f) * Ts)
     out = np.full(f.shape, complex(K))
@@ -519,96 +512,6 @@ def _z_row(num_d: np.ndarray, den_d: np.ndarray) -> list:
     return list(np.concatenate([b, np.zeros(3 - b.size)])) + list(np.concatenate([a, np.zeros(3 - a.size)]))
 
 
-def _internal(b: Block) -> np.ndarray:
-    """The block's internal parameters: gain, each factor's ``w`` and ``zeta``, the prewarp ``w_p``."""
-    vals = [b.gain] + [v for fc in b.factors for v in (fc.w, fc.zeta)] + [b.warp_w if b.warp_w is not None else 0.0]
-    return np.array(vals, dtype=complex)
-
-
-def _internal_gradient(b: Block, s: np.ndarray, Ts: float | None) -> np.ndarray:
-    """``dC_b/d(internal)`` at ``s`` (rows: gain, ``w_i``, ``zeta_i`` per factor, ``w_p``)."""
-    F = [fc.value(s) for fc in b.factors]
-    rows = []
-    base = np.ones(s.shape, dtype=complex)
-    for fc, Fi in zip(b.factors, F, strict=True):
-        base = base * Fi if fc.numerator else base / Fi
-    rows.append(base)  # d/d gain
-
-    def excluded(i):
-        out = np.full(s.shape, complex(b.gain))
-        for j, (fc, Fj) in enumerate(zip(b.factors, F, strict=True)):
-            if j != i:
-                out = out * Fj if fc.numerator else out / Fj
-        return out
-
-    d_s = np.zeros(s.shape, dtype=complex)
-    for i, (fc, Fi) in enumerate(zip(b.factors, F, strict=True)):
-        ex = excluded(i)
-        k = ex if fc.numerator else -ex / (Fi * Fi)  # d(F^(+-1))/dF
-        rows.append(k * fc.d_w(s))
-        rows.append(k * fc.d_zeta(s))
-        d_s = d_s + k * fc.d_s(s)
-    if Ts is not None and b.warp_w is not None:  # s = j c tan(w Ts/2): ds/dw_p = s (dc/dw_p) / c
-        u = b.warp_w * Ts / 2.0
-        dc = 1.0 / np.tan(u) - u / np.sin(u) ** 2
-        rows.append(d_s * s * dc / _c(b.warp_w, Ts))
-    else:
-        rows.append(np.zeros(s.shape, dtype=complex))
-    return np.array(rows)
-
-
-def derivatives(defs: tuple, Ts: float | None, f_hz: np.ndarray, wanted: list[tuple[int, str]]) -> list[np.ndarray]:
-    """``dC/dv`` of a loop shape's response for each block parameter ``(block index, name)`` of ``wanted``.
-
-    Parameters
-    ----------
-    defs : tuple of BlockDef
-        The blocks.
-    Ts : float or None
-        Sample time, s.
-    f_hz : numpy.ndarray
-        Frequencies, Hz.
-    wanted : list of (int, str)
-        The parameters: a block's index and the name of one of its ``values``.
-
-    Returns
-    -------
-    list of numpy.ndarray
-        One complex array per entry of ``wanted`` (V per error unit, per unit of the parameter).
-    """
-    f = np.asarray(f_hz, dtype=float)
-    blocks = [make_block(d, Ts) for d in defs]
-    H = [block_response(b, f, Ts) for b in blocks]
-    pre = [np.ones(f.shape, dtype=complex)]
-    for h in H:
-        pre.append(pre[-1] * h)
-    post = [np.ones(f.shape, dtype=complex)]
-    for h in reversed(H):
-        post.append(post[-1] * h)
-    post = post[::-1]  # post[i] = prod_{j >= i} H_j
-    out = []
-    grads: dict = {}  # dC_b/d(internal) of each block, once
-    for i, key in wanted:
-        d, b = defs[i], blocks[i]
-        others = pre[i] * post[i + 1]
-        v = float(d.values[key])
-        if Ts is not None and b.method != "tustin":
-            h = FD_STEP * max(abs(v), 1e-12)
-            hp, hm = (block_response(make_block(_with(d, key, v + e), Ts), f, Ts) for e in (h, -h))
-            out.append(others * (hp - hm) / (2 * h))
-            continue
-        bc = make_block(_with(d, key, v + 1j * CS_STEP), Ts, check=False)
-        J = np.imag(_internal(bc)) / CS_STEP  # d(internal)/dv, exact to rounding
-        if i not in grads:
-            grads[i] = _internal_gradient(b, _s_points(b, f, Ts), Ts)
-        out.append(others * (J @ grads[i]))
-    return out
-
-
-def _with(d: BlockDef, key: str, v) -> BlockDef:
-    return BlockDef(d.type, {**d.values, key: v}, d.order, d.method, d.prewarp, d.num, d.den)
-
-
 def describe_block(d: BlockDef, Ts: float | None) -> dict:
     """A block as ``describe`` and ``controller.json`` list it: type, parameters, frequency (Hz), discretisation.
 
@@ -641,5 +544,5 @@ def describe_block(d: BlockDef, Ts: float | None) -> dict:
             **({"order": d.order} if d.type == "low_pass" else {})}
 
 
-__all__ = ["BLOCK_TYPES", "Block", "BlockDef", "Factor", "LoopShape", "block_response", "derivatives",
-           "describe_block", "digital_zpk", "make_block"]
+__all__ = ["BLOCK_TYPES", "Block", "BlockDef", "Factor", "LoopShape", "block_response", "describe_block",
+           "digital_zpk", "make_block", "s_points", "tustin_c"]

@@ -19,7 +19,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime as _dt
-import errno
 import glob
 import importlib.metadata
 import json
@@ -27,7 +26,6 @@ import os
 import platform
 import shutil
 import signal
-import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -39,6 +37,7 @@ import yaml
 from nanotune import __version__
 from nanotune.errors import ConfigError
 from nanotune.interrupts import deferred
+from nanotune.io.locks import is_locked, lock_file, locked_temp_folder
 
 
 def to_jsonable(obj):
@@ -158,11 +157,6 @@ MARKER = ".nanotune-results"
 #: is taken as left behind after this long, s
 STALE_S = 3600.0
 
-try:  # POSIX; elsewhere temporary folders fall back to the age rule
-    import fcntl
-except ImportError:  # pragma: no cover
-    fcntl = None
-
 
 #: in a folder of the user's that nanotune writes single files into (``excite --out``): the files it wrote
 #: there and their SHA-256, so that it replaces only those, unchanged since
@@ -202,82 +196,6 @@ def record_files(folder: Path, names: list[str]) -> None:
     tmp = folder / f"{FILES_MARKER}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps({"nanotune": __version__, "files": files}, indent=1) + "\n", encoding="utf-8")
     os.replace(tmp, folder / FILES_MARKER)
-
-
-def _lock_file(folder: Path) -> Path:
-    return Path(folder).parent / f"{Path(folder).name}.lock"
-
-
-def _take_lock(folder: Path) -> int | None:
-    """Hold the lock of ``folder`` (its sibling ``NAME.lock``); the file descriptor, or ``None`` without ``flock``."""
-    if fcntl is None:
-        return None
-    fd = os.open(_lock_file(folder), os.O_CREAT | os.O_RDWR, 0o600)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        os.write(fd, f"{os.getpid()}\n".encode())
-    except OSError:
-        os.close(fd)
-        raise
-    return fd
-
-
-def _release_lock(folder: Path, fd: int | None) -> None:
-    if fd is None:
-        return
-    with contextlib.suppress(OSError):
-        _lock_file(folder).unlink()
-    with contextlib.suppress(OSError):
-        os.close(fd)
-
-
-def is_locked(folder: Path) -> bool | None:
-    """Whether a live process holds ``folder``'s lock (``None``: it has no lock file, or ``flock`` is missing)."""
-    lock = _lock_file(folder)
-    if fcntl is None or not lock.is_file():
-        return None
-    try:
-        fd = os.open(lock, os.O_RDWR)
-    except OSError:
-        return None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError as exc:
-        return exc.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK)
-    finally:
-        os.close(fd)
-    return False
-
-
-@contextlib.contextmanager
-def locked_temp_folder(parent: Path, prefix: str) -> Iterator[Path]:
-    """A new temporary folder in ``parent`` held locked (:func:`sweep_stale` leaves it alone) for the block.
-
-    The folder is not removed at the end: the caller moves it into place or removes it; its lock
-    file is removed.
-
-    Parameters
-    ----------
-    parent : pathlib.Path
-        The folder to create it in.
-    prefix : str
-        The start of its name (``.NAME.tmp-``).
-
-    Yields
-    ------
-    pathlib.Path
-        The folder.
-    """
-    tmp = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
-    try:
-        fd = _take_lock(tmp)
-    except OSError:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    try:
-        yield tmp
-    finally:
-        _release_lock(tmp, fd)
 
 
 def is_results_folder(path: Path) -> bool:
@@ -390,7 +308,7 @@ def sweep_stale(parent: Path, older_than_s: float = STALE_S, marker: bool = True
                 continue
             shutil.rmtree(p, ignore_errors=True)
             with contextlib.suppress(OSError):
-                _lock_file(p).unlink()
+                lock_file(p).unlink()
         except OSError:
             continue
 

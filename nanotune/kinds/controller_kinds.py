@@ -31,9 +31,10 @@ from nanotune.config.schema import (
 from nanotune.design.cascade import current_controller_tf, design_cascade, discretize_ss, discretize_tf, pid_tf
 from nanotune.design.controller import DiscreteController, estimator_matrices
 from nanotune.design.hinf import HINF_EXTRA, MixsynDesign, design_mixsyn, hinf_available, shape_weight
-from nanotune.design.loopshape import BlockDef, LoopShape, derivatives
+from nanotune.design.loopshape import BlockDef, LoopShape
 from nanotune.design.lqgi import LqgIDesigner, design_lqg_i
 from nanotune.design.repetitive import RepetitiveDesign, UncertaintyWeight, build_plugin
+from nanotune.design.shapegrad import derivatives
 from nanotune.design.siso import damping_pi_tf, lead_lag_tf, siso_controller, siso_design, with_plugin
 from nanotune.design.statefb import KalmanWeights, LqrWeights, design_lqg, design_lqr
 from nanotune.errors import DesignError

@@ -12,8 +12,9 @@ from nanotune.analysis.measured import trusted_band, trusted_lines
 from nanotune.config.schema import FitSpec
 from nanotune.config.units import units_of
 from nanotune.errors import ConfigError, FitError
-from nanotune.fit.modal import fit_modal, fit_rational
+from nanotune.fit.modal import fit_modal
 from nanotune.fit.problem import FitProblem, Measurement, build_problem
+from nanotune.fit.rational import fit_rational
 from nanotune.fit.solve import FitResult, fit
 from nanotune.io.frf import Frf, read_frf
 from nanotune.io.results import write_yaml

@@ -29,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from nanotune.analysis.loop import SampledPlant
 from nanotune.design.controller import DiscreteController
@@ -37,6 +36,7 @@ from nanotune.design.riccati import process_noise_integral
 from nanotune.errors import ModelError
 from nanotune.noise.sources import NoiseSource
 from nanotune.plant.statespace import delay_samples, zoh_matrices, zoh_with_delay
+from nanotune.simulate.fine import fine_propagation, output_rows, sqrtm_psd, sub_interval_noise, with_sums
 
 
 @dataclass(frozen=True)
@@ -174,12 +174,12 @@ def _generator(plant: SimPlant, ctrl: DiscreteController, src: NoiseSource, step
         # continuous white noise into the plant, drawn per sub-interval: the position between samples
         # sees the partial sums, the next sample their exact sum
         if "fine" not in cache:
-            cache["fine"] = _sub_interval_noise(plant, fine, K, np.outer(b, b) * src.psd.white / 2)
+            cache["fine"] = sub_interval_noise(plant, fine, K, np.outer(b, b) * src.psd.white / 2)
         return [("fine", np.random.default_rng(rng.integers(2**63)), cache["fine"])], None
     if cont:
         # continuous white noise: exact covariance of its effect over one sample (Van Loan)
         if "cont" not in cache:
-            Lq = _sqrtm_psd(process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts))
+            Lq = sqrtm_psd(process_noise_integral(plant.A, np.outer(b, b) * src.psd.white / 2, Ts))
             cache["cont"] = Lq[:, np.linalg.norm(Lq, axis=0) > 1e-9 * np.linalg.norm(Lq)]
         Lq = cache["cont"]
         return [("cont", rng.standard_normal((steps, Lq.shape[1])), Lq)], None
@@ -342,11 +342,6 @@ def _columns(cs: list):
     return cs
 
 
-def _sqrtm_psd(Q: np.ndarray) -> np.ndarray:
-    w, V = scipy.linalg.eigh(0.5 * (Q + Q.T))
-    return V * np.sqrt(np.clip(w, 0, None))
-
-
 @dataclass
 class SimRun:
     """Signals of one simulation.
@@ -456,7 +451,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     ce = np.concatenate([plant.Cx[0], np.zeros(nc)])
     r = np.zeros(steps) if ref is None else np.asarray(ref, dtype=float)
     K = max(int(oversample), 1)
-    fine = _fine(plant, K) if K > 1 else None
+    fine = fine_propagation(plant, K) if K > 1 else None
     gens, direct_terms = _generators(plant, ctrl, sources, R, steps, aliasing, rng, fine, K, ctrl.Dr[0, 0] * r)
     S = np.zeros((n + nc, ncol))
     e = np.empty((steps, ncol))
@@ -471,9 +466,9 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
     # sample] (the last two with an output disturbance only): the control value, the error and, oversampled,
     # the position between samples (the held u = cu S + du, the direct error interpolated linearly)
     direct = direct_terms.into_error
-    rows = _output_rows(cu, ce, n, fine, direct)
+    rows = output_rows(cu, ce, n, fine, direct)
     # the exact loop's position between samples: the same rows over [S; the held (clipped) value; de; de+]
-    fine_rows = _output_rows(np.zeros_like(cu), ce, n, fine, direct)[2:] if K > 1 else None
+    fine_rows = output_rows(np.zeros_like(cu), ce, n, fine, direct)[2:] if K > 1 else None
     own, spread = _own_columns(ncol, per if sources and not np.any(r) else 0)
     pos = {c: i for i, c in enumerate(own)}  # a column's place among those the linear path runs
     spreads = len(own) < ncol
@@ -511,7 +506,7 @@ def simulate(plant: SimPlant, ctrl: DiscreteController, steps: int, V_s: float, 
             if start < k1 - k0:
                 linear = False  # saturated: the exact loop from this sample on
                 if sums:  # every column's record from here on
-                    e_fine = _with_sums(e_fine, spread, (k0 + start) * K)
+                    e_fine = with_sums(e_fine, spread, (k0 + start) * K)
                     P_in = P_in @ spread if P_in is not None else None
                     sums = False
         W = _increments(terms, k1 - k0, n + nc, ncol) if start < k1 - k0 else None
@@ -581,113 +576,9 @@ def _linear_states(A: np.ndarray, S0: np.ndarray, terms: list, bu: np.ndarray, d
     return X
 
 
-def _output_rows(cu: np.ndarray, ce: np.ndarray, n: int, fine: _Fine | None, direct: bool) -> np.ndarray:
-    """The output rows over ``[S; du]`` (``direct``: ``[S; du; de; de of the next sample]``).
-
-    The control value ``cu S + du``, the error ``ce S (+ de)`` and, with ``fine``, the position at the
-    ``K`` instants of the sample period: the states' response, the held control value's and the direct
-    error interpolated linearly between samples. The linear path holds ``u = cu S + du``; the exact
-    loop passes ``cu = 0`` and the clipped value in place of ``du``.
-    """
-    N = cu.size
-    K = fine.frac.size if fine is not None else 0
-    rows = np.zeros((2 + K, N + (3 if direct else 1)))
-    rows[0, :N], rows[0, N] = cu, 1.0
-    rows[1, :N] = ce
-    if direct:
-        rows[1, N + 1] = 1.0
-    if fine is not None:
-        rows[2:, :n] = fine.PX
-        rows[2:, :N] += np.outer(fine.GX, cu)
-        rows[2:, N] = fine.GX
-        if direct:
-            rows[2:, N + 1], rows[2:, N + 2] = 1 - fine.frac, fine.frac
-    return rows
-
-
 def _direct_terms(du: np.ndarray, de: np.ndarray, cols: list, direct: bool) -> np.ndarray:
     """``(L, E, C)``: per sample ``du``, with ``direct`` also ``de`` and the next sample's (``de``: ``(L + 1, C)``)."""
     parts = [du[:, cols]]
     if direct:
         parts += [de[:-1, cols], de[1:, cols]]
     return np.stack(parts, axis=1)
-
-
-def _with_sums(e_fine: np.ndarray, spread: np.ndarray, m: int) -> np.ndarray:
-    """The record between samples of every column from that of the sources' columns, its first ``m`` rows formed."""
-    full = np.empty((e_fine.shape[0], spread.shape[1]), dtype=e_fine.dtype)
-    np.matmul(e_fine[:m], spread.astype(e_fine.dtype), out=full[:m])
-    return full
-
-
-@dataclass(frozen=True)
-class _Fine:
-    """Matrices of the intra-sample propagation over ``K`` sub-intervals of ``h = Ts/K``.
-
-    Attributes
-    ----------
-    PX : numpy.ndarray
-        ``(K, n)``: position at ``t_k + j h`` per plant state at ``t_k``.
-    GX : numpy.ndarray
-        ``(K,)``: position at ``t_k + j h`` per held control value.
-    pows : list of numpy.ndarray
-        ``Phi_h^j`` for ``j = 0 ... K``.
-    frac : numpy.ndarray
-        ``j / K``: linear interpolation weights of signals defined at the samples.
-    """
-
-    PX: np.ndarray
-    GX: np.ndarray
-    pows: list
-    frac: np.ndarray
-
-
-def _fine(plant: SimPlant, K: int) -> _Fine:
-    N = plant.A.shape[0]
-    h = plant.Ts / K
-    bu = plant.columns["input_voltage"][0][:, None]
-    cx = plant.Cx[0]
-    Ph, _ = zoh_matrices(plant.A, bu, h)
-    pows = [np.eye(N)]
-    for _ in range(K):
-        pows.append(Ph @ pows[-1])
-    PX = np.array([cx @ pows[j] for j in range(K)])
-
-    def gamma(t: float) -> np.ndarray:  # the states' response to an input held over [0, t)
-        return zoh_matrices(plant.A, bu, t)[1][:, 0] if t > 0 else np.zeros(N)
-
-    if plant.delay is None:
-        GX = np.array([cx @ gamma(j * h) for j in range(K)])
-        return _Fine(PX, GX, pows, np.arange(K) / K)
-    # delayed: u[k-l] acts over [0, a), then u[k-l+1] (a delay state, or with l = 1 the held value itself)
-    ell, m = plant.delay
-    a = (1 - m) * plant.Ts
-    first = N - ell  # the state u[k-l]
-    GX = np.zeros(K)
-    for j in range(K):
-        s = j * h
-        s1 = min(s, a)
-        PX[j, first] += cx @ scipy.linalg.expm(plant.A * (s - s1)) @ gamma(s1)
-        if s > a:
-            if ell >= 2:
-                PX[j, first + 1] += cx @ gamma(s - a)
-            else:
-                GX[j] = cx @ gamma(s - a)
-    return _Fine(PX, GX, pows, np.arange(K) / K)
-
-
-def _sub_interval_noise(plant: SimPlant, fine: _Fine, K: int, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sub-interval matrices of continuous white noise of intensity ``Q``.
-
-    Returns its full-step state effect per sub-interval draw ``(K, n, m)`` and its position effect at
-    ``t_k + j h`` per draw of sub-interval ``i < j`` ``(K, K, m)``.
-    """
-    Lh = _sqrtm_psd(process_noise_integral(plant.A, Q, plant.Ts / K))
-    Lh = Lh[:, np.linalg.norm(Lh, axis=0) > 1e-9 * np.linalg.norm(Lh)]
-    cx = plant.Cx[0]
-    full = np.array([fine.pows[K - 1 - j] @ Lh for j in range(K)])
-    partial = np.zeros((K, K, Lh.shape[1]))
-    for j in range(K):
-        for i in range(j):
-            partial[j, i] = cx @ fine.pows[j - 1 - i] @ Lh
-    return full, partial
