@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import difflib
-
 from pydantic import Field, model_validator
 
 from nanotune.config.base import RootError, Spec
-from nanotune.config.controllers import CONTROLLER_SPECS, CascadeKfSpec, CascadeSpec, ControllerSpec, LqgISpec, controller_union
+from nanotune.config.controllers import CONTROLLER_SPECS, ControllerSpec, controller_union
 from nanotune.config.fitting import FitSpec, RobustSpec
 from nanotune.config.noise import FiltersSpec, NoiseSpec, SamplingSpec
 from nanotune.config.plant import PLANT_SPECS, PlantSpec, plant_union
@@ -54,9 +52,7 @@ class Config(Spec):
 
     @model_validator(mode="after")
     def _consistent(self) -> Config:
-        _check_parameter_names(self)
         _check_outputs(self)
-        _check_vector_lengths(self)
         _check_noise_names(self)
         _check_bands(self)
         _check_delay(self)
@@ -105,29 +101,6 @@ def register_plant_spec(spec: type) -> None:
         Config.model_rebuild(force=True)
 
 
-def _close_names(name: str, have: list[str]) -> str:
-    hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
-    return f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
-
-
-def _check_parameter_names(cfg: Config) -> None:
-    have = list(cfg.plant.values())
-    rt = cfg.targets.robust
-    for i, name in enumerate((rt.parameters or ()) if rt is not None and have else ()):
-        if name not in have:
-            raise RootError(f"targets.robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
-                            + _close_names(name, have))
-    if cfg.robust is not None:
-        for i, name in enumerate(cfg.robust.parameters or ()):
-            if name not in have:
-                raise RootError(f"robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
-                                + _close_names(name, have))
-    if cfg.fit is not None:
-        for name in cfg.fit.parameters:
-            if name not in have:
-                raise RootError(f"fit.parameters.{name}", "not a parameter of the plant" + _close_names(name, have))
-
-
 def _check_outputs(cfg: Config) -> None:
     if cfg.plant.n_outputs < 2:
         for i, src in enumerate(cfg.noise):
@@ -135,30 +108,8 @@ def _check_outputs(cfg: Config) -> None:
                 raise RootError(f"noise.{i}.location", "the plant has no current output for a current_sensor source")
         if cfg.filters.current is not None:
             raise RootError("filters.current", "the plant has no current output to filter")
-        for name, c in cfg.controllers.items():
-            if isinstance(c, (CascadeSpec, CascadeKfSpec)):
-                raise RootError(f"controllers.{name}.kind", f"{c.kind} needs a plant with a current output")
     if getattr(cfg.plant, "Ts", None) is not None and (cfg.filters.current or cfg.filters.position):
         raise RootError("filters", "a discrete plant (plant.Ts) already contains its filters: give none")
-
-
-def _check_vector_lengths(cfg: Config) -> None:
-    n, ny = cfg.plant.n_states, cfg.plant.n_outputs
-    if n == 0:  # a measured plant: no state vectors (a model-based kind on it is refused by the kind registry)
-        return
-    states = f"for a {n}-state plant"
-    outputs = f"(one per measured output of the plant, {ny})"
-    for name, c in cfg.controllers.items():
-        if isinstance(c, LqgISpec):
-            checks = (("q", c.q, n + 1, states + " plus the integrator"), ("qn", c.qn, n, states),
-                      ("rn", c.rn, ny, outputs))
-        elif isinstance(c, CascadeKfSpec):
-            checks = (("kalman.qn", c.kalman.qn, n, states), ("kalman.rn", c.kalman.rn, ny, outputs))
-        else:
-            checks = ()
-        for key, vec, want, why in checks:
-            if len(vec) != want:
-                raise RootError(f"controllers.{name}.{key}", f"expected {want} values {why} (got {len(vec)})")
 
 
 #: at most this many characters in a controller or noise-source name

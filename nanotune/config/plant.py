@@ -452,6 +452,12 @@ class FrdPlantSpec(MeasurementSpec):
 PLANT_SPECS: list[type] = [VcaStageSpec, TransferFunctionPlantSpec, StateSpacePlantSpec, ModalPlantSpec, FrdPlantSpec]
 
 
+def measured_plant_kinds() -> tuple[str, ...]:
+    """The plant kinds that are measurements (their spec a :class:`MeasurementSpec`: files read into ``data``)."""
+    return tuple(a for spec in PLANT_SPECS if issubclass(spec, MeasurementSpec)
+                 for a in getattr(spec.model_fields["kind"].annotation, "__args__", ()))
+
+
 def plant_union():
     """The discriminated union (on ``kind``) of every registered plant spec."""
     return Annotated[Union[tuple(PLANT_SPECS)], Field(discriminator="kind")]

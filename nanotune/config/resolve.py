@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from nanotune.config.plant import measured_plant_kinds
 from nanotune.config.yamlio import Marks, parse_yaml
 from nanotune.errors import ConfigError, FitError
 from nanotune.io.csv_tables import read_columns, read_psd_table
@@ -202,7 +203,7 @@ def file_references(data: Any) -> list[tuple[Any, Any]]:
     if not isinstance(data, dict):
         return out
     plant = data.get("plant")
-    if isinstance(plant, dict) and plant.get("kind") == "frd":
+    if isinstance(plant, dict) and plant.get("kind") in measured_plant_kinds():
         _files_of(plant, out)
     targets = data.get("targets")
     if isinstance(targets, dict):
@@ -267,7 +268,7 @@ def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
         An unreadable or malformed data file, named with the config key that refers to it.
     """
     plant = data.get("plant") if isinstance(data, dict) else None
-    if isinstance(plant, dict) and plant.get("kind") == "frd" and plant.get("data") is None:
+    if isinstance(plant, dict) and plant.get("kind") in measured_plant_kinds() and plant.get("data") is None:
         _frd(plant, base, marks, file)
     targets = data.get("targets") if isinstance(data, dict) else None
     mf = targets.get("measured_frf") if isinstance(targets, dict) else None

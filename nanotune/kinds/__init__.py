@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from nanotune.config.base import param_value
 from nanotune.design.controller import with_anti_windup
 from nanotune.errors import DesignError, NanotuneError
 from nanotune.kinds import controller_kinds as _controllers  # noqa: F401 - registers the controller kinds
@@ -74,6 +73,10 @@ def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = Fals
         If a design check fails.
     """
     kind = controller_kind(spec)
+    if continuous and kind.sampled_only:
+        raise DesignError(f"{spec.kind} is a sampled design: use domain hybrid or discrete")
+    if kind.needs_continuous_model and plant.Ts is not None:
+        raise DesignError(f"{spec.kind} needs a continuous plant model (its weights are continuous-time)")
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             ctrl = kind.build(spec, plant, Ts, continuous)
@@ -94,24 +97,11 @@ def build_controller(spec, plant: StateSpace, Ts: float, continuous: bool = Fals
 def tracking_time(spec, Ts: float) -> float:
     """The anti-windup tracking time ``T_t`` (s) of a controller (:func:`nanotune.design.controller.with_anti_windup`).
 
-    Astrom and Hagglund's rule for a PID, ``T_t = sqrt(T_i T_d)`` (``T_t = T_i`` without a
-    derivative), ``T_i = k_p/k_i``, ``T_d = k_d/k_p``; 20 samples where there is no such gain (a pure
-    integral controller, a transfer function); never below two samples.
+    The kind's own rule (:attr:`~nanotune.kinds.registry.ControllerKind.tracking_time`: Astrom and
+    Hagglund's for a PID, the integrator's corner for a loop shape), else 20 samples; never below two.
     """
-    def gain(k):
-        v = getattr(spec, k, None)
-        return float(param_value(v)) if v is not None else 0.0
-
     own = controller_kind(spec).tracking_time
-    if own is not None:
-        return float(max(own(spec, Ts), 2 * Ts))
-    kp, ki, kd = gain("k_p"), gain("k_i"), gain("k_d")
-    if kp > 0 and ki > 0:
-        Ti = kp / ki
-        T = np.sqrt(Ti * kd / kp) if kd > 0 else Ti
-    else:
-        T = 20 * Ts
-    return float(max(T, 2 * Ts))
+    return float(max(own(spec, Ts) if own is not None else 20 * Ts, 2 * Ts))
 
 
 def missing_dependency(spec) -> str | None:

@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 
+from nanotune.config.base import RootError
 from nanotune.config.schema import (
     CascadeKfSpec,
     CascadeSpec,
@@ -53,22 +54,31 @@ def lqg_weights(spec: LqgISpec) -> dict:
     }
 
 
-def _sampled(spec, continuous: bool) -> None:
-    if continuous:
-        raise DesignError(f"{spec.kind} is a sampled design: use domain hybrid or discrete")
+def _lengths(name: str, checks: tuple, n: int) -> None:
+    """Each ``(key, vector, wanted, why)`` of a controller's weights has its length (a ``RootError`` if not)."""
+    if n == 0:  # a measured plant: no state vectors (a model-based kind on it is refused by the kind registry)
+        return
+    for key, vec, want, why in checks:
+        if len(vec) != want:
+            raise RootError(f"controllers.{name}.{key}", f"expected {want} values {why} (got {len(vec)})")
 
 
-def _continuous_model(spec, plant: StateSpace) -> None:
-    if plant.Ts is not None:
-        raise DesignError(f"{spec.kind} needs a continuous plant model (its weights are continuous-time)")
+def _lqg_i_check(name: str, spec: LqgISpec, cfg) -> None:
+    n, ny = cfg.plant.n_states, cfg.plant.n_outputs
+    states = f"for a {n}-state plant"
+    _lengths(name, (("q", spec.q, n + 1, states + " plus the integrator"), ("qn", spec.qn, n, states),
+                    ("rn", spec.rn, ny, f"(one per measured output of the plant, {ny})")), n)
+
+
+def _cascade_kf_check(name: str, spec: CascadeKfSpec, cfg) -> None:
+    n, ny = cfg.plant.n_states, cfg.plant.n_outputs
+    _lengths(name, (("kalman.qn", spec.kalman.qn, n, f"for a {n}-state plant"),
+                    ("kalman.rn", spec.kalman.rn, ny, f"(one per measured output of the plant, {ny})")), n)
 
 
 # ---------------------------------------------------------------- LQG+I, cascade
 
 def _lqg_i(spec: LqgISpec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
-    if continuous:
-        raise DesignError(f"{spec.kind} is a sampled design (Kalman filter): use domain hybrid or discrete")
-    _continuous_model(spec, plant)
     w = lqg_weights(spec)
     return design_lqg_i(plant, w["q"], w["R"], w["qn"], w["rn"], Ts, spec.estimator)
 
@@ -92,9 +102,6 @@ def _cascade(spec: CascadeSpec, plant: StateSpace, Ts: float, continuous: bool) 
 
 
 def _cascade_kf(spec: CascadeKfSpec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
-    if continuous:
-        raise DesignError(f"{spec.kind} is a sampled design (Kalman filter): use domain hybrid or discrete")
-    _continuous_model(spec, plant)
     cur_d, pos_d, info = _cascade_parts(spec, Ts)
     model = LqgIDesigner(plant, Ts)  # its Kalman model (with an input delay, the delayed inputs as states)
     kf = model.kalman(np.array(spec.kalman.qn), np.array(spec.kalman.rn))
@@ -238,6 +245,19 @@ def _loop_shaping_gradient(spec: LoopShapingSpec, names, f_hz, Ts) -> list[np.nd
     return derivatives(defs, Ts, f_hz, [_block_path(n, len(defs)) for n in names])
 
 
+def _pid_tracking(spec, Ts: float) -> float:
+    """Astrom and Hagglund's tracking time ``sqrt(T_i T_d)``, s (``T_i = k_p/k_i``, ``T_d = k_d/k_p``).
+
+    ``T_i`` without a derivative; 20 samples without a proportional and an integral gain (pure integral).
+    """
+    kp, ki = param_value(spec.k_p), param_value(spec.k_i)
+    kd = param_value(getattr(spec, "k_d", 0.0))
+    if kp > 0 and ki > 0:
+        Ti = kp / ki
+        return float(np.sqrt(Ti * kd / kp) if kd > 0 else Ti)
+    return 20 * Ts
+
+
 def _loop_shaping_tracking(spec: LoopShapingSpec, Ts: float) -> float:
     """The anti-windup tracking time: the first integrator's ``1/(2 pi f_i)`` (its ``T_i``), else 20 samples."""
     for d in block_defs(spec):
@@ -263,12 +283,10 @@ def lqr_weights(spec) -> LqrWeights:
 
 
 def _lqr(spec: LqrSpec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
-    _sampled(spec, continuous)
     return design_lqr(lqr_weights(spec), plant, Ts)
 
 
 def _lqg(spec: LqgSpec, plant: StateSpace, Ts: float, continuous: bool) -> DiscreteController:
-    _sampled(spec, continuous)
     V = spec.V if isinstance(spec.V, tuple) else (spec.V,)
     kw = KalmanWeights(_array(spec.W), np.array([param_value(v) for v in V]),
                        None if spec.G is None else np.array(spec.G, dtype=float),
@@ -303,13 +321,13 @@ def _mixsyn(spec: MixsynSpec, plant: StateSpace, Ts: float, continuous: bool) ->
 
 for _entry in (
     ControllerKind("lqg_i", LqgISpec, _lqg_i, sampled_only=True, needs_model=True, needs_continuous_model=True,
-                   tuning="lqg_weights"),
-    ControllerKind("cascade", CascadeSpec, _cascade),
+                   tuning="lqg_weights", check=_lqg_i_check),
+    ControllerKind("cascade", CascadeSpec, _cascade, needs_current=True),
     ControllerKind("cascade_kf", CascadeKfSpec, _cascade_kf, sampled_only=True, needs_model=True,
-                   needs_continuous_model=True),
-    ControllerKind("pid", PidSpec, _siso(_pid_tf)),
+                   needs_continuous_model=True, needs_current=True, check=_cascade_kf_check),
+    ControllerKind("pid", PidSpec, _siso(_pid_tf), tracking_time=_pid_tracking),
     ControllerKind("lead_lag", LeadLagSpec, _siso(_lead_lag_tf)),
-    ControllerKind("damping_pi", DampingPiSpec, _siso(_damping_pi_tf),
+    ControllerKind("damping_pi", DampingPiSpec, _siso(_damping_pi_tf), tracking_time=_pid_tracking,
                    measurement_filter_hz=lambda spec: param_value(spec.cutoff_hz)),
     ControllerKind("transfer_function", TransferFunctionControllerSpec, _siso(_given_tf)),
     ControllerKind("state_space", StateSpaceControllerSpec, _given_ss),

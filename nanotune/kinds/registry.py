@@ -10,6 +10,7 @@ union -- plus its core function.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -57,8 +58,13 @@ class ControllerKind:
         controller's response ``C`` (``u = C e``) at ``f_hz`` for each parameter path of ``names``
         (``Ts`` ``None``: continuous); ``None``: ``optimize`` takes central differences of its realisation.
     tracking_time : callable or None
-        ``tracking_time(spec, Ts) -> float``: its anti-windup tracking time, s (``None``: the PID rule of
+        ``tracking_time(spec, Ts) -> float``: its anti-windup tracking time, s (``None``: 20 samples,
         :func:`nanotune.kinds.tracking_time`).
+    needs_current : bool
+        It measures the plant's current too (a cascade's inner loop): a plant with one output will not do.
+    check : callable or None
+        ``check(name, spec, cfg)``: the kind's own checks of a whole config (vector lengths against the
+        plant's states, ...), raising :class:`~nanotune.config.base.RootError`; run on every config.
     """
 
     kind: str
@@ -75,6 +81,8 @@ class ControllerKind:
     measurement_filter_hz: Callable = lambda spec: None
     gradient: Callable | None = None
     tracking_time: Callable | None = None
+    needs_current: bool = False
+    check: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -162,7 +170,55 @@ def _model_for_every_controller(cfg) -> None:
                                                         f"fit --model modal` (or use {free})")
 
 
+def _kind_checks(cfg) -> None:
+    """Each controller against what its kind needs: a current output, the sampled domain, its own checks."""
+    for name, spec in cfg.controllers.items():
+        ck = _CONTROLLERS.get(spec.kind)
+        if ck is None:
+            continue
+        if ck.needs_current and cfg.plant.n_outputs < 2:
+            raise RootError(f"controllers.{name}.kind", f"{spec.kind} needs a plant with a current output")
+        if ck.sampled_only and cfg.analysis.domain == "continuous":
+            raise RootError(f"controllers.{name}.kind", f"{spec.kind} is a sampled design: analyse it in the hybrid "
+                                                        "or discrete domain (analysis.domain)")
+        if ck.needs_continuous_model and getattr(cfg.plant, "Ts", None) is not None:
+            raise RootError(f"controllers.{name}.kind", f"{spec.kind}'s weights are continuous-time: it needs a "
+                                                        "continuous plant model (plant.Ts given)")
+        if ck.check is not None:
+            ck.check(name, spec, cfg)
+
+
+def _close_names(name: str, have: list[str]) -> str:
+    hint = difflib.get_close_matches(name, have, n=1, cutoff=0.4)
+    return f" (did you mean {hint[0]!r}?)" if hint else f" (plant parameters: {', '.join(have)})"
+
+
+def _check_parameter_names(cfg) -> None:
+    """``robust.parameters``, ``targets.robust.parameters`` and ``fit.parameters`` name parameters of the plant's kind."""
+    pk = _PLANTS.get(getattr(cfg.plant, "kind", None))
+    try:
+        have = list(pk.parameters(cfg.plant)) if pk is not None else []
+    except ModelError:  # a measured plant (or a discrete model) has none to vary
+        have = []
+    rt = cfg.targets.robust
+    for i, name in enumerate((rt.parameters or ()) if rt is not None else ()):
+        if name not in have:
+            raise RootError(f"targets.robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
+                            + _close_names(name, have))
+    if cfg.robust is not None:
+        for i, name in enumerate(cfg.robust.parameters or ()):
+            if name not in have:
+                raise RootError(f"robust.parameters.{i}", f"{name!r} is not a parameter of the plant"
+                                + _close_names(name, have))
+    if cfg.fit is not None:
+        for name in cfg.fit.parameters:
+            if name not in have:
+                raise RootError(f"fit.parameters.{name}", "not a parameter of the plant" + _close_names(name, have))
+
+
 register_config_check(_model_for_every_controller)
+register_config_check(_check_parameter_names)
+register_config_check(_kind_checks)
 
 __all__ = ["ControllerKind", "PlantKind", "controller_kind", "plant_kind", "registered_controller_kinds",
            "register_controller_kind", "register_plant_kind"]

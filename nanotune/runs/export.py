@@ -15,7 +15,7 @@ from nanotune.export.ccode import c_sources
 from nanotune.export.check import FLOAT_COND_WARN, FLOAT_TOL, check, compiler
 from nanotune.export.exported import c_identifier, export_controller
 from nanotune.io.results import path_component, write_json
-from nanotune.kinds import build_controller
+from nanotune.kinds import build_controller, controller_kind
 from nanotune.pipeline.system import build_system
 from nanotune.report.terminal import export_table
 from nanotune.runs.common import Progress, select_controllers, with_schema
@@ -75,6 +75,9 @@ def export(loaded, options: ExportOptions, progress: Progress | None = None) -> 
     used: dict[str, str] = {}
     folders: set[str] = set()
     for k, name in enumerate(names):
+        if not controller_kind(cfg.controllers[name]).exportable:
+            raise ConfigError(f"a {cfg.controllers[name].kind} controller cannot be exported", loaded.file,
+                              f"controllers.{name}.kind")
         try:
             ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
             exp = export_controller(name, ctrl, u_limit)

@@ -18,6 +18,7 @@ from nanotune.fit.rational import fit_rational
 from nanotune.fit.solve import FitResult, fit
 from nanotune.io.frf import Frf, read_frf
 from nanotune.io.results import write_yaml
+from nanotune.kinds import plant_kind
 from nanotune.pipeline.portable import portable_data, relative_name
 from nanotune.pipeline.system import contradiction
 from nanotune.report.terminal import fit_table, modal_candidates_table
@@ -308,9 +309,8 @@ def rational_plant_data(r, p, V_s) -> dict:
 def _fitted_config(loaded, plant: dict, folder: Path) -> dict:
     """The config with the fitted plant; a measured plant's files become ``targets.measured_frf`` (inlined)."""
     data = portable_data(loaded, folder)
-    was = data.get("plant") or {}
     data["plant"] = plant
-    if was.get("kind") == "frd":
+    if not plant_kind(loaded.config.plant).has_model:
         cfg_plant = loaded.config.plant
         targets = data.setdefault("targets", {}) or {}
         data["targets"] = targets
