@@ -24,6 +24,8 @@ from nanotune.errors import ConfigError
 #: ``weight`` (LQG+I and Kalman weights, 20 decades in all), ``parameter`` (controller
 #: parameters and physical plant values in ``fit``)
 DEFAULT_DECADES = {"weight": 4.0, "parameter": 2.0}
+#: a varied parameter within this fraction of its decision variable's span from a bound ends at it
+AT_BOUND_REL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -208,6 +210,31 @@ class ParameterSet:
         w = self.values_all
         w[self.vary] = self.from_x(x)
         return w
+
+    def at_bound(self, x: np.ndarray, rel: float = AT_BOUND_REL) -> dict:
+        """Which varied parameters end at a bound: within ``rel`` of their decision variable's span from it.
+
+        The one rule of ``optimize`` (``optimize.json`` ``at_bound``) and ``fit`` (its ``at_bound`` flags).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Decision vector.
+        rel : float
+            Tolerance, a fraction of each parameter's span (in its decision variable: log10 or linear).
+
+        Returns
+        -------
+        dict
+            ``{name: "lower" | "upper" | None}`` per varied parameter.
+        """
+        lo, hi = self.lower, self.upper
+        span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+        out = {}
+        for n, xi, a, b, d in zip(self.names, np.asarray(x, dtype=float), lo, hi, span, strict=True):
+            out[n] = "lower" if np.isfinite(a) and xi - a <= rel * d else "upper" if np.isfinite(b) and b - xi <= rel * d \
+                else None
+        return out
 
     def dvalue_dx(self, x: np.ndarray) -> np.ndarray:
         """Derivative of each varied value with respect to its decision variable."""

@@ -36,7 +36,6 @@ from nanotune.fit.problem import FitProblem
 FLAT_RTOL = 1e-6
 COND_MAX = 1e10
 CORR_MAX = 0.95
-BOUND_ATOL = 1e-6 / np.log(10.0)  # in log10 units: a relative distance of 1e-6
 JAC_STEP = 1e-5 / np.log(10.0)  # in log10 units: a relative step of 1e-5
 
 
@@ -194,10 +193,10 @@ def identifiability(p: FitProblem, x: np.ndarray, J: np.ndarray, resid: np.ndarr
     sd = np.sqrt(np.maximum(np.diag(cov), 0))
     corr = cov / np.outer(np.where(sd > 0, sd, 1), np.where(sd > 0, sd, 1))
     well = cond < COND_MAX
-    stderr, reason, at_bound = {}, {}, {}
+    stderr, reason = {}, {}
+    at_bound = {nm: side is not None for nm, side in p.space.at_bound(x).items()}
     dv = p.space.dvalue_dx(x)
     for i, nm in enumerate(names):
-        at_bound[nm] = bool(abs(x[i] - p.lo[i]) < BOUND_ATOL or abs(x[i] - p.hi[i]) < BOUND_ATOL)
         if nm in in_flat:
             stderr[nm] = None
             reason[nm] = "in a flat direction: " + "; ".join(f["description"] for f in flats if nm in f["parameters"])

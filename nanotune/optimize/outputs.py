@@ -31,32 +31,9 @@ def _start_json(r: StartResult, space) -> dict:
     }
 
 
-def at_bound(space, x: np.ndarray, rel: float = 1e-6) -> list[str]:
-    """The varied parameters that end at (within ``rel`` of the span of) a bound of the search space.
-
-    Parameters
-    ----------
-    space : ParameterSet
-        The search space (``lower``/``upper`` in its internal, log or linear, coordinates).
-    x : numpy.ndarray
-        The solution in those coordinates.
-    rel : float
-        Tolerance as a fraction of each parameter's span.
-
-    Returns
-    -------
-    list of str
-        ``"NAME (lower)"`` or ``"NAME (upper)"`` per parameter at a bound.
-    """
-    lo, hi = np.asarray(space.lower, float), np.asarray(space.upper, float)
-    span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
-    out = []
-    for n, xi, a, b, d in zip(space.names, x, lo, hi, span, strict=True):
-        if np.isfinite(a) and xi - a <= rel * d:
-            out.append(f"{n} (lower)")
-        elif np.isfinite(b) and b - xi <= rel * d:
-            out.append(f"{n} (upper)")
-    return out
+def at_bound(space, x: np.ndarray) -> list[str]:
+    """``"NAME (lower)"`` or ``"NAME (upper)"`` per varied parameter at a bound (``ParameterSet.at_bound``)."""
+    return [f"{n} ({side})" for n, side in space.at_bound(x).items() if side]
 
 
 def weights_json(space, x: np.ndarray) -> dict:
