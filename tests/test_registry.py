@@ -83,10 +83,10 @@ def test_the_command_table_lists_every_command_and_serves_cli_and_sweep():
 
 
 TOY = '''
-"""A toy controller kind, registered in one place: a pure gain u = k (x_d - x)."""
+"""A toy controller kind, registered in one place: a pure gain u = k (x_d - x), with a config check of its own."""
 from typing import Literal
 
-from nanotune.config.base import ParamValue, Spec, param_value
+from nanotune.config.base import ParamValue, RootError, Spec, param_value
 from nanotune.design.siso import siso_design
 from nanotune.kinds import ControllerKind, register_controller_kind
 
@@ -100,7 +100,12 @@ def build(spec, plant, Ts, continuous):
     return siso_design([param_value(spec.k)], [1.0], plant.C.shape[0], None if continuous else Ts, "gain")
 
 
-register_controller_kind(ControllerKind("gain", GainSpec, build))
+def check(name, spec, cfg):  # the kind's own check of a whole config: a gain is for a stage without integrators
+    if cfg.plant.kind == "transfer_function" and cfg.plant.den and cfg.plant.den[-1] == 0:
+        raise RootError(f"controllers.{name}.kind", "a pure gain leaves an integrating plant without an integrator")
+
+
+register_controller_kind(ControllerKind("gain", GainSpec, build, check=check))
 '''
 
 RUN = '''
@@ -114,9 +119,10 @@ r = CliRunner()
 out = {}
 for args in (["budget", sys.argv[2], "--out", sys.argv[3] + "/b"],
              ["optimize", sys.argv[2], "--max-iter", "5", "--out", sys.argv[3] + "/o"],
-             ["export", sys.argv[2], "--out", sys.argv[3] + "/e"]):
+             ["export", sys.argv[2], "--out", sys.argv[3] + "/e"],
+             ["budget", sys.argv[2], "--set", "plant.den=[1.0, 20.0, 0.0]", "--out", sys.argv[3] + "/x"]):
     res = r.invoke(app, args)
-    out[args[0]] = [res.exit_code, res.output[-400:]]
+    out[args[-1][-1]] = [res.exit_code, res.output[-400:]]
 print(json.dumps(out))
 '''
 
@@ -140,8 +146,11 @@ def test_a_toy_kind_registered_in_one_place_runs_budget_optimize_export(tmp_path
     res = subprocess.run([sys.executable, "-c", RUN, str(tmp_path), str(cfg), str(tmp_path)], capture_output=True,
                          text=True, check=True)
     out = json.loads(res.stdout.strip().splitlines()[-1])
-    for command in ("budget", "optimize", "export"):
-        assert out[command][0] == 0, out[command][1]
+    for folder in "boe":  # budget, optimize, export
+        assert out[folder][0] == 0, out[folder][1]
+    # its own config check: one line with the key path, exit 2
+    assert out["x"][0] == 2, out["x"][1]
+    assert "controllers.k.kind: a pure gain leaves an integrating plant without an integrator" in out["x"][1]
     doc = json.loads((tmp_path / "b" / "budget.json").read_text())
     assert doc["controllers"]["k"]["kind"] == "gain"
     opt = json.loads((tmp_path / "o" / "optimize.json").read_text())
