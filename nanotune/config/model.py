@@ -20,7 +20,7 @@ MAX_DELAY_SAMPLES = 400
 class Config(Spec):
     """A whole nanotune configuration."""
 
-    plant: PlantSpec = Field(description="the plant (kind: vca_stage, transfer_function or state_space)")
+    plant: PlantSpec = Field(description="the plant (kind: vca_stage, transfer_function, state_space, modal or frd)")
     sampling: SamplingSpec = Field(description="the controller's sampling")
     filters: FiltersSpec = Field(FiltersSpec(), description="anti-aliasing filters")
     noise: tuple[NoiseSpec, ...] = Field((), description="uncorrelated noise sources")
