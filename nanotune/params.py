@@ -95,6 +95,11 @@ def make_parameter(name: str, value: float, vary: bool = True, min: float | None
     ------
     ConfigError
         Bounds that cannot hold the value, or a linear parameter without ``max``.
+
+    Examples
+    --------
+    >>> make_parameter("k", 2.0)  # two decades either side by default, varied as log10
+    Parameter(name='k', value=2.0, vary=True, min=0.02, max=200.0, log=True)
     """
     value = float(value)
     where = where or name
@@ -195,6 +200,12 @@ class ParameterSet:
 
         Clipped into ``[min, max]``: ``10^(log10 0.3)`` is ``0.29999999999999993``, and a value written out
         must lie within the bounds it is read back with.
+
+        Examples
+        --------
+        >>> ps = ParameterSet((make_parameter("k", 2.0), make_parameter("T", 1e-3, min=0.0, max=1e-2)))
+        >>> ps.from_x(ps.x0).tolist()  # log10 of k, T scaled by its max
+        [2.0, 0.001]
         """
         x = np.asarray(x, dtype=float)
         v = np.where(self.log, 10.0 ** x, x * self.scale)
@@ -227,6 +238,12 @@ class ParameterSet:
         -------
         dict
             ``{name: "lower" | "upper" | None}`` per varied parameter.
+
+        Examples
+        --------
+        >>> ps = ParameterSet((make_parameter("k", 2.0), make_parameter("T", 1e-3, min=0.0, max=1e-2)))
+        >>> ps.at_bound(np.array([np.log10(200.0), 0.0]))  # k at its max (log10), T at its min (linear)
+        {'k': 'upper', 'T': 'lower'}
         """
         lo, hi = self.lower, self.upper
         span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)

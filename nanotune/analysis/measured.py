@@ -312,6 +312,12 @@ def trusted_band(f_hz: np.ndarray, ok: np.ndarray, run: int = TRUST_RUN) -> tupl
     -------
     tuple of int or None
         The band's first and last index, ``None`` when no run is that long.
+
+    Examples
+    --------
+    >>> ok = np.array([0, 1, 1, 1, 1, 1, 1, 0, 0, 0], dtype=bool)
+    >>> trusted_band(np.arange(10.0), ok, run=3)  # the first and the last line of the longest trusted run
+    (1, 6)
     """
     n = ok.size
     run = min(run, n)

@@ -77,6 +77,12 @@ def first_crossing(f: np.ndarray, y_db: np.ndarray, level_db: float, falling: bo
     -------
     float
         Crossing frequency in Hz (interpolated), ``nan`` if there is none.
+
+    Examples
+    --------
+    >>> f = np.array([1.0, 10.0, 100.0])
+    >>> float(first_crossing(f, np.array([20.0, 0.0, -20.0]), -10.0, falling=True))  # linear in log f and dB
+    31.622776601683803
     """
     fc, i, _ = first_crossing_weights(f, y_db, level_db, falling)
     if fn is not None and i >= 0:
@@ -157,6 +163,11 @@ def peak_db(f: np.ndarray, y_db: np.ndarray, fn: Callable[[float], float] | None
         Peak value in dB.
     f_peak_hz : float
         Its frequency in Hz.
+
+    Examples
+    --------
+    >>> peak_db(np.array([1.0, 2.0, 4.0]), np.array([0.0, 3.0, 0.0]))  # the vertex of the parabola in log f
+    (3.0, 2.0)
     """
     pk, fp, i, w = peak_weights(f, y_db)
     if fn is not None and w.size == 3:
@@ -234,6 +245,14 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
         ``{"type": "phase_margin", "frequency_hz", "margin_deg"}`` at every
         gain crossover and ``{"type": "gain_margin", "frequency_hz",
         "margin_db"}`` at every phase crossover, sorted by frequency.
+
+    Examples
+    --------
+    >>> f = np.logspace(0, 3, 2000)
+    >>> s = 2j * np.pi * f
+    >>> m = margins(f, 1e4 / (s * (s + 100)))  # an integrator and a pole at 100 rad/s: one gain crossover
+    >>> [(c["type"], round(c["frequency_hz"], 3), round(c["margin_deg"], 2)) for c in m]
+    [('phase_margin', 12.512, 51.83)]
     """
     out = []
     mag, pm_at, gm_at = crossing_intervals(loop)
@@ -316,7 +335,13 @@ def _crossings(mag: np.ndarray, loop: np.ndarray) -> tuple[list[int], list[int]]
 
 
 def signed_phase_margin_deg(Lc: complex) -> float:
-    """The phase margin of a gain crossover ``L_c`` (``|L_c| = 1``): ``180 deg + arg L_c`` wrapped to (-180, 180]."""
+    """The phase margin of a gain crossover ``L_c`` (``|L_c| = 1``): ``180 deg + arg L_c`` wrapped to (-180, 180].
+
+    Examples
+    --------
+    >>> round(signed_phase_margin_deg(np.exp(-1j * np.radians(140.0))), 9)  # L at -140 deg
+    40.0
+    """
     pm = float(np.degrees(np.angle(Lc))) + 180.0
     pm = (pm + 180.0) % 360.0 - 180.0
     return 180.0 if pm == -180.0 else pm
@@ -387,7 +412,15 @@ def disk_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dict:
 
 
 def modulus_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> float:
-    """Modulus margin ``1/||1/(1 + L)||_inf``: the shortest distance of ``L`` to -1 (1)."""
+    """Modulus margin ``1/||1/(1 + L)||_inf``: the shortest distance of ``L`` to -1 (1).
+
+    Examples
+    --------
+    >>> f = np.logspace(0, 3, 2000)
+    >>> s = 2j * np.pi * f
+    >>> round(modulus_margin(f, 1e4 / (s * (s + 100))), 4)  # min |1 + L|
+    0.6813
+    """
     y = _db(modulus_curve(loop))
     g = (lambda x: float(_db(modulus_curve(fn(np.array([x]))))[0])) if fn else None
     pk, _ = peak_db(f, y, g)

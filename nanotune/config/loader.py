@@ -85,6 +85,13 @@ def load_data(data: dict, file: str = "<config>", marks: Marks | None = None,
     -------
     LoadedConfig
         The validated config.
+
+    Examples
+    --------
+    >>> cfg = load_data({"plant": {"kind": "transfer_function", "num": [1.0], "den": [1.0, 0.0, 0.0]},
+    ...                  "sampling": {"Ts": 1e-4}, "controllers": {"c": {"kind": "pid", "k_p": 1.0}}}).config
+    >>> cfg.plant.kind, cfg.f_nyquist_hz
+    ('transfer_function', 5000.0)
     """
     marks = marks or Marks()
     if not isinstance(data, dict):

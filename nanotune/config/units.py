@@ -82,7 +82,13 @@ class Units:
         return f"{self.symbol}²/Hz"
 
     def translate(self, unit: str) -> str:
-        """A unit written for metres and volts (``m^2/Hz``, ``m/V``) in this config's units."""
+        """A unit written for metres and volts (``m^2/Hz``, ``m/V``) in this config's units.
+
+        Examples
+        --------
+        >>> Units("um", "N").translate("m^2/Hz per V")
+        'µm^2/Hz per N'
+        """
         out = re.sub(r"(?<![A-Za-zµ])m(?![A-Za-z])", self.symbol, unit)
         return re.sub(r"(?<![A-Za-z])V(?![A-Za-z])", self.input, out)
 

@@ -415,6 +415,12 @@ def block_response(b: Block, f_hz: np.ndarray, Ts: float | None) -> np.ndarray:
     -------
     numpy.ndarray
         Complex response (the block's unit).
+
+    Examples
+    --------
+    >>> b = make_block(BlockDef("notch", {"f_hz": 60.0, "depth_db": 20.0, "width_hz": 10.0}), 1 / 4000)
+    >>> round(float(abs(block_response(b, np.array([60.0]), 1 / 4000)[0])), 12)  # Tustin prewarped at 60 Hz: -20 dB there
+    0.1
     """
     f = np.asarray(f_hz, dtype=float)
     if Ts is None or b.method == "tustin":
@@ -450,7 +456,14 @@ class LoopShape:
         return [make_block(d, self.Ts) for d in self.defs]
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
-        """``C`` at ``f_hz`` (V per error unit), the product of the blocks' responses."""
+        """``C`` at ``f_hz`` (V per error unit), the product of the blocks' responses.
+
+        Examples
+        --------
+        >>> shape = LoopShape((BlockDef("gain", {"k": 2.0}), BlockDef("integrator", {"f_hz": 1.0})), 1 / 4000)
+        >>> np.round(np.abs(shape.response(np.array([100.0]))), 6).tolist()  # 2 |(s + 2 pi)/s| at 100 Hz
+        [2.0001]
+        """
         out = np.ones(np.shape(f_hz), dtype=complex)
         for b in self.blocks:
             out = out * block_response(b, f_hz, self.Ts)

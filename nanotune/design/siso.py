@@ -20,7 +20,14 @@ from nanotune.plant.realize import tf_realization
 
 
 def lead_lag_tf(K_p: float, lead: tuple | None, lag: tuple | None) -> tuple[np.ndarray, np.ndarray]:
-    """``K_p prod (T s + 1)/(D T s + 1)`` over the given ``(T, D)`` sections (Okyay eq. 7)."""
+    """``K_p prod (T s + 1)/(D T s + 1)`` over the given ``(T, D)`` sections (Okyay eq. 7).
+
+    Examples
+    --------
+    >>> num, den = lead_lag_tf(2.0, (1e-2, 0.1), None)  # 2 (0.01 s + 1)/(0.001 s + 1)
+    >>> num.tolist(), den.tolist()
+    ([0.02, 2.0], [0.001, 1.0])
+    """
     num, den = np.array([float(K_p)]), np.array([1.0])
     for sec in (lead, lag):
         if sec is not None:

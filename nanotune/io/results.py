@@ -71,6 +71,11 @@ def csv_cell(value):
 
     Numbers, and texts that are numbers (``-1.5e-9``), are left as they are, so that scripts
     reading the CSV still see them; every other cell is text data.
+
+    Examples
+    --------
+    >>> csv_cell("=1+2")  # a cell a spreadsheet would run as a formula is quoted as text
+    "'=1+2"
     """
     if not isinstance(value, str) or not value.startswith(FORMULA_START):
         return value

@@ -124,6 +124,13 @@ def cost_from_figures(f3db_hz: float, rms_m: float, t_peak_db: float, s_peak_db:
         ``J``.
     terms : dict
         ``e1`` ... ``e5`` (``e1`` is 0 without a bandwidth target), and ``e_crossover`` with a crossover target.
+
+    Examples
+    --------
+    >>> from nanotune.config.schema import TargetsSpec
+    >>> J, terms = cost_from_figures(710.0, 0.5e-9, 1.0, 2.0, 5e-3, TargetsSpec())  # each term at its weight
+    >>> J, terms["e1"]
+    (4.0, 10.0)
     """
     # no rms target (a plant in an angle without one): e2 is 0 and weighs nothing
     e2 = 0.0 if t.x_rms_max_m is None else max(0.0, rms_m - t.x_rms_max_m)

@@ -198,6 +198,11 @@ def trapezoid_weights(f: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray
         One weight per frequency, in Hz.
+
+    Examples
+    --------
+    >>> trapezoid_weights(np.array([0.0, 1.0, 3.0])).tolist()  # sum(w y) is the trapezoid of y
+    [0.5, 1.5, 1.0]
     """
     w = np.zeros(f.size)
     if f.size > 1:

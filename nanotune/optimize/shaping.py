@@ -47,7 +47,14 @@ def nan_low(v: float) -> float:
 
 
 def crossover_hz(f_hz: np.ndarray, loop: np.ndarray) -> float:
-    """The first fall of ``|L|`` through 0 dB, Hz (``nan`` if none on the grid)."""
+    """The first fall of ``|L|`` through 0 dB, Hz (``nan`` if none on the grid).
+
+    Examples
+    --------
+    >>> f = np.logspace(0, 2, 200)
+    >>> round(crossover_hz(f, 10 / (1j * f)), 6)  # |L| = 10/f falls through 1 at 10 Hz
+    10.0
+    """
     return metrics.first_crossing(f_hz, metrics._db(loop), 0.0, falling=True)
 
 

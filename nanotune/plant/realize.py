@@ -99,6 +99,12 @@ def sections_to_ss(sections: list[tuple[np.ndarray, np.ndarray]], gain: float,
     -------
     tuple of numpy.ndarray
         ``(A, B, C, D)``, balanced unless ``balance`` is false.
+
+    Examples
+    --------
+    >>> A, B, C, D = sections_to_ss([([1.0], [1.0, 1.0])], 3.0)  # 3/(s + 1)
+    >>> A.tolist(), (C @ B).item(), D.item()
+    ([[-1.0]], 3.0, 0.0)
     """
     blocks = []
     const = float(gain)
@@ -197,6 +203,12 @@ def zpk_sections(zeros, poles, gain: float) -> tuple[list, float]:
         Sections with real coefficients.
     gain : float
         The gain.
+
+    Examples
+    --------
+    >>> secs, k = zpk_sections([], [-1.0, -2.0], 2.0)  # two real poles: two first-order sections
+    >>> [(num.tolist(), den.tolist()) for num, den in secs], k
+    ([([1.0], [1.0, 1.0]), ([1.0], [1.0, 2.0])], 2.0)
     """
     pz, pp = _pairs(np.atleast_1d(zeros)), _pairs(np.atleast_1d(poles))
     if sum(g.size for g in pz) > sum(g.size for g in pp):

@@ -213,6 +213,12 @@ def ss_zpk(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> tuple[
         Zeros and poles (complex; zeros of a numerator that vanishes are empty).
     k : float
         Gain (the leading numerator coefficient over the leading denominator coefficient).
+
+    Examples
+    --------
+    >>> z, p, k = ss_zpk(np.array([[-2.0]]), np.array([[1.0]]), np.array([[3.0]]), np.array([[0.0]]))  # 3/(s + 2)
+    >>> z.size, p.tolist(), k
+    (0, [(-2+0j)], 3.0)
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     d = float(np.asarray(D, dtype=float).reshape(-1)[0]) if np.size(D) else 0.0
