@@ -18,7 +18,8 @@ from timing import SMOKE, tagged
 
 from nanotune.fit.modal import fit_modal
 from nanotune.fit.problem import Measurement
-from nanotune.io.frf import Frf, read_frf
+from nanotune.frd import Frf
+from nanotune.io.frf import read_frf
 from nanotune.plant.modal import ModalModel, Mode
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +65,7 @@ def motor_load() -> None:
     import tempfile
 
     sys.path.insert(0, str(ROOT))
-    from nanotune.analysis.measured import trusted_band, trusted_lines
+    from nanotune.frd import trusted_band, trusted_lines
     from tests import synthetic as syn
 
     with tempfile.TemporaryDirectory() as d:

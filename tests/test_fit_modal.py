@@ -19,7 +19,8 @@ from nanotune.cli import app
 from nanotune.fit.modal import fit_modal, sampled_response
 from nanotune.fit.problem import Measurement
 from nanotune.fit.rational import fit_rational
-from nanotune.io.frf import Frf, read_frf, write_frf
+from nanotune.frd import Frf
+from nanotune.io.frf import read_frf, write_frf
 from nanotune.plant.modal import ModalModel, Mode, modal_plant, partial_fractions, sampled_modal_response
 
 ROOT = Path(__file__).resolve().parents[1]

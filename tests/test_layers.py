@@ -9,7 +9,7 @@ PKG = Path(__file__).resolve().parents[1] / "nanotune"
 
 # lower rank = lower layer; a module may import its own package and lower ranks only
 RANK = {
-    "errors": 0, "interrupts": 0, "__init__": 0,
+    "errors": 0, "interrupts": 0, "__init__": 0, "frd": 0,
     "io": 1, "parallel": 1,
     "config": 2,
     "plant": 3, "noise": 3, "params": 3, "measure": 3,

@@ -38,11 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from nanotune.analysis.loop import PlantResponse
+from nanotune.frd import TRUST_COHERENCE, trusted_band, trusted_lines
 
-#: lines with a coherence below this are noise: outside the trusted band (settable: plant.trust_coherence)
-TRUST_COHERENCE = 0.5
-#: the trusted band starts and ends with a run of this many trusted lines
-TRUST_RUN = 5
 #: the integrator count is read from lines with at least this coherence
 SLOPE_COHERENCE = 0.8
 #: a resonance peak is resolved with at least this many points above its half-power level (-3 dB)
@@ -268,66 +265,6 @@ class MeasuredPlant:
             top = lf >= lf[-1] - 0.2
         a = float(np.max(H[top] / (f[top] / f[-1]) ** slope))
         return a, min(slope, 0.0), float(f[-1])
-
-
-def trusted_lines(H: np.ndarray, coherence: np.ndarray | None, std: np.ndarray | None,
-                  threshold: float = TRUST_COHERENCE) -> np.ndarray:
-    """Which lines carry loop information: coherence at least ``threshold`` and ``|H|`` beyond two standard deviations.
-
-    Parameters
-    ----------
-    H : numpy.ndarray
-        The FRF.
-    coherence, std : numpy.ndarray or None
-        Its coherence and standard deviation per line, where known.
-    threshold : float
-        The coherence limit (1).
-
-    Returns
-    -------
-    numpy.ndarray
-        A boolean mask.
-    """
-    ok = np.ones(H.size, dtype=bool)
-    if coherence is not None:
-        ok &= np.asarray(coherence) >= threshold
-    if std is not None:
-        ok &= np.abs(H) > 2.0 * np.asarray(std)
-    return ok
-
-
-def trusted_band(f_hz: np.ndarray, ok: np.ndarray, run: int = TRUST_RUN) -> tuple[int, int] | None:
-    """Indices ``(first, last)`` of the trusted band: from the first to the last run of ``run`` trusted lines.
-
-    Parameters
-    ----------
-    f_hz : numpy.ndarray
-        The lines, Hz.
-    ok : numpy.ndarray
-        :func:`trusted_lines`.
-    run : int
-        The length of a run of trusted lines that opens and closes the band.
-
-    Returns
-    -------
-    tuple of int or None
-        The band's first and last index, ``None`` when no run is that long.
-
-    Examples
-    --------
-    >>> ok = np.array([0, 1, 1, 1, 1, 1, 1, 0, 0, 0], dtype=bool)
-    >>> trusted_band(np.arange(10.0), ok, run=3)  # the first and the last line of the longest trusted run
-    (1, 6)
-    """
-    n = ok.size
-    run = min(run, n)
-    if run == 0:
-        return None
-    c = np.concatenate([[0], np.cumsum(ok.astype(int))])
-    full = np.nonzero(c[run:] - c[:-run] == run)[0]  # windows [i, i + run) all trusted
-    if full.size == 0:
-        return None
-    return int(full[0]), int(full[-1] + run - 1)
 
 
 def estimated_integrators(f_hz: np.ndarray, H: np.ndarray, coherence: np.ndarray | None = None,

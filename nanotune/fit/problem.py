@@ -31,7 +31,7 @@ import numpy as np
 
 from nanotune.config.schema import FitSpec
 from nanotune.errors import FitError, ModelError
-from nanotune.io.frf import Frf
+from nanotune.frd import Frf
 from nanotune.params import Parameter, ParameterSet, make_parameter
 from nanotune.plant.statespace import freqresp_matrices
 from nanotune.plant.vca import equivalent_parameters, vca_stage

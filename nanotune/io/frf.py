@@ -22,83 +22,17 @@ the file's text.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from nanotune.errors import FitError
+from nanotune.frd import Frf
 from nanotune.io.csv_tables import COMMENT, detect_delimiter, split_row
 from nanotune.io.files import read_text
 
 _UNITS = {"hz": 1.0, "khz": 1e3, "mhz": 1e6, "ghz": 1e9, "rad/s": 1 / (2 * np.pi), "rad_s": 1 / (2 * np.pi),
           "rads": 1 / (2 * np.pi), "rad": 1 / (2 * np.pi)}
-
-
-@dataclass(frozen=True)
-class Frf:
-    """A measured frequency response.
-
-    Attributes
-    ----------
-    f_hz : numpy.ndarray
-        Frequencies in Hz, strictly increasing.
-    H : numpy.ndarray
-        Complex response (unit of the transfer, e.g. A/V).
-    coherence : numpy.ndarray or None
-        Coherence (1), if measured.
-    file : str
-        Source file.
-    std : numpy.ndarray or None
-        Standard deviation of ``H`` per point (its unit), if known.
-    sample_rate_hz : float or None
-        The sample rate of the measurement, Hz, when its comment says it (``sampled at N Hz``, as
-        ``nanotune frf`` writes it).
-    """
-
-    f_hz: np.ndarray
-    H: np.ndarray
-    coherence: np.ndarray | None
-    file: str
-    std: np.ndarray | None = None
-    sample_rate_hz: float | None = None
-
-    def with_averages(self, n: int) -> Frf:
-        """The FRF with Bendat and Piersol's std from its coherence and ``n`` averages, where it has none.
-
-        ``std/|H| = sqrt((1 - coh)/(2 n coh))`` (a Welch H1 estimate of ``n`` segments); unchanged
-        without a coherence or with a std of its own.
-        """
-        if self.std is not None or self.coherence is None or n < 1:
-            return self
-        c = np.clip(self.coherence, 1e-12, 1.0)
-        return Frf(self.f_hz, self.H, self.coherence, self.file, np.abs(self.H) * np.sqrt((1 - c) / (2 * n * c)),
-                   self.sample_rate_hz)
-
-    @classmethod
-    def from_data(cls, d) -> Frf:
-        """The FRF of a config's inlined measurement (``f_hz``, ``real``, ``imag``, ``coherence``, ``std``, ``file``).
-
-        Sorted by frequency (a file is sorted when read; data written into a config by hand need not be).
-        """
-        f = np.asarray(d.f_hz, dtype=float)
-        order = np.argsort(f)
-        H = (np.asarray(d.real, dtype=float) + 1j * np.asarray(d.imag, dtype=float))[order]
-
-        def column(v):
-            return None if v is None else np.asarray(v, dtype=float)[order]
-
-        return cls(f[order], H, column(d.coherence), d.file, column(d.std))
-
-    def band(self, f_min: float | None, f_max: float | None) -> Frf:
-        """The points inside ``[f_min, f_max]`` (Hz)."""
-        m = np.ones(self.f_hz.size, dtype=bool)
-        if f_min is not None:
-            m &= self.f_hz >= f_min
-        if f_max is not None:
-            m &= self.f_hz <= f_max
-        coh = self.coherence[m] if self.coherence is not None else None
-        return Frf(self.f_hz[m], self.H[m], coh, self.file, self.std[m] if self.std is not None else None)
 
 
 def _norm(name: str) -> tuple[str, str]:

@@ -30,7 +30,7 @@ from nanotune.config.schema import (
     VcaStageSpec,
 )
 from nanotune.errors import ModelError
-from nanotune.io.frf import Frf
+from nanotune.frd import Frf
 from nanotune.kinds.registry import PlantKind, register_plant_kind
 from nanotune.plant.modal import ModalModel, Mode, modal_plant
 from nanotune.plant.perturb import zpk_from_parameters, zpk_parameters

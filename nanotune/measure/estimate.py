@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nanotune.errors import ConfigError
+from nanotune.frd import Frf
 
 #: an excited line has at least this fraction of the strongest line's input power
 LINE_LEVEL = 1e-6
@@ -54,35 +55,7 @@ def _unit_scale(u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, f
     return us, ys, factor
 
 
-@dataclass(frozen=True)
-class FrfEstimate:
-    """An estimated frequency response.
-
-    Attributes
-    ----------
-    f_hz : numpy.ndarray
-        Frequencies, Hz.
-    H : numpy.ndarray
-        Response (output unit per input unit).
-    coherence : numpy.ndarray
-        Magnitude-squared coherence (1).
-    std : numpy.ndarray or None
-        Standard deviation of ``H`` per line (periodic estimate only).
-    method : str
-        ``periodic``, ``h1`` or ``h2``.
-    averages : int
-        Periods (periodic) or Welch segments averaged.
-    """
-
-    f_hz: np.ndarray
-    H: np.ndarray
-    coherence: np.ndarray
-    std: np.ndarray | None
-    method: str
-    averages: int
-
-
-def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, n_period: int, skip: int = 1) -> FrfEstimate:
+def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, n_period: int, skip: int = 1) -> Frf:
     """The FRF of a periodic excitation by averaging whole periods (see the module docstring).
 
     Parameters
@@ -98,7 +71,7 @@ def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, n_period: int, skip
 
     Returns
     -------
-    FrfEstimate
+    Frf
         At the excited lines.
     """
     u, y, factor = _unit_scale(u, y)
@@ -126,7 +99,8 @@ def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, n_period: int, skip
     Guy = np.sum(np.conj(Ul) * Yl, axis=0)
     coh = np.abs(Guy) ** 2 / (np.sum(np.abs(Ul) ** 2, axis=0) * np.sum(np.abs(Yl) ** 2, axis=0))
     f = lines * fs_hz / n_period
-    return FrfEstimate(f, H * factor, np.clip(coh, 0.0, 1.0), np.sqrt(np.maximum(var, 0.0)) * factor, "periodic", P)
+    return Frf(f, H * factor, np.clip(coh, 0.0, 1.0), std=np.sqrt(np.maximum(var, 0.0)) * factor, sample_rate_hz=fs_hz,
+               method="periodic", averages=P)
 
 
 @dataclass(frozen=True)
@@ -216,7 +190,7 @@ def welch_settings(n: int, nperseg: int | None = None, window: str | None = None
 
 
 def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = None, window: str | None = None,
-              estimator: str = "h1", settings: WelchSettings | None = None) -> FrfEstimate:
+              estimator: str = "h1", settings: WelchSettings | None = None) -> Frf:
     """The H1 (or H2) estimate with Welch averaging, its coherence, and its standard deviation from both.
 
     Parameters
@@ -236,7 +210,7 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
 
     Returns
     -------
-    FrfEstimate
+    Frf
         On Welch's frequency grid (DC dropped). ``std`` is Bendat and Piersol's standard deviation of
         ``H`` from the coherence and the number of averages ``n_d`` (the segments):
         ``std/|H| = sqrt((1 - coh) / (2 n_d coh))``.
@@ -264,7 +238,8 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, nperseg: int | None = 
     segments = 1 + (n - ws.nperseg) // (ws.nperseg - ws.noverlap)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.sqrt((1.0 - coh) / (2.0 * segments * np.maximum(coh, 1e-300)))
-    return FrfEstimate(f, H * factor, coh, np.abs(H) * factor * np.minimum(rel, 1e150), estimator, segments)
+    return Frf(f, H * factor, coh, std=np.abs(H) * factor * np.minimum(rel, 1e150), sample_rate_hz=fs_hz,
+               method=estimator, averages=segments)
 
 
-__all__ = ["FrfEstimate", "LINE_LEVEL", "WelchSettings", "periodic_frf", "welch_frf", "welch_settings"]
+__all__ = ["LINE_LEVEL", "WelchSettings", "periodic_frf", "welch_frf", "welch_settings"]

@@ -24,14 +24,13 @@ from nanotune.analysis.measured import (
     coarse_peaks,
     estimated_integrators,
     sign_warning,
-    trusted_band,
-    trusted_lines,
 )
 from nanotune.analysis.nyquist import band_grid, controller_poles, low_completion, nyquist_stability
 from nanotune.config.schema import Config
 from nanotune.config.units import units_of
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ConfigError, ModelError
+from nanotune.frd import trusted_band, trusted_lines
 from nanotune.kinds import noise_sources, plant_kind
 from nanotune.noise.psd import band_mask
 from nanotune.noise.sources import source_psd

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from nanotune.analysis.measured import TRUST_COHERENCE, trusted_band, trusted_lines
+from nanotune.frd import TRUST_COHERENCE, trusted_band, trusted_lines
 from nanotune.report.figures import branch_phase_deg, grid, subplots
 
 
@@ -27,7 +27,7 @@ def plot_frf(estimates: dict, input_name: str) -> Figure:
     Parameters
     ----------
     estimates : dict
-        Output name -> :class:`~nanotune.measure.estimate.FrfEstimate`.
+        Output name -> :class:`~nanotune.frd.Frf`.
     input_name : str
         The input signal's name.
 

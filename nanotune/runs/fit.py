@@ -8,7 +8,6 @@ from pathlib import Path
 
 from rich.text import Text
 
-from nanotune.analysis.measured import trusted_band, trusted_lines
 from nanotune.config.schema import FitSpec
 from nanotune.config.units import units_of
 from nanotune.errors import ConfigError, FitError
@@ -16,7 +15,8 @@ from nanotune.fit.modal import fit_modal
 from nanotune.fit.problem import FitProblem, Measurement, build_problem
 from nanotune.fit.rational import fit_rational
 from nanotune.fit.solve import FitResult, fit
-from nanotune.io.frf import Frf, read_frf
+from nanotune.frd import Frf, trusted_band, trusted_lines
+from nanotune.io.frf import read_frf
 from nanotune.io.results import write_yaml
 from nanotune.kinds import plant_kind
 from nanotune.pipeline.portable import portable_data, relative_name

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from nanotune.analysis.measured import trusted_band, trusted_lines
 from nanotune.errors import ConfigError
+from nanotune.frd import trusted_band, trusted_lines
 from nanotune.io.csv_tables import read_columns
 from nanotune.io.frf import write_frf
 from nanotune.io.results import FILES_MARKER, owns, write_numbers_csv
