@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import BeforeValidator, Field, model_validator
 
 from nanotune.config.base import NonNegativeFloat, PathError, PositiveFloat, PositiveInt, Spec, Weight, _number
+from nanotune.config.plant import FrdDataSpec
 
 
 class FitMeasurementSpec(Spec):
@@ -18,6 +19,7 @@ class FitMeasurementSpec(Spec):
     f_min_hz: PositiveFloat | None = Field(None, description="lowest frequency used, Hz")
     f_max_hz: PositiveFloat | None = Field(None, description="highest frequency used, Hz")
     weight: PositiveFloat = Field(1.0, description="weight of this measurement, 1")
+    data: FrdDataSpec | None = Field(None, description="filled in by the loader from file (not written by hand)")
 
 
 class FitParamSpec(Weight):

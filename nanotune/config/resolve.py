@@ -4,7 +4,8 @@
 ``noise[*].timeseries: {file, column, ...}`` gains ``samples`` and
 ``rate_hz`` (the PSD estimate itself belongs to :mod:`nanotune.noise`);
 ``noise[*].periodic: {from: encoder.json}`` gains ``harmonics_m``;
-``plant: {kind: frd, file(s)}`` and ``targets.measured_frf`` gain ``data`` (the measured FRFs);
+``plant: {kind: frd, file(s)}``, ``targets.measured_frf`` and ``fit.measurements[*]`` gain ``data`` (the
+measured FRFs, read once here: an unreadable one is named with its key path);
 ``controllers.*: {kind: state_space, file: controller.json}`` gains the exported matrices,
 ``controllers.*: {kind: loop_shaping, file: blocks.yaml}`` its ``blocks`` (a YAML or JSON file with
 ``blocks: [...]``, as ``export`` writes them in ``controller.json``).
@@ -87,22 +88,22 @@ def _frd(plant: dict, base: Path, marks: Marks, file: str, at: tuple = ("plant",
         names = [((*at, "file"), plant["file"])]
     else:
         names = [((*at, "files", i), f) for i, f in enumerate(plant.get("files") or []) if isinstance(f, str)]
-    out = []
-    for key, fname in names:
-        p = _path(base, fname)
-        try:
-            frf = read_frf(p)
-        except FitError as exc:
-            raise _located(ConfigError(" ".join(str(exc).split())), marks, file, key) from None
-        except ConfigError as exc:
-            raise _located(exc, marks, file, key) from None
-        if frf.f_hz.size < MIN_FRD_POINTS:
-            raise ConfigError(f"{frf.f_hz.size} points: a measured plant needs at least {MIN_FRD_POINTS}", str(p))
-        out.append({"file": str(p), "f_hz": frf.f_hz.tolist(), "real": frf.H.real.tolist(),
-                    "imag": frf.H.imag.tolist(),
-                    "coherence": frf.coherence.tolist() if frf.coherence is not None else None,
-                    "std": frf.std.tolist() if frf.std is not None else None})
-    plant["data"] = out
+    plant["data"] = [_frd_data(_path(base, fname), marks, file, key) for key, fname in names]
+
+
+def _frd_data(p: Path, marks: Marks, file: str, key: tuple) -> dict:
+    """One FRF file as a measurement's ``data`` entry; an unreadable file is named with the config key naming it."""
+    try:
+        frf = read_frf(p)
+    except FitError as exc:
+        raise _located(ConfigError(" ".join(str(exc).split())), marks, file, key) from None
+    except ConfigError as exc:
+        raise _located(exc, marks, file, key) from None
+    if frf.f_hz.size < MIN_FRD_POINTS:
+        raise ConfigError(f"{frf.f_hz.size} points: a measured FRF needs at least {MIN_FRD_POINTS}", str(p))
+    return {"file": str(p), "f_hz": frf.f_hz.tolist(), "real": frf.H.real.tolist(), "imag": frf.H.imag.tolist(),
+            "coherence": frf.coherence.tolist() if frf.coherence is not None else None,
+            "std": frf.std.tolist() if frf.std is not None else None}
 
 
 #: what a ``controller.json`` of ``nanotune export`` gives a ``state_space`` controller
@@ -267,22 +268,38 @@ def resolve_files(data: Any, base: Path, marks: Marks, file: str) -> None:
     ConfigError
         An unreadable or malformed data file, named with the config key that refers to it.
     """
-    plant = data.get("plant") if isinstance(data, dict) else None
-    if isinstance(plant, dict) and plant.get("kind") in measured_plant_kinds() and plant.get("data") is None:
-        _frd(plant, base, marks, file)
-    targets = data.get("targets") if isinstance(data, dict) else None
-    mf = targets.get("measured_frf") if isinstance(targets, dict) else None
-    if isinstance(mf, (str, list)):
-        mf = targets["measured_frf"] = {"file": mf} if isinstance(mf, str) else {"files": mf}
-    if isinstance(mf, dict) and mf.get("data") is None:
-        _frd(mf, base, marks, file, ("targets", "measured_frf"))
-    ctrls = data.get("controllers") if isinstance(data, dict) else None
+    if not isinstance(data, dict):
+        return
+    _measurement_files(data, base, marks, file)
+    ctrls = data.get("controllers")
     for name, c in (ctrls.items() if isinstance(ctrls, dict) else ()):
         if isinstance(c, dict) and c.get("kind") == "state_space" and isinstance(c.get("file"), str):
             _exported_controller(c, base, marks, file, ("controllers", name, "file"))
         if isinstance(c, dict) and c.get("kind") == "loop_shaping" and isinstance(c.get("file"), str):
             _blocks_file(c, base, marks, file, ("controllers", name, "file"))
-    noise = data.get("noise") if isinstance(data, dict) else None
+    _noise_files(data, base, marks, file)
+
+
+def _measurement_files(data: dict, base: Path, marks: Marks, file: str) -> None:
+    """The measured FRFs a config names (a measured plant's, ``targets.measured_frf``, ``fit.measurements``)."""
+    plant = data.get("plant")
+    if isinstance(plant, dict) and plant.get("kind") in measured_plant_kinds() and plant.get("data") is None:
+        _frd(plant, base, marks, file)
+    targets = data.get("targets")
+    mf = targets.get("measured_frf") if isinstance(targets, dict) else None
+    if isinstance(mf, (str, list)):
+        mf = targets["measured_frf"] = {"file": mf} if isinstance(mf, str) else {"files": mf}
+    if isinstance(mf, dict) and mf.get("data") is None:
+        _frd(mf, base, marks, file, ("targets", "measured_frf"))
+    fit = data.get("fit")
+    for i, m in enumerate((fit.get("measurements") or []) if isinstance(fit, dict) else []):
+        if isinstance(m, dict) and isinstance(m.get("file"), str) and m.get("data") is None:
+            m["data"] = _frd_data(_path(base, m["file"]), marks, file, ("fit", "measurements", i, "file"))
+
+
+def _noise_files(data: dict, base: Path, marks: Marks, file: str) -> None:
+    """The PSD tables, recorded signals and encoder harmonics the noise sources name."""
+    noise = data.get("noise")
     if not isinstance(noise, list):
         return
     for i, src in enumerate(noise):

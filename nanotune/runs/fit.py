@@ -63,12 +63,11 @@ def measurements(loaded, options: FitOptions, notes: list | None = None) -> list
         if not fs.measurements and getattr(plant, "data", None):  # a measured plant: fit its first (nominal) file
             raw = [(Frf.from_data(plant.data[0]), "u_pwm->x", 1.0, None, None)]
         else:
+            # read once, at config load (config/resolve.py): an unreadable file is named with its key path (a
+            # config built in Python, not loaded, names its files only: read here)
             base = loaded.path.parent if loaded.path is not None else Path.cwd()
-            raw = []
-            for m in fs.measurements:
-                p = Path(m.file)
-                raw.append((read_frf(p if p.is_absolute() else base / p), m.transfer, m.weight, m.f_min_hz,
-                            m.f_max_hz))
+            raw = [(Frf.from_data(m.data) if m.data is not None else read_frf(base / m.file), m.transfer, m.weight,
+                    m.f_min_hz, m.f_max_hz) for m in fs.measurements]
     out = []
     for i, (frf, tr, weight, lo, hi) in enumerate(raw):
         if fs.averages is not None:
