@@ -251,7 +251,7 @@ def test_random_set_overrides_are_valid_or_config_errors(key, value):
 #: the console script with a budget that stops inside its temporary folder (a marker file says so) until a signal
 _STALLED_BUDGET = """
 import sys, time
-import nanotune.runs.budget as budget
+import nanotune.runs.commands as commands
 
 marker = sys.argv[1]
 
@@ -259,7 +259,7 @@ def stall(*args, **kwargs):
     open(marker, "w").close()
     time.sleep(600)
 
-budget.write_budget_files = stall
+commands.write_result = stall  # the writer every config command's run goes through
 sys.argv = ["nanotune", *sys.argv[2:]]
 from nanotune.cli import main
 main()

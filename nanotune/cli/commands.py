@@ -7,8 +7,6 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from rich.markup import escape
-from rich.table import Table
 
 from nanotune.cli.app import (
     ConfigArg,
@@ -246,65 +244,6 @@ def init(
     console.print(f"wrote {out}; run: nanotune {nxt} {out}", markup=False)
 
 
-def _print_measured(loaded, measured: list[dict]) -> None:
-    """``describe`` of a measured plant: its files as the analysis reads them."""
-    t = Table(title=f"measured plant ({loaded.config.plant.kind}): {len(measured)} file(s), no model, no states")
-    for c in ("file", "lines in band", "trusted band [Hz]", "contains", "integrators", "unstable", "|H| [m/V]",
-              "coherence min"):
-        t.add_column(escape(c))
-    for m in measured:
-        ints = "unknown" if m["integrators"] is None else str(m["integrators"])
-        t.add_row(escape(m["file"]), f"{m['points']} of {m['lines']}", f"{m['band_hz'][0]:.4g} to {m['band_hz'][1]:.4g}",
-                  m["measured"], f"{ints} ({m['integrators_from']})", str(m["open_loop_unstable"]),
-                  f"{m['gain_range'][0]:.3g} to {m['gain_range'][1]:.3g}",
-                  "—" if m["coherence_min"] is None else f"{m['coherence_min']:.3f}")
-    console.print(t)
-    for m in measured:
-        if m["integrators"] is None or m["integrators_from"] == "estimated":
-            console.print(f"{Path(m['file']).name}: integrators: {m['integrators_how']}", markup=False)
-        for text in m["notes"].values():
-            console.print(text, markup=False)
-    console.print("controllers that need no model run on it (budget, compare, export); fit a model for the "
-                  "others with `nanotune fit --model modal`", markup=False)
-
-
-def _print_model(loaded, d, models: list[dict]) -> None:
-    """``describe`` of a plant model: states, weights, poles and zeros, DC gains and the design models."""
-    t = Table(title=f"{escape(loaded.config.plant.kind)} plant: {len(d.states)} states"
-              + (" (discrete, z)" if d.discrete else ""))
-    for c in ("#", "state [unit]"):
-        t.add_column(c)
-    for i, s in enumerate(d.states):
-        t.add_row(str(i), escape(s))
-    console.print(t)
-    console.print(f"input: {', '.join(d.inputs)}; outputs: {', '.join(d.outputs)}", markup=False)
-    w = Table(title="lqg_i weights: what each entry weighs")
-    for c in ("key", "weighs", "unit"):
-        w.add_column(c)
-    for key, what, unit in d.weights(len(d.outputs)):
-        w.add_row(key, escape(what), escape(unit))
-    console.print(w)
-    p = Table(title="open-loop poles and the zeros of each output")
-    for c in ("", "value", "f [Hz]", "damping ζ"):
-        p.add_column(c, justify="right")
-    for label, roots in (("pole", d.poles), *[(f"zero of {o}", z) for o, z in zip(d.outputs, d.zeros, strict=True)]):
-        for r in roots:
-            p.add_row(escape(label), f"{r.value:.6g}", f"{r.f_hz:.6g}", f"{r.zeta:.4g}")
-    console.print(p)
-    console.print("DC gains: " + ", ".join(f"{o}: {g:.6g}" for o, g in zip(d.outputs, d.dc_gains, strict=True))
-                  + " per input unit", markup=False)
-    for m in models:
-        t = Table(title=f"{escape(m['name'])} ({m['kind']}): Q and W weigh these {m['order']} design-model states")
-        for c in ("#", "state"):
-            t.add_column(c)
-        for i, s in enumerate(m["states"]):
-            t.add_row(str(i), escape(s))
-        console.print(t)
-        if m["hsv"] is not None:
-            console.print(f"balanced truncation of the plant: H-infinity error at most {m['error_bound']:.4g} "
-                          "(output per input unit)", markup=False)
-
-
 @app.command()
 @guarded
 def describe(
@@ -321,6 +260,7 @@ def describe(
     from nanotune.config.yamlio import read_yaml_mapping
     from nanotune.io.results import write_yaml
     from nanotune.pipeline.portable import portable_data
+    from nanotune.report.terminal import loop_shapes_view, measured_plant_view, plant_model_view
     from nanotune.runs.describe import bryson_weights, describe_config, design_models, loop_shapes, measured_description
 
     loaded = load_config(config, set_ or [])
@@ -328,8 +268,7 @@ def describe(
     if measured is not None:
         if bryson is not None:
             raise ConfigError("Bryson's rule weighs a model's states: a measured plant has none", "--bryson")
-        _print_measured(loaded, measured)
-        _print_loop_shapes(loop_shapes(loaded))
+        _show([*measured_plant_view(loaded.config.plant.kind, measured), *loop_shapes_view(loop_shapes(loaded))])
         return
     if bryson is not None:
         mx, _ = read_yaml_mapping(bryson)
@@ -343,27 +282,13 @@ def describe(
             write_yaml(write, data)
             console.print(f"wrote {write}", markup=False)
         return
-    _print_model(loaded, describe_config(loaded), design_models(loaded))
-    _print_loop_shapes(loop_shapes(loaded))
+    _show([*plant_model_view(loaded.config.plant.kind, describe_config(loaded), design_models(loaded)),
+           *loop_shapes_view(loop_shapes(loaded))])
 
 
-def _print_loop_shapes(shapes: list[dict]) -> None:
-    """``describe`` of each loop-shaping controller: its blocks in order, in Hz."""
-    def roots(rs):
-        return ", ".join("0 Hz (s = 0)" if f == 0 else f"{f:.4g} Hz" + (f" (ζ {z:.3g})" if z is not None else "")
-                         for f, z in rs) or "—"
-
-    for sh in shapes:
-        t = Table(title=f"{escape(sh['name'])} (loop_shaping): C = the product of its blocks, in order")
-        for c in ("#", "block", "parameters", "zeros", "poles", "discretisation"):
-            t.add_column(c)
-        for i, b in enumerate(sh["blocks"]):
-            params = ", ".join(f"{k} {v:.6g}" for k, v in b["parameters"].items())
-            t.add_row(str(i), b["type"], escape(params), roots(b["zeros_hz"]), roots(b["poles_hz"]),
-                      escape(b["discretization"]))
-        console.print(t)
-        if sh.get("error"):
-            console.print(f"{sh['name']}: {sh['error']}", markup=False)
+def _show(items: list) -> None:
+    for item in items:
+        console.print(item)
 
 
 @app.command()
@@ -377,21 +302,6 @@ def compare(
 
     dest = out if out is not None else Path("results") / "compare"
     outcome = run_into(dest, "compare", tuple(results), lambda tmp: compare_into(list(results), tmp))
-    t = Table(title="budget results side by side (differences against the first result)")
-    for c in ("result", "controller", "f3dB [Hz]", "Δ f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "modulus",
-              "rms [nm]", "Δ rms [%]"):
-        t.add_column(escape(c), justify="left" if c in ("result", "controller") else "right")
-
-    def fmt(v, spec, scale=1.0):
-        return "—" if v is None else format(v * scale, spec)
-
-    for r in outcome.result:
-        d = r["diff"]
-        t.add_row(escape(Path(r["result"]).name), escape(r["controller"]), fmt(r["f3db_hz"], ".1f"),
-                  fmt(d.get("f3db_hz"), "+.1f"), fmt(r["t_peak_db"], ".2f"), fmt(r["s_peak_db"], ".2f"),
-                  fmt(r["modulus_margin"], ".3f"), fmt(r["rms_total_m"], ".4g", 1e9),
-                  fmt(d.get("rms_total_rel"), "+.1f", 100))
-    console.print(t)
     _finish(outcome, dest)
 
 
@@ -412,22 +322,6 @@ def encoder_fit(
 
     dest = Path(out) if out is not None else Path("results") / f"{signals.stem}_encoder"
     outcome = run_into(dest, "encoder", (signals,), lambda tmp: encoder_into(signals, period_m, tmp))
-    d = outcome.doc
-    t = Table(title=f"Heydemann fit of {escape(str(signals))}: {d['samples']} samples, residual {d['residual_rms']:.3g}")
-    for c in ("parameter", "value", "± stderr"):
-        t.add_column(c, justify="right")
-    for k in ("a", "b", "phase_rad", "offset_a", "offset_b"):
-        t.add_row(k, f"{d[k]['value']:.6g}", f"{d[k]['stderr']:.3g}")
-    console.print(t)
-    if d["harmonics_before_m"] is not None:
-        h = Table(title=f"periodic error against {d['reference']} [nm]")
-        for c in ("harmonic", "uncorrected", "corrected"):
-            h.add_column(c, justify="right")
-        for i, n in enumerate(d["harmonics"]):
-            after = d["harmonics_after_m"]
-            h.add_row(str(n), f"{d['harmonics_before_m'][i] * 1e9:.4g}",
-                      "—" if after is None else f"{after[i] * 1e9:.4g}")
-        console.print(h)
     _finish(outcome, dest)
 
 
@@ -555,12 +449,4 @@ def frf(
                         noverlap=noverlap, detrend=detrend, nfft=nfft, like=like)
     dest = Path(out) if out is not None else Path("results") / f"{signals.stem}_frf"
     outcome = run_into(dest, "frf", (signals,), lambda tmp: frf_into(signals, opts, tmp))
-    t = Table(title=f"FRFs per {escape(input)} from {escape(str(signals))}")
-    for c in ("output", "method", "averages", "points", "band [Hz]", "coherence median", "std/|H| median", "file"):
-        t.add_column(escape(c), justify="right")
-    for name, o in outcome.doc["outputs"].items():
-        t.add_row(escape(name), o["method"], str(o["averages"]), str(o["points"]),
-                  f"{o['band_hz'][0]:.4g} - {o['band_hz'][1]:.4g}", f"{o['coherence_median']:.3f}",
-                  "—" if o["std_rel_median"] is None else f"{o['std_rel_median']:.2e}", escape(o["file"]))
-    console.print(t)
     _finish(outcome, dest)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 from nanotune.config.units import Units
 
@@ -327,3 +330,133 @@ def export_table(entries: dict) -> Table:
                   f"{ck['max_rel_err_double']:.2e}" if ck else "—", f"{ck['max_rel_err_float']:.2e}" if ck else "—",
                   radius, ("yes" if ck["stable_float"] else "NO") if ck else "—")
     return t
+
+
+def compare_table(rows: list[dict]) -> Table:
+    """Every controller of several budget results side by side, with the differences against the first result."""
+    t = Table(title="budget results side by side (differences against the first result)")
+    for c in ("result", "controller", "f3dB [Hz]", "Δ f3dB [Hz]", "‖T‖∞ [dB]", "‖S‖∞ [dB]", "modulus",
+              "rms [nm]", "Δ rms [%]"):
+        t.add_column(escape(c), justify="left" if c in ("result", "controller") else "right")
+    for r in rows:
+        d = r["diff"]
+        t.add_row(escape(Path(r["result"]).name), escape(r["controller"]), _fmt(r["f3db_hz"], ".1f"),
+                  _fmt(d.get("f3db_hz"), "+.1f"), _fmt(r["t_peak_db"], ".2f"), _fmt(r["s_peak_db"], ".2f"),
+                  _fmt(r["modulus_margin"], ".3f"), _fmt(r["rms_total_m"], ".4g", 1e9),
+                  _fmt(d.get("rms_total_rel"), "+.1f", 100))
+    return t
+
+
+def encoder_tables(d: dict, signals: str) -> list[Table]:
+    """A Heydemann fit's parameters with their standard errors, and the periodic error's harmonics."""
+    t = Table(title=f"Heydemann fit of {escape(signals)}: {d['samples']} samples, residual {d['residual_rms']:.3g}")
+    for c in ("parameter", "value", "± stderr"):
+        t.add_column(c, justify="right")
+    for k in ("a", "b", "phase_rad", "offset_a", "offset_b"):
+        t.add_row(k, f"{d[k]['value']:.6g}", f"{d[k]['stderr']:.3g}")
+    if d["harmonics_before_m"] is None:
+        return [t]
+    h = Table(title=f"periodic error against {d['reference']} [nm]")
+    for c in ("harmonic", "uncorrected", "corrected"):
+        h.add_column(c, justify="right")
+    after = d["harmonics_after_m"]
+    for i, n in enumerate(d["harmonics"]):
+        h.add_row(str(n), f"{d['harmonics_before_m'][i] * 1e9:.4g}", "—" if after is None else f"{after[i] * 1e9:.4g}")
+    return [t, h]
+
+
+def frf_table(doc: dict) -> Table:
+    """The estimated FRFs: per output its method, averages, points, band, coherence and noise."""
+    t = Table(title=f"FRFs per {escape(doc['input'])} from {escape(doc['signals'])}")
+    for c in ("output", "method", "averages", "points", "band [Hz]", "coherence median", "std/|H| median", "file"):
+        t.add_column(escape(c), justify="right")
+    for name, o in doc["outputs"].items():
+        t.add_row(escape(name), o["method"], str(o["averages"]), str(o["points"]),
+                  f"{o['band_hz'][0]:.4g} - {o['band_hz'][1]:.4g}", f"{o['coherence_median']:.3f}",
+                  "—" if o["std_rel_median"] is None else f"{o['std_rel_median']:.2e}", escape(o["file"]))
+    return t
+
+
+def measured_plant_view(kind: str, measured: list[dict]) -> list:
+    """``describe`` of a measured plant: its files as the analysis reads them (tables and lines, in order)."""
+    out: list = []
+    t = Table(title=f"measured plant ({kind}): {len(measured)} file(s), no model, no states")
+    for c in ("file", "lines in band", "trusted band [Hz]", "contains", "integrators", "unstable", "|H| [m/V]",
+              "coherence min"):
+        t.add_column(escape(c))
+    for m in measured:
+        ints = "unknown" if m["integrators"] is None else str(m["integrators"])
+        t.add_row(escape(m["file"]), f"{m['points']} of {m['lines']}", f"{m['band_hz'][0]:.4g} to {m['band_hz'][1]:.4g}",
+                  m["measured"], f"{ints} ({m['integrators_from']})", str(m["open_loop_unstable"]),
+                  f"{m['gain_range'][0]:.3g} to {m['gain_range'][1]:.3g}",
+                  "—" if m["coherence_min"] is None else f"{m['coherence_min']:.3f}")
+    out.append(t)
+    for m in measured:
+        if m["integrators"] is None or m["integrators_from"] == "estimated":
+            out.append(Text(f"{Path(m['file']).name}: integrators: {m['integrators_how']}"))
+        for text in m["notes"].values():
+            out.append(Text(text))
+    out.append(Text("controllers that need no model run on it (budget, compare, export); fit a model for the "
+                    "others with `nanotune fit --model modal`"))
+    return out
+
+
+def plant_model_view(kind: str, d, models: list[dict]) -> list:
+    """``describe`` of a plant model: states, weights, poles and zeros, DC gains and the design models (in order)."""
+    out: list = []
+    t = Table(title=f"{escape(kind)} plant: {len(d.states)} states"
+              + (" (discrete, z)" if d.discrete else ""))
+    for c in ("#", "state [unit]"):
+        t.add_column(c)
+    for i, s in enumerate(d.states):
+        t.add_row(str(i), escape(s))
+    out.append(t)
+    out.append(Text(f"input: {', '.join(d.inputs)}; outputs: {', '.join(d.outputs)}"))
+    w = Table(title="lqg_i weights: what each entry weighs")
+    for c in ("key", "weighs", "unit"):
+        w.add_column(c)
+    for key, what, unit in d.weights(len(d.outputs)):
+        w.add_row(key, escape(what), escape(unit))
+    out.append(w)
+    p = Table(title="open-loop poles and the zeros of each output")
+    for c in ("", "value", "f [Hz]", "damping ζ"):
+        p.add_column(c, justify="right")
+    for label, roots in (("pole", d.poles), *[(f"zero of {o}", z) for o, z in zip(d.outputs, d.zeros, strict=True)]):
+        for r in roots:
+            p.add_row(escape(label), f"{r.value:.6g}", f"{r.f_hz:.6g}", f"{r.zeta:.4g}")
+    out.append(p)
+    out.append(Text("DC gains: " + ", ".join(f"{o}: {g:.6g}" for o, g in zip(d.outputs, d.dc_gains, strict=True))
+                    + " per input unit"))
+    for m in models:
+        t = Table(title=f"{escape(m['name'])} ({m['kind']}): Q and W weigh these {m['order']} design-model states")
+        for c in ("#", "state"):
+            t.add_column(c)
+        for i, s in enumerate(m["states"]):
+            t.add_row(str(i), escape(s))
+        out.append(t)
+        if m["hsv"] is not None:
+            out.append(Text(f"balanced truncation of the plant: H-infinity error at most {m['error_bound']:.4g} "
+                            "(output per input unit)"))
+    return out
+
+
+def loop_shapes_view(shapes: list[dict]) -> list:
+    """``describe`` of each loop-shaping controller: its blocks in order, in Hz (tables and lines)."""
+    out: list = []
+
+    def roots(rs):
+        return ", ".join("0 Hz (s = 0)" if f == 0 else f"{f:.4g} Hz" + (f" (ζ {z:.3g})" if z is not None else "")
+                         for f, z in rs) or "—"
+
+    for sh in shapes:
+        t = Table(title=f"{escape(sh['name'])} (loop_shaping): C = the product of its blocks, in order")
+        for c in ("#", "block", "parameters", "zeros", "poles", "discretisation"):
+            t.add_column(c)
+        for i, b in enumerate(sh["blocks"]):
+            params = ", ".join(f"{k} {v:.6g}" for k, v in b["parameters"].items())
+            t.add_row(str(i), b["type"], escape(params), roots(b["zeros_hz"]), roots(b["poles_hz"]),
+                      escape(b["discretization"]))
+        out.append(t)
+        if sh.get("error"):
+            out.append(Text(f"{sh['name']}: {sh['error']}"))
+    return out

@@ -17,6 +17,7 @@ from nanotune.config.loader import load_config
 from nanotune.errors import ConfigError
 from nanotune.io.files import read_text
 from nanotune.pipeline.system import analyse_config, build_system
+from nanotune.report.terminal import compare_table
 from nanotune.runs.result import CommandResult, FigureSpec, make_result, write_result
 
 #: a drawn design's figures may leave its table's by this much (relative) before compare warns
@@ -104,4 +105,4 @@ def compare(results: list[Path]) -> CommandResult:
         figures = (FigureSpec("compare_st.png", "nanotune.report.plots:plot_st", (analyses, labels)),
                    FigureSpec("compare_cumulative.png", "nanotune.report.plots:plot_cumulative", (renamed,)))
     return make_result("compare", {"results": [str(p) for p in results], "rows": rows}, "compare.json",
-                       messages=tuple(msgs), data=rows, figures=figures)
+                       messages=tuple(msgs), data=rows, figures=figures, tables=lambda r: [compare_table(r.data)])

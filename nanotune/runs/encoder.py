@@ -16,6 +16,7 @@ import numpy as np
 from nanotune.encoder.heydemann import HARMONICS, MIN_SAMPLES, fit, harmonics, naive_phase
 from nanotune.errors import ConfigError
 from nanotune.io.csv_tables import read_columns
+from nanotune.report.terminal import encoder_tables
 from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
 MODEL = "A' = a cos(phi) + offset_a, B' = b sin(phi + phase_rad) + offset_b, phi = 2 pi x / period_m"
@@ -85,6 +86,7 @@ def encoder(signals: Path, period_m: float) -> CommandResult:
     rows = "\n".join(f"{p:.12e},{x:.12e}" for p, x in zip(phi, x_corr, strict=True))
     E = "nanotune.report.encoderplots:"
     return make_result("encoder", doc, "encoder.json", messages=tuple(msgs), data=f,
+                       tables=lambda r: encoder_tables(r.document, str(signals)),
                        artifacts=(Artifact("corrected.csv", lambda path: path.write_text(
                            "phase_rad,position_m\n" + rows + "\n", encoding="utf-8")),),
                        figures=(FigureSpec("lissajous.png", E + "plot_lissajous", (A, B, f)),

@@ -21,6 +21,7 @@ from nanotune.io.results import FILES_MARKER, owns, write_numbers_csv
 from nanotune.io.signals import read_signals
 from nanotune.measure.estimate import periodic_frf, welch_frf, welch_settings
 from nanotune.measure.excitation import band_noise, chirp, multisine, period_samples
+from nanotune.report.terminal import frf_table
 from nanotune.runs.options import ExciteOptions, FrfOptions
 from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
@@ -168,6 +169,7 @@ def frf(signals: Path, options: FrfOptions) -> CommandResult:
            "detrend": ws.detrend if ws else None, "nfft": ws.nfft if ws else None, "like": o.like,
            "outputs": outputs}
     return make_result("frf", doc, "frf.json", messages=tuple(msgs), data=est, artifacts=tuple(files),
+                       tables=lambda r: [frf_table(r.document)],
                        figures=(FigureSpec("frf.png", "nanotune.report.measureplots:plot_frf", (est, o.input)),))
 
 
