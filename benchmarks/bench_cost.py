@@ -13,7 +13,7 @@ import control
 import numpy as np
 from timing import median_ms, size, tagged
 
-from nanotune.analysis import metrics
+from nanotune.analysis import crossings
 from nanotune.config import load_config
 from nanotune.optimize.cost import CostFunction, cost_from_figures
 from nanotune.pipeline.system import build_system
@@ -54,10 +54,10 @@ def main():
         r = control.frequency_response(cl, w)
         H = r.frdata if hasattr(r, "frdata") else r.fresp  # (1, 3, nf); python-control 0.10.1 has no frdata
         T, S, Si = H[0, 0], H[0, 1], H[0, 2]
-        tdb, sdb = metrics._db(T), metrics._db(S)
-        f3 = metrics.first_crossing(f, tdb, -3.0, True)
-        tp, _ = metrics.peak_db(f, tdb)
-        sp, _ = metrics.peak_db(f, sdb)
+        tdb, sdb = crossings.db(T), crossings.db(S)
+        f3 = crossings.first_crossing(f, tdb, -3.0, True)
+        tp, _ = crossings.peak_db(f, tdb)
+        sp, _ = crossings.peak_db(f, sdb)
         tot = np.abs(Si[band]) ** 2 * psd["current_sensor"][band] + np.abs(S[band]) ** 2 * psd["external"][band]
         rms = float(np.sqrt(np.trapezoid(tot, f[band])))
         return cost_from_figures(f3, rms, tp, sp, float(abs(S[np.argmin(abs(f - 1))])), cfg.targets)

@@ -5,7 +5,8 @@ import importlib
 
 import pytest
 
-MODULES = ["nanotune.params", "nanotune.analysis.metrics", "nanotune.frd", "nanotune.design.loopshape",
+MODULES = ["nanotune.params", "nanotune.analysis.metrics", "nanotune.analysis.crossings", "nanotune.frd",
+           "nanotune.design.loopshape",
            "nanotune.design.siso", "nanotune.plant.realize", "nanotune.plant.statespace", "nanotune.optimize.gradient",
            "nanotune.optimize.shaping", "nanotune.optimize.cost", "nanotune.io.results", "nanotune.config.units",
            "nanotune.config.loader"]

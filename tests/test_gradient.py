@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from nanotune.analysis import metrics
+from nanotune.analysis import crossings, metrics
 from nanotune.config import load_config
 from nanotune.design import controller as dc
 from nanotune.design.riccati import dare_gain_vjp, solve_dare, stein
@@ -41,9 +41,9 @@ class Frozen:
     def __init__(self, monkeypatch):
         self.seq, self.k, self.replay = [], 0, False
         self.mp = monkeypatch
-        for name in ("_first_fall", "_peak_index", "_crossings"):
-            orig = getattr(metrics, name)
-            monkeypatch.setattr(metrics, name, self._wrap(orig))
+        for module, name in ((crossings, "_first_fall"), (crossings, "_peak_index"), (metrics, "_crossings")):
+            orig = getattr(module, name)
+            monkeypatch.setattr(module, name, self._wrap(orig))
 
     def _wrap(self, orig):
         def f(*args):

@@ -159,3 +159,13 @@ def test_no_nanotune_import_hidden_inside_a_function_outside_the_cli():
                     if (mod or "").startswith("nanotune") or any(n.startswith("nanotune") for n in names):
                         hidden.append(f"{p.relative_to(PKG)}:{node.lineno}")
     assert hidden == []
+
+
+#: a module a reader can hold in mind: past this it is split by concept (issue of the compute/write layering)
+MAX_MODULE_LINES = 600
+
+
+def test_no_module_over_the_line_limit():
+    long = {str(p.relative_to(PKG)): n for p in PKG.rglob("*.py")
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES}
+    assert not long, long

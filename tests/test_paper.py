@@ -47,7 +47,7 @@ def test_without_hold_bandwidth_is_low(paper_cfg):
     """Omitting the ZOH response lowers the bandwidth by some 5 %: the hold matters."""
     import numpy as np
 
-    from nanotune.analysis import metrics
+    from nanotune.analysis import crossings
     from nanotune.analysis.loop import PlantResponse, close_loop
     from nanotune.kinds import build_controller
 
@@ -57,6 +57,6 @@ def test_without_hold_bandwidth_is_low(paper_cfg):
     no_hold = PlantResponse(pr.f_hz, pr.G, pr.F, pr.G[:, 0], pr.F * pr.G)
     G_uy, G_ur = ctrl.freqresp(s.f_hz)
     cl = close_loop(no_hold, G_uy, G_ur)
-    f3 = metrics.first_crossing(s.f_hz, 20 * np.log10(np.abs(cl.T)), -3.0, True)
+    f3 = crossings.first_crossing(s.f_hz, 20 * np.log10(np.abs(cl.T)), -3.0, True)
     with_hold = analyse_config(s, ["lqg_i"])[0].f3db_hz
     assert 0.85 * with_hold < f3 < 0.99 * with_hold

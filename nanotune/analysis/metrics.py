@@ -26,205 +26,11 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import scipy.optimize
+
+from nanotune.analysis.crossings import db, first_crossing, interp_root, peak_db, refine_root, sign_changes
 
 Fn = Callable[[np.ndarray], np.ndarray]
 NEGLIGIBLE_LOOP = 1e-8  # |L| below -160 dB: a phase "crossing" there carries no margin
-
-
-def _db(x: np.ndarray) -> np.ndarray:
-    return 20.0 * np.log10(np.maximum(np.abs(x), 1e-300))
-
-
-def _sign_changes(y: np.ndarray) -> np.ndarray:
-    s = np.signbit(y)
-    return np.nonzero(s[1:] != s[:-1])[0]
-
-
-def _interp_root(f: np.ndarray, y: np.ndarray, i: int) -> float:
-    lf0, lf1 = np.log(f[i]), np.log(f[i + 1])
-    y0, y1 = y[i], y[i + 1]
-    t = y0 / (y0 - y1) if y0 != y1 else 0.5
-    return float(np.exp(lf0 + t * (lf1 - lf0)))
-
-
-def _refine_root(g: Callable[[float], float], f: np.ndarray, i: int) -> float:
-    try:
-        return float(scipy.optimize.brentq(lambda lf: g(np.exp(lf)), np.log(f[i]), np.log(f[i + 1]),
-                                           xtol=1e-10, rtol=1e-12))
-    except ValueError:
-        return float("nan")
-
-
-def first_crossing(f: np.ndarray, y_db: np.ndarray, level_db: float, falling: bool,
-                   fn: Callable[[float], float] | None = None) -> float:
-    """First frequency where ``y_db`` crosses ``level_db`` in the given direction.
-
-    Parameters
-    ----------
-    f : numpy.ndarray
-        Frequencies in Hz.
-    y_db : numpy.ndarray
-        Magnitude in dB on ``f``.
-    level_db : float
-        Level in dB.
-    falling : bool
-        ``True``: first fall below the level; ``False``: first rise above it.
-    fn : callable, optional
-        ``fn(f_hz) -> magnitude in dB`` at one frequency, for refinement.
-
-    Returns
-    -------
-    float
-        Crossing frequency in Hz (interpolated), ``nan`` if there is none.
-
-    Examples
-    --------
-    >>> f = np.array([1.0, 10.0, 100.0])
-    >>> float(first_crossing(f, np.array([20.0, 0.0, -20.0]), -10.0, falling=True))  # linear in log f and dB
-    31.622776601683803
-    """
-    fc, i, _ = first_crossing_weights(f, y_db, level_db, falling)
-    if fn is not None and i >= 0:
-        sign = 1.0 if falling else -1.0
-        lr = _refine_root(lambda x: sign * (fn(x) - level_db), f, i)
-        if np.isfinite(lr):
-            return float(np.exp(lr))
-    return fc
-
-
-def _peak_index(y: np.ndarray) -> int:
-    """The grid maximum of a curve (the piece of the interpolated peak)."""
-    return int(np.argmax(y))
-
-
-def _first_fall(d: np.ndarray) -> int:
-    """Index ``i`` of the first fall of ``d`` through zero (``d[i] >= 0 > d[i+1]``), ``-1`` if none."""
-    idx = np.nonzero((d[:-1] >= 0) & (d[1:] < 0))[0]
-    return int(idx[0]) if idx.size else -1
-
-
-def first_crossing_weights(f: np.ndarray, y_db: np.ndarray, level_db: float,
-                           falling: bool) -> tuple[float, int, np.ndarray]:
-    """The interpolated crossing of :func:`first_crossing` and its derivative with respect to ``y_db``.
-
-    The crossing ``f_c = exp(log f_i + t (log f_{i+1} - log f_i))`` with ``t = d_i / (d_i - d_{i+1})``
-    moves with the two grid values either side of it (the implicit-function theorem on the
-    interpolant): ``d f_c = w_0 dy_i + w_1 dy_{i+1}``.
-
-    Parameters
-    ----------
-    f : numpy.ndarray
-        Frequencies in Hz.
-    y_db : numpy.ndarray
-        Magnitude in dB on ``f``.
-    level_db : float
-        Level in dB.
-    falling : bool
-        As :func:`first_crossing`.
-
-    Returns
-    -------
-    f_c : float
-        The crossing in Hz (``nan`` if none).
-    i : int
-        Its grid interval (``-1`` if none).
-    w : numpy.ndarray
-        ``(w_0, w_1)`` in Hz per dB.
-    """
-    sign = 1.0 if falling else -1.0
-    d = sign * (y_db - level_db)
-    i = _first_fall(d)
-    if i < 0:
-        return float("nan"), -1, np.zeros(2)
-    fc = _interp_root(f, d, i)
-    d0, d1 = d[i], d[i + 1]
-    span = np.log(f[i + 1]) - np.log(f[i])
-    den = (d0 - d1) ** 2
-    w = sign * fc * span * np.array([-d1, d0]) / den if den > 0 else np.zeros(2)
-    return fc, i, w
-
-
-def peak_db(f: np.ndarray, y_db: np.ndarray, fn: Callable[[float], float] | None = None) -> tuple[float, float]:
-    """Peak of a magnitude curve, interpolated between grid points.
-
-    Parameters
-    ----------
-    f : numpy.ndarray
-        Frequencies in Hz.
-    y_db : numpy.ndarray
-        Magnitude in dB.
-    fn : callable, optional
-        ``fn(f_hz) -> dB`` for a refinement by bounded maximisation.
-
-    Returns
-    -------
-    peak_db : float
-        Peak value in dB.
-    f_peak_hz : float
-        Its frequency in Hz.
-
-    Examples
-    --------
-    >>> peak_db(np.array([1.0, 2.0, 4.0]), np.array([0.0, 3.0, 0.0]))  # the vertex of the parabola in log f
-    (3.0, 2.0)
-    """
-    pk, fp, i, w = peak_weights(f, y_db)
-    if fn is not None and w.size == 3:
-        x = np.log(f[i - 1:i + 2])
-        r = scipy.optimize.minimize_scalar(lambda lf: -fn(np.exp(lf)), bounds=(x[0], x[2]),
-                                           method="bounded", options={"xatol": 1e-9})
-        if r.success and -r.fun >= pk - 1e-9:
-            return float(-r.fun), float(np.exp(r.x))
-    return pk, fp
-
-
-def peak_weights(f: np.ndarray, y_db: np.ndarray) -> tuple[float, float, int, np.ndarray]:
-    """The interpolated peak of :func:`peak_db` and its derivative with respect to ``y_db``.
-
-    The peak is the vertex of the parabola (in ``log f``) through the grid maximum and its two
-    neighbours. By the envelope theorem its value moves with the three grid values as the
-    parabola's Lagrange basis at the vertex: ``d peak = sum_k l_k(x_v) dy_{i-1+k}``. A peak at
-    the grid's end (or without a concave parabola) is the grid value itself.
-
-    Parameters
-    ----------
-    f : numpy.ndarray
-        Frequencies in Hz.
-    y_db : numpy.ndarray
-        Magnitude in dB.
-
-    Returns
-    -------
-    peak_db : float
-        Peak value in dB.
-    f_peak_hz : float
-        Its frequency in Hz.
-    i : int
-        The grid maximum.
-    w : numpy.ndarray
-        ``d peak / d y_db[i-1:i+2]`` (three entries), or ``[1.0]`` for ``y_db[i]`` alone.
-    """
-    i = _peak_index(y_db)
-    x = np.log(f[max(i - 1, 0):i + 2])
-    if 0 < i < f.size - 1 and np.all(np.diff(x) > 0) and np.all(np.isfinite(y_db[i - 1:i + 2])):
-        y = y_db[i - 1:i + 2]
-        # parabola through three points (non-uniform spacing)
-        d1 = (y[1] - y[0]) / (x[1] - x[0])
-        d2 = (y[2] - y[1]) / (x[2] - x[1])
-        a = (d2 - d1) / (x[2] - x[0])
-        if a < 0:
-            b = d1 - a * (x[0] + x[1])
-            xv = -b / (2 * a)
-            if x[0] <= xv <= x[2]:
-                yv = y[1] + a * (xv - x[1]) ** 2 + (b + 2 * a * x[1]) * (xv - x[1])
-                if yv >= y[1]:
-                    w = np.array([(xv - x[1]) * (xv - x[2]) / ((x[0] - x[1]) * (x[0] - x[2])),
-                                  (xv - x[0]) * (xv - x[2]) / ((x[1] - x[0]) * (x[1] - x[2])),
-                                  (xv - x[0]) * (xv - x[1]) / ((x[2] - x[0]) * (x[2] - x[1]))])
-                    return float(yv), float(np.exp(xv)), i, w
-                return float(y[1]), float(np.exp(xv)), i, np.array([0.0, 1.0, 0.0])
-    return float(y_db[i]), float(f[i]), i, np.ones(1)
 
 
 def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]:
@@ -260,20 +66,20 @@ def margins(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> list[dict]
     for i in pm_at:
         fc = float("nan")
         if single is not None:
-            lr = _refine_root(lambda x: float(np.log(abs(single(x)))), f, int(i))
+            lr = refine_root(lambda x: float(np.log(abs(single(x)))), f, int(i))
             fc = float(np.exp(lr)) if np.isfinite(lr) else float("nan")
         if not np.isfinite(fc):
-            fc = _interp_root(f, mag, int(i))
+            fc = interp_root(f, mag, int(i))
         Lc = single(fc) if single is not None else _interp_complex(f, loop, int(i), fc)
         out.append({"type": "phase_margin", "frequency_hz": fc, "margin_deg": signed_phase_margin_deg(Lc)})
     im = loop.imag
     for i in gm_at:
         fc = float("nan")
         if single is not None:
-            lr = _refine_root(lambda x: float(single(x).imag), f, i)
+            lr = refine_root(lambda x: float(single(x).imag), f, i)
             fc = float(np.exp(lr)) if np.isfinite(lr) else float("nan")
         if not np.isfinite(fc):
-            fc = _interp_root(f, im, i)
+            fc = interp_root(f, im, i)
         Lc = single(fc) if single is not None else _interp_complex(f, loop, i, fc)
         if abs(Lc) < NEGLIGIBLE_LOOP:
             continue  # the loop passes through ~0 (e.g. a Tustin zero at Nyquist): no crossing of -1's ray
@@ -329,8 +135,8 @@ def crossing_intervals(loop: np.ndarray) -> tuple[np.ndarray, list[int], list[in
 
 def _crossings(mag: np.ndarray, loop: np.ndarray) -> tuple[list[int], list[int]]:
     """The intervals of :func:`crossing_intervals` (the pieces of the interpolated margins)."""
-    pm_at = [int(i) for i in _sign_changes(mag)]
-    gm_at = [int(i) for i in _sign_changes(loop.imag) if loop.real[i] < 0 and loop.real[i + 1] < 0]
+    pm_at = [int(i) for i in sign_changes(mag)]
+    gm_at = [int(i) for i in sign_changes(loop.imag) if loop.real[i] < 0 and loop.real[i + 1] < 0]
     return pm_at, gm_at
 
 
@@ -349,7 +155,7 @@ def signed_phase_margin_deg(Lc: complex) -> float:
 
 def signed_gain_margin_db(Lc: complex) -> float:
     """The gain margin of a phase crossover ``L_c`` (on the negative real axis): ``-20 log10 |L_c|`` in dB."""
-    return float(-_db(np.array([Lc]))[0])
+    return float(-db(np.array([Lc]))[0])
 
 
 def modulus_curve(loop: np.ndarray) -> np.ndarray:
@@ -399,8 +205,8 @@ def disk_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> dict:
         ``alpha`` (1), ``gain_margin_db`` ``[low, high]``, ``phase_margin_deg``, ``frequency_hz``.
     """
     with np.errstate(all="ignore"):
-        y = _db(disk_curve(loop))
-        g = (lambda x: float(_db(disk_curve(fn(np.array([x]))))[0])) if fn else None
+        y = db(disk_curve(loop))
+        g = (lambda x: float(db(disk_curve(fn(np.array([x]))))[0])) if fn else None
     pk, fp = peak_db(f, y, g)
     alpha = 2.0 / 10 ** (pk / 20)
     if alpha < 2:
@@ -421,8 +227,8 @@ def modulus_margin(f: np.ndarray, loop: np.ndarray, fn: Fn | None = None) -> flo
     >>> round(modulus_margin(f, 1e4 / (s * (s + 100))), 4)  # min |1 + L|
     0.6813
     """
-    y = _db(modulus_curve(loop))
-    g = (lambda x: float(_db(modulus_curve(fn(np.array([x]))))[0])) if fn else None
+    y = db(modulus_curve(loop))
+    g = (lambda x: float(db(modulus_curve(fn(np.array([x]))))[0])) if fn else None
     pk, _ = peak_db(f, y, g)
     return float(10 ** (-pk / 20))
 
@@ -603,7 +409,7 @@ def loop_figures(f: np.ndarray, T: np.ndarray, S: np.ndarray, fT: Callable[[floa
         through -3 dB), ``t_peak_db``, ``s_peak_db`` (``||T||_inf``, ``||S||_inf``), and ``t_db``,
         ``s_db`` (the curves in dB, for gradients).
     """
-    t_db, s_db = _db(T), _db(S)
+    t_db, s_db = db(T), db(S)
     return {"f3db_hz": first_crossing(f, t_db, -3.0, falling=True, fn=fT),
             "bandwidth_s_hz": first_crossing(f, s_db, -3.0, falling=False, fn=fS),
             "t_peak_db": peak_db(f, t_db, fT)[0], "s_peak_db": peak_db(f, s_db, fS)[0], "t_db": t_db, "s_db": s_db}

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nanotune.analysis import metrics
+from nanotune.analysis import crossings, metrics
 from nanotune.analysis.loop import close_loop, closed_loop_poles, stability_radius
 from nanotune.analysis.rc_loop import unstable_roots
 from nanotune.config.schema import TargetsSpec
@@ -264,7 +264,7 @@ def add_deb_terms(adj, t: TargetsSpec, f_hz: np.ndarray, cl, lf: dict, terms: di
     # e1: the interpolated -3 dB crossing of |T| (or |S|)
     X, x_db, what, falling = (cl.S, lf["s_db"], "output_disturbance", False) if bandwidth == "s" \
         else (cl.T, lf["t_db"], "T", True)
-    _, i, w = metrics.first_crossing_weights(f_hz, x_db, -3.0, falling)
+    _, i, w = crossings.first_crossing_weights(f_hz, x_db, -3.0, falling)
     if i >= 0:
         adj.add_db(what, X, slice(i, i + 2), c["e1"] * w)
     adj.add_peak("T", f_hz, cl.T, lf["t_db"], c["e3"])

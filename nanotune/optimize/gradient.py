@@ -5,9 +5,9 @@ The chain, from the end:
 1. each figure is a function of the loop's responses on the grid; its change is written as
    ``Re sum_f kappa_f dX_f`` for the responses ``X`` it reads (:class:`LoopAdjoint`):
    ``f3dB`` by the implicit-function theorem on the interpolated crossing
-   (:func:`~nanotune.analysis.metrics.first_crossing_weights`), ``||T||``, ``||S||`` and the
+   (:func:`~nanotune.analysis.crossings.first_crossing_weights`), ``||T||``, ``||S||`` and the
    margin peaks by the envelope theorem on the interpolated peak
-   (:func:`~nanotune.analysis.metrics.peak_weights`), the rms by differentiating the budget's
+   (:func:`~nanotune.analysis.crossings.peak_weights`), the rms by differentiating the budget's
    integrand (trapezoid weights and spectral lines), ``|S(1 Hz)|`` directly;
 2. the loop's responses are rational in the controller's ``G_uy``, ``G_ur``: their
    derivatives give complex weights ``W`` on the controller's frequency response;
@@ -40,7 +40,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from nanotune.analysis import metrics
+from nanotune.analysis import crossings, metrics
 from nanotune.analysis.loop import PlantResponse, closed_loop_matrix, padded_inputs
 from nanotune.design.controller import DiscreteController, freqresp_vjp
 
@@ -109,7 +109,7 @@ class LoopAdjoint:
 
     def add_peak(self, what: str, f: np.ndarray, X: np.ndarray, x_db: np.ndarray, c: float = 1.0) -> float:
         """Record ``c`` times the interpolated peak of ``x_db = 20 log10 |X|`` (dB); returns the peak."""
-        pk, _, i, w = metrics.peak_weights(f, x_db)
+        pk, _, i, w = crossings.peak_weights(f, x_db)
         idx = slice(i - 1, i + 2) if w.size == 3 else slice(i, i + 1)
         self.add_db(what, X, idx, c * w)
         return pk
@@ -247,7 +247,7 @@ def margin_adjoint(name: str, f: np.ndarray, adj: LoopAdjoint, loop: np.ndarray,
         else:
             X = metrics.disk_curve(loop)
             scale, dXdL = 2.0, -2.0 / (1.0 + loop) ** 2
-    pk, _, i, w = metrics.peak_weights(f, metrics._db(X))
+    pk, _, i, w = crossings.peak_weights(f, crossings.db(X))
     val = scale * 10 ** (-pk / 20)
     idx = slice(i - 1, i + 2) if w.size == 3 else slice(i, i + 1)
     # d val = -val/LN10_DB * sum w_k d dB|X_k| = -val * sum w_k Re(dX_k / X_k)

@@ -1,11 +1,11 @@
 """The loop-shaping targets: the open loop's crossover and its level over the plant's resonances.
 
 - ``crossover_hz``: the first fall of ``|L|`` through 1 (0 dB), interpolated linearly in log f and dB
-  between grid points (:func:`~nanotune.analysis.metrics.first_crossing`), so that it is continuous
+  between grid points (:func:`~nanotune.analysis.crossings.first_crossing`), so that it is continuous
   in the parameters; its slope by the implicit-function theorem on that interpolant;
 - ``notch_depth_db``: the largest ``20 log10 |L|`` over the resonance windows, each window's peak
   interpolated by a parabola in log f (its slope by the envelope theorem,
-  :func:`~nanotune.analysis.metrics.peak_weights`).
+  :func:`~nanotune.analysis.crossings.peak_weights`).
 
 The windows are the plant's (:func:`~nanotune.pipeline.curves.resonance_windows`), fixed for a run.
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from nanotune.analysis import metrics
+from nanotune.analysis import crossings
 from nanotune.optimize.gradient import LoopAdjoint
 
 
@@ -55,12 +55,12 @@ def crossover_hz(f_hz: np.ndarray, loop: np.ndarray) -> float:
     >>> round(crossover_hz(f, 10 / (1j * f)), 6)  # |L| = 10/f falls through 1 at 10 Hz
     10.0
     """
-    return metrics.first_crossing(f_hz, metrics._db(loop), 0.0, falling=True)
+    return crossings.first_crossing(f_hz, crossings.db(loop), 0.0, falling=True)
 
 
 def add_crossover(adj: LoopAdjoint | None, f_hz: np.ndarray, loop: np.ndarray, c: float = 1.0) -> float:
     """The crossover (Hz), recording ``c`` times its slope in ``adj`` (``None``: the value only)."""
-    fc, i, w = metrics.first_crossing_weights(f_hz, metrics._db(loop), 0.0, True)
+    fc, i, w = crossings.first_crossing_weights(f_hz, crossings.db(loop), 0.0, True)
     if adj is not None and i >= 0:
         adj.add_db("L", loop, slice(i, i + 2), c * w)
     return fc
@@ -89,9 +89,9 @@ def add_notch_depth(adj: LoopAdjoint | None, f_hz: np.ndarray, loop: np.ndarray,
         The peak, dB.
     """
     best = None
-    db = metrics._db(loop)
+    db = crossings.db(loop)
     for ix in idx:
-        pk, _, i, w = metrics.peak_weights(f_hz[ix], db[ix])
+        pk, _, i, w = crossings.peak_weights(f_hz[ix], db[ix])
         if best is None or pk > best[0]:
             best = (pk, ix, i, w)
     if best is None:

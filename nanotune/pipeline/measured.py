@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nanotune.analysis import metrics
+from nanotune.analysis import crossings, metrics
 from nanotune.analysis.loop import (
     close_loop,
 )
@@ -274,7 +274,7 @@ def analyse_measured(system: System, ctrl: DiscreteController, name: str) -> Ana
             out[~below] = loop_at(np.minimum(ff[~below], f[-1]))
         return out
 
-    fc_hz = metrics.first_crossing(fx, metrics._db(Lx), 0.0, True, lambda x: float(metrics._db(loop_any(x))[0]))
+    fc_hz = crossings.first_crossing(fx, crossings.db(Lx), 0.0, True, lambda x: float(crossings.db(loop_any(x))[0]))
     return Analysis(name, ctrl, stable, float("nan"), lf["f3db_hz"], lf["bandwidth_s_hz"], lf["t_peak_db"],
                     lf["s_peak_db"], s1, mg, cl, bud, bud_c, metrics.disk_margin(fx, Lx, loop_any),
                     metrics.modulus_margin(fx, Lx, loop_any), system.config.analysis.bandwidth, system.sampled.domain,

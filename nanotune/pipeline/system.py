@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nanotune.analysis import metrics
+from nanotune.analysis import crossings, metrics
 from nanotune.analysis.grid import make_grid
 from nanotune.analysis.loop import (
     PlantResponse,
@@ -220,7 +220,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
     at = point_fn(system, ctrl) if refine else None
     fc = figure_curves(system, ctrl, cl) if probes else FigureCurves(f, cl.T, cl.S, cl.loop, slice(0, f.size))
     fx = fc.f_hz
-    db = metrics._db
+    db = crossings.db
     fT = (lambda x: float(db(at(x).T)[0])) if at else None
     fS = (lambda x: float(db(at(x).S)[0])) if at else None
     lf = metrics.loop_figures(fx, fc.T, fc.S, fT, fS)
@@ -238,7 +238,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
                                  if at else fc.loop[-1])
     dm = metrics.disk_margin(fx, fc.loop, fL)
     mm = metrics.modulus_margin(fx, fc.loop, fL)
-    fc_hz = metrics.first_crossing(fx, metrics._db(fc.loop), 0.0, True, (lambda x: float(db(at(x).loop)[0])) if at
+    fc_hz = crossings.first_crossing(fx, crossings.db(fc.loop), 0.0, True, (lambda x: float(db(at(x).loop)[0])) if at
                                    else None)
     notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg, loop_integrators(system, ctrl) > 0)
     bud, bud_c = budgets(system, cl, notes)
