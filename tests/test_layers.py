@@ -12,7 +12,7 @@ RANK = {
     "errors": 0, "interrupts": 0, "__init__": 0, "frd": 0,
     "io": 1, "parallel": 1,
     "config": 2,
-    "plant": 3, "noise": 3, "params": 3, "measure": 3,
+    "plant": 3, "noise": 3, "params": 3, "measure": 3, "motion": 3,
     "design": 4,
     "analysis": 5,
     "deb": 6,
@@ -25,10 +25,10 @@ RANK = {
     "cli": 13,
     "__main__": 14,
 }
-PURE = ("plant", "noise", "design", "analysis", "deb", "pipeline", "measure")
+PURE = ("plant", "noise", "design", "analysis", "deb", "pipeline", "measure", "motion")
 FORBIDDEN_FOR_PURE = ("io", "report", "runs", "cli", "sweep")
 #: the numerical core takes arrays and core dataclasses, never config specs: the kind registry translates
-CORE = ("plant", "noise", "design", "analysis", "deb", "measure")
+CORE = ("plant", "noise", "design", "analysis", "deb", "measure", "motion")
 CONFIG_MAY_IMPORT = ("config", "errors", "io")
 
 

@@ -423,6 +423,34 @@ def _atomic_files(dest: Path, write):
 
 @app.command()
 @guarded
+def trajectory(
+    distance_m: Annotated[float, flag("trajectory", "distance_m")],
+    v_max: Annotated[float, flag("trajectory", "v_max")],
+    a_max: Annotated[float, flag("trajectory", "a_max")],
+    j_max: Annotated[float, flag("trajectory", "j_max")],
+    ts: Annotated[float, flag("trajectory", "ts")],
+    s_max: Annotated[Optional[float], flag("trajectory", "s_max")] = None,
+    dwell_s: Annotated[float, flag("trajectory", "dwell_s")] = default("trajectory", "dwell_s"),
+    out: Annotated[Optional[Path], typer.Option("--out", help="The CSV to write (default results/trajectory/"
+                                                              "trajectory.csv); its .json and .png go beside it.")] = None,
+) -> None:
+    """A time-optimal jerk-limited (or, with --s-max, snap-limited) rest-to-rest move, sampled at --ts."""
+    from nanotune.runs.result import write_result
+    from nanotune.runs.trajectory import check_trajectory_out
+    from nanotune.runs.trajectory import trajectory as plan
+
+    opts = make_options("trajectory", distance_m=distance_m, v_max=v_max, a_max=a_max, j_max=j_max, s_max=s_max,
+                        ts=ts, dwell_s=dwell_s)
+    dest = Path(out) if out is not None else Path("results") / "trajectory" / "trajectory.csv"
+    check_trajectory_out(dest)
+    outcome = _atomic_files(dest, lambda tmp: write_result(plan(opts, dest.name), tmp))
+    for t in outcome.terminal_tables():
+        console.print(t)
+    console.print(f"wrote {dest}, {dest.with_suffix('.json').name} and {dest.with_suffix('.png').name}", markup=False)
+
+
+@app.command()
+@guarded
 def frf(
     signals: Annotated[Path, typer.Argument(help="CSV (a header; time_s optional with --fs-hz) or MATLAB .mat.",
                                             show_default=False)],

@@ -7,6 +7,7 @@ from pydantic import Field, model_validator
 from nanotune.config.base import RootError, Spec
 from nanotune.config.controllers import CONTROLLER_SPECS, ControllerSpec, controller_union
 from nanotune.config.fitting import FitSpec, RobustSpec
+from nanotune.config.motion import FeedforwardSpec, MoveSpec
 from nanotune.config.noise import FiltersSpec, NoiseSpec, SamplingSpec
 from nanotune.config.plant import PLANT_SPECS, PlantSpec, plant_union
 from nanotune.config.targets import AnalysisSpec, TargetsSpec
@@ -31,6 +32,9 @@ class Config(Spec):
     fit: FitSpec | None = Field(None, description="the FRF fit of `nanotune fit`")
     robust: RobustSpec | None = Field(None, description="defaults of `nanotune robust`")
     units: UnitsSpec = Field(UnitsSpec(), description="the position and input units the config is written in")
+    reference: MoveSpec | None = Field(None, description="a move as the reference: its tracking error in the budget "
+                                                         "and in simulate --reference move")
+    feedforward: FeedforwardSpec | None = Field(None, description="feedforward from the move's derivatives")
 
     @model_validator(mode="before")
     @classmethod
@@ -144,6 +148,8 @@ def _check_noise_names(cfg: Config) -> None:
     for i, n in enumerate(names):
         if (why := name_problem(n)) is not None:
             raise RootError(f"noise.{i}.name", why)
+        if n == "move" and cfg.reference is not None:
+            raise RootError(f"noise.{i}.name", "'move' names the budget's row of the reference move: rename the source")
     for n in cfg.controllers:
         if (why := name_problem(n)) is not None:
             raise RootError("controllers", why)

@@ -144,6 +144,9 @@ class Analysis:
         The config's units (:mod:`nanotune.config.units`): what the figures in m (``rms_m``) are in.
     crossover_hz : float
         The open loop's first fall through 0 dB (``|L| = 1``), Hz (``nan`` without one).
+    tracking : dict or None
+        The config's move through this loop (:func:`nanotune.pipeline.motion.move_tracking`); ``None``
+        without one.
     """
 
     name: str
@@ -171,6 +174,7 @@ class Analysis:
     measurements: dict | None = None
     units: Units = field(default_factory=Units)
     crossover_hz: float = float("nan")
+    tracking: dict | None = None
 
     @property
     def results_valid(self) -> bool:

@@ -43,6 +43,7 @@ from nanotune.pipeline.measured import (
     resolution_note,
     worst_case,
 )
+from nanotune.pipeline.motion import move_tracking, with_move
 from nanotune.plant.statespace import StateSpace, ss_zpk
 
 
@@ -242,6 +243,8 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
                                    else None)
     notes = metrics.figure_notes(fx, t_db, s_db, fc.loop, f3, bs, mg, loop_integrators(system, ctrl) > 0)
     bud, bud_c = budgets(system, cl, notes)
+    tracking = move_tracking(system, ctrl)
+    bud = with_move(bud, tracking)
     hybrid = above_nyquist and system.sampled.domain == "hybrid"
     above, tail = above_nyquist_budget(system, ctrl) if hybrid else (None, None)
     rc = None
@@ -252,7 +255,7 @@ def analyse(system: System, ctrl: DiscreteController, name: str = "", refine: bo
         rho = max(rho, rc.get("spectral_radius", rho))
     return Analysis(name, ctrl, stable, rho, f3, bs, tp, spk, s1, mg, cl, bud, bud_c, dm, mm,
                     system.config.analysis.bandwidth, system.sampled.domain, above, tail, rc, notes,
-                    units=units_of(system.config), crossover_hz=fc_hz)
+                    units=units_of(system.config), crossover_hz=fc_hz, tracking=tracking)
 
 
 def analyse_files(system: System, ctrl: DiscreteController, name: str = "") -> Analysis:

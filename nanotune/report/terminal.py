@@ -460,3 +460,17 @@ def loop_shapes_view(shapes: list[dict]) -> list:
         if sh.get("error"):
             out.append(Text(f"{sh['name']}: {sh['error']}"))
     return out
+
+
+def trajectory_table(doc: dict) -> Table:
+    """A planned move: its time, boxes, peaks against the limits and the constant-velocity part."""
+    t = Table(title=f"{doc['profile']} move of {doc['distance_m']:.6g} in {doc['move_time_s']:.6g} s "
+                    f"({len(doc['phases_s'])} phases)")
+    for c in ("derivative", "limit", "peak", "reached"):
+        t.add_column(c, justify="right")
+    for (n, lim), pk, reached in zip(doc["limits"].items(), doc["peaks"].values(), doc["limits_reached"].values(),
+                                     strict=False):
+        t.add_row(n.removesuffix("_max"), f"{lim:.6g}", f"{pk:.6g}", "yes" if reached else "no")
+    cv = doc["constant_velocity_s"]
+    t.caption = ("constant velocity from {:.6g} to {:.6g} s".format(*cv) if cv else "no constant-velocity part")
+    return t

@@ -8,6 +8,7 @@ import numpy as np
 
 from nanotune.config.units import POSITION_UNITS, Units, units_of
 from nanotune.errors import ConfigError, NanotuneError
+from nanotune.pipeline.motion import MOVE_SOURCE
 from nanotune.pipeline.system import analyse_config, build_system
 from nanotune.report.terminal import budget_table, margins_table
 from nanotune.runs.budgetdoc import budget_json, unstable_reason, write_budget_csv
@@ -54,7 +55,10 @@ def budget_artifacts(analyses) -> list[Artifact]:
 
 def _budget_tables(result) -> list:
     d = result.data
-    return [budget_table(list(d.analyses), [s.name for s in d.system.sources]), margins_table(list(d.analyses))]
+    names = [s.name for s in d.system.sources]
+    if any(a.tracking is not None for a in d.analyses):
+        names.append(MOVE_SOURCE)
+    return [budget_table(list(d.analyses), names), margins_table(list(d.analyses))]
 
 
 def analyse_named(loaded, names: list[str] | None):
@@ -212,7 +216,7 @@ def noise_warnings(analyses, units: Units | None = None) -> list[str]:
         if "rms_m" in a.notes:
             out.append(f"note: {a.name}: no rms: {a.notes['rms_m']}")
             continue
-        rms = {k: v for k, v in a.budget.rms_m.items() if k != "total"}
+        rms = {k: v for k, v in a.budget.rms_m.items() if k not in ("total", MOVE_SOURCE)}  # the move is no PSD
         total = a.budget.rms_m["total"]
         big = max(rms, key=rms.get) if rms else None
         si = total * POSITION_UNITS[units.position][1]

@@ -9,13 +9,14 @@ import numpy as np
 
 from nanotune.config.units import units_of
 from nanotune.io.results import write_numbers_csv
+from nanotune.pipeline.motion import tracking_document
 
 #: the keys of a controller's entry in ``budget.json`` (``repetitive`` and ``reason`` where they apply)
 CONTROLLER_KEYS = ("kind", "stable", "spectral_radius", "f3db_hz", "bandwidth_t_hz", "bandwidth_s_hz", "t_peak_db",
                    "s_peak_db", "s_1hz", "rms_m", "rms_control_error_m", "margins", "disk_margin", "modulus_margin",
                    "phase_margin_deg", "gain_margin_db", "s_input_peak_db", "bandwidth_hz", "bandwidth_definition",
                    "error_kind", "rms_above_nyquist_m", "rms_above_nyquist_tail_m", "above_nyquist_band_hz", "notes",
-                   "repetitive", "reason", "stability", "measurements", "crossover_hz")
+                   "repetitive", "reason", "stability", "measurements", "crossover_hz", "tracking")
 
 #: the figures of each measurement in a controller's ``measurements`` (a measured plant of several files)
 MEASUREMENT_KEYS = ("stable", "f3db_hz", "bandwidth_s_hz", "t_peak_db", "s_peak_db", "s_1hz", "rms_m", "margins",
@@ -76,6 +77,8 @@ def analysis_json(a) -> dict:
     if "rms_m" in a.notes:  # no source, or none that reaches the error: no rms, not 0 nm
         doc["rms_m"] = {k: None for k in doc["rms_m"]} | {"total": None}
         doc["rms_control_error_m"] = {k: None for k in (doc["rms_control_error_m"] or {})} | {"total": None}
+    if a.tracking is not None:  # the config's move: its tracking error over the move and its constant velocity
+        doc["tracking"] = tracking_document(a.tracking) if a.results_valid else None
     if a.repetitive is not None:  # the plug-in's criteria (10)/(15), stability with the delay, design values
         doc["repetitive"] = {k: v for k, v in a.repetitive.items() if k != "curves"}
     if a.stability is not None:  # a measured plant: the Nyquist criterion's verdict, what it assumed

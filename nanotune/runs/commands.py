@@ -32,6 +32,7 @@ from nanotune.runs.options import (
     OptimizeOptions,
     RobustOptions,
     SimulateOptions,
+    TrajectoryOptions,
 )
 from nanotune.runs.result import write_result
 
@@ -164,6 +165,8 @@ COMMANDS: dict[str, Command] = {c.name: c for c in (
     Command("export", ExportOptions, "nanotune.runs.export:export", "export.json", EXPORT_KEYS, False,
             _export_metrics),
     Command("excite", ExciteOptions, "nanotune.runs.measure:excite", "excite.json", sweepable=False),
+    Command("trajectory", TrajectoryOptions, "nanotune.runs.trajectory:trajectory", "trajectory.json",
+            sweepable=False),
     Command("frf", FrfOptions, "nanotune.runs.measure:frf", "frf.json", sweepable=False),
     Command("compare", None, "nanotune.runs.compare:compare", "compare.json", sweepable=False),
     Command("encoder", None, "nanotune.runs.encoder:encoder", "encoder.json", sweepable=False),

@@ -110,6 +110,15 @@ FLAGS: dict[str, dict[str, Flag]] = {
         "shape": Flag(None, "CSV of frequency_hz, gain: relative amplitude against frequency"),
         "seed": Flag(0, "random seed (0 ... 2^32 - 1)"),
     },
+    "trajectory": {
+        "distance_m": Flag(REQUIRED, "distance of the move, in the plant's position unit (signed)"),
+        "v_max": Flag(REQUIRED, "velocity limit, position unit per s"),
+        "a_max": Flag(REQUIRED, "acceleration limit, per s^2"),
+        "j_max": Flag(REQUIRED, "jerk limit, per s^3"),
+        "s_max": Flag(None, "snap limit, per s^4: a fourth-order (snap-limited) profile (default: third order)"),
+        "ts": Flag(REQUIRED, "sample time of the profile, s (the controller's Ts)"),
+        "dwell_s": Flag(0.0, "time at rest after the move, s"),
+    },
     "frf": {
         "input": Flag(REQUIRED, "the input signal (CSV column, or .mat var / var:k)"),
         "output": Flag((), "output signal(s); several share the input"),

@@ -157,6 +157,18 @@ class ExciteOptions(Options):
     seed: Seed = _flag("excite", "seed")
 
 
+class TrajectoryOptions(Options):
+    """``nanotune trajectory``."""
+
+    distance_m: Annotated[float, Field(ge=-1e6, le=1e6)] = _flag("trajectory", "distance_m")
+    v_max: PositiveFloat = _flag("trajectory", "v_max")
+    a_max: PositiveFloat = _flag("trajectory", "a_max")
+    j_max: PositiveFloat = _flag("trajectory", "j_max")
+    s_max: PositiveFloat | None = _flag("trajectory", "s_max")
+    ts: Annotated[float, Field(ge=1e-9, le=10.0)] = _flag("trajectory", "ts")
+    dwell_s: Annotated[float, Field(ge=0, le=3600)] = _flag("trajectory", "dwell_s")
+
+
 class FrfOptions(Options):
     """``nanotune frf``."""
 
@@ -215,6 +227,6 @@ def build_options(model: type[Options], values: dict, where=lambda field: field)
         raise ConfigError(msg, name) from None
 
 
-__all__ = ["build_options", "BudgetOptions",
+__all__ = ["build_options", "BudgetOptions", "TrajectoryOptions",
            "ExciteOptions", "FrfOptions", "ExportOptions", "FitOptions", "NonNegativeFloat", "OptimizeOptions",
            "PositiveFloat", "RobustOptions", "SimulateOptions"]
