@@ -127,7 +127,7 @@ def move_tracking(system, ctrl, gains: dict[int, float] | None = None) -> dict |
         gains, _ = feedforward_gains(system)
     run = move_run(profile, system.Ts, system.config.reference.dwell_s, gains)
     e = periodic_error(run, reference_paths(system, ctrl))
-    return {**error_figures(run, e), "feedforward": _named(gains), "run": run, "error": e,
+    return {**error_figures(run, e), "feedforward": named_gains(gains), "run": run, "error": e,
             "spectrum": error_spectrum(run, e)}
 
 
@@ -142,7 +142,8 @@ def tuned_feedforward(system, ctrl) -> dict[int, float]:
                                                                           if m not in vary})
 
 
-def _named(gains: dict[int, float]) -> dict[str, float]:
+def named_gains(gains: dict[int, float]) -> dict[str, float]:
+    """Gains by derivative order as ``{position: ..., velocity: ..., ...}``."""
     names = {m: t for t, m in FEEDFORWARD_TERMS.items()}
     return {names[m]: g for m, g in sorted(gains.items())}
 
@@ -169,5 +170,5 @@ def tracking_document(tracking: dict | None) -> dict | None:
     return {k: v for k, v in tracking.items() if k not in ("run", "error", "spectrum")}
 
 
-__all__ = ["MOVE_SOURCE", "MoveRun", "feedforward_gains", "model_series", "move_profile", "move_tracking",
+__all__ = ["MOVE_SOURCE", "MoveRun", "feedforward_gains", "model_series", "move_profile", "named_gains", "move_tracking",
            "reference_paths", "tracking_document", "tuned_feedforward", "with_move"]

@@ -474,3 +474,19 @@ def trajectory_table(doc: dict) -> Table:
     cv = doc["constant_velocity_s"]
     t.caption = ("constant velocity from {:.6g} to {:.6g} s".format(*cv) if cv else "no constant-velocity part")
     return t
+
+
+def move_table(doc: dict) -> Table:
+    """``simulate --reference move``: per controller the tracking error, simulated beside the budget's."""
+    ref = doc["reference"]
+    t = Table(title=f"move of {ref['distance_m']:.6g} in {ref['move_time_s']:.4g} s: tracking error [nm]")
+    for c in ("controller", "peak", "rms", "rms budget (move)", "peak const. v", "rms const. v", "harmonics (control)"):
+        t.add_column(c, justify="right" if c != "controller" else "left")
+    for name, c in doc["controllers"].items():
+        tr = c["tracking"]
+        cv = tr["constant_velocity"] or {}
+        bt = (tr["budget"]["tracking"] or {}).get("rms_m")
+        harm = ", ".join(f"{h['frequency_hz']:.4g} Hz {h['amplitude_m'] * 1e9:.3g}" for h in tr["harmonics"]) or "—"
+        t.add_row(escape(name), _fmt(tr["peak_m"], ".4g", 1e9), _fmt(tr["rms_m"], ".4g", 1e9), _fmt(bt, ".4g", 1e9),
+                  _fmt(cv.get("peak_m"), ".4g", 1e9), _fmt(cv.get("rms_m"), ".4g", 1e9), harm)
+    return t

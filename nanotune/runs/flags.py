@@ -66,7 +66,8 @@ FLAGS: dict[str, dict[str, Flag]] = {
         "oversample": Flag(8, "instants per sample period at which the continuous position error is recorded"),
         "step_window": Flag(None, "length of the step run after the step, s (default: 20 / closed-loop bandwidth)"),
         "reference": Flag(None, "track a periodic reference instead of the step and noise runs: triangle (modified, "
-                                "Eielsen et al. Sec. IV-B), sine, or a CSV file of one period (time or phase, value)"),
+                                "Eielsen et al. Sec. IV-B), sine, a CSV file of one period (time or phase, value), or move: the "
+                                "config's reference move with its feedforward and every noise source"),
         "f_p": Flag(None, "its fundamental frequency, Hz (default: the repetitive controller's)"),
         "amplitude": Flag(1e-06, "its amplitude, m"),
         "smooth": Flag(0.1, "triangle: fraction of each period replaced by an interpolating polynomial"),

@@ -16,6 +16,7 @@ from nanotune.report.terminal import simulate_tables
 from nanotune.runs.common import Progress, SimulateData, select_controllers
 from nanotune.runs.options import SimulateOptions
 from nanotune.runs.result import CommandResult, FigureSpec, make_result, write_result
+from nanotune.runs.simulate_move import move
 from nanotune.runs.simulate_tracking import tracking
 from nanotune.simulate.engine import sim_plant
 from nanotune.simulate.noise_runs import TRANSIENT_S, controller_runs, controller_statistics
@@ -192,6 +193,8 @@ def simulate(loaded, options: SimulateOptions, progress: Progress | None = None)
         ``simulate.json`` and the step, histogram and cumulative figures; ``interrupted`` when Ctrl-C
         stopped it after at least one controller (the finished ones are the result).
     """
+    if options.reference == "move":  # the config's move, its feedforward and the noise
+        return move(loaded, options, progress=progress)
     if options.reference is not None:  # a periodic reference instead of the step and noise runs
         return tracking(loaded, options, progress=progress)
     cfg = loaded.config

@@ -1,0 +1,158 @@
+"""``nanotune simulate --reference move``: the config's move with its feedforward and every noise source."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from nanotune.config.units import units_of
+from nanotune.errors import ConfigError, ModelError
+from nanotune.kinds import build_controller
+from nanotune.motion.tracking import move_run
+from nanotune.pipeline.motion import feedforward_gains, move_profile, move_tracking, named_gains, tracking_document
+from nanotune.pipeline.system import analyse, build_system, require_model
+from nanotune.report.terminal import move_table
+from nanotune.runs.common import Progress, SimulateData, select_controllers
+from nanotune.runs.options import SimulateOptions
+from nanotune.runs.result import CommandResult, FigureSpec, make_result
+from nanotune.simulate.engine import shaped_noise
+from nanotune.simulate.move import EncoderError, harmonic_amplitudes, simulate_move
+
+
+def _noise(system, cfg, steps: int, rng: np.random.Generator) -> tuple:
+    """The sources as sequences ``(on y, on u, on x)`` and the encoder errors of the position."""
+    fs = 1.0 / system.Ts
+    ny = system.sampled.ny
+    on_y, on_u, on_x = np.zeros((steps, ny)), np.zeros(steps), np.zeros(steps)
+    encoders = []
+    specs = {n.name: n for n in cfg.noise}
+    for src in system.sources:
+        spec = specs.get(src.name)
+        if src.lines:
+            p = spec.periodic
+            amps = tuple(p.harmonics_m)
+            encoders.append((src.name, EncoderError(p.period_m, amps, tuple(rng.uniform(0, 2 * np.pi, len(amps))))))
+            continue
+        if src.location == "reference":
+            continue  # the move is the reference
+        if src.psd.white is not None:
+            seq = rng.standard_normal(steps) * np.sqrt(src.psd.white * src.psd.factor * fs / 2)
+        else:
+            seq = shaped_noise(src.psd, steps, fs, rng)
+        if src.location == "position_sensor":
+            on_y[:, 0] += seq
+        elif src.location == "current_sensor" and ny > 1:
+            on_y[:, 1] += seq
+        elif src.location == "input_voltage":
+            on_u += seq
+        elif src.location == "output_disturbance":
+            on_x += seq
+    return on_y, on_u, on_x, encoders
+
+
+def _encoder_fn(encoders: list):
+    if not encoders:
+        return None
+    fns = [e for _, e in encoders]
+    return lambda x: sum(f(x) for f in fns)
+
+
+def _figures(run, e: np.ndarray, ec: np.ndarray, encoders: list) -> dict:
+    """Peak and rms over the move and its constant velocity; each encoder harmonic's amplitude there."""
+    half = run.half
+    w = run.windows()
+
+    def stats(err, mask):
+        x = err[:half][mask]
+        return {"peak_m": float(np.max(np.abs(x))), "rms_m": float(np.sqrt(np.mean(x**2)))}
+
+    out = {**stats(e, w["move"]), "constant_velocity": None, "harmonics": [], "control_error": stats(ec, w["move"])}
+    cv = w["constant_velocity"]
+    if cv is not None and cv.sum() > 8:
+        out["constant_velocity"] = stats(e, cv)
+        out["control_error"]["constant_velocity"] = stats(ec, cv)
+        v = run.profile.peaks[0] * 1.0
+        t = run.t[:half][cv]
+        for name, enc in encoders:
+            f = [(k + 1) * v / enc.period_m for k in range(len(enc.amplitudes_m))]
+            amp = harmonic_amplitudes(t, ec[:half][cv], f)
+            act = harmonic_amplitudes(t, e[:half][cv], f)
+            out["harmonics"] += [{"source": name, "harmonic": k + 1, "frequency_hz": fk, "amplitude_m": a,
+                                  "actual_amplitude_m": b} for k, (fk, a, b) in enumerate(zip(f, amp, act, strict=True))]
+    return out
+
+
+def move(loaded, options: SimulateOptions, progress: Progress | None = None) -> CommandResult:
+    """The move simulation (computes): ``simulate.json`` with each controller's ``tracking``, and a figure.
+
+    Parameters
+    ----------
+    loaded : LoadedConfig
+        The validated config, with ``reference: {kind: move}``.
+    options : SimulateOptions
+        The controllers and the seed.
+    progress : callable, optional
+        ``progress(controller, done, total)``.
+
+    Returns
+    -------
+    CommandResult
+        Per controller ``tracking: {peak_m, rms_m, constant_velocity: {peak_m, rms_m}, harmonics: [...],
+        control_error: {...}, budget: {...}}``: the actual error ``r - x`` over the move and its constant
+        velocity, the control error ``r - y`` the encoder shows, the DFT amplitude of the control error
+        at each encoder harmonic over the constant velocity, and the budget's figures of the same move.
+    """
+    cfg = loaded.config
+    if cfg.reference is None:
+        raise ConfigError("--reference move needs a move in the config: reference: {kind: move, distance_m, v_max, "
+                          "a_max, j_max}", loaded.file, "reference")
+    notes: list[str] = []
+    names = select_controllers(cfg, options.controller, loaded.file, notes)
+    system = build_system(cfg)
+    require_model(system, "simulate --reference move")
+    if system.plant.Ts is not None:
+        raise ConfigError("the move simulation needs a continuous plant model", loaded.file, "plant")
+    profile = move_profile(cfg)
+    try:
+        gains, _ = feedforward_gains(system)
+        run = move_run(profile, system.Ts, cfg.reference.dwell_s, gains)
+    except ModelError as exc:
+        raise ConfigError(str(exc), loaded.file, "feedforward") from None
+    half = run.half
+    V_s = cfg.plant.V_s if cfg.plant.V_s is not None else float("inf")
+    rng = np.random.default_rng(options.seed)
+    on_y, on_u, on_x, encoders = _noise(system, cfg, half, rng)
+    enc = _encoder_fn(encoders)
+    t0 = time.perf_counter()
+    per, signals = {}, {}
+    for i, name in enumerate(names):
+        ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
+        sim = simulate_move(system.plant_d, ctrl, run.r[:half], run.u_ff[:half], V_s, on_y, on_u, on_x, enc)
+        e = run.r[:half] - sim.x
+        ec = run.r[:half] - sim.y[:, 0]
+        fig = _figures(run, e, ec, encoders)
+        bud = analyse(system, ctrl, name, refine=False)
+        fig["budget"] = {"tracking": tracking_document(move_tracking(system, ctrl, gains)),
+                         "rms_total_m": bud.budget.rms_m.get("total")}
+        fig["u_peak_v"] = float(np.max(np.abs(sim.u)))
+        fig["saturated"] = bool(np.max(np.abs(sim.u)) >= V_s * (1 - 1e-12))
+        per[name] = {"tracking": fig}
+        signals[name] = e
+        if progress:
+            progress("move", i + 1, len(names))
+    doc = {"mode": "move", "controllers": per,
+           "reference": {**cfg.reference.model_dump(), "move_time_s": profile.duration_s,
+                         "constant_velocity_s": list(profile.constant_velocity_s() or []) or None},
+           "feedforward": named_gains(gains),
+           "Ts": system.Ts, "seed": options.seed, "elapsed_s": time.perf_counter() - t0}
+    msgs = tuple(notes) + tuple(f"warning: {n}: the control value reaches the limit +-{V_s:g} (saturated)"
+                                for n, p in per.items() if p["tracking"]["saturated"])
+    figures = (FigureSpec("tracking_move.png", "nanotune.report.motionplots:plot_tracking",
+                          (run.t[:half], signals, profile.constant_velocity_s())),)
+    return make_result("simulate", doc, "simulate.json", messages=msgs, data=SimulateData(per, system),
+                       figures=figures, tables=lambda res: [move_table(res.document)], loaded=loaded,
+                       resolved=False, units=units_of(cfg))
+
+
+__all__ = ["move"]
