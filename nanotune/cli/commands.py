@@ -118,6 +118,7 @@ def simulate(
     step_window: Annotated[Optional[float], flag("simulate", "step_window")] = None,
     reference: Annotated[Optional[str], flag("simulate", "reference")] = None,
     f_p: Annotated[Optional[float], flag("simulate", "f_p")] = None,
+    encoder_correction: Annotated[Optional[Path], flag("simulate", "encoder_correction")] = None,
     amplitude: Annotated[float, flag("simulate", "amplitude")] = default("simulate", "amplitude"),
     smooth: Annotated[float, flag("simulate", "smooth")] = default("simulate", "smooth"),
     periods: Annotated[int, flag("simulate", "periods")] = default("simulate", "periods"),
@@ -128,7 +129,8 @@ def simulate(
     """Time-domain step and noise runs of the sampled loop checked against the budget, or tracking (--reference)."""
     opts = make_options("simulate", controller=controller, duration=duration, realizations=realizations,
                         step_m=step_m, seed=seed, oversample=oversample, step_window=step_window,
-                        reference=reference, f_p=f_p, amplitude=amplitude, smooth=smooth, periods=periods)
+                        reference=reference, f_p=f_p, amplitude=amplitude, smooth=smooth, periods=periods,
+                        encoder_correction=str(encoder_correction) if encoder_correction else None)
     outcome, dest = _run("simulate", config, set_, out, opts)
     _finish(outcome, dest)
 

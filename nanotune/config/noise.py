@@ -82,13 +82,30 @@ class TimeSeriesSpec(Spec):
         return self
 
 
+class QuadratureSpec(Spec):
+    """An encoder's quadrature signals in Heydemann's model (the ``encoder.json`` of ``nanotune encoder fit``).
+
+    ``A = a cos(phi) + offset_a``, ``B = b sin(phi + phase_rad) + offset_b``, ``phi = 2 pi x / period_m``:
+    the error the target reads follows from them (:mod:`nanotune.measure.quadrature`), and
+    ``simulate --encoder-correction`` corrects them as the target would.
+    """
+
+    a: PositiveFloat = Field(1.0, description="amplitude of A (signal unit)")
+    b: PositiveFloat = Field(1.0, description="amplitude of B")
+    phase_rad: Annotated[float, BeforeValidator(_number), Field(gt=-1.5, lt=1.5)] = Field(
+        0.0, description="quadrature error between the signals, rad")
+    offset_a: Real = Field(0.0, description="offset of A")
+    offset_b: Real = Field(0.0, description="offset of B")
+
+
 class PeriodicSpec(Spec):
     """A periodic position error (an encoder's interpolation error) at a constant feedrate: spectral lines.
 
     The harmonic ``h`` of the signal period is a sinusoid of amplitude ``harmonics_m[h-1]`` at
-    ``h feedrate_m_s / period_m`` Hz (3 mm/s over 4 um: 750 Hz). Give the amplitudes, or ``from``
-    an ``encoder.json`` of ``nanotune encoder fit`` (``corrected`` picks the amplitudes after or
-    before correction).
+    ``h feedrate_m_s / period_m`` Hz (3 mm/s over 4 um: 750 Hz). Give the amplitudes, the encoder's
+    ``signals`` (they set the amplitudes, and let ``simulate`` correct them), or ``from`` an
+    ``encoder.json`` of ``nanotune encoder fit`` (``corrected`` picks the amplitudes after or before
+    correction). In ``simulate --reference move`` the error is a function of the position, not of time.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True)
@@ -97,20 +114,22 @@ class PeriodicSpec(Spec):
     period_m: PositiveFloat = Field(description="signal period of the scale, m")
     harmonics_m: tuple[Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e50)], ...] | None = Field(
         None, min_length=1, max_length=10_000, description="amplitude of harmonic 1, 2, ... of the signal period, m")
+    signals: QuadratureSpec | None = Field(None, description="the encoder's A/B signals (instead of harmonics_m)")
     from_file: str | None = Field(None, alias="from", description="an encoder.json to take the amplitudes from "
                                                                   "(relative to the config)")
     corrected: bool = Field(True, description="with from: the amplitudes after (true) or before correction")
 
     @model_validator(mode="after")
     def _one(self) -> PeriodicSpec:
-        if self.harmonics_m is None:
-            raise ValueError("give harmonics_m, or from: an encoder.json")
+        if (self.harmonics_m is None) == (self.signals is None):
+            raise ValueError("give harmonics_m or signals (or from: an encoder.json), not both")
         return self
 
-    def lines(self) -> tuple:
-        """``((f_hz, amplitude_m), ...)`` of the harmonics."""
+    def lines(self, amplitudes: tuple | None = None) -> tuple:
+        """``((f_hz, amplitude_m), ...)`` of the harmonics (``amplitudes``: of the signals, computed by the caller)."""
         f1 = self.feedrate_m_s / self.period_m
-        return tuple(((h + 1) * f1, a) for h, a in enumerate(self.harmonics_m) if a > 0)
+        amps = self.harmonics_m if amplitudes is None else amplitudes
+        return tuple(((h + 1) * f1, a) for h, a in enumerate(amps) if a > 0)
 
 
 LOCATION_NAMES = ("output_disturbance", "position_sensor", "current_sensor", "input_voltage", "reference")

@@ -37,8 +37,8 @@ import numpy as np
 import scipy.optimize
 
 from nanotune.errors import FitError
+from nanotune.measure.quadrature import NAMES, corrected_phase
 
-NAMES = ("a", "b", "phase_rad", "offset_a", "offset_b")
 MIN_SAMPLES = 5
 HARMONICS = 4
 
@@ -66,15 +66,12 @@ class HeydemannFit:
 
     def phase(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """The corrected phase ``phi`` (rad, unwrapped) of signal samples."""
-        v = self.values
-        c = (A - v["offset_a"]) / v["a"]
-        s = ((B - v["offset_b"]) / v["b"] - c * np.sin(v["phase_rad"])) / np.cos(v["phase_rad"])
-        return np.unwrap(np.arctan2(s, c))
+        return np.unwrap(corrected_phase(A, B, self.values))
 
 
 def naive_phase(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """The uncorrected phase ``atan2(B', A')`` (rad, unwrapped)."""
-    return np.unwrap(np.arctan2(B, A))
+    return np.unwrap(corrected_phase(A, B, None))
 
 
 def _check(A: np.ndarray, B: np.ndarray, file: str) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from nanotune.config.schema import Config, NoiseSpec
+from nanotune.measure.quadrature import error_harmonics
 from nanotune.noise.psd import PsdModel, aliasing_factor, quantisation_psd, welch
 from nanotune.noise.sources import NoiseSource, sampled_lines
 
@@ -78,9 +79,26 @@ def noise_sources(cfg: Config) -> tuple[NoiseSource, ...]:
         In config order.
     """
     sampled = cfg.analysis.domain != "continuous"
-    return tuple(NoiseSource(n.name, n.location, psd_model(n, cfg.sampling.Ts),
-                             sampled_lines(n.periodic.lines(), cfg.sampling.Ts) if n.periodic is not None and sampled
-                             else n.periodic.lines() if n.periodic is not None else ()) for n in cfg.noise)
+
+    def lines(n) -> tuple:
+        if n.periodic is None:
+            return ()
+        out = n.periodic.lines(periodic_amplitudes(n.periodic))
+        return sampled_lines(out, cfg.sampling.Ts) if sampled else out
+
+    return tuple(NoiseSource(n.name, n.location, psd_model(n, cfg.sampling.Ts), lines(n)) for n in cfg.noise)
 
 
-__all__ = ["noise_sources", "psd_model", "psd_points"]
+#: harmonics of the signal period an encoder's signals are expanded in
+SIGNAL_HARMONICS = 8
+
+
+def periodic_amplitudes(spec) -> tuple:
+    """The harmonic amplitudes of a periodic source: given, or those of its encoder signals (position unit)."""
+    if spec.signals is None:
+        return tuple(spec.harmonics_m)
+    amps = error_harmonics(spec.period_m, spec.signals.model_dump(), SIGNAL_HARMONICS)
+    return tuple(float(a) if a > 1e-6 * amps.max() else 0.0 for a in amps)
+
+
+__all__ = ["noise_sources", "periodic_amplitudes", "psd_model", "psd_points"]

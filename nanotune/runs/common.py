@@ -61,7 +61,7 @@ def select_controllers(cfg, names, file: str, notes: list | None = None) -> list
 
 
 #: the options that name input files (``simulate --reference`` names one unless it is a built-in shape)
-FILE_OPTIONS = ("current", "position", "frd", "reference")
+FILE_OPTIONS = ("current", "position", "frd", "reference", "encoder_correction")
 
 
 def input_files(loaded, options=None) -> tuple[Path, ...]:

@@ -69,6 +69,8 @@ FLAGS: dict[str, dict[str, Flag]] = {
                                 "Eielsen et al. Sec. IV-B), sine, a CSV file of one period (time or phase, value), or move: the "
                                 "config's reference move with its feedforward and every noise source"),
         "f_p": Flag(None, "its fundamental frequency, Hz (default: the repetitive controller's)"),
+        "encoder_correction": Flag(None, "with --reference move: an encoder.json of nanotune encoder fit; the "
+                                         "periodic sources' signals are corrected with it, as the target would"),
         "amplitude": Flag(1e-06, "its amplitude, m"),
         "smooth": Flag(0.1, "triangle: fraction of each period replaced by an interpolating polynomial"),
         "periods": Flag(30, "periods to simulate (the last is the steady state)"),

@@ -102,6 +102,7 @@ class SimulateOptions(Options):
     step_window: Annotated[float, Field(gt=0, le=60.0)] | None = _flag("simulate", "step_window")
     reference: str | None = _flag("simulate", "reference")
     f_p: Annotated[float, Field(gt=0)] | None = _flag("simulate", "f_p")
+    encoder_correction: str | None = _flag("simulate", "encoder_correction")
     amplitude: Annotated[float, Field(gt=0)] = _flag("simulate", "amplitude")
     smooth: Annotated[float, Field(ge=0, lt=1)] = _flag("simulate", "smooth")
     periods: Annotated[int, Field(ge=2, le=10000)] = _flag("simulate", "periods")
@@ -110,6 +111,8 @@ class SimulateOptions(Options):
     def _bounded(self) -> SimulateOptions:
         if self.step_m == 0:
             raise ValueError("step_m must be non-zero")
+        if self.encoder_correction is not None and self.reference != "move":
+            raise ValueError("encoder_correction corrects the encoder during a move: it needs reference move")
         if self.duration * self.realizations > MAX_SIMULATED_S:
             raise ValueError(f"duration x realizations must be at most {MAX_SIMULATED_S:g} s of loop time")
         return self

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 
 from nanotune.config.units import units_of
 from nanotune.errors import ConfigError, ModelError
+from nanotune.io.files import read_text
 from nanotune.kinds import build_controller
+from nanotune.kinds.noise_sources import SIGNAL_HARMONICS
+from nanotune.measure.quadrature import NAMES
 from nanotune.motion.tracking import move_run
 from nanotune.pipeline.motion import feedforward_gains, move_profile, move_tracking, named_gains, tracking_document
 from nanotune.pipeline.system import analyse, build_system, require_model
@@ -17,10 +22,10 @@ from nanotune.runs.common import Progress, SimulateData, select_controllers
 from nanotune.runs.options import SimulateOptions
 from nanotune.runs.result import CommandResult, FigureSpec, make_result
 from nanotune.simulate.engine import shaped_noise
-from nanotune.simulate.move import EncoderError, harmonic_amplitudes, simulate_move
+from nanotune.simulate.move import harmonic_amplitudes, harmonic_error, signal_error, simulate_move
 
 
-def _noise(system, cfg, steps: int, rng: np.random.Generator) -> tuple:
+def _noise(system, cfg, steps: int, rng: np.random.Generator, correction: dict | None) -> tuple:
     """The sources as sequences ``(on y, on u, on x)`` and the encoder errors of the position."""
     fs = 1.0 / system.Ts
     ny = system.sampled.ny
@@ -31,8 +36,12 @@ def _noise(system, cfg, steps: int, rng: np.random.Generator) -> tuple:
         spec = specs.get(src.name)
         if src.lines:
             p = spec.periodic
-            amps = tuple(p.harmonics_m)
-            encoders.append((src.name, EncoderError(p.period_m, amps, tuple(rng.uniform(0, 2 * np.pi, len(amps))))))
+            if p.signals is not None:
+                encoders.append((src.name, signal_error(p.period_m, p.signals.model_dump(), correction,
+                                                        SIGNAL_HARMONICS)))
+            else:
+                amps = tuple(p.harmonics_m)
+                encoders.append((src.name, harmonic_error(p.period_m, amps, tuple(rng.uniform(0, 2 * np.pi, len(amps))))))
             continue
         if src.location == "reference":
             continue  # the move is the reference
@@ -49,6 +58,23 @@ def _noise(system, cfg, steps: int, rng: np.random.Generator) -> tuple:
         elif src.location == "output_disturbance":
             on_x += seq
     return on_y, on_u, on_x, encoders
+
+
+def read_correction(path: str, cfg) -> dict:
+    """The fitted signal model of an ``encoder.json`` (``nanotune encoder fit``), for the periodic sources' signals."""
+    p = Path(path)
+    try:
+        doc = json.loads(read_text(p))
+        values = {k: float(doc[k]["value"]) for k in NAMES}
+    except (ValueError, KeyError, TypeError):
+        raise ConfigError("expected the encoder.json of nanotune encoder fit (a, b, phase_rad, offset_a, offset_b "
+                          "with their values)", str(p)) from None
+    if not all(np.isfinite(list(values.values()))) or values["a"] <= 0 or values["b"] <= 0:
+        raise ConfigError("the fitted amplitudes must be positive and every value finite", str(p))
+    if not any(n.periodic is not None and n.periodic.signals is not None for n in cfg.noise):
+        raise ConfigError("--encoder-correction corrects an encoder's signals: give a periodic source its signals "
+                          "(noise[*].periodic.signals)", "--encoder-correction")
+    return values
 
 
 def _encoder_fn(encoders: list):
@@ -75,7 +101,7 @@ def _figures(run, e: np.ndarray, ec: np.ndarray, encoders: list) -> dict:
         v = run.profile.peaks[0] * 1.0
         t = run.t[:half][cv]
         for name, enc in encoders:
-            f = [(k + 1) * v / enc.period_m for k in range(len(enc.amplitudes_m))]
+            f = [(k + 1) * v / enc.period_m for k in range(enc.harmonics)]
             amp = harmonic_amplitudes(t, ec[:half][cv], f)
             act = harmonic_amplitudes(t, e[:half][cv], f)
             out["harmonics"] += [{"source": name, "harmonic": k + 1, "frequency_hz": fk, "amplitude_m": a,
@@ -122,7 +148,8 @@ def move(loaded, options: SimulateOptions, progress: Progress | None = None) -> 
     half = run.half
     V_s = cfg.plant.V_s if cfg.plant.V_s is not None else float("inf")
     rng = np.random.default_rng(options.seed)
-    on_y, on_u, on_x, encoders = _noise(system, cfg, half, rng)
+    correction = read_correction(options.encoder_correction, cfg) if options.encoder_correction else None
+    on_y, on_u, on_x, encoders = _noise(system, cfg, half, rng, correction)
     enc = _encoder_fn(encoders)
     t0 = time.perf_counter()
     per, signals = {}, {}

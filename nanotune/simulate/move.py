@@ -21,6 +21,7 @@ import numpy as np
 
 from nanotune.design.controller import DiscreteController
 from nanotune.errors import ModelError
+from nanotune.measure.quadrature import interpolation_error
 from nanotune.plant.statespace import StateSpace
 
 
@@ -32,21 +33,32 @@ class EncoderError:
     ----------
     period_m : float
         The scale's signal period, position unit.
-    amplitudes_m : tuple of float
-        Amplitude of harmonic 1, 2, ... of the period.
-    phases_rad : tuple of float
-        Their phases.
+    harmonics : int
+        Harmonics of the period it holds (reported).
+    error : callable
+        ``error(x)``: the error at the position(s) ``x`` (position unit).
     """
 
     period_m: float
-    amplitudes_m: tuple
-    phases_rad: tuple
+    harmonics: int
+    error: Callable
 
     def __call__(self, x: float | np.ndarray) -> float | np.ndarray:
         """``e(x)`` at the position(s) ``x``."""
-        k = 2 * np.pi * np.asarray(x) / self.period_m
-        return sum(a * np.sin((h + 1) * k + p) for h, (a, p) in enumerate(zip(self.amplitudes_m, self.phases_rad,
-                                                                               strict=True)))
+        return self.error(x)
+
+
+def harmonic_error(period_m: float, amplitudes_m: tuple, phases_rad: tuple) -> EncoderError:
+    """``e(x) = sum_k a_k sin(2 pi k x / period + phi_k)``."""
+    def e(x):
+        k = 2 * np.pi * np.asarray(x) / period_m
+        return sum(a * np.sin((h + 1) * k + p) for h, (a, p) in enumerate(zip(amplitudes_m, phases_rad, strict=True)))
+    return EncoderError(period_m, len(amplitudes_m), e)
+
+
+def signal_error(period_m: float, signals: dict, correction: dict | None, harmonics: int) -> EncoderError:
+    """The error of an encoder's quadrature signals read raw or corrected (:mod:`nanotune.measure.quadrature`)."""
+    return EncoderError(period_m, harmonics, lambda x: interpolation_error(x, period_m, signals, correction))
 
 
 @dataclass(frozen=True)
@@ -152,4 +164,4 @@ def harmonic_amplitudes(t: np.ndarray, e: np.ndarray, f_hz: list[float]) -> list
     return [float(2 * abs(np.sum(x * np.exp(-2j * np.pi * f * t)))) for f in f_hz]
 
 
-__all__ = ["EncoderError", "MoveSimulation", "harmonic_amplitudes", "simulate_move"]
+__all__ = ["EncoderError", "MoveSimulation", "harmonic_amplitudes", "harmonic_error", "signal_error", "simulate_move"]
