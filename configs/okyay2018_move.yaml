@@ -6,7 +6,7 @@
 # The loop, the plant and the noise are those of okyay2018.yaml (the plant ASSUMED there, see it).
 # ASSUMED here: the move's distance (15 mm, constant feedrate from 1.25 to 5 s), the encoder's
 # signal imperfections (an offset of 2.4 % on A and 2.5 % more amplitude on B: about 15 and 8 nm at
-# the first two harmonics, the size of the paper's), and a feedforward from the model.
+# the first two harmonics, the size of the paper's), and an acceleration feedforward from the model.
 #   nanotune simulate configs/okyay2018_move.yaml --reference move
 #   nanotune simulate configs/okyay2018_move.yaml --reference move --encoder-correction encoder.json
 
@@ -44,8 +44,7 @@ reference:
   dwell_s: 0.2
 
 feedforward:
-  acceleration: auto                           # the plant's mass term 1/K
-  jerk: auto                                   # and the current loop's lag
+  acceleration: auto                           # the plant's mass term 1/K (the current loop's lag is left)
 
 controllers:
   lead_lag:

@@ -110,9 +110,7 @@ class MoveProfile:
     @property
     def switch_times_s(self) -> tuple[float, ...]:
         """Where the highest derivative changes: every sum of a subset of the boxes, sorted, s."""
-        n = len(self.boxes_s)
-        sums = {round(sum(c), 15) for k in range(n + 1) for c in combinations(self.boxes_s, k)}
-        return tuple(sorted(sums))
+        return tuple(float(x) for x in _switch_times(self.boxes_s))
 
     @property
     def phases_s(self) -> tuple[float, ...]:
@@ -174,13 +172,17 @@ def evaluate(boxes_s: tuple, distance_m: float, t_s: np.ndarray) -> np.ndarray:
         out[0] = distance_m
         return out
     switches, states, levels = _segments(boxes_s, distance_m)
-    seg = np.clip(np.searchsorted(switches, t, side="right") - 1, 0, switches.size - 1)
-    tau = t - switches[seg]
+    # the profile is antisymmetric about its middle, x(t) = D - x(T - t): the second half is the mirror of
+    # the first, so that the Taylor steps never run longer than half the move and the end is exact
+    mirror = t > total / 2
+    tm = np.where(mirror, total - t, t)
+    seg = np.clip(np.searchsorted(switches, tm, side="right") - 1, 0, switches.size - 1)
+    tau = tm - switches[seg]
     for m in range(n + 1):  # Taylor from the segment's start: stable, no cancellation of large powers
         acc = levels[seg] * tau ** (n - m) / math.factorial(n - m)
         for q in range(m, n):
             acc = acc + states[seg, q] * tau ** (q - m) / math.factorial(q - m)
-        out[m] = acc
+        out[m] = np.where(mirror, (distance_m - acc) if m == 0 else acc * (-1.0) ** (m + 1), acc)
     done = t >= total
     out[0, done] = distance_m
     out[1:, done] = 0.0
@@ -188,12 +190,21 @@ def evaluate(boxes_s: tuple, distance_m: float, t_s: np.ndarray) -> np.ndarray:
     return out
 
 
+def _switch_times(boxes_s: tuple) -> np.ndarray:
+    """Every sum of a subset of the boxes, sorted, those within 1e-12 of the move time of each other merged."""
+    n = len(boxes_s)
+    sums = np.sort([sum(c) for k in range(n + 1) for c in combinations(boxes_s, k)])
+    tol = 1e-12 * max(float(sum(boxes_s)), 1e-300)
+    keep = np.r_[True, np.diff(sums) > tol]
+    return sums[keep]
+
+
 def _segments(boxes_s: tuple, distance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The switch times, the state ``(x, x', ..., x^(n-1))`` at each and the highest derivative after it."""
     n = len(boxes_s)
     shifts = [(-1.0 if k % 2 else 1.0, sum(boxes_s[i] for i in sub))
               for k in range(n + 1) for sub in combinations(range(n), k)]
-    switches = np.array(sorted({round(sh, 15) for _, sh in shifts}))
+    switches = _switch_times(boxes_s)
     # the highest derivative is piecewise constant: its level per segment, taken at the segment's middle so
     # that rounding of the switch times never half-switches a sample on a switch
     mids = np.r_[(switches[:-1] + switches[1:]) / 2, switches[-1] + 1.0]

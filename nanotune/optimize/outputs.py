@@ -13,7 +13,7 @@ OPTIMIZE_KEYS = ("schema_version", "controller", "kind", "weights", "parameters"
                  "gradient", "terms", "f3db_hz", "bandwidth_hz", "bandwidth_definition", "units", "rms_m", "t_peak_db",
                  "s_peak_db", "s_1hz", "stable", "margins", "nfev", "nfail", "nit", "elapsed_s", "converged", "targets",
                  "success", "modulus_margin", "disk_margin", "phase_margin_deg", "gain_margin_db", "crossover_hz",
-                 "at_bound", "message", "interrupted", "best_start", "starts")
+                 "at_bound", "message", "interrupted", "best_start", "starts", "feedforward")
 
 
 def _varied_names(space) -> list[str]:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rich.text import Text
 
+from nanotune.config.base import Param
 from nanotune.config.units import units_of
 from nanotune.errors import ConfigError
 from nanotune.io.results import write_json, write_yaml
@@ -16,6 +17,7 @@ from nanotune.optimize.generic import find_params
 from nanotune.optimize.measured import cost_function
 from nanotune.optimize.outputs import controller_json, gains_json, optimize_json, tuned_data, weights_json
 from nanotune.optimize.solver import best_of, run_multistart
+from nanotune.pipeline.motion import feedforward_gains, named_gains, tuned_feedforward
 from nanotune.pipeline.portable import portable_data
 from nanotune.pipeline.system import analyse_files, build_system, measurement_contradictions
 from nanotune.plant.structure import unit_of
@@ -56,15 +58,34 @@ def pick_controller(cfg, name: str | None, file: str) -> str:
                       file, "controllers")
 
 
-def _tuned_yaml(loaded, name: str, w: dict, path: Path) -> None:
+def _tuned_yaml(loaded, name: str, w: dict, path: Path, feedforward: dict | None = None) -> None:
     """``tuned.yaml``: the config with the tuned values written in (a loop shape read from a file: its blocks)."""
     data = portable_data(loaded, path.parent)
+    for term, g in (feedforward or {}).items():  # the least-squares feedforward gains, {value, vary} kept
+        had = data["feedforward"].get(term)
+        data["feedforward"][term] = {**had, "value": g} if isinstance(had, dict) else had
     spec = loaded.config.controllers[name]
     if spec.kind == "loop_shaping" and "file" in data["controllers"][name]:  # the tuned blocks written in
         c = data["controllers"][name]
         c.pop("file")
         c["blocks"] = [b.model_dump(exclude_none=True) for b in spec.blocks]
     write_yaml(path, tuned_data(data, name, w))
+
+
+def _tuned_feedforward(system, ctrl):
+    """The system with the varied feedforward gains at their least-squares optimum for the tuned controller.
+
+    Returns the system (rebuilt with the gains written in when any varies) and the gains by term
+    (``None`` without varied gains).
+    """
+    cfg = system.config
+    if cfg.feedforward is None or cfg.reference is None or not feedforward_gains(system)[1]:
+        return system, None
+    gains = named_gains(tuned_feedforward(system, ctrl))
+    spec = cfg.feedforward
+    upd = {t: (getattr(spec, t).model_copy(update={"value": g}) if isinstance(getattr(spec, t), Param) else
+               getattr(spec, t)) for t, g in gains.items()}
+    return build_system(cfg.model_copy(update={"feedforward": spec.model_copy(update=upd)})), gains
 
 
 def _optimize_tables(result) -> list:
@@ -118,16 +139,19 @@ def optimize(loaded, options: OptimizeOptions, progress: Progress | None = None)
         raise KeyboardInterrupt
     best = best_of(results)
     ctrl = cf.controller(best.x)
+    system, ff = _tuned_feedforward(system, ctrl)
     tuned = analyse_files(system, ctrl, name)
     before = analyse_files(system, cf.controller(cf.space.x0), name) if start_value.ok else None
     w = weights_json(cf.space, best.x)
     targets = target_report(system, ctrl, tuned, cfg.targets, cf.constraints)
     doc = optimize_json(results, best, tuned, cf.space, elapsed, interrupted, start_value.cost, name, targets)
+    if ff is not None:
+        doc["feedforward"] = ff
     units = tuple(unit_of(n) for n in system.plant.outputs)
     gains = with_schema(gains_json(ctrl, w, system.Ts, units) if cf.lqg else controller_json(ctrl, w))
     budget_doc = with_schema(budget_json([tuned], system))
     artifacts = (Artifact("gains.json", lambda path: write_json(path, gains)),
-                 Artifact("tuned.yaml", lambda path: _tuned_yaml(loaded, name, w, path)),
+                 Artifact("tuned.yaml", lambda path: _tuned_yaml(loaded, name, w, path, ff)),
                  Artifact("budget.json", lambda path: write_json(path, budget_doc)), *budget_artifacts([tuned]))
     figures = [*budget_figures([tuned], system),  # the budget's and the tuning's, drawn together
                FigureSpec("convergence.png", "nanotune.report.plots:plot_convergence",
