@@ -317,3 +317,23 @@ def test_trajectory_command_writes_the_profile_and_refuses_a_users_file(tmp_path
                             "--ts", "1e-3"])
     assert r.exit_code == 2
     assert "--v-max" in r.output
+
+
+@pytest.mark.slow
+def test_exported_feedforward_is_the_models_and_its_c_replays_it(tmp_path):
+    import shutil
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    out = tmp_path / "ex"
+    r = runner.invoke(app, ["export", str(ROOT / "configs" / "okyay2018_move.yaml"), "--out", str(out), "--check"])
+    assert r.exit_code == 0, r.output
+    ff = json.loads((out / "lead_lag" / "controller.json").read_text())["feedforward"]
+    # okyay2018's plant is K w^2 / (s^2 (s^2 + 2 zeta w s + w^2)) with K = 20 m s^-2 V^-1: the mass term is 1/K
+    assert ff["gains"]["acceleration"] == pytest.approx(1 / 20.0, rel=1e-9)
+    assert np.asarray(ff["A"]).shape[0] == np.asarray(ff["C"]).shape[1]
+    chk = json.loads((out / "export.json").read_text())["controllers"]["lead_lag"]["check"]["feedforward"]
+    assert chk["max_rel_err_double"] < 1e-9  # the C feedforward replays nanotune's over the 6.45 s move
+    header = (out / "lead_lag" / "lead_lag.h").read_text()
+    assert "nanotune_lead_lag_ff_step" in header
+    assert "nanotune_lead_lag_step_ff" in header

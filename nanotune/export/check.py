@@ -138,6 +138,74 @@ def run_c(exp: ExportedController, precision: str, r: np.ndarray, y: np.ndarray,
     return np.array(out.stdout.split(), dtype=float)
 
 
+def _ff_harness(name: str, ny: int) -> str:
+    return f"""#include <stdio.h>
+#include "{name}.h"
+int main(void)
+{{
+    nanotune_{name}_ff_state m;
+    nanotune_{name}_real d[5], r_fb, y_ff[{max(ny, 1)}], u_ff;
+    double v;
+    int j;
+    nanotune_{name}_ff_init(&m);
+    for (;;) {{
+        for (j = 0; j < 5; ++j) {{
+            if (scanf("%lf", &v) != 1) return 0;
+            d[j] = (nanotune_{name}_real)v;
+        }}
+        u_ff = nanotune_{name}_ff_step(&m, d, &r_fb, y_ff);
+        printf("%.17g %.17g", (double)u_ff, (double)r_fb);
+        for (j = 0; j < {ny}; ++j) printf(" %.17g", (double)y_ff[j]);
+        printf("\\n");
+    }}
+}}
+"""
+
+
+def feedforward_reference(exp: ExportedController, d: np.ndarray) -> np.ndarray:
+    """Nanotune's feedforward on setpoint derivatives ``d`` ``(steps, 5)``: rows ``[u_ff, r_fb, y_ff...]``."""
+    ff = exp.feedforward
+    A, B, C, k = ff["A"], ff["B"], ff["C"], np.asarray(ff["gains"])
+    z = np.zeros(A.shape[0])
+    out = np.empty((d.shape[0], 2 + exp.ny))
+    for i, dk in enumerate(d):
+        u = float(k @ dk)
+        out[i] = [u, dk[0] - C[0] @ z, *(C[1:] @ z)]
+        z = A @ z + B * u
+    return out
+
+
+def check_feedforward(exp: ExportedController, d: np.ndarray, workdir: Path) -> dict:
+    """The exported feedforward's C (double and float) against :func:`feedforward_reference` on a move.
+
+    Returns ``{max_rel_err_double, max_rel_err_float}``: the largest error of ``u_ff`` relative to its largest
+    magnitude, and of ``r_fb`` and ``y_ff`` relative to the setpoint's range (they are differences of
+    positions of that size: a float holds them to 6e-8 of it), the worst of the three.
+    """
+    ref = feedforward_reference(exp, d)
+    scale = np.full(ref.shape[1], max(float(np.max(np.abs(d[:, 0]))), 1e-300))
+    scale[0] = max(float(np.max(np.abs(ref[:, 0]))), 1e-300)
+    err = {}
+    for p in ("double", "float"):
+        name = exp.ident
+        w = workdir / f"ff_{p}"
+        w.mkdir(parents=True, exist_ok=True)
+        h, c = c_sources(exp, p)
+        (w / f"{name}.h").write_text(h)
+        (w / f"{name}.c").write_text(c)
+        (w / "harness.c").write_text(_ff_harness(name, exp.ny))
+        exe = w / "harness"
+        res = subprocess.run([compiler(), *CFLAGS, "-o", str(exe), str(w / "harness.c"), str(w / f"{name}.c")],
+                             capture_output=True, text=True, check=False)
+        if res.returncode:
+            raise ConfigError(f"the generated C does not compile: {res.stderr.strip().splitlines()[0]}", "--check")
+        data = "\n".join(" ".join(f"{v:.17g}" for v in row) for row in d) + "\n"
+        out = subprocess.run([str(exe)], input=data, capture_output=True, text=True, check=True, timeout=120)
+        got = np.array(out.stdout.split(), dtype=float).reshape(ref.shape)
+        err[p] = float(np.max(np.max(np.abs(got - ref), axis=0) / scale))
+    return {"max_rel_err_double": err["double"], "max_rel_err_float": err["float"], "steps": int(d.shape[0])}
+
+
 def _radius(system, ctrl) -> float:
     """The sampled closed loop's spectral radius; with a repetitive plug-in, its delay states included.
 

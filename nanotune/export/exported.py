@@ -13,6 +13,7 @@ an integrating transfer function) ``Bu`` is the observer-form back-calculation o
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 
@@ -67,6 +68,10 @@ class ExportedController:
         How the state runs at the limit: ``"estimator"`` (``Bu`` is the estimator's input matrix),
         the observer-form back-calculation of :func:`nanotune.design.controller.with_anti_windup`
         (``method``, ``T_t_s``, ``moved_poles``, ``to``), or ``"none"`` (no integrator to wind up).
+    feedforward : dict or None
+        The feedforward from the setpoint's derivatives: ``gains`` (``k_0 ... k_4`` on ``r``, its velocity,
+        acceleration, jerk and snap) and its model response ``A``, ``B``, ``C`` (the sampled plant, outputs
+        the position then the measurements): the feedback runs on ``r - x_ff`` and ``y - y_ff``.
     blocks : list of dict or None
         A loop-shaping controller's blocks as its config writes them (``controller.json`` ``blocks``, which
         ``kind: loop_shaping`` with ``file:`` reads back) and, per block, its frequency, zeros and poles
@@ -86,6 +91,7 @@ class ExportedController:
     anti_windup: object = "none"
     blocks: list | None = None
     block_details: list | None = None
+    feedforward: dict | None = None
 
     @property
     def ident(self) -> str:
@@ -113,6 +119,13 @@ class ExportedController:
                "realization": r.kind, "condition_number": r.condition_number, "anti_windup": self.anti_windup}
         if self.sos is not None:
             out["sos"] = self.sos
+        if self.feedforward is not None:
+            ff = self.feedforward
+            out["feedforward"] = {
+                "law": "d = [r, v, a, j, s] of the setpoint; u_ff = gains . d; x_ff = C[0] z, y_ff = C[1:] z; "
+                       "z <- A z + B u_ff; the law above runs on r - x_ff, y - y_ff and adds u_ff before sat",
+                "gains": dict(zip(("position", "velocity", "acceleration", "jerk", "snap"), ff["gains"], strict=True)),
+                "A": ff["A"], "B": ff["B"], "C": ff["C"]}
         if self.blocks is not None:
             out["blocks"] = self.blocks
             out["block_details"] = self.block_details
@@ -146,6 +159,32 @@ def _sos(A, B, C, D) -> np.ndarray:
 
     z, p, k = ss_zpk(A, B, C, D)
     return scipy.signal.zpk2sos(z[np.isfinite(z)], p, k)
+
+
+def with_feedforward(exp: ExportedController, gains: dict[int, float], plant_d) -> ExportedController:
+    """The export with a feedforward: gains by derivative order and the sampled plant as its model response.
+
+    Parameters
+    ----------
+    exp : ExportedController
+        The controller.
+    gains : dict
+        Derivative order (0 position ... 4 snap) -> gain (input unit per position unit per s^order).
+    plant_d : StateSpace
+        The sampled plant with its filters, outputs ``[x, y_meas...]``.
+
+    Returns
+    -------
+    ExportedController
+        With :attr:`ExportedController.feedforward` set.
+    """
+    if exp.repetitive is not None:
+        raise DesignError("a feedforward beside a repetitive plug-in is not exported (its reference is periodic)")
+    g = [float(gains.get(m, 0.0)) for m in range(5)]
+    ny = exp.ny
+    return dataclasses.replace(exp, feedforward={"gains": g, "A": np.asarray(plant_d.A, dtype=float),
+                                                 "B": np.asarray(plant_d.B[:, 0], dtype=float),
+                                                 "C": np.asarray(plant_d.C[:1 + ny], dtype=float)})
 
 
 def export_controller(name: str, ctrl: DiscreteController, u_limit: float | None) -> ExportedController:
