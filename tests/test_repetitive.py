@@ -19,7 +19,7 @@ from nanotune.kinds import build_controller, repetitive_design
 from nanotune.optimize.cost import CostFunction
 from nanotune.optimize.solver import run_start
 from nanotune.pipeline.system import analyse, build_system
-from nanotune.runs.simulate_tracking import _measured_filter, _sampled
+from nanotune.runs.simulate_tracking import _measured_filter, sampled_config
 from nanotune.simulate.tracking import reference_fn, simulate_tracking
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,7 +175,7 @@ def test_a_stop_request_ends_every_solver_at_its_next_iteration(case):
 
 
 def _track(f_p, name, amplitude=1.425e-6, periods=40):
-    cfg = _sampled(load_config(EIELSEN).config)
+    cfg = sampled_config(load_config(EIELSEN).config)
     system = build_system(cfg)
     spec = cfg.controllers[name]
     if spec.repetitive is not None:
@@ -275,7 +275,7 @@ def test_export_of_the_repetitive_controller(tmp_path):
     assert doc["repetitive"]["n_delay"] == 468  # (5 ms - delta) / 10 us = 468 + 1.08
     assert "nanotune_optimal_rc_base_step" in (out / "optimal_rc" / "optimal_rc.c").read_text()
     cfg = load_config(EIELSEN).config
-    system = build_system(_sampled(cfg))
+    system = build_system(sampled_config(cfg))
     ctrl = build_controller(cfg.controllers["optimal_rc"], system.plant, system.Ts)
     sys_c = control_statespace(export_controller("optimal_rc", ctrl, 100.0))
     f = np.array([10.0, 200.0, 333.0, 1500.0])

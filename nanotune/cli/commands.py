@@ -262,15 +262,23 @@ def describe(
     from nanotune.config.yamlio import read_yaml_mapping
     from nanotune.io.results import write_yaml
     from nanotune.pipeline.portable import portable_data
-    from nanotune.report.terminal import loop_shapes_view, measured_plant_view, plant_model_view
-    from nanotune.runs.describe import bryson_weights, describe_config, design_models, loop_shapes, measured_description
+    from nanotune.report.terminal import loop_shapes_view, measured_plant_view, move_view, plant_model_view
+    from nanotune.runs.describe import (
+        bryson_weights,
+        describe_config,
+        design_models,
+        loop_shapes,
+        measured_description,
+        move_description,
+    )
 
     loaded = load_config(config, set_ or [])
     measured = measured_description(loaded)
     if measured is not None:
         if bryson is not None:
             raise ConfigError("Bryson's rule weighs a model's states: a measured plant has none", "--bryson")
-        _show([*measured_plant_view(loaded.config.plant.kind, measured), *loop_shapes_view(loop_shapes(loaded))])
+        _show([*measured_plant_view(loaded.config.plant.kind, measured), *loop_shapes_view(loop_shapes(loaded)),
+               *move_view(move_description(loaded))])
         return
     if bryson is not None:
         mx, _ = read_yaml_mapping(bryson)
@@ -285,7 +293,7 @@ def describe(
             console.print(f"wrote {write}", markup=False)
         return
     _show([*plant_model_view(loaded.config.plant.kind, describe_config(loaded), design_models(loaded)),
-           *loop_shapes_view(loop_shapes(loaded))])
+           *loop_shapes_view(loop_shapes(loaded)), *move_view(move_description(loaded))])
 
 
 def _show(items: list) -> None:

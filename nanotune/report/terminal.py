@@ -490,3 +490,18 @@ def move_table(doc: dict) -> Table:
         t.add_row(escape(name), _fmt(tr["peak_m"], ".4g", 1e9), _fmt(tr["rms_m"], ".4g", 1e9), _fmt(bt, ".4g", 1e9),
                   _fmt(cv.get("peak_m"), ".4g", 1e9), _fmt(cv.get("rms_m"), ".4g", 1e9), harm)
     return t
+
+
+def move_view(doc: dict | None) -> list:
+    """``describe`` of a config's move: the profile's table and the feedforward gains."""
+    if doc is None:
+        return []
+    out: list = [trajectory_table(doc)]
+    ff = doc.get("feedforward")
+    if ff:
+        varied = doc.get("feedforward_varied") or []
+        out.append(Text("feedforward: " + ", ".join(f"{k} {v:.6g}" + (" (varied by optimize)" if k in varied else "")
+                                                   for k, v in ff.items() if v or k in varied)))
+    elif doc.get("feedforward_error"):
+        out.append(Text(f"feedforward: {doc['feedforward_error']}"))
+    return out

@@ -113,6 +113,9 @@ def budget(loaded, options: BudgetOptions, progress: Progress | None = None) -> 
         progress("budget", len(names), len(names))
     status = "failed" if options.strict and any(not a.stable for a in analyses) else "ok"
     units = units_of(loaded.config)
+    if loaded.config.reference is not None and system.measured:
+        notes.append("warning: reference: the move's tracking error needs a plant model (a measured plant is known at "
+                     "its lines only): left out; fit one with `nanotune fit --model modal`")
     return make_result("budget", budget_json(analyses, system), "budget.json", status=status,
                        messages=tuple(notes + budget_warnings(analyses, units)),
                        data=BudgetData(tuple(analyses), system), artifacts=tuple(budget_artifacts(analyses)),

@@ -8,10 +8,12 @@ from nanotune.design.loopshape import describe_block
 from nanotune.errors import ConfigError, NanotuneError
 from nanotune.kinds import build_plant, controller_kind, plant_kind
 from nanotune.kinds.controller_kinds import block_defs
-from nanotune.pipeline.system import measured_plants
+from nanotune.pipeline.motion import feedforward_gains, move_profile, named_gains
+from nanotune.pipeline.system import build_system, measured_plants
 from nanotune.plant.reduce import balanced_truncation
 from nanotune.plant.statespace import delay_samples
 from nanotune.plant.structure import PlantDescription, describe
+from nanotune.runs.trajectory import move_document
 
 
 def describe_config(loaded) -> PlantDescription:
@@ -175,3 +177,23 @@ def loop_shapes(loaded) -> list[dict]:
         except NanotuneError as exc:
             out.append({"name": name, "blocks": [], "error": str(exc)})
     return out
+
+
+def move_description(loaded) -> dict | None:
+    """The config's move: its profile (:func:`~nanotune.runs.trajectory.move_document`) and feedforward gains.
+
+    Returns ``None`` without a ``reference: {kind: move}``; the gains are ``None`` where ``auto`` cannot be
+    resolved (a measured plant), with the reason.
+    """
+    cfg = loaded.config
+    profile = move_profile(cfg)
+    if profile is None:
+        return None
+    doc = move_document(profile, cfg.sampling.Ts, cfg.reference.dwell_s)
+    try:
+        gains, vary = feedforward_gains(build_system(cfg))
+        doc["feedforward"] = named_gains(gains) if gains else None
+        doc["feedforward_varied"] = sorted(named_gains(dict.fromkeys(vary, 0.0)))
+    except NanotuneError as exc:
+        doc["feedforward"], doc["feedforward_error"] = None, str(exc)
+    return doc

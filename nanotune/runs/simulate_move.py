@@ -21,6 +21,7 @@ from nanotune.report.terminal import move_table
 from nanotune.runs.common import Progress, SimulateData, select_controllers
 from nanotune.runs.options import SimulateOptions
 from nanotune.runs.result import CommandResult, FigureSpec, make_result
+from nanotune.runs.simulate_tracking import sampled_config
 from nanotune.simulate.engine import shaped_noise
 from nanotune.simulate.move import harmonic_amplitudes, harmonic_error, signal_error, simulate_move
 
@@ -129,7 +130,7 @@ def move(loaded, options: SimulateOptions, progress: Progress | None = None) -> 
         velocity, the control error ``r - y`` the encoder shows, the DFT amplitude of the control error
         at each encoder harmonic over the constant velocity, and the budget's figures of the same move.
     """
-    cfg = loaded.config
+    cfg = sampled_config(loaded.config)  # a continuous-domain config runs its sampled implementation
     if cfg.reference is None:
         raise ConfigError("--reference move needs a move in the config: reference: {kind: move, distance_m, v_max, "
                           "a_max, j_max}", loaded.file, "reference")
@@ -155,6 +156,10 @@ def move(loaded, options: SimulateOptions, progress: Progress | None = None) -> 
     per, signals = {}, {}
     for i, name in enumerate(names):
         ctrl = build_controller(cfg.controllers[name], system.plant, system.Ts)
+        if ctrl.plugin is not None:
+            notes.append(f"note: {name}: left out: a repetitive plug-in learns a periodic reference, not a move "
+                         "(--reference triangle|sine)")
+            continue
         sim = simulate_move(system.plant_d, ctrl, run.r[:half], run.u_ff[:half], V_s, on_y, on_u, on_x, enc)
         e = run.r[:half] - sim.x
         ec = run.r[:half] - sim.y[:, 0]
@@ -168,6 +173,9 @@ def move(loaded, options: SimulateOptions, progress: Progress | None = None) -> 
         signals[name] = e
         if progress:
             progress("move", i + 1, len(names))
+    if not per:
+        raise ConfigError("no controller to run the move with (a repetitive plug-in learns a periodic reference)",
+                          loaded.file, "controllers")
     doc = {"mode": "move", "controllers": per,
            "reference": {**cfg.reference.model_dump(), "move_time_s": profile.duration_s,
                          "constant_velocity_s": list(profile.constant_velocity_s() or []) or None},

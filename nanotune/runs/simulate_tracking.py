@@ -23,7 +23,7 @@ from nanotune.simulate.tracking import reference_fn, simulate_tracking
 TABLE_SAMPLES = 8192
 
 
-def _sampled(cfg):
+def sampled_config(cfg):
     """The config in the hybrid domain when it is analysed continuously: the loop that runs is sampled."""
     if cfg.analysis.domain != "continuous":
         return cfg
@@ -73,7 +73,7 @@ def tracking(loaded, options: SimulateOptions, progress: Progress | None = None)
     CommandResult
         ``data`` is a :class:`~nanotune.runs.common.SimulateData` (the runs, the system).
     """
-    cfg = _sampled(loaded.config)
+    cfg = sampled_config(loaded.config)
     notes: list[str] = []
     names = select_controllers(cfg, options.controller, loaded.file, notes)
     system = build_system(cfg)
