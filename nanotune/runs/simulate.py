@@ -197,7 +197,8 @@ def simulate(loaded, options: SimulateOptions, progress: Progress | None = None)
         return move(loaded, options, progress=progress)
     if options.reference is not None:  # a periodic reference instead of the step and noise runs
         return tracking(loaded, options, progress=progress)
-    cfg = loaded.config
+    # the step and noise runs check the noise budget: a move's row is --reference move's
+    cfg = loaded.config.model_copy(update={"reference": None})
     notes: list[str] = []
     names = select_controllers(cfg, options.controller, loaded.file, notes)
     system = build_system(cfg)
