@@ -337,3 +337,25 @@ def test_exported_feedforward_is_the_models_and_its_c_replays_it(tmp_path):
     header = (out / "lead_lag" / "lead_lag.h").read_text()
     assert "nanotune_lead_lag_ff_step" in header
     assert "nanotune_lead_lag_step_ff" in header
+
+
+def test_a_snap_feedforward_needs_a_snap_limited_move(tmp_path):
+    r = runner.invoke(app, ["budget", str(ROOT / "configs" / "okyay2018_move.yaml"), "--set", "feedforward.snap=auto"])
+    assert r.exit_code == 2
+    assert "feedforward.snap" in r.output
+    assert "s_max" in r.output
+
+
+@pytest.mark.slow
+def test_simulate_move_documents_keys_a_sweep_accepts(tmp_path):
+    from nanotune.runs.commands import SIMULATE_KEYS
+
+    cfg = _move_config(tmp_path, "okyay2018_move.yaml", {"distance_m": 2e-5, "v_max": 3e-3, "a_max": 0.1,
+                                                          "j_max": 20.0}, {"acceleration": "auto"})
+    r = runner.invoke(app, ["simulate", str(cfg), "--reference", "move", "--out", str(tmp_path / "s")])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "s" / "simulate.json").read_text())
+    assert doc["mode"] == "move"
+    for c in doc["controllers"].values():
+        assert set(c) <= set(SIMULATE_KEYS)
+    assert (tmp_path / "s" / "tracking_move.png").is_file()

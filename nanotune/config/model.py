@@ -62,6 +62,7 @@ class Config(Spec):
         _check_delay(self)
         _check_measured(self)
         _check_modal(self)
+        _check_move(self)
         for check in CONFIG_CHECKS:
             check(self)
         return self
@@ -153,6 +154,14 @@ def _check_noise_names(cfg: Config) -> None:
     for n in cfg.controllers:
         if (why := name_problem(n)) is not None:
             raise RootError("controllers", why)
+
+
+def _check_move(cfg: Config) -> None:
+    ff = cfg.feedforward
+    if ff is None or ff.snap in (0, 0.0) or (cfg.reference is not None and cfg.reference.s_max is not None):
+        return
+    raise RootError("feedforward.snap", "a snap feedforward needs a snap-limited move: reference: {kind: move, ..., "
+                                        "s_max} (a jerk-limited one has no snap)")
 
 
 def _check_delay(cfg: Config) -> None:

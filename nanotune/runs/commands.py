@@ -149,7 +149,7 @@ SIMULATE_KEYS = ("rise_time_s", "overshoot_pct", "settling_time_s", "u_peak_v", 
                  "rms_sim_continuous_rel_uncertainty", "oversample", "duration_s", "realizations",
                  "effective_duration_s", "step_m", "me_m", "me_rel", "rmse_m", "rmse_rel", "me_measured_m",
                  "me_measured_rel", "rmse_measured_m", "rmse_measured_rel", "periods", "periods_to_converge",
-                 "periods_to_steady_state", "period_me_m", "u_limit_v", "repetitive")
+                 "periods_to_steady_state", "period_me_m", "u_limit_v", "repetitive", "tracking")
 EXPORT_KEYS = ("schema_version", "controllers", "Ts", "u_limit")
 
 COMMANDS: dict[str, Command] = {c.name: c for c in (
