@@ -345,6 +345,38 @@ def _simulate_section(doc: dict) -> tuple[list[str], str]:
                              "saturated"], steps, "Step response"))
 
 
+def _move_section(doc: dict) -> tuple[list[str], str]:
+    """``simulate --reference move``: the tracking error per controller beside the budget's, and the harmonics."""
+    u = _units(doc)
+    k = u.small_scale
+    ref = doc.get("reference") or {}
+    lines, rows, harm = [], [], []
+    for n, c in (doc.get("controllers") or {}).items():
+        tr = (c or {}).get("tracking") if isinstance(c, dict) else None
+        if not isinstance(tr, dict):
+            continue
+        cv = tr.get("constant_velocity") or {}
+        ce = tr.get("control_error") or {}
+        bud = ((tr.get("budget") or {}).get("tracking") or {})
+        rows.append([html.escape(n), sig(tr.get("peak_m"), scale=k), sig(tr.get("rms_m"), scale=k),
+                     sig(bud.get("rms_m"), scale=k), sig(cv.get("peak_m"), scale=k), sig(cv.get("rms_m"), scale=k),
+                     sig(ce.get("peak_m"), scale=k), sig(tr.get("u_peak_v"))])
+        harm += [[html.escape(n), html.escape(str(h.get("source"))), sig(h.get("harmonic")), sig(h.get("frequency_hz")),
+                  sig(h.get("amplitude_m"), scale=k), sig(h.get("actual_amplitude_m"), scale=k)]
+                 for h in tr.get("harmonics") or [] if isinstance(h, dict)]
+        lines.append(f"<li><b>{html.escape(n)}</b>: tracking error peak {sig(tr.get('peak_m'), scale=k)} {u.small}, "
+                     f"control error peak {sig(ce.get('peak_m'), scale=k)} {u.small}"
+                     + (" · <span class='warn'>saturated</span>" if tr.get("saturated") else "") + "</li>")
+    title = (f"Move of {sig(ref.get('distance_m'))} in {sig(ref.get('move_time_s'))} s: tracking error [{u.small}] "
+             "(actual r - x; the control error r - y the encoder shows)")
+    out = _table(["controller", "peak", "rms", "rms budget (no noise)", "peak const. v", "rms const. v",
+                  "control error peak", "u peak"], rows, title)
+    if harm:
+        out += _table(["controller", "source", "harmonic", "frequency [Hz]", f"control error [{u.small}]",
+                       f"actual error [{u.small}]"], harm, "Encoder harmonics over the constant velocity (DFT)")
+    return lines, out
+
+
 def _frf_section(doc: dict) -> tuple[list[str], str]:
     """``frf``: per output its estimate, band and coherence, as the terminal's table."""
     lines, rows = [], []
@@ -392,6 +424,10 @@ def body(command: str, doc: dict) -> tuple[str, str]:
     ctrls = doc.get("controllers")
     if command == "export" and isinstance(ctrls, dict):
         ls, t = _export_section(ctrls)
+        lines += ls
+        tables.append(t)
+    elif command == "simulate" and doc.get("mode") == "move" and isinstance(ctrls, dict):
+        ls, t = _move_section(doc)
         lines += ls
         tables.append(t)
     elif command == "simulate" and isinstance(ctrls, dict):
