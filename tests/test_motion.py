@@ -360,5 +360,5 @@ def test_simulate_move_documents_keys_a_sweep_accepts(tmp_path):
         assert set(c) <= set(SIMULATE_KEYS)
     assert (tmp_path / "s" / "tracking_move.png").is_file()
     report = (tmp_path / "s" / "report.html").read_text()
-    assert "Move of 2e-05" in report  # the terminal's table, in the report
+    assert "Move of 2e-5 in" in report  # the terminal's table, in the report
     assert "Encoder harmonics over the constant velocity" in report
