@@ -168,7 +168,7 @@ def robust(loaded, options: RobustOptions, progress: Progress | None = None) -> 
     """
     if options.frd or not plant_kind(loaded.config.plant).has_model:  # a measured plant: each of its files
         return _measured(loaded, options)
-    cfg = loaded.config
+    cfg = loaded.config.model_copy(update={"reference": None})  # robust's figures are the noise budget's
     rs = cfg.robust or RobustSpec()
     name = select_one(cfg, options.controller, loaded.file)
     params = _parameters(cfg, options, rs, loaded.file)
