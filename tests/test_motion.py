@@ -220,12 +220,14 @@ def test_okyay_move_control_error_sits_at_the_encoder_harmonics_and_correction_r
     amps = [1.0e-9, 0.5e-9]
     cfg = yaml.safe_load((ROOT / "configs" / "okyay2018_move.yaml").read_text())
     cfg["noise"][2]["periodic"] = {"feedrate_m_s": 3e-3, "period_m": 4e-6, "harmonics_m": amps}
+    cfg["noise"] = cfg["noise"][2:]  # the encoder's white noise would sit in the DFT's bins beside such lines
     small = tmp_path / "small.yaml"
     small.write_text(yaml.safe_dump(cfg))
-    r = runner.invoke(app, ["simulate", str(small), "--reference", "move", "--out", str(tmp_path / "s")])
+    short = ["--set", "reference.distance_m=0.006"]  # constant feedrate from 1.25 to 2 s: 560 signal periods
+    r = runner.invoke(app, ["simulate", str(small), "--reference", "move", "--out", str(tmp_path / "s"), *short])
     assert r.exit_code == 0, r.output
     tr = _tracking(tmp_path / "s", "simulate.json")["lead_lag"]
-    loaded = load_config(small)
+    loaded = load_config(small, ["reference.distance_m=0.006"])
     system = build_system(loaded.config)
     ctrl = build_controller(loaded.config.controllers["lead_lag"], system.plant, system.Ts)
     f = np.array([750.0, 1500.0])
@@ -250,7 +252,8 @@ def test_okyay_move_control_error_sits_at_the_encoder_harmonics_and_correction_r
     shipped = ROOT / "configs" / "okyay2018_move.yaml"
     h = {}
     for label, extra in (("raw", []), ("corrected", ["--encoder-correction", str(tmp_path / "enc" / "encoder.json")])):
-        r = runner.invoke(app, ["simulate", str(shipped), "--reference", "move", "--out", str(tmp_path / label), *extra])
+        r = runner.invoke(app, ["simulate", str(shipped), "--reference", "move", "--out", str(tmp_path / label), *extra,
+                                *short])
         assert r.exit_code == 0, r.output
         h[label] = [x["amplitude_m"] for x in _tracking(tmp_path / label, "simulate.json")["lead_lag"]["harmonics"][:2]]
     assert h["raw"][0] > 10e-9  # the uncorrected error is tens of nm at 750 Hz, as the paper's
