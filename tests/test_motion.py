@@ -365,3 +365,26 @@ def test_simulate_move_documents_keys_a_sweep_accepts(tmp_path):
     report = (tmp_path / "s" / "report.html").read_text()
     assert "Move of " in report  # the terminal's table, in the report
     assert "Encoder harmonics over the constant velocity" in report
+
+
+def test_the_rms_target_weighs_the_noise_not_the_move():
+    """The cost weighs the noise at rest; a move's row joins the budget's total but not the x_rms target."""
+    from nanotune.config import load_config
+    from nanotune.kinds import build_controller
+    from nanotune.optimize.constraints import target_report
+    from nanotune.optimize.measured import cost_function
+    from nanotune.pipeline.system import analyse, build_system
+
+    loaded = load_config(ROOT / "configs" / "okyay2018_move.yaml", ["feedforward.acceleration=0",
+                                                                  "reference.distance_m=2e-4", "reference.a_max=1",
+                                                                  "reference.j_max=1000", "reference.v_max=0.05",
+                                                                  "controllers.lead_lag.K_p={value: 5.6165e+6, vary: true}"])
+    system = build_system(loaded.config)
+    ctrl = build_controller(loaded.config.controllers["lead_lag"], system.plant, system.Ts)
+    a = analyse(system, ctrl, "lead_lag")
+    rms = a.budget.rms_m
+    assert rms["move"] > 0.1 * rms["total"]  # a fast move without feedforward: a real share of the total
+    noise = math.sqrt(sum(v * v for k, v in rms.items() if k not in ("total", "move")))
+    cs = cost_function(system, loaded.config.controllers["lead_lag"], name="lead_lag").constraints
+    t = next(x for x in target_report(system, ctrl, a, loaded.config.targets, cs) if x["name"] == "x_rms_max_m")
+    assert t["value"] == pytest.approx(noise, rel=1e-9)

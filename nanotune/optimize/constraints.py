@@ -47,6 +47,7 @@ from nanotune.config.schema import TargetsSpec
 from nanotune.kinds import draw_plants, plant_parameters, plant_with_values
 from nanotune.optimize import shaping
 from nanotune.pipeline.curves import probe_frequencies, resonance_windows
+from nanotune.pipeline.motion import noise_rms
 from nanotune.pipeline.system import System, analyse, build_system, measured_loop, measured_system, plant_variant
 
 #: config key of each constraint -> the margin figure it bounds
@@ -341,7 +342,7 @@ def target_report(system: System, ctrl, tuned, targets: TargetsSpec, cs: Constra
                     "met": bool(tuned.stable and np.isfinite(f3) and abs(f3 - targets.f3db_hz) <= tol)})
     if targets.cost == "deb":
         if targets.x_rms_max_m is not None:  # an angle's plant without a limit has no rms target
-            rms = tuned.budget.rms_m["total"]
+            rms = noise_rms(tuned.budget)  # the noise at rest, as the cost weighs it (a move has its own row)
             out.append({"name": "x_rms_max_m", "value": rms, "limit": targets.x_rms_max_m,
                         "met": bool(tuned.stable and rms <= targets.x_rms_max_m), "hard": bool(targets.x_rms_hard)})
     worst = _limit_figures(tuned) if tuned.stable else {k: float("nan") for k in LIMITS.values()}

@@ -19,7 +19,6 @@ from nanotune.deb.integrate import Budget
 from nanotune.errors import ModelError
 from nanotune.motion.profile import MoveLimits, MoveProfile, plan_move
 from nanotune.motion.tracking import (
-    MoveRun,
     error_figures,
     error_spectrum,
     inverse_series,
@@ -163,6 +162,14 @@ def with_move(bud: Budget, tracking: dict | None) -> Budget:
                    rms_m={**bud.rms_m, MOVE_SOURCE: float(np.sqrt(ms)), "total": float(np.sqrt(total[-1]))})
 
 
+def noise_rms(bud: Budget) -> float:
+    """The budget's total without the move's row: the noise at rest, what the cost and the rms target weigh (m)."""
+    move = bud.rms_m.get(MOVE_SOURCE)
+    if move is None:
+        return bud.rms_m["total"]
+    return float(np.sqrt(max(bud.rms_m["total"] ** 2 - move**2, 0.0)))
+
+
 def tracking_document(tracking: dict | None) -> dict | None:
     """The JSON part of :func:`move_tracking` (figures and gains, no arrays)."""
     if tracking is None:
@@ -170,5 +177,5 @@ def tracking_document(tracking: dict | None) -> dict | None:
     return {k: v for k, v in tracking.items() if k not in ("run", "error", "spectrum")}
 
 
-__all__ = ["MOVE_SOURCE", "MoveRun", "feedforward_gains", "model_series", "move_profile", "named_gains", "move_tracking",
-           "reference_paths", "tracking_document", "tuned_feedforward", "with_move"]
+__all__ = ["MOVE_SOURCE", "feedforward_gains", "model_series", "move_profile", "move_tracking", "named_gains",
+           "noise_rms", "reference_paths", "tracking_document", "tuned_feedforward", "with_move"]
