@@ -15,7 +15,7 @@ __version__ = "0.1.0"
 
 #: the names of :mod:`nanotune.api` available as ``nanotune.NAME``
 API = ("BudgetResult", "OptimizeResult", "Result", "budget", "export", "fit", "load_config", "optimize", "robust",
-       "run", "simulate")
+       "run", "simulate", "trajectory")
 __all__ = ["__version__", *API]
 
 

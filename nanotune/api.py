@@ -187,5 +187,33 @@ def export(config, **kwargs) -> Result:
     return run("export", config, **kwargs)
 
 
+def trajectory(**options) -> Result:
+    """``nanotune trajectory`` computed (nothing written): a time-optimal move sampled at ``ts``.
+
+    Parameters
+    ----------
+    **options
+        ``distance_m``, ``v_max``, ``a_max``, ``j_max``, ``ts`` and optionally ``s_max`` (a snap-limited
+        profile) and ``dwell_s`` (:class:`~nanotune.runs.options.TrajectoryOptions`; lengths in the plant's
+        position unit, times in s).
+
+    Returns
+    -------
+    Result
+        ``to_dict()`` is ``trajectory.json``; ``data`` the :class:`~nanotune.motion.profile.MoveProfile`
+        (``data.evaluate(t)``: position and derivatives at any times).
+
+    Examples
+    --------
+    >>> r = trajectory(distance_m=0.015, v_max=3e-3, a_max=3e-3, j_max=12e-3, ts=1e-3)
+    >>> r.doc["move_time_s"], r.doc["constant_velocity_s"]
+    (6.25, [1.25, 5.0])
+    """
+    from nanotune.runs.trajectory import trajectory as plan
+
+    result = plan(build_options(COMMANDS["trajectory"].options, options))
+    return Result("trajectory", result.document, result.status, result.messages, result.data, None)
+
+
 __all__ = ["BudgetResult", "OptimizeResult", "Result", "budget", "export", "fit", "load_config", "optimize", "robust",
-           "run", "simulate"]
+           "run", "simulate", "trajectory"]

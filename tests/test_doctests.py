@@ -9,7 +9,8 @@ MODULES = ["nanotune.params", "nanotune.analysis.metrics", "nanotune.analysis.cr
            "nanotune.design.loopshape",
            "nanotune.design.siso", "nanotune.plant.realize", "nanotune.plant.statespace", "nanotune.optimize.gradient",
            "nanotune.optimize.shaping", "nanotune.optimize.cost", "nanotune.io.results", "nanotune.config.units",
-           "nanotune.config.loader"]
+           "nanotune.config.loader", "nanotune.motion.profile", "nanotune.motion.tracking", "nanotune.measure.quadrature",
+           "nanotune.api"]
 
 
 @pytest.mark.parametrize("name", MODULES)
