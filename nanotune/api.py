@@ -209,9 +209,7 @@ def trajectory(**options) -> Result:
     >>> r.doc["move_time_s"], r.doc["constant_velocity_s"]
     (6.25, [1.25, 5.0])
     """
-    from nanotune.runs.trajectory import trajectory as plan
-
-    result = plan(build_options(COMMANDS["trajectory"].options, options))
+    result = COMMANDS["trajectory"].compute(build_options(COMMANDS["trajectory"].options, options))
     return Result("trajectory", result.document, result.status, result.messages, result.data, None)
 
 
