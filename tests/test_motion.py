@@ -388,3 +388,35 @@ def test_the_rms_target_weighs_the_noise_not_the_move():
     cs = cost_function(system, loaded.config.controllers["lead_lag"], name="lead_lag").constraints
     t = next(x for x in target_report(system, ctrl, a, loaded.config.targets, cs) if x["name"] == "x_rms_max_m")
     assert t["value"] == pytest.approx(noise, rel=1e-9)
+
+
+def test_snap_alone_binding_gives_the_bang_bang_closed_form():
+    # the rest-to-rest conditions of a fourth-order chain with odd symmetry: T = (384 D / s)^(1/4),
+    # switches at T (1/2 -+ sqrt(2)/4) and T/2 (loose v, a, j: only the snap limit binds)
+    D, s = 2e-4, 50.0
+    p = plan_move(MoveLimits(D, 1.0, 10.0, 100.0, s))
+    T = (384 * D / s) ** 0.25
+    assert p.shape == "bang-bang"
+    assert p.duration_s == pytest.approx(T, rel=1e-12)
+    assert p.switch_times_s == pytest.approx((0.0, T * (2 - 2**0.5) / 4, T / 2, T * (2 + 2**0.5) / 4, T), rel=1e-12)
+    end = p.evaluate(np.array([T * (1 - 1e-9)]))[:, 0]
+    assert end[0] == pytest.approx(D, rel=1e-9)
+    for k in range(1, 4):  # at rest: velocity, acceleration and jerk back to 0 (to 1e-6 of their peaks)
+        assert abs(end[k]) <= 1e-6 * p.peaks[k - 1]
+
+
+def test_snap_and_jerk_binding_give_jerk_plateaus_shorter_than_any_chain_of_boxes():
+    lim = MoveLimits(0.0106, 0.0265, 0.115, 0.2685, 1.86)  # v and a loose, jerk and snap bind, no cruise
+    p = plan_move(lim)
+    assert p.shape == "bang-bang"
+    assert p.peaks[2] == pytest.approx(lim.j_max, rel=1e-12)
+    assert p.peaks[3] == pytest.approx(lim.s_max, rel=1e-12)
+    assert p.peaks[0] < lim.v_max
+    assert p.peaks[1] < lim.a_max
+    from nanotune.motion.profile import _fourth_order
+
+    boxes = sum(_fourth_order(lim.distance_m, lim.limits))
+    assert p.duration_s < 0.96 * boxes  # 4.6 % shorter (a discretised linear programme agrees to 3e-5)
+    x = p.evaluate(np.array([p.duration_s * (1 - 1e-12), p.duration_s]))
+    assert x[0, 1] == lim.distance_m
+    assert abs(x[0, 0] - lim.distance_m) < 1e-9 * lim.distance_m

@@ -1,5 +1,9 @@
 """Time-optimal rest-to-rest setpoints: jerk-limited (third order) and snap-limited (fourth order).
 
+A profile is its highest derivative (jerk, or snap), piecewise constant between switch times
+(:class:`MoveProfile`); position and the lower derivatives follow by exact Taylor steps, the second
+half as the mirror of the first (the profiles are antisymmetric about their middle).
+
 A rest-to-rest move of distance ``D`` is the step ``D H(t)`` filtered by a chain of moving averages
 of lengths ``T_1 >= T_2 >= ... >= T_n`` (Biagiotti & Melchiorri's FIR construction):
 ``x(t) = D (H * b_1 * ... * b_n)(t)``, ``b_T = (H(t) - H(t - T)) / T``. Its ``m``-th derivative is
@@ -21,7 +25,14 @@ j, s) and the separation above:
   It is not a dependency: it refuses snap limits, and the rest-to-rest case is a closed form.
 - fourth order: the same problem with four boxes, a geometric programme (convex in ``log T``) solved
   to 1e-12 from the all-limits start ``(D/v, v/a, a/j, j/s)``, which is the optimum whenever the
-  separations hold there.
+  separations hold there. With a cruise the acceleration phase is a third-order rest-to-rest move
+  of the velocity (limits ``a, j, s``), where the boxes are the optimum as above. Where the snap
+  limit alone binds, the optimum is bang-bang, snap ``+s, -s, +s, -s`` with switches at
+  ``T (1/2 -+ sqrt(2)/4)`` and ``T/2``, ``T = (384 D / s)^(1/4)`` (:func:`bang_bang_snap`), no chain
+  of boxes: the planner takes it when it keeps every other limit and is shorter. Between these
+  regimes (snap and jerk binding without a cruise) the boxes are not always the optimum, and the
+  exact one of a fourth-order chain with an active jerk limit may chatter (Fuller's phenomenon),
+  with no closed form.
 
 Limits are never exceeded: the peaks are those products (up to rounding), and the position after
 the move is ``D`` exactly.
@@ -29,6 +40,7 @@ the move is ``D`` exactly.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from itertools import combinations
@@ -80,49 +92,92 @@ class MoveLimits:
 
 @dataclass(frozen=True)
 class MoveProfile:
-    """A time-optimal rest-to-rest profile as a chain of moving averages.
+    """A rest-to-rest profile: its highest derivative, piecewise constant between switch times.
 
     Attributes
     ----------
     limits : MoveLimits
         The move.
-    boxes_s : tuple of float
-        ``T_1 >= ... >= T_n``, s.
+    switches_s : tuple of float
+        ``0 ... T``: where the highest derivative (jerk, or snap) changes, s.
+    levels : tuple of float
+        Its value from each switch to the next (the last, after ``T``: 0), position unit per s^n.
+    boxes_s : tuple of float or None
+        ``T_1 >= ... >= T_n`` of the chain of moving averages the profile is (``None``: a bang-bang snap
+        profile, which is none).
+    shape : str
+        ``boxes`` or ``bang-bang``.
     """
 
     limits: MoveLimits
-    boxes_s: tuple
+    switches_s: tuple
+    levels: tuple
+    boxes_s: tuple | None = None
+    shape: str = "boxes"
+
+    @classmethod
+    def from_boxes(cls, limits: MoveLimits, boxes_s: tuple) -> MoveProfile:
+        """The chain of moving averages ``D (H * b_1 * ... * b_n)`` (see the module)."""
+        switches, levels = _box_segments(tuple(float(x) for x in boxes_s), limits.distance_m)
+        return cls(limits, tuple(float(x) for x in switches), tuple(float(x) for x in levels),
+                   tuple(float(x) for x in boxes_s), "boxes")
+
+    @property
+    def order(self) -> int:
+        """The highest derivative's order (3: jerk, 4: snap)."""
+        return self.limits.order
 
     @property
     def duration_s(self) -> float:
-        """The move time ``T_1 + ... + T_n``, s."""
-        return float(sum(self.boxes_s))
+        """The move time ``T``, s."""
+        return float(self.switches_s[-1])
 
-    @property
+    @functools.cached_property
+    def _states(self) -> np.ndarray:
+        """``(x, x', ..., x^(n-1))`` at each switch, by exact Taylor steps (the first half is what is used)."""
+        return _propagate(np.asarray(self.switches_s), np.asarray(self.levels), self.order)
+
+    @functools.cached_property
     def peaks(self) -> tuple[float, ...]:
-        """The peak magnitude of each derivative, velocity first: ``|D| / (T_1 ... T_m)``."""
-        out, p = [], abs(self.limits.distance_m)
-        for T in self.boxes_s:
-            p /= T
-            out.append(p)
+        """The peak magnitude of each derivative, velocity first (exact: at the switches and the next one's zeros)."""
+        sw, lv, st, n = np.asarray(self.switches_s), np.asarray(self.levels), self._states, self.order
+        half = self.duration_s / 2
+        out = []
+        for m in range(1, n):
+            best = 0.0
+            for i in range(sw.size - 1):
+                if sw[i] >= half * (1 + 1e-12):
+                    break  # the profile is antisymmetric: the first half holds every magnitude
+                d = min(sw[i + 1], half) - sw[i]
+                coef = _poly(st[i], lv[i], n, m)  # x^(m)(tau), ascending powers of tau
+                taus = [0.0, d] + [float(r.real) for r in np.roots(np.polyder(coef[::-1]))
+                                   if abs(r.imag) <= 1e-12 * max(d, 1e-300) and 0.0 < r.real < d]
+                best = max(best, max(abs(np.polyval(coef[::-1], tau)) for tau in taus))
+            out.append(float(best))
+        out.append(float(np.max(np.abs(lv))))
         return tuple(out)
 
     @property
     def switch_times_s(self) -> tuple[float, ...]:
-        """Where the highest derivative changes: every sum of a subset of the boxes, sorted, s."""
-        return tuple(float(x) for x in _switch_times(self.boxes_s))
+        """Where the highest derivative changes, s."""
+        return tuple(float(x) for x in self.switches_s)
 
     @property
     def phases_s(self) -> tuple[float, ...]:
-        """The durations between switch times (the profile's segments, zero-length ones dropped), s."""
+        """The durations between switch times (the profile's segments), s."""
         t = self.switch_times_s
         return tuple(b - a for a, b in zip(t, t[1:], strict=False) if b - a > 1e-15 * self.duration_s)
 
     def constant_velocity_s(self) -> tuple[float, float] | None:
-        """The interval of constant (peak) velocity ``[T_2 + ... + T_n, T_1]``, s, or ``None`` without one."""
-        rest = sum(self.boxes_s[1:])
-        T1 = self.boxes_s[0]
-        return (float(rest), float(T1)) if T1 - rest > 1e-12 * self.duration_s else None
+        """The interval of constant (peak) velocity around the middle, s, or ``None`` without one."""
+        sw = np.asarray(self.switches_s)
+        i = int(np.searchsorted(sw, self.duration_s / 2, side="right") - 1)
+        if i + 1 >= sw.size or self.levels[i] != 0.0 or sw[i + 1] - sw[i] <= 1e-12 * self.duration_s:
+            return None
+        accel = self._states[i][2:]  # acceleration and jerk (and snap's level 0) at the segment's start
+        if np.any(np.abs(accel) > 1e-9 * np.asarray(self.peaks[1:len(accel) + 1])):
+            return None
+        return float(sw[i]), float(sw[i + 1])
 
     def evaluate(self, t_s: np.ndarray) -> np.ndarray:
         """Position and its derivatives at the times ``t_s``.
@@ -138,7 +193,8 @@ class MoveProfile:
             Shape ``(n + 1, len(t_s))``: position (m), velocity (m/s), acceleration, jerk (and snap for
             a fourth-order profile) in m/s^k.
         """
-        return evaluate(self.boxes_s, self.limits.distance_m, t_s)
+        return _evaluate(np.asarray(self.switches_s), np.asarray(self.levels), self._states, self.order,
+                         self.limits.distance_m, t_s)
 
 
 def evaluate(boxes_s: tuple, distance_m: float, t_s: np.ndarray) -> np.ndarray:
@@ -164,21 +220,50 @@ def evaluate(boxes_s: tuple, distance_m: float, t_s: np.ndarray) -> np.ndarray:
     >>> [round(float(v), 12) for v in x[0]], float(x[1, 1])
     ([0.0, 0.5, 1.0], 0.5)
     """
-    t = np.atleast_1d(np.asarray(t_s, dtype=float))
     n = len(boxes_s)
-    total = float(sum(boxes_s))
+    if float(sum(boxes_s)) <= 0.0:
+        out = np.zeros((n + 1, np.atleast_1d(t_s).size))
+        out[0] = distance_m
+        return out
+    sw, lv = _box_segments(tuple(boxes_s), distance_m)
+    return _evaluate(sw, lv, _propagate(sw, lv, n), n, distance_m, t_s)
+
+
+def _poly(state: np.ndarray, level: float, n: int, m: int) -> np.ndarray:
+    """Ascending coefficients in ``tau`` of ``x^(m)`` on a segment from its start state and level."""
+    c = np.zeros(n - m + 1)
+    for q in range(m, n):
+        c[q - m] = state[q] / math.factorial(q - m)
+    c[n - m] = level / math.factorial(n - m)
+    return c
+
+
+def _propagate(switches: np.ndarray, levels: np.ndarray, n: int) -> np.ndarray:
+    """The state ``(x, x', ..., x^(n-1))`` at each switch, from rest at 0."""
+    states = np.zeros((switches.size, n))
+    for i in range(switches.size - 1):
+        d = switches[i + 1] - switches[i]
+        full = np.r_[states[i], levels[i]]
+        states[i + 1] = [sum(full[q] * d ** (q - m) / math.factorial(q - m) for q in range(m, n + 1)) for m in range(n)]
+    return states
+
+
+def _evaluate(switches: np.ndarray, levels: np.ndarray, states: np.ndarray, n: int, distance_m: float,
+              t_s: np.ndarray) -> np.ndarray:
+    """Position and derivatives at ``t_s`` from the segments (Taylor steps from each segment's start)."""
+    t = np.atleast_1d(np.asarray(t_s, dtype=float))
+    total = float(switches[-1])
     out = np.zeros((n + 1, t.size))
     if total <= 0.0:
         out[0] = distance_m
         return out
-    switches, states, levels = _segments(boxes_s, distance_m)
     # the profile is antisymmetric about its middle, x(t) = D - x(T - t): the second half is the mirror of
     # the first, so that the Taylor steps never run longer than half the move and the end is exact
     mirror = t > total / 2
     tm = np.where(mirror, total - t, t)
     seg = np.clip(np.searchsorted(switches, tm, side="right") - 1, 0, switches.size - 1)
     tau = tm - switches[seg]
-    for m in range(n + 1):  # Taylor from the segment's start: stable, no cancellation of large powers
+    for m in range(n + 1):
         acc = levels[seg] * tau ** (n - m) / math.factorial(n - m)
         for q in range(m, n):
             acc = acc + states[seg, q] * tau ** (q - m) / math.factorial(q - m)
@@ -199,23 +284,92 @@ def _switch_times(boxes_s: tuple) -> np.ndarray:
     return sums[keep]
 
 
-def _segments(boxes_s: tuple, distance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The switch times, the state ``(x, x', ..., x^(n-1))`` at each and the highest derivative after it."""
+def _box_segments(boxes_s: tuple, distance_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The switch times of a chain of moving averages and its highest derivative after each."""
     n = len(boxes_s)
     shifts = [(-1.0 if k % 2 else 1.0, sum(boxes_s[i] for i in sub))
               for k in range(n + 1) for sub in combinations(range(n), k)]
     switches = _switch_times(boxes_s)
-    # the highest derivative is piecewise constant: its level per segment, taken at the segment's middle so
-    # that rounding of the switch times never half-switches a sample on a switch
+    # the level per segment taken at the segment's middle, so that rounding of the switch times never
+    # half-switches a sample on a switch
     mids = np.r_[(switches[:-1] + switches[1:]) / 2, switches[-1] + 1.0]
     scale = distance_m / math.prod(boxes_s)
-    levels = scale * np.array([sum(sg for sg, sh in shifts if sh <= m_) for m_ in mids])
-    states = np.zeros((switches.size, n))
-    for i in range(switches.size - 1):
-        d = switches[i + 1] - switches[i]
-        full = np.r_[states[i], levels[i]]
-        states[i + 1] = [sum(full[q] * d ** (q - m) / math.factorial(q - m) for q in range(m, n + 1)) for m in range(n)]
-    return switches, states, levels
+    return switches, scale * np.array([sum(sg for sg, sh in shifts if sh <= m_) for m_ in mids])
+
+
+def bang_bang_snap(limits: MoveLimits) -> MoveProfile:
+    """The minimum-time move under the snap limit alone: snap ``+s, -s, +s, -s``.
+
+    Switches at ``T (1/2 -+ sqrt(2)/4)`` and ``T/2``, ``T = (384 D / s)^(1/4)`` (the rest-to-rest
+    conditions of a fourth-order chain with odd symmetry). The time-optimal profile wherever its
+    velocity, acceleration and jerk stay within their limits.
+
+    Parameters
+    ----------
+    limits : MoveLimits
+        A snap-limited move.
+
+    Returns
+    -------
+    MoveProfile
+        ``shape`` ``bang-bang``.
+
+    Examples
+    --------
+    >>> p = bang_bang_snap(MoveLimits(1.0, 1e9, 1e9, 1e9, 384.0))
+    >>> round(p.duration_s, 12), round(float(p.evaluate([1.0])[0, 0]), 12)
+    (1.0, 1.0)
+    """
+    D, S = limits.distance_m, limits.s_max
+    T = (384.0 * abs(D) / S) ** 0.25
+    t1 = T * (2.0 - math.sqrt(2.0)) / 4.0
+    sg = math.copysign(S, D)
+    return MoveProfile(limits, (0.0, t1, T / 2, T - t1, T), (sg, -sg, sg, -sg, 0.0), None, "bang-bang")
+
+
+def _plateau_profile(limits: MoveLimits, tau1: float) -> MoveProfile:
+    """Snap ``+s`` to the jerk limit, a jerk plateau ``tau1``, through ``-j`` (plateau ``2 tau1 + j/s``) and back."""
+    S, J = limits.s_max, limits.j_max
+    r = J / S
+    tau2 = 2.0 * tau1 + r  # the acceleration returns to 0: the +j areas equal the -j area
+    d = [r, tau1, 2 * r, tau2, 2 * r, tau1, r]
+    sw = np.r_[0.0, np.cumsum(d)]
+    sg = math.copysign(S, limits.distance_m)
+    return MoveProfile(limits, tuple(float(x) for x in sw), (sg, 0.0, -sg, 0.0, sg, 0.0, -sg, 0.0), None,
+                       "bang-bang")
+
+
+def jerk_plateau_snap(limits: MoveLimits) -> MoveProfile | None:
+    """The minimum-time move under the snap and jerk limits alone: snap bang-bang with jerk plateaus at ``+-j``.
+
+    Snap ``+s, 0, -s, 0, +s, 0, -s``: the jerk rises to ``j``, holds it ``tau_1``, falls to ``-j``,
+    holds it ``2 tau_1 + j/s`` (so that the acceleration ends at 0), and mirrors; ``tau_1`` sets the
+    distance (found by bisection to rounding). ``None`` where the snap limit alone does not reach the
+    jerk limit (:func:`bang_bang_snap` is then the move).
+
+    Parameters
+    ----------
+    limits : MoveLimits
+        A snap-limited move.
+
+    Returns
+    -------
+    MoveProfile or None
+        ``shape`` ``bang-bang``.
+    """
+    D = abs(limits.distance_m)
+
+    def reach(tau1: float) -> float:
+        p = _plateau_profile(limits, tau1)
+        return abs(float(p.evaluate([p.duration_s / 2])[0, 0])) * 2.0 - D  # x(T/2) = D/2 by symmetry
+
+    if reach(0.0) > 0.0:
+        return None
+    hi = max(limits.j_max / limits.s_max, 1e-300)
+    while reach(hi) < 0.0:
+        hi *= 2.0
+    tau1 = scipy.optimize.brentq(reach, 0.0, hi, xtol=1e-15 * hi, rtol=1e-15, maxiter=500)
+    return _plateau_profile(limits, tau1)
 
 
 def _third_order(D: float, v: float, a: float, j: float) -> tuple[float, float, float]:
@@ -299,10 +453,15 @@ def plan_move(limits: MoveLimits) -> MoveProfile:
     """
     D = abs(limits.distance_m)
     if D == 0.0:
-        return MoveProfile(limits, (0.0,) * limits.order)
+        return MoveProfile(limits, (0.0,), (0.0,), (0.0,) * limits.order)
     if limits.order == 3:
-        return MoveProfile(limits, _third_order(D, *limits.limits))
-    return MoveProfile(limits, _fourth_order(D, limits.limits))
+        return MoveProfile.from_boxes(limits, _third_order(D, *limits.limits))
+    best = MoveProfile.from_boxes(limits, _fourth_order(D, limits.limits))
+    for cand in (bang_bang_snap(limits), jerk_plateau_snap(limits)):  # the snap (and jerk) limits alone
+        if cand is not None and cand.duration_s < best.duration_s and all(
+                p <= L * (1 + 1e-12) for p, L in zip(cand.peaks, limits.limits, strict=True)):
+            best = cand
+    return best
 
 
 def sample_move(profile: MoveProfile, Ts: float, dwell_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -329,4 +488,5 @@ def sample_move(profile: MoveProfile, Ts: float, dwell_s: float = 0.0) -> tuple[
     return t, profile.evaluate(t)
 
 
-__all__ = ["DERIVATIVES", "MoveLimits", "MoveProfile", "evaluate", "plan_move", "sample_move"]
+__all__ = ["DERIVATIVES", "MoveLimits", "MoveProfile", "bang_bang_snap", "evaluate", "jerk_plateau_snap", "plan_move",
+           "sample_move"]

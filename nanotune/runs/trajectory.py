@@ -37,9 +37,10 @@ def move_document(profile, Ts: float | None = None, dwell_s: float = 0.0) -> dic
     lim = profile.limits
     names = ("v_max", "a_max", "j_max", "s_max")
     cv = profile.constant_velocity_s()
-    return {"order": lim.order, "profile": "jerk-limited" if lim.order == 3 else "snap-limited",
+    return {"order": lim.order, "profile": "jerk-limited" if lim.order == 3 else "snap-limited", "shape": profile.shape,
             "distance_m": lim.distance_m, "limits": dict(zip(names, lim.limits, strict=False)),
-            "move_time_s": profile.duration_s, "dwell_s": dwell_s, "Ts": Ts, "boxes_s": list(profile.boxes_s),
+            "move_time_s": profile.duration_s, "dwell_s": dwell_s, "Ts": Ts,
+            "boxes_s": list(profile.boxes_s) if profile.boxes_s is not None else None,
             "phases_s": list(profile.phases_s), "switch_times_s": list(profile.switch_times_s),
             "constant_velocity_s": list(cv) if cv else None,
             "peaks": dict(zip(("velocity", "acceleration", "jerk", "snap"), profile.peaks, strict=False)),
