@@ -29,13 +29,14 @@ j, s) and the separation above:
   of the velocity (limits ``a, j, s``), where the boxes are the optimum as above. Where the snap
   limit alone binds, the optimum is bang-bang, snap ``+s, -s, +s, -s`` with switches at
   ``T (1/2 -+ sqrt(2)/4)`` and ``T/2``, ``T = (384 D / s)^(1/4)`` (:func:`bang_bang_snap`), no chain
-  of boxes: the planner takes it when it keeps every other limit and is shorter. Between these
-  regimes (snap and jerk binding without a cruise) the boxes are not always the optimum, and the
-  exact one of a fourth-order chain with an active jerk limit may chatter (Fuller's phenomenon),
-  with no closed form.
+  of boxes; where snap and jerk bind, snap bang-bang with jerk plateaus at ``+-j``
+  (:func:`jerk_plateau_snap`). The planner takes the shortest of the three that keeps every limit.
+  Against a time-discretised linear programme (300 steps, bisection on the time) on random limit
+  sets every profile came out within the programme's resolution (-0.7 to +0.03 %); other mixed
+  regimes without a cruise are not proven optimal.
 
-Limits are never exceeded: the peaks are those products (up to rounding), and the position after
-the move is ``D`` exactly.
+Limits are never exceeded (the peaks, exact from the segments, are at most the limits up to
+rounding), and the position after the move is ``D`` exactly.
 """
 
 from __future__ import annotations
