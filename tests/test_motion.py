@@ -337,6 +337,9 @@ def test_exported_feedforward_is_the_models_and_its_c_replays_it(tmp_path):
     assert np.asarray(ff["A"]).shape[0] == np.asarray(ff["C"]).shape[1]
     chk = json.loads((out / "export.json").read_text())["controllers"]["lead_lag"]["check"]["feedforward"]
     assert chk["max_rel_err_double"] < 1e-9  # the C feedforward replays nanotune's over the 6.45 s move
+    # the model response runs in double in a float build too (in float it drifted by 8.4e-4 of the range):
+    # what is left is r_fb and y_ff rounded to float, 6e-8 of the 15 mm
+    assert chk["max_rel_err_float"] < 1e-6
     header = (out / "lead_lag" / "lead_lag.h").read_text()
     assert "nanotune_lead_lag_ff_step" in header
     assert "nanotune_lead_lag_step_ff" in header

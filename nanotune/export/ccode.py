@@ -173,13 +173,12 @@ def _feedforward_sources(exp: ExportedController, precision: str) -> tuple[str, 
     ff = exp.feedforward
     A, B, C = ff["A"], ff["B"], ff["C"]
     nm = A.shape[0]
-    incremental = precision == "float"
     header = f"""
 /* Feedforward from the setpoint's derivatives, with its model response (controller.json feedforward):
  * d = [r, v, a, j, s] at this sample; ff_step returns u_ff and writes the feedback's reference r_fb = r - x_ff
  * and y_ff, to subtract from the measurements; then u = nanotune_{name}_step_ff(s, r_fb, y - y_ff, u_ff). */
 #define NANOTUNE_{up}_NM {nm}
-typedef struct {{ nanotune_real z[NANOTUNE_{up}_NM]; }} nanotune_{name}_ff_state;
+typedef struct {{ double z[NANOTUNE_{up}_NM]; }} nanotune_{name}_ff_state; /* double in either precision */
 void nanotune_{name}_ff_init(nanotune_{name}_ff_state *m);
 nanotune_real nanotune_{name}_ff_step(nanotune_{name}_ff_state *m, const nanotune_real d[5], nanotune_real *r_fb,
                                       nanotune_real y_ff[NANOTUNE_{up}_NY]);
@@ -187,10 +186,12 @@ nanotune_real nanotune_{name}_step_ff(nanotune_{name}_state *s, nanotune_real r,
                                       const nanotune_real y[NANOTUNE_{up}_NY], nanotune_real u_ff);
 """
     source = f"""
-static const nanotune_real FFK[5] = {_array(np.asarray(ff["gains"]), precision)[1:-1].strip()};
-static const nanotune_real FFA[{nm}][{nm}] = {_array(A - np.eye(nm) if incremental else A, precision)};
-static const nanotune_real FFB[{nm}] = {_array(B, precision)[1:-1].strip()};
-static const nanotune_real FFC[{ny + 1}][{nm}] = {_array(C, precision)};
+/* the model response runs in double whatever the controller's precision: it holds positions as large as
+ * the move (a float holds 15 mm to 1 nm and drifts over a long move) */
+static const double FFK[5] = {_array(np.asarray(ff["gains"]), "double")[1:-1].strip()};
+static const double FFA[{nm}][{nm}] = {_array(A, "double")};
+static const double FFB[{nm}] = {_array(B, "double")[1:-1].strip()};
+static const double FFC[{ny + 1}][{nm}] = {_array(C, "double")};
 
 nanotune_real nanotune_{name}_step(nanotune_{name}_state *s, nanotune_real r,
                                    const nanotune_real y[NANOTUNE_{up}_NY])
@@ -209,22 +210,25 @@ nanotune_real nanotune_{name}_ff_step(nanotune_{name}_ff_state *m, const nanotun
 {{
     int i;
     int j;
-    nanotune_real zn[NANOTUNE_{up}_NM];
-    nanotune_real u_ff = 0;
-    for (j = 0; j < 5; ++j) u_ff += FFK[j] * d[j];
-    *r_fb = d[0];
-    for (i = 0; i < NANOTUNE_{up}_NM; ++i) *r_fb -= FFC[0][i] * m->z[i];
+    double zn[NANOTUNE_{up}_NM];
+    double u_ff = 0;
+    double acc;
+    for (j = 0; j < 5; ++j) u_ff += FFK[j] * (double)d[j];
+    acc = (double)d[0];
+    for (i = 0; i < NANOTUNE_{up}_NM; ++i) acc -= FFC[0][i] * m->z[i];
+    *r_fb = (nanotune_real)acc;
     for (j = 0; j < NANOTUNE_{up}_NY; ++j) {{
-        y_ff[j] = 0;
-        for (i = 0; i < NANOTUNE_{up}_NM; ++i) y_ff[j] += FFC[j + 1][i] * m->z[i];
+        acc = 0;
+        for (i = 0; i < NANOTUNE_{up}_NM; ++i) acc += FFC[j + 1][i] * m->z[i];
+        y_ff[j] = (nanotune_real)acc;
     }}
     for (i = 0; i < NANOTUNE_{up}_NM; ++i) {{
-        nanotune_real acc = FFB[i] * u_ff;
+        acc = FFB[i] * u_ff;
         for (j = 0; j < NANOTUNE_{up}_NM; ++j) acc += FFA[i][j] * m->z[j];
-        zn[i] = {"m->z[i] + acc" if incremental else "acc"};
+        zn[i] = acc;
     }}
     for (i = 0; i < NANOTUNE_{up}_NM; ++i) m->z[i] = zn[i];
-    return u_ff;
+    return (nanotune_real)u_ff;
 }}
 """
     return header, source, "    u += u_ff;\n"
