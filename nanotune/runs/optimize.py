@@ -54,7 +54,10 @@ def pick_controller(cfg, name: str | None, file: str) -> str:
     for n, c in cfg.controllers.items():
         if any(p.vary for _, p in find_params(c)):
             return n
-    raise ConfigError("no controller to optimise: an lqg_i, or parameters written as {value, vary: true, ...}",
+    ff = cfg.feedforward is not None and any(isinstance(g, Param) and g.vary for g in cfg.feedforward.gains().values())
+    hint = (" (varied feedforward gains are set for the tuned controller: vary one of its parameters too)"
+            if ff else "")
+    raise ConfigError("no controller to optimise: an lqg_i, or parameters written as {value, vary: true, ...}" + hint,
                       file, "controllers")
 
 
