@@ -119,23 +119,28 @@ int main(void)
 """
 
 
-def run_c(exp: ExportedController, precision: str, r: np.ndarray, y: np.ndarray, workdir: Path) -> np.ndarray:
-    """Compile the controller's C in ``precision`` with a replay harness and return its ``u`` for ``r``, ``y``."""
+def _replay(exp: ExportedController, precision: str, harness: str, rows, folder: Path) -> np.ndarray:
+    """Compile the controller's C in ``precision`` with ``harness``, feed it ``rows`` (one line each), return its output."""
     name = exp.ident
-    d = workdir / precision
-    d.mkdir(parents=True, exist_ok=True)
+    folder.mkdir(parents=True, exist_ok=True)
     h, c = c_sources(exp, precision)
-    (d / f"{name}.h").write_text(h)
-    (d / f"{name}.c").write_text(c)
-    (d / "harness.c").write_text(_harness(name, exp.ny))
-    exe = d / "harness"
-    res = subprocess.run([compiler(), *CFLAGS, "-o", str(exe), str(d / "harness.c"), str(d / f"{name}.c")],
+    (folder / f"{name}.h").write_text(h)
+    (folder / f"{name}.c").write_text(c)
+    (folder / "harness.c").write_text(harness)
+    exe = folder / "harness"
+    res = subprocess.run([compiler(), *CFLAGS, "-o", str(exe), str(folder / "harness.c"), str(folder / f"{name}.c")],
                          capture_output=True, text=True, check=False)
     if res.returncode:
         raise ConfigError(f"the generated C does not compile: {res.stderr.strip().splitlines()[0]}", "--check")
-    data = "\n".join(" ".join(f"{v:.17g}" for v in (rk, *yk)) for rk, yk in zip(r, y, strict=True)) + "\n"
+    data = "\n".join(" ".join(f"{v:.17g}" for v in row) for row in rows) + "\n"
     out = subprocess.run([str(exe)], input=data, capture_output=True, text=True, check=True, timeout=120)
     return np.array(out.stdout.split(), dtype=float)
+
+
+def run_c(exp: ExportedController, precision: str, r: np.ndarray, y: np.ndarray, workdir: Path) -> np.ndarray:
+    """Compile the controller's C in ``precision`` with a replay harness and return its ``u`` for ``r``, ``y``."""
+    return _replay(exp, precision, _harness(exp.ident, exp.ny), ((rk, *yk) for rk, yk in zip(r, y, strict=True)),
+                   workdir / precision)
 
 
 def _ff_harness(name: str, ny: int) -> str:
@@ -187,21 +192,7 @@ def check_feedforward(exp: ExportedController, d: np.ndarray, workdir: Path) -> 
     scale[0] = max(float(np.max(np.abs(ref[:, 0]))), 1e-300)
     err = {}
     for p in ("double", "float"):
-        name = exp.ident
-        w = workdir / f"ff_{p}"
-        w.mkdir(parents=True, exist_ok=True)
-        h, c = c_sources(exp, p)
-        (w / f"{name}.h").write_text(h)
-        (w / f"{name}.c").write_text(c)
-        (w / "harness.c").write_text(_ff_harness(name, exp.ny))
-        exe = w / "harness"
-        res = subprocess.run([compiler(), *CFLAGS, "-o", str(exe), str(w / "harness.c"), str(w / f"{name}.c")],
-                             capture_output=True, text=True, check=False)
-        if res.returncode:
-            raise ConfigError(f"the generated C does not compile: {res.stderr.strip().splitlines()[0]}", "--check")
-        data = "\n".join(" ".join(f"{v:.17g}" for v in row) for row in d) + "\n"
-        out = subprocess.run([str(exe)], input=data, capture_output=True, text=True, check=True, timeout=120)
-        got = np.array(out.stdout.split(), dtype=float).reshape(ref.shape)
+        got = _replay(exp, p, _ff_harness(exp.ident, exp.ny), d, workdir / f"ff_{p}").reshape(ref.shape)
         err[p] = float(np.max(np.max(np.abs(got - ref), axis=0) / scale))
     return {"max_rel_err_double": err["double"], "max_rel_err_float": err["float"], "steps": int(d.shape[0])}
 
