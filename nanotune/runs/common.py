@@ -8,7 +8,7 @@ from pathlib import Path
 
 from nanotune.config.resolve import file_references
 from nanotune.errors import ConfigError
-from nanotune.io.results import provenance, write_json, write_yaml
+from nanotune.io.results import owns, provenance, write_json, write_yaml
 from nanotune.kinds import missing_dependency
 from nanotune.pipeline.portable import portable_data
 
@@ -90,6 +90,35 @@ def input_files(loaded, options=None) -> tuple[Path, ...]:
         v = getattr(options, name, None)
         out += [Path(x) for x in ([v] if isinstance(v, str) else v or ())]
     return tuple(out)
+
+
+def check_csv_out(dest: Path, command: str, beside: tuple = (), legacy: bool = False) -> None:
+    """Refuse an ``--out FILE.csv`` that is no ``.csv``, is a folder, or would replace a file nanotune did not write.
+
+    Parameters
+    ----------
+    dest : pathlib.Path
+        The CSV to write.
+    command : str
+        The command writing it (named in the message).
+    beside : tuple of pathlib.Path
+        The files written beside it (its description, its plot).
+    legacy : bool
+        The files may be replaced without the folder's record (written before it existed).
+
+    Raises
+    ------
+    ConfigError
+        At ``--out``, with what is wrong.
+    """
+    if dest.suffix.lower() != ".csv":
+        raise ConfigError(f"expected a .csv file (got {dest})", "--out")
+    if dest.is_dir():
+        raise ConfigError(f"{dest} is a folder: give the CSV to write", "--out")
+    for f in (dest, *beside):
+        if (f.exists() or f.is_symlink()) and not (owns(f) or legacy):
+            raise ConfigError(f"{f} exists and was not written by nanotune {command} (or was changed since): give "
+                              "another --out", "--out")
 
 
 def select_one(cfg, name: str | None, file: str) -> str:

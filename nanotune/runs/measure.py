@@ -17,11 +17,12 @@ from nanotune.errors import ConfigError
 from nanotune.frd import trusted_band, trusted_lines
 from nanotune.io.csv_tables import read_columns
 from nanotune.io.frf import write_frf
-from nanotune.io.results import FILES_MARKER, owns, write_numbers_csv
+from nanotune.io.results import FILES_MARKER, write_numbers_csv
 from nanotune.io.signals import read_signals
 from nanotune.measure.estimate import periodic_frf, welch_frf, welch_settings
 from nanotune.measure.excitation import band_noise, chirp, multisine, period_samples
 from nanotune.report.terminal import frf_table
+from nanotune.runs.common import check_csv_out
 from nanotune.runs.options import ExciteOptions, FrfOptions
 from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result, write_result
 
@@ -224,17 +225,10 @@ def check_excite_out(dest: Path) -> str:
     ConfigError
         A ``--out`` that is not a ``.csv``, is a folder, or would replace a user's file.
     """
-    if dest.suffix.lower() != ".csv":
-        raise ConfigError(f"expected a .csv file (got {dest})", "--out")
-    if dest.is_dir():
-        raise ConfigError(f"{dest} is a folder: give the CSV to write", "--out")
     name = excite_json_name(dest)
     # an excitation written before the marker existed: its excite.json names the CSV
     legacy = not (dest.parent / FILES_MARKER).exists() and read_excite(dest) is not None
-    for f in (dest, dest.parent / name):
-        if (f.exists() or f.is_symlink()) and not (owns(f) or legacy):
-            raise ConfigError(f"{f} exists and was not written by nanotune excite (or was changed since): give "
-                              "another --out", "--out")
+    check_csv_out(dest, "excite", (dest.parent / name,), legacy)
     return name
 
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from nanotune.errors import ConfigError, ModelError
-from nanotune.io.results import FILES_MARKER, owns
 from nanotune.motion.profile import DERIVATIVES, MoveLimits, plan_move, sample_move
 from nanotune.report.terminal import trajectory_table
+from nanotune.runs.common import check_csv_out
 from nanotune.runs.options import TrajectoryOptions
 from nanotune.runs.result import Artifact, CommandResult, FigureSpec, make_result
 
@@ -100,14 +100,7 @@ def check_trajectory_out(dest: Path) -> None:
     ConfigError
         A ``--out`` that is not a ``.csv``, is a folder, or would replace a user's file.
     """
-    if dest.suffix.lower() != ".csv":
-        raise ConfigError(f"expected a .csv file (got {dest})", "--out")
-    if dest.is_dir():
-        raise ConfigError(f"{dest} is a folder: give the CSV to write", "--out")
-    for f in (dest, dest.with_suffix(".json"), dest.with_suffix(".png")):
-        if (f.exists() or f.is_symlink()) and not owns(f):
-            raise ConfigError(f"{f} exists and was not written by nanotune (or was changed since; see "
-                              f"{FILES_MARKER}): give another --out", "--out")
+    check_csv_out(dest, "trajectory", (dest.with_suffix(".json"), dest.with_suffix(".png")))
 
 
 __all__ = ["check_trajectory_out", "move_document", "trajectory"]
