@@ -14,14 +14,14 @@ from nanotune.io.files import read_text
 from nanotune.kinds import build_controller
 from nanotune.kinds.noise_sources import SIGNAL_HARMONICS
 from nanotune.measure.quadrature import NAMES
-from nanotune.motion.tracking import move_run
-from nanotune.pipeline.motion import feedforward_gains, move_profile, move_tracking, named_gains, tracking_document
-from nanotune.pipeline.system import analyse, build_system, require_model
+from nanotune.motion.tracking import error_figures, move_run
+from nanotune.pipeline.motion import feedforward_gains, move_profile, named_gains, tracking_document
+from nanotune.pipeline.system import analyse
 from nanotune.report.terminal import move_table
-from nanotune.runs.common import Progress, SimulateData, select_controllers
+from nanotune.runs.common import Progress, SimulateData
 from nanotune.runs.options import SimulateOptions
 from nanotune.runs.result import CommandResult, FigureSpec, make_result
-from nanotune.runs.simulate_tracking import sampled_config
+from nanotune.runs.simulate_tracking import sampled_run
 from nanotune.simulate.engine import shaped_noise
 from nanotune.simulate.move import harmonic_amplitudes, harmonic_error, signal_error, simulate_move
 
@@ -86,25 +86,25 @@ def _encoder_fn(encoders: list):
 
 
 def _figures(run, e: np.ndarray, ec: np.ndarray, encoders: list) -> dict:
-    """Peak and rms over the move and its constant velocity; each encoder harmonic's amplitude there."""
-    half = run.half
-    w = run.windows()
+    """The actual and the control error's figures over the move, and each encoder harmonic's amplitude.
 
-    def stats(err, mask):
-        x = err[:half][mask]
-        return {"peak_m": float(np.max(np.abs(x))), "rms_m": float(np.sqrt(np.mean(x**2)))}
+    Peak and rms over the move and its constant velocity as :func:`~nanotune.motion.tracking.error_figures`;
+    the harmonics are the control error's DFT over the constant velocity.
+    """
+    def figures(err):
+        out = error_figures(run, err)
+        out.pop("move_time_s")  # the document's reference has it
+        return out
 
-    out = {**stats(e, w["move"]), "constant_velocity": None, "harmonics": [], "control_error": stats(ec, w["move"])}
-    cv = w["constant_velocity"]
-    if cv is not None and cv.sum() > 8:
-        out["constant_velocity"] = stats(e, cv)
-        out["control_error"]["constant_velocity"] = stats(ec, cv)
-        v = run.profile.peaks[0] * 1.0
-        t = run.t[:half][cv]
+    out = {**figures(e), "harmonics": [], "control_error": figures(ec)}
+    cv = run.windows()["constant_velocity"]
+    if cv is not None and cv.sum() > 8:  # a DFT of the harmonics needs a few samples
+        v = run.profile.peaks[0]
+        t = run.t[:run.half][cv]
         for name, enc in encoders:
             f = [(k + 1) * v / enc.period_m for k in range(enc.harmonics)]
-            amp = harmonic_amplitudes(t, ec[:half][cv], f)
-            act = harmonic_amplitudes(t, e[:half][cv], f)
+            amp = harmonic_amplitudes(t, ec[:run.half][cv], f)
+            act = harmonic_amplitudes(t, e[:run.half][cv], f)
             out["harmonics"] += [{"source": name, "harmonic": k + 1, "frequency_hz": fk, "amplitude_m": a,
                                   "actual_amplitude_m": b} for k, (fk, a, b) in enumerate(zip(f, amp, act, strict=True))]
     return out
@@ -130,16 +130,10 @@ def move(loaded, options: SimulateOptions, progress: Progress | None = None) -> 
         velocity, the control error ``r - y`` the encoder shows, the DFT amplitude of the control error
         at each encoder harmonic over the constant velocity, and the budget's figures of the same move.
     """
-    cfg = sampled_config(loaded.config)  # a continuous-domain config runs its sampled implementation
-    if cfg.reference is None:
+    if loaded.config.reference is None:
         raise ConfigError("--reference move needs a move in the config: reference: {kind: move, distance_m, v_max, "
                           "a_max, j_max}", loaded.file, "reference")
-    notes: list[str] = []
-    names = select_controllers(cfg, options.controller, loaded.file, notes)
-    system = build_system(cfg)
-    require_model(system, "simulate --reference move")
-    if system.plant.Ts is not None:
-        raise ConfigError("the move simulation needs a continuous plant model", loaded.file, "plant")
+    cfg, notes, names, system = sampled_run(loaded, options, "simulate --reference move")
     profile = move_profile(cfg)
     try:
         gains, _ = feedforward_gains(system)
@@ -164,9 +158,8 @@ def move(loaded, options: SimulateOptions, progress: Progress | None = None) -> 
         e = run.r[:half] - sim.x
         ec = run.r[:half] - sim.y[:, 0]
         fig = _figures(run, e, ec, encoders)
-        bud = analyse(system, ctrl, name, refine=False)
-        fig["budget"] = {"tracking": tracking_document(move_tracking(system, ctrl, gains)),
-                         "rms_total_m": bud.budget.rms_m.get("total")}
+        bud = analyse(system, ctrl, name, refine=False)  # its tracking is the same move with the same gains
+        fig["budget"] = {"tracking": tracking_document(bud.tracking), "rms_total_m": bud.budget.rms_m.get("total")}
         fig["u_peak_v"] = float(np.max(np.abs(sim.u)))
         fig["saturated"] = bool(np.max(np.abs(sim.u)) >= V_s * (1 - 1e-12))
         per[name] = {"tracking": fig}

@@ -30,6 +30,21 @@ def sampled_config(cfg):
     return cfg.model_copy(update={"analysis": cfg.analysis.model_copy(update={"domain": "hybrid"})})
 
 
+def sampled_run(loaded, options: SimulateOptions, what: str) -> tuple:
+    """What a run of the sampled loop starts from: the config (sampled), its notes, the controllers, the system.
+
+    Refuses a plant without a model or a discrete one (the loop runs the continuous plant's ZOH samples).
+    """
+    cfg = sampled_config(loaded.config)
+    notes: list[str] = []
+    names = select_controllers(cfg, options.controller, loaded.file, notes)
+    system = build_system(cfg)
+    require_model(system, what)
+    if system.plant.Ts is not None:
+        raise ConfigError(f"{what} needs a continuous plant model", loaded.file, "plant.Ts")
+    return cfg, notes, names, system
+
+
 def _table_reference(path: str, file) -> np.ndarray:
     """One period from a CSV (first column time or phase, second the value), as ``(phase, value / peak)``."""
     p = Path(path)
@@ -73,13 +88,7 @@ def tracking(loaded, options: SimulateOptions, progress: Progress | None = None)
     CommandResult
         ``data`` is a :class:`~nanotune.runs.common.SimulateData` (the runs, the system).
     """
-    cfg = sampled_config(loaded.config)
-    notes: list[str] = []
-    names = select_controllers(cfg, options.controller, loaded.file, notes)
-    system = build_system(cfg)
-    require_model(system, "simulate --reference")
-    if system.plant.Ts is not None:
-        raise ConfigError("the tracking simulation needs a continuous plant model", loaded.file, "plant.Ts")
+    cfg, notes, names, system = sampled_run(loaded, options, "simulate --reference")
     table = None
     shape = options.reference
     if shape not in ("triangle", "sine"):
